@@ -1,0 +1,65 @@
+"""The ``rocky7`` command line.
+
+Exit codes: 0 success; 1 the input is wrong or the mission failed; 2 usage.
+
+Sub-commands live in their own modules, each with ``register(subparsers)``
+that only builds its argparse parser (nothing heavy is imported at that
+point, so ``rocky7 check`` starts fast) and sets ``func`` to a function
+``run(args) -> int`` that imports what it needs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from rocky7.errors import UserError
+
+# Each module registers one or more sub-commands; the order is the order in --help.
+SUBCOMMAND_MODULES: tuple[str, ...] = (
+    "rocky7.cli_lang",
+)
+
+EPILOG = """\
+examples:
+  rocky7 check missions/*.r7           check missions, compiler-style diagnostics
+  rocky7 compile missions/dig.r7 -o dig.json
+  rocky7 <command> --help              details of one command
+
+exit status: 0 success, 1 input wrong or mission failed, 2 usage error
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="rocky7",
+        description="Rocky 7 Mars rover: mission language, MarsYard simulator and batch evaluation.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(list(argv) if argv is not None else None)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except UserError as err:
+        print(f"rocky7: error: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("rocky7: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
