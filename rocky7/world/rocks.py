@@ -1,0 +1,311 @@
+"""Rock population model, placement and rock shapes for the MarsYard terrain.
+
+The population model is the exponential cumulative fractional-area model of
+Golombek & Rapp (1997), "Size-frequency distributions of rocks on Mars and
+Earth analog sites", JGR 102(E2):
+
+    F_k(D) = k * exp(-q(k) * D),      q(k) = 1.79 + 0.152 / k,      D [m]
+
+F_k(D) is the fraction of the ground covered by rocks of diameter >= D and k
+the total fraction covered by rocks.  Treating each rock as covering
+pi D^2 / 4, the cumulative number of rocks per m^2 larger than D is
+
+    N(>=D) = (4 k q / pi) * [exp(-q D) / D - q * E1(q D)]
+
+(E1 the exponential integral): the number density n(D) = -F'(D) / (pi D^2/4)
+integrated from D to infinity.
+
+Everything here is vectorised: diameters by inverse transform of N(>=D)
+(bisection on all samples at once), placement by KD-tree rejection in chunks,
+largest rock first, and the rock shapes as convex hulls whose facet planes give
+the rasterisation (``rasterise_hulls``): for a convex hull the top surface over
+(x, y) is the minimum over the upward facets' planes, the bottom the maximum
+over the downward ones, and the point is under the rock when top >= bottom.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull, cKDTree
+from scipy.special import exp1
+
+GR_Q0 = 1.79  # [1/m] Golombek & Rapp (1997): q(k) = 1.79 + 0.152 / k
+GR_Q1 = 0.152  # [1/m] Golombek & Rapp (1997)
+
+
+@dataclass(frozen=True)
+class RockModel:
+    """Golombek & Rapp (1997) rock population truncated to [d_min, d_max].
+
+    k : total fractional area covered by rocks of all sizes (the model's parameter)
+    d_min, d_max : [m] the diameters simulated; smaller rocks are soil roughness.
+    """
+
+    k: float
+    d_min: float
+    d_max: float
+
+    @property
+    def q(self) -> float:
+        """[1/m] q(k) = 1.79 + 0.152 / k (Golombek & Rapp 1997)."""
+        return GR_Q0 + GR_Q1 / self.k
+
+    def cumulative_area(self, d: np.ndarray | float) -> np.ndarray:
+        """F_k(D) = k exp(-q D): fraction of area covered by rocks of diameter >= D (untruncated)."""
+        return self.k * np.exp(-self.q * np.asarray(d, dtype=float))
+
+    def cumulative_number(self, d: np.ndarray | float) -> np.ndarray:
+        """N(>=D) [1/m^2] = (4kq/pi) [exp(-qD)/D - q E1(qD)] (untruncated)."""
+        d = np.asarray(d, dtype=float)
+        q = self.q
+        return (4.0 * self.k * q / math.pi) * (np.exp(-q * d) / d - q * exp1(q * d))
+
+    def number_between(self, d1: np.ndarray | float, d2: np.ndarray | float) -> np.ndarray:
+        """Rocks per m^2 with d1 <= D < d2."""
+        return self.cumulative_number(d1) - self.cumulative_number(d2)
+
+    def area_between(self, d1: np.ndarray | float, d2: np.ndarray | float) -> np.ndarray:
+        """Fraction of area covered by rocks with d1 <= D < d2."""
+        return self.cumulative_area(d1) - self.cumulative_area(d2)
+
+    @property
+    def density(self) -> float:
+        """[1/m^2] rocks per square metre within [d_min, d_max]."""
+        return float(self.number_between(self.d_min, self.d_max))
+
+    def sample_diameters(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """(n,) [m] diameters drawn from the truncated model by inverse transform of N(>=D).
+
+        u ~ U[0, 1); D solves N(D) = N(d_max) + u (N(d_min) - N(d_max)).  N is
+        strictly decreasing, so a vectorised bisection in log D (64 halvings,
+        to machine precision) inverts it exactly.
+        """
+        u = rng.random(n)
+        n_lo, n_hi = float(self.cumulative_number(self.d_max)), float(self.cumulative_number(self.d_min))
+        target = n_lo + u * (n_hi - n_lo)
+        lo = np.full(n, math.log(self.d_min))
+        hi = np.full(n, math.log(self.d_max))
+        for _ in range(64):
+            mid = 0.5 * (lo + hi)
+            above = self.cumulative_number(np.exp(mid)) > target  # N too large: D too small
+            lo = np.where(above, mid, lo)
+            hi = np.where(above, hi, mid)
+        return np.exp(0.5 * (lo + hi))
+
+
+def place_discs(
+    rng: np.random.Generator,
+    radii: np.ndarray,
+    width: float,
+    length: float,
+    fixed_xy: np.ndarray,
+    fixed_r: np.ndarray,
+    zones: list[tuple[float, float, float]],
+    gap: float = 0.0,
+    max_rounds: int = 100,
+    chunk: int = 256,
+) -> np.ndarray:
+    """Place discs without overlap by KD-tree rejection, in the given order (largest first).
+
+    radii : (n,) [m], sorted in decreasing order by the caller.
+    fixed_xy, fixed_r : discs already there (explicit rocks), (m, 2) and (m,) [m].
+    zones : keep-clear discs (x, y, r) [m]: no rock may overlap them.
+    gap : [m] minimum clearance between two rocks.
+
+    Returns (n, 2) [m] centres; NaN where a rock found no place in ``max_rounds``
+    tries.  Each round draws a candidate for every pending rock of the chunk,
+    rejects those that leave the site, touch a keep-clear zone, overlap a placed
+    rock (KD-tree ``sparse_distance_matrix``) or overlap an earlier (larger)
+    candidate of the same round; the rest are accepted.  Deterministic for a
+    given generator state.
+    """
+    n = radii.size
+    out = np.full((n, 2), np.nan)
+    placed_xy = [np.asarray(fixed_xy, dtype=float).reshape(-1, 2)]
+    placed_r = [np.asarray(fixed_r, dtype=float).reshape(-1)]
+    zx = np.array([z[0] for z in zones], dtype=float)
+    zy = np.array([z[1] for z in zones], dtype=float)
+    zr = np.array([z[2] for z in zones], dtype=float)
+    for start in range(0, n, chunk):
+        pending = np.arange(start, min(n, start + chunk))
+        pxy = np.concatenate(placed_xy)
+        pr = np.concatenate(placed_r)
+        tree = cKDTree(pxy) if pr.size else None
+        for _ in range(max_rounds):
+            if pending.size == 0:
+                break
+            r = radii[pending]
+            u = rng.random((pending.size, 2))
+            cand = np.empty((pending.size, 2))
+            cand[:, 0] = r + u[:, 0] * np.maximum(width - 2 * r, 0.0)
+            cand[:, 1] = r + u[:, 1] * np.maximum(length - 2 * r, 0.0)
+            bad = (2 * r > width) | (2 * r > length)
+            if zr.size:
+                dz = np.hypot(cand[:, 0, None] - zx[None], cand[:, 1, None] - zy[None])
+                bad |= np.any(dz < zr[None] + r[:, None], axis=1)
+            ctree = cKDTree(cand)
+            if tree is not None:
+                reach = float(r.max() + pr.max() + gap)
+                m = ctree.sparse_distance_matrix(tree, reach, output_type="ndarray")
+                if m.size:
+                    hit = m["v"] < r[m["i"]] + pr[m["j"]] + gap
+                    bad[m["i"][hit]] = True
+            reach = float(2 * r.max() + gap)
+            m = ctree.sparse_distance_matrix(ctree, reach, output_type="ndarray")
+            if m.size:
+                i, j = m["i"], m["j"]
+                hit = (i < j) & (m["v"] < r[i] + r[j] + gap)
+                bad[j[hit]] = True  # the later (smaller) of a conflicting pair waits
+            ok = ~bad
+            if ok.any():
+                out[pending[ok]] = cand[ok]
+                pxy = np.concatenate([pxy, cand[ok]])
+                pr = np.concatenate([pr, r[ok]])
+                tree = cKDTree(pxy)
+            pending = pending[bad]
+        placed_xy = [pxy]
+        placed_r = [pr]
+    return out
+
+
+def unit_rock_points(rng: np.random.Generator, n: int, points: int, jitter: float) -> np.ndarray:
+    """(n, points, 3) jittered points around the unit sphere, one cloud per rock.
+
+    Directions are uniform on the sphere; each radius is 1 - jitter * U[0, 1),
+    so the convex hull is an irregular faceted boulder, not a sphere.
+    """
+    p = rng.standard_normal((n, points, 3))
+    p /= np.linalg.norm(p, axis=2, keepdims=True)
+    p *= 1.0 - jitter * rng.random((n, points, 1))
+    return p
+
+
+def shape_rock(unit: np.ndarray, diameter: float, height: float, burial: float) -> np.ndarray:
+    """Scale one unit point cloud (points, 3) to a rock, in a frame centred on the soil at its centre.
+
+    The horizontal extent is scaled so that the largest horizontal radius is
+    exactly diameter / 2 (the footprint fits in the rock's disc, so rocks whose
+    discs do not overlap never touch); vertically the cloud spans
+    [-burial * H, height] with H = height / (1 - burial): a fraction ``burial``
+    of the rock's full height is below the soil, ``height`` above it.
+    """
+    p = unit.copy()
+    rmax = float(np.hypot(p[:, 0], p[:, 1]).max())
+    p[:, :2] *= (0.5 * diameter) / rmax
+    z0, z1 = float(p[:, 2].min()), float(p[:, 2].max())
+    full = height / (1.0 - burial)
+    p[:, 2] = -burial * full + (p[:, 2] - z0) / (z1 - z0) * full
+    return p
+
+
+@dataclass(frozen=True)
+class Hull:
+    """A convex rock: vertices (v, 3) [m], outward-wound faces (f, 3), planes (f, 4): n.p + d <= 0 inside."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    planes: np.ndarray
+
+
+def convex_hull(points: np.ndarray) -> Hull:
+    """Convex hull with faces wound outward (so trimesh sees a watertight, positive-volume mesh)."""
+    h = ConvexHull(points)
+    s = h.simplices.copy()
+    v = points
+    nrm = np.cross(v[s[:, 1]] - v[s[:, 0]], v[s[:, 2]] - v[s[:, 0]])
+    flip = np.einsum("ij,ij->i", nrm, h.equations[:, :3]) < 0
+    s[flip] = s[flip][:, ::-1]
+    used, inv = np.unique(s, return_inverse=True)
+    return Hull(vertices=v[used], faces=inv.reshape(-1, 3).astype(np.int64), planes=h.equations.copy())
+
+
+_EPS_NZ = 1e-9
+
+
+def rasterise_hulls(
+    hulls: list[Hull],
+    resolution: float,
+    nx: int,
+    ny: int,
+    max_elements: int = 4_000_000,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Top and bottom surfaces of convex rocks over the grid cells they cover.
+
+    hulls : rocks in the site frame (disjoint footprints).
+    Returns (flat cell index, rock index, z_top [m], z_bottom [m]) for every cell
+    centre that lies under a rock, cell (j, i) centre at ((i+0.5) res, (j+0.5) res).
+
+    For each rock the cells of its bounding box are evaluated at once: z_top is
+    the minimum over the upward facets (n_z > 0) of z = -(n_x x + n_y y + d) / n_z,
+    z_bottom the maximum over the downward facets, and the cell is under the rock
+    when z_top >= z_bottom.  Rocks with the same window size are stacked (facets
+    padded with planes that never bind) and evaluated in one array operation:
+    there is no loop over cells, only over groups of similar rocks.
+    """
+    if not hulls:
+        e = np.empty(0)
+        return e.astype(np.int64), e.astype(np.int64), e, e
+    lo = np.array([h.vertices[:, :2].min(axis=0) for h in hulls])
+    hi = np.array([h.vertices[:, :2].max(axis=0) for h in hulls])
+    i0 = np.floor(lo / resolution - 0.5).astype(np.int64)  # first cell whose centre may be inside
+    i1 = np.ceil(hi / resolution - 0.5).astype(np.int64)
+    wx = i1[:, 0] - i0[:, 0] + 1
+    wy = i1[:, 1] - i0[:, 1] + 1
+    w = np.maximum(wx, wy)
+    order = np.argsort(w, kind="stable")
+    cells_out, rock_out, top_out, bot_out = [], [], [], []
+    start = 0
+    while start < order.size:
+        wv = int(w[order[start]])
+        end = start
+        while end < order.size and w[order[end]] == wv:
+            end += 1
+        group = order[start:end]
+        fmax = max(hulls[g].planes.shape[0] for g in group)
+        step = max(1, max_elements // (fmax * wv * wv))
+        for s0 in range(0, group.size, step):
+            sub = group[s0 : s0 + step]
+            m = sub.size
+            up = np.zeros((m, fmax, 3))
+            up[:, :, 2] = 1.0
+            up_d = np.full((m, fmax), -1e9)  # z <= 1e9: never binds
+            dn = np.zeros((m, fmax, 3))
+            dn[:, :, 2] = -1.0
+            dn_d = np.full((m, fmax), -1e9)  # z >= -1e9: never binds
+            for r, g in enumerate(sub):
+                p = hulls[g].planes
+                nz = p[:, 2]
+                u = p[nz > _EPS_NZ]
+                d = p[nz < -_EPS_NZ]
+                up[r, : len(u)] = u[:, :3]
+                up_d[r, : len(u)] = u[:, 3]
+                dn[r, : len(d)] = d[:, :3]
+                dn_d[r, : len(d)] = d[:, 3]
+                # exactly vertical facets (|n_z| < 1e-9) are left out: random jittered points
+                # do not produce them, and near-vertical ones are kept and bind as they should
+            ii = i0[sub, 0, None] + np.arange(wv)[None]  # (m, wv)
+            jj = i0[sub, 1, None] + np.arange(wv)[None]
+            xs = (ii + 0.5) * resolution
+            ys = (jj + 0.5) * resolution
+            # z over each (rock, facet, j, i)
+            zt = -(up[:, :, 0, None, None] * xs[:, None, None, :] + up[:, :, 1, None, None] * ys[:, None, :, None]
+                   + up_d[:, :, None, None]) / up[:, :, 2, None, None]
+            ztop = zt.min(axis=1)
+            del zt
+            zb = -(dn[:, :, 0, None, None] * xs[:, None, None, :] + dn[:, :, 1, None, None] * ys[:, None, :, None]
+                   + dn_d[:, :, None, None]) / dn[:, :, 2, None, None]
+            zbot = zb.max(axis=1)
+            del zb
+            jj_b = np.broadcast_to(jj[:, :, None], (m, wv, wv))
+            ii_b = np.broadcast_to(ii[:, None, :], (m, wv, wv))
+            inside = (ztop >= zbot) & (ii_b >= 0) & (ii_b < nx) & (jj_b >= 0) & (jj_b < ny)
+            rr = np.broadcast_to(sub[:, None, None], (m, wv, wv))
+            cells_out.append((jj_b[inside] * nx + ii_b[inside]).astype(np.int64))
+            rock_out.append(rr[inside].astype(np.int64))
+            top_out.append(ztop[inside])
+            bot_out.append(zbot[inside])
+        start = end
+    return (np.concatenate(cells_out), np.concatenate(rock_out), np.concatenate(top_out), np.concatenate(bot_out))

@@ -1,0 +1,364 @@
+"""Reading and validating terrain files (``terrains/*.toml``; format in ``terrains/README.md``).
+
+Every problem becomes a :class:`~rocky7.errors.UserError` naming the file and
+the key: malformed TOML (with line and column), unknown keys (with a "did you
+mean" hint), wrong types, values out of range, unknown materials.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from rocky7 import constants as C
+from rocky7.errors import UserError
+
+# Rock and soil materials: the keys of the science issue's spectral library
+# (USGS splib07 and RELAB reflectance spectra).  "soil" is the soil's own spectrum.
+ROCK_MATERIALS: tuple[str, ...] = (
+    "basalt",
+    "calcite",
+    "dolomite",
+    "siderite",
+    "chalcedony",
+    "chlorite",
+    "antigorite",
+    "chrysotile",
+    "illite",
+)
+SOIL_MATERIAL = "soil"
+
+# Keep-clear defaults (project choices, the paper gives no sizes):
+LANDER_RADIUS = 0.75  # [m] lander footprint kept free of rocks; < 1 m so the default start (1 m north) stays outside it
+START_RADIUS = 0.50  # [m] rover start kept clear: half-diagonal of the 61 x 49 cm vehicle (Table 1) is 0.39 m, + 0.11 m margin
+
+ENV_TERRAINS = "ROCKY7_TERRAINS"  # environment variable: folder of terrain files (overrides the repository's terrains/)
+
+
+def terrains_dir() -> Path:
+    """The folder where terrain names are looked up: $ROCKY7_TERRAINS or the repository's ``terrains/``."""
+    env = os.environ.get(ENV_TERRAINS)
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[2] / "terrains"
+
+
+def known_terrains() -> list[str]:
+    """Names of the terrain files in :func:`terrains_dir` (sorted)."""
+    d = terrains_dir()
+    if not d.is_dir():
+        return []
+    return sorted(p.stem for p in d.glob("*.toml"))
+
+
+def resolve_terrain(name_or_path: str | os.PathLike) -> Path:
+    """A path to an existing file is used as is; otherwise NAME is ``terrains_dir()/NAME.toml``."""
+    text = os.fspath(name_or_path)
+    p = Path(text)
+    if p.is_file():
+        return p
+    if p.is_dir():
+        raise UserError(f"{text}: is a folder, not a terrain file")
+    looks_like_path = os.sep in text or "/" in text or text.endswith(".toml")
+    if not looks_like_path:
+        cand = terrains_dir() / f"{text}.toml"
+        if cand.is_file():
+            return cand
+    known = known_terrains()
+    close = difflib.get_close_matches(Path(text).stem, known, n=1)
+    hint = f"did you mean '{close[0]}'?" if close else "pass a terrain name or the path of a .toml terrain file"
+    what = "no such terrain file" if looks_like_path else "unknown terrain"
+    raise UserError(
+        f"{text}: {what}; known terrains: {', '.join(known) if known else '(none found in ' + str(terrains_dir()) + ')'}",
+        hint=hint,
+    )
+
+
+@dataclass(frozen=True)
+class ReliefOctave:
+    """One band of soil micro-relief: smooth Gaussian noise of a wavelength [m] and rms [m]."""
+
+    wavelength: float
+    rms: float
+
+
+@dataclass(frozen=True)
+class ExplicitRock:
+    """A rock the file places: centre (x, y) [m], diameter [m], height above the soil [m], material."""
+
+    x: float
+    y: float
+    diameter: float
+    height: float
+    material: str
+    burial: float | None = None  # fraction of the full height below the soil; None: the file's mean burial
+
+
+@dataclass(frozen=True)
+class TerrainSettings:
+    """Everything a terrain file says, validated (SI units).  Defaults are the project's choices."""
+
+    name: str
+    description: str = ""
+    source: str = ""  # the file it came from
+    # site
+    width: float = C.MARSYARD_WIDTH  # [m] section 6
+    length: float = C.MARSYARD_LENGTH  # [m] section 6
+    resolution: float = 0.02  # [m] project choice: 2 cm, a sixth of a wheel diameter, affordable per step
+    # rock population (Golombek & Rapp 1997)
+    model: str = "golombek_rapp"  # or "none"
+    k: float = 0.05
+    d_min: float = 0.04  # [m]
+    d_max: float = 0.60  # [m]
+    random_rocks: bool = True
+    min_gap: float = 0.01  # [m] clearance between neighbouring rocks
+    # rock shape
+    height_ratio_mean: float = 0.5
+    height_ratio_sd: float = 0.12
+    height_ratio_min: float = 0.2
+    height_ratio_max: float = 0.9
+    burial_min: float = 0.10
+    burial_max: float = 0.35
+    shape_points: int = 24
+    shape_jitter: float = 0.3
+    materials: tuple[tuple[str, float], ...] = (("basalt", 1.0),)
+    rock_albedo_sd: float = 0.10  # relative rock-to-rock albedo variation
+    # soil
+    soil_material: str = SOIL_MATERIAL
+    soil_albedo: float = 0.25
+    albedo_texture: float = 0.15  # relative rms of the albedo texture noise
+    albedo_texture_wavelength: float = 0.04  # [m]
+    dust_coating: float = 0.0  # fraction [0, 1] of a rock's surface under soil dust (science issue)
+    relief: tuple[ReliefOctave, ...] = ()
+    # keep clear
+    lander_radius: float = LANDER_RADIUS
+    start_radius: float = START_RADIUS
+    explicit_rocks: tuple[ExplicitRock, ...] = field(default=())
+
+
+# ---------------------------------------------------------------- validation
+class _Reader:
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def fail(self, key: str, msg: str, hint: str | None = None) -> UserError:
+        return UserError(f"{self.path}: key '{key}': {msg}", hint=hint)
+
+    def check_keys(self, table: dict[str, Any], allowed: tuple[str, ...], where: str) -> None:
+        for k in table:
+            if k not in allowed:
+                close = difflib.get_close_matches(k, allowed, n=1)
+                hint = f"did you mean '{close[0]}'?" if close else f"known keys here: {', '.join(allowed)}"
+                raise self.fail(f"{where}{k}", "unknown key", hint=hint)
+
+    def table(self, parent: dict[str, Any], key: str, where: str) -> dict[str, Any]:
+        v = parent.get(key, {})
+        if not isinstance(v, dict):
+            raise self.fail(f"{where}{key}", f"must be a table ([{where}{key}]), got {type(v).__name__}")
+        return v
+
+    def number(self, t: dict[str, Any], key: str, where: str, default: float, *, lo: float | None = None,
+               hi: float | None = None, lo_open: bool = False, hi_open: bool = False) -> float:
+        full = f"{where}{key}"
+        if key not in t:
+            return default
+        v = t[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self.fail(full, f"must be a number, got {v!r}")
+        v = float(v)
+        if not math.isfinite(v):
+            raise self.fail(full, f"must be finite, got {v}")
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            raise self.fail(full, f"must be {'>' if lo_open else '>='} {lo:g}, got {v:g}")
+        if hi is not None and (v > hi or (hi_open and v == hi)):
+            raise self.fail(full, f"must be {'<' if hi_open else '<='} {hi:g}, got {v:g}")
+        return v
+
+    def integer(self, t: dict[str, Any], key: str, where: str, default: int, lo: int, hi: int) -> int:
+        full = f"{where}{key}"
+        if key not in t:
+            return default
+        v = t[key]
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise self.fail(full, f"must be an integer, got {v!r}")
+        if not lo <= v <= hi:
+            raise self.fail(full, f"must be between {lo} and {hi}, got {v}")
+        return v
+
+    def string(self, t: dict[str, Any], key: str, where: str, default: str) -> str:
+        if key not in t:
+            return default
+        v = t[key]
+        if not isinstance(v, str):
+            raise self.fail(f"{where}{key}", f"must be a string, got {v!r}")
+        return v
+
+    def boolean(self, t: dict[str, Any], key: str, where: str, default: bool) -> bool:
+        if key not in t:
+            return default
+        v = t[key]
+        if not isinstance(v, bool):
+            raise self.fail(f"{where}{key}", f"must be true or false, got {v!r}")
+        return v
+
+    def material(self, name: Any, key: str) -> str:
+        if not isinstance(name, str):
+            raise self.fail(key, f"must be a material name (string), got {name!r}")
+        if name not in ROCK_MATERIALS:
+            close = difflib.get_close_matches(name, ROCK_MATERIALS, n=1)
+            raise self.fail(key, f"unknown material '{name}'; known: {', '.join(ROCK_MATERIALS)}",
+                            hint=f"did you mean '{close[0]}'?" if close else None)
+        return name
+
+
+TOP_KEYS = ("terrain", "site", "rocks", "soil", "keep_clear", "rock")
+TERRAIN_KEYS = ("name", "description")
+SITE_KEYS = ("width", "length", "resolution")
+ROCKS_KEYS = ("model", "k", "d_min", "d_max", "random", "min_gap", "height_ratio_mean", "height_ratio_sd",
+              "height_ratio_min", "height_ratio_max", "burial_min", "burial_max", "shape_points", "shape_jitter",
+              "materials", "albedo_sd")
+SOIL_KEYS = ("material", "albedo", "albedo_texture", "albedo_texture_wavelength", "dust_coating", "relief")
+RELIEF_KEYS = ("wavelength", "rms")
+KEEP_KEYS = ("lander_radius", "start_radius")
+ROCK_KEYS = ("x", "y", "diameter", "height", "material", "burial")
+MODELS = ("golombek_rapp", "none")
+
+
+def read_terrain_file(path: Path) -> TerrainSettings:
+    """Parse and validate one terrain file; raises UserError naming the file and key on any problem."""
+    try:
+        raw = path.read_bytes()
+    except OSError as err:
+        raise UserError(f"{path}: cannot read terrain file: {err.strerror or err}") from None
+    try:
+        doc = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as err:
+        raise UserError(f"{path}: not UTF-8 text (byte {err.start})") from None
+    except tomllib.TOMLDecodeError as err:
+        raise UserError(f"{path}: not valid TOML: {err}", hint="see terrains/README.md for the format") from None
+    r = _Reader(path)
+    r.check_keys(doc, TOP_KEYS, "")
+    d = TerrainSettings(name=path.stem)
+
+    t = r.table(doc, "terrain", "")
+    r.check_keys(t, TERRAIN_KEYS, "terrain.")
+    name = r.string(t, "name", "terrain.", path.stem)
+    description = r.string(t, "description", "terrain.", "")
+
+    s = r.table(doc, "site", "")
+    r.check_keys(s, SITE_KEYS, "site.")
+    width = r.number(s, "width", "site.", d.width, lo=0.0, lo_open=True, hi=1000.0)
+    length = r.number(s, "length", "site.", d.length, lo=0.0, lo_open=True, hi=1000.0)
+    resolution = r.number(s, "resolution", "site.", d.resolution, lo=0.001, hi=1.0)
+
+    k = r.table(doc, "rocks", "")
+    r.check_keys(k, ROCKS_KEYS, "rocks.")
+    model = r.string(k, "model", "rocks.", d.model)
+    if model not in MODELS:
+        raise r.fail("rocks.model", f"unknown model '{model}'; known: {', '.join(MODELS)}")
+    kk = r.number(k, "k", "rocks.", d.k, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+    d_min = r.number(k, "d_min", "rocks.", d.d_min, lo=0.0, lo_open=True, hi=10.0)
+    d_max = r.number(k, "d_max", "rocks.", d.d_max, lo=0.0, lo_open=True, hi=10.0)
+    if d_max <= d_min:
+        raise r.fail("rocks.d_max", f"must be larger than rocks.d_min ({d_min:g} m), got {d_max:g}")
+    random_rocks = r.boolean(k, "random", "rocks.", d.random_rocks) and model != "none"
+    min_gap = r.number(k, "min_gap", "rocks.", d.min_gap, lo=0.0, hi=1.0)
+    hr_mean = r.number(k, "height_ratio_mean", "rocks.", d.height_ratio_mean, lo=0.0, lo_open=True, hi=2.0)
+    hr_sd = r.number(k, "height_ratio_sd", "rocks.", d.height_ratio_sd, lo=0.0, hi=1.0)
+    hr_min = r.number(k, "height_ratio_min", "rocks.", d.height_ratio_min, lo=0.0, lo_open=True, hi=2.0)
+    hr_max = r.number(k, "height_ratio_max", "rocks.", d.height_ratio_max, lo=0.0, lo_open=True, hi=2.0)
+    if not hr_min <= hr_mean <= hr_max:
+        raise r.fail("rocks.height_ratio_mean", f"must lie between height_ratio_min ({hr_min:g}) and "
+                     f"height_ratio_max ({hr_max:g}), got {hr_mean:g}")
+    b_min = r.number(k, "burial_min", "rocks.", d.burial_min, lo=0.0, hi=0.9)
+    b_max = r.number(k, "burial_max", "rocks.", d.burial_max, lo=0.0, hi=0.9)
+    if b_max < b_min:
+        raise r.fail("rocks.burial_max", f"must be >= rocks.burial_min ({b_min:g}), got {b_max:g}")
+    points = r.integer(k, "shape_points", "rocks.", d.shape_points, 8, 200)
+    jitter = r.number(k, "shape_jitter", "rocks.", d.shape_jitter, lo=0.0, hi=0.8)
+    albedo_sd = r.number(k, "albedo_sd", "rocks.", d.rock_albedo_sd, lo=0.0, hi=1.0)
+    materials = d.materials
+    if "materials" in k:
+        m = k["materials"]
+        if not isinstance(m, dict) or not m:
+            raise r.fail("rocks.materials", "must be a non-empty table of material = weight, e.g. {basalt = 0.9}")
+        pairs = []
+        for name_m, wgt in m.items():
+            r.material(name_m, f"rocks.materials.{name_m}")
+            pairs.append((name_m, r.number(m, name_m, "rocks.materials.", 0.0, lo=0.0)))
+        if sum(w for _, w in pairs) <= 0:
+            raise r.fail("rocks.materials", "the weights must not all be zero")
+        materials = tuple(pairs)
+
+    so = r.table(doc, "soil", "")
+    r.check_keys(so, SOIL_KEYS, "soil.")
+    soil_material = r.string(so, "material", "soil.", d.soil_material)
+    soil_albedo = r.number(so, "albedo", "soil.", d.soil_albedo, lo=0.0, hi=1.0)
+    texture = r.number(so, "albedo_texture", "soil.", d.albedo_texture, lo=0.0, hi=1.0)
+    texture_wl = r.number(so, "albedo_texture_wavelength", "soil.", d.albedo_texture_wavelength, lo=0.0,
+                          lo_open=True, hi=10.0)
+    dust = r.number(so, "dust_coating", "soil.", d.dust_coating, lo=0.0, hi=1.0)
+    relief: list[ReliefOctave] = []
+    rel = so.get("relief", [])
+    if not isinstance(rel, list):
+        raise r.fail("soil.relief", "must be an array of tables ([[soil.relief]] with wavelength and rms)")
+    for n_oct, octave in enumerate(rel):
+        where = f"soil.relief[{n_oct}]."
+        if not isinstance(octave, dict):
+            raise r.fail(f"soil.relief[{n_oct}]", "must be a table with wavelength and rms")
+        r.check_keys(octave, RELIEF_KEYS, where)
+        for req in RELIEF_KEYS:
+            if req not in octave:
+                raise r.fail(f"{where}{req}", "missing")
+        relief.append(ReliefOctave(
+            wavelength=r.number(octave, "wavelength", where, 1.0, lo=0.0, lo_open=True, hi=1000.0),
+            rms=r.number(octave, "rms", where, 0.0, lo=0.0, hi=10.0),
+        ))
+
+    kc = r.table(doc, "keep_clear", "")
+    r.check_keys(kc, KEEP_KEYS, "keep_clear.")
+    lander_radius = r.number(kc, "lander_radius", "keep_clear.", d.lander_radius, lo=0.0, hi=100.0)
+    start_radius = r.number(kc, "start_radius", "keep_clear.", d.start_radius, lo=0.0, hi=100.0)
+
+    explicit: list[ExplicitRock] = []
+    rocks_list = doc.get("rock", [])
+    if not isinstance(rocks_list, list):
+        raise r.fail("rock", "must be an array of tables ([[rock]] with x, y, diameter, height, material)")
+    for n_rock, rk in enumerate(rocks_list):
+        where = f"rock[{n_rock}]."
+        if not isinstance(rk, dict):
+            raise r.fail(f"rock[{n_rock}]", "must be a table")
+        r.check_keys(rk, ROCK_KEYS, where)
+        for req in ("x", "y", "diameter"):
+            if req not in rk:
+                raise r.fail(f"{where}{req}", "missing", hint="an explicit rock needs x, y and diameter")
+        dia = r.number(rk, "diameter", where, 0.0, lo=0.0, lo_open=True, hi=10.0)
+        x = r.number(rk, "x", where, 0.0, lo=0.0, hi=width)
+        y = r.number(rk, "y", where, 0.0, lo=0.0, hi=length)
+        if x - dia / 2 < 0 or x + dia / 2 > width or y - dia / 2 < 0 or y + dia / 2 > length:
+            raise r.fail(f"{where}x", f"the rock (diameter {dia:g} m at {x:g}, {y:g}) does not fit inside the "
+                         f"{width:g} x {length:g} m site")
+        h = r.number(rk, "height", where, hr_mean * dia, lo=0.0, lo_open=True, hi=10.0)
+        mat = r.material(rk.get("material", materials[0][0]), f"{where}material")
+        bur = r.number(rk, "burial", where, 0.5 * (b_min + b_max), lo=0.0, hi=0.9) if "burial" in rk else None
+        explicit.append(ExplicitRock(x=x, y=y, diameter=dia, height=h, material=mat, burial=bur))
+    for a in range(len(explicit)):
+        for b in range(a):
+            ra, rb = explicit[a], explicit[b]
+            if math.hypot(ra.x - rb.x, ra.y - rb.y) < 0.5 * (ra.diameter + rb.diameter):
+                raise r.fail(f"rock[{a}]", f"overlaps rock[{b}]", hint="explicit rocks must not overlap")
+
+    return TerrainSettings(
+        name=name, description=description, source=str(path), width=width, length=length,
+        resolution=resolution, model=model, k=kk, d_min=d_min, d_max=d_max, random_rocks=random_rocks,
+        min_gap=min_gap, height_ratio_mean=hr_mean, height_ratio_sd=hr_sd, height_ratio_min=hr_min,
+        height_ratio_max=hr_max, burial_min=b_min, burial_max=b_max, shape_points=points, shape_jitter=jitter,
+        materials=materials, rock_albedo_sd=albedo_sd, soil_material=soil_material, soil_albedo=soil_albedo,
+        albedo_texture=texture, albedo_texture_wavelength=texture_wl, dust_coating=dust, relief=tuple(relief),
+        lander_radius=lander_radius, start_radius=start_radius, explicit_rocks=tuple(explicit),
+    )
