@@ -1,0 +1,512 @@
+"""The Rocky 3 navigation algorithm (paper section 4.3, Fig. 6, Fig. 7, Table 5) as an explicit state machine.
+
+The navigator never reads the terrain: it is driven by the estimated pose,
+the goal and the stereo (or, for comparison, oracle) obstacle
+classification, and it answers with requests.  One way-point is one
+navigation episode::
+
+    nav = Rocky3Navigator(goal=(x, y))
+    req = nav.start()                       # -> Localize()
+    while not isinstance(req, (Arrived, Failed)):
+        if isinstance(req, Localize):        req = nav.feed(Localized(estimated_pose))
+        elif isinstance(req, DetectObstacles): req = nav.feed(Classified(perceive(req.cameras)))
+        elif isinstance(req, Move):          req = nav.feed(Moved(estimated_pose_after, completed))
+
+Every state change is a :class:`NavEvent` (kept in ``nav.events`` and sent
+to every handler in ``nav.handlers``).
+
+The seven steps of Fig. 6 and how they are read here:
+
+1. LOCALIZATION - ask for a global fix (``Localize``); the executive answers
+   with the estimator's pose after the lander (or beacon) fix.
+2. WAY-POINT - the reference position is this episode's goal.
+3. TURN-TO-GOAL - position error small: the way-point is reached (Fig. 6's
+   "goto 1" is the next way-point's localization: the episode ends
+   ``Arrived``); else turn in place (about the nominal axis) to face the goal.
+4. OBSTACLE-DETECT - ask for a classification from the cameras at the end
+   that faces the direction of travel (front; rear when backing out).
+5. TURN-IN-PLACE - centre, or left and right: turn the nominal rotation
+   right, goto 4.  Left (right) only: if the previous obstacle was on the
+   right (left), turn half the nominal rotation right (left) - Fig. 7a, "turn
+   halfway back" - and thread the needle (6); else turn the nominal
+   rotation right (left), goto 4.  Clear: loop to the goal (7).
+6. THREAD-THE-NEEDLE - centre: a dead-end alley; retreat straight backward
+   the whole remembered alley length (looking with the rear cameras), then
+   resume the original turn-in-place search (4, 5) in the direction it was
+   turning.  Left or right: move the nominal translation forward, add it to
+   the alley length, detect again and stay in 6.  Clear: move the nominal
+   translation forward, goto 4.
+7. LOOP-TO-GOAL - orientation error small: straight; medium: an arc of the
+   large radius toward the goal; large: if the position error is medium
+   (within the medium distance) turn to face the goal (3) to stop orbiting,
+   else an arc of the small radius; then goto 4.
+
+Interpretations (the figure is terse; each is a documented choice):
+- The position test of step 3 is also applied on entering step 7: Fig. 6
+  never returns to step 3 while the orientation error is small, so without
+  it the rover would drive straight past its goal.
+- "Previous obstacle" is the side of the last one-sided obstacle seen in
+  the current turn-in-place search; it is forgotten when the rover moves
+  on (a clear view, or a thread/retreat).
+- After a retreat, the alley's heading and mouth are remembered as a dead
+  end: a view along it from near its mouth counts as blocked, so the rover
+  does not thread the same alley again; the first step-5 decision after a
+  retreat turns the nominal rotation in the direction the search was going.
+- A centre obstacle seen right after the half turn (alley length 0) is a
+  dead end of length 0: nothing to retreat, the search resumes.
+- A motion the world stopped (collision, step, high-centring: ``Moved``
+  with ``completed=False``) sends the rover back to step 4.
+
+Give-up bounds (a fault, never an endless loop), all settings:
+``max_turn_without_progress`` (default 4 pi: two full searches around) of
+turning - turn-in-place and arc heading change alike - without the distance
+to the goal improving by ``progress_distance``; ``max_motions`` motions per
+way-point; ``max_interrupted_moves`` stopped motions in a row; a dead-end
+alley whose way back is blocked.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Any, Union
+
+from rocky7.constants import (
+    NOMINAL_ROTATION,
+    NOMINAL_TRANSLATION,
+    ORIENTATION_ERROR_MEDIUM,
+    ORIENTATION_ERROR_SMALL,
+    POSITION_ERROR_MEDIUM,
+    POSITION_ERROR_SMALL,
+)
+from rocky7.errors import UserError
+from rocky7.rover.perception_types import ObstacleClassification
+from rocky7.rover.vehicle import Arc, Motion, Pose, Straight, Turn, describe, wrap_angle
+
+# Table 5 gives "small" and "large" arc radii only by name (Fig. 7b).  Project choices:
+ARC_RADIUS_SMALL = 1.0  # [m] project choice: about twice the 0.53 m turning envelope; 0.25 rad per nominal step
+ARC_RADIUS_LARGE = 3.0  # [m] project choice: 0.083 rad per nominal step, gentle correction of a medium error
+
+
+class NavState(str, Enum):
+    IDLE = "idle"
+    LOCALIZATION = "localization"  # step 1
+    WAY_POINT = "way-point"  # step 2
+    TURN_TO_GOAL = "turn-to-goal"  # step 3
+    OBSTACLE_DETECT = "obstacle-detect"  # step 4
+    TURN_IN_PLACE = "turn-in-place"  # step 5
+    THREAD_THE_NEEDLE = "thread-the-needle"  # step 6
+    LOOP_TO_GOAL = "loop-to-goal"  # step 7
+    ARRIVED = "arrived"
+    FAULT = "fault"
+
+
+class CameraEnd(str, Enum):
+    """Which stereo pair looks: Rocky 7 has one at each end (section 4.4)."""
+
+    FRONT = "front"
+    REAR = "rear"
+
+
+@dataclass(frozen=True)
+class NavigationParameters:
+    """Table 5's parameters and the project's settings of the algorithm; override any by name."""
+
+    nominal_translation: float = NOMINAL_TRANSLATION  # [m] Table 5
+    nominal_rotation: float = NOMINAL_ROTATION  # [rad] Table 5
+    orientation_error_small: float = ORIENTATION_ERROR_SMALL  # [rad] Table 5
+    orientation_error_medium: float = ORIENTATION_ERROR_MEDIUM  # [rad] Table 5
+    position_error_small: float = POSITION_ERROR_SMALL  # [m] Table 5
+    position_error_medium: float = POSITION_ERROR_MEDIUM  # [m] Table 5
+    arc_radius_small: float = ARC_RADIUS_SMALL  # [m] project choice (see above)
+    arc_radius_large: float = ARC_RADIUS_LARGE  # [m] project choice (see above)
+    obstacle_threshold: float = 0.5  # fuzzy membership at which a region is an obstacle (project choice)
+    unknown_threshold: float = 0.5  # unseen fraction at which a region counts as blocked (project choice)
+    max_turn_without_progress: float = 4.0 * math.pi  # [rad] give-up bound (project choice)
+    progress_distance: float = 0.10  # [m] improvement of the goal distance that counts as progress
+    max_motions: int = 400  # give-up bound per way-point (project choice: 100 m of nominal moves)
+    max_interrupted_moves: int = 3  # stopped motions in a row before giving up (project choice)
+    check_rear_before_retreat: bool = True  # look with the rear cameras before backing out of an alley
+    dead_end_radius: float = POSITION_ERROR_SMALL  # [m] how near an alley mouth a remembered dead end applies
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool):
+                continue
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise UserError(f"navigation setting {f.name!r} must be a positive number, got {v!r}")
+        if self.orientation_error_small >= self.orientation_error_medium:
+            raise UserError("navigation setting 'orientation_error_small' must be below 'orientation_error_medium'")
+        if self.position_error_small >= self.position_error_medium:
+            raise UserError("navigation setting 'position_error_small' must be below 'position_error_medium'")
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in dataclasses.fields(cls))
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> "NavigationParameters":
+        """A copy with settings changed by name; an unknown name is a :class:`UserError`."""
+        import difflib
+
+        for k in overrides:
+            if k not in self.names():
+                close = difflib.get_close_matches(k, self.names(), n=1)
+                raise UserError(
+                    f"unknown navigation setting {k!r}",
+                    hint=f"did you mean {close[0]!r}?" if close else "known: " + ", ".join(self.names()),
+                )
+        return dataclasses.replace(self, **dict(overrides))
+
+
+# --- requests (navigator -> executive) and responses (executive -> navigator) -----------------
+
+@dataclass(frozen=True)
+class Localize:
+    """Step 1: get a global position fix and answer with :class:`Localized`."""
+
+
+@dataclass(frozen=True)
+class DetectObstacles:
+    """Step 4: classify the terrain seen by the ``cameras`` pair; answer with :class:`Classified`."""
+
+    cameras: CameraEnd = CameraEnd.FRONT
+
+
+@dataclass(frozen=True)
+class Move:
+    """Perform ``motion``; ``cameras`` is the pair that faces the direction of travel.  Answer :class:`Moved`."""
+
+    motion: Motion
+    cameras: CameraEnd = CameraEnd.FRONT
+
+
+@dataclass(frozen=True)
+class Arrived:
+    pose: Pose
+
+
+@dataclass(frozen=True)
+class Failed:
+    reason: str
+
+
+Request = Union[Localize, DetectObstacles, Move, Arrived, Failed]
+
+
+@dataclass(frozen=True)
+class Localized:
+    pose: Pose
+
+
+@dataclass(frozen=True)
+class Classified:
+    classification: ObstacleClassification
+
+
+@dataclass(frozen=True)
+class Moved:
+    pose: Pose  # estimated pose after the motion
+    completed: bool = True
+    reason: str | None = None  # why the world stopped it (collision, step, high-centring)
+
+
+Response = Union[Localized, Classified, Moved]
+
+
+@dataclass(frozen=True)
+class NavEvent:
+    index: int  # order within the episode
+    source: NavState
+    target: NavState
+    reason: str
+    machine: str = "navigation"
+
+
+@dataclass
+class _DeadEnd:
+    x: float
+    y: float
+    heading: float
+
+
+# --- the navigator ------------------------------------------------------------------------------------
+
+@dataclass
+class Rocky3Navigator:
+    """One way-point episode of the Rocky 3 algorithm (see the module docstring)."""
+
+    goal: tuple[float, float]
+    params: NavigationParameters = field(default_factory=NavigationParameters)
+    handlers: list[Callable[[NavEvent], None]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.state = NavState.IDLE
+        self.events: list[NavEvent] = []
+        self.pose: Pose | None = None
+        self.motions = 0
+        self.alley_length = 0.0  # [m] remembered length of the alley being threaded
+        self.previous_obstacle: str | None = None  # "left" / "right" within a turn-in-place search
+        self.search_direction = -1.0  # -1 right (Fig. 6 turns right on a centre obstacle), +1 left
+        self.turned_without_progress = 0.0  # [rad]
+        self.best_distance = math.inf
+        self.interrupted = 0
+        self.dead_ends: list[_DeadEnd] = []
+        self._resume_after_retreat = False
+        self._awaiting: str | None = None  # what the last request expects
+        self._after_move: Callable[[], Request] | None = None
+        self._cameras = CameraEnd.FRONT
+
+    # -- public ---------------------------------------------------------------------------------
+    @property
+    def active_cameras(self) -> CameraEnd:
+        return self._cameras
+
+    @property
+    def done(self) -> bool:
+        return self.state in (NavState.ARRIVED, NavState.FAULT)
+
+    def start(self) -> Request:
+        self._cameras = CameraEnd.FRONT
+        return self._go(NavState.LOCALIZATION, "way-point command started", self._do_localize)
+
+    def feed(self, response: Response) -> Request:
+        if self.done:
+            raise RuntimeError(f"navigation episode already ended ({self.state.value})")
+        if isinstance(response, Localized) and self._awaiting == "localize":
+            self.pose = response.pose
+            self.best_distance = self._distance()
+            self._go(NavState.WAY_POINT, f"fix at ({self.pose.x:.2f}, {self.pose.y:.2f})", lambda: None)
+            return self._go(NavState.TURN_TO_GOAL, f"goal ({self.goal[0]:.2f}, {self.goal[1]:.2f})",
+                            self._do_turn_to_goal)
+        if isinstance(response, Classified) and self._awaiting in ("detect", "thread", "rear"):
+            which = self._awaiting
+            self._awaiting = None
+            c = response.classification
+            if which == "detect":
+                return self._go(NavState.TURN_IN_PLACE, _describe_view(c, self.params), lambda: self._do_turn_in_place(c))
+            if which == "thread":
+                return self._do_thread(c)
+            return self._do_retreat(c)
+        if isinstance(response, Moved) and self._awaiting == "move":
+            self._awaiting = None
+            self.pose = response.pose
+            self._account_progress()
+            if not response.completed:
+                self.interrupted += 1
+                if self.interrupted >= self.params.max_interrupted_moves:
+                    return self._fail(f"{self.interrupted} motions stopped in a row ({response.reason})")
+                self._after_move = None
+                self.alley_length = 0.0
+                return self._go(NavState.OBSTACLE_DETECT, f"motion stopped: {response.reason}", self._do_detect)
+            self.interrupted = 0
+            if self.motions >= self.params.max_motions:
+                return self._fail(f"no way to the goal found within {self.params.max_motions} motions")
+            if self.turned_without_progress > self.params.max_turn_without_progress:
+                return self._fail(
+                    f"no way to the goal found: turned {self.turned_without_progress:.2f} rad without progress "
+                    f"(bound {self.params.max_turn_without_progress:.2f} rad)")
+            nxt, self._after_move = self._after_move, None
+            assert nxt is not None
+            return nxt()
+        raise RuntimeError(f"navigator in state {self.state.value} awaiting {self._awaiting} got {response!r}")
+
+    # -- helpers ------------------------------------------------------------------------------------
+    def _go(self, target: NavState, reason: str, action: Callable[[], Request | None]) -> Request:
+        ev = NavEvent(len(self.events), self.state, target, reason)
+        self.events.append(ev)
+        self.state = target
+        for h in self.handlers:
+            h(ev)
+        return action()  # type: ignore[return-value]
+
+    def _fail(self, reason: str) -> Failed:
+        self._go(NavState.FAULT, reason, lambda: None)
+        return Failed(reason)
+
+    def _distance(self) -> float:
+        assert self.pose is not None
+        return math.hypot(self.goal[0] - self.pose.x, self.goal[1] - self.pose.y)
+
+    def _heading_error(self) -> float:
+        assert self.pose is not None
+        bearing = math.atan2(self.goal[1] - self.pose.y, self.goal[0] - self.pose.x)
+        return float(wrap_angle(bearing - self.pose.heading))
+
+    def _move(self, motion: Motion, then: Callable[[], Request], cameras: CameraEnd = CameraEnd.FRONT) -> Move:
+        self.motions += 1
+        self._cameras = cameras
+        self._awaiting = "move"
+        self._after_move = then
+        if isinstance(motion, Turn):
+            self.turned_without_progress += abs(motion.angle)
+        elif isinstance(motion, Arc):
+            self.turned_without_progress += abs(motion.distance / motion.radius)
+        return Move(motion, cameras)
+
+    def _account_progress(self) -> None:
+        d = self._distance()
+        if d < self.best_distance - self.params.progress_distance:
+            self.best_distance = d
+            self.turned_without_progress = 0.0
+
+    # -- steps -------------------------------------------------------------------------------------
+    def _do_localize(self) -> Request:
+        self._awaiting = "localize"
+        return Localize()
+
+    def _do_turn_to_goal(self) -> Request:
+        d = self._distance()
+        if d <= self.params.position_error_small:
+            assert self.pose is not None
+            self._go(NavState.ARRIVED, f"position error {d:.3f} m is small", lambda: None)
+            return Arrived(self.pose)
+        e = self._heading_error()
+        if abs(e) < 1e-6:
+            return self._go(NavState.OBSTACLE_DETECT, "facing the goal", self._do_detect)
+        return self._move(Turn(e), lambda: self._go(NavState.OBSTACLE_DETECT, "turned toward goal", self._do_detect))
+
+    def _do_detect(self) -> Request:
+        self._awaiting = "detect"
+        self._cameras = CameraEnd.FRONT
+        return DetectObstacles(CameraEnd.FRONT)
+
+    def _blocked(self, c: ObstacleClassification) -> tuple[bool, bool, bool]:
+        p = self.params
+        f = lambda r: r.blocked(p.obstacle_threshold, p.unknown_threshold)  # noqa: E731
+        return f(c.left), f(c.centre), f(c.right)
+
+    def _at_dead_end(self) -> bool:
+        assert self.pose is not None
+        for d in self.dead_ends:
+            near = math.hypot(self.pose.x - d.x, self.pose.y - d.y) <= self.params.dead_end_radius
+            if near and abs(wrap_angle(self.pose.heading - d.heading)) < self.params.nominal_rotation / 2.0:
+                return True
+        return False
+
+    def _turn_then_detect(self, angle: float, reason: str) -> Request:
+        return self._move(Turn(angle), lambda: self._go(NavState.OBSTACLE_DETECT, reason, self._do_detect))
+
+    def _do_turn_in_place(self, c: ObstacleClassification) -> Request:
+        nom = self.params.nominal_rotation
+        left, centre, right = self._blocked(c)
+        if self._resume_after_retreat:
+            self._resume_after_retreat = False
+            self.previous_obstacle = None
+            return self._turn_then_detect(self.search_direction * nom, "resuming the turn-in-place search")
+        if self._at_dead_end():
+            self.previous_obstacle = None
+            return self._turn_then_detect(self.search_direction * nom, "remembered dead-end alley ahead")
+        if centre or (left and right):
+            self.search_direction = -1.0
+            self.previous_obstacle = None
+            return self._turn_then_detect(-nom, "turned nominal rotation right")
+        if left or right:
+            side = "left" if left else "right"
+            other = "right" if left else "left"
+            away = -1.0 if left else 1.0  # turn away from the obstacle
+            if self.previous_obstacle == other:
+                # Fig. 7a: obstacles on both sides in turn: turn halfway back and thread the needle
+                self.previous_obstacle = None
+                self.alley_length = 0.0
+                half = away * nom / 2.0
+                return self._move(Turn(half), lambda: self._go(
+                    NavState.THREAD_THE_NEEDLE, f"obstacle {side} after obstacle {other}: half turn {other}",
+                    self._do_thread_detect))
+            self.previous_obstacle = side
+            self.search_direction = away
+            return self._turn_then_detect(away * nom, f"turned nominal rotation {other}")
+        self.previous_obstacle = None
+        return self._go(NavState.LOOP_TO_GOAL, "clear", self._do_loop)
+
+    def _do_thread_detect(self) -> Request:
+        self._awaiting = "thread"
+        self._cameras = CameraEnd.FRONT
+        return DetectObstacles(CameraEnd.FRONT)
+
+    def _do_thread(self, c: ObstacleClassification) -> Request:
+        left, centre, right = self._blocked(c)
+        t = self.params.nominal_translation
+        if centre:
+            assert self.pose is not None
+            back = self.alley_length
+            # the alley's mouth: where threading began, the same heading (straight moves only)
+            mx = self.pose.x - back * math.cos(self.pose.heading)
+            my = self.pose.y - back * math.sin(self.pose.heading)
+            self.dead_ends.append(_DeadEnd(mx, my, self.pose.heading))
+            if back <= 0.0:
+                self.alley_length = 0.0
+                self._resume_after_retreat = True
+                return self._go(NavState.OBSTACLE_DETECT, "dead end at the alley mouth", self._do_detect)
+            if self.params.check_rear_before_retreat:
+                self._awaiting = "rear"
+                self._cameras = CameraEnd.REAR
+                self.events.append(NavEvent(len(self.events), self.state, self.state,
+                                            "dead-end alley: looking back with the rear cameras"))
+                return DetectObstacles(CameraEnd.REAR)
+            return self._retreat()
+        if left or right:
+            self.alley_length += t
+            side = "left and right" if (left and right) else ("left" if left else "right")
+            return self._move(Straight(t), lambda: self._go(
+                NavState.THREAD_THE_NEEDLE, f"in the alley (obstacle {side}), alley length {self.alley_length:.2f} m",
+                self._do_thread_detect))
+        self.alley_length = 0.0
+        return self._move(Straight(t), lambda: self._go(NavState.OBSTACLE_DETECT, "needle threaded", self._do_detect))
+
+    def _do_retreat(self, rear: ObstacleClassification) -> Request:
+        _, centre, _ = self._blocked(rear)
+        if centre:
+            return self._fail("dead-end alley and the way back is blocked (rear cameras)")
+        return self._retreat()
+
+    def _retreat(self) -> Request:
+        back = self.alley_length
+
+        def after() -> Request:
+            self.alley_length = 0.0
+            self._resume_after_retreat = True
+            return self._go(NavState.OBSTACLE_DETECT, f"backed out of a dead-end alley ({back:.2f} m)", self._do_detect)
+
+        return self._move(Straight(-back), after, cameras=CameraEnd.REAR)
+
+    def _do_loop(self) -> Request:
+        p = self.params
+        d = self._distance()
+        if d <= p.position_error_small:
+            return self._go(NavState.TURN_TO_GOAL, f"position error {d:.3f} m is small", self._do_turn_to_goal)
+        e = self._heading_error()
+        back = lambda: self._go(NavState.OBSTACLE_DETECT, "loop move done", self._do_detect)  # noqa: E731
+        if abs(e) <= p.orientation_error_small:
+            return self._move(Straight(p.nominal_translation), back)
+        if abs(e) <= p.orientation_error_medium:
+            return self._move(Arc(math.copysign(p.arc_radius_large, e), p.nominal_translation), back)
+        if d <= p.position_error_medium:
+            return self._go(NavState.TURN_TO_GOAL,
+                            f"large orientation error {e:.2f} rad within medium distance {d:.2f} m: face the goal",
+                            self._do_turn_to_goal)
+        return self._move(Arc(math.copysign(p.arc_radius_small, e), p.nominal_translation), back)
+
+
+def _describe_view(c: ObstacleClassification, p: NavigationParameters) -> str:
+    parts = []
+    for name in ("left", "centre", "right"):
+        r = getattr(c, name)
+        parts.append(f"{name} {'blocked' if r.blocked(p.obstacle_threshold, p.unknown_threshold) else 'clear'}")
+    return ", ".join(parts) + (f" ({c.reason})" if c.reason else "")
+
+
+def request_text(r: Request) -> str:
+    """One line for logs."""
+    if isinstance(r, Move):
+        return f"move: {describe(r.motion)} ({r.cameras.value} cameras)"
+    if isinstance(r, DetectObstacles):
+        return f"detect obstacles ({r.cameras.value} cameras)"
+    if isinstance(r, Localize):
+        return "localize"
+    if isinstance(r, Arrived):
+        return "arrived"
+    return f"failed: {r.reason}"

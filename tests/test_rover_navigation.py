@@ -1,0 +1,225 @@
+"""The Rocky 3 state machine (Fig. 6) against scripted obstacle classifications.
+
+A py_trees StatusQueue-like idea: each DetectObstacles request takes the next view from a
+script; motions are applied with the exact kinematics.  Each test asserts the sequence of
+states and motions that Fig. 6 prescribes, worked out by hand from the figure.
+"""
+
+import math
+
+import pytest
+
+from rocky7.errors import UserError
+from rocky7.rover.navigation import (
+    Arrived, CameraEnd, Classified, DetectObstacles, Failed, Localize, Localized, Move, Moved,
+    NavigationParameters, NavState, Rocky3Navigator,
+)
+from rocky7.rover.perception_types import ObstacleClassification, RegionReport
+from rocky7.rover.vehicle import Arc, Pose, Straight, Turn, Vehicle
+
+FREE = RegionReport(0.0, 0.0)
+ROCK = RegionReport(1.0, 0.0)
+CLEAR = ObstacleClassification(FREE, FREE, FREE)
+LEFT = ObstacleClassification(ROCK, FREE, FREE)
+RIGHT = ObstacleClassification(FREE, FREE, ROCK)
+CENTRE = ObstacleClassification(FREE, ROCK, FREE)
+BOTH = ObstacleClassification(ROCK, FREE, ROCK)
+VEH = Vehicle()
+
+
+def drive(nav, start, views, default=CLEAR, rear_views=(), limit=2000):
+    """Run the navigator; returns (final request, motions, visited states, requested cameras)."""
+    pose = start
+    views = list(views)
+    rear_views = list(rear_views)
+    motions, cams = [], []
+    req = nav.start()
+    for _ in range(limit):
+        if isinstance(req, (Arrived, Failed)):
+            break
+        if isinstance(req, Localize):
+            req = nav.feed(Localized(pose))
+        elif isinstance(req, DetectObstacles):
+            cams.append(req.cameras)
+            src = rear_views if req.cameras is CameraEnd.REAR else views
+            req = nav.feed(Classified(src.pop(0) if src else default))
+        elif isinstance(req, Move):
+            motions.append((req.motion, req.cameras))
+            pose = VEH.apply(pose, req.motion)
+            req = nav.feed(Moved(pose))
+    states = [e.target for e in nav.events]
+    return req, motions, states, cams, pose
+
+
+def compress(states):
+    out = []
+    for s in states:
+        if not out or out[-1] != s:
+            out.append(s)
+    return out
+
+
+S = NavState
+
+
+def test_clear_straight_run():
+    nav = Rocky3Navigator(goal=(2.0, 0.0))
+    req, motions, states, _, pose = drive(nav, Pose(0, 0, 0), [])
+    assert isinstance(req, Arrived)
+    # facing the goal: no turn; 7 nominal translations bring the distance from 2.0 to 0.25 (small)
+    assert [m for m, _ in motions] == [Straight(0.25)] * 7
+    assert states[:5] == [S.LOCALIZATION, S.WAY_POINT, S.TURN_TO_GOAL, S.OBSTACLE_DETECT, S.TURN_IN_PLACE]
+    assert compress(states)[-3:] == [S.LOOP_TO_GOAL, S.TURN_TO_GOAL, S.ARRIVED]
+    assert pose.x == pytest.approx(1.75)
+
+
+def test_turn_to_goal_first():
+    nav = Rocky3Navigator(goal=(0.0, 2.0))
+    _, motions, _, _, _ = drive(nav, Pose(0, 0, 0), [])
+    assert motions[0][0] == Turn(pytest.approx(math.pi / 2))
+
+
+def test_rock_dead_ahead_turns_right_then_arcs_back():
+    nav = Rocky3Navigator(goal=(3.0, 0.0))
+    req, motions, states, _, _ = drive(nav, Pose(0, 0, 0), [CENTRE])
+    assert isinstance(req, Arrived)
+    first = [m for m, _ in motions[:2]]
+    # centre obstacle: nominal rotation right; then heading error ~ +0.5 rad (medium): large-radius arc left
+    assert first[0] == Turn(-0.5)
+    assert isinstance(first[1], Arc) and first[1].radius == 3.0 and first[1].distance == 0.25
+    assert compress(states)[3:8] == [S.OBSTACLE_DETECT, S.TURN_IN_PLACE, S.OBSTACLE_DETECT, S.TURN_IN_PLACE,
+                                     S.LOOP_TO_GOAL]
+
+
+def test_left_and_right_together_turns_right():
+    nav = Rocky3Navigator(goal=(3.0, 0.0))
+    _, motions, _, _, _ = drive(nav, Pose(0, 0, 0), [BOTH])
+    assert motions[0][0] == Turn(-0.5)
+
+
+def test_fig7a_thread_the_needle():
+    # obstacle left -> turn right; obstacle right (previous left) -> half turn left, thread:
+    # in the alley twice (left, right), then clear -> one more nominal move and back to step 4
+    nav = Rocky3Navigator(goal=(4.0, 0.0))
+    req, motions, states, _, _ = drive(nav, Pose(0, 0, 0), [LEFT, RIGHT, LEFT, RIGHT, CLEAR])
+    assert isinstance(req, Arrived)
+    ms = [m for m, _ in motions[:5]]
+    assert ms == [Turn(-0.5), Turn(0.25), Straight(0.25), Straight(0.25), Straight(0.25)]
+    assert compress(states)[3:11] == [
+        S.OBSTACLE_DETECT, S.TURN_IN_PLACE, S.OBSTACLE_DETECT, S.TURN_IN_PLACE, S.THREAD_THE_NEEDLE,
+        S.OBSTACLE_DETECT, S.TURN_IN_PLACE, S.LOOP_TO_GOAL]
+    assert nav.alley_length == 0.0
+
+
+def test_mirror_thread_right_then_left():
+    nav = Rocky3Navigator(goal=(4.0, 0.0))
+    _, motions, _, _, _ = drive(nav, Pose(0, 0, 0), [RIGHT, LEFT, CLEAR])
+    assert [m for m, _ in motions[:3]] == [Turn(0.5), Turn(-0.25), Straight(0.25)]
+
+
+def test_dead_end_alley_backs_out_whole_length_and_resumes_turning():
+    nav = Rocky3Navigator(goal=(4.0, 0.0))
+    views = [LEFT, RIGHT,  # -> half turn, thread
+             LEFT, RIGHT, LEFT,  # three nominal moves into the alley: 0.75 m
+             CENTRE]  # dead end
+    req, motions, states, cams, _ = drive(nav, Pose(0, 0, 0), views, rear_views=[CLEAR])
+    assert isinstance(req, Arrived)
+    ms = motions[:7]
+    assert [m for m, _ in ms[:5]] == [Turn(-0.5), Turn(0.25), Straight(0.25), Straight(0.25), Straight(0.25)]
+    retreat, cam = ms[5]
+    assert retreat == Straight(pytest.approx(-0.75)) and cam is CameraEnd.REAR
+    # resumes the search in its original direction (right), by a nominal rotation
+    assert ms[6][0] == Turn(-0.5)
+    assert CameraEnd.REAR in cams  # looked back before backing out
+    back_pose = VEH.apply(VEH.apply(Pose(0, 0, 0), Turn(-0.5)), Turn(0.25))
+    assert len(nav.dead_ends) == 1 and nav.dead_ends[0].x == pytest.approx(back_pose.x)
+
+
+def test_dead_end_with_blocked_way_back_is_a_fault():
+    nav = Rocky3Navigator(goal=(4.0, 0.0))
+    req, motions, states, _, _ = drive(nav, Pose(0, 0, 0), [LEFT, RIGHT, LEFT, CENTRE], rear_views=[CENTRE])
+    assert isinstance(req, Failed) and "way back is blocked" in req.reason
+    assert states[-1] is S.FAULT
+
+
+def test_goal_beside_a_rock():
+    # the rock shows on the right when the rover is 0.5 m short of the goal: it turns left,
+    # then (medium heading error) arcs right toward the goal and arrives
+    nav = Rocky3Navigator(goal=(1.25, 0.0))
+    req, motions, states, _, pose = drive(nav, Pose(0, 0, 0), [CLEAR, CLEAR, CLEAR, RIGHT])
+    assert isinstance(req, Arrived)
+    ms = [m for m, _ in motions]
+    assert ms[:4] == [Straight(0.25), Straight(0.25), Straight(0.25), Turn(0.5)]
+    assert isinstance(ms[4], Arc) and ms[4].radius == -3.0
+    assert math.hypot(pose.x - 1.25, pose.y) <= 0.25
+
+
+def test_orbit_prevention_turns_to_face_goal():
+    # goal 1.2 m to the left; after three centre obstacles the heading error is large and the
+    # distance medium: Fig. 6 step 7 goes back to step 3 (turn to face the goal)
+    nav = Rocky3Navigator(goal=(0.0, 1.2), params=NavigationParameters(arc_radius_small=2.0))
+    req, motions, states, _, _ = drive(nav, Pose(0, 0, math.pi / 2), [CENTRE, CENTRE, CENTRE])
+    assert isinstance(req, Arrived)
+    i = states.index(S.LOOP_TO_GOAL)
+    assert states[i + 1] is S.TURN_TO_GOAL
+    assert "face the goal" in nav.events[i + 1].reason
+    assert isinstance(motions[3][0], Turn) and motions[3][0].angle > 1.0
+
+
+def test_without_orbit_prevention_it_orbits_and_gives_up():
+    # the same case with the medium distance shrunk to 0.3 m: a 2 m arc circles the goal (which
+    # lies inside it) for ever; the give-up bound (4 pi turned without progress) ends it with a fault
+    params = NavigationParameters(arc_radius_small=2.0, position_error_medium=0.3)
+    nav = Rocky3Navigator(goal=(0.0, 1.2), params=params)
+    req, motions, states, _, _ = drive(nav, Pose(0, 0, math.pi / 2), [CENTRE, CENTRE, CENTRE])
+    assert isinstance(req, Failed) and "without progress" in req.reason
+    arcs = [m for m, _ in motions if isinstance(m, Arc)]
+    assert arcs and all(a.radius == 2.0 for a in arcs)
+    # the three 0.5 rad turns plus arcs of 0.25 / 2 = 0.125 rad pass 4 pi at the
+    # ceil((4 pi - 1.5) / 0.125) = 89th arc (the goal distance never improves by 0.1 m on the orbit)
+    assert len(arcs) == 89
+
+
+def test_endless_obstacles_give_up():
+    nav = Rocky3Navigator(goal=(3.0, 0.0))
+    req, motions, _, _, _ = drive(nav, Pose(0, 0, 0), [], default=CENTRE)
+    assert isinstance(req, Failed)
+    # 0.5 rad per turn: the bound of 4 pi is passed at the 26th turn
+    assert len(motions) == 26
+
+
+def test_unknown_counts_as_blocked():
+    unseen = ObstacleClassification(FREE, RegionReport(0.0, 0.9), FREE, reason="low texture")
+    nav = Rocky3Navigator(goal=(3.0, 0.0))
+    _, motions, _, _, _ = drive(nav, Pose(0, 0, 0), [unseen])
+    assert motions[0][0] == Turn(-0.5)
+
+
+def test_stopped_motion_redetects_and_gives_up_after_three():
+    nav = Rocky3Navigator(goal=(3.0, 0.0))
+    req = nav.start()
+    req = nav.feed(Localized(Pose(0, 0, 0)))
+    assert isinstance(req, DetectObstacles)
+    for _ in range(3):
+        req = nav.feed(Classified(CLEAR))
+        assert isinstance(req, Move)
+        req = nav.feed(Moved(Pose(0, 0, 0), completed=False, reason="collision"))
+    assert isinstance(req, Failed) and "collision" in req.reason
+
+
+def test_parameters_are_overridable_by_name():
+    p = NavigationParameters().with_overrides({"nominal_translation": 0.5})
+    assert p.nominal_translation == 0.5 and p.nominal_rotation == 0.5
+    with pytest.raises(UserError) as e:
+        NavigationParameters().with_overrides({"nominal_translaton": 0.5})
+    assert "nominal_translation" in (e.value.hint or "")
+    with pytest.raises(UserError):
+        NavigationParameters(position_error_small=2.0)
+
+
+def test_events_go_to_handlers():
+    seen = []
+    nav = Rocky3Navigator(goal=(0.5, 0.0), handlers=[seen.append])
+    drive(nav, Pose(0, 0, 0), [])
+    assert seen == nav.events and seen[-1].target is S.ARRIVED
+    assert all(e.machine == "navigation" for e in seen)
