@@ -1,0 +1,475 @@
+"""Rocky 7's four cameras: lens model, mounting on the vehicle, and the renderer.
+
+Paper facts: four B/W CCD cameras (Table 3, Super Circuits PC-8P), 120 deg field
+of view, a stereo pair with a 5 cm baseline at each end of the vehicle for
+bi-directional driving (section 4.4).  Everything else here is a project choice,
+with its reason:
+
+Mounting (rover frame: x forward, y left, z up, origin at the vehicle centre on
+the ground; Table 1 gives the 61 x 49 x 31 cm envelope):
+
+* height ``CAMERA_HEIGHT = 0.30 m``: just under the 31 cm top of the envelope, the
+  highest point the vehicle offers, so the cameras look over rocks near the wheels;
+* ``CAMERA_X = 0.28 m`` from the centre, 2.5 cm behind each end face (half length
+  0.305 m), so the body does not appear in the images;
+* tilt ``CAMERA_TILT = 40 deg`` below horizontal: the optical axis meets flat
+  ground 0.36 m ahead of the lens, in the middle of the centre region (the 50 cm
+  in front of the vehicle, Fig. 6); with the 90 deg vertical field of view the
+  image spans +5 deg above the horizon (the horizon stays in view) down to 85 deg
+  below it (ground 2.6 cm ahead of the lens, i.e. the vehicle's end face).
+* the pair's baseline lies along the rover's y axis, centred on it.
+
+Resolution ``320 x 240`` (4:3, the aspect of the PC-8P's analog NTSC video): the
+onboard pipeline rectifies it and processes pyramid level 1 (160 x 120), as the
+paper's pipeline works on low-resolution pyramid images; that keeps one whole
+perception step (render both, rectify, match, map, classify) within ~50 ms.
+
+Lens: a 120 deg horizontal field of view is beyond what a pinhole-plus-polynomial
+(Brown) model represents well: the normalised radius tan(60 deg) = 1.73 at the
+image edge, tan(75 deg) = 3.7 in the corners, where Brown's polynomial is not
+monotonic.  The true lens is therefore the equidistant fisheye with Kannala-Brandt
+radial distortion, theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 +
+k4 theta^8), pixel radius = f * theta_d: the model of ``cv2.fisheye``, so the
+off-line calibration (``rocky7.rover.calibration``) can recover it.  Each camera
+of the truth has its own focal length, principal point and distortion, and the
+right camera of each pair is slightly misaligned (fractions of a degree, 0.2 mm):
+manufacturing tolerances that the calibration must find.
+
+Renderer (vectorised, no loop over pixels): a height-field "voxel-space" ray
+caster.  Rays through the camera centre that share an azimuth lie in one vertical
+plane, so for each azimuth column of a small equirectangular panorama around the
+camera the terrain profile is sampled once along range (``cv2.remap`` of the
+height grid at geometric range steps), the running maximum of its elevation angle
+is taken, and every elevation row of that column finds its first hit with one
+``numpy.searchsorted`` (exact linear intersection between the two range samples).
+The panorama of hit points is shaded (Lambert on the height-field normals times
+albedo, plus an ambient sky term; cast shadows are not modelled) and resampled
+into the camera's pixels through the true lens with ``cv2.remap``; then sensor
+noise and 8-bit quantisation.  The true depth (range along the optical axis) is
+returned for evaluation, ``inf`` where a pixel sees sky or nothing.  Below the
+horizon with no terrain (the camera is outside the site) pixels are black.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any, Literal
+
+import cv2
+import numpy as np
+
+from rocky7 import constants as C
+from rocky7.world.sun import SunModel
+
+End = Literal["front", "rear"]
+
+CAMERA_HEIGHT = 0.30  # [m] project choice: top of the 31 cm envelope (Table 1), see module docstring
+CAMERA_X = 0.28  # [m] project choice: 2.5 cm behind each end face (61 cm long, Table 1)
+CAMERA_TILT = math.radians(40.0)  # [rad] project choice: optical axis meets the ground in the centre region
+IMAGE_WIDTH = 320  # [px] project choice, see module docstring
+IMAGE_HEIGHT = 240  # [px]
+DEFAULT_SUN_TIME = 36000.0  # [s] local solar time 10:00
+AMBIENT = 0.25  # project choice: sky (diffuse) irradiance as a fraction of the direct sun on a level surface
+EXPOSURE = 420.0  # [DN per unit radiance] project choice: soil of albedo 0.3 in sun ~ 110 DN of 255
+SKY_DN = 175.0  # [DN] project choice: bright, featureless Mars sky
+READ_NOISE_DN = 1.2  # [DN] project choice: CCD read noise (std)
+ELECTRONS_PER_DN = 60.0  # [e-/DN] project choice: shot-noise variance [DN^2] = DN / ELECTRONS_PER_DN
+
+
+# ----------------------------------------------------------------------------- lens
+
+
+@dataclass(frozen=True)
+class FisheyeCamera:
+    """Equidistant fisheye with Kannala-Brandt radial distortion (``cv2.fisheye``'s model).
+
+    Camera frame (OpenCV): x right, y down, z along the optical axis.  Pixel
+    centres at integer coordinates.  ``fx, fy, cx, cy`` in pixels; ``k`` the four
+    radial coefficients (dimensionless, theta in radians).
+    """
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    k: tuple[float, float, float, float]
+
+    @property
+    def K(self) -> np.ndarray:
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    @property
+    def D(self) -> np.ndarray:
+        return np.array(self.k, dtype=float).reshape(4, 1)
+
+    def distort_theta(self, theta: np.ndarray) -> np.ndarray:
+        t2 = theta * theta
+        k1, k2, k3, k4 = self.k
+        return theta * (1.0 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))))
+
+    def undistort_theta(self, theta_d: np.ndarray) -> np.ndarray:
+        """Invert ``distort_theta`` by Newton's method (vectorised)."""
+        k1, k2, k3, k4 = self.k
+        theta = np.array(theta_d, dtype=float, copy=True)
+        for _ in range(12):
+            t2 = theta * theta
+            f = theta * (1.0 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4)))) - theta_d
+            df = 1.0 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
+            theta = theta - f / df
+        return theta
+
+    def project(self, pts: np.ndarray) -> np.ndarray:
+        """Camera-frame points ``(..., 3) [m]`` to pixels ``(..., 2) [px]``; NaN behind the lens' 180 deg."""
+        pts = np.asarray(pts, dtype=float)
+        x, y, z = pts[..., 0], pts[..., 1], pts[..., 2]
+        r = np.hypot(x, y)
+        theta = np.arctan2(r, z)
+        scale = np.where(r > 1e-12, self.distort_theta(theta) / np.maximum(r, 1e-12), 1.0 / np.maximum(z, 1e-12))
+        u = self.fx * scale * x + self.cx
+        v = self.fy * scale * y + self.cy
+        out = np.stack([u, v], axis=-1)
+        out[theta >= math.pi / 2 * 1.15] = np.nan
+        return out
+
+    def unproject(self, uv: np.ndarray) -> np.ndarray:
+        """Pixels ``(..., 2)`` to unit ray directions ``(..., 3)`` in the camera frame."""
+        uv = np.asarray(uv, dtype=float)
+        mx = (uv[..., 0] - self.cx) / self.fx
+        my = (uv[..., 1] - self.cy) / self.fy
+        theta_d = np.hypot(mx, my)
+        theta = self.undistort_theta(theta_d)
+        s = np.where(theta_d > 1e-12, np.sin(theta) / np.maximum(theta_d, 1e-12), 1.0)
+        return np.stack([mx * s, my * s, np.cos(theta)], axis=-1)
+
+    def rays(self) -> np.ndarray:
+        """Unit rays of every pixel, ``(height, width, 3)``, camera frame (cached)."""
+        return _pixel_rays(self)
+
+    def horizontal_fov(self) -> float:
+        """[rad] full horizontal field of view through the principal point."""
+        left = self.unproject(np.array([-0.5, self.cy]))
+        right = self.unproject(np.array([self.width - 0.5, self.cy]))
+        return float(math.atan2(-left[0], left[2]) + math.atan2(right[0], right[2]))
+
+
+@lru_cache(maxsize=16)
+def _pixel_rays(cam: FisheyeCamera) -> np.ndarray:
+    u, v = np.meshgrid(np.arange(cam.width, dtype=float), np.arange(cam.height, dtype=float))
+    rays = cam.unproject(np.stack([u, v], axis=-1))
+    rays.setflags(write=False)
+    return rays
+
+
+def nominal_focal(width: int = IMAGE_WIDTH, k: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)) -> float:
+    """[px] focal length giving the 120 deg horizontal field of view (Table 3) across ``width`` pixels."""
+    half = C.CAMERA_FOV / 2.0
+    k1, k2, k3, k4 = k
+    t2 = half * half
+    theta_d = half * (1 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))))
+    return (width / 2.0) / theta_d
+
+
+# ----------------------------------------------------------------------------- geometry
+
+
+def rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]], dtype=float)
+
+
+def rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]], dtype=float)
+
+
+def rot_z(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], dtype=float)
+
+
+def transform(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = t
+    return T
+
+
+def invert(T: np.ndarray) -> np.ndarray:
+    R, t = T[:3, :3], T[:3, 3]
+    return transform(R.T, -R.T @ t)
+
+
+def camera_mount(end: End, side: Literal["left", "right"], *, tilt: float = CAMERA_TILT) -> np.ndarray:
+    """Nominal ``rover_from_camera`` (4, 4) of one camera: the design drawing, known to the rover.
+
+    The camera frame is OpenCV's (x right, y down, z optical axis).  "left" is the
+    camera on the left when looking in that end's direction of view.
+    """
+    if end not in ("front", "rear"):
+        raise ValueError(f"end must be 'front' or 'rear', not {end!r}")
+    # looking along +x, tilted down by `tilt`: z_cam = (cos t, 0, -sin t), x_cam = -y_rover (right)
+    z_cam = np.array([math.cos(tilt), 0.0, -math.sin(tilt)])
+    x_cam = np.array([0.0, -1.0, 0.0])
+    y_cam = np.cross(z_cam, x_cam)
+    R = np.stack([x_cam, y_cam, z_cam], axis=1)
+    y_off = C.STEREO_BASELINE / 2.0 * (1.0 if side == "left" else -1.0)
+    t = np.array([CAMERA_X, y_off, CAMERA_HEIGHT])
+    T = transform(R, t)
+    if end == "rear":
+        T = transform(rot_z(math.pi), np.zeros(3)) @ T
+    return T
+
+
+def travel_from_rover(end: End) -> np.ndarray:
+    """(4, 4) from the rover frame to the frame of the direction of travel (identity for "front";
+    for "rear" a half turn about z, so x points the way the rear end looks)."""
+    return np.eye(4) if end == "front" else transform(rot_z(math.pi), np.zeros(3))
+
+
+@dataclass(frozen=True)
+class StereoPairTruth:
+    """The TRUE cameras of one pair: lenses and ``rover_from_camera`` mounts (with misalignment)."""
+
+    left: FisheyeCamera
+    right: FisheyeCamera
+    rover_from_left: np.ndarray = field(repr=False)
+    rover_from_right: np.ndarray = field(repr=False)
+
+    @property
+    def right_from_left(self) -> np.ndarray:
+        return invert(self.rover_from_right) @ self.rover_from_left
+
+    @property
+    def baseline(self) -> float:
+        return float(np.linalg.norm(self.right_from_left[:3, 3]))
+
+
+def _truth_pair(end: End, seed_offsets: tuple[float, ...]) -> StereoPairTruth:
+    (dfl, dfr, dcxl, dcyl, dcxr, dcyr, yaw, pitch, roll, db) = seed_offsets
+    k_left = (-0.020, 0.0040, -0.0010, 0.0)
+    k_right = (-0.017, 0.0030, -0.0008, 0.0)
+    f_l = nominal_focal(IMAGE_WIDTH, k_left) * (1 + dfl)
+    f_r = nominal_focal(IMAGE_WIDTH, k_right) * (1 + dfr)
+    cx0, cy0 = (IMAGE_WIDTH - 1) / 2.0, (IMAGE_HEIGHT - 1) / 2.0
+    left = FisheyeCamera(IMAGE_WIDTH, IMAGE_HEIGHT, f_l, f_l * 1.002, cx0 + dcxl, cy0 + dcyl, k_left)
+    right = FisheyeCamera(IMAGE_WIDTH, IMAGE_HEIGHT, f_r, f_r * 0.999, cx0 + dcxr, cy0 + dcyr, k_right)
+    m_left = camera_mount(end, "left")
+    m_right = camera_mount(end, "right")
+    # misalignment of the right camera in its own frame: small rotation + baseline error along x_cam
+    err = transform(rot_y(yaw) @ rot_x(pitch) @ rot_z(roll), np.array([db, 0.0003, -0.0002]))
+    return StereoPairTruth(left, right, m_left, m_right @ err)
+
+
+# The truth of the four cameras (project choice: plausible tolerances, fixed so the
+# calibrated model file stays valid).  Offsets: focal [-], principal point [px],
+# right camera yaw/pitch/roll [rad], baseline error [m].
+TRUE_PAIRS: dict[str, StereoPairTruth] = {
+    "front": _truth_pair("front", (0.004, -0.003, 1.6, -1.1, -1.3, 0.9, 0.006, -0.004, 0.003, 0.0002)),
+    "rear": _truth_pair("rear", (-0.002, 0.005, -0.9, 1.4, 1.1, -0.7, -0.005, 0.003, -0.002, -0.0003)),
+}
+
+
+def rover_pose(x: float, y: float, heading: float, z: float = 0.0) -> np.ndarray:
+    """``world_from_rover`` (4, 4) for a level rover at site position (x, y, z) [m], heading [rad]."""
+    return transform(rot_z(heading), np.array([x, y, z], dtype=float))
+
+
+def rover_pose_on_terrain(terrain: Any, x: float, y: float, heading: float, body_height: float = 0.0) -> np.ndarray:
+    """``world_from_rover`` standing level on the terrain: z = mean ground height under the six
+    wheels (the rover frame's origin is on the ground) + ``body_height`` [m].  Points outside the
+    site take the height of the nearest edge cell."""
+    c, s = math.cos(heading), math.sin(heading)
+    half_l, half_w = C.VEHICLE_LENGTH / 2 - C.WHEEL_DIAMETER / 2, C.VEHICLE_WIDTH / 2 - 0.03
+    wx = np.array([half_l, half_l, 0.0, 0.0, -half_l, -half_l])
+    wy = np.array([half_w, -half_w, half_w, -half_w, half_w, -half_w])
+    px = np.clip(x + c * wx - s * wy, 0.0, terrain.width - 1e-6)
+    py = np.clip(y + s * wx + c * wy, 0.0, terrain.length - 1e-6)
+    z = float(np.mean(terrain.height_at(px, py))) + body_height
+    return rover_pose(x, y, heading, z)
+
+
+def in_site(terrain: Any, x: float, y: float) -> bool:
+    return bool(0.0 <= x <= terrain.width and 0.0 <= y <= terrain.length)
+
+
+# ----------------------------------------------------------------------------- renderer
+
+
+@dataclass(frozen=True)
+class Rendered:
+    image: np.ndarray  # (H, W) uint8 [DN]
+    depth: np.ndarray  # (H, W) float32 [m] range along the optical axis; inf where sky / nothing
+
+
+@dataclass(frozen=True)
+class StereoCapture:
+    """One exposure of a pair: the images the rover gets, and the truth for evaluation."""
+
+    end: str
+    left: np.ndarray  # (H, W) uint8
+    right: np.ndarray  # (H, W) uint8
+    depth_left: np.ndarray  # (H, W) float32 [m]
+    depth_right: np.ndarray  # (H, W) float32 [m]
+    world_from_rover: np.ndarray  # (4, 4)
+
+
+_RADIANCE_CACHE: dict[tuple, tuple[Any, np.ndarray]] = {}
+
+
+def invalidate_render_cache() -> None:
+    """Forget shaded terrains (call after changing a terrain's heights without bumping its ``version``)."""
+    _RADIANCE_CACHE.clear()
+
+
+def _radiance_grid(terrain: Any, sun: np.ndarray) -> np.ndarray:
+    """(ny, nx) float32 radiance = albedo * (AMBIENT + (1 - AMBIENT) * max(0, n . s)), cached per terrain."""
+    key = (id(terrain), getattr(terrain, "version", 0), tuple(np.round(sun, 9)))
+    hit = _RADIANCE_CACHE.get(key)
+    if hit is not None and hit[0] is terrain:
+        return hit[1]
+    h = np.asarray(terrain.heights, dtype=np.float32)
+    gy, gx = np.gradient(h, float(terrain.resolution))
+    norm = np.sqrt(gx * gx + gy * gy + 1.0)
+    cos_i = (-gx * sun[0] - gy * sun[1] + sun[2]) / norm
+    light = AMBIENT + (1.0 - AMBIENT) * np.clip(cos_i, 0.0, None) / max(sun[2], 0.2) * 0.9
+    if sun[2] <= 0:
+        light = np.full_like(h, AMBIENT * 0.2)
+    rad = (np.asarray(terrain.albedo, dtype=np.float32) * light).astype(np.float32)
+    if len(_RADIANCE_CACHE) >= 4:
+        _RADIANCE_CACHE.pop(next(iter(_RADIANCE_CACHE)))
+    _RADIANCE_CACHE[key] = (terrain, rad)
+    return rad
+
+
+@lru_cache(maxsize=8)
+def _range_steps(resolution: float, ang: float, r_max: float) -> np.ndarray:
+    """Geometric range samples [m] from 1 cm: step = max(res / 2, r * ang) near, coarser far."""
+    r = [0.01]
+    while r[-1] < r_max:
+        rr = r[-1]
+        step = max(resolution * 0.5, rr * ang * (1.0 if rr < 1.5 else 2.5))
+        r.append(rr + step)
+    out = np.array(r, dtype=np.float64)
+    out.setflags(write=False)
+    return out
+
+
+def render(
+    terrain: Any,
+    camera: FisheyeCamera,
+    world_from_camera: np.ndarray,
+    *,
+    rng: np.random.Generator | None,
+    sun_time: float = DEFAULT_SUN_TIME,
+    sun: SunModel | None = None,
+    exposure: float = EXPOSURE,
+) -> Rendered:
+    """Render one camera's 8-bit image and true depth from the terrain.
+
+    ``world_from_camera`` : (4, 4), camera frame as in :class:`FisheyeCamera`.
+    ``rng`` draws the sensor noise (``None``: noiseless, still quantised).
+    """
+    sun_dir = (sun or SunModel()).direction(sun_time)
+    R = world_from_camera[:3, :3]
+    cpos = world_from_camera[:3, 3]
+    rays_w = (camera.rays().reshape(-1, 3) @ R.T).astype(np.float32).reshape(camera.height, camera.width, 3)
+    az = np.arctan2(rays_w[..., 1], rays_w[..., 0])
+    el = np.arcsin(np.clip(rays_w[..., 2], -1.0, 1.0))
+    axis = R[:, 2]
+    az0 = math.atan2(axis[1], axis[0]) if math.hypot(axis[0], axis[1]) > 1e-6 else math.atan2(R[1, 0], R[0, 0])
+    daz = (az - np.float32(az0 - math.pi)) % np.float32(2 * math.pi) - np.float32(math.pi)
+    ang = C.CAMERA_FOV / camera.width  # [rad] panorama cell: one pixel at the image centre
+    # near the nadir azimuth is meaningless: ignore its spread below -87 deg when sizing the panorama
+    steep = el < math.radians(-87.0)
+    daz_ok = daz[~steep] if np.any(~steep) else daz
+    el_min, el_max = float(el.min()) - ang, float(el.max()) + ang
+    az_min, az_max = float(daz_ok.min()) - ang, float(daz_ok.max()) + ang
+    n_az = int(math.ceil((az_max - az_min) / ang)) + 1
+    col_az = az0 + az_min + ang * np.arange(n_az)
+
+    res = float(terrain.resolution)
+    r_max = math.hypot(terrain.width, terrain.length) + 1.0
+    rs = _range_steps(res, ang, r_max)
+    n_steps = rs.size
+    ca, sa = np.cos(col_az), np.sin(col_az)
+    gx = ((cpos[0] + np.outer(ca, rs)) * (1.0 / res) - 0.5).astype(np.float32)
+    gy = ((cpos[1] + np.outer(sa, rs)) * (1.0 / res) - 0.5).astype(np.float32)
+    heights = np.asarray(terrain.heights, dtype=np.float32)
+    h = cv2.remap(heights, gx, gy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1e4)
+    h -= np.float32(cpos[2])  # height relative to the camera
+    prof = np.arctan2(h, rs.astype(np.float32)[None, :])  # (n_az, n_steps) elevation of the terrain
+    horizon = np.maximum.accumulate(prof, axis=1)
+    # rows above every column's horizon see only sky: the panorama stops there
+    el_max = min(el_max, max(float(horizon[:, -1].max()), el_min) + 2 * ang)
+    n_el = int(math.ceil((el_max - el_min) / ang)) + 1
+    row_el = el_min + ang * np.arange(n_el)
+    off = 4.0 * np.arange(n_az)[:, None]
+    keys = (horizon + off).ravel()
+    queries = (row_el[None, :] + off).ravel()  # (n_az * n_el), sorted within each column
+    k = np.searchsorted(keys, queries, side="left").reshape(n_az, n_el) - (n_steps * np.arange(n_az))[:, None]
+    hit = (k >= 1) & (k < n_steps)
+    kk = np.clip(k, 1, n_steps - 1)
+    lin = kk + (n_steps * np.arange(n_az))[:, None]
+    hf = h.ravel()
+    tan_el = np.tan(row_el).astype(np.float32)[None, :]
+    rs32 = rs.astype(np.float32)
+    r0, r1 = rs32[kk - 1], rs32[kk]
+    g0 = hf[lin - 1] - r0 * tan_el
+    g1 = hf[lin] - r1 * tan_el
+    den = g0 - g1
+    frac = np.clip(g0 / np.where(np.abs(den) > 1e-12, den, np.float32(1e-12)), 0.0, 1.0)
+    rng_h = r0 + frac * (r1 - r0)  # horizontal range of the hit [m]
+    # looking down within the first range sample (1 cm): the hit is at the first sample
+    first = (k == 0) & (h[:, :1] > -1e3)
+    rng_h[first] = rs32[0]
+    hit |= first
+    ca32, sa32 = ca.astype(np.float32)[:, None], sa.astype(np.float32)[:, None]
+    px = np.float32(cpos[0]) + ca32 * rng_h
+    py = np.float32(cpos[1]) + sa32 * rng_h
+    rad = _radiance_grid(terrain, sun_dir)
+    inv = np.float32(1.0 / res)
+    pano = cv2.remap(rad, px * inv - 0.5, py * inv - 0.5, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    pano *= np.float32(exposure)
+    pano = np.where(hit, pano, np.where(row_el[None, :] > -0.02, np.float32(SKY_DN), np.float32(0.0)))
+    # depth along the optical axis of each hit: (P - C) . axis
+    ax = axis.astype(np.float32)
+    pdep = rng_h * (ca32 * ax[0] + sa32 * ax[1] + tan_el * ax[2])
+    pdep[~hit] = np.inf
+    # transpose to (row = elevation, col = azimuth) images, then through the lens
+    both = np.ascontiguousarray(np.stack([pano, pdep], axis=-1).transpose(1, 0, 2))
+    map_x = (daz - np.float32(az_min)) * np.float32(1.0 / ang)
+    map_y = (el - np.float32(el_min)) * np.float32(1.0 / ang)
+    # near the nadir every azimuth is the same point: use the panorama's centre column
+    map_x[steep] = np.float32(-az_min / ang)
+    img = cv2.remap(np.ascontiguousarray(both[..., 0]), map_x, map_y, cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=float(SKY_DN))
+    depth = cv2.remap(np.ascontiguousarray(both[..., 1]), map_x, map_y, cv2.INTER_NEAREST,
+                      borderMode=cv2.BORDER_CONSTANT, borderValue=float("inf"))
+    if rng is not None:
+        sigma = np.sqrt(np.float32(READ_NOISE_DN**2) + np.clip(img, 0, None) * np.float32(1.0 / ELECTRONS_PER_DN))
+        img = img + rng.standard_normal(img.shape, dtype=np.float32) * sigma
+    image = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+    return Rendered(image, depth)
+
+
+def capture_stereo(
+    terrain: Any,
+    world_from_rover: np.ndarray,
+    *,
+    end: End = "front",
+    rng: np.random.Generator | None,
+    sun_time: float = DEFAULT_SUN_TIME,
+    sun: SunModel | None = None,
+    exposure: float = EXPOSURE,
+    pairs: dict[str, StereoPairTruth] | None = None,
+) -> StereoCapture:
+    """Render both cameras of the ``end`` pair (true lenses and mounts) from ``world_from_rover`` (4, 4)."""
+    pair = (pairs or TRUE_PAIRS)[end]
+    kw = dict(rng=rng, sun_time=sun_time, sun=sun, exposure=exposure)
+    left = render(terrain, pair.left, world_from_rover @ pair.rover_from_left, **kw)
+    right = render(terrain, pair.right, world_from_rover @ pair.rover_from_right, **kw)
+    return StereoCapture(end, left.image, right.image, left.depth, right.depth, world_from_rover)
