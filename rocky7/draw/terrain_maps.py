@@ -1,0 +1,153 @@
+"""Pictures of a terrain: the rock map (like the paper's Fig. 12) and a shaded-relief height map.
+
+Drawing only (matplotlib, Agg backend); the terrain itself never imports this.
+``draw_rock_map`` can also draw into an existing axes, so trajectory plots
+(issue 5) and reports (issue 7) put paths over the same map.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from rocky7 import constants as C
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.axes import Axes
+
+    from rocky7.world.terrain import Terrain
+
+
+def size_bins(d_max: float) -> list[tuple[float, float]]:
+    """[m] the paper's size bins (Fig. 12: 0-7.5, 7.5-15, 15-30, 30-60 cm) plus one bin above 60 cm
+    when the terrain's rocks can be larger."""
+    edges = list(C.ROCK_SIZE_BINS)
+    bins = list(zip(edges[:-1], edges[1:]))
+    if d_max > edges[-1] + 1e-12:
+        bins.append((edges[-1], float(d_max)))
+    return bins
+
+
+def bin_label(lo: float, hi: float) -> str:
+    if hi > C.ROCK_SIZE_BINS[-1] + 1e-12:
+        return f">= {lo * 100:g} cm"
+    return f"{lo * 100:g}-{hi * 100:g} cm"
+
+
+# icon per size bin: marker, face colour, size in points (paper Fig. 12 uses one icon per bin)
+_ICONS = [
+    ("o", "#8c6d46", 2.0),
+    ("o", "#5a3d1e", 4.5),
+    ("^", "#2f2f7f", 7.0),
+    ("s", "#a01818", 10.0),
+    ("D", "#000000", 14.0),
+]
+
+
+def draw_rock_map(terrain: Terrain, path: str | Path | None = None, *, ax: Axes | None = None,
+                  title: str | None = None) -> Axes:
+    """Rocks by size bin on a 1 m grid, lander and rover start marked; writes PNG when ``path`` is given."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Rectangle
+
+    own = ax is None
+    if own:
+        aspect = terrain.length / terrain.width
+        fig, ax = plt.subplots(figsize=(7.2, min(7.2 * aspect * 0.82 + 0.6, 14)), dpi=130)
+    W, L = terrain.width, terrain.length
+    ax.set_xlim(0, W)
+    ax.set_ylim(0, L)
+    ax.set_aspect("equal")
+    ax.set_xticks(np.arange(0, W + 1e-9, 1.0), minor=True)
+    ax.set_yticks(np.arange(0, L + 1e-9, 1.0), minor=True)
+    ax.set_xticks(np.arange(0, W + 1e-9, 5.0))
+    ax.set_yticks(np.arange(0, L + 1e-9, 5.0))
+    ax.grid(which="minor", color="#c8c8c8", linewidth=0.5)
+    ax.grid(which="major", color="#a0a0a0", linewidth=0.8)
+    ax.set_axisbelow(True)
+    ax.set_facecolor("#fbf7ef")
+    ax.set_xlabel("x (east) [m]")
+    ax.set_ylabel("y (north) [m]")
+    d = terrain.rock_diameter
+    bins = size_bins(max(float(d.max()) if d.size else 0.0, C.ROCK_SIZE_BINS[-1]))
+    handles = []
+    for (lo, hi), (marker, colour, size) in zip(bins, _ICONS):
+        sel = (d >= lo) & (d < hi) if hi < bins[-1][1] else (d >= lo)
+        h = ax.scatter(terrain.rock_x[sel], terrain.rock_y[sel], s=size ** 2 / 2.0, marker=marker, c=colour,
+                       edgecolors="none", label=f"{bin_label(lo, hi)} ({int(sel.sum())})", zorder=3)
+        handles.append(h)
+    ex = [r for r in terrain.rocks if r.explicit]
+    if ex:
+        for r in ex:
+            ax.add_patch(Circle((r.x, r.y), r.diameter / 2, fill=False, ec="#d07000", lw=1.2, zorder=4))
+        handles.append(ax.scatter([], [], s=60, marker="o", facecolors="none", edgecolors="#d07000",
+                                  label=f"explicit rocks ({len(ex)})"))
+    lx, ly = terrain.lander
+    ax.add_patch(Circle((lx, ly), terrain.lander_radius, fc="#9ec9ff", ec="#1f4e9a", lw=1.5, alpha=0.9, zorder=5))
+    ax.text(lx, ly, "lander", ha="center", va="center", fontsize=7, color="#0b2a5c", zorder=6)
+    sx, sy = terrain.start
+    vl, vw = C.VEHICLE_LENGTH, C.VEHICLE_WIDTH
+    ax.add_patch(Rectangle((sx - vw / 2, sy - vl / 2), vw, vl, fc="#ffd27f", ec="#8a5a00", lw=1.2, zorder=5))
+    ax.text(sx + vw / 2 + 0.15, sy, "start", ha="left", va="center", fontsize=7, color="#5a3a00", zorder=6)
+    handles.append(ax.scatter([], [], s=80, marker="o", c="#9ec9ff", edgecolors="#1f4e9a", label="lander"))
+    handles.append(ax.scatter([], [], s=60, marker="s", c="#ffd27f", edgecolors="#8a5a00", label="rover start"))
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False,
+              title="rock diameter (count)", title_fontsize=8, markerscale=1.0)
+    ax.set_title(title or f"{terrain.name}, seed {terrain.seed}: {len(terrain.rocks)} rocks, 1 m grid",
+                 fontsize=10)
+    if own and path is not None:
+        fig = ax.figure
+        fig.savefig(path, bbox_inches="tight")
+        plt.close(fig)
+    return ax
+
+
+def draw_relief(terrain: Terrain, path: str | Path, *, max_pixels: int = 2_000_000) -> None:
+    """Shaded-relief height map (sun from the north-west, 45 deg up) coloured by height, with a colour bar.
+
+    Grids larger than ``max_pixels`` are drawn from a strided subsample (the
+    picture has fewer pixels than that anyway).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib import cm
+    from matplotlib.colors import LightSource, Normalize
+
+    h = np.asarray(terrain.heights, dtype=float)
+    step = int(np.ceil(np.sqrt(h.size / max_pixels))) if h.size > max_pixels else 1
+    h = h[::step, ::step]
+    res = terrain.resolution * step
+    # colour spans the soil and the low rocks; the tallest rocks saturate (colour bar "extend=max")
+    lo, hi = float(h.min()), float(np.percentile(h, 99.9))
+    if hi - lo < 1e-6:
+        lo, hi = lo - 0.01, hi + 0.01
+    norm = Normalize(vmin=lo * 100, vmax=hi * 100)
+    cmap = plt.get_cmap("copper")
+    ls = LightSource(azdeg=315, altdeg=45)
+    aspect = terrain.length / terrain.width
+    fig, ax = plt.subplots(figsize=(6.4, min(6.4 * aspect * 0.85 + 0.6, 14)), dpi=130)
+    # shade() treats row 0 as the top of the image; origin="lower" puts y = 0 (south) at the bottom,
+    # so shade a flipped copy to keep the light from the north-west in the picture.
+    rgb = ls.shade(h[::-1] * 100, cmap=cmap, norm=norm, vert_exag=1.0, dx=res * 100, dy=res * 100,
+                   blend_mode="soft")[::-1]
+    ax.imshow(rgb, origin="lower", extent=(0, terrain.width, 0, terrain.length), interpolation="bilinear")
+    lx, ly = terrain.lander
+    ax.add_patch(plt.Circle((lx, ly), terrain.lander_radius, fill=False, ec="#9ec9ff", lw=1.2, ls="--"))
+    ax.text(lx, ly, "lander", ha="center", va="center", fontsize=6, color="#9ec9ff")
+    ax.plot(*terrain.start, marker="+", color="#9ec9ff", ms=8)
+    ax.set_xlabel("x (east) [m]")
+    ax.set_ylabel("y (north) [m]")
+    ax.set_title(f"{terrain.name}, seed {terrain.seed}: shaded relief ({terrain.resolution * 100:g} cm grid)",
+                 fontsize=10)
+    sm = cm.ScalarMappable(norm=norm, cmap=cmap)
+    cb = fig.colorbar(sm, ax=ax, fraction=0.05, pad=0.03, extend="max" if float(h.max()) > hi else "neither")
+    cb.set_label("height [cm]")
+    fig.savefig(path, bbox_inches="tight")
+    plt.close(fig)
