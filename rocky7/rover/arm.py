@@ -49,7 +49,10 @@ the equations literally, as printed, so the tests can show where they fail.
 * eq. 2: printed s = q - p, but the text says p lies "along a vector s from the shoulder" and eq. 3
   aligns the heading v with s: with s = q - p a goal straight ahead gives alpha = 180 deg.  Fixed:
   s = p - q (horizontal by construction).
-* eq. 3: arccos loses the turn direction.  Fixed: signed alpha = atan2((v x s).z, v.s).
+* eq. 3: arccos loses the turn direction.  Fixed: signed alpha = atan2((v x s).z, v.s).  Eq. 3 is
+  undefined when p = q (the approach line passes through the shoulder -- e.g. the spectrometer looking
+  along the link, sigma = 0): any horizontal axis through q then holds the plane, and the solver takes
+  the smallest turn (0, +-0.5 deg, ...) that satisfies the joint limits.
 * eq. 4 and eq. 9 both define x.  Eq. 4, |c - q| alpha, is the arc the vehicle centre c travels while
   the vehicle turns about the shoulder q ("generating only rotation about point q"); we report it as
   ``centre_arc`` (with the *horizontal* distance |c - q|: q is 23 cm up, c on the ground) and the exact
@@ -235,12 +238,31 @@ def inverse_kinematics(goal: np.ndarray, approach: np.ndarray, pose: PlanarPose,
     # CORRECTION eq. 2: s = p - q (printed q - p), "along a vector s from the shoulder"; horizontal.
     s = p - q
     s[2] = 0.0
-    s_hat = _unit(s) if np.linalg.norm(s) > 1e-9 else pose.forward  # p above/below q: keep the heading
+    c = np.array([pose.x, pose.y, pose.z])
+    if np.linalg.norm(s) > 1e-9:
+        return _solve_on_axis(g, a, p, q, c, _unit(s), pose, arm, tol)
+    # p = q: the approach line passes through the shoulder (e.g. the spectrometer looking along the link),
+    # eq. 3 is undefined and any horizontal axis through q holds the plane.  Take the smallest turn that
+    # satisfies the joint limits (0, +-0.5 deg, +-1 deg, ... from the current heading).
+    first: ArmFault | None = None
+    for k in range(721):
+        turn = math.radians(0.5) * ((k + 1) // 2) * (1 if k % 2 else -1)
+        h = pose.heading + turn
+        try:
+            return _solve_on_axis(g, a, p, q, c, np.array([math.cos(h), math.sin(h), 0.0]), pose, arm, tol)
+        except ArmFault as fault:
+            first = first or fault
+    assert first is not None
+    raise first
+
+
+def _solve_on_axis(g: np.ndarray, a: np.ndarray, p: np.ndarray, q: np.ndarray, c: np.ndarray, s_hat: np.ndarray,
+                   pose: PlanarPose, arm: ArmGeometry, tol: float) -> ArmSolution:
+    """Eqs. 3-9 for the forward axis through q along the horizontal unit vector s_hat."""
     # CORRECTION eq. 3: signed rotation (printed arccos(v.s) is unsigned).
     v = pose.forward
     alpha = math.atan2(float(np.cross(v, s_hat)[2]), float(v @ s_hat))
     # eq. 4 (renamed centre_arc; horizontal |c - q|): arc of the centre while turning about q.
-    c = np.array([pose.x, pose.y, pose.z])
     r_cq = float(np.linalg.norm((c - q)[:2]))
     centre_arc = r_cq * abs(alpha)
     # CORRECTION eq. 5: normalise; s x (s x a) has length sin(angle(s, a)).
@@ -255,6 +277,8 @@ def inverse_kinematics(goal: np.ndarray, approach: np.ndarray, pose: PlanarPose,
     theta = math.asin(min(1.0, abs(reach_e) / arm.length))  # eq. 7 (sign handled by the side e)
     # CORRECTION eq. 6: signed phi from the plane's down side e (g is on the e side, so theta >= 0).
     e = -d_hat if reach_e >= 0.0 else d_hat
+    if abs(reach_e) < 1e-12 and e[2] > 0.0:  # g on the axis (theta = 0): the plane's side is free, take the lower
+        e = -e
     y_left = np.cross(Z, s_hat)
     phi = math.atan2(float(e @ y_left), float(-(e @ Z)))
     # CORRECTION eq. 8: signed angle of a in the arm plane, minus theta.
