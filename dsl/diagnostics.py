@@ -1,0 +1,123 @@
+"""One error model for the whole compiler.
+
+Every problem in a mission, syntax or meaning, becomes a :class:`Diagnostic`
+and is printed the same way (LANGUAGE.md, "Diagnostics")::
+
+    missions/dig.r7:12:9: error: unknown unit `km`
+        goto (1 km, 2 m)
+                ^^
+      hint: did you mean `m`?  lengths take mm, cm or m
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+from typing import Iterable
+
+from dsl.ast import Span
+
+ERROR = "error"
+WARNING = "warning"
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    file: str
+    line: int
+    column: int
+    end_line: int
+    end_column: int
+    severity: str  # "error" | "warning"
+    message: str
+    hint: str | None = None
+    source_line: str = ""
+
+    @property
+    def is_error(self) -> bool:
+        return self.severity == ERROR
+
+    def format(self) -> str:
+        head = f"{self.file}:{self.line}:{self.column}: {self.severity}: {self.message}"
+        lines = [head]
+        if self.source_line:
+            src = self.source_line.rstrip("\r\n").expandtabs(1)
+            start = max(self.column - 1, 0)
+            if self.end_line == self.line and self.end_column > self.column:
+                width = self.end_column - self.column
+            else:
+                width = max(len(src) - start, 1)
+            width = max(1, min(width, max(len(src) - start, 1)))
+            lines.append("    " + src)
+            lines.append("    " + " " * start + "^" * width)
+        if self.hint:
+            lines.append(f"  hint: {self.hint}")
+        return "\n".join(lines)
+
+    def sort_key(self) -> tuple:
+        return (self.file, self.line, self.column, self.severity, self.message)
+
+    def to_dict(self) -> dict:
+        return {
+            "file": self.file, "line": self.line, "column": self.column,
+            "end_line": self.end_line, "end_column": self.end_column,
+            "severity": self.severity, "message": self.message, "hint": self.hint,
+        }
+
+
+class SourceSet:
+    """The text of every file read in one compilation, for caret lines."""
+
+    def __init__(self) -> None:
+        self._lines: dict[str, list[str]] = {}
+
+    def add(self, file: str, text: str) -> None:
+        self._lines[file] = text.splitlines()
+
+    def line(self, file: str, line: int) -> str:
+        lines = self._lines.get(file)
+        if not lines or not 1 <= line <= len(lines):
+            return ""
+        return lines[line - 1]
+
+
+class Reporter:
+    """Collects diagnostics; ``error_at`` is the one way a semantic error is made."""
+
+    def __init__(self, sources: SourceSet) -> None:
+        self.sources = sources
+        self._seen: set[tuple] = set()
+        self.items: list[Diagnostic] = []
+
+    def _add(self, severity: str, span: Span, message: str, hint: str | None) -> None:
+        key = (span.file, span.line, span.column, severity, message)
+        if key in self._seen:  # a procedure body expanded twice reports once
+            return
+        self._seen.add(key)
+        self.items.append(
+            Diagnostic(
+                span.file, span.line, span.column, span.end_line, span.end_column,
+                severity, message, hint, self.sources.line(span.file, span.line),
+            )
+        )
+
+    def error_at(self, span: Span, message: str, hint: str | None = None) -> None:
+        self._add(ERROR, span, message, hint)
+
+    def warning_at(self, span: Span, message: str, hint: str | None = None) -> None:
+        self._add(WARNING, span, message, hint)
+
+    @property
+    def has_errors(self) -> bool:
+        return any(d.is_error for d in self.items)
+
+    def sorted(self) -> list[Diagnostic]:
+        return sorted(self.items, key=Diagnostic.sort_key)
+
+
+def did_you_mean(word: str, candidates: Iterable[str]) -> str | None:
+    """A "did you mean" hint from the closest candidates, or None."""
+    close = difflib.get_close_matches(word, sorted(set(candidates)), n=3, cutoff=0.6)
+    if not close:
+        return None
+    return "did you mean " + " or ".join(f"`{c}`" for c in close) + "?"

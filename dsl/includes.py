@@ -1,0 +1,124 @@
+"""Reading source files and resolving ``use`` (part of stage 2).
+
+``use "FILE.r7"`` brings in the ``let``, ``target`` and ``define``
+statements of another file.  The path is relative to the including file and
+must stay inside that file's directory tree; include cycles are errors; a
+file brought in twice (a diamond, not a cycle) is read once.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from dsl import ast
+from dsl.diagnostics import ERROR, Diagnostic, Reporter, SourceSet
+from dsl.parser import ParseFailure, parse_text
+
+MAX_SOURCE_BYTES = 64 * 1024 * 1024  # a mission larger than this is certainly a mistake
+
+
+class SourceError(Exception):
+    def __init__(self, message: str, hint: str | None = None, line: int = 1, column: int = 1) -> None:
+        super().__init__(message)
+        self.message, self.hint, self.line, self.column = message, hint, line, column
+
+
+def read_source(path: Path) -> str:
+    """The text of a mission file, or :class:`SourceError` saying what is wrong with it."""
+    try:
+        size = path.stat().st_size
+    except FileNotFoundError:
+        raise SourceError("no such file", "check the path; missions usually live in missions/") from None
+    except OSError as err:
+        raise SourceError(f"cannot read the file: {err.strerror}") from None
+    if path.is_dir():
+        raise SourceError("is a folder, not a mission file", "name a .r7 file, e.g. missions/dig.r7")
+    if size > MAX_SOURCE_BYTES:
+        raise SourceError(f"file is {size / 1e6:.0f} MB; a mission is at most {MAX_SOURCE_BYTES // 2**20} MiB")
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise SourceError(f"cannot read the file: {err.strerror}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        before = data[: err.start]
+        line = before.count(b"\n") + 1
+        col = err.start - (before.rfind(b"\n") + 1) + 1
+        raise SourceError(f"the file is not UTF-8 text (byte 0x{data[err.start]:02x})",
+                          "save the mission as UTF-8", line, col) from None
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    if "\x00" in text:
+        line = text[: text.index("\x00")].count("\n") + 1
+        raise SourceError("the file contains a NUL byte: is it a binary file?", "a mission is plain text", line, 1)
+    return text
+
+
+def display_path(path: Path) -> str:
+    """Paths in diagnostics and the queue: relative to the working directory when below it."""
+    try:
+        rel = os.path.relpath(path)
+    except ValueError:
+        return str(path)
+    return str(path) if rel.startswith("..") else rel
+
+
+@dataclass
+class Resolved:
+    libraries: dict[int, list[ast.Decl]] = field(default_factory=dict)  # id(Use) -> declarations, flattened
+    files: list[str] = field(default_factory=list)
+
+
+def resolve_uses(mission: ast.MissionFile, mission_path: Path, reporter: Reporter, sources: SourceSet) -> Resolved:
+    out = Resolved()
+    done: set[Path] = set()
+
+    def bring(use: ast.Use, including: Path, chain: tuple[Path, ...]) -> list[ast.Decl]:
+        base = including.parent.resolve()
+        target = (base / use.path).resolve()
+        if Path(use.path).is_absolute() or not target.is_relative_to(base):
+            reporter.error_at(use.path_span, f"`use \"{use.path}\"` climbs out of `{display_path(including.parent) or '.'}`",
+                              "a library must be in the including file's folder or below it")
+            return []
+        if target in chain:
+            names = " → ".join(display_path(p) for p in chain[chain.index(target):] + (target,))
+            reporter.error_at(use.path_span, f"include cycle: {names}", "remove one of the `use` statements")
+            return []
+        if target in done:
+            return []
+        try:
+            text = read_source(target)
+        except SourceError as err:
+            reporter.error_at(use.path_span, f"cannot use `{use.path}`: {err.message}", err.hint)
+            return []
+        shown = display_path(target)
+        sources.add(shown, text)
+        done.add(target)
+        out.files.append(shown)
+        try:
+            lib = parse_text(text, shown, start="library")
+        except ParseFailure as fail:
+            d = fail.diagnostic
+            reporter.items.append(d)
+            return []
+        assert isinstance(lib, ast.LibraryFile)
+        decls: list[ast.Decl] = []
+        for item in lib.items:
+            if isinstance(item, ast.Use):
+                decls.extend(bring(item, target, chain + (target,)))
+            else:
+                decls.append(item)
+        return decls
+
+    root = mission_path.resolve()
+    for item in mission.items:
+        if isinstance(item, ast.Use):
+            out.libraries[id(item)] = bring(item, mission_path, (root,))
+    return out
+
+
+def source_diagnostic(file: str, err: SourceError, text_line: str = "") -> Diagnostic:
+    return Diagnostic(file, err.line, err.column, err.line, err.column + 1, ERROR, err.message, err.hint, text_line)
