@@ -20,6 +20,7 @@ from rocky7.errors import UserError
 # Each module registers one or more sub-commands; the order is the order in --help.
 SUBCOMMAND_MODULES: tuple[str, ...] = (
     "rocky7.cli_lang",
+    "rocky7.vision_cli",
     "rocky7.terrain_cli",
 )
 

@@ -1,0 +1,165 @@
+"""The whole onboard stereo pipeline (paper section 4.4, Fig. 8): images in, classification out.
+
+``StereoPipeline(end)`` loads the CALIBRATED model (``rocky7/data/camera_model.json``
+unless given another) and runs the stages of this package on one image pair.
+
+Bad input never crashes and never reads as clear: an image of the wrong shape or
+type, a black image, a saturated image, or a view where too few pixels pass the
+confidence tests (sky, featureless ground, a camera outside the site looking at
+nothing) give ``ObstacleClassification.all_unknown(reason)``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from rocky7.rover.perception_types import ObstacleClassification
+from rocky7.rover.vision.bandpass import bandpass
+from rocky7.rover.vision.classify import Regions, classify, field_of_view, region_masks
+from rocky7.rover.vision.confidence import confident
+from rocky7.rover.vision.elevation import ElevationMap, Grid, elevation_map
+from rocky7.rover.vision.hazards import HazardMap, hazard_map
+from rocky7.rover.vision.match import match
+from rocky7.rover.vision.pyramid import pyramid, reduce_mask
+from rocky7.rover.vision.rectify import RectifiedGeometry, Rectifier
+from rocky7.rover.vision.subpixel import subpixel
+from rocky7.rover.vision.triangulate import triangulate
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Project choices of the pipeline (tuned on the synthetic views, checked on Middlebury)."""
+
+    level: int = 1  # pyramid level processed: 320 x 240 -> 160 x 120
+    max_disp: int = 24  # [px] at the processing level: ranges down to f B / 24 = 0.14 m
+    window: int = 7  # [px] correlation window
+    sigma_lo: float = 0.6  # [px] band-pass inner Gaussian
+    sigma_hi: float = 3.0  # [px] band-pass outer Gaussian
+    min_var: float = 2.0  # [DN^2] texture test on the band-passed image
+    uniqueness: float = 1.03  # best * ratio < second best
+    lr_tol: int = 1  # [px] left-right consistency
+    grid: Grid = field(default_factory=Grid)
+    min_confident: float = 0.02  # fraction of valid pixels; below it the view is unknown
+    dark_dn: float = 12.0  # [DN] an image whose 99th percentile is below this is black
+    saturated_fraction: float = 0.3  # fraction of pixels at 255 that makes an image saturated
+
+
+@dataclass(frozen=True)
+class StereoResult:
+    classification: ObstacleClassification
+    rect_left: np.ndarray | None = None  # (h, w) uint8 rectified left image at the processing level
+    rect_right: np.ndarray | None = None
+    disparity: np.ndarray | None = None  # (h, w) float32 [px] at the processing level, NaN unconfident
+    disparity_int: np.ndarray | None = None  # (h, w) int16 winner-take-all, -1 none
+    elevation: ElevationMap | None = None
+    hazards: HazardMap | None = None
+    regions: Regions | None = None
+    timings: dict[str, float] = field(default_factory=dict)  # [s] per stage
+
+    @property
+    def ok(self) -> bool:
+        return self.disparity is not None
+
+
+class StereoPipeline:
+    """One end's pipeline: ``StereoPipeline("front").process(left, right)``."""
+
+    def __init__(self, end: Literal["front", "rear"] = "front", model: str | Path | dict | None = None,
+                 config: PipelineConfig | None = None) -> None:
+        from rocky7.rover.calibration import load_model
+
+        if end not in ("front", "rear"):
+            raise ValueError(f"end must be 'front' or 'rear', not {end!r}")
+        pairs = model if isinstance(model, dict) else load_model(model)
+        self.end = end
+        self.config = config or PipelineConfig()
+        self.pair = pairs[end]
+        self.rectifier = Rectifier(self.pair)
+        lv = self.config.level
+        self.geometry: RectifiedGeometry = self.rectifier.geometry.scaled(lv)
+        self.valid_left = reduce_mask(self.rectifier.valid_left, lv)
+        self.valid_right = reduce_mask(self.rectifier.valid_right, lv)
+        # travel frame: x ahead in the direction this end looks
+        self.travel_from_rover = np.eye(4)
+        if end == "rear":
+            self.travel_from_rover = np.diag([-1.0, -1.0, 1.0, 1.0])
+        self.travel_from_rect = self.travel_from_rover @ self.geometry.rover_from_rect
+        rect_from_travel = np.linalg.inv(self.travel_from_rect)
+        fov = field_of_view(self.config.grid, self.geometry, rect_from_travel, self.valid_left)
+        self.regions = region_masks(self.config.grid, fov)
+
+    @property
+    def image_size(self) -> tuple[int, int]:
+        return self.pair.image_size
+
+    def _check(self, img: np.ndarray, name: str) -> str | None:
+        w, h = self.image_size
+        if not isinstance(img, np.ndarray) or img.dtype != np.uint8 or img.shape != (h, w):
+            shape = getattr(img, "shape", None)
+            return f"{name} image is not a {h} x {w} uint8 array (got {getattr(img, 'dtype', type(img))} {shape})"
+        if float(np.percentile(img, 99)) < self.config.dark_dn:
+            return f"{name} image is black (too dark to match)"
+        if float(np.mean(img == 255)) > self.config.saturated_fraction:
+            return f"{name} image is saturated ({np.mean(img == 255):.0%} of pixels at 255)"
+        return None
+
+    def process(self, left: np.ndarray, right: np.ndarray, level_from_rover: np.ndarray | None = None) -> StereoResult:
+        """Run every stage on one pair of raw (distorted) 8-bit images.
+
+        ``level_from_rover`` (3, 3): the rover's attitude from the accelerometers (rotation from
+        the rover frame to a gravity-levelled frame with the same heading); None = level.
+        """
+        for img, name in ((left, "left"), (right, "right")):
+            reason = self._check(img, name)
+            if reason:
+                return StereoResult(ObstacleClassification.all_unknown(reason))
+        cfg = self.config
+        t = {}
+        t0 = time.perf_counter()
+        rl, rr = self.rectifier.rectify(left, right)
+        t["rectify"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        pl = pyramid(rl, cfg.level)[-1]
+        pr = pyramid(rr, cfg.level)[-1]
+        t["pyramid"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        bl = bandpass(pl, cfg.sigma_lo, cfg.sigma_hi)
+        br = bandpass(pr, cfg.sigma_lo, cfg.sigma_hi)
+        t["bandpass"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        m = match(bl, br, cfg.max_disp, cfg.window, self.valid_left, self.valid_right)
+        t["match"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        conf = confident(m.disparity, m.volume, bl, window=cfg.window, min_var=cfg.min_var, ratio=cfg.uniqueness,
+                         lr_tol=cfg.lr_tol)
+        t["confidence"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        disp = subpixel(m.volume, m.disparity, conf)
+        t["subpixel"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        T = self.travel_from_rect
+        if level_from_rover is not None:
+            L = np.eye(4)
+            L[:3, :3] = self.travel_from_rover[:3, :3] @ np.asarray(level_from_rover) @ self.travel_from_rover[:3, :3].T
+            T = L @ T
+        pts = triangulate(disp, self.geometry, T)
+        t["triangulate"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        elev = elevation_map(pts, cfg.grid)
+        t["elevation"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        hz = hazard_map(elev)
+        n_valid = max(int(self.valid_left.sum()), 1)
+        frac = float(conf.sum()) / n_valid
+        if frac < cfg.min_confident:
+            cls = ObstacleClassification.all_unknown(
+                f"too few confident stereo matches ({frac:.1%} of pixels): no ground texture in view (sky?)")
+        else:
+            cls = classify(hz, self.regions, cfg.grid.cell)
+        t["classify"] = time.perf_counter() - t0
+        return StereoResult(cls, pl, pr, disp, m.disparity, elev, hz, self.regions, t)

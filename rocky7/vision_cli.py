@@ -1,0 +1,114 @@
+"""``rocky7 stereo`` and ``rocky7 calibrate``: the stereo obstacle detector on the command line.
+
+Heavy libraries (numpy, OpenCV, matplotlib) are imported inside ``run_*``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+STEREO_EPILOG = """\
+examples:
+  rocky7 stereo vl2 --seed 0 --pose 7.5 3 1.5708          front pair, rover at (7.5, 3) m heading north
+  rocky7 stereo mars_nominal --pose 5 10 0 --end rear -o out/stereo
+  rocky7 stereo terrains/my_yard.toml --pose 2 2 0.7 --time 54000   sun at 15:00
+
+Writes the paper's Fig. 8 set for that view as PNGs (image pair, disparity, elevation
+map, obstacle map) and prints the left / centre / right classification.
+exit status: 0 done (whatever the classification), 1 bad input (terrain, pose, model file)
+"""
+
+CALIBRATE_EPILOG = """\
+examples:
+  rocky7 calibrate                      writes rocky7/data/camera_model.json (the model the rover loads)
+  rocky7 calibrate -o /tmp/model.json --views 60 --seed 3
+
+Renders a checkerboard target at many poses through each true camera, finds the corners,
+and runs cv2.fisheye.calibrate / cv2.fisheye.stereoCalibrate for the front and rear pairs.
+exit status: 0 written, 1 calibration failed
+"""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    s = sub.add_parser("stereo", help="run stereo obstacle detection on one view and draw Fig. 8",
+                       description="Render one stereo view of a terrain and run the rover's stereo pipeline on it.",
+                       epilog=STEREO_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    s.add_argument("terrain", metavar="TERRAIN", help="terrain name (flat, mars_nominal, vl1, vl2) or a terrain file")
+    s.add_argument("--seed", type=int, default=0, help="terrain and sensor-noise seed (default 0)")
+    s.add_argument("--pose", type=float, nargs=3, required=True, metavar=("X", "Y", "HEADING"),
+                   help="rover position [m] in the site frame and heading [rad] from east, counter-clockwise")
+    s.add_argument("--end", choices=("front", "rear"), default="front", help="which stereo pair (default front)")
+    s.add_argument("--time", type=float, default=36000.0, metavar="SECONDS",
+                   help="local solar time [s after midnight] for the sun (default 36000 = 10:00)")
+    s.add_argument("--model", metavar="FILE", help="camera model file (default: the calibrated one in rocky7/data)")
+    s.add_argument("-o", "--output", metavar="DIR", default="stereo_out", help="output folder (default stereo_out)")
+    s.set_defaults(func=run_stereo)
+
+    c = sub.add_parser("calibrate", help="off-line calibration of the four cameras (writes the camera model)",
+                       description="Calibrate both stereo pairs from rendered checkerboard views with OpenCV.",
+                       epilog=CALIBRATE_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    c.add_argument("-o", "--output", metavar="PATH", help="model file (default rocky7/data/camera_model.json)")
+    c.add_argument("--views", type=int, default=40, help="target poses per pair (default 40)")
+    c.add_argument("--seed", type=int, default=0, help="seed of the target poses and image noise (default 0)")
+    c.set_defaults(func=run_calibrate)
+
+
+def run_calibrate(args: argparse.Namespace) -> int:
+    from rocky7.errors import UserError
+    from rocky7.rover import calibration as cal
+
+    if args.views < 6:
+        raise UserError(f"--views {args.views}: need at least 6 target poses per pair")
+    out = Path(args.output) if args.output else cal.DEFAULT_MODEL_PATH
+    pairs = cal.calibrate_all(views=args.views, seed=args.seed, log=print)
+    cal.save_model(pairs, out, note=f"rocky7 calibrate --views {args.views} --seed {args.seed}")
+    print(f"camera model written to {out}")
+    return 0
+
+
+def format_classification(cls) -> str:
+    lines = []
+    for name in ("left", "centre", "right"):
+        r = getattr(cls, name)
+        state = "BLOCKED" if r.blocked() else "clear"
+        if r.unknown >= 0.5 and r.obstacle < 0.5:
+            state = "UNKNOWN"
+        lines.append(f"  {name:<7} obstacle {r.obstacle:4.2f}  unknown {r.unknown:4.2f}  -> {state}")
+    if cls.reason:
+        lines.append(f"  reason: {cls.reason}")
+    return "\n".join(lines)
+
+
+def run_stereo(args: argparse.Namespace) -> int:
+    import math
+
+    import numpy as np
+
+    from rocky7.draw.stereo_figs import write_fig8
+    from rocky7.rover.vision.pipeline import StereoPipeline
+    from rocky7.world import camera as cam
+    from rocky7.world.terrain import load_terrain
+
+    x, y, heading = args.pose
+    if not all(math.isfinite(v) for v in args.pose):
+        from rocky7.errors import UserError
+
+        raise UserError(f"--pose {x} {y} {heading}: values must be finite numbers")
+    terrain = load_terrain(args.terrain, seed=args.seed)
+    pipe = StereoPipeline(args.end, model=args.model)
+    if not cam.in_site(terrain, x, y):
+        print(f"rocky7: warning: pose ({x}, {y}) is outside the site ({terrain.width} x {terrain.length} m);"
+              " the cameras see no terrain", file=sys.stderr)
+    wfr = cam.rover_pose_on_terrain(terrain, x, y, heading)
+    rng = np.random.default_rng(args.seed)
+    capture = cam.capture_stereo(terrain, wfr, end=args.end, rng=rng, sun_time=args.time)
+    result = pipe.process(capture.left, capture.right)
+    files = write_fig8(Path(args.output), capture, result, title=f"{args.terrain} seed {args.seed}, pose ({x:g}, {y:g},"
+                       f" {heading:g}), {args.end} pair")
+    print(f"stereo {args.terrain} seed {args.seed} pose ({x:g}, {y:g}, {heading:g}) {args.end} pair:")
+    print(format_classification(result.classification))
+    for f in files:
+        print(f"wrote {f}")
+    return 0
