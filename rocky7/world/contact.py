@@ -1,0 +1,166 @@
+"""Chassis contact with the rocks the vehicle cannot climb, in pymunk (2-D, the ground plane).
+
+The vehicle is one dynamic pymunk body (11.5 kg, Table 1) with seven box
+shapes: the 41 x 27 cm chassis (Table 1) and six 13 x 8 cm wheels at their
+positions (rocky7/rover/vehicle.py).  The rocks that stop it - taller than
+the step the wheels can climb (``STEP_CLIMB``, about 1.5 wheel diameters,
+section 2) - are static polygons: the convex hull of each rock mesh's
+vertices projected to the xy plane (the rock's outline).  Lower rocks are
+climbed (the chassis model settles over them and detects high-centring).
+
+The motion is velocity-controlled, as the LM629 motor controllers hold wheel
+speeds (section 3): before each fixed step (10 ms, several per control
+decision; pymunk's ``Space.step`` wants a fixed step) the body's velocity
+is set from the commanded body-frame twist.  The first contact with a rock
+is recorded as a collision event (pymunk 7 ``Space.on_collision`` with a
+``begin`` callback) and stops the motors: the solver has already pushed the
+vehicle out of the rock, so a glancing contact deflects it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pymunk
+from scipy.spatial import ConvexHull
+
+from rocky7.constants import CHASSIS_LENGTH, CHASSIS_WIDTH, MASS, STEP_CLIMB, WHEEL_DIAMETER
+from rocky7.rover.vehicle import WHEEL_WIDTH, Vehicle
+from rocky7.world.chassis import ChassisEvent
+
+ROVER_TYPE = 1
+ROCK_TYPE = 2
+PHYSICS_STEP = 0.01  # [s] fixed pymunk step (project choice: 3 mm of travel at 30 cm/s)
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A rock the vehicle cannot climb: its outline (k, 2) [m] (convex, counter-clockwise, site frame)."""
+
+    outline: np.ndarray
+    height: float  # [m] top above the soil
+    rock_id: int
+
+
+def outline_from_vertices(vertices: np.ndarray) -> np.ndarray:
+    """(k, 2) convex hull [m], counter-clockwise, of (n, 3) or (n, 2) vertices projected to xy."""
+    pts = np.asarray(vertices, float)[:, :2]
+    hull = ConvexHull(pts)
+    return pts[hull.vertices]  # scipy gives 2-D hull vertices counter-clockwise
+
+
+def obstacles_from_rocks(rocks: Iterable, min_height: float = STEP_CLIMB) -> list[Obstacle]:
+    """Obstacles from the terrain's rocks (``Terrain.rocks``: ``.mesh``, ``.height``, ``.id``) taller than
+    ``min_height``; the outline is the part of the mesh above the soil (vertices above its lowest tenth
+    of height would shrink it, so all vertices are used: the buried part lies within the outline
+    of a convex rock's widest section)."""
+    out = []
+    for r in rocks:
+        if r.height > min_height:
+            out.append(Obstacle(outline_from_vertices(np.asarray(r.mesh.vertices)), float(r.height), int(r.id)))
+    return out
+
+
+@dataclass(frozen=True)
+class ContactResult:
+    poses: np.ndarray  # (n, 3) [m, m, rad]
+    times: np.ndarray  # (n,) [s]
+    events: list[ChassisEvent]
+
+
+@dataclass
+class ContactWorld:
+    """pymunk space with the obstacles and the vehicle's body."""
+
+    obstacles: list[Obstacle]
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    step: float = PHYSICS_STEP  # [s]
+
+    def __post_init__(self) -> None:
+        self.space = pymunk.Space()
+        self.space.gravity = (0.0, 0.0)
+        self.space.iterations = 20
+        for ob in self.obstacles:
+            shape = pymunk.Poly(self.space.static_body, [tuple(map(float, p)) for p in ob.outline])
+            shape.collision_type = ROCK_TYPE
+            shape.friction = 0.6
+            shape.elasticity = 0.0
+            shape.rock_id = ob.rock_id  # type: ignore[attr-defined]
+            self.space.add(shape)
+        self.body = pymunk.Body()
+        self.space.add(self.body)
+        boxes = [(0.0, 0.0, CHASSIS_LENGTH, CHASSIS_WIDTH)]
+        boxes += [(float(wx), float(wy), WHEEL_DIAMETER, WHEEL_WIDTH) for wx, wy in self.vehicle.wheel_positions]
+        total_area = sum(lx * ly for _, _, lx, ly in boxes)
+        for cx, cy, lx, ly in boxes:
+            verts = [(cx - lx / 2, cy - ly / 2), (cx + lx / 2, cy - ly / 2), (cx + lx / 2, cy + ly / 2),
+                     (cx - lx / 2, cy + ly / 2)]
+            s = pymunk.Poly(self.body, verts)
+            s.mass = MASS * (lx * ly) / total_area  # Table 1: 11.5 kg
+            s.collision_type = ROVER_TYPE
+            s.friction = 0.6
+            s.elasticity = 0.0
+            self.space.add(s)
+        self.body.center_of_gravity = (0.0, 0.0)  # the pose is of the vehicle centre; twists act there
+        self._hits: list[tuple[pymunk.Vec2d, pymunk.Vec2d, int]] = []
+        self.space.on_collision(ROVER_TYPE, ROCK_TYPE, pre_solve=self._touch)
+
+    def _touch(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        """Called every step for every touching rover-rock pair: keep point, normal, rock."""
+        cps = arbiter.contact_point_set
+        p = cps.points[0].point_b if cps.points else arbiter.shapes[0].body.position
+        rock = next((getattr(s, "rock_id", -1) for s in arbiter.shapes if s.collision_type == ROCK_TYPE), -1)
+        self._hits.append((pymunk.Vec2d(p.x, p.y), cps.normal, rock))
+
+    def drive(self, start: np.ndarray, twist: tuple[float, float, float], duration: float,
+              creep: np.ndarray | None = None, yaw_rate: float = 0.0, stop_on_contact: bool = True) -> ContactResult:
+        """Integrate a constant body-frame twist (vx, vy [m/s], omega [rad/s]) for ``duration`` [s] from
+        pose ``start`` (3,), plus a site-frame ``creep`` velocity (2,) [m/s] and extra ``yaw_rate``.
+        Returns the poses at every physics step (row 0 the start) and the collision events."""
+        b = self.body
+        b.position = (float(start[0]), float(start[1]))
+        b.angle = float(start[2])
+        b.velocity = (0.0, 0.0)
+        b.angular_velocity = 0.0
+        self.space.reindex_shapes_for_body(b)
+        self._hits.clear()
+        vx, vy, om = twist
+        cv = np.zeros(2) if creep is None else np.asarray(creep, float)
+        steps = max(1, int(math.ceil(duration / self.step - 1e-9)))
+        dt_last = duration - (steps - 1) * self.step
+        poses = [np.array([b.position.x, b.position.y, b.angle])]
+        times = [0.0]
+        events: list[ChassisEvent] = []
+        t = 0.0
+        for k in range(steps):
+            dt = self.step if k < steps - 1 else dt_last
+            c, s = math.cos(b.angle), math.sin(b.angle)
+            vel = (c * vx - s * vy + cv[0], s * vx + c * vy + cv[1])
+            w = om + yaw_rate
+            b.velocity = vel
+            b.angular_velocity = w
+            self._hits.clear()
+            self.space.step(dt)
+            t += dt
+            poses.append(np.array([b.position.x, b.position.y, b.angle]))
+            times.append(t)
+            # a collision: a touching rock the commanded motion pushes into (the normal points from the
+            # rover to the rock); resting against a rock while moving away from it is not one
+            hit = None
+            for p, nrm, r in self._hits:
+                rx, ry = p.x - b.position.x, p.y - b.position.y
+                vpx, vpy = vel[0] - w * ry, vel[1] + w * rx
+                if vpx * nrm.x + vpy * nrm.y > 1e-4:
+                    hit = (p, r)
+                    break
+            if hit is not None:
+                p, r = hit
+                events.append(ChassisEvent("collision", t, float(p.x), float(p.y), f"chassis hit rock {r}"))
+                if stop_on_contact:
+                    break
+        b.velocity = (0.0, 0.0)
+        b.angular_velocity = 0.0
+        return ContactResult(np.array(poses), np.array(times), events)

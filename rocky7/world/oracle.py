@@ -1,0 +1,111 @@
+"""ORACLE perception: the obstacle classification computed from the terrain's ground truth.
+
+Labelled so everywhere it is used: it exists only to separate perception
+failures from navigation failures (issue 5, ``--perception oracle``).  It
+gives the navigator the same thing the stereo pipeline does (section 4.4):
+a fuzzy left / centre / right classification, with the same regions:
+
+- the centre region is the vehicle's width (49 cm, Table 1) out to 50 cm
+  beyond the end of the vehicle that the cameras look from (section 4.3,
+  Fig. 6; section 4.4);
+- left and right run from either side of it to the edge of the 120 deg
+  field of view (Table 3), over the same 50 cm depth (project reading of
+  "from either side of the central region to the edge of the field of
+  view"), the cameras at the vehicle's end on its centre line.
+
+Hazard (project choice, the same criteria the stereo hazard analysis
+uses): terrain standing higher above the local ground plane than the
+ground clearance (16 cm, Table 1): such a rock high-centres the rover between
+its wheels, and above the 1.5-wheel-diameter step (19.5 cm) it stops a wheel.
+The ground plane is a least-squares plane through the sampled region,
+refitted without the points more than 5 cm above it (the rocks).  The fuzzy
+membership ramps from 0 at 0.75x to 1 at 1.25x the threshold (0.5 at
+the threshold).  The oracle sees everything: a region is "unknown" only for
+the part of it that lies outside the site.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from rocky7.constants import CAMERA_FOV, GROUND_CLEARANCE, OBSTACLE_CENTRE_RANGE, VEHICLE_LENGTH, VEHICLE_WIDTH
+from rocky7.rover.perception_types import ObstacleClassification, RegionReport
+
+HeightFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+LABEL = "oracle"
+
+
+@dataclass(frozen=True)
+class OraclePerception:
+    """Ground-truth hazard classification (ORACLE, not the rover's stereo)."""
+
+    height_at: HeightFn
+    bounds: tuple[float, float, float, float] | None = None  # (xmin, ymin, xmax, ymax) [m] of the site
+    threshold: float = GROUND_CLEARANCE  # [m]
+    depth: float = OBSTACLE_CENTRE_RANGE  # [m] section 4.3
+    half_width: float = VEHICLE_WIDTH / 2.0  # [m]
+    fov: float = CAMERA_FOV  # [rad] Table 3
+    spacing: float = 0.02  # [m] sample spacing
+    label: str = LABEL
+
+    def _grid(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Sample points in the camera frame: u forward from the vehicle end, v left; and region index
+        (0 left, 1 centre, 2 right, -1 outside the field of view)."""
+        u = np.arange(self.spacing / 2, self.depth + 1e-9, self.spacing)
+        vmax = self.depth * math.tan(self.fov / 2.0)
+        v = np.arange(-vmax, vmax + 1e-9, self.spacing)
+        uu, vv = np.meshgrid(u, v, indexing="ij")
+        region = np.where(np.abs(vv) <= self.half_width, 1, np.where(vv > 0, 0, 2))
+        # the sides end at the field of view's edge (cameras at the vehicle end, on its centre line)
+        region = np.where((region == 1) | (np.abs(vv) <= uu * math.tan(self.fov / 2.0)), region, -1)
+        return uu.ravel(), vv.ravel(), region.ravel()
+
+    def classify(self, x: float, y: float, heading: float, cameras: str = "front") -> ObstacleClassification:
+        """Classify the regions ahead of the ``cameras`` end ("front" or "rear") of a rover at true pose
+        (x, y, heading).  For the rear pair, "left" is the rear cameras' left (the rover's right)."""
+        if cameras not in ("front", "rear"):
+            raise ValueError(f"cameras must be 'front' or 'rear', not {cameras!r}")
+        uu, vv, region = self._grid()
+        keep = region >= 0
+        uu, vv, region = uu[keep], vv[keep], region[keep]
+        look = heading if cameras == "front" else heading + math.pi
+        end = VEHICLE_LENGTH / 2.0
+        c, s = math.cos(look), math.sin(look)
+        px = x + c * (end + uu) - s * vv
+        py = y + s * (end + uu) + c * vv
+        inside = np.ones(px.shape, bool)
+        if self.bounds is not None:
+            x0, y0, x1, y1 = self.bounds
+            inside = (px >= x0) & (px <= x1) & (py >= y0) & (py <= y1)
+        z = np.asarray(self.height_at(px, py), float)
+        excess = np.full(z.shape, 0.0)
+        if inside.sum() >= 3:
+            a = np.column_stack([px[inside] - x, py[inside] - y, np.ones(int(inside.sum()))])
+            zi = z[inside]
+            use = np.ones(zi.shape, bool)
+            for _ in range(2):
+                coef, *_ = np.linalg.lstsq(a[use], zi[use], rcond=None)
+                resid = zi - a @ coef
+                new = resid <= 0.05
+                if new.sum() < 3 or np.array_equal(new, use):
+                    break
+                use = new
+            excess[inside] = zi - a @ coef
+        reports = []
+        for r in (0, 1, 2):
+            m = region == r
+            n = int(m.sum())
+            seen = m & inside
+            unknown = 1.0 - (float(seen.sum()) / n if n else 0.0)
+            top = float(excess[seen].max()) if seen.any() else 0.0
+            member = float(np.clip((top - 0.75 * self.threshold) / (0.5 * self.threshold), 0.0, 1.0))
+            reports.append(RegionReport(obstacle=member, unknown=unknown))
+        reason = None
+        if any(rep.unknown > 0 for rep in reports):
+            reason = "oracle: part of the view lies outside the site"
+        return ObstacleClassification(reports[0], reports[1], reports[2], reason)
