@@ -33,6 +33,7 @@ from typing import Union
 
 from dsl import ast
 from dsl.diagnostics import Reporter, did_you_mean
+from dsl.parser import STATEMENT_KEYWORDS
 
 # ---- facts the checks rely on (SI) -------------------------------------------
 MAX_DIG_DEPTH = 0.10  # [m] paper section 2/5: the arm digs down to 10 cm
@@ -446,7 +447,7 @@ class Checker:
                 return ANY
             qkind, _ = UNIT_KINDS[e.unit]
             if kind is not None and qkind != kind:
-                self.r.error_at(e.span, f"{what} is a {kind}, but `{e.text} {e.unit}` is a{'n' if qkind[0] in 'ae' else ''} {qkind}",
+                self.r.error_at(e.span, f"{what} is {_a(kind)}, but `{e.text} {e.unit}` is {_a(qkind)}",
                                 f"{kind} takes {KIND_UNITS[kind]}")
                 return ANY
             return QVal(qkind, to_si(e.value, e.unit))
@@ -455,11 +456,11 @@ class Checker:
             if isinstance(v, AnyVal):
                 return v
             if kind is not None and (not isinstance(v, QVal) or v.kind != kind):
-                self.r.error_at(e.span, f"{what} is a {kind}, but `{e.name}` is {_describe(v)}",
+                self.r.error_at(e.span, f"{what} is {_a(kind)}, but `{e.name}` is {_describe(v)}",
                                 f"{kind} takes {KIND_UNITS[kind]}")
                 return ANY
             return v
-        self.r.error_at(_span(e), f"{what} is a {kind or 'quantity'}, not a point",
+        self.r.error_at(_span(e), f"{what} is {_a(kind or 'quantity')}, not a point",
                         f"write a number with a unit ({KIND_UNITS[kind]})" if kind else None)
         return ANY
 
@@ -502,6 +503,11 @@ class Checker:
         return ANY
 
     def _coords(self, p: ast.PointLit, scope: Scope) -> tuple[float, float] | None:
+        if p.unit is None and all(isinstance(c, ast.Quantity) and c.unit is None for c in (p.x, p.y)):
+            x, y = p.x.text, p.y.text  # type: ignore[union-attr]
+            self.r.error_at(p.span, f"bare numbers in the point `({x}, {y})`: coordinates need a unit",
+                            f"write `({x} m, {y} m)` or `({x}, {y}) m`")
+            return None
         out = []
         ok = True
         for c in (p.x, p.y):
@@ -509,9 +515,7 @@ class Checker:
                 if isinstance(c, ast.Quantity) and c.unit is None:
                     kind, _ = UNIT_KINDS[p.unit]
                     if kind != "length":
-                        self.r.error_at(p.span, f"a point's coordinates are lengths, but `{p.unit}` is an {kind} unit"
-                                        if kind[0] in "ae" else
-                                        f"a point's coordinates are lengths, but `{p.unit}` is a {kind} unit",
+                        self.r.error_at(p.span, f"a point's coordinates are lengths, but `{p.unit}` is {_a(kind)} unit",
                                         "write e.g. `(6, 9) m`")
                         return None
                     out.append(to_si(c.value, p.unit))
@@ -665,6 +669,8 @@ class Checker:
 
     def _call(self, call: ast.Call, scope: Scope, state: tuple[int, int], *, flow: bool,
               via: tuple[ast.Call, ...], stack: tuple[str, ...], may_fail: bool) -> tuple[int, int]:
+        if id(call) in self.recursive_calls:  # reported once, where the cycle closes
+            return state
         b = scope.lookup(call.name)
         if b is None:
             if self.globals.lookup(call.name) is not None and self.globals.names[call.name].kind == "define":
@@ -674,8 +680,13 @@ class Checker:
                 later.used = True
             else:
                 procs = [n for n, x in scope.names.items() if x.kind == "define"]
-                self.r.error_at(call.name_span, f"unknown procedure `{call.name}`",
-                                did_you_mean(call.name, procs) or "declare it with `define NAME(…) { … }` before calling it")
+                hint = did_you_mean(call.name, procs)
+                keyword = did_you_mean(call.name, STATEMENT_KEYWORDS)
+                if hint is None and keyword is not None:  # `spectromter (1 m, 1 m)` reads as a call
+                    self.r.error_at(call.name_span, f"unknown keyword `{call.name}`", keyword)
+                else:
+                    self.r.error_at(call.name_span, f"unknown procedure `{call.name}`",
+                                    hint or "declare it with `define NAME(…) { … }` before calling it")
             for a in call.args:
                 self._value(a, scope, "an argument")
             return state
@@ -707,9 +718,13 @@ class Checker:
         return out
 
 
+def _a(noun: str) -> str:
+    return ("an " if noun[0] in "aeiou" else "a ") + noun
+
+
 def _describe(v: Value) -> str:
     if isinstance(v, QVal):
-        return f"a{'n' if v.kind[0] in 'ae' else ''} {v.kind}"
+        return _a(v.kind)
     if isinstance(v, PVal):
         return "a point"
     if isinstance(v, RVal):

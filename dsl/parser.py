@@ -300,16 +300,23 @@ def _describe_expected(parser: Lark, expected: set[str]) -> str:
     return ", ".join(names[:-1]) + " or " + names[-1]
 
 
-def _previous_token(parser: Lark, text: str, line: int, column: int) -> Token | None:
-    prev = None
+def _tokens_before(parser: Lark, text: str, line: int, column: int) -> tuple[Token | None, Token | None]:
+    """The two tokens before (line, column): (the one before the previous, the previous)."""
+    before = prev = None
     try:
         for tok in parser.lex(text):
             if (tok.line, tok.column) >= (line, column):
                 break
-            prev = tok
+            before, prev = prev, tok
     except UnexpectedInput:
         pass
-    return prev
+    return before, prev
+
+
+def _unknown_unit(tok: Token) -> tuple[str, str]:
+    hint = did_you_mean(str(tok), UNITS) or (
+        "units: mm, cm, m (length); deg, rad (angle); s, min, h (duration); Wh (energy)")
+    return f"unknown unit `{tok}`", hint
 
 
 def _syntax_diagnostic(parser: Lark, err: UnexpectedInput, text: str, file: str, start: str) -> Diagnostic:
@@ -336,6 +343,9 @@ def _syntax_diagnostic(parser: Lark, err: UnexpectedInput, text: str, file: str,
         line = max(len(lines), 1)
         col = len(lines[-1]) + 1 if lines else 1
         expected = getattr(err, "expected", None) or set()
+        before, prev = _tokens_before(parser, text, 10**9, 0)
+        if prev is not None and prev.type == "NAME" and before is not None and before.type == "NUMBER":
+            return diag(prev.line, prev.column, prev.end_column, *_unknown_unit(prev))
         if start == "mission" and not text.strip():
             return diag(1, 1, 1, "empty mission file",
                         'a mission file starts with `mission "TITLE"`, then its statements')
@@ -349,7 +359,7 @@ def _syntax_diagnostic(parser: Lark, err: UnexpectedInput, text: str, file: str,
     end_col = tok.end_column if tok.end_line == tok.line else col + 1
     value = str(tok)
     expected = set(err.expected)
-    prev = _previous_token(parser, text, line, col)
+    before, prev = _tokens_before(parser, text, line, col)
 
     if start == "mission" and prev is None and value != "mission":
         return diag(line, col, end_col, f'a mission file starts with `mission "TITLE"`, found `{value}`',
@@ -358,8 +368,10 @@ def _syntax_diagnostic(parser: Lark, err: UnexpectedInput, text: str, file: str,
         return diag(line, col, end_col, "a file brought in with `use` has no `mission` header",
                     "a library holds only `let`, `target` and `define` statements")
     if tok.type == "NAME" and prev is not None and prev.type == "NUMBER":
-        hint = did_you_mean(value, UNITS) or "units: mm, cm, m (length); deg, rad (angle); s, min, h (duration); Wh (energy)"
-        return diag(line, col, end_col, f"unknown unit `{value}`", hint)
+        return diag(line, col, end_col, *_unknown_unit(tok))
+    if (prev is not None and prev.type == "NAME" and before is not None and before.type == "NUMBER"
+            and "LPAR" in expected and tok.type != "LPAR"):  # `within 2 ft` then the next statement
+        return diag(prev.line, prev.column, prev.end_column, *_unknown_unit(prev))
     if prev is not None and prev.type == "NAME" and "LPAR" in expected and tok.type != "LPAR":
         pl, pc = prev.line, prev.column
         hint = did_you_mean(str(prev), KEYWORDS)

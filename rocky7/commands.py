@@ -27,11 +27,13 @@ class QueueFormatError(ValueError):
 
 
 def fmt_float(v: float) -> float:
-    """The one float format of the queue: 12 significant digits, so 0.1 * 3 reads 0.3."""
+    """The one float format of the queue: Python's shortest round-trip repr (so JSON is lossless),
+    -0.0 written as 0.0.  The compiler converts units by exact division (60 cm -> 0.6), so values
+    read as written."""
+    v = float(v)
     if not math.isfinite(v):
         raise QueueFormatError(f"non-finite number {v!r} in a command queue")
-    r = float(f"{v:.12g}")
-    return 0.0 if r == 0 else r
+    return 0.0 if v == 0 else v
 
 
 @dataclass(frozen=True)
@@ -329,7 +331,7 @@ class CommandQueue:
         }
 
     def to_json(self) -> str:
-        """Deterministic JSON: fixed key order, 12-significant-digit floats, one command per line."""
+        """Deterministic JSON: fixed key order, shortest round-trip floats, one command per line."""
         head = {k: v for k, v in self.to_dict().items() if k != "commands"}
         lines = ["{"]
         for k, v in head.items():

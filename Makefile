@@ -1,0 +1,36 @@
+# The README's two commands:
+#   make run    create .venv if missing, install rocky7 into it, run the main job
+#   make test   the same set-up, then the whole test suite
+# Nothing but Python 3.11+ is needed on the machine.
+
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.rocky7-installed
+
+.PHONY: run test test-fast bench clean
+
+run: $(STAMP)
+	$(BIN)/rocky7 check missions/*.r7
+	@mkdir -p out/queues
+	@for m in missions/*.r7; do \
+	  $(BIN)/rocky7 compile $$m -o out/queues/$$(basename $$m .r7).json || exit 1; \
+	done
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -m "not slow"
+
+bench: $(STAMP)
+	$(BIN)/python bench/bench_lang.py
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	@touch $(STAMP)
+
+clean:
+	rm -rf out .pytest_cache

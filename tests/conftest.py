@@ -1,0 +1,59 @@
+"""Shared fixtures.
+
+Golden files (tests/golden/) pin reviewed output.  Regenerate them after a
+reviewed change with either
+
+    ROCKY7_REGEN_GOLDEN=1 .venv/bin/pytest tests/test_lang_golden.py
+    .venv/bin/pytest --regen-golden
+
+and review the diff with ``git diff tests/golden``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+GOLDEN = ROOT / "tests" / "golden"
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--regen-golden", action="store_true", help="rewrite golden files instead of comparing")
+
+
+@pytest.fixture
+def golden(request: pytest.FixtureRequest):
+    regen = request.config.getoption("--regen-golden") or os.environ.get("ROCKY7_REGEN_GOLDEN") == "1"
+
+    def check(name: str, actual: str) -> None:
+        path = GOLDEN / name
+        if regen:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(actual, encoding="utf-8")
+            return
+        if not path.exists():
+            pytest.fail(f"golden file {path.relative_to(ROOT)} is missing; create it with --regen-golden and review it")
+        expected = path.read_text(encoding="utf-8")
+        if expected != actual:
+            diff = "".join(difflib.unified_diff(
+                expected.splitlines(True), actual.splitlines(True),
+                fromfile=f"golden/{name}", tofile="actual"))
+            pytest.fail(f"output differs from golden/{name} (regenerate with --regen-golden if intended):\n{diff}",
+                        pytrace=False)
+
+    return check
+
+
+@pytest.fixture
+def repo_root() -> Path:
+    return ROOT
+
+
+@pytest.fixture(autouse=True)
+def _cwd_repo(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Tests see paths as a user in the repository does."""
+    monkeypatch.chdir(ROOT)
