@@ -473,3 +473,56 @@ def capture_stereo(
     left = render(terrain, pair.left, world_from_rover @ pair.rover_from_left, **kw)
     right = render(terrain, pair.right, world_from_rover @ pair.rover_from_right, **kw)
     return StereoCapture(end, left.image, right.image, left.depth, right.depth, world_from_rover)
+
+
+# ----------------------------------------------------------------------------- ground truth (evaluation only)
+
+
+def depth_to_points(camera: FisheyeCamera, depth: np.ndarray) -> np.ndarray:
+    """(H, W, 3) camera-frame points [m] from a true depth image (range along the optical axis); NaN at inf."""
+    rays = camera.rays()
+    with np.errstate(invalid="ignore"):
+        P = rays / rays[..., 2:3] * depth[..., None]
+    P[~np.isfinite(depth)] = np.nan
+    return P.astype(np.float32)
+
+
+@dataclass(frozen=True)
+class GroundTruthView:
+    """What a perfect stereo system would report for a capture, evaluated with the pipeline's own
+    elevation, hazard and classification stages (so the comparison is like for like)."""
+
+    disparity: np.ndarray  # (h, w) float32 [px] true disparity at the pipeline's processing level
+    elevation: Any  # ElevationMap from the true depth
+    hazards: Any  # HazardMap
+    classification: Any  # ObstacleClassification
+
+
+def ground_truth_view(capture: StereoCapture, pipeline: Any, pairs: dict[str, StereoPairTruth] | None = None
+                      ) -> GroundTruthView:
+    """Truth for ``capture`` as seen by ``pipeline`` (a ``StereoPipeline``): the true 3-D points of the
+    left camera (true lens, true mount) binned into the same grid; the true disparity of every
+    rectified pixel (the point it sees, expressed in the rectified frame) at the processing level."""
+    from rocky7.rover.vision.classify import classify
+    from rocky7.rover.vision.elevation import elevation_map
+    from rocky7.rover.vision.hazards import hazard_map
+
+    pair = (pairs or TRUE_PAIRS)[capture.end]
+    P = depth_to_points(pair.left, capture.depth_left)  # true left camera frame
+    Pt = P @ (pipeline.travel_from_rover[:3, :3] @ pair.rover_from_left[:3, :3]).T \
+        + (pipeline.travel_from_rover[:3, :3] @ pair.rover_from_left[:3, 3] + pipeline.travel_from_rover[:3, 3])
+    # keep the point density comparable with the pipeline's: subsample to the processing level
+    s = 2 ** pipeline.config.level
+    elev = elevation_map(Pt[::s, ::s], pipeline.config.grid)
+    hz = hazard_map(elev)
+    cls = classify(hz, pipeline.regions, pipeline.config.grid.cell)
+    # true disparity per rectified pixel: the true point the rectified pixel looks at
+    m1, m2 = pipeline.rectifier.maps_left
+    mx, my = cv2.convertMaps(m1, m2, cv2.CV_32FC1)
+    Pr = cv2.remap(P, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=(np.nan,) * 3)
+    with np.errstate(invalid="ignore"):
+        Zr = Pr @ pipeline.rectifier.geometry.rect_from_left[2].astype(np.float32)
+        d_full = pipeline.rectifier.geometry.f * pipeline.rectifier.geometry.baseline / Zr
+    d = (d_full[::s, ::s] / s).astype(np.float32)
+    d[~np.isfinite(d) | (d <= 0)] = np.nan
+    return GroundTruthView(d, elev, hz, cls)

@@ -41,9 +41,10 @@ def uniqueness_mask(vol: np.ndarray, disp: np.ndarray, ratio: float) -> np.ndarr
     H, D, W = vol.shape
     d = np.clip(disp.astype(np.intp), 0, D - 1)
     best = np.take_along_axis(vol, d[:, None, :], axis=1)[:, 0, :]
-    dd = np.arange(D)[None, :, None]
-    far = np.abs(dd - d[:, None, :]) > 1
-    second = np.where(far, vol, INVALID_COST).min(axis=1)
+    masked = vol.copy()
+    for k in (-1, 0, 1):
+        np.put_along_axis(masked, np.clip(d + k, 0, D - 1)[:, None, :], INVALID_COST, axis=1)
+    second = masked.min(axis=1)
     return (disp >= 0) & (best * ratio < second)
 
 

@@ -41,9 +41,14 @@ def cost_volume(left: np.ndarray, right: np.ndarray, max_disp: int, window: int,
     Rpad[:, D:] = right
     view = np.lib.stride_tricks.sliding_window_view(Rpad, W, axis=1)  # (H, D + 1, W): start s -> Rpad[:, s:s+W]
     shifted = view[:, D:0:-1, :]  # d = 0..D-1 -> start D - d
-    ad = np.abs(L[:, None, :] - shifted)  # (H, D, W)
-    vol = cv2.boxFilter(ad.reshape(H, D * W), -1, (window, window), normalize=False,
-                        borderType=cv2.BORDER_CONSTANT).reshape(H, D, W)
+    # each disparity's row is padded with D columns, so that the right image's view of the volume
+    # (C_R(d, x) = C(d, x + d)) is a zero-copy sheared view (see right_disparity)
+    ad = np.zeros((H, D, W + D), np.float32)
+    np.abs(np.subtract(L[:, None, :], shifted, out=ad[:, :, :W]), out=ad[:, :, :W])
+    buf = cv2.boxFilter(ad.reshape(H, D * (W + D)), -1, (window, window), normalize=False,
+                        borderType=cv2.BORDER_CONSTANT).reshape(H, D, W + D)
+    buf[:, :, W:] = INVALID_COST
+    vol = buf[:, :, :W]
     half = window // 2
     x = np.arange(W)[None, :]
     d = np.arange(D)[:, None]
@@ -89,11 +94,15 @@ def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
 def right_disparity(vol: np.ndarray) -> np.ndarray:
     """Best disparity of every RIGHT image pixel from the same volume: C_R(d, x_r) = C(d, x_r + d)."""
     H, D, W = vol.shape
-    x = np.arange(W)[None, :] + np.arange(D)[:, None]  # (D, W) left column of right pixel x_r at d
-    inside = x < W
-    xc = np.minimum(x, W - 1)
-    volr = np.take_along_axis(vol, np.broadcast_to(xc[None], (H, D, W)), axis=2)
-    volr = np.where(inside[None], volr, INVALID_COST)
+    s0, s1, s2 = vol.strides
+    if s2 == vol.itemsize and s1 >= (W + D) * s2 and vol.base is not None:
+        # padded layout of cost_volume: a sheared view, no copy; columns beyond W read the padding
+        volr = np.lib.stride_tricks.as_strided(vol, shape=(H, D, W), strides=(s0, s1 + s2, s2), writeable=False)
+    else:
+        x = np.arange(W)[None, :] + np.arange(D)[:, None]  # (D, W) left column of right pixel x_r at d
+        xc = np.minimum(x, W - 1)
+        volr = np.take_along_axis(vol, np.broadcast_to(xc[None], (H, D, W)), axis=2)
+        volr = np.where((x < W)[None], volr, INVALID_COST)
     d = np.argmin(volr, axis=1).astype(np.int16)
     best = np.take_along_axis(volr, d[:, None, :].astype(np.intp), axis=1)[:, 0, :]
     d[best >= INVALID_COST] = -1
