@@ -214,3 +214,13 @@ def test_ik_line_of_sight_through_the_shoulder_keeps_the_heading() -> None:
     sol = inverse_kinematics(truth.tool, truth.approach, ORIGIN)
     assert sol.alpha == pytest.approx(0.0, abs=1e-12)
     assert (sol.joints.phi, sol.joints.theta, sol.joints.sigma) == pytest.approx((0.3, 0.5, 0.0), abs=1e-9)
+
+
+def test_named_approaches() -> None:
+    from rocky7.rover.arm import named_approach
+
+    np.testing.assert_allclose(named_approach("down", (0, 0), (1, 1)), [0, 0, -1])
+    a = named_approach("side", (0.0, 0.0), (0.0, 2.0))
+    np.testing.assert_allclose(a, [0, math.cos(math.radians(30)), -0.5], atol=1e-12)
+    with pytest.raises(ValueError):
+        named_approach("up", (0, 0), (1, 1))

@@ -91,3 +91,13 @@ def test_rebuild_from_the_shared_data_equals_the_shipped_library(tmp_path: Path)
 def test_build_from_a_missing_folder_fails_clearly(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["build", "--source", str(tmp_path), "--out", str(tmp_path / "out")]) == 1
     assert "not found" in capsys.readouterr().err
+
+
+def test_camera_albedo_is_the_visible_band_mean() -> None:
+    from rocky7.science.library import camera_albedo
+
+    lib = load_library()
+    alb = camera_albedo(lib)
+    band = (lib.wavelengths >= 400) & (lib.wavelengths <= 700)
+    assert alb["calcite"] == pytest.approx(lib.spectrum("calcite")[band].mean(), abs=1e-4)
+    assert alb["siderite"] < alb["basalt"] < alb["calcite"]

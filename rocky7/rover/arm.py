@@ -347,3 +347,23 @@ def spectrometer_goal(target: np.ndarray, line_of_sight: np.ndarray, standoff: f
 
 
 STOWED = ArmJoints(phi=math.radians(-90.0), theta=math.radians(90.0), sigma=0.0)  # across the chassis front
+
+SIDE_APPROACH_DEPRESSION = math.radians(30.0)  # [rad] "approach side": 30 deg below horizontal (project choice)
+
+
+def named_approach(kind: str, rover_xy: tuple[float, float], target_xy: tuple[float, float]) -> np.ndarray:
+    """The mission language's ``approach down | side`` as a unit vector (3,) in the site frame.
+
+    ``down``: straight down.  ``side``: horizontally from the rover toward the target, tilted
+    ``SIDE_APPROACH_DEPRESSION`` below the horizontal (a rock's flank seen from the rover's side).
+    """
+    if kind == "down":
+        return np.array([0.0, 0.0, -1.0])
+    if kind == "side":
+        d = np.array([target_xy[0] - rover_xy[0], target_xy[1] - rover_xy[1]], dtype=float)
+        if np.linalg.norm(d) < 1e-9:
+            raise ArmFault(ArmFaultReason.APPROACH_IMPOSSIBLE, "a side approach needs the target away from the rover")
+        d /= np.linalg.norm(d)
+        c, s = math.cos(SIDE_APPROACH_DEPRESSION), math.sin(SIDE_APPROACH_DEPRESSION)
+        return np.array([c * d[0], c * d[1], -s])
+    raise ValueError(f"unknown approach {kind!r} (down | side)")

@@ -278,6 +278,13 @@ def load_library(path: Path | None = None) -> SpectralLibrary:
                         hint="rebuild it with: python -m rocky7.science.library build") from None
 
 
+def camera_albedo(lib: SpectralLibrary, band_nm: tuple[float, float] = (400.0, 700.0)) -> dict[str, float]:
+    """Band-averaged reflectance per material over ``band_nm`` (the black-and-white cameras' visible band,
+    project choice): the one number a grey-scale renderer needs, from the same library."""
+    m = (lib.wavelengths >= band_nm[0]) & (lib.wavelengths <= band_nm[1])
+    return {n: float(np.round(lib.reflectance[i, m].mean(), 4)) for i, n in enumerate(lib.names)}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m rocky7.science.library",
