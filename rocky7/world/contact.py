@@ -12,9 +12,13 @@ The motion is velocity-controlled, as the LM629 motor controllers hold wheel
 speeds (section 3): before each fixed step (10 ms, several per control
 decision; pymunk's ``Space.step`` wants a fixed step) the body's velocity
 is set from the commanded body-frame twist.  The first contact with a rock
-is recorded as a collision event (pymunk 7 ``Space.on_collision`` with a
-``begin`` callback) and stops the motors: the solver has already pushed the
-vehicle out of the rock, so a glancing contact deflects it.
+is recorded as a collision event (pymunk 7 ``Space.on_collision``; its
+``pre_solve`` callback sees every touching pair at every step, and a contact
+counts when the commanded motion pushes into the rock, so resting against a
+rock and backing away from it is not a collision) and stops the motors.
+With ``stop_on_contact=False`` the vehicle is deflected instead: the
+component of its velocity into the rock's face is removed, so it slides
+along an oblique face and stalls against a square one.
 """
 
 from __future__ import annotations
@@ -135,11 +139,17 @@ class ContactWorld:
         times = [0.0]
         events: list[ChassisEvent] = []
         t = 0.0
+        pushing: list[pymunk.Vec2d] = []  # normals of the rocks pushed against in the last step
         for k in range(steps):
             dt = self.step if k < steps - 1 else dt_last
             c, s = math.cos(b.angle), math.sin(b.angle)
             vel = (c * vx - s * vy + cv[0], s * vx + c * vy + cv[1])
             w = om + yaw_rate
+            cmd = vel
+            for nrm in pushing:  # deflect: slide along the rock's face (drop the push into it)
+                into = vel[0] * nrm.x + vel[1] * nrm.y
+                if into > 0:
+                    vel = (vel[0] - into * nrm.x, vel[1] - into * nrm.y)
             b.velocity = vel
             b.angular_velocity = w
             self._hits.clear()
@@ -150,13 +160,15 @@ class ContactWorld:
             # a collision: a touching rock the commanded motion pushes into (the normal points from the
             # rover to the rock); resting against a rock while moving away from it is not one
             hit = None
+            pushing = []
             for p, nrm, r in self._hits:
                 rx, ry = p.x - b.position.x, p.y - b.position.y
-                vpx, vpy = vel[0] - w * ry, vel[1] + w * rx
+                vpx, vpy = cmd[0] - w * ry, cmd[1] + w * rx
                 if vpx * nrm.x + vpy * nrm.y > 1e-4:
-                    hit = (p, r)
-                    break
-            if hit is not None:
+                    pushing.append(nrm)
+                    if hit is None:
+                        hit = (p, r)
+            if hit is not None and not events or (hit is not None and stop_on_contact):
                 p, r = hit
                 events.append(ChassisEvent("collision", t, float(p.x), float(p.y), f"chassis hit rock {r}"))
                 if stop_on_contact:

@@ -113,7 +113,8 @@ class GyroModel:
     bias_walk: float = math.radians(0.002)  # [rad/s/sqrt(s)]
     noise_rms: float = math.radians(0.01)  # [rad/s] per sample
     rate_hz: float = 100.0  # [Hz] sampling (project choice)
-    resolution: float = GYRO_RANGE / 2048.0  # [rad/s] 12-bit A/D over +-range (Table 2: VADC-20)
+    resolution: float = GYRO_RANGE / 32768.0  # [rad/s] 16-bit A/D over +-range (project choice: Table 2
+    # names the VADC-20 A/D, not its bits; 16 bits keep the step below the noise, so averaging works)
 
 
 class RateGyro:

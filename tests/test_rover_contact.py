@@ -1,0 +1,97 @@
+"""pymunk chassis contact with explicit rocks (rocky7/world/contact.py)."""
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import trimesh
+
+from rocky7.rover.vehicle import Pose, Straight, Turn, Vehicle
+from rocky7.world.chassis import Chassis, SlipModel
+from rocky7.world.contact import ContactWorld, Obstacle, obstacles_from_rocks, outline_from_vertices
+
+VEH = Vehicle()
+
+
+def square(cx, cy, half):
+    return np.array([[cx - half, cy - half], [cx + half, cy - half], [cx + half, cy + half], [cx - half, cy + half]])
+
+
+def run(world, start, motion, **kw):
+    d = VEH.duration(motion)
+    return world.drive(np.asarray(start, float), VEH.body_twist(motion, d), d, **kw)
+
+
+def test_outline_is_convex_hull_of_mesh_vertices():
+    mesh = trimesh.creation.box(extents=(0.4, 0.2, 0.3))
+    mesh.apply_translation((1.0, 2.0, 0.1))
+    out = outline_from_vertices(mesh.vertices)
+    assert len(out) == 4
+    assert sorted(map(tuple, np.round(out, 9))) == [(0.8, 1.9), (0.8, 2.1), (1.2, 1.9), (1.2, 2.1)]
+    x, y = out[:, 0], out[:, 1]
+    area = 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
+    assert area == pytest.approx(0.08)  # positive: counter-clockwise
+
+
+def test_only_rocks_above_the_step_limit_become_obstacles():
+    m = trimesh.creation.box(extents=(0.3, 0.3, 0.3))
+    rocks = [SimpleNamespace(id=0, height=0.10, mesh=m), SimpleNamespace(id=1, height=0.25, mesh=m)]
+    obs = obstacles_from_rocks(rocks)
+    assert [o.rock_id for o in obs] == [1]
+
+
+def test_free_space_follows_the_kinematics():
+    w = ContactWorld([])
+    for m in (Straight(0.7), Turn(math.pi / 2)):
+        r = run(w, [0, 0, 0], m)
+        exact = VEH.apply(Pose(0, 0, 0), m).as_array()
+        assert r.poses[-1] == pytest.approx(exact, abs=2e-3)
+        assert r.events == []
+
+
+def test_rock_ahead_stops_the_vehicle_and_is_recorded():
+    w = ContactWorld([Obstacle(square(1.2, 0.0, 0.2), 0.3, 7)])
+    r = run(w, [0, 0, 0], Straight(2.0))
+    assert len(r.events) == 1 and r.events[0].kind == "collision" and "rock 7" in r.events[0].detail
+    # the wheels' front edge is 0.305 m ahead of the centre; the rock's face at x = 1.0
+    assert r.poses[-1][0] == pytest.approx(0.695, abs=0.005)
+    assert r.events[0].x == pytest.approx(1.0, abs=1e-3)
+    # pushing on again is another collision at once; backing away is not
+    again = run(w, r.poses[-1], Straight(0.5))
+    assert again.events and again.times[-1] <= 0.02
+    back = run(w, r.poses[-1], Straight(-0.5))
+    assert back.events == [] and back.poses[-1][0] == pytest.approx(0.195, abs=0.005)
+
+
+def test_rock_beside_the_path_is_passed():
+    w = ContactWorld([Obstacle(square(1.2, 0.6, 0.2), 0.3, 1)])  # inner edge at y = 0.4 > 0.245
+    r = run(w, [0, 0, 0], Straight(2.5))
+    assert r.events == [] and r.poses[-1][0] == pytest.approx(2.5, abs=1e-3)
+
+
+def test_oblique_contact_deflects_when_not_stopped():
+    # a diamond (square turned 45 deg) whose upper-left face meets the right front wheel
+    c, h = np.array([1.2, -0.45]), 0.25
+    diamond = np.array([c + (0, -h), c + (h, 0), c + (0, h), c + (-h, 0)])
+    w = ContactWorld([Obstacle(diamond, 0.3, 3)])
+    r = run(w, [0, 0, 0], Straight(2.5), stop_on_contact=False)
+    assert len(r.events) == 1  # one contact episode recorded
+    # slid left along the 45 deg face until its right side (y - 0.245) cleared the vertex at y = -0.2
+    assert r.poses[-1][0] > 2.0 and 0.03 < r.poses[-1][1] < 0.06
+    # a square face stalls it instead
+    w = ContactWorld([Obstacle(square(1.2, 0.0, 0.2), 0.3, 7)])
+    r = run(w, [0, 0, 0], Straight(2.5), stop_on_contact=False)
+    assert r.poses[-1][0] == pytest.approx(0.695, abs=0.005) and abs(r.poses[-1][1]) < 1e-3
+
+
+def test_chassis_drive_with_contact_stops_and_counts_partial_encoders():
+    w = ContactWorld([Obstacle(square(1.2, 0.0, 0.2), 0.3, 7)])
+    flat = lambda x, y: np.zeros_like(np.asarray(x, float))  # noqa: E731
+    ch = Chassis(flat, slip_model=SlipModel(base=0.0, noise=0.0))
+    res = ch.drive(np.zeros(3), Straight(2.0), np.random.default_rng(0), contact=w)
+    assert not res.completed and res.events[0].kind == "collision"
+    assert res.final[0] == pytest.approx(0.695, abs=0.005)
+    # the motors stop at the contact: wheels turned 0.3 m/s x the time driven
+    assert res.wheel_rolling == pytest.approx(np.full(6, 0.3 * res.duration), rel=1e-6)
+    assert res.wheel_rolling[0] == pytest.approx(0.695, abs=0.01)
