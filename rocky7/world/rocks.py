@@ -172,33 +172,54 @@ def place_discs(
 
 
 def unit_rock_points(rng: np.random.Generator, n: int, points: int, jitter: float) -> np.ndarray:
-    """(n, points, 3) jittered points around the unit sphere, one cloud per rock.
+    """(n, points, 3) jittered points on the upper unit hemisphere (z >= 0), one cloud per rock.
 
-    Directions are uniform on the sphere; each radius is 1 - jitter * U[0, 1),
-    so the convex hull is an irregular faceted boulder, not a sphere.
+    Directions are uniform on the hemisphere; each radius is 1 - jitter * U[0, 1),
+    so the hull is an irregular faceted boulder, not a dome.
     """
     p = rng.standard_normal((n, points, 3))
     p /= np.linalg.norm(p, axis=2, keepdims=True)
+    p[:, :, 2] = np.abs(p[:, :, 2])
     p *= 1.0 - jitter * rng.random((n, points, 1))
     return p
+
+
+BURIED_SHRINK = 0.6  # project choice: the buried base is the exposed outline shrunk to 60 %, so it tapers downward
 
 
 def shape_rock(unit: np.ndarray, diameter: float, height: float, burial: float) -> np.ndarray:
     """Scale one unit point cloud (points, 3) to a rock, in a frame centred on the soil at its centre.
 
-    The horizontal extent is scaled so that the largest horizontal radius is
+    The exposed part: the cloud scaled so that its largest horizontal radius is
     exactly diameter / 2 (the footprint fits in the rock's disc, so rocks whose
-    discs do not overlap never touch); vertically the cloud spans
-    [-burial * H, height] with H = height / (1 - burial): a fraction ``burial``
-    of the rock's full height is below the soil, ``height`` above it.
+    discs do not overlap never touch) and its top is at ``height``; below each
+    point, a point just under the soil (0.5-1.5 mm, and 1-3 % of the buried
+    depth: distinct depths keep Qhull off degenerate coplanar input).  The
+    buried part: the cloud's outline shrunk to ``BURIED_SHRINK`` toward its
+    centroid at 90-100 % of the depth burial * H, with H = height / (1 - burial)
+    the rock's full height (a fraction ``burial`` of it under the soil).
+
+    The hull of these points has no overhang above the soil (every column from
+    the soil up to the top is rock, so a 2.5D height field represents it
+    exactly), and its buried part lies under its exposed footprint.  The
+    depths' variation is a fixed function of the unit cloud (no random draw).
     """
     p = unit.copy()
+    n = p.shape[0]
     rmax = float(np.hypot(p[:, 0], p[:, 1]).max())
     p[:, :2] *= (0.5 * diameter) / rmax
-    z0, z1 = float(p[:, 2].min()), float(p[:, 2].max())
-    full = height / (1.0 - burial)
-    p[:, 2] = -burial * full + (p[:, 2] - z0) / (z1 - z0) * full
-    return p
+    p[:, 2] *= height / float(p[:, 2].max())
+    depth = burial * height / (1.0 - burial)
+    frac = (np.arange(n) % 7) / 6.0  # 0 .. 1, deterministic spread
+    ground = p.copy()
+    ground[:, 2] = -(0.0005 + 0.001 * frac) - depth * (0.01 + 0.02 * frac)
+    if depth <= 0:
+        return np.concatenate([p, ground])
+    base = p.copy()
+    c = p[:, :2].mean(axis=0)
+    base[:, :2] = c + BURIED_SHRINK * (p[:, :2] - c)
+    base[:, 2] = -depth * (0.9 + 0.1 * frac[::-1])
+    return np.concatenate([p, ground, base])
 
 
 @dataclass(frozen=True)
@@ -215,14 +236,21 @@ def convex_hull(points: np.ndarray) -> Hull:
     h = ConvexHull(points)
     s = h.simplices.copy()
     v = points
-    nrm = np.cross(v[s[:, 1]] - v[s[:, 0]], v[s[:, 2]] - v[s[:, 0]])
-    flip = np.einsum("ij,ij->i", nrm, h.equations[:, :3]) < 0
+    a, b, c = v[s[:, 0]], v[s[:, 1]], v[s[:, 2]]
+    e1, e2 = b - a, c - a
+    nrm_x = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
+    nrm_y = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
+    nrm_z = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    eq = h.equations
+    flip = nrm_x * eq[:, 0] + nrm_y * eq[:, 1] + nrm_z * eq[:, 2] < 0
     s[flip] = s[flip][:, ::-1]
-    used, inv = np.unique(s, return_inverse=True)
-    return Hull(vertices=v[used], faces=inv.reshape(-1, 3).astype(np.int64), planes=h.equations.copy())
+    used = h.vertices  # sorted indices of the hull's vertices
+    remap = np.empty(v.shape[0], dtype=np.int64)
+    remap[used] = np.arange(used.size)
+    return Hull(vertices=v[used], faces=remap[s], planes=eq.copy())
 
 
-_EPS_NZ = 1e-9
+_EPS_NZ = 1e-6  # facets with |n_z| below this (within 0.0001 deg of vertical) count as vertical walls
 
 
 def rasterise_hulls(
@@ -231,23 +259,29 @@ def rasterise_hulls(
     nx: int,
     ny: int,
     max_elements: int = 4_000_000,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Top and bottom surfaces of convex rocks over the grid cells they cover.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Top surfaces of convex rocks over the grid cells they cover.
 
     hulls : rocks in the site frame (disjoint footprints).
-    Returns (flat cell index, rock index, z_top [m], z_bottom [m]) for every cell
-    centre that lies under a rock, cell (j, i) centre at ((i+0.5) res, (j+0.5) res).
+    Returns (flat cell index, rock index, z_top [m]) for every cell centre that
+    lies under a rock, cell (j, i) centre at ((i+0.5) res, (j+0.5) res).
 
     For each rock the cells of its bounding box are evaluated at once: z_top is
     the minimum over the upward facets (n_z > 0) of z = -(n_x x + n_y y + d) / n_z,
-    z_bottom the maximum over the downward facets, and the cell is under the rock
-    when z_top >= z_bottom.  Rocks with the same window size are stacked (facets
+    and the cell is under the rock when it is inside every vertical facet
+    (n_x x + n_y y + d <= 0).  That suffices for the rocks of ``shape_rock``,
+    whose silhouette is made of vertical walls (a point under each exposed
+    point), so the vertical facets bound the footprint exactly; near-vertical
+    upward facets outside it give a very low z_top, below the soil.  (For a
+    general convex hull one would also need z_top >= z_bottom, the maximum
+    over the downward facets: ``hull_columns`` does that.)  Evaluated in
+    float32 relative to each rock's window, so coordinates stay small.  Rocks with the same window size are stacked (facets
     padded with planes that never bind) and evaluated in one array operation:
     there is no loop over cells, only over groups of similar rocks.
     """
     if not hulls:
         e = np.empty(0)
-        return e.astype(np.int64), e.astype(np.int64), e, e
+        return e.astype(np.int64), e.astype(np.int64), e
     lo = np.array([h.vertices[:, :2].min(axis=0) for h in hulls])
     hi = np.array([h.vertices[:, :2].max(axis=0) for h in hulls])
     i0 = np.floor(lo / resolution - 0.5).astype(np.int64)  # first cell whose centre may be inside
@@ -269,43 +303,61 @@ def rasterise_hulls(
         for s0 in range(0, group.size, step):
             sub = group[s0 : s0 + step]
             m = sub.size
+            f32 = np.float32
             up = np.zeros((m, fmax, 3))
             up[:, :, 2] = 1.0
             up_d = np.full((m, fmax), -1e9)  # z <= 1e9: never binds
-            dn = np.zeros((m, fmax, 3))
-            dn[:, :, 2] = -1.0
-            dn_d = np.full((m, fmax), -1e9)  # z >= -1e9: never binds
+            vt = np.zeros((m, fmax, 2))
+            vt_d = np.full((m, fmax), -1.0)  # 0 x + 0 y - 1 <= 0: never binds
             for r, g in enumerate(sub):
                 p = hulls[g].planes
                 nz = p[:, 2]
                 u = p[nz > _EPS_NZ]
-                d = p[nz < -_EPS_NZ]
+                v = p[np.abs(nz) <= _EPS_NZ]
                 up[r, : len(u)] = u[:, :3]
                 up_d[r, : len(u)] = u[:, 3]
-                dn[r, : len(d)] = d[:, :3]
-                dn_d[r, : len(d)] = d[:, 3]
-                # exactly vertical facets (|n_z| < 1e-9) are left out: random jittered points
-                # do not produce them, and near-vertical ones are kept and bind as they should
+                vt[r, : len(v)] = v[:, :2]
+                vt_d[r, : len(v)] = v[:, 3]
             ii = i0[sub, 0, None] + np.arange(wv)[None]  # (m, wv)
             jj = i0[sub, 1, None] + np.arange(wv)[None]
-            xs = (ii + 0.5) * resolution
-            ys = (jj + 0.5) * resolution
+            # planes moved to each rock's window origin (float64), then the work in float32:
+            # window coordinates are below a few metres, so float32 keeps ~0.1 um
+            ox = (i0[sub, 0] + 0.5) * resolution
+            oy = (i0[sub, 1] + 0.5) * resolution
+            d_up = (up_d + up[:, :, 0] * ox[:, None] + up[:, :, 1] * oy[:, None]).astype(f32)
+            d_vt = (vt_d + vt[:, :, 0] * ox[:, None] + vt[:, :, 1] * oy[:, None]).astype(f32)
+            up = up.astype(f32)
+            vt = vt.astype(f32)
+            xs = (np.arange(wv) * resolution)[None, :].astype(f32)
+            ys = xs
             # z over each (rock, facet, j, i)
             zt = -(up[:, :, 0, None, None] * xs[:, None, None, :] + up[:, :, 1, None, None] * ys[:, None, :, None]
-                   + up_d[:, :, None, None]) / up[:, :, 2, None, None]
+                   + d_up[:, :, None, None]) / up[:, :, 2, None, None]
             ztop = zt.min(axis=1)
             del zt
-            zb = -(dn[:, :, 0, None, None] * xs[:, None, None, :] + dn[:, :, 1, None, None] * ys[:, None, :, None]
-                   + dn_d[:, :, None, None]) / dn[:, :, 2, None, None]
-            zbot = zb.max(axis=1)
-            del zb
+            vside = (vt[:, :, 0, None, None] * xs[:, None, None, :] + vt[:, :, 1, None, None] * ys[:, None, :, None]
+                     + d_vt[:, :, None, None]).max(axis=1)
             jj_b = np.broadcast_to(jj[:, :, None], (m, wv, wv))
             ii_b = np.broadcast_to(ii[:, None, :], (m, wv, wv))
-            inside = (ztop >= zbot) & (ii_b >= 0) & (ii_b < nx) & (jj_b >= 0) & (jj_b < ny)
+            inside = (vside <= 1e-7) & (ii_b >= 0) & (ii_b < nx) & (jj_b >= 0) & (jj_b < ny)
             rr = np.broadcast_to(sub[:, None, None], (m, wv, wv))
             cells_out.append((jj_b[inside] * nx + ii_b[inside]).astype(np.int64))
             rock_out.append(rr[inside].astype(np.int64))
             top_out.append(ztop[inside])
-            bot_out.append(zbot[inside])
         start = end
-    return (np.concatenate(cells_out), np.concatenate(rock_out), np.concatenate(top_out), np.concatenate(bot_out))
+    return np.concatenate(cells_out), np.concatenate(rock_out), np.concatenate(top_out).astype(np.float64)
+
+
+def hull_columns(planes: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Top and bottom [m] of one convex hull over the points (x, y), and whether each point is under it.
+
+    planes : (f, 4) outward facet planes n.p + d <= 0 (``Hull.planes``); x, y : (n,) [m].
+    """
+    nz = planes[:, 2]
+    up, dn, vt = planes[nz > _EPS_NZ], planes[nz < -_EPS_NZ], planes[np.abs(nz) <= _EPS_NZ]
+    ztop = (-(up[:, 0, None] * x + up[:, 1, None] * y + up[:, 3, None]) / up[:, 2, None]).min(axis=0)
+    zbot = (-(dn[:, 0, None] * x + dn[:, 1, None] * y + dn[:, 3, None]) / dn[:, 2, None]).max(axis=0)
+    inside = ztop >= zbot
+    if len(vt):
+        inside &= (vt[:, 0, None] * x + vt[:, 1, None] * y + vt[:, 3, None]).max(axis=0) <= 1e-12
+    return ztop, zbot, inside

@@ -370,11 +370,8 @@ class Terrain:
         xs = (ii + 0.5) * self.resolution
         ys = (jj + 0.5) * self.resolution
         for k in near:  # the few rocks near the hole: do their buried parts reach into it?
-            p = self._hulls[k].planes
-            up, dn = p[p[:, 2] > 1e-9], p[p[:, 2] < -1e-9]
-            ztop = (-(up[:, 0, None] * xs + up[:, 1, None] * ys + up[:, 3, None]) / up[:, 2, None]).min(axis=0)
-            zbot = (-(dn[:, 0, None] * xs + dn[:, 1, None] * ys + dn[:, 3, None]) / dn[:, 2, None]).max(axis=0)
-            hit = (ztop >= zbot) & (zbot < soil) & (ztop > bottom)
+            ztop, zbot, inside = R.hull_columns(self._hulls[k].planes, xs, ys)
+            hit = inside & (zbot < soil) & (ztop > bottom)
             if hit.any():
                 raise RockInTheWay(self.rocks[int(k)], x, y)
         new = bottom.astype(np.float32)
@@ -556,7 +553,7 @@ def _generate(st: TerrainSettings, seed: int, width: float, length: float, res: 
         p[:, 1] += all_y[k]
         p[:, 2] += base[k]
         hulls.append(R.convex_hull(p))
-    cells, rid, top, _bot = R.rasterise_hulls(hulls, res, nx, ny)
+    cells, rid, top = R.rasterise_hulls(hulls, res, nx, ny)
     heights = soil.copy()
     rock_id = np.full((ny, nx), -1, dtype=np.int32)
     rock_top = np.full((ny, nx), -np.inf, dtype=np.float32)
