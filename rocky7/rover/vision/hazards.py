@@ -3,10 +3,13 @@
 * Step: within a window one wheel diameter across (``constants.WHEEL_DIAMETER``,
   rounded up to an odd number of cells), the known heights differ by more than a
   wheel can climb, ``constants.STEP_CLIMB`` (1.5 wheel diameters, section 2).
-* High-centering: a cell stands more than ``constants.GROUND_CLEARANCE`` (16 cm,
-  Table 1) above the lowest known ground within half a vehicle width
-  (``constants.VEHICLE_WIDTH`` / 2) around it: with the wheels on that ground on
-  either side, the terrain between them would touch the belly.
+* High-centering: driving along x (the direction of travel) with the cell midway
+  between the wheels, the wheels stand WHEEL_TRACK / 2 to either side; the belly is
+  ``constants.GROUND_CLEARANCE`` (16 cm, Table 1) above the mean of the two wheels'
+  ground (the lowest known height within one cell of each wheel position).  The cell
+  is a hazard when it stands above the belly.  WHEEL_TRACK = VEHICLE_WIDTH - half a
+  wheel diameter (0.425 m): project choice, the wheels' centre lines inside the 49 cm
+  envelope, taking a wheel's width as about half its diameter.
 
 Unknown cells are neither hazard nor clear; they are counted separately by the
 classification.  Isolated single hazard cells (one bad match) are removed by a
@@ -22,6 +25,9 @@ import numpy as np
 
 from rocky7 import constants as C
 from rocky7.rover.vision.elevation import ElevationMap
+
+
+WHEEL_TRACK = C.VEHICLE_WIDTH - C.WHEEL_DIAMETER / 2  # [m] project choice, see module docstring
 
 
 @dataclass(frozen=True)
@@ -48,13 +54,23 @@ def hazard_map(elev: ElevationMap, *, step_climb: float = C.STEP_CLIMB,
     hi = np.where(known, h, -np.inf).astype(np.float32)
     lo = np.where(known, h, np.inf).astype(np.float32)
     k_step = np.ones((_odd_cells(C.WHEEL_DIAMETER, cell),) * 2, np.uint8)
-    k_belly = np.ones((_odd_cells(C.VEHICLE_WIDTH / 2, cell),) * 2, np.uint8)
     local_max = cv2.dilate(hi, k_step, borderType=cv2.BORDER_CONSTANT, borderValue=-np.inf)
     local_min = cv2.erode(lo, k_step, borderType=cv2.BORDER_CONSTANT, borderValue=np.inf)
     # a cell is a step if it is the high side of a jump bigger than step_climb
     step = known & (h - local_min > step_climb) & (local_max - local_min > step_climb)
-    ground = cv2.erode(lo, k_belly, borderType=cv2.BORDER_CONSTANT, borderValue=np.inf)
-    high = known & (h - ground > clearance)
+    ground = cv2.erode(lo, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=np.inf)
+    k = int(round(WHEEL_TRACK / 2 / cell))
+    ny = h.shape[0]
+    g_left = np.full_like(ground, np.inf)  # ground under the left wheel (y + T/2: rows + k)
+    g_right = np.full_like(ground, np.inf)
+    if 0 < k < ny:
+        g_left[:-k] = ground[k:]
+        g_right[k:] = ground[:-k]
+    fl, fr = np.isfinite(g_left), np.isfinite(g_right)
+    both = np.where(fl & fr, 0.5 * (np.where(fl, g_left, 0) + np.where(fr, g_right, 0)),
+                    np.where(fl, g_left, np.where(fr, g_right, np.nan)))
+    with np.errstate(invalid="ignore"):
+        high = known & np.isfinite(both) & (h - both > clearance)
     step, high = _drop_isolated(step), _drop_isolated(high)
     return HazardMap(step, high, known)
 

@@ -1,0 +1,104 @@
+"""Cameras: lens model, mounting, renderer against analytic values."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rocky7 import constants as C
+from rocky7.world import camera as cam
+
+
+class Flat:
+    """A 15 x 25 m level site at z = 0 with a textured albedo (analytic ground truth)."""
+
+    width, length, resolution = 15.0, 25.0, 0.02
+
+    def __init__(self):
+        ny, nx = int(self.length / self.resolution), int(self.width / self.resolution)
+        self.heights = np.zeros((ny, nx), np.float32)
+        self.albedo = np.random.default_rng(0).uniform(0.2, 0.4, (ny, nx)).astype(np.float32)
+        self.rock_id = -np.ones((ny, nx), np.int32)
+        self.rocks = []
+
+    def height_at(self, x, y):
+        return np.zeros_like(np.asarray(x, float))
+
+
+def test_lens_field_of_view_is_120_degrees():
+    for pair in cam.TRUE_PAIRS.values():
+        for c in (pair.left, pair.right):
+            assert math.degrees(c.horizontal_fov()) == pytest.approx(120.0, abs=1.5)
+
+
+def test_project_unproject_round_trip():
+    c = cam.TRUE_PAIRS["front"].left
+    rng = np.random.default_rng(1)
+    uv = np.stack([rng.uniform(0, c.width - 1, 500), rng.uniform(0, c.height - 1, 500)], axis=-1)
+    rays = c.unproject(uv)
+    assert np.allclose(np.linalg.norm(rays, axis=-1), 1.0)
+    assert np.allclose(c.project(rays * 2.7), uv, atol=1e-6)
+
+
+def test_equidistant_radius_without_distortion():
+    c = cam.FisheyeCamera(320, 240, 150.0, 150.0, 160.0, 120.0, (0.0, 0.0, 0.0, 0.0))
+    th = math.radians(50.0)  # a ray 50 deg off the axis lands f * theta from the centre
+    uv = c.project(np.array([math.sin(th), 0.0, math.cos(th)]))
+    assert uv[0] - 160.0 == pytest.approx(150.0 * th, rel=1e-9)
+
+
+def test_mounting_baseline_height_and_tilt():
+    for end in ("front", "rear"):
+        left, right = cam.camera_mount(end, "left"), cam.camera_mount(end, "right")
+        assert np.linalg.norm(left[:3, 3] - right[:3, 3]) == pytest.approx(C.STEREO_BASELINE)
+        assert left[2, 3] == pytest.approx(cam.CAMERA_HEIGHT)
+        axis = left[:3, 2]
+        assert math.degrees(math.asin(-axis[2])) == pytest.approx(40.0)
+        assert np.sign(axis[0]) == (1 if end == "front" else -1)
+        # the left camera is on the left when looking that way: x_cam points from left to right camera
+        assert np.dot(right[:3, 3] - left[:3, 3], left[:3, 0]) > 0
+    assert cam.TRUE_PAIRS["front"].baseline == pytest.approx(C.STEREO_BASELINE, abs=0.001)
+
+
+def test_render_flat_ground_depth_matches_analytic():
+    t = Flat()
+    pair = cam.TRUE_PAIRS["front"]
+    wfc = cam.rover_pose(7.5, 5.0, 0.3) @ pair.rover_from_left
+    r = cam.render(t, pair.left, wfc, rng=None)
+    # every ground pixel: the ray hits z = 0 at s = -h / d_z; depth = s * (d . axis)
+    rays = pair.left.rays() @ wfc[:3, :3].T
+    h = wfc[2, 3]
+    with np.errstate(divide="ignore"):
+        s = np.where(rays[..., 2] < -0.02, -h / rays[..., 2], np.inf)
+    depth = s * (rays @ wfc[:3, 2])
+    ground = np.isfinite(depth) & (depth < 5.0)  # the site edge is > 7 m away in this view
+    assert ground.mean() > 0.5
+    rel = np.abs(r.depth[ground] - depth[ground]) / depth[ground]
+    # depth is sampled from a panorama of one-pixel cells (nearest): at the grazing 3 deg of the
+    # farthest ground here half a cell (0.19 deg) moves the range by ~5 %; near the rover far less
+    assert np.median(rel) < 0.003 and np.percentile(rel, 99) < 0.06
+    near = ground & (depth < 1.0)
+    assert np.percentile(np.abs(r.depth[near] - depth[near]) / depth[near], 99) < 0.01
+    # looking above the horizon: sky, infinite depth, sky brightness
+    sky = rays[..., 2] > 0.05
+    assert sky.any() and np.all(np.isinf(r.depth[sky]))
+    assert np.all(np.abs(r.image[sky].astype(float) - cam.SKY_DN) <= 1)
+
+
+def test_render_is_deterministic_and_noisy():
+    t = Flat()
+    wfr = cam.rover_pose(7.5, 5.0, 0.0)
+    a = cam.capture_stereo(t, wfr, rng=np.random.default_rng(3))
+    b = cam.capture_stereo(t, wfr, rng=np.random.default_rng(3))
+    c = cam.capture_stereo(t, wfr, rng=np.random.default_rng(4))
+    assert np.array_equal(a.left, b.left) and np.array_equal(a.right, b.right)
+    assert not np.array_equal(a.left, c.left)
+    assert a.left.dtype == np.uint8 and a.left.shape == (cam.IMAGE_HEIGHT, cam.IMAGE_WIDTH)
+
+
+def test_outside_the_site_sees_no_terrain():
+    t = Flat()
+    r = cam.render(t, cam.TRUE_PAIRS["front"].left, cam.rover_pose(-30.0, -30.0, 3.9) @
+                   cam.TRUE_PAIRS["front"].rover_from_left, rng=None)
+    # facing away from the site: nothing but sky above and void (black) below the horizon
+    assert np.all(np.isinf(r.depth))
