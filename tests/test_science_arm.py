@@ -224,3 +224,15 @@ def test_named_approaches() -> None:
     np.testing.assert_allclose(a, [0, math.cos(math.radians(30)), -0.5], atol=1e-12)
     with pytest.raises(ValueError):
         named_approach("up", (0, 0), (1, 1))
+
+
+def test_eq4_arc_uses_the_horizontal_radius_and_the_centre_moves_on_a_circle_about_q() -> None:
+    g = np.array([0.255, 0.6, 0.0])
+    sol = inverse_kinematics(g, np.array([0, 0, -1.0]), ORIGIN)
+    r = math.hypot(0.255, 0.085)  # horizontal |c - q|
+    lit = paper_inverse(g, [0, 0, -1], [0, 0, 0], [1, 0, 0], Q)
+    assert lit["x_eq4"] == pytest.approx(np.linalg.norm(Q) * lit["alpha"])  # printed: 3-D |c - q| (q is 23 cm up)
+    assert sol.centre_arc == pytest.approx(r * abs(sol.alpha))
+    c_turned = np.array([sol.pose.x, sol.pose.y]) - sol.drive * sol.axis[:2]  # undo the drive
+    assert np.linalg.norm(c_turned - Q[:2]) == pytest.approx(r)  # still r from the shoulder
+    assert np.linalg.norm(c_turned) == pytest.approx(2 * r * math.sin(abs(sol.alpha) / 2))  # the chord

@@ -153,3 +153,17 @@ def test_same_seed_same_reading() -> None:
     a = sp.simulate_readings(LIB.spectrum("illite"), 5, np.random.default_rng(7))
     b = sp.simulate_readings(LIB.spectrum("illite"), 5, np.random.default_rng(7))
     assert np.array_equal(a, b)
+
+
+def test_calibration_sequence_leaves_the_scoops_ready_and_needs_them_empty() -> None:
+    from rocky7.rover.scoops import ScoopFault
+    from rocky7.science.spectrometer import calibration_sequence
+
+    sp = Spectrometer(LIB, SpectrometerConfig(snr=1e7, read_noise=0.0, dark=0.0))
+    rng = np.random.default_rng(4)
+    scoops, cal = calibration_sequence(sp, ScoopState(), UP, np.array([0, 0, -1.0]), 100.0, rng)
+    assert scoops.aperture_open and not scoops.target_deployed and cal.time == 100.0
+    r = sp.measure(scoops, cal, Target({"chalcedony": 1.0}), UP, 200.0, rng)
+    np.testing.assert_allclose(r.reflectance, LIB.spectrum("chalcedony"), atol=1e-4)
+    with pytest.raises(ScoopFault, match="soil"):
+        calibration_sequence(sp, ScoopState().open_clamshell().scoop(1e-6), UP, np.array([0, 0, -1.0]), 0.0, rng)

@@ -267,3 +267,17 @@ class Spectrometer:
                                                          illum_cal, illum_cal), shape), rng)
         sig = self.scan(np.broadcast_to(self.electrons(true_reflectance, illum, illum_cal), shape), rng)
         return WHITE_REFLECTANCE * (sig - dark) / (white - dark)
+
+
+def calibration_sequence(spectrometer: Spectrometer, scoops: ScoopState, sun_direction: np.ndarray,
+                         tool_axis: np.ndarray, time: float, rng: np.random.Generator) -> tuple[ScoopState, Calibration]:
+    """The whole calibration as the end effector does it (section 2): close the aperture and take the dark
+    reference; turn both scoops through 360 deg to deploy the white target; open the aperture and take the
+    white reference; turn back through -360 deg to stow the target.  Returns the scoops (aperture open,
+    target stowed: ready for :meth:`Spectrometer.measure`) and the calibration.  Needs empty scoops
+    (a :class:`~rocky7.rover.scoops.ScoopFault` otherwise)."""
+    s = scoops.close_aperture()
+    dark = spectrometer.dark_reference(s, rng)
+    s = s.deploy_target().open_aperture()
+    cal = spectrometer.calibrate(s, dark, sun_direction, tool_axis, time, rng)
+    return s.stow_target(), cal
