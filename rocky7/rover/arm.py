@@ -1,4 +1,4 @@
-"""Rocky 7's arm: forward kinematics and the paper's inverse solution (section 4.5, Fig. 9, eqs. 1-9).
+r"""Rocky 7's arm: forward kinematics and the paper's inverse solution (section 4.5, Fig. 9, eqs. 1-9).
 
 Geometry (read from the equations and section 2)
 -----------------------------------------------
@@ -18,17 +18,21 @@ the spectrometer aperture is), and the end effector's axis is turned by the scoo
 * the scoops turn (continuously) about the arm plane's normal at the hub; sigma is the angle of the
   end-effector axis (the approach direction a) from the link, in the same sense as theta.
 
-Side view of the arm plane (phi = 0), vehicle facing right::
+Side view of the arm plane (phi = 0: the plane is vertical), vehicle facing right (+x)::
 
-              z
-              ^        q (shoulder) ----- s, v (forward axis) ----> p   <- approach line meets
-              |   ____ o- - - - - - - - - - - - - - - - - - - - - - o      shoulder height (eq. 1)
-       _______|__|    |\\  theta                                     :
-      |  chassis      | \\                                           :  a (approach, along the
-      |_______________|  \\ link, length L = 33 cm                   :     scoop axis, eq. 8)
-        (O)    (O)   (O)  \\          d (g -> its foot on the axis)  :
-      ---------------------\\---------------------------------- ground (z = 0)
-                             * g (goal)  ....................... up to 10 cm below (section 5)
+                              q               f               p
+       _______________        o---------------+---------------o---> s = v, the forward axis
+      |    chassis    |          \  theta     |            /      (at shoulder height)
+      |_______________|             \         | d       /     a: approach line through g and p
+        (O)   (O)   (O)    link L      \      |      /           (the scoop axis, eq. 8)
+    --------------------------------------\---|---/------------------ ground, z = 0
+                                             \|/
+                                              * g  goal (at most 10 cm below the ground)
+
+    q shoulder; p the approach line's point at shoulder height (eq. 1); s = p - q (eq. 2); f the
+    foot of g on the forward axis, d = f - g (eq. 5 gives its direction, eq. 9 uses the vector);
+    theta = asin(|d| / L) (eq. 7); the vehicle turns about q until v is along s (eqs. 3-4), then
+    drives until |f - q| = L cos(theta) (eq. 9).  With phi != 0 the picture tilts about s.
 
 Rover-frame position of the shoulder (project choice from Table 1, ``ArmGeometry.shoulder``):
 x = 0.255 m, mid-way between the chassis front (41/2 = 20.5 cm) and the vehicle front (61/2 = 30.5 cm)

@@ -21,7 +21,8 @@ relative angle              mode                              use
 APERTURE_ANGLE +- 2 deg     spectrometer aperture open        the hub holes align (only there)
 ==========================  ================================  =========================================
 
-All the angles and sizes in this table are project choices (the paper gives none): the aperture
+All the angles and sizes in this table are project choices (the paper gives none); the ranges are
+disjoint, and the aperture
 angle -45 deg lies outside the clamshell and gripper ranges, so the aperture is closed whenever the
 scoops hold or grasp anything; the +-2 deg tolerance is a ~1 mm hole on a ~15 mm hub radius.
 
