@@ -18,12 +18,11 @@ relative angle              mode                              use
 (0, 90 deg]                 clamshell open                    ready to scoop / dumping
 180 deg - gamma, gamma in   gripper (back to back, tongs)     rocks, the 5 cm seismometer cylinder;
 [0, 80 deg]                                                   jaw opening 2 r sin(gamma/2), r = 4.5 cm
-APERTURE_ANGLE +- 2 deg     spectrometer aperture open        the hub holes align (only there)
+-45 deg +- 2 deg            spectrometer aperture open        the hub holes align (only there)
 ==========================  ================================  =========================================
 
 All the angles and sizes in this table are project choices (the paper gives none); the ranges are
-disjoint, and the aperture
-angle -45 deg lies outside the clamshell and gripper ranges, so the aperture is closed whenever the
+disjoint, and the aperture angle -45 deg lies outside the clamshell and gripper ranges, so the aperture is closed whenever the
 scoops hold or grasp anything; the +-2 deg tolerance is a ~1 mm hole on a ~15 mm hub radius.
 
 The state is immutable; each operation returns the new state or raises :class:`ScoopFault` with the
