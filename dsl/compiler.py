@@ -87,8 +87,8 @@ def _with_big_stack(fn: Callable[[], T]) -> T:
 
 def _nesting_depth(mission: ast.MissionFile) -> tuple[int, ast.Span | None]:
     deepest, where = 0, None
-    todo = [(a, 1) for a in mission.items if isinstance(a, ast.Action)]
-    todo += [(a, 1) for d in mission.items if isinstance(d, ast.Define) for a in d.body]
+    todo = [(a, 0) for a in mission.items if isinstance(a, ast.Action)]
+    todo += [(a, 0) for d in mission.items if isinstance(d, ast.Define) for a in d.body]
     while todo:
         a, depth = todo.pop()
         if depth > deepest:

@@ -11,10 +11,11 @@ name says so.  Nothing from lark ever reaches the user.
 from __future__ import annotations
 
 import tempfile
+import threading
 from functools import lru_cache
 from pathlib import Path
 
-from lark import Lark, Token, Transformer_NonRecursive, Tree, v_args
+from lark import Lark, Token, Transformer
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken, VisitError
 
 from dsl import ast
@@ -42,23 +43,41 @@ _FRIENDLY = {
 }
 
 
-def _cache_path() -> str:
-    return str(Path(tempfile.gettempdir()) / "rocky7-dsl-grammar.lark-cache")
+_OPTIONS = dict(parser="lalr", lexer="basic", start=["mission", "library"], maybe_placeholders=True)
 
 
 @lru_cache(maxsize=None)
 def lark_parser(strict: bool = False) -> Lark:
-    """The one grammar, built once.  ``strict=True`` makes any conflict an error (used by a test)."""
-    options = dict(
-        parser="lalr", lexer="basic", start=["mission", "library"], propagate_positions=True,
-        maybe_placeholders=True,
-    )
+    """The grammar alone (trees, positions), built once.  ``strict=True`` makes any conflict an
+    error (used by a test).  Used for lexing and error reports; missions are parsed by
+    :func:`_ast_parser`."""
     if strict:
-        return Lark(GRAMMAR_FILE.read_text(encoding="utf-8"), strict=True, **options)
+        return Lark(GRAMMAR_FILE.read_text(encoding="utf-8"), strict=True, propagate_positions=True, **_OPTIONS)
+    return _open(propagate_positions=True)
+
+
+def _open(**extra) -> Lark:
     try:
-        return Lark.open_from_package("dsl", "grammar.lark", ("",), cache=_cache_path(), **options)
+        return Lark.open_from_package("dsl", "grammar.lark", ("",), cache=_cache_path(extra), **_OPTIONS, **extra)
     except OSError:  # an unwritable temp dir: build without the cache
-        return Lark.open_from_package("dsl", "grammar.lark", ("",), **options)
+        return Lark.open_from_package("dsl", "grammar.lark", ("",), **_OPTIONS, **extra)
+
+
+def _cache_path(extra: dict) -> str:
+    tag = "-".join(sorted(k for k, v in extra.items() if v is True))
+    return str(Path(tempfile.gettempdir()) / f"rocky7-dsl-grammar-{tag}.lark-cache")
+
+
+_AST_LOCK = threading.Lock()
+
+
+@lru_cache(maxsize=None)
+def _ast_parser() -> tuple[Lark, "_ToAst"]:
+    """Stage 1 and 2 in one pass: lark calls the AST builder as it reduces each rule (LALR,
+    bottom-up, no tree and no recursion), keeping every token so that spans can be read off them;
+    the builder drops keywords and punctuation before a rule sees its children."""
+    builder = _ToAst()
+    return _open(keep_all_tokens=True, transformer=builder), builder
 
 
 # ---- stage 2: tree -> AST ----------------------------------------------------------------
@@ -82,188 +101,284 @@ def _unescape(s: str) -> str:
     return "".join(out)
 
 
-@v_args(meta=True)
-class _ToAst(Transformer_NonRecursive):
-    def __init__(self, file: str) -> None:
+# tokens whose meaning is in the rule itself (keywords, punctuation): dropped before a rule sees them
+_MEANINGFUL = frozenset({"NUMBER", "STRING", "NAME", "CLOCK", "SKIP", "RETRY", "ABORT", "CLOSEUP", "PANORAMA",
+                         "STEREO", "DOWN", "SIDE"} | {"U_" + u.upper() for u in UNITS})
+
+
+def _first(c: object) -> tuple[int, int] | None:
+    if isinstance(c, Token):
+        return (c.line, c.column)
+    if isinstance(c, tuple):
+        for x in c:
+            p = _first(x)
+            if p:
+                return p
+        return None
+    span = getattr(c, "span", None)
+    return (span.line, span.column) if span is not None and span.line else None
+
+
+def _last(c: object) -> tuple[int, int] | None:
+    if isinstance(c, Token):
+        return (c.end_line, c.end_column)
+    if isinstance(c, tuple):
+        for x in reversed(c):
+            p = _last(x)
+            if p:
+                return p
+        return None
+    span = getattr(c, "span", None)
+    return (span.end_line, span.end_column) if span is not None and span.line else None
+
+
+def _rule(fn):
+    """Give a rule method its span and only the children that mean something."""
+
+    def wrapper(self: "_ToAst", children: list) -> object:
+        start = end = None
+        for c in children:
+            start = _first(c)
+            if start:
+                break
+        for c in reversed(children):
+            end = _last(c)
+            if end:
+                break
+        if start and end:
+            span = ast.Span(self.file, start[0], start[1], end[0], end[1])
+        else:
+            span = ast.Span(self.file, 1, 1, 1, 1)
+        kept = [c for c in children if not (isinstance(c, Token) and c.type not in _MEANINGFUL)]
+        return fn(self, span, kept)
+
+    wrapper.__name__ = fn.__name__
+    return wrapper
+
+
+class _ToAst(Transformer):
+    def __init__(self, file: str = "") -> None:
         super().__init__()
         self.file = file
 
-    def _s(self, meta) -> ast.Span:
-        if getattr(meta, "empty", True):
-            return ast.Span(self.file, 1, 1, 1, 1)
-        return ast.Span(self.file, meta.line, meta.column, meta.end_line, meta.end_column)
-
     # files
-    def mission(self, meta, c):
+    @_rule
+    def mission(self, span, c):
         title, *items = c
-        return ast.MissionFile(_unescape(title), tuple(items), self.file, self._s(meta))
+        return ast.MissionFile(_unescape(title), tuple(items), self.file, span)
 
-    def library(self, meta, c):
-        return ast.LibraryFile(tuple(c), self.file, self._s(meta))
+    @_rule
+    def library(self, span, c):
+        return ast.LibraryFile(tuple(c), self.file, span)
 
     # settings
-    def site_marsyard(self, meta, c):
-        return ast.SiteMarsyard(self._s(meta))
+    @_rule
+    def site_marsyard(self, span, c):
+        return ast.SiteMarsyard(span)
 
-    def site_size(self, meta, c):
+    @_rule
+    def site_size(self, span, c):
         w, sep, l = c
-        return ast.SiteSize(w, str(sep), _tok_span(self.file, sep), l, self._s(meta))
+        return ast.SiteSize(w, str(sep), _tok_span(self.file, sep), l, span)
 
-    def seed(self, meta, c):
+    @_rule
+    def seed(self, span, c):
         tok = c[0]
         return ast.Quantity(float(tok), None, str(tok), _tok_span(self.file, tok))
 
-    def terrain(self, meta, c):
+    @_rule
+    def terrain(self, span, c):
         name, seed = c
         is_path = name.type == "STRING"
         text = _unescape(name) if is_path else str(name)
-        return ast.TerrainSetting(text, is_path, seed, _tok_span(self.file, name), self._s(meta))
+        return ast.TerrainSetting(text, is_path, seed, _tok_span(self.file, name), span)
 
-    def lander(self, meta, c):
-        return ast.LanderSetting(c[0], self._s(meta))
+    @_rule
+    def lander(self, span, c):
+        return ast.LanderSetting(c[0], span)
 
-    def start_pose(self, meta, c):
-        return ast.StartSetting(c[0], c[1], self._s(meta))
+    @_rule
+    def start_pose(self, span, c):
+        return ast.StartSetting(c[0], c[1], span)
 
-    def clock(self, meta, c):
-        return ast.TimeSetting(str(c[0]), self._s(meta))
+    @_rule
+    def clock(self, span, c):
+        return ast.TimeSetting(str(c[0]), span)
 
-    def budget_time(self, meta, c):
+    @_rule
+    def budget_time(self, span, c):
         return ("time", c[0])
 
-    def budget_energy(self, meta, c):
+    @_rule
+    def budget_energy(self, span, c):
         return ("energy", c[0])
 
-    def budget(self, meta, c):
+    @_rule
+    def budget(self, span, c):
         d = dict(x for x in c if x is not None)
-        return ast.BudgetSetting(d.get("time"), d.get("energy"), self._s(meta))
+        return ast.BudgetSetting(d.get("time"), d.get("energy"), span)
 
     # declarations
-    def let(self, meta, c):
-        return ast.Let(str(c[0]), c[1], _tok_span(self.file, c[0]), self._s(meta))
+    @_rule
+    def let(self, span, c):
+        return ast.Let(str(c[0]), c[1], _tok_span(self.file, c[0]), span)
 
-    def target_point(self, meta, c):
-        return ast.TargetPoint(str(c[0]), c[1], _tok_span(self.file, c[0]), self._s(meta))
+    @_rule
+    def target_point(self, span, c):
+        return ast.TargetPoint(str(c[0]), c[1], _tok_span(self.file, c[0]), span)
 
-    def target_rock(self, meta, c):
-        return ast.TargetRock(str(c[0]), c[1], c[2], _tok_span(self.file, c[0]), self._s(meta))
+    @_rule
+    def target_rock(self, span, c):
+        return ast.TargetRock(str(c[0]), c[1], c[2], _tok_span(self.file, c[0]), span)
 
-    def params(self, meta, c):
+    @_rule
+    def params(self, span, c):
         return tuple(ast.Param(str(t), _tok_span(self.file, t)) for t in c)
 
-    def define(self, meta, c):
+    @_rule
+    def define(self, span, c):
         name, params, body = c
-        return ast.Define(str(name), params or (), body, _tok_span(self.file, name), self._s(meta))
+        return ast.Define(str(name), params or (), body, _tok_span(self.file, name), span)
 
-    def use(self, meta, c):
-        return ast.Use(_unescape(c[0]), _tok_span(self.file, c[0]), self._s(meta))
+    @_rule
+    def use(self, span, c):
+        return ast.Use(_unescape(c[0]), _tok_span(self.file, c[0]), span)
 
     # actions
-    def action(self, meta, c):
-        return ast.Action(c[0], c[1], self._s(meta))
+    @_rule
+    def action(self, span, c):
+        return ast.Action(c[0], c[1], span)
 
-    def policy(self, meta, c):
+    @_rule
+    def policy(self, span, c):
         kind = str(c[0])
         retries = None
         if kind == "retry":
             tok = c[1]
             retries = ast.Quantity(float(tok), None, str(tok), _tok_span(self.file, tok))
-        return ast.Policy(kind, retries, self._s(meta))
+        return ast.Policy(kind, retries, span)
 
-    def block(self, meta, c):
+    @_rule
+    def block(self, span, c):
         return tuple(c)
 
-    def within(self, meta, c):
+    @_rule
+    def within(self, span, c):
         return c[0]
 
-    def goto(self, meta, c):
-        return ast.Goto(c[0], c[1], self._s(meta))
+    @_rule
+    def goto(self, span, c):
+        return ast.Goto(c[0], c[1], span)
 
-    def path(self, meta, c):
+    @_rule
+    def path(self, span, c):
         *points, within = c
-        return ast.Path(tuple(points), within, self._s(meta))
+        return ast.Path(tuple(points), within, span)
 
-    def face(self, meta, c):
-        return ast.Face(c[0], self._s(meta))
+    @_rule
+    def face(self, span, c):
+        return ast.Face(c[0], span)
 
-    def turn_to(self, meta, c):
-        return ast.TurnTo(c[0], self._s(meta))
+    @_rule
+    def turn_to(self, span, c):
+        return ast.TurnTo(c[0], span)
 
-    def localize(self, meta, c):
-        return ast.Localize(self._s(meta))
+    @_rule
+    def localize(self, span, c):
+        return ast.Localize(span)
 
-    def image(self, meta, c):
+    @_rule
+    def image(self, span, c):
         kind = str(c[0])
         at = c[1] if len(c) > 1 else None
-        return ast.Image(kind, at, self._s(meta))
+        return ast.Image(kind, at, span)
 
-    def calibrate(self, meta, c):
-        return ast.CalibrateSpectrometer(self._s(meta))
+    @_rule
+    def calibrate(self, span, c):
+        return ast.CalibrateSpectrometer(span)
 
-    def approach(self, meta, c):
+    @_rule
+    def approach(self, span, c):
         return str(c[0])
 
-    def spectrometer(self, meta, c):
-        return ast.Spectrometer(c[0], c[1], self._s(meta))
+    @_rule
+    def spectrometer(self, span, c):
+        return ast.Spectrometer(c[0], c[1], span)
 
-    def laser(self, meta, c):
-        return ast.Laser(c[0], self._s(meta))
+    @_rule
+    def laser(self, span, c):
+        return ast.Laser(c[0], span)
 
-    def dig(self, meta, c):
-        return ast.Dig(c[0], c[1], self._s(meta))
+    @_rule
+    def dig(self, span, c):
+        return ast.Dig(c[0], c[1], span)
 
-    def dump(self, meta, c):
-        return ast.DumpSample(self._s(meta))
+    @_rule
+    def dump(self, span, c):
+        return ast.DumpSample(span)
 
-    def bury_depth(self, meta, c):
+    @_rule
+    def bury_depth(self, span, c):
         return c[0]
 
-    def bury(self, meta, c):
-        return ast.BurySeismometer(c[0], c[1], self._s(meta))
+    @_rule
+    def bury(self, span, c):
+        return ast.BurySeismometer(c[0], c[1], span)
 
-    def return_to_lander(self, meta, c):
-        return ast.ReturnToLander(c[0], self._s(meta))
+    @_rule
+    def return_to_lander(self, span, c):
+        return ast.ReturnToLander(c[0], span)
 
-    def panel_track(self, meta, c):
-        return ast.PanelTrackSun(self._s(meta))
+    @_rule
+    def panel_track(self, span, c):
+        return ast.PanelTrackSun(span)
 
-    def panel_tilt(self, meta, c):
-        return ast.PanelTilt(c[0], self._s(meta))
+    @_rule
+    def panel_tilt(self, span, c):
+        return ast.PanelTilt(c[0], span)
 
-    def wait(self, meta, c):
-        return ast.Wait(c[0], self._s(meta))
+    @_rule
+    def wait(self, span, c):
+        return ast.Wait(c[0], span)
 
-    def repeat(self, meta, c):
+    @_rule
+    def repeat(self, span, c):
         tok, body = c
         count = ast.Quantity(float(tok), None, str(tok), _tok_span(self.file, tok))
-        return ast.Repeat(count, body, self._s(meta))
+        return ast.Repeat(count, body, span)
 
-    def args(self, meta, c):
+    @_rule
+    def args(self, span, c):
         return tuple(c)
 
-    def call(self, meta, c):
+    @_rule
+    def call(self, span, c):
         name, args = c
-        return ast.Call(str(name), args or (), _tok_span(self.file, name), self._s(meta))
+        return ast.Call(str(name), args or (), _tok_span(self.file, name), span)
 
     # expressions
-    def unit(self, meta, c):
-        return str(c[0])
+    @_rule
+    def quantity(self, span, c):
+        tok = c[0]
+        unit = str(c[1]) if len(c) > 1 else None
+        return ast.Quantity(float(tok), unit, str(tok), span)
 
-    def quantity(self, meta, c):
-        tok, unit = c
-        return ast.Quantity(float(tok), unit, str(tok), self._s(meta))
+    @_rule
+    def ref(self, span, c):
+        return ast.Ref(str(c[0]), span)
 
-    def ref(self, meta, c):
-        return ast.Ref(str(c[0]), self._s(meta))
+    @_rule
+    def lander_ref(self, span, c):
+        return ast.LanderRef(span)
 
-    def lander_ref(self, meta, c):
-        return ast.LanderRef(self._s(meta))
+    @_rule
+    def point_lit(self, span, c):
+        unit = str(c[2]) if len(c) > 2 else None
+        return ast.PointLit(c[0], c[1], unit, span)
 
-    def point_lit(self, meta, c):
-        return ast.PointLit(c[0], c[1], c[2], self._s(meta))
-
-    def offset(self, meta, c):
-        return ast.Offset(c[0], c[1], self._s(meta))
+    @_rule
+    def offset(self, span, c):
+        return ast.Offset(c[0], c[1], span)
 
 
 # ---- stage 1 with error conversion -------------------------------------------------------------
@@ -400,12 +515,12 @@ def _syntax_diagnostic(parser: Lark, err: UnexpectedInput, text: str, file: str,
 
 def parse_text(text: str, file: str, *, start: str = "mission") -> ast.MissionFile | ast.LibraryFile:
     """Parse ``text`` (the contents of ``file``) into the AST; raise :class:`ParseFailure` on a syntax error."""
-    parser = lark_parser()
-    try:
-        tree: Tree = parser.parse(text, start=start)
-    except UnexpectedInput as err:
-        raise ParseFailure(_syntax_diagnostic(parser, err, text, file, start)) from None
-    try:
-        return _ToAst(file).transform(tree)
-    except VisitError as err:  # a defect in this module, not the user's: still no lark traceback
-        raise ParseFailure(Diagnostic(file, 1, 1, 1, 1, ERROR, f"internal compiler error: {err.orig_exc!r}")) from None
+    parser, builder = _ast_parser()
+    with _AST_LOCK:
+        builder.file = file
+        try:
+            return parser.parse(text, start=start)
+        except UnexpectedInput as err:
+            raise ParseFailure(_syntax_diagnostic(lark_parser(), err, text, file, start)) from None
+        except VisitError as err:  # a defect in this module, not the user's: still no lark traceback
+            raise ParseFailure(Diagnostic(file, 1, 1, 1, 1, ERROR, f"internal compiler error: {err.orig_exc!r}")) from None
