@@ -167,3 +167,16 @@ def test_calibration_sequence_leaves_the_scoops_ready_and_needs_them_empty() -> 
     np.testing.assert_allclose(r.reflectance, LIB.spectrum("chalcedony"), atol=1e-4)
     with pytest.raises(ScoopFault, match="soil"):
         calibration_sequence(sp, ScoopState().open_clamshell().scoop(1e-6), UP, np.array([0, 0, -1.0]), 0.0, rng)
+
+
+def test_disc_overlap_fraction_hand_cases() -> None:
+    from rocky7.science.spectrometer import disc_overlap_fraction
+
+    assert disc_overlap_fraction(np.zeros(2), 0.02, np.zeros(2), 0.10) == 1.0  # spot inside a big rock
+    assert disc_overlap_fraction(np.zeros(2), 0.04, np.zeros(2), 0.02) == pytest.approx(0.25)  # small pebble
+    assert disc_overlap_fraction(np.zeros(2), 0.02, np.array([1.0, 0.0]), 0.10) == 0.0
+    # equal circles (radius r) a distance r apart: lens area = (2 pi / 3 - sqrt(3) / 2) r^2
+    assert disc_overlap_fraction(np.zeros(2), 0.02, np.array([0.01, 0.0]), 0.02) == pytest.approx(
+        (2 * math.pi / 3 - math.sqrt(3) / 2) / math.pi)
+    # centre on a straight-ish edge of a huge rock: half the spot
+    assert disc_overlap_fraction(np.zeros(2), 0.02, np.array([100.0, 0.0]), 200.0) == pytest.approx(0.5, abs=1e-4)

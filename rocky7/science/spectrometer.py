@@ -281,3 +281,24 @@ def calibration_sequence(spectrometer: Spectrometer, scoops: ScoopState, sun_dir
     s = s.deploy_target().open_aperture()
     cal = spectrometer.calibrate(s, dark, sun_direction, tool_axis, time, rng)
     return s.stow_target(), cal
+
+
+def disc_overlap_fraction(spot_centre: np.ndarray, spot_diameter: float, rock_centre: np.ndarray,
+                          rock_diameter: float) -> float:
+    """Fraction of a circular spot (seen from above) that falls on a circular rock outline, in [0, 1].
+
+    For the world to build a :class:`Target` when the spot is larger than a small rock or straddles
+    its edge: ``{rock.material: f, "soil": 1 - f}``.  Exact circle-circle intersection area.
+    """
+    r1, r2 = spot_diameter / 2.0, rock_diameter / 2.0
+    d = float(np.linalg.norm(np.asarray(spot_centre, float)[:2] - np.asarray(rock_centre, float)[:2]))
+    if r1 <= 0:
+        raise ValueError("spot diameter must be positive")
+    if r2 <= 0 or d >= r1 + r2:
+        return 0.0
+    if d <= abs(r1 - r2):
+        return 1.0 if r2 >= r1 else (r2 / r1) ** 2
+    a1 = r1 * r1 * math.acos((d * d + r1 * r1 - r2 * r2) / (2 * d * r1))
+    a2 = r2 * r2 * math.acos((d * d + r2 * r2 - r1 * r1) / (2 * d * r2))
+    tri = 0.5 * math.sqrt(max(0.0, (-d + r1 + r2) * (d + r1 - r2) * (d - r1 + r2) * (d + r1 + r2)))
+    return (a1 + a2 - tri) / (math.pi * r1 * r1)
