@@ -24,7 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from typing import TYPE_CHECKING
+
 from rocky7.science.library import SpectralLibrary
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
 
 METHODS = ("sam", "correlation", "sam+dust")
 MIN_ANGLE_SCALE = math.radians(0.01)  # [rad] floor of the estimated tau (project choice)
@@ -150,7 +155,7 @@ class Matcher:
 
 
 def confusion_table(true_names: list[str] | np.ndarray, predicted_names: list[str] | np.ndarray,
-                    labels: tuple[str, ...]):
+                    labels: tuple[str, ...]) -> "pd.DataFrame":
     """pandas DataFrame of counts: rows the true material, columns the identified one (all ``labels``)."""
     import pandas as pd
 
@@ -161,9 +166,7 @@ def confusion_table(true_names: list[str] | np.ndarray, predicted_names: list[st
     return table.astype(int)
 
 
-def accuracy_by_material(table) -> "object":
+def accuracy_by_material(table: "pd.DataFrame") -> "pd.Series":
     """pandas Series: fraction identified correctly per true material (diagonal / row sum)."""
-    import numpy as _np
-
-    diag = _np.diag(table.to_numpy())
+    diag = np.diag(table.to_numpy())
     return (table.assign(_d=diag)["_d"] / table.sum(axis=1)).rename("accuracy")
