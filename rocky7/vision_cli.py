@@ -103,8 +103,9 @@ def run_stereo(args: argparse.Namespace) -> int:
               " the cameras see no terrain", file=sys.stderr)
     wfr = cam.rover_pose_on_terrain(terrain, x, y, heading)
     rng = np.random.default_rng(args.seed)
-    capture = cam.capture_stereo(terrain, wfr, end=args.end, rng=rng, sun_time=args.time)
-    result = pipe.process(capture.left, capture.right)
+    capture, result = cam.perception_step(terrain, wfr, pipe, rng=rng, sun_time=args.time)
+    if capture is None:  # outside the site: draw what the cameras would see, for the record
+        capture = cam.capture_stereo(terrain, wfr, end=args.end, rng=rng, sun_time=args.time)
     files = write_fig8(Path(args.output), capture, result, title=f"{args.terrain} seed {args.seed}, pose ({x:g}, {y:g},"
                        f" {heading:g}), {args.end} pair")
     print(f"stereo {args.terrain} seed {args.seed} pose ({x:g}, {y:g}, {heading:g}) {args.end} pair:")

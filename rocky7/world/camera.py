@@ -526,3 +526,20 @@ def ground_truth_view(capture: StereoCapture, pipeline: Any, pairs: dict[str, St
     d = (d_full[::s, ::s] / s).astype(np.float32)
     d[~np.isfinite(d) | (d <= 0)] = np.nan
     return GroundTruthView(d, elev, hz, cls)
+
+
+def perception_step(terrain: Any, world_from_rover: np.ndarray, pipeline: Any, *, rng: np.random.Generator | None,
+                    sun_time: float = DEFAULT_SUN_TIME, level_from_rover: np.ndarray | None = None
+                    ) -> tuple[StereoCapture | None, Any]:
+    """One simulated stereo step: render the ``pipeline.end`` pair and run the onboard ``pipeline``
+    (a ``StereoPipeline``) on the images.  A rover pose outside the site is not a view of the
+    world at all: the result is all unknown with that reason (and no capture)."""
+    from rocky7.rover.perception_types import ObstacleClassification
+    from rocky7.rover.vision.pipeline import StereoResult
+
+    x, y = float(world_from_rover[0, 3]), float(world_from_rover[1, 3])
+    if not (np.all(np.isfinite(world_from_rover)) and in_site(terrain, x, y)):
+        reason = f"rover pose ({x:.2f}, {y:.2f}) m is outside the site ({terrain.width:g} x {terrain.length:g} m)"
+        return None, StereoResult(ObstacleClassification.all_unknown(reason))
+    capture = capture_stereo(terrain, world_from_rover, end=pipeline.end, rng=rng, sun_time=sun_time)
+    return capture, pipeline.process(capture.left, capture.right, level_from_rover=level_from_rover)

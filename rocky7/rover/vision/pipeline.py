@@ -118,6 +118,15 @@ class StereoPipeline:
             reason = self._check(img, name)
             if reason:
                 return StereoResult(ObstacleClassification.all_unknown(reason))
+        if level_from_rover is not None:
+            lv = np.asarray(level_from_rover, dtype=float)
+            if lv.shape != (3, 3) or not np.all(np.isfinite(lv)):
+                return StereoResult(ObstacleClassification.all_unknown("attitude is not a finite 3 x 3 rotation"))
+            axis = lv @ self.geometry.rover_from_rect[:3, :3][:, 2]
+            if axis[2] > np.sin(np.radians(-5.0)):
+                elev = float(np.degrees(np.arcsin(np.clip(axis[2], -1, 1))))
+                return StereoResult(ObstacleClassification.all_unknown(
+                    f"camera faces the sky (optical axis {elev:+.0f} deg from the horizon; the ground is out of view)"))
         cfg = self.config
         t = {}
         t0 = time.perf_counter()

@@ -1,0 +1,84 @@
+"""Bad input gives 'unknown' with a reason: never a crash, never clear."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rocky7.rover.vision.pipeline import StereoPipeline
+from rocky7.world import camera as cam
+from rocky7.world.terrain import load_terrain
+
+
+@pytest.fixture(scope="module")
+def pipe():
+    return StereoPipeline("front")
+
+
+@pytest.fixture(scope="module")
+def terrain():
+    return load_terrain("mars_nominal", seed=0)
+
+
+def assert_unknown(cls, word):
+    for r in (cls.left, cls.centre, cls.right):
+        assert r.unknown == 1.0 and r.blocked()
+    assert cls.reason and word in cls.reason
+
+
+def test_black_image(pipe):
+    z = np.zeros((240, 320), np.uint8)
+    assert_unknown(pipe.process(z, z).classification, "black")
+
+
+def test_saturated_image(pipe, terrain):
+    c = cam.capture_stereo(terrain, cam.rover_pose_on_terrain(terrain, 7.5, 5.0, 1.0), rng=np.random.default_rng(0),
+                           exposure=cam.EXPOSURE * 20)
+    assert_unknown(pipe.process(c.left, c.right).classification, "saturated")
+
+
+def test_wrong_shape_or_type(pipe):
+    ok = np.full((240, 320), 100, np.uint8)
+    assert_unknown(pipe.process(np.zeros((10, 10), np.uint8), ok).classification, "not a 240 x 320")
+    assert_unknown(pipe.process(ok.astype(float), ok).classification, "not a 240 x 320")
+    assert_unknown(pipe.process(None, ok).classification, "not a 240 x 320")
+
+
+def pitched(terrain, deg):
+    pitch = cam.rot_y(-math.radians(deg))  # nose up
+    return cam.rover_pose_on_terrain(terrain, 7.5, 5.0, 0.5) @ cam.transform(pitch, np.zeros(3)), pitch
+
+
+def test_camera_facing_the_sky_from_the_images_alone(pipe, terrain):
+    # pitched 90 deg nose-up: the cameras see nothing but sky; no attitude is given to the pipeline
+    wfr, _ = pitched(terrain, 90)
+    c = cam.capture_stereo(terrain, wfr, rng=np.random.default_rng(1))
+    assert_unknown(pipe.process(c.left, c.right).classification, "confident")
+
+
+def test_camera_facing_the_sky_from_the_attitude(pipe, terrain):
+    # pitched 60 deg: distant ground still shows at the bottom, but with the attitude from the
+    # accelerometers the pipeline knows the optical axis points above the horizon
+    wfr, pitch = pitched(terrain, 60)
+    c = cam.capture_stereo(terrain, wfr, rng=np.random.default_rng(1))
+    assert_unknown(pipe.process(c.left, c.right, level_from_rover=pitch).classification, "sky")
+
+
+@pytest.mark.parametrize("pose", [(-5.0, 3.0, 0.0), (20.0, 30.0, 2.0), (7.5, -40.0, -1.57)])
+def test_pose_outside_the_site(pipe, terrain, pose):
+    x, y, h = pose
+    assert not cam.in_site(terrain, x, y)
+    capture, res = cam.perception_step(terrain, cam.rover_pose(x, y, h), pipe, rng=np.random.default_rng(2))
+    assert capture is None
+    assert_unknown(res.classification, "outside the site")
+
+
+def test_perception_step_inside_the_site_runs(pipe, terrain):
+    capture, res = cam.perception_step(terrain, cam.rover_pose_on_terrain(terrain, 7.5, 5.0, 0.5), pipe,
+                                       rng=np.random.default_rng(2))
+    assert capture is not None and res.ok and res.classification.reason is None
+
+
+def test_rear_pipeline_rejects_bad_end():
+    with pytest.raises(ValueError):
+        StereoPipeline("sideways")
