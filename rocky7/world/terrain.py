@@ -444,7 +444,8 @@ def load_terrain(name_or_path: str | os.PathLike, seed: int = 0, *, resolution: 
     """Generate the terrain NAME (``terrains/NAME.toml``) or the terrain file at PATH with ``seed``.
 
     resolution : [m] grid cell size; default the file's (``site.resolution``, 2 cm in the shipped files)
-    lander, start : [m] lander centre and rover start; both kept clear of random rocks
+    lander, start : [m] lander centre and rover start; both kept clear of random rocks (a position off
+        the site is allowed: its keep-clear disc then removes nothing)
     site : (width, length) [m] to override the file's site size (e.g. for benchmarks)
 
     Raises UserError for an unknown name (listing the known terrains), a bad
@@ -465,8 +466,10 @@ def load_terrain(name_or_path: str | os.PathLike, seed: int = 0, *, resolution: 
     lander = _point(lander, "lander")
     start = _point(start, "start")
     for what, (px, py) in (("lander", lander), ("start", start)):
-        if not (0 <= px <= width and 0 <= py <= length):
-            raise UserError(f"{what} position ({px:g}, {py:g}) m is outside the {width:g} x {length:g} m site")
+        if not (math.isfinite(px) and math.isfinite(py)):
+            raise UserError(f"{what} position must be finite, got ({px}, {py})")
+        # a position off the site is allowed (a small test site with the default lander): its keep-clear
+        # disc then simply removes nothing
     for rk in settings.explicit_rocks:
         if rk.x + rk.diameter / 2 > width or rk.y + rk.diameter / 2 > length:
             raise UserError(f"{path}: an explicit rock at ({rk.x:g}, {rk.y:g}) m lies outside the "
