@@ -1,0 +1,161 @@
+"""Stereo benchmark: Middlebury bad-pixel rates beside OpenCV, matcher speed against
+cv2.StereoBM in the same run, the whole perception step, and ground truth per terrain.
+
+Run:  .venv/bin/python bench/bench_stereo.py [--quick]     (writes bench/RESULTS-stereo.md)
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from rocky7.rover.vision import middlebury as mb
+from rocky7.rover.vision.bandpass import bandpass
+from rocky7.rover.vision.confidence import confident
+from rocky7.rover.vision.match import match
+from rocky7.rover.vision.pipeline import StereoPipeline
+from rocky7.rover.vision.pyramid import pyramid
+from rocky7.rover.vision.subpixel import subpixel
+from rocky7.world import camera as cam
+from rocky7.world.terrain import load_terrain
+
+
+def timeit(fn, n):
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts)
+
+
+def ours_full(left, right, D, window, cfg):
+    bl = bandpass(left, cfg[0], cfg[1])
+    br = bandpass(right, cfg[0], cfg[1])
+    m = match(bl, br, D, window)
+    c = confident(m.disparity, m.volume, bl, window=window, min_var=cfg[2], ratio=cfg[3], lr_tol=1)
+    return subpixel(m.volume, m.disparity, c)
+
+
+def ours_wta(left, right, D, window, cfg):
+    return match(bandpass(left, cfg[0], cfg[1]), bandpass(right, cfg[0], cfg[1]), D, window).disparity
+
+
+def middlebury_section(n):
+    lines = ["## Middlebury 2003 (quarter size), 64 disparities", "",
+             "Bad-pixel rates over pixels with ground truth; `all` counts pixels without a disparity as bad,"
+             " `matched` is over the pixels that got one. Our matcher: band-pass, SAD 9x9, left-right,"
+             " texture and uniqueness tests, parabola subpixel. StereoBM: block 9, defaults."
+             " StereoSGBM: block 5, P1 = 8*25, P2 = 32*25, disp12MaxDiff 1, uniqueness 10, speckle 100/2.", "",
+             "| scene | method | density | >1 px all | >2 px all | >1 px matched | >2 px matched | time [ms] |",
+             "|---|---|---|---|---|---|---|---|"]
+    ratios = []
+    for name in mb.SCENES:
+        p = mb.load_pair(name)
+        for label, fn in (("rocky7 (ours)", mb.our_matcher), ("cv2.StereoBM", mb.opencv_bm),
+                          ("cv2.StereoSGBM", mb.opencv_sgbm)):
+            d = fn(p.left, p.right, 64)
+            t = timeit(lambda: fn(p.left, p.right, 64), n)
+            r = mb.bad_rates(d, p.gt)
+            lines.append(f"| {name} | {label} | {r['density']:.3f} | {r['bad1_all']:.3f} | {r['bad2_all']:.3f} |"
+                         f" {r['bad1_matched']:.3f} | {r['bad2_matched']:.3f} | {t * 1e3:.1f} |")
+            if label.startswith("rocky7"):
+                t_ours = t
+            if label == "cv2.StereoBM":
+                ratios.append((name, t_ours / t))
+    lines.append("")
+    lines += [f"Time ratio ours / StereoBM on {n}: **{r:.1f}x**" for n, r in ratios]
+    return lines
+
+
+def speed_section(n):
+    t = load_terrain("vl2", seed=0)
+    pipe = StereoPipeline("front")
+    rng = np.random.default_rng(0)
+    wfr = cam.rover_pose_on_terrain(t, 7.5, 12.0, 1.2)
+    c = cam.capture_stereo(t, wfr, rng=rng)
+    rl, rr = pipe.rectifier.rectify(c.left, c.right)
+    pl, pr = pyramid(rl, 1)[-1], pyramid(rr, 1)[-1]
+    lines = ["## Matcher speed on the rover's own rectified pair (same run)", "",
+             f"Rectified, pyramid level 1: {pl.shape[1]} x {pl.shape[0]} px. StereoBM needs a multiple of 16"
+             " disparities, so both run at 32 here (the pipeline's default is 24).", "",
+             "| matcher | median [ms] | ratio to StereoBM |", "|---|---|---|"]
+    bm = cv2.StereoBM_create(numDisparities=32, blockSize=7)
+    t_bm = timeit(lambda: bm.compute(pl, pr), n)
+    cfg = (pipe.config.sigma_lo, pipe.config.sigma_hi, pipe.config.min_var, pipe.config.uniqueness)
+    t_full = timeit(lambda: ours_full(pl, pr, 32, 7, cfg), n)
+    t_wta = timeit(lambda: ours_wta(pl, pr, 32, 7, cfg), n)
+    lines.append(f"| cv2.StereoBM (block 7) | {t_bm * 1e3:.2f} | 1.0 |")
+    lines.append(f"| ours: band-pass + SAD volume + winner-take-all | {t_wta * 1e3:.2f} | {t_wta / t_bm:.1f}x |")
+    lines.append(f"| ours: + left-right, texture, uniqueness, subpixel | {t_full * 1e3:.2f} | {t_full / t_bm:.1f}x |")
+    # whole perception step over several poses
+    ts, tr, tp = [], [], []
+    for i in range(n):
+        x, y, h = rng.uniform(1, 14), rng.uniform(2, 23), rng.uniform(-math.pi, math.pi)
+        wfr = cam.rover_pose_on_terrain(t, x, y, h)
+        t0 = time.perf_counter()
+        cap = cam.capture_stereo(t, wfr, rng=rng)
+        t1 = time.perf_counter()
+        pipe.process(cap.left, cap.right)
+        t2 = time.perf_counter()
+        ts.append(t2 - t0)
+        tr.append(t1 - t0)
+        tp.append(t2 - t1)
+    res = pipe.process(cap.left, cap.right)
+    lines += ["", "## One whole perception step (vl2, 320 x 240 cameras, processed at 160 x 120)", "",
+              "| part | median [ms] |", "|---|---|",
+              f"| render both cameras (world side) | {statistics.median(tr) * 1e3:.1f} |",
+              f"| onboard pipeline (rectify ... classify) | {statistics.median(tp) * 1e3:.1f} |",
+              f"| **whole step** | **{statistics.median(ts) * 1e3:.1f}** |", "",
+              "Pipeline stages of the last view [ms]: " + ", ".join(f"{k} {v * 1e3:.2f}" for k, v in res.timings.items())]
+    return lines
+
+
+def groundtruth_section():
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from test_stereo_groundtruth import TERRAINS, evaluate  # the test's own evaluation
+
+    pipes = {e: StereoPipeline(e) for e in ("front", "rear")}
+    lines = ["## Ground truth per terrain (10 views each, seed 1; as tests/test_stereo_groundtruth.py)", "",
+             "| terrain | disparity >1 px (median / max over views) | elevation |err| median [cm] (median / max) |"
+             " centre hazards true / reported / both |", "|---|---|---|---|"]
+    for name in TERRAINS:
+        rows = evaluate(name, pipes)
+        bad = [r["bad"] for r in rows]
+        el = [r["elev"] * 100 for r in rows]
+        tru = sum(r["true"] >= 0.5 for r in rows)
+        rep = sum(r["rep"] >= 0.5 for r in rows)
+        both = sum(r["true"] >= 0.5 and r["rep"] >= 0.5 for r in rows)
+        lines.append(f"| {name} | {np.median(bad):.3f} / {max(bad):.3f} | {np.median(el):.2f} / {max(el):.2f} |"
+                     f" {tru} / {rep} / {both} |")
+    return lines
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("-o", default=str(Path(__file__).with_name("RESULTS-stereo.md")))
+    a = ap.parse_args()
+    n = 5 if a.quick else 21
+    cv2.setNumThreads(cv2.getNumberOfCPUs())
+    out = ["# Stereo benchmark results", "",
+           f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python"
+           f" {platform.python_version()}, OpenCV {cv2.__version__}, NumPy {np.__version__}."
+           f" Medians of {n} runs. Command: `.venv/bin/python bench/bench_stereo.py`", ""]
+    out += middlebury_section(n) + [""] + speed_section(n) + [""] + groundtruth_section()
+    text = "\n".join(out) + "\n"
+    Path(a.o).write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
