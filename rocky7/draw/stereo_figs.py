@@ -94,7 +94,8 @@ def write_fig8(out_dir: Path, capture, result, title: str = "") -> list[Path]:
             yc = {"left": 0.8, "centre": 0.0, "right": -0.8}[name]
             xc = float(x[mask].max()) + 0.08
             a.text(yc, xc, f"{name}\nobst {r.obstacle:.2f}\nunk {r.unknown:.2f}", color=colour, ha="center",
-                   va="bottom", fontsize=8, fontweight="bold")
+                   va="bottom", fontsize=8, fontweight="bold",
+                   bbox=dict(facecolor="white", alpha=0.85, edgecolor=colour, boxstyle="round,pad=0.2"))
     map_axes(a)
     a.set_ylim(g.x_min, g.x_max)
     a.legend(handles=[Patch(color=c, label=l) for c, l in zip(cmap.colors, ("unknown", "clear", "high-centering",
