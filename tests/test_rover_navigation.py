@@ -195,16 +195,34 @@ def test_unknown_counts_as_blocked():
     assert motions[0][0] == Turn(-0.5)
 
 
-def test_stopped_motion_redetects_and_gives_up_after_three():
+def test_stopped_motion_backs_off_turns_away_and_gives_up():
     nav = Rocky3Navigator(goal=(3.0, 0.0))
     req = nav.start()
     req = nav.feed(Localized(Pose(0, 0, 0)))
     assert isinstance(req, DetectObstacles)
-    for _ in range(3):
-        req = nav.feed(Classified(CLEAR))
-        assert isinstance(req, Move)
-        req = nav.feed(Moved(Pose(0, 0, 0), completed=False, reason="collision"))
-    assert isinstance(req, Failed) and "collision" in req.reason
+    req = nav.feed(Classified(CLEAR))
+    assert req == Move(Straight(0.25))
+    # stopped (e.g. a rock beside the vehicle): look back, back off, turn away, look again
+    req = nav.feed(Moved(Pose(0.1, 0, 0), completed=False, reason="chassis hit rock 3"))
+    assert nav.state is S.RECOVER and req == DetectObstacles(CameraEnd.REAR)
+    req = nav.feed(Classified(CLEAR))
+    assert req == Move(Straight(-0.25), CameraEnd.REAR)
+    req = nav.feed(Moved(Pose(-0.15, 0, 0)))
+    assert req == Move(Turn(-0.5))  # straight move: away = the search direction (right)
+    req = nav.feed(Moved(Pose(-0.15, 0, -0.5)))
+    assert req == DetectObstacles(CameraEnd.FRONT)
+    # a stopped left arc turns away to the right after backing off; the rear blocked: no back-off
+    req = nav.feed(Classified(CLEAR))
+    assert isinstance(req, Move) and isinstance(req.motion, Arc) and req.motion.radius > 0
+    req = nav.feed(Moved(Pose(-0.1, 0, -0.45), completed=False, reason="collision"))
+    req = nav.feed(Classified(CENTRE))  # rear view
+    assert req == Move(Turn(-0.5))
+    # the fourth stop without progress gives up
+    for _ in range(2):
+        req = nav.feed(Moved(Pose(-0.1, 0, -0.45), completed=False, reason="collision"))
+        while not isinstance(req, (Move, Failed)):
+            req = nav.feed(Classified(CLEAR))
+    assert isinstance(req, Failed) and "4 motions stopped" in req.reason
 
 
 def test_parameters_are_overridable_by_name():

@@ -55,13 +55,19 @@ Interpretations (the figure is terse; each is a documented choice):
 - A centre obstacle seen right after the half turn (alley length 0) is a
   dead end of length 0: nothing to retreat, the search resumes.
 - A motion the world stopped (collision, step, high-centring: ``Moved``
-  with ``completed=False``) sends the rover back to step 4.
+  with ``completed=False``) is not in Fig. 6.  The project adds a RECOVER
+  state: look back with the rear cameras, back off the nominal translation
+  (if the rear is clear), turn the nominal rotation away from the side the
+  stopped motion was turning to (the search direction for a straight
+  move), then step 4.  A stopped backward motion goes straight to step 4.
+  (The cameras see only the regions ahead, so a rock beside the vehicle can
+  be met by an arc or a turn; Rocky 7 knows only that its wheels stopped.)
 
 Give-up bounds (a fault, never an endless loop), all settings:
 ``max_turn_without_progress`` (default 4 pi: two full searches around) of
 turning - turn-in-place and arc heading change alike - without the distance
 to the goal improving by ``progress_distance``; ``max_motions`` motions per
-way-point; ``max_interrupted_moves`` stopped motions in a row; a dead-end
+way-point; ``max_interrupted_moves`` stopped motions without progress; a dead-end
 alley whose way back is blocked.
 """
 
@@ -93,6 +99,7 @@ ARC_RADIUS_LARGE = 3.0  # [m] project choice: 0.083 rad per nominal step, gentle
 
 class NavState(str, Enum):
     IDLE = "idle"
+    RECOVER = "recover"  # project addition: after a motion the world stopped (see the module docstring)
     LOCALIZATION = "localization"  # step 1
     WAY_POINT = "way-point"  # step 2
     TURN_TO_GOAL = "turn-to-goal"  # step 3
@@ -128,7 +135,7 @@ class NavigationParameters:
     max_turn_without_progress: float = 4.0 * math.pi  # [rad] give-up bound (project choice)
     progress_distance: float = 0.10  # [m] improvement of the goal distance that counts as progress
     max_motions: int = 400  # give-up bound per way-point (project choice: 100 m of nominal moves)
-    max_interrupted_moves: int = 3  # stopped motions in a row before giving up (project choice)
+    max_interrupted_moves: int = 4  # stopped motions without progress before giving up (project choice)
     check_rear_before_retreat: bool = True  # look with the rear cameras before backing out of an alley
     dead_end_radius: float = POSITION_ERROR_SMALL  # [m] how near an alley mouth a remembered dead end applies
 
@@ -282,7 +289,7 @@ class Rocky3Navigator:
             self._go(NavState.WAY_POINT, f"fix at ({self.pose.x:.2f}, {self.pose.y:.2f})", lambda: None)
             return self._go(NavState.TURN_TO_GOAL, f"goal ({self.goal[0]:.2f}, {self.goal[1]:.2f})",
                             self._do_turn_to_goal)
-        if isinstance(response, Classified) and self._awaiting in ("detect", "thread", "rear"):
+        if isinstance(response, Classified) and self._awaiting in ("detect", "thread", "rear", "recover"):
             which = self._awaiting
             self._awaiting = None
             c = response.classification
@@ -290,6 +297,8 @@ class Rocky3Navigator:
                 return self._go(NavState.TURN_IN_PLACE, _describe_view(c, self.params), lambda: self._do_turn_in_place(c))
             if which == "thread":
                 return self._do_thread(c)
+            if which == "recover":
+                return self._do_back_off(c)
             return self._do_retreat(c)
         if isinstance(response, Moved) and self._awaiting == "move":
             self._awaiting = None
@@ -298,11 +307,11 @@ class Rocky3Navigator:
             if not response.completed:
                 self.interrupted += 1
                 if self.interrupted >= self.params.max_interrupted_moves:
-                    return self._fail(f"{self.interrupted} motions stopped in a row ({response.reason})")
+                    return self._fail(f"{self.interrupted} motions stopped without progress ({response.reason})")
                 self._after_move = None
                 self.alley_length = 0.0
-                return self._go(NavState.OBSTACLE_DETECT, f"motion stopped: {response.reason}", self._do_detect)
-            self.interrupted = 0
+                self.previous_obstacle = None
+                return self._go(NavState.RECOVER, f"motion stopped: {response.reason}", self._do_recover)
             if self.motions >= self.params.max_motions:
                 return self._fail(f"no way to the goal found within {self.params.max_motions} motions")
             if self.turned_without_progress > self.params.max_turn_without_progress:
@@ -338,6 +347,7 @@ class Rocky3Navigator:
 
     def _move(self, motion: Motion, then: Callable[[], Request], cameras: CameraEnd = CameraEnd.FRONT) -> Move:
         self.motions += 1
+        self._last_motion = motion
         self._cameras = cameras
         self._awaiting = "move"
         self._after_move = then
@@ -352,6 +362,7 @@ class Rocky3Navigator:
         if d < self.best_distance - self.params.progress_distance:
             self.best_distance = d
             self.turned_without_progress = 0.0
+            self.interrupted = 0
 
     # -- steps -------------------------------------------------------------------------------------
     def _do_localize(self) -> Request:
@@ -472,6 +483,41 @@ class Rocky3Navigator:
             return self._go(NavState.OBSTACLE_DETECT, f"backed out of a dead-end alley ({back:.2f} m)", self._do_detect)
 
         return self._move(Straight(-back), after, cameras=CameraEnd.REAR)
+
+    # -- recovery from a stopped motion (project addition) ----------------------------------------------
+    def _away_from_stop(self) -> float:
+        m = self._last_motion
+        turn = 0.0
+        if isinstance(m, Turn):
+            turn = m.angle
+        elif isinstance(m, Arc):
+            turn = m.distance / m.radius
+        return -math.copysign(1.0, turn) if turn != 0.0 else self.search_direction
+
+    def _do_recover(self) -> Request:
+        m = self._last_motion
+        if isinstance(m, Straight) and m.distance < 0:
+            return self._go(NavState.OBSTACLE_DETECT, "a backward motion stopped: look again", self._do_detect)
+        if self.params.check_rear_before_retreat:
+            self._awaiting = "recover"
+            self._cameras = CameraEnd.REAR
+            return DetectObstacles(CameraEnd.REAR)
+        return self._back_off()
+
+    def _do_back_off(self, rear: ObstacleClassification) -> Request:
+        _, centre, _ = self._blocked(rear)
+        if centre:
+            away = self._away_from_stop()
+            return self._turn_then_detect(away * self.params.nominal_rotation, "stopped, rear blocked: turned away")
+        return self._back_off()
+
+    def _back_off(self) -> Request:
+        away = self._away_from_stop()
+
+        def then() -> Request:
+            return self._turn_then_detect(away * self.params.nominal_rotation, "backed off and turned away from the stop")
+
+        return self._move(Straight(-self.params.nominal_translation), then, cameras=CameraEnd.REAR)
 
     def _do_loop(self) -> Request:
         p = self.params

@@ -56,16 +56,31 @@ def outline_from_vertices(vertices: np.ndarray) -> np.ndarray:
     return pts[hull.vertices]  # scipy gives 2-D hull vertices counter-clockwise
 
 
+def above_ground_outline(mesh, height: float) -> np.ndarray:
+    """(k, 2) outline [m] of the part of a rock mesh above the soil.
+
+    The soil level is the mesh's top less the rock's ``height`` above the soil.  The outline is the
+    convex hull of the vertices above it and of the points where the mesh's edges cross it (the
+    section at the soil), projected to xy - exact for the convex rocks of the terrain.
+    """
+    v = np.asarray(mesh.vertices, float)
+    soil = float(v[:, 2].max()) - float(height)
+    e = np.asarray(mesh.edges_unique)
+    za, zb = v[e[:, 0], 2], v[e[:, 1], 2]
+    cross = (za - soil) * (zb - soil) < 0
+    t = (soil - za[cross]) / (zb[cross] - za[cross])
+    cut = v[e[cross, 0]] + t[:, None] * (v[e[cross, 1]] - v[e[cross, 0]])
+    pts = np.vstack([v[v[:, 2] >= soil], cut])
+    if len(pts) < 3:
+        pts = v
+    return outline_from_vertices(pts)
+
+
 def obstacles_from_rocks(rocks: Iterable, min_height: float = STEP_CLIMB) -> list[Obstacle]:
     """Obstacles from the terrain's rocks (``Terrain.rocks``: ``.mesh``, ``.height``, ``.id``) taller than
-    ``min_height``; the outline is the part of the mesh above the soil (vertices above its lowest tenth
-    of height would shrink it, so all vertices are used: the buried part lies within the outline
-    of a convex rock's widest section)."""
-    out = []
-    for r in rocks:
-        if r.height > min_height:
-            out.append(Obstacle(outline_from_vertices(np.asarray(r.mesh.vertices)), float(r.height), int(r.id)))
-    return out
+    ``min_height``; each outline is that of the rock's part above the soil."""
+    return [Obstacle(above_ground_outline(r.mesh, float(r.height)), float(r.height), int(r.id))
+            for r in rocks if r.height > min_height]
 
 
 @dataclass(frozen=True)
