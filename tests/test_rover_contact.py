@@ -95,3 +95,16 @@ def test_chassis_drive_with_contact_stops_and_counts_partial_encoders():
     # the motors stop at the contact: wheels turned 0.3 m/s x the time driven
     assert res.wheel_rolling == pytest.approx(np.full(6, 0.3 * res.duration), rel=1e-6)
     assert res.wheel_rolling[0] == pytest.approx(0.695, abs=0.01)
+
+
+def test_outline_of_a_partly_buried_rock_is_its_section_above_the_soil():
+    # a sphere of radius 0.2 m centred at z = 0, sticking out 0.1 m: the soil at z = +0.1; the part above
+    # it is a cap whose widest section (at the soil) has radius sqrt(0.2^2 - 0.1^2) = 0.173 m
+    from rocky7.world.contact import above_ground_outline
+
+    mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.2)
+    out = above_ground_outline(mesh, height=0.1)
+    r = np.hypot(out[:, 0], out[:, 1])
+    assert r.max() == pytest.approx(math.sqrt(0.2 ** 2 - 0.1 ** 2), abs=0.003)
+    # the whole projection would be 0.2 m across
+    assert np.hypot(*outline_from_vertices(mesh.vertices).T).max() == pytest.approx(0.2, abs=1e-6)

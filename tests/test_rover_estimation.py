@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rocky7.rover.estimation import StateEstimator
-from rocky7.rover.vehicle import Arc, Pose, Straight, Turn, Vehicle
+from rocky7.rover.vehicle import Arc, Pose, Straight, Turn
 from rocky7.world.chassis import Chassis, SlipModel
 from rocky7.world.sensors import (
     BeaconReading, GyroModel, LanderCamera, RadioBeacon, RateGyro, SensorFaults, SunSensor, WheelEncoders,

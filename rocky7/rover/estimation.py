@@ -24,10 +24,45 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rocky7.rover.vehicle import LEFT_WHEELS, RIGHT_WHEELS, WHEEL_NAMES, Motion, Pose, Turn, Vehicle, wrap_angle
-from rocky7.world.sensors import BeaconReading, Fix, heading_from_sun, tilt_from_accel
+from rocky7.rover.vehicle import (
+    LEFT_WHEELS, RIGHT_WHEELS, WHEEL_NAMES, Motion, Pose, Turn, Vehicle, body_to_site, wrap_angle,
+)
 from rocky7.world.sun import SunModel
 
+
+# --- readings the rover receives, and the maths on them ----------------------------------------
+
+@dataclass(frozen=True)
+class Fix:
+    """A global position fix of the rover centre [m] with its 1-sigma error [m] per axis."""
+
+    x: float
+    y: float
+    sigma: float
+    source: str  # "lander" or "beacon"
+
+
+@dataclass(frozen=True)
+class BeaconReading:
+    range: float  # [m]
+    bearing: float  # [rad] direction of the beacon in the rover frame, from +x CCW
+
+
+def tilt_from_accel(f: np.ndarray) -> tuple[float, float]:
+    """(pitch, roll) [rad] from a (3,) (or (n, 3), averaged) body-frame specific force at rest."""
+    f = np.atleast_2d(np.asarray(f, float)).mean(axis=0)
+    pitch = math.atan2(f[0], math.hypot(f[1], f[2]))
+    roll = math.atan2(f[1], f[2])
+    return pitch, roll
+
+
+def heading_from_sun(sun_body: np.ndarray, pitch: float, roll: float, sun_site: np.ndarray) -> float:
+    """[rad] heading from a body-frame sun vector, the tilt, and the sun's site direction (ephemeris)."""
+    lev = body_to_site(0.0, pitch, roll) @ np.asarray(sun_body, float)  # levelled, heading still unknown
+    return float(math.atan2(sun_site[1], sun_site[0]) - math.atan2(lev[1], lev[0]))
+
+
+# --- the estimator -------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
 class EstimatorSettings:

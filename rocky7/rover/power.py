@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rocky7.constants import POWER_COMPUTER, POWER_CONDITIONING, POWER_MOTORS_NOMINAL, POWER_SENSORS
+from rocky7.rover.vehicle import body_to_site
 from rocky7.world.sun import SOLAR_IRRADIANCE_MARS, SunModel
 
 CELL_VOLTAGE = 1.2  # [V] NiCad nominal
@@ -71,8 +72,6 @@ class SolarPanel:
 
     def normal(self, tilt: float, heading: float, pitch: float = 0.0, roll: float = 0.0) -> np.ndarray:
         """(3,) panel normal in the site frame for a ``tilt`` [rad] about the rover's y axis."""
-        from rocky7.world.sensors import body_to_site
-
         n_body = np.array([math.sin(tilt), 0.0, math.cos(tilt)])
         return body_to_site(heading, pitch, roll) @ n_body
 
@@ -94,8 +93,6 @@ class SolarPanel:
     def best_tilt(self, sun_dir: np.ndarray, heading: float, pitch: float = 0.0, roll: float = 0.0) -> float:
         """[rad] the tilt that points the normal closest to the sun (within the limits): the sun's
         direction in the rover's x-z plane."""
-        from rocky7.world.sensors import body_to_site
-
         s = body_to_site(heading, pitch, roll).T @ np.asarray(sun_dir, float)
         return float(np.clip(math.atan2(s[0], s[2]), -self.tilt_limit, self.tilt_limit))
 

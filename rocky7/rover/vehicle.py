@@ -329,3 +329,15 @@ def to_rover(pose: Pose, site: np.ndarray) -> np.ndarray:
     site = np.atleast_2d(site)
     dx, dy = site[:, 0] - pose.x, site[:, 1] - pose.y
     return np.column_stack([c * dx + s * dy, -s * dx + c * dy])
+
+
+def body_to_site(heading: float, pitch: float, roll: float) -> np.ndarray:
+    """(3, 3) rotation taking body-frame vectors to the site frame: R = Rz(heading) Ry(-pitch) Rx(roll);
+    ``pitch`` > 0 nose up, ``roll`` > 0 left side up (z up, x forward, y left)."""
+    ch, sh = math.cos(heading), math.sin(heading)
+    cp, sp = math.cos(-pitch), math.sin(-pitch)
+    cr, sr = math.cos(roll), math.sin(roll)
+    rz = np.array([[ch, -sh, 0], [sh, ch, 0], [0, 0, 1]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    return rz @ ry @ rx

@@ -5,8 +5,12 @@ Each sensor has a documented noise model and draws only from the
 give (it names the parts only) are project choices of the order of the
 parts' data sheets, and say so.
 
-Frames: the body-to-site rotation is R = Rz(heading) Ry(-pitch) Rx(roll) (z up,
-x forward, y left); ``pitch`` > 0 is nose up, ``roll`` > 0 is left side up.
+Frames: the body-to-site rotation is ``rocky7.rover.vehicle.body_to_site``,
+R = Rz(heading) Ry(-pitch) Rx(roll) (z up, x forward, y left); ``pitch`` > 0 is
+nose up, ``roll`` > 0 is left side up.  The readings the rover receives
+(``Fix``, ``BeaconReading``) and the rover-side maths on them
+(``tilt_from_accel``, ``heading_from_sun``) live on the rover side
+(``rocky7/rover/estimation.py``) and are re-exported here.
 
 Fault injection (for tests and the executive's fault runs): :class:`SensorFaults`
 - ``stalled_wheel``: that wheel's motor does not turn: its encoder stops counting;
@@ -25,6 +29,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rocky7.constants import ACCEL_RANGE, GYRO_RANGE, MARS_GRAVITY, WHEEL_DIAMETER
+from rocky7.rover.estimation import BeaconReading, Fix, heading_from_sun, tilt_from_accel  # noqa: F401 (readings)
+from rocky7.rover.vehicle import body_to_site
 from rocky7.world.sun import SunModel
 
 HeightFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -44,19 +50,6 @@ class Unavailable:
     """A sensor could not measure; ``reason`` says why (e.g. "rover hidden by terrain")."""
 
     reason: str
-
-
-# --- rotations ------------------------------------------------------------------------------------
-
-def body_to_site(heading: float, pitch: float, roll: float) -> np.ndarray:
-    """(3, 3) rotation taking body-frame vectors to the site frame (see the module docstring)."""
-    ch, sh = math.cos(heading), math.sin(heading)
-    cp, sp = math.cos(-pitch), math.sin(-pitch)
-    cr, sr = math.cos(roll), math.sin(roll)
-    rz = np.array([[ch, -sh, 0], [sh, ch, 0], [0, 0, 1]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    return rz @ ry @ rx
 
 
 # --- wheel encoders -------------------------------------------------------------------------------
@@ -167,14 +160,6 @@ class Accelerometers:
         return np.clip(out, -self.model.range, self.model.range)
 
 
-def tilt_from_accel(f: np.ndarray) -> tuple[float, float]:
-    """(pitch, roll) [rad] from a (3,) (or (n, 3), averaged) body-frame specific force at rest."""
-    f = np.atleast_2d(np.asarray(f, float)).mean(axis=0)
-    pitch = math.atan2(f[0], math.hypot(f[1], f[2]))
-    roll = math.atan2(f[1], f[2])
-    return pitch, roll
-
-
 # --- sun sensor -------------------------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -218,23 +203,7 @@ class SunSensor:
         return np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
 
 
-def heading_from_sun(sun_body: np.ndarray, pitch: float, roll: float, sun_site: np.ndarray) -> float:
-    """[rad] heading from a body-frame sun vector, the tilt, and the sun's site direction (ephemeris)."""
-    lev = body_to_site(0.0, pitch, roll) @ np.asarray(sun_body, float)  # levelled, heading still unknown
-    return float(math.atan2(sun_site[1], sun_site[0]) - math.atan2(lev[1], lev[0]))
-
-
 # --- the lander's position fix -------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Fix:
-    """A global position fix of the rover centre [m] with its 1-sigma error [m] per axis."""
-
-    x: float
-    y: float
-    sigma: float
-    source: str  # "lander" or "beacon"
-
 
 @dataclass(frozen=True)
 class LanderCamera:
@@ -294,12 +263,6 @@ class LanderCamera:
 
 
 # --- radio beacon -----------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class BeaconReading:
-    range: float  # [m]
-    bearing: float  # [rad] direction of the beacon in the rover frame, from +x CCW
-
 
 @dataclass(frozen=True)
 class RadioBeacon:
