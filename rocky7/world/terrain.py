@@ -141,7 +141,7 @@ def _smooth_noise(rng: np.random.Generator, width: float, length: float, wavelen
     White noise on a coarse lattice of spacing wavelength / 4 (its size depends
     only on the site and the wavelength, so the same seed gives the same field
     at any grid resolution), smoothed over one lattice step and sampled at the
-    cell centres by bicubic interpolation (cv2.remap).
+    cell centres by bicubic interpolation (cv2.warpAffine).
     """
     import cv2
 
@@ -153,12 +153,11 @@ def _smooth_noise(rng: np.random.Generator, width: float, length: float, wavelen
         raise UserError(f"noise wavelength {wavelength:g} m is too small for a {width:g} x {length:g} m site")
     g = rng.standard_normal((cny, cnx)).astype(np.float32)
     g = cv2.GaussianBlur(g, (0, 0), sigmaX=1.0, borderType=cv2.BORDER_REFLECT)
-    mx = ((np.arange(nx, dtype=np.float64) + 0.5) * res / s + pad).astype(np.float32)
-    my = ((np.arange(ny, dtype=np.float64) + 0.5) * res / s + pad).astype(np.float32)
-    map_x = np.broadcast_to(mx[None, :], (ny, nx)).copy()
-    map_y = np.broadcast_to(my[:, None], (ny, nx)).copy()
-    f = cv2.remap(g, map_x, map_y, interpolation=cv2.INTER_CUBIC, borderMode=cv2.BORDER_REFLECT)
-    del map_x, map_y
+    # cell (j, i) centre (i + 0.5) res maps to lattice coordinate (i + 0.5) res / s + pad: an affine
+    # map, so cv2.warpAffine samples it without per-pixel coordinate arrays
+    m = np.array([[res / s, 0.0, 0.5 * res / s + pad], [0.0, res / s, 0.5 * res / s + pad]])
+    f = cv2.warpAffine(g, m, (nx, ny), flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP,
+                       borderMode=cv2.BORDER_REFLECT)
     sd = float(f.std())
     if sd > 0:
         f /= sd
