@@ -133,3 +133,13 @@ def test_stalled_wheel_drags_and_yaws():
     r = ch.drive(np.zeros(3), Straight(1.0), RNG, stalled_wheel=4)  # right middle wheel
     assert r.final[0] < 0.83  # slip 0.02 + 1/6
     assert r.final[2] < 0  # dragged on the right: yaws right
+
+
+def test_zero_and_long_motions():
+    ch = Chassis(flat, slip_model=NO_NOISE)
+    for m in (Straight(0.0), Turn(0.0)):
+        r = ch.drive(np.array([1.0, 1.0, 0.5]), m, RNG)
+        assert r.completed and r.final == pytest.approx([1.0, 1.0, 0.5]) and r.duration == 0.0
+    r = ch.drive(np.zeros(3), Straight(-6.0), RNG)  # 20 s backward, 2,000 samples
+    assert r.completed and r.final[0] == pytest.approx(-6.0 * 0.98)
+    assert r.yaw_rates.shape == (2000,)
