@@ -603,21 +603,17 @@ class Checker:
                 elif d.si > MAX_DIG_DEPTH + 1e-12:
                     self.r.error_at(_span(st.depth), f"dig depth {d.si * 100:g} cm is deeper than the arm reaches (10 cm)",
                                     "Rocky 7's scoops dig at most 10 cm below the surface (paper, section 2)")
-            if flow:
-                if sample == YES:
-                    self.r.error_at(st.span, "`dig` while a sample is already held",
-                                    "the clamshell holds one sample: `dump sample` before digging again")
-                elif sample == MAYBE:
-                    self.r.warning_at(st.span, "`dig` may run while a sample is still held",
-                                      "an earlier `dump sample` has `or skip`, or a `dig` before it may not have happened")
+            self._flow(flow, sample, YES, st.span,
+                       ("`dig` while a sample is already held",
+                        "the clamshell holds one sample: `dump sample` before digging again"),
+                       ("`dig` may run while a sample is still held",
+                        "an earlier `dump sample` has `or skip`, or a `dig` before it may not have happened"))
             sample = _after(sample, YES, may_fail)
         elif isinstance(st, ast.DumpSample):
-            if flow:
-                if sample == NO:
-                    self.r.error_at(st.span, "`dump sample` with no sample held", "`dig` a sample before dumping it")
-                elif sample == MAYBE:
-                    self.r.warning_at(st.span, "`dump sample` may run with no sample held",
-                                      "the `dig` before it has `or skip`, so it may not have happened")
+            self._flow(flow, sample, NO, st.span,
+                       ("`dump sample` with no sample held", "`dig` a sample before dumping it"),
+                       ("`dump sample` may run with no sample held",
+                        "the `dig` before it has `or skip`, so it may not have happened"))
             sample = _after(sample, NO, may_fail)
         elif isinstance(st, ast.BurySeismometer):
             self._point(st.at, scope, "where to bury the seismometer", allow_rock=False)
@@ -632,13 +628,10 @@ class Checker:
                     elif d.si < SEISMOMETER_DIAMETER - 1e-12:
                         self.r.error_at(_span(st.depth), f"burial depth {d.si * 100:g} cm is too shallow to cover the 5 cm seismometer",
                                         "the seismometer is a 5 cm cylinder (paper, section 5): bury it 5 to 10 cm deep")
-            if flow:
-                if buried == YES:
-                    self.r.error_at(st.span, "a second `bury seismometer`",
-                                    "the rover carries one seismometer and it is already buried")
-                elif buried == MAYBE:
-                    self.r.warning_at(st.span, "`bury seismometer` may run after the seismometer is already buried",
-                                      "an earlier `bury seismometer` has `or skip`")
+            self._flow(flow, buried, YES, st.span,
+                       ("a second `bury seismometer`", "the rover carries one seismometer and it is already buried"),
+                       ("`bury seismometer` may run after the seismometer is already buried",
+                        "an earlier `bury seismometer` has `or skip`"))
             buried = _after(buried, YES, may_fail)
         elif isinstance(st, ast.ReturnToLander):
             self._positive_length(st.within, scope, "the tolerance", "`within` is how close is close enough, e.g. `within 30 cm`")
@@ -666,6 +659,16 @@ class Checker:
         elif isinstance(st, ast.Call):
             sample, buried = self._call(st, scope, (sample, buried), flow=flow, via=via, stack=stack, may_fail=may_fail)
         return (sample, buried)
+
+    def _flow(self, flow: bool, state: int, wrong: int, span: ast.Span, error: tuple[str, str],
+              warning: tuple[str, str]) -> None:
+        """The sample/seismometer check: certainly in the wrong state is an error, maybe is a warning."""
+        if not flow:
+            return
+        if state == wrong:
+            self.r.error_at(span, *error)
+        elif state == MAYBE:
+            self.r.warning_at(span, *warning)
 
     def _call(self, call: ast.Call, scope: Scope, state: tuple[int, int], *, flow: bool,
               via: tuple[ast.Call, ...], stack: tuple[str, ...], may_fail: bool) -> tuple[int, int]:
