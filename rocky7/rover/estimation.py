@@ -166,7 +166,9 @@ class StateEstimator:
 
     # -- absolute updates --------------------------------------------------------------------
     def update_sun(self, sun_body: np.ndarray, local_solar_time: float, time: float = 0.0) -> float:
-        """Blend a sun-sensor heading into the estimate (a 1-D Kalman update); returns the measured heading."""
+        """Blend a sun-sensor heading into the estimate (a 1-D Kalman update); returns the measured heading.
+        The body-frame sun vector is levelled with the tilt of the last :meth:`update_tilt` (accelerometers),
+        so call that first when the rover stands on a slope."""
         meas = heading_from_sun(sun_body, self.pitch, self.roll, self.sun.direction(local_solar_time))
         p, r = self.sigma_heading ** 2, self.settings.sun_sigma ** 2
         k = p / (p + r) if p + r > 0 else 0.0
