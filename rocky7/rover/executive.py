@@ -1,0 +1,928 @@
+"""The executive (paper sections 4.1-4.2): runs the command queue on the rover, one command at a time.
+
+Section 4.2: the ground station keeps a queue of commands and sends each one
+only when the previous one has completed.  The executive does exactly that:
+it takes the compiled :class:`~rocky7.commands.CommandQueue`, makes one
+*behaviour* per command from the handler registry, ticks it until it ends,
+applies the command's fault policy (``or abort`` / ``or skip`` /
+``or retry N``) and the mission's ``budget time`` / ``budget energy``, and
+goes on with the next.  Section 4.1's explicit state machines are objects
+here (:class:`StateMachine`): **executive**, **navigation**, **vision** and
+**manipulation**; every transition of every machine is an :class:`Event`
+(simulated time, machine, from, to, command id and its source line) sent to
+every observer (the run's event log, metrics, a progress bar).  Observers
+attach with :meth:`Executive.add_observer`; they never edit the executive.
+
+Behaviours (STYLE.md "Actions with a fixed outline", py_trees' ``behaviour.py``)
+--------------------------------------------------------------------------------
+Every long-running command is a :class:`Behaviour` with three hooks under one
+:meth:`Behaviour.tick` that subclasses never override (a subclass that tries
+gets a ``TypeError`` at class creation)::
+
+    tick():  first tick -> start(); then update() -> Status;
+             when update() returns SUCCESS or FAILURE -> finish(status)
+
+:class:`Status` (the documented return of ``tick`` and ``update``):
+
+- ``RUNNING``: not finished; the executive checks the budgets and ticks again;
+- ``SUCCESS``: the command completed;
+- ``FAILURE``: the command faulted; ``behaviour.fault`` says why (one line,
+  it becomes the run's failure reason);
+- ``INTERRUPTED``: set only by the executive (a budget ran out while the
+  command was running); ``finish(INTERRUPTED)`` is still called.
+
+One ``update()`` is one *control decision*: a bounded piece of work (one
+motion, one stereo look, one instrument step) that advances the simulated
+clock through the world's API.  An update that never advances the clock is
+a defect: after ``MAX_IDLE_TICKS`` of them the command faults.
+
+The handler protocol (for ``rocky7/rover/science_ops.py`` and any other op)
+---------------------------------------------------------------------------
+Command handling is a registry ``op -> handler class``.  A handler class is a
+subclass of :class:`CommandBehaviour` (itself a :class:`Behaviour`)::
+
+    from rocky7.rover.executive import CommandBehaviour, Status, register_handler
+
+    @register_handler("dig")
+    class Dig(CommandBehaviour):
+        def start(self) -> None:                 # optional
+            self.x, self.y = self.ctx.resolve(self.params.target)
+        def update(self) -> Status:              # required
+            ...                                  # one bounded step, advancing the clock
+            return Status.RUNNING / Status.SUCCESS / self.fail("scoop met rock at 4 cm")
+        def finish(self, status: Status) -> None:  # optional: stow the arm, close files ...
+            ...
+
+- The executive constructs ``Handler(command, ctx)`` afresh for every attempt
+  (a retry gets a new object); ``self.command`` is the :class:`~rocky7.commands.Command`
+  (``.id``, ``.op``, ``.src``), ``self.params`` its parameters dataclass
+  (e.g. :class:`~rocky7.commands.Dig`), ``self.ctx`` the :class:`HandlerContext`.
+- Return ``self.fail(reason)`` from ``start`` or ``update`` to fault; the
+  policy of the command decides what happens next.  ``start`` may also return
+  ``Status.SUCCESS`` for an instantaneous command.
+- ``register_handler(op, cls=None, *, replace=False)`` is usable as a
+  decorator or a call; registering an op twice without ``replace=True`` is a
+  ``ValueError``.  The executive imports every module named in
+  :data:`HANDLER_MODULES` (``rocky7.rover.science_ops``) before it runs, when
+  that module exists, so a module registers its handlers simply by existing.
+- An op with no registered handler faults with the reason
+  ``"not yet supported: <op> (the science issue)"``.
+
+What a handler may use: :class:`HandlerContext` (``self.ctx``)
+------------------------------------------------------------
+- ``ctx.world`` - the simulator's actuator and sensor API
+  (:class:`rocky7.world.sim.World`): ``drive(motion)``, ``idle(duration, what,
+  motors_on=False)`` (time passes, energy is counted), ``gyro_still(duration)``,
+  ``accelerometers()``, ``sun_sensor()``, ``lander_fix()``, ``beacon()``,
+  ``stereo_capture(end)``, ``time``, ``local_solar_time``.  ``ctx.world.terrain`` is
+  GROUND TRUTH: an instrument model on the world side (what the spectrometer
+  physically measures, the soil a scoop removes through the terrain's soil API)
+  may read it; the rover's decisions must not.
+- ``ctx.estimate`` - the onboard :class:`~rocky7.rover.estimation.StateEstimator`
+  (``.pose``, ``.pitch``, ``.roll``, ``.sigma_xy``): where the rover thinks it is.
+- ``ctx.move(motion, cameras="front")`` - drive one motion and dead-reckon it:
+  returns a :class:`MoveOutcome` (estimated pose after, completed, reason, fault);
+  use it to bring a target into the arm's reach.
+- ``ctx.perceive(end)`` - one obstacle classification from the run's perception
+  (stereo pipeline, or ORACLE ground truth when the run says so).
+- ``ctx.resolve(target)`` - site (x, y) [m] of a ``PointTarget``, or of the rock a
+  ``RockTarget`` designates (``None`` when no rock is there).
+- ``ctx.emit(machine, event, detail="", **data)`` - record an event (an
+  instrument reading, a product written); ``ctx.navigation``, ``ctx.vision``,
+  ``ctx.manipulation`` - the explicit state machines (``.go(state, reason)``).
+- ``ctx.rng`` - the run's one ``numpy.random.Generator`` (the world's: every
+  random draw of a run comes from it, in order, so a seed reproduces a run).
+- ``ctx.now`` - the simulated clock [s since the mission started].
+- ``ctx.metrics`` - :class:`RunMetrics`: counters the run summary reports
+  (``spectrometer_readings``, ``spectrometer_matched``, ``digs_ok``,
+  ``digs_failed``, ``burial_ok``, ``seismometer_cover_m``, ``extra``).
+- ``ctx.settings`` (the mission's :class:`~rocky7.commands.Settings`),
+  ``ctx.run_dir`` (a ``Path`` to write products into, or ``None``),
+  ``ctx.products`` (append the paths you write), ``ctx.nav_params``.
+
+This module imports no matplotlib and never reads the terrain itself.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rocky7.commands import Command, CommandQueue, PointTarget, RockTarget, Settings, Target
+from rocky7.constants import VEHICLE_LENGTH
+from rocky7.rover import navigation as nav
+from rocky7.rover.estimation import StateEstimator
+from rocky7.rover.perception_types import ObstacleClassification
+from rocky7.rover.vehicle import Motion, Pose, Turn, Vehicle, wrap_angle
+
+HANDLER_MODULES: tuple[str, ...] = ("rocky7.rover.science_ops",)
+
+# --- timing and detection settings (project choices; the paper gives none of them) -------------------
+GYRO_CALIBRATION_TIME = 5.0  # [s] standing still at the start to estimate the gyro bias
+LOCALIZE_TIME = 10.0  # [s] the lander finds the cylinder, ranges it and radios the fix (section 4.3 step 1)
+STEREO_FRAME_TIME = 2.0  # [s] one stereo look on the 1997 CPU: capture, rectify, correlate, classify
+GYRO_CHECK_TIME = 1.0  # [s] of gyro samples read while standing still for a stereo look
+GYRO_BIAS_JUMP_LIMIT = math.radians(0.25)  # [rad/s] standing-still rate beyond the calibrated bias = a fault
+# (5x the 0.05 deg/s turn-on bias sigma; the 30-min bias random walk is 0.085 deg/s)
+BLIND_FRAMES = 3  # consecutive unusable (black or saturated) images from one pair = a blind camera fault
+PANEL_MOVE_TIME = 5.0  # [s] pointing the one-axis solar panel (motors on)
+TURN_TOLERANCE = math.radians(3.0)  # [rad] `turn` re-turns until the sun-corrected heading is this close
+TURN_MAX_STEPS = 4  # motions a `turn` command may use
+WAIT_CHUNK = 60.0  # [s] a `wait` advances the clock this much per decision (budgets are checked between)
+MAX_IDLE_TICKS = 1000  # updates in a row that do not advance the clock before the command faults
+ROCK_STANDOFF = 0.05  # [m] gap left between the vehicle's end and a rock that a `goto` targets
+MAX_MISSION_TIME = 24 * 3600.0  # [s] without a time budget, a mission that runs longer is aborted
+
+
+class Status(str, Enum):
+    """What :meth:`Behaviour.tick` returns (see the module docstring)."""
+
+    RUNNING = "running"
+    SUCCESS = "success"
+    FAILURE = "failure"
+    INTERRUPTED = "interrupted"
+
+
+TERMINAL = (Status.SUCCESS, Status.FAILURE, Status.INTERRUPTED)
+
+
+# --- events and state machines ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Event:
+    """One transition (or a notable happening) of one state machine."""
+
+    time: float  # [s] simulated, since the mission started
+    machine: str  # "executive" | "navigation" | "vision" | "manipulation" | "world" | a handler's own
+    event: str  # short name: "transition", "collision", "fault", ...
+    source: str | None = None  # state before (transitions)
+    target: str | None = None  # state after (transitions)
+    command: int | None = None  # id of the command running
+    op: str | None = None
+    src: str | None = None  # "FILE:LINE:COL" of the command's statement
+    detail: str = ""
+    data: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready, deterministic (time rounded to the microsecond, no wall clock)."""
+        d: dict[str, Any] = {"t": round(float(self.time), 6), "machine": self.machine, "event": self.event}
+        if self.source is not None or self.target is not None:
+            d["from"] = self.source
+            d["to"] = self.target
+        d["command"] = self.command
+        d["op"] = self.op
+        d["src"] = self.src
+        d["detail"] = self.detail
+        if self.data:
+            d["data"] = {k: _jsonable(v) for k, v in self.data.items()}
+        return d
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, (bool, int, str)) or v is None:
+        return v
+    if isinstance(v, (float, np.floating)):
+        return round(float(v), 6) if math.isfinite(float(v)) else None
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return [_jsonable(x) for x in list(v)]
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    return str(v)
+
+
+class IllegalTransition(RuntimeError):
+    """A state machine was asked for a transition its table does not have (a defect)."""
+
+
+class StateMachine:
+    """An explicit finite state machine: states, an allowed-transition table, and events.
+
+    ``transitions`` maps a state to the states it may go to; ``None`` allows any other state.
+    ``go(target, reason)`` changes state and emits one ``transition`` event.
+    """
+
+    def __init__(self, name: str, states: Iterable[str], initial: str,
+                 transitions: dict[str, tuple[str, ...]] | None, emit: Callable[..., None]) -> None:
+        self.name = name
+        self.states = tuple(states)
+        if initial not in self.states:
+            raise ValueError(f"{name}: initial state {initial!r} is not one of {self.states}")
+        self.state = initial
+        self.transitions = transitions
+        self._emit = emit
+        self.history: list[tuple[str, str, str]] = []
+
+    def can_go(self, target: str) -> bool:
+        if target not in self.states:
+            return False
+        if self.transitions is None:
+            return True
+        return target in self.transitions.get(self.state, ())
+
+    def go(self, target: str, reason: str = "") -> None:
+        if not self.can_go(target):
+            raise IllegalTransition(f"{self.name}: no transition {self.state!r} -> {target!r}")
+        src = self.state
+        self.state = target
+        self.history.append((src, target, reason))
+        self._emit(self.name, "transition", reason, source=src, target=target)
+
+
+EXECUTIVE_STATES = ("idle", "initializing", "running", "completed", "aborted")
+EXECUTIVE_TRANSITIONS = {
+    "idle": ("initializing",), "initializing": ("running", "aborted"),
+    "running": ("running", "completed", "aborted"),
+}
+# Navigation: the states of the Rocky 3 navigator (Fig. 6) plus "idle" between goto commands.
+NAVIGATION_STATES = tuple(s.value for s in nav.NavState) + ("turning", "localizing")
+VISION_STATES = ("idle", "capturing", "processing", "blind")
+VISION_TRANSITIONS = {
+    "idle": ("capturing",), "capturing": ("processing", "idle"), "processing": ("idle", "blind"),
+    "blind": ("capturing", "idle"),
+}
+# Manipulation (section 4.5): a permissive table - the science handlers choose the sequence of their
+# operations (dig, dump, grasp, place, spectrometer, calibration); every transition is still an event.
+MANIPULATION_STATES = ("stowed", "moving", "digging", "holding", "grasping", "placing", "dumping",
+                       "calibrating", "measuring", "imaging", "fault")
+
+
+# --- metrics ----------------------------------------------------------------------------------------------
+
+@dataclass
+class RunMetrics:
+    """Counters that handlers update and the run summary reports."""
+
+    stereo_frames: int = 0
+    spectrometer_readings: int = 0
+    spectrometer_matched: int = 0
+    digs_ok: int = 0
+    digs_failed: int = 0
+    burial_ok: bool | None = None
+    seismometer_cover_m: float | None = None
+    goal_line_m: float = 0.0  # [m] straight lines between successive goals as reached (path efficiency)
+    goto_driven_m: float = 0.0  # [m] driven by the true vehicle during goto commands
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class MoveOutcome:
+    pose: Pose  # estimated pose after the motion
+    completed: bool
+    reason: str | None = None  # why the world stopped it (collision, step, high-centring)
+    fault: str | None = None  # an onboard fault found while moving (a stalled wheel)
+
+
+# --- behaviours -------------------------------------------------------------------------------------------
+
+class Behaviour:
+    """start / update / finish under one :meth:`tick` that is never overridden (module docstring)."""
+
+    def __init_subclass__(cls, **kw: Any) -> None:
+        super().__init_subclass__(**kw)
+        if "tick" in cls.__dict__:
+            raise TypeError(f"{cls.__name__} overrides Behaviour.tick(); implement start/update/finish instead")
+
+    def __init__(self) -> None:
+        self.status: Status | None = None
+        self.fault: str | None = None
+        self._started = False
+
+    def tick(self) -> Status:
+        if self.status in TERMINAL:
+            return self.status  # type: ignore[return-value]
+        if not self._started:
+            self._started = True
+            s = self.start()
+            if s in (Status.SUCCESS, Status.FAILURE):
+                return self._end(s)
+        s = self.update()
+        if not isinstance(s, Status):
+            raise TypeError(f"{type(self).__name__}.update() returned {s!r}, not a Status")
+        if s in (Status.SUCCESS, Status.FAILURE):
+            return self._end(s)
+        if s is Status.INTERRUPTED:
+            raise ValueError("only the executive interrupts a behaviour")
+        self.status = Status.RUNNING
+        return s
+
+    def interrupt(self, reason: str) -> None:
+        """Stop a running behaviour from outside (the executive, when a budget runs out)."""
+        if self.status in TERMINAL:
+            return
+        self.fault = reason
+        self._end(Status.INTERRUPTED)
+
+    def _end(self, s: Status) -> Status:
+        if s is Status.FAILURE and not self.fault:
+            self.fault = "failed"
+        self.status = s
+        self.finish(s)
+        return s
+
+    def fail(self, reason: str) -> Status:
+        self.fault = reason
+        return Status.FAILURE
+
+    # hooks
+    def start(self) -> Status | None:
+        return None
+
+    def update(self) -> Status:
+        raise NotImplementedError
+
+    def finish(self, status: Status) -> None:
+        return None
+
+
+class CommandBehaviour(Behaviour):
+    """Base of every command handler: ``Handler(command, ctx)``; see the module docstring."""
+
+    def __init__(self, command: Command, ctx: "HandlerContext") -> None:
+        super().__init__()
+        self.command = command
+        self.params = command.params
+        self.ctx = ctx
+
+
+_REGISTRY: dict[str, type[CommandBehaviour]] = {}
+
+
+def register_handler(op: str, cls: type[CommandBehaviour] | None = None, *, replace: bool = False):
+    """Register ``cls`` as the handler of ``op`` (usable as ``@register_handler("dig")``)."""
+
+    def do(c: type[CommandBehaviour]) -> type[CommandBehaviour]:
+        if not (isinstance(c, type) and issubclass(c, CommandBehaviour)):
+            raise TypeError(f"a handler for {op!r} must be a CommandBehaviour subclass, got {c!r}")
+        if op in _REGISTRY and _REGISTRY[op] is not c and not replace:
+            raise ValueError(f"a handler for {op!r} is already registered ({_REGISTRY[op].__name__})")
+        _REGISTRY[op] = c
+        return c
+
+    return do(cls) if cls is not None else do
+
+
+def unregister_handler(op: str) -> None:
+    _REGISTRY.pop(op, None)
+
+
+def registered_handlers() -> dict[str, type[CommandBehaviour]]:
+    """A copy of the registry (after importing :data:`HANDLER_MODULES`)."""
+    load_handler_modules()
+    return dict(_REGISTRY)
+
+
+def load_handler_modules() -> None:
+    """Import the handler modules that exist (a module registers its handlers on import)."""
+    for name in HANDLER_MODULES:
+        if importlib.util.find_spec(name) is not None:
+            importlib.import_module(name)
+
+
+def not_supported_reason(op: str) -> str:
+    return f"not yet supported: {op} (the science issue)"
+
+
+class NotSupported(CommandBehaviour):
+    """An op no module has registered a handler for: faults at once, clearly."""
+
+    def start(self) -> Status:
+        return self.fail(not_supported_reason(self.command.op))
+
+    def update(self) -> Status:  # pragma: no cover - start() always ends it
+        return self.fail(not_supported_reason(self.command.op))
+
+
+# --- the context handed to handlers ------------------------------------------------------------------------
+
+class HandlerContext:
+    """What a command handler may use (module docstring, "What a handler may use")."""
+
+    def __init__(self, executive: "Executive") -> None:
+        self._x = executive
+        self.world = executive.world
+        self.estimate: StateEstimator = executive.estimator
+        self.rng: np.random.Generator = executive.world.rng
+        self.settings: Settings = executive.queue.settings
+        self.metrics: RunMetrics = executive.metrics
+        self.navigation: StateMachine = executive.navigation
+        self.vision: StateMachine = executive.vision
+        self.manipulation: StateMachine = executive.manipulation
+        self.run_dir: Path | None = executive.run_dir
+        self.products: list[Path] = executive.products
+        self.nav_params: nav.NavigationParameters = executive.nav_params
+        self.vehicle: Vehicle = executive.vehicle
+        self.perception: str = executive.perception
+        self.localization: str = executive.localization
+
+    @property
+    def now(self) -> float:
+        return float(self.world.time)
+
+    def emit(self, machine: str, event: str, detail: str = "", **data: Any) -> None:
+        self._x.emit(machine, event, detail, **data)
+
+    def move(self, motion: Motion, cameras: str = "front") -> MoveOutcome:
+        return self._x.move(motion, cameras)
+
+    def perceive(self, end: str = "front") -> ObstacleClassification:
+        return self._x.perceive(end)
+
+    def resolve(self, target: Target) -> tuple[float, float] | None:
+        return self._x.resolve(target)
+
+    def localize(self) -> str | None:
+        """Take a global fix (lander or beacon, as the run says); returns None or why there is none."""
+        return self._x.localize()
+
+
+# --- the built-in handlers: goto, turn, localize, panel, wait ------------------------------------------------
+
+class Goto(CommandBehaviour):
+    """``goto``: one Rocky 3 navigation episode (Fig. 6) to the target, within the command's tolerance.
+
+    The navigator's ``position_error_small`` becomes the command's tolerance (when below the medium
+    distance).  A rock target is approached to a stand-off point on the line from the rover to the
+    rock: the rock's radius + half the vehicle length + ``ROCK_STANDOFF`` short of its centre.
+    Each navigator request is one update: Localize -> a fix (none: dead reckoning, with an event);
+    DetectObstacles -> one look of the pair at the end facing the travel; Move -> one motion.
+    """
+
+    def start(self) -> Status | None:
+        ctx = self.ctx
+        goal = ctx.resolve(self.params.target)
+        if goal is None:
+            t = self.params.target
+            return self.fail(f"no rock {getattr(t, 'name', '')!r} within {getattr(t, 'within', 0):g} m "
+                             f"of ({t.x:g}, {t.y:g})")
+        if isinstance(self.params.target, RockTarget):
+            rock = ctx._x.world.designate_rock(self.params.target)
+            p = ctx.estimate.pose
+            d = math.hypot(goal[0] - p.x, goal[1] - p.y)
+            off = rock[2] / 2.0 + VEHICLE_LENGTH / 2.0 + ROCK_STANDOFF
+            if d > off:
+                goal = (goal[0] - (goal[0] - p.x) / d * off, goal[1] - (goal[1] - p.y) / d * off)
+        self.goal = goal
+        params = ctx.nav_params
+        tol = float(self.params.tolerance)
+        if 0 < tol < params.position_error_medium:
+            params = params.with_overrides({"position_error_small": tol})
+        self.nav = nav.Rocky3Navigator(goal=goal, params=params, handlers=[self._nav_event])
+        self.start_true = ctx.world.true_xy()
+        self.start_dist = ctx.world.distance
+        self.idle_states()
+        self.req: nav.Request = self.nav.start()
+        return None
+
+    def idle_states(self) -> None:
+        if self.ctx.navigation.state != "idle":
+            self.ctx.navigation.go("idle", "reset")
+
+    def _nav_event(self, ev: nav.NavEvent) -> None:
+        # the navigator's own machine drives the executive's navigation machine, event for event
+        m = self.ctx.navigation
+        m.state = ev.source.value  # in step with the navigator even for its self-transitions
+        m.go(ev.target.value, ev.reason)
+
+    def update(self) -> Status:
+        ctx, x = self.ctx, self.ctx._x
+        req = self.req
+        if isinstance(req, nav.Arrived):
+            return Status.SUCCESS
+        if isinstance(req, nav.Failed):
+            return self.fail(req.reason)
+        if isinstance(req, nav.Localize):
+            why = x.localize()
+            if why is not None:
+                ctx.emit("navigation", "no-fix", f"no global fix ({why}): dead reckoning")
+            self.req = self.nav.feed(nav.Localized(ctx.estimate.pose))
+        elif isinstance(req, nav.DetectObstacles):
+            c = x.perceive(req.cameras.value)
+            if x.fault is not None:
+                return self.fail(x.fault)
+            self.req = self.nav.feed(nav.Classified(c))
+        elif isinstance(req, nav.Move):
+            out = x.move(req.motion, req.cameras.value)
+            if out.fault is not None:
+                return self.fail(out.fault)
+            self.req = self.nav.feed(nav.Moved(out.pose, out.completed, out.reason))
+        if isinstance(self.req, nav.Arrived):
+            return Status.SUCCESS
+        if isinstance(self.req, nav.Failed):
+            return self.fail(self.req.reason)
+        return Status.RUNNING
+
+    def finish(self, status: Status) -> None:
+        ctx = self.ctx
+        if status is Status.SUCCESS:
+            a, b = self.start_true, ctx.world.true_xy()
+            ctx.metrics.goal_line_m += math.hypot(b[0] - a[0], b[1] - a[1])
+            ctx.metrics.goto_driven_m += ctx.world.distance - self.start_dist
+        if ctx.navigation.state not in ("idle",):
+            if ctx.navigation.state not in ("arrived", "fault"):
+                ctx.navigation.go("fault" if status is not Status.SUCCESS else "arrived", self.fault or "done")
+            ctx.navigation.go("idle", f"goto {status.value}")
+
+
+class TurnCommand(CommandBehaviour):
+    """``turn``: rotate about the nominal axis to an absolute heading or to face a point; the heading is
+    checked with the sun sensor after each motion and corrected until within ``TURN_TOLERANCE``."""
+
+    def start(self) -> Status | None:
+        self.steps = 0
+        if self.params.face is not None:
+            p = self.ctx.resolve(self.params.face)
+            if p is None:
+                return self.fail("no rock to face at the designated place")
+            self.face = p
+        self.ctx.navigation.go("turning", "turn command")
+        return None
+
+    def _target(self) -> float:
+        if self.params.heading is not None:
+            return float(self.params.heading)
+        p = self.ctx.estimate.pose
+        return math.atan2(self.face[1] - p.y, self.face[0] - p.x)
+
+    def update(self) -> Status:
+        e = float(wrap_angle(self._target() - self.ctx.estimate.pose.heading))
+        if abs(e) <= TURN_TOLERANCE:
+            return Status.SUCCESS
+        if self.steps >= TURN_MAX_STEPS:
+            return self.fail(f"heading still {math.degrees(e):.1f} deg off after {self.steps} turns")
+        self.steps += 1
+        out = self.ctx.move(Turn(e))
+        if out.fault:
+            return self.fail(out.fault)
+        if not out.completed:
+            return self.fail(f"turn stopped: {out.reason}")
+        return Status.RUNNING
+
+    def finish(self, status: Status) -> None:
+        if self.ctx.navigation.state == "turning":
+            self.ctx.navigation.go("idle", f"turn {status.value}")
+
+
+class LocalizeCommand(CommandBehaviour):
+    """``localize``: a global fix (lander, or beacon + sun heading); no fix is a fault."""
+
+    def start(self) -> Status | None:
+        self.ctx.navigation.go("localizing", "localize command")
+        return None
+
+    def update(self) -> Status:
+        why = self.ctx.localize()
+        if why is not None:
+            return self.fail(f"no position fix: {why}")
+        return Status.SUCCESS
+
+    def finish(self, status: Status) -> None:
+        if self.ctx.navigation.state == "localizing":
+            self.ctx.navigation.go("idle", f"localize {status.value}")
+
+
+class PanelCommand(CommandBehaviour):
+    """``panel track`` (point the one-axis panel at the sun for every later command) or ``panel tilt A``."""
+
+    def update(self) -> Status:
+        w = self.ctx.world
+        if self.params.mode == "track":
+            w.set_panel(track=True)
+        else:
+            lim = w.power.panel.tilt_limit if w.power.panel is not None else math.pi / 2
+            tilt = float(self.params.tilt or 0.0)
+            if abs(tilt) > lim + 1e-9:
+                return self.fail(f"panel tilt {math.degrees(tilt):.0f} deg beyond its "
+                                 f"+-{math.degrees(lim):.0f} deg range")
+            w.set_panel(track=False, tilt=tilt)
+        w.idle(PANEL_MOVE_TIME, "panel", motors_on=True)
+        self.ctx.emit("power", "panel", f"panel {self.params.mode}", tilt=w.power.tilt)
+        return Status.SUCCESS
+
+
+class WaitCommand(CommandBehaviour):
+    """``wait D``: stand still (computer and sensors on) for D seconds, in chunks of ``WAIT_CHUNK``."""
+
+    def start(self) -> Status | None:
+        self.left = float(self.params.duration)
+        return None
+
+    def update(self) -> Status:
+        if self.left <= 0:
+            return Status.SUCCESS
+        dt = min(self.left, WAIT_CHUNK)
+        self.ctx.world.idle(dt, "wait")
+        self.left -= dt
+        return Status.SUCCESS if self.left <= 1e-9 else Status.RUNNING
+
+
+for _op, _cls in (("goto", Goto), ("turn", TurnCommand), ("localize", LocalizeCommand), ("panel", PanelCommand),
+                  ("wait", WaitCommand)):
+    register_handler(_op, _cls)
+
+
+# --- the executive ----------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class TrajectoryRecord:
+    """One row of trajectory.csv: true and estimated pose after a control decision."""
+
+    time: float
+    command: int | None
+    true_x: float
+    true_y: float
+    true_heading: float
+    true_tilt: float
+    est_x: float
+    est_y: float
+    est_heading: float
+    est_tilt: float
+
+
+@dataclass
+class ExecutiveResult:
+    status: str  # "success" | "failed"
+    failure_reason: str | None
+    failed_command: Command | None
+    commands_done: int
+    commands_skipped: int
+    commands_total: int
+
+
+class Executive:
+    """Runs a command queue on a world (see the module docstring)."""
+
+    def __init__(self, queue: CommandQueue, world: Any, *, perception: str = "stereo",
+                 localization: str = "lander", nav_params: nav.NavigationParameters | None = None,
+                 run_dir: Path | None = None, pipelines: dict[str, Any] | None = None) -> None:
+        if perception not in ("stereo", "oracle"):
+            raise ValueError(f"perception must be 'stereo' or 'oracle', not {perception!r}")
+        if localization not in ("lander", "beacon"):
+            raise ValueError(f"localization must be 'lander' or 'beacon', not {localization!r}")
+        self.queue = queue
+        self.world = world
+        self.perception = perception
+        self.localization = localization
+        self.nav_params = nav_params or nav.NavigationParameters()
+        self.run_dir = run_dir
+        self.products: list[Path] = []
+        self.vehicle: Vehicle = world.vehicle
+        self.metrics = RunMetrics()
+        self.observers: list[Callable[[Event], None]] = []
+        self.events: list[Event] = []
+        self.trajectory: list[TrajectoryRecord] = []
+        self.current: Command | None = None
+        self.fault: str | None = None  # an onboard fault found by a sensor check during the current command
+        self._blind = {"front": 0, "rear": 0}
+        self._pipelines = pipelines
+        s = queue.settings
+        self.estimator = StateEstimator(Pose(s.start[0], s.start[1], s.start_heading), vehicle=self.vehicle,
+                                        sun=world.sun)
+        self.executive = StateMachine("executive", EXECUTIVE_STATES, "idle", EXECUTIVE_TRANSITIONS, self._emit_sm)
+        self.navigation = StateMachine("navigation", NAVIGATION_STATES, "idle", None, self._emit_sm)
+        self.vision = StateMachine("vision", VISION_STATES, "idle", VISION_TRANSITIONS, self._emit_sm)
+        self.manipulation = StateMachine("manipulation", MANIPULATION_STATES, "stowed", None, self._emit_sm)
+        load_handler_modules()
+        self.ctx = HandlerContext(self)
+
+    # -- events ------------------------------------------------------------------------------------------
+    def add_observer(self, fn: Callable[[Event], None]) -> None:
+        self.observers.append(fn)
+
+    def _emit_sm(self, machine: str, event: str, detail: str = "", *, source: str | None = None,
+                 target: str | None = None) -> None:
+        self._publish(machine, event, detail, source, target, {})
+
+    def emit(self, machine: str, event: str, detail: str = "", **data: Any) -> None:
+        self._publish(machine, event, detail, None, None, data)
+
+    def _publish(self, machine: str, event: str, detail: str, source: str | None, target: str | None,
+                 data: dict[str, Any]) -> None:
+        c = self.current
+        ev = Event(float(self.world.time), machine, event, source, target, c.id if c else None,
+                   c.op if c else None, str(c.src) if c else None, detail, data)
+        self.events.append(ev)
+        for fn in self.observers:
+            fn(ev)
+
+    # -- the rover's onboard services -----------------------------------------------------------------------
+    def pipeline(self, end: str) -> Any:
+        if self._pipelines is None:
+            self._pipelines = {}
+        if end not in self._pipelines:
+            from rocky7.rover.vision.pipeline import StereoPipeline
+
+            self._pipelines[end] = StereoPipeline(end)  # type: ignore[arg-type]
+        return self._pipelines[end]
+
+    def _record(self) -> None:
+        t = self.world.truth()
+        e = self.estimator
+        self.trajectory.append(TrajectoryRecord(
+            float(self.world.time), self.current.id if self.current else None, t.x, t.y, t.heading, t.tilt,
+            e.pose.x, e.pose.y, e.pose.heading, _tilt(e.pitch, e.roll)))
+
+    def _level_attitude(self) -> None:
+        self.estimator.update_tilt(self.world.accelerometers())
+
+    def _sun_heading(self) -> None:
+        s = self.world.sun_sensor()
+        if isinstance(s, np.ndarray):
+            self.estimator.update_sun(s, self.world.local_solar_time, self.world.time)
+
+    def move(self, motion: Motion, cameras: str = "front") -> MoveOutcome:
+        r = self.world.drive(motion)
+        fault = self.estimator.propagate(motion, r.counts, r.gyro_rates, self.world.time)
+        self._level_attitude()
+        self._sun_heading()
+        for ev in r.events:
+            self.emit("world", ev.kind, ev.detail, x=ev.x, y=ev.y)
+        self._record()
+        if fault:
+            self.emit("navigation", "fault", fault)
+        return MoveOutcome(self.estimator.pose, r.completed, r.reason, fault)
+
+    def perceive(self, end: str = "front") -> ObstacleClassification:
+        """One look of the ``end`` pair: the vision machine idle -> capturing -> processing -> idle; the gyro
+        is read while standing still (a bias jump is a fault); ``BLIND_FRAMES`` unusable views in a row from
+        one pair are a fault (the machine goes to ``blind``)."""
+        self.fault = None
+        v = self.vision
+        if v.state == "blind":
+            v.go("idle", "retry after blind")
+        v.go("capturing", f"{end} cameras")
+        rates = self.world.gyro_still(GYRO_CHECK_TIME)
+        drift = float(np.mean(rates)) - self.estimator.gyro_bias if len(rates) else 0.0
+        if abs(drift) > GYRO_BIAS_JUMP_LIMIT:
+            self.fault = (f"gyro bias jump: {math.degrees(drift):+.2f} deg/s standing still beyond the calibrated "
+                          f"bias (limit {math.degrees(GYRO_BIAS_JUMP_LIMIT):.2f} deg/s)")
+            v.go("idle", "aborted: gyro fault")
+            self.emit("navigation", "fault", self.fault)
+            return ObstacleClassification.all_unknown(self.fault)
+        if self.perception == "oracle":
+            v.go("processing", "ORACLE ground-truth hazards")
+            c = self.world.oracle_classification(end)
+            self.world.idle(max(STEREO_FRAME_TIME - GYRO_CHECK_TIME, 0.0), "oracle perception")
+        else:
+            cap = self.world.stereo_capture(end)
+            v.go("processing", "stereo pipeline")
+            self.metrics.stereo_frames += 1
+            if cap is None:
+                c = ObstacleClassification.all_unknown("the cameras are outside the site")
+            else:
+                from rocky7.world.sensors import body_to_site
+
+                level = body_to_site(0.0, self.estimator.pitch, self.estimator.roll)
+                c = self.pipeline(end).process(cap.left, cap.right, level_from_rover=level).classification
+            self.world.idle(max(STEREO_FRAME_TIME - GYRO_CHECK_TIME, 0.0), "stereo")
+        bad = c.reason is not None and any(w in c.reason for w in ("black", "saturated", "not a"))
+        self._blind[end] = self._blind[end] + 1 if bad else 0
+        summary = ", ".join(f"{n} {r.obstacle:.2f}/{r.unknown:.2f}" for n, r in
+                            (("left", c.left), ("centre", c.centre), ("right", c.right)))
+        self.emit("vision", "classification", summary + (f" ({c.reason})" if c.reason else ""), end=end)
+        if self._blind[end] >= BLIND_FRAMES:
+            v.go("blind", c.reason or "unusable images")
+            self.fault = f"{end} cameras blind: {c.reason} ({self._blind[end]} frames in a row)"
+            self.emit("vision", "fault", self.fault)
+        else:
+            v.go("idle", "classified")
+        self._record()
+        return c
+
+    def localize(self) -> str | None:
+        """Lander fix (or beacon range and bearing with the sun heading); None on success, else why not."""
+        self._level_attitude()
+        self._sun_heading()
+        if self.localization == "lander":
+            f = self.world.lander_fix()
+            self.world.idle(LOCALIZE_TIME, "localize")
+            if not hasattr(f, "x"):
+                self.emit("navigation", "fix", f"no lander fix: {f.reason}")
+                self._record()
+                return f.reason
+            self.estimator.update_fix(f, self.world.time)
+            self.emit("navigation", "fix", "lander fix", x=f.x, y=f.y, sigma=f.sigma)
+        else:
+            r = self.world.beacon()
+            self.world.idle(LOCALIZE_TIME, "localize")
+            if not hasattr(r, "range"):
+                self.emit("navigation", "fix", f"no beacon fix: {r.reason}")
+                self._record()
+                return r.reason
+            rs, bs = self.world.beacon_device.sigma(r.range)
+            f = self.estimator.update_beacon(r, self.world.beacon_device.position, rs, bs, self.world.time)
+            self.emit("navigation", "fix", "beacon fix", x=f.x, y=f.y, sigma=f.sigma)
+        self._record()
+        return None
+
+    def resolve(self, target: Target) -> tuple[float, float] | None:
+        if isinstance(target, PointTarget):
+            return (float(target.x), float(target.y))
+        r = self.world.designate_rock(target)
+        return None if r is None else (r[0], r[1])
+
+    # -- running -------------------------------------------------------------------------------------------------
+    def _handler(self, cmd: Command) -> CommandBehaviour:
+        cls = _REGISTRY.get(cmd.op, NotSupported)
+        return cls(cmd, self.ctx)
+
+    def _budget_exceeded(self) -> str | None:
+        s = self.queue.settings
+        t = float(self.world.time)
+        if s.budget_time is not None and t > s.budget_time:
+            return f"time budget exceeded: {t:.0f} s > {s.budget_time:.0f} s"
+        e = self.world.energy_used_Wh
+        if s.budget_energy is not None and e > s.budget_energy:
+            return f"energy budget exceeded: {e:.2f} Wh > {s.budget_energy:.2f} Wh"
+        if s.budget_time is None and t > MAX_MISSION_TIME:
+            return f"mission ran {t:.0f} s, beyond the {MAX_MISSION_TIME:.0f} s limit of a run without a time budget"
+        if self.world.power.exhausted():
+            return "battery exhausted"
+        return None
+
+    def _run_one(self, cmd: Command, progress: Callable[[], None] | None) -> tuple[Status, str | None]:
+        beh = self._handler(cmd)
+        idle = 0
+        while True:
+            t0 = self.world.time
+            s = beh.tick()
+            if progress is not None:
+                progress()
+            if s in TERMINAL:
+                return s, beh.fault
+            over = self._budget_exceeded()
+            if over is not None:
+                beh.interrupt(over)
+                return Status.INTERRUPTED, over
+            idle = idle + 1 if self.world.time <= t0 else 0
+            if idle >= MAX_IDLE_TICKS:
+                reason = f"{cmd.op} made no progress in {MAX_IDLE_TICKS} decisions"
+                beh.interrupt(reason)
+                return Status.FAILURE, reason
+
+    def initialize(self) -> None:
+        """Before the first command: gyro bias from a still period, encoder reference, tilt and sun heading."""
+        self.executive.go("initializing", "calibrating the gyro and levelling")
+        self.estimator.calibrate_gyro(self.world.gyro_still(GYRO_CALIBRATION_TIME))
+        self.estimator.set_encoder_reference(self.world.encoder_counts(), self.world.metres_per_tick)
+        self._level_attitude()
+        self._sun_heading()
+        self._record()
+
+    def run(self, progress: Callable[[], None] | None = None) -> ExecutiveResult:
+        cmds = self.queue.commands
+        done = skipped = 0
+        self.initialize()
+        self.executive.go("running", f"{len(cmds)} commands")
+        for cmd in cmds:
+            self.current = cmd
+            attempts = 0
+            while True:
+                over = self._budget_exceeded()
+                if over is not None:
+                    return self._abort(cmd, over, done, skipped)
+                self.world.label = f"{cmd.id}:{cmd.op}"
+                self.emit("executive", "command-start", f"{cmd.op} (attempt {attempts + 1})")
+                status, reason = self._run_one(cmd, progress)
+                if status is Status.SUCCESS:
+                    self.emit("executive", "command-done", cmd.op)
+                    done += 1
+                    break
+                if status is Status.INTERRUPTED:
+                    return self._abort(cmd, reason or "interrupted", done, skipped)
+                self.emit("executive", "command-fault", reason or "failed", policy=cmd.on_fault.action)
+                pol = cmd.on_fault
+                if pol.action == "retry" and attempts < pol.retries:
+                    attempts += 1
+                    self.emit("executive", "retry", f"retry {attempts} of {pol.retries}")
+                    continue
+                if pol.action == "skip":
+                    self.emit("executive", "skip", f"skipped: {reason}")
+                    skipped += 1
+                    break
+                if pol.action == "retry":
+                    reason = f"{reason} (after {pol.retries} retries)"
+                return self._abort(cmd, reason or "failed", done, skipped)
+            self.executive.go("running", f"command {cmd.id} ended")
+        self.current = None
+        self.executive.go("completed", f"{done} done, {skipped} skipped")
+        return ExecutiveResult("success", None, None, done, skipped, len(cmds))
+
+    def _abort(self, cmd: Command, reason: str, done: int, skipped: int) -> ExecutiveResult:
+        self.executive.go("aborted", reason)
+        self.current = None
+        return ExecutiveResult("failed", reason, cmd, done, skipped, len(self.queue.commands))
+
+
+def _tilt(pitch: float, roll: float) -> float:
+    """[rad] angle of the body's z axis from the vertical."""
+    return math.acos(max(-1.0, min(1.0, math.cos(pitch) * math.cos(roll))))
