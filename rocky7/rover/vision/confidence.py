@@ -15,7 +15,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from rocky7.rover.vision.match import INVALID_COST, right_disparity
+from rocky7.rover.vision.match import INVALID_KEY, costs, gather, right_disparity, scatter
 
 
 def left_right_check(disp_left: np.ndarray, vol: np.ndarray, tol: int = 1) -> np.ndarray:
@@ -40,12 +40,16 @@ def uniqueness_mask(vol: np.ndarray, disp: np.ndarray, ratio: float) -> np.ndarr
     """(H, W) bool: best * ratio < min cost over |d - best| > 1 (or no competitor at all)."""
     H, D, W = vol.shape
     d = np.clip(disp.astype(np.intp), 0, D - 1)
-    best = np.take_along_axis(vol, d[:, None, :], axis=1)[:, 0, :]
-    masked = vol.copy()
-    for k in (-1, 0, 1):
-        np.put_along_axis(masked, np.clip(d + k, 0, D - 1)[:, None, :], INVALID_COST, axis=1)
-    second = masked.min(axis=1)
-    return (disp >= 0) & (best * ratio < second)
+    best = costs(gather(vol, d))
+    # mask d - 1, d, d + 1 in place (no copy of the volume), take the min, put them back
+    idx = [np.clip(d + k, 0, D - 1) for k in (-1, 0, 1)]
+    saved = [gather(vol, i) for i in idx]
+    for i in idx:
+        scatter(vol, i, INVALID_KEY)
+    second = costs(vol.min(axis=1))
+    for i, v in zip(idx[::-1], saved[::-1]):
+        scatter(vol, i, v)
+    return (disp >= 0) & (best.astype(np.float32) * np.float32(ratio) < second)
 
 
 def confident(disp: np.ndarray, vol: np.ndarray, left_bp: np.ndarray, *, window: int, min_var: float,

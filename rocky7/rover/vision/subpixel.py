@@ -5,16 +5,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from rocky7.rover.vision.match import INVALID_COST
+from rocky7.rover.vision.match import INVALID_COST, costs, gather
 
 
 def subpixel(vol: np.ndarray, disp: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """(H, W) float32 [px]; NaN where ``mask`` is False.  At d = 0 or D - 1 the integer value stays."""
     H, D, W = vol.shape
     d = np.clip(disp.astype(np.intp), 0, D - 1)
-    c0 = np.take_along_axis(vol, d[:, None, :], axis=1)[:, 0, :]
-    cm = np.take_along_axis(vol, np.clip(d - 1, 0, D - 1)[:, None, :], axis=1)[:, 0, :]
-    cp = np.take_along_axis(vol, np.clip(d + 1, 0, D - 1)[:, None, :], axis=1)[:, 0, :]
+    def at(k):
+        return costs(gather(vol, k)).astype(np.float32)
+
+    c0, cm, cp = at(d), at(np.clip(d - 1, 0, D - 1)), at(np.clip(d + 1, 0, D - 1))
     interior = (d > 0) & (d < D - 1) & (cm < INVALID_COST) & (cp < INVALID_COST)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         den = np.where(interior, cm - 2.0 * c0 + cp, 0.0)
