@@ -22,6 +22,7 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "rocky7.cli_lang",
     "rocky7.vision_cli",
     "rocky7.terrain_cli",
+    "rocky7.run_cli",
 )
 
 EPILOG = """\
