@@ -23,6 +23,7 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "rocky7.vision_cli",
     "rocky7.terrain_cli",
     "rocky7.run_cli",
+    "rocky7.batch_cli",
 )
 
 EPILOG = """\

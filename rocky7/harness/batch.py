@@ -1,0 +1,505 @@
+"""Batches: every mission x terrain type x seed, run in worker processes or on a Dask cluster.
+
+    plan      missions, terrains, seeds -> sorted RunSpecs      BatchPlan.specs()
+    check     every mission compiles, every terrain is known   check_missions, check_terrains
+    run       the missing runs, in parallel                    run_batch
+              (local ProcessPoolExecutor, forkserver context; or dask.distributed.Client(address))
+    record    each row appended + fsync'ed to results.jsonl as its run ends (rocky7.harness.results)
+    table     results.csv sorted by mission, terrain, seed, perception
+    report    HTML report (rocky7.harness.report)
+
+One run is one call of ``run_fn(spec, run_dir) -> RunSummary`` (default
+:func:`rocky7.harness.run.run_mission`) inside :func:`execute_run`, which never raises: a run
+that crashes, or that is still going ``GRACE_S`` after its wall-time limit, becomes a row with
+status ``error`` whose traceback is in the run folder's ``error.log``.  A worker process that
+dies (a crash in native code, the OOM killer) is detected; its runs are re-run one at a time
+to find the culprit, which is recorded as ``error``.
+
+Every row depends only on its RunSpec (the simulation draws all randomness from the seed), so
+the table is the same, row for row, whatever the number of workers or where they run; only
+``wall_time_s`` differs.  ``run_dir`` is stored relative to the batch folder.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import hashlib
+import os
+import shutil
+import signal
+import sys
+import threading
+import time
+import traceback
+from collections import Counter, deque
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from rocky7.errors import UserError
+from rocky7.harness import results as R
+from rocky7.harness.summary import PERCEPTION_MODES, STATUS_ERROR, STATUS_FAILED, RunSpec, RunSummary
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+RunFn = Callable[[RunSpec, Path | None], RunSummary]
+
+DEFAULT_TERRAINS = ("mars_nominal", "vl1", "vl2")  # the paper's three terrain types (section 6)
+DEFAULT_SEEDS = "0-9"
+GRACE_S = 2.0  # [s] project choice: the simulator stops itself at its limit; the harness only after this grace
+MAX_SEEDS = 1_000_000
+
+
+# ------------------------------------------------------------------------------------------- parsing
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-49"``, ``"7"``, ``"0,3,10-12"`` -> sorted distinct non-negative seeds.  ValueError if malformed."""
+    seeds: set[int] = set()
+    parts = [p.strip() for p in str(text).split(",")]
+    if not any(parts):
+        raise ValueError("no seeds given")
+    for part in parts:
+        if not part:
+            raise ValueError(f"empty item in seed list {text!r}")
+        lo_s, sep, hi_s = part.partition("-")
+        try:
+            lo = int(lo_s)
+            hi = int(hi_s) if sep else lo
+        except ValueError:
+            raise ValueError(f"{part!r} is not a seed (N) or a range of seeds (A-B)") from None
+        if not lo_s.strip().isdigit() or (sep and not hi_s.strip().isdigit()):
+            raise ValueError(f"{part!r}: seeds are non-negative integers")
+        if hi < lo:
+            raise ValueError(f"range {part!r} runs backwards (write {hi}-{lo})")
+        if hi - lo + 1 + len(seeds) > MAX_SEEDS:
+            raise ValueError(f"more than {MAX_SEEDS} seeds")
+        seeds.update(range(lo, hi + 1))
+    return sorted(seeds)
+
+
+def check_terrains(names: Iterable[str]) -> list[str]:
+    """Terrain names of terrains/ (or paths of terrain files); an unknown one is a UserError listing the known."""
+    from rocky7.world.terrain_file import known_terrains
+
+    known = known_terrains()
+    out: list[str] = []
+    for name in names:
+        name = name.strip()
+        if not name:
+            continue
+        if name in known or (name.endswith(".toml") and Path(name).is_file()):
+            if name not in out:
+                out.append(name)
+            continue
+        raise UserError(f"unknown terrain '{name}'; known terrains: {', '.join(known) or '(none)'}",
+                        hint="or give the path of a terrain .toml file")
+    if not out:
+        raise UserError("no terrain given", hint=f"for example --terrains {','.join(DEFAULT_TERRAINS)}")
+    return out
+
+
+def check_missions(paths: Iterable[str]) -> list[str]:
+    """Compile every mission; the first that does not compile is a UserError showing its diagnostics."""
+    from dsl.compiler import compile_file
+
+    out: list[str] = []
+    for p in paths:
+        p = os.path.normpath(p)
+        if p in out:
+            continue
+        res = compile_file(p)
+        if not res.ok:
+            diags = "\n".join(d.format() for d in res.errors)
+            raise UserError(f"{p}: the mission does not compile, so the batch did not start:\n{diags}",
+                            hint="fix it and check it with `rocky7 check`")
+        out.append(p)
+    if not out:
+        raise UserError("no mission given")
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- plan
+
+
+@dataclass(frozen=True)
+class BatchPlan:
+    """What a batch command asks for: every mission x terrain x seed, with one perception mode."""
+
+    missions: tuple[str, ...]
+    terrains: tuple[str, ...]
+    seeds: tuple[int, ...]
+    perception: str = "stereo"
+    time_limit: float | None = None  # [s] per run
+
+    def __post_init__(self) -> None:
+        if self.perception not in PERCEPTION_MODES:
+            raise ValueError(f"perception must be one of {PERCEPTION_MODES}")
+        if self.time_limit is not None and not self.time_limit > 0:
+            raise ValueError("time_limit must be positive")
+
+    def specs(self) -> list[RunSpec]:
+        specs = [RunSpec(mission=m, terrain=t, seed=s, perception=self.perception, wall_time_limit=self.time_limit)
+                 for m in self.missions for t in self.terrains for s in self.seeds]
+        return sorted(specs, key=lambda sp: (sp.mission, sp.terrain, sp.seed, sp.perception))
+
+    def folder_names(self) -> dict[RunSpec, str]:
+        """A run folder name per spec: ``STEM-TERRAIN-seedN-PERCEPTION`` (a path hash where two missions share a stem)."""
+        stems = Counter(_stem(m) for m in self.missions)
+        names = {}
+        for sp in self.specs():
+            stem = _stem(sp.mission)
+            if stems[stem] > 1:
+                stem += "-" + hashlib.sha256(sp.mission.encode()).hexdigest()[:6]
+            names[sp] = f"{stem}-{_stem(str(sp.terrain))}-seed{sp.seed}-{sp.perception}"
+        return names
+
+
+def _stem(path: str) -> str:
+    name = Path(path).name
+    for suffix in (".r7", ".toml"):
+        if name.endswith(suffix):
+            name = name[: -len(suffix)]
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name) or "run"
+
+
+def spec_key(spec: RunSpec) -> tuple[str, str, int, str]:
+    return (spec.mission, str(spec.terrain), int(spec.seed or 0), spec.perception)
+
+
+# ------------------------------------------------------------------------------------- one run (worker)
+
+
+class RunTimeout(BaseException):
+    """Raised inside a run that is over its wall-time limit (BaseException: `except Exception` won't hide it)."""
+
+
+@contextlib.contextmanager
+def _deadline(seconds: float | None) -> Iterator[None]:
+    """Raise RunTimeout in the running code after ``seconds``.
+
+    In a process's main thread (local workers) with SIGALRM, which also interrupts blocking
+    system calls; in another thread (a Dask worker's task thread) with an asynchronous exception,
+    delivered at the next Python bytecode (a long native call finishes first).
+    """
+    if seconds is None:
+        yield
+        return
+    if threading.current_thread() is threading.main_thread() and hasattr(signal, "setitimer"):
+        def on_alarm(signum: int, frame: object) -> None:
+            raise RunTimeout()
+
+        old = signal.signal(signal.SIGALRM, on_alarm)
+        signal.setitimer(signal.ITIMER_REAL, seconds)
+        try:
+            yield
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, old)
+        return
+    tid = threading.get_ident()
+    lock = threading.Lock()
+    finished = [False]
+
+    def fire() -> None:
+        with lock:
+            if not finished[0]:
+                ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(tid), ctypes.py_object(RunTimeout))
+
+    timer = threading.Timer(seconds, fire)
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        with lock:
+            finished[0] = True
+        timer.cancel()
+
+
+def _default_run_fn() -> RunFn:
+    try:
+        from rocky7.harness.run import run_mission
+    except ImportError as err:
+        raise UserError(f"the simulator (rocky7.harness.run) cannot be imported: {err}") from None
+    return run_mission
+
+
+def error_summary(spec: RunSpec, reason: str, run_dir: str, wall: float = 0.0) -> RunSummary:
+    return RunSummary(mission=spec.mission, terrain=str(spec.terrain), seed=int(spec.seed or 0),
+                      perception=spec.perception, status=STATUS_ERROR, failure_reason=reason,
+                      wall_time_s=wall, options_key=spec.key(), run_dir=run_dir)
+
+
+def _write_error(run_path: Path, text: str) -> None:
+    with contextlib.suppress(OSError):
+        run_path.mkdir(parents=True, exist_ok=True)
+        with open(run_path / "error.log", "a", encoding="utf-8") as fh:
+            fh.write(text if text.endswith("\n") else text + "\n")
+
+
+def execute_run(spec: RunSpec, run_path: str, rel_dir: str, run_fn: RunFn | None = None) -> dict[str, Any]:
+    """Run one spec into ``run_path`` (emptied first) and return its table row.  Never raises
+    (a KeyboardInterrupt aside): a crash or a run over its limit is a row with status ``error``,
+    its traceback in ``run_path/error.log``."""
+    path = Path(run_path)
+    if path.exists():
+        shutil.rmtree(path, ignore_errors=True)  # what an interrupted earlier attempt left
+    path.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    limit = spec.wall_time_limit + GRACE_S if spec.wall_time_limit is not None else None
+    try:
+        fn = run_fn if run_fn is not None else _default_run_fn()
+        with _deadline(limit):
+            summary = fn(spec, path)
+        if not isinstance(summary, RunSummary):
+            raise TypeError(f"the run function returned {type(summary).__name__}, not a RunSummary")
+    except RunTimeout:
+        wall = time.perf_counter() - t0
+        reason = f"wall-time limit of {spec.wall_time_limit:g} s exceeded"
+        _write_error(path, f"{reason} (stopped by the batch harness after {wall:.1f} s)\n{traceback.format_exc()}")
+        summary = error_summary(spec, reason, rel_dir, wall)
+        _write_summary(path, summary)
+    except Exception as err:  # noqa: BLE001 - any crash of a run is recorded, the batch goes on
+        wall = time.perf_counter() - t0
+        reason = f"crash: {type(err).__name__}: {err}".splitlines()[0][:300]
+        _write_error(path, traceback.format_exc())
+        summary = error_summary(spec, reason, rel_dir, wall)
+        _write_summary(path, summary)
+    wall = time.perf_counter() - t0
+    row = summary.to_row()
+    # The row's identity is the spec's (resume keys), whatever form the simulator echoes it in.
+    row.update(mission=spec.mission, terrain=str(spec.terrain), seed=int(spec.seed or 0),
+               perception=spec.perception, run_dir=rel_dir, options_key=row.get("options_key") or spec.key())
+    if not row.get("wall_time_s"):
+        row["wall_time_s"] = wall
+    return row
+
+
+def _write_summary(path: Path, summary: RunSummary) -> None:
+    with contextlib.suppress(OSError):
+        (path / "summary.json").write_text(summary.to_json(), encoding="utf-8")
+
+
+def _worker_init() -> None:
+    # Ctrl-C goes to the whole process group: the parent decides what to do, the workers ignore it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+# ---------------------------------------------------------------------------------------------- batch
+
+
+@dataclass
+class BatchOutcome:
+    out_dir: Path
+    table: "pd.DataFrame"
+    results_csv: Path
+    report_index: Path | None
+    ran: int  # runs executed by this command
+    skipped: int  # already in results.jsonl (resumed)
+    counts: dict[str, int] = field(default_factory=dict)  # status -> rows, over the whole table
+
+
+def default_jobs() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None = None, scheduler: str | None = None,
+              run_fn: RunFn | None = None, progress: bool = True, report: bool = True,
+              retry_errors: bool = False, log: Callable[[str], None] | None = None) -> BatchOutcome:
+    """Run every run of ``plan`` that ``out_dir/results.jsonl`` does not hold yet; write the table and report.
+
+    ``run_fn`` (default :func:`rocky7.harness.run.run_mission`) must be picklable (a module-level
+    function).  ``retry_errors`` runs again the runs recorded with status ``error``.
+    """
+    say = log or (lambda msg: print(msg, file=sys.stderr))
+    out = Path(out_dir)
+    fn = run_fn if run_fn is not None else _default_run_fn()
+    specs = plan.specs()
+    names = plan.folder_names()
+    with R.ResultsLog(out / R.JSONL_NAME) as rlog:
+        if retry_errors:
+            kept = [r for r in rlog.rows if r.get("status") != STATUS_ERROR]
+            if len(kept) != len(rlog.rows):
+                _rewrite_log(rlog, kept)
+        done = {R.run_key(r) for r in rlog.rows}
+        todo = [sp for sp in specs if spec_key(sp) not in done]
+        skipped = len(specs) - len(todo)
+        _write_manifest(out, plan)
+        workers = 0 if scheduler else min(jobs or default_jobs(), max(1, len(todo)))
+        where = f"Dask scheduler {scheduler}" if scheduler else f"{workers} worker process{'es' * (workers != 1)}"
+        say(f"batch: {len(specs)} runs ({skipped} already done, {len(todo)} to run) on {where} -> {out}")
+        tally = Counter(r.get("status") for r in rlog.rows if R.run_key(r) in {spec_key(s) for s in specs})
+        bar = _progress_bar(len(todo), progress)
+
+        def record(row: dict[str, Any]) -> None:
+            rlog.append(row)
+            tally[row["status"]] += 1
+            bar.update(1)
+            bar.set_postfix_str(f"failed {tally[STATUS_FAILED]}, error {tally[STATUS_ERROR]}", refresh=False)
+
+        jobs_list = [(sp, str(out / R.RUNS_DIR / names[sp]), f"{R.RUNS_DIR}/{names[sp]}") for sp in todo]
+        try:
+            if not todo:
+                pass
+            elif scheduler:
+                _run_dask(scheduler, jobs_list, fn, record)
+            else:
+                _run_local(workers, jobs_list, fn, record)
+        except KeyboardInterrupt:
+            bar.close()
+            say(f"batch: interrupted; {len(rlog.rows)} runs are recorded in {rlog.path}; "
+                "run the same command again to run the rest")
+            raise
+        finally:
+            bar.close()
+        table = R.rows_to_frame(rlog.rows)
+    csv = R.write_table(table, out / R.CSV_NAME)
+    counts = {k: int(v) for k, v in table["status"].value_counts().sort_index().items()}
+    index = None
+    if report:
+        from rocky7.harness.report import write_report
+
+        index = write_report(table, out / "report", batch_dir=out, source=csv)
+    return BatchOutcome(out_dir=out, table=table, results_csv=csv, report_index=index, ran=len(todo),
+                        skipped=skipped, counts=counts)
+
+
+def _rewrite_log(rlog: R.ResultsLog, rows: list[dict[str, Any]]) -> None:
+    fh = rlog._fh  # noqa: SLF001 - the log's own handle, under its lock
+    fh.seek(0)
+    fh.truncate(0)
+    fh.flush()
+    rlog.rows = []
+    for r in rows:
+        rlog.append(r)
+
+
+def _write_manifest(out: Path, plan: BatchPlan) -> None:
+    import json
+
+    doc = {"schema": "rocky7.batch/1", "missions": list(plan.missions), "terrains": list(plan.terrains),
+           "seeds": list(plan.seeds), "perception": plan.perception, "time_limit_s": plan.time_limit,
+           "command": sys.argv[:]}
+    (out / "batch.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+
+
+def _progress_bar(total: int, enabled: bool) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc="runs", unit="run", file=sys.stderr, disable=not enabled or total == 0,
+                dynamic_ncols=True, smoothing=0.1)
+
+
+Job = tuple[RunSpec, str, str]  # spec, absolute run folder, folder relative to the batch folder
+
+
+def _pool(workers: int) -> Any:
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(method), initializer=_worker_init)
+
+
+def _kill_pool(pool: Any) -> None:
+    # Python 3.11 has no ProcessPoolExecutor.terminate_workers(): end the workers this pool started.
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        with contextlib.suppress(Exception):
+            proc.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _run_local(workers: int, jobs: Sequence[Job], fn: RunFn, record: Callable[[dict[str, Any]], None]) -> None:
+    """Run ``jobs`` on a local process pool; a worker that dies breaks the pool: its runs are
+    re-run one at a time in a fresh pool, and the one that kills its worker again is an ``error`` row."""
+    from concurrent.futures import FIRST_COMPLETED, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    pending: deque[Job] = deque(jobs)
+    isolate: deque[Job] = deque()  # suspects of a broken pool, each run alone
+    inflight: dict[Any, tuple[Job, bool]] = {}
+    pool = _pool(workers)
+    try:
+        while pending or isolate or inflight:
+            if isolate:
+                if not inflight:
+                    job = isolate.popleft()
+                    inflight[pool.submit(execute_run, *job, fn)] = (job, True)
+            else:
+                while pending and len(inflight) < 2 * workers:
+                    job = pending.popleft()
+                    inflight[pool.submit(execute_run, *job, fn)] = (job, False)
+            done, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
+            broken: list[tuple[Job, bool]] = []
+            for fut in done:
+                job, alone = inflight.pop(fut)
+                try:
+                    record(fut.result())
+                except BrokenProcessPool:
+                    broken.append((job, alone))
+                except Exception as err:  # noqa: BLE001 - e.g. an unpicklable result
+                    record(_parent_error(job, f"the harness could not collect the run: {type(err).__name__}: {err}"))
+            if broken:
+                broken += list(inflight.values())
+                inflight.clear()
+                _kill_pool(pool)
+                pool = _pool(workers)
+                for job, alone in broken:
+                    if alone:
+                        record(_parent_error(job, "the worker process died during this run "
+                                                  "(a crash in native code, or killed, e.g. out of memory)"))
+                    else:
+                        isolate.append(job)
+    except BaseException:
+        _kill_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _parent_error(job: Job, reason: str) -> dict[str, Any]:
+    spec, run_path, rel = job
+    _write_error(Path(run_path), reason)
+    s = error_summary(spec, reason, rel)
+    _write_summary(Path(run_path), s)
+    return s.to_row()
+
+
+def _run_dask(address: str, jobs: Sequence[Job], fn: RunFn, record: Callable[[dict[str, Any]], None]) -> None:
+    """The same :func:`execute_run` on an existing Dask distributed cluster (whose workers must see
+    the batch folder at the same path: a shared file system, or the same machine)."""
+    import uuid
+
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError as err:  # pragma: no cover - a dependency
+        raise UserError(f"--scheduler needs dask.distributed: {err}") from None
+    try:
+        client = Client(address, timeout="15s", set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as err:
+        raise UserError(f"cannot reach the Dask scheduler at {address}: {err}",
+                        hint="start one with `dask scheduler` and `dask worker ADDRESS`, or leave out --scheduler") \
+            from None
+    try:
+        tag = uuid.uuid4().hex[:8]
+        futs = {}
+        for job in jobs:
+            f = client.submit(execute_run, *job, fn, key=f"rocky7-run-{Path(job[1]).name}-{tag}", pure=False)
+            futs[f] = job
+        for fut in as_completed(list(futs)):
+            try:
+                record(fut.result())
+            except Exception as err:  # noqa: BLE001 - e.g. KilledWorker: the worker died running it
+                record(_parent_error(futs[fut], f"the Dask worker failed: {type(err).__name__}: {err}"[:300]))
+    except BaseException:
+        with contextlib.suppress(Exception):
+            client.cancel(list(futs))
+        raise
+    finally:
+        client.close()

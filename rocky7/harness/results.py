@@ -1,0 +1,277 @@
+"""The results table of a batch: one row per run, written as each run ends, read back with pandas.
+
+A batch folder holds
+
+    results.jsonl   append-only, one JSON object (a RunSummary row) per line, flushed and
+                    fsync'ed as each run ends: an interrupted batch loses nothing.  A line cut
+                    short by a kill is recognised and dropped (that run is simply run again).
+    results.csv     the final table, sorted by mission, terrain, seed, perception
+                    (written at the end of each batch command, from results.jsonl).
+    runs/NAME/      one folder per run (queue.json, events.jsonl, trajectory.csv, summary.json,
+                    trajectory.png, error.log, images...).
+
+:func:`read_results` reads a batch folder, a ``results.csv`` or a ``results.jsonl`` and checks
+it (columns, statuses, duplicate runs); any problem is a :class:`~rocky7.errors.UserError`
+that names the file and what is wrong.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from rocky7.errors import UserError
+from rocky7.harness.summary import ROW_COLUMNS, STATUSES
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+JSONL_NAME = "results.jsonl"
+CSV_NAME = "results.csv"
+RUNS_DIR = "runs"
+
+RUN_KEY = ("mission", "terrain", "seed", "perception")  # one run of a batch; a batch holds each at most once
+SORT_COLUMNS = RUN_KEY
+WALL_TIME_COLUMNS = ("wall_time_s",)  # differ from run to run; left out when tables are compared
+REQUIRED_COLUMNS = ("mission", "terrain", "seed", "perception", "status")
+
+INT_COLUMNS = ("seed", "commands_done", "commands_total", "collisions", "stereo_frames",
+               "spectrometer_readings", "spectrometer_matched", "digs_ok", "digs_failed")
+FLOAT_COLUMNS = ("sim_time_s", "distance_m", "path_efficiency", "max_tilt_rad", "final_localization_error_m",
+                 "max_localization_error_m", "energy_Wh", "seismometer_cover_m", "wall_time_s")
+TEXT_COLUMNS = ("mission", "terrain", "perception", "status", "failure_reason", "failed_op", "failed_source",
+                "options_key", "run_dir")
+
+
+def run_key(row: Mapping[str, Any]) -> tuple[str, str, int, str]:
+    return (str(row["mission"]), str(row["terrain"]), int(row["seed"]), str(row["perception"]))
+
+
+def _clean(value: Any) -> Any:
+    """JSON has no NaN: a float NaN (pandas' missing value) is written as null."""
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    return value
+
+
+# --------------------------------------------------------------------------------------------- JSON lines
+
+
+class ResultsLog:
+    """The append-only ``results.jsonl`` of one batch folder, held open with an exclusive lock.
+
+    ``append(row)`` writes one line, flushes and fsyncs it before returning, so a row that was
+    reported done is on disk.  Two batch commands cannot write to one folder at once.
+    """
+
+    def __init__(self, path: Path) -> None:
+        import fcntl
+
+        self.path = path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._fh = open(path, "a+b")  # noqa: SIM115 - held for the batch's lifetime
+        try:
+            fcntl.flock(self._fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._fh.close()
+            raise UserError(f"{path}: another batch is writing to this folder",
+                            hint="wait for it to finish, or use another --out folder") from None
+        self.rows, cut = _parse_jsonl(path, self._read_all())
+        if cut is not None:  # a line cut short by a kill: drop it, its run is run again
+            self._fh.truncate(cut)
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+
+    def _read_all(self) -> bytes:
+        self._fh.seek(0)
+        return self._fh.read()
+
+    def append(self, row: Mapping[str, Any]) -> None:
+        line = json.dumps({k: _clean(v) for k, v in row.items()}, sort_keys=False) + "\n"
+        self._fh.seek(0, os.SEEK_END)
+        self._fh.write(line.encode("utf-8"))
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+        self.rows.append(dict(row))
+
+    def close(self) -> None:
+        self._fh.close()
+
+    def __enter__(self) -> "ResultsLog":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _parse_jsonl(path: Path, data: bytes) -> tuple[list[dict[str, Any]], int | None]:
+    """Rows of a results.jsonl, and the byte offset where a cut-short last line starts (or None).
+
+    Each row is written with its newline in one write, so only a last piece WITHOUT a newline can be
+    incomplete (the batch was killed while writing it): it is dropped, its run is run again.  A
+    complete line that is not a JSON object means the file is damaged, and is an error.
+    """
+    rows: list[dict[str, Any]] = []
+    cut: int | None = None
+    body = data
+    if data and not data.endswith(b"\n"):
+        cut = data.rfind(b"\n") + 1
+        body = data[:cut]
+    for i, raw in enumerate(body.split(b"\n")):
+        if not raw.strip():
+            continue
+        try:
+            obj = json.loads(raw.decode("utf-8"))
+            if not isinstance(obj, dict):
+                raise ValueError("not a JSON object")
+        except (ValueError, UnicodeDecodeError) as err:
+            raise UserError(f"{path}:{i + 1}: not a results row ({err})",
+                            hint="the file is damaged; remove that line to run that run again") from None
+        rows.append(obj)
+    return rows, cut
+
+
+def read_jsonl(path: Path) -> list[dict[str, Any]]:
+    """Rows of a results.jsonl (a cut-short last line is ignored)."""
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise UserError(f"{path}: cannot read results file ({err.strerror or err})") from None
+    return _parse_jsonl(path, data)[0]
+
+
+# --------------------------------------------------------------------------------------------- tables
+
+
+def rows_to_frame(rows: Iterable[Mapping[str, Any]]) -> "pd.DataFrame":
+    """The batch table: ROW_COLUMNS first (then any others), sorted by mission, terrain, seed, perception."""
+    import pandas as pd
+
+    df = pd.DataFrame(list(rows))
+    for c in ROW_COLUMNS:
+        if c not in df.columns:
+            df[c] = None
+    extra = [c for c in df.columns if c not in ROW_COLUMNS]
+    df = df[list(ROW_COLUMNS) + sorted(extra)]
+    df = _typed(df)
+    return df.sort_values(list(SORT_COLUMNS), kind="mergesort").reset_index(drop=True)
+
+
+def _typed(df: "pd.DataFrame") -> "pd.DataFrame":
+    """The same dtypes whether the table came from JSON lines or from CSV."""
+    import pandas as pd
+
+    df = df.copy()
+    for c in INT_COLUMNS:
+        if c in df.columns:
+            df[c] = pd.to_numeric(df[c], errors="raise").astype("Int64")
+    for c in FLOAT_COLUMNS:
+        if c in df.columns:
+            df[c] = pd.to_numeric(df[c], errors="raise").astype("float64")
+    if "failed_command" in df.columns:
+        df["failed_command"] = pd.to_numeric(df["failed_command"], errors="raise").astype("Int64")
+    if "burial_ok" in df.columns:
+        df["burial_ok"] = df["burial_ok"].map(_bool_or_na).astype("boolean")
+    for c in TEXT_COLUMNS:
+        if c in df.columns:
+            df[c] = df[c].map(lambda v: None if _missing(v) else str(v)).astype("string")
+    return df
+
+
+def _missing(v: Any) -> bool:
+    import pandas as pd
+
+    return v is None or v is pd.NA or (isinstance(v, float) and math.isnan(v))
+
+
+def _bool_or_na(v: Any) -> Any:
+    import pandas as pd
+
+    if _missing(v):
+        return pd.NA
+    if isinstance(v, str):
+        low = v.strip().lower()
+        if low in ("true", "1"):
+            return True
+        if low in ("false", "0"):
+            return False
+        raise ValueError(f"burial_ok: not a boolean: {v!r}")
+    return bool(v)
+
+
+def write_table(df: "pd.DataFrame", path: Path) -> Path:
+    """Write the sorted table as CSV (atomically: a reader never sees half a file)."""
+    tmp = path.with_name(path.name + ".tmp")
+    df.to_csv(tmp, index=False, lineterminator="\n")
+    os.replace(tmp, path)
+    return path
+
+
+def comparable(df: "pd.DataFrame") -> "pd.DataFrame":
+    """The table without its wall-time columns: what must be identical whatever the worker count."""
+    return df.drop(columns=[c for c in WALL_TIME_COLUMNS if c in df.columns]).reset_index(drop=True)
+
+
+def resolve_results(path: str | os.PathLike) -> Path:
+    """A batch folder -> its results.csv (or results.jsonl when the batch never finished); a file as is."""
+    p = Path(path)
+    if p.is_dir():
+        for name in (CSV_NAME, JSONL_NAME):
+            if (p / name).is_file():
+                return p / name
+        raise UserError(f"{p}: no {CSV_NAME} or {JSONL_NAME} in this folder",
+                        hint="give a batch folder written by `rocky7 batch`, or a results file")
+    if not p.exists():
+        raise UserError(f"{p}: no such results file or batch folder")
+    return p
+
+
+def read_results(path: str | os.PathLike) -> "pd.DataFrame":
+    """Read and check a batch's results (folder, CSV or JSON lines).  Raises UserError naming the problem."""
+    import pandas as pd
+
+    p = resolve_results(path)
+    if p.suffix == ".jsonl":
+        rows = read_jsonl(p)
+        if not rows:
+            raise UserError(f"{p}: no results rows in this file")
+        raw = pd.DataFrame(rows)
+    else:
+        try:
+            raw = pd.read_csv(p, dtype=str, keep_default_na=False, na_values=[""])
+        except UnicodeDecodeError:
+            raise UserError(f"{p}: not a text CSV file (cannot decode it as UTF-8)") from None
+        except pd.errors.EmptyDataError:
+            raise UserError(f"{p}: the results file is empty") from None
+        except pd.errors.ParserError as err:
+            raise UserError(f"{p}: not a valid CSV table ({str(err).strip()})") from None
+        except OSError as err:
+            raise UserError(f"{p}: cannot read results file ({err.strerror or err})") from None
+    return check_table(raw, p)
+
+
+def check_table(raw: "pd.DataFrame", source: Path) -> "pd.DataFrame":
+    missing = [c for c in REQUIRED_COLUMNS if c not in raw.columns]
+    if missing:
+        raise UserError(f"{source}: not a rocky7 results table: missing column(s) {', '.join(missing)}",
+                        hint=f"a results table has the columns {', '.join(ROW_COLUMNS)}")
+    if raw.empty:
+        raise UserError(f"{source}: the results table has no rows")
+    bad = raw.loc[~raw["status"].isin(STATUSES), "status"]
+    if len(bad):
+        i = int(bad.index[0])
+        raise UserError(f"{source}: row {i + 1}: status {bad.iloc[0]!r} is not one of {', '.join(STATUSES)}")
+    try:
+        df = rows_to_frame(raw.to_dict("records"))
+    except (ValueError, TypeError) as err:
+        raise UserError(f"{source}: a column has a value of the wrong type ({err})") from None
+    dup = df.duplicated(list(RUN_KEY), keep=False)
+    if dup.any():
+        r = df.loc[dup].iloc[0]
+        raise UserError(f"{source}: run {r['mission']} / {r['terrain']} / seed {r['seed']} / {r['perception']} "
+                        f"appears {int(dup.sum())} times; a batch holds each run once")
+    return df

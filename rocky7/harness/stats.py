@@ -1,0 +1,180 @@
+"""Summaries of a batch table: success rates with Wilson intervals, metric distributions,
+failure reasons ranked, the spectrometer confusion table.
+
+Success rate
+    ``successes / (successes + failures)`` per mission x terrain x perception.  Runs with status
+    ``error`` (the simulation crashed or ran over its wall-time limit: a defect of the software,
+    not an outcome of the mission) are counted in their own column and left out of the rate.
+
+95 % interval
+    The Wilson score interval (Wilson 1927; Brown, Cai & DasGupta 2001, eq. 4)::
+
+        centre = (p + z^2 / 2n) / (1 + z^2 / n)
+        half   = z / (1 + z^2 / n) * sqrt(p (1 - p) / n + z^2 / 4n^2)
+
+    with p = k / n and z = 1.959964 (the 97.5 % normal quantile).  Unlike the normal
+    approximation it stays inside [0, 1] and is sensible at 0/n and n/n.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from rocky7.harness.summary import STATUS_ERROR, STATUS_FAILED, STATUS_SUCCESS
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+
+Z95 = 1.959963984540054  # 97.5 % quantile of the standard normal: two-sided 95 %
+
+GROUP = ["mission", "terrain", "perception"]
+
+METRICS: tuple[tuple[str, str], ...] = (  # column, what it is (for tables and plot titles)
+    ("sim_time_s", "simulated time [s]"),
+    ("distance_m", "distance driven [m]"),
+    ("path_efficiency", "path efficiency (straight line / driven)"),
+    ("collisions", "collisions"),
+    ("max_tilt_rad", "maximum tilt [rad]"),
+    ("final_localization_error_m", "final localization error [m]"),
+    ("max_localization_error_m", "maximum localization error [m]"),
+    ("energy_Wh", "energy used [Wh]"),
+    ("stereo_frames", "stereo frames processed"),
+    ("spectrometer_readings", "spectrometer readings"),
+    ("spectrometer_matched", "readings matching the true material"),
+    ("commands_done", "commands done"),
+    ("digs_ok", "digs that succeeded"),
+    ("digs_failed", "digs that failed"),
+    ("seismometer_cover_m", "soil above the seismometer [m]"),
+    ("wall_time_s", "wall time [s]"),
+)
+
+
+def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a proportion k/n; (nan, nan) when n == 0."""
+    if n < 0 or k < 0 or k > n:
+        raise ValueError(f"need 0 <= k <= n, got k={k}, n={n}")
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    z2 = z * z
+    denom = 1.0 + z2 / n
+    centre = (p + z2 / (2 * n)) / denom
+    half = z / denom * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
+    lo = 0.0 if k == 0 else max(0.0, centre - half)  # exact ends: rounding would leave 1 - 1e-16
+    hi = 1.0 if k == n else min(1.0, centre + half)
+    return (lo, hi)
+
+
+def success_table(df: "pd.DataFrame") -> "pd.DataFrame":
+    """Per mission x terrain x perception: runs, success, failed, error, success_rate, ci_low, ci_high."""
+    import pandas as pd
+
+    rows = []
+    for key, g in df.groupby(GROUP, sort=True, dropna=False):
+        s = int((g["status"] == STATUS_SUCCESS).sum())
+        f = int((g["status"] == STATUS_FAILED).sum())
+        e = int((g["status"] == STATUS_ERROR).sum())
+        lo, hi = wilson_interval(s, s + f)
+        rows.append({**dict(zip(GROUP, key)), "runs": len(g), "success": s, "failed": f, "error": e,
+                     "success_rate": s / (s + f) if s + f else math.nan, "ci_low": lo, "ci_high": hi})
+    cols = GROUP + ["runs", "success", "failed", "error", "success_rate", "ci_low", "ci_high"]
+    return pd.DataFrame(rows, columns=cols)
+
+
+def terrain_success(df: "pd.DataFrame") -> "pd.DataFrame":
+    """Success per terrain type over every mission (the report's first chart), with Wilson intervals."""
+    import pandas as pd
+
+    rows = []
+    for terrain, g in df.groupby("terrain", sort=True):
+        s = int((g["status"] == STATUS_SUCCESS).sum())
+        f = int((g["status"] == STATUS_FAILED).sum())
+        e = int((g["status"] == STATUS_ERROR).sum())
+        lo, hi = wilson_interval(s, s + f)
+        rows.append({"terrain": terrain, "runs": len(g), "success": s, "failed": f, "error": e,
+                     "success_rate": s / (s + f) if s + f else math.nan, "ci_low": lo, "ci_high": hi})
+    return pd.DataFrame(rows, columns=["terrain", "runs", "success", "failed", "error", "success_rate",
+                                       "ci_low", "ci_high"])
+
+
+def metric_distributions(df: "pd.DataFrame") -> "pd.DataFrame":
+    """Long table: metric x mission x terrain x perception -> n, mean, std, min, median, max (runs that
+    ended with status error are left out: their metrics describe a crash, not the mission)."""
+    import pandas as pd
+
+    ok = df[df["status"] != STATUS_ERROR]
+    rows = []
+    for metric, _label in METRICS:
+        if metric not in ok.columns:
+            continue
+        for key, g in ok.groupby(GROUP, sort=True, dropna=False):
+            v = pd.to_numeric(g[metric], errors="coerce").astype("float64").dropna()
+            rows.append({"metric": metric, **dict(zip(GROUP, key)), "n": len(v),
+                         "mean": v.mean() if len(v) else math.nan,
+                         "std": v.std(ddof=1) if len(v) > 1 else math.nan,
+                         "min": v.min() if len(v) else math.nan,
+                         "median": v.median() if len(v) else math.nan,
+                         "max": v.max() if len(v) else math.nan})
+    return pd.DataFrame(rows, columns=["metric", *GROUP, "n", "mean", "std", "min", "median", "max"])
+
+
+def failure_reasons(df: "pd.DataFrame") -> "pd.DataFrame":
+    """Failed and errored runs grouped by (status, reason, command, source line), most frequent first."""
+    import pandas as pd
+
+    bad = df[df["status"] != STATUS_SUCCESS].copy()
+    cols = ["status", "failure_reason", "failed_op", "failed_source", "runs", "share", "examples"]
+    if bad.empty:
+        return pd.DataFrame(columns=cols)
+    for c in ("failure_reason", "failed_op", "failed_source"):
+        bad[c] = bad[c].astype("object").where(bad[c].notna(), "")
+    rows = []
+    for key, g in bad.groupby(["status", "failure_reason", "failed_op", "failed_source"], sort=True):
+        ex = [f"{_stem(m)} {t} seed {s}" for m, t, s in zip(g["mission"], g["terrain"], g["seed"])][:3]
+        rows.append({**dict(zip(cols[:4], key)), "runs": len(g), "share": len(g) / len(df),
+                     "examples": "; ".join(ex) + (" ..." if len(g) > 3 else "")})
+    out = pd.DataFrame(rows, columns=cols)
+    return out.sort_values(["runs", "status", "failure_reason"], ascending=[False, True, True],
+                           kind="mergesort").reset_index(drop=True)
+
+
+def confusion_table(readings: "pd.DataFrame") -> "pd.DataFrame":
+    """Counts of spectrometer readings: true material (rows) x best library match (columns)."""
+    import pandas as pd
+
+    if readings is None or readings.empty:
+        return pd.DataFrame()
+    t = pd.crosstab(readings["true_material"], readings["predicted_material"], dropna=False)
+    t.index.name = "true \\ predicted"
+    t.columns.name = None
+    return t
+
+
+def mean_interval(values: "pd.Series", z: float = Z95) -> tuple[float, float, float, int]:
+    """Mean of a metric and its 95 % interval (Student t, n - 1 degrees of freedom): (mean, lo, hi, n)."""
+    from scipy import stats as st
+
+    v = values.dropna().astype("float64")
+    n = len(v)
+    if n == 0:
+        return (math.nan, math.nan, math.nan, 0)
+    m = float(v.mean())
+    if n == 1:
+        return (m, math.nan, math.nan, 1)
+    half = float(st.t.ppf(0.975, n - 1)) * float(v.std(ddof=1)) / math.sqrt(n)
+    return (m, m - half, m + half, n)
+
+
+def _stem(mission: str) -> str:
+    name = str(mission).replace("\\", "/").rsplit("/", 1)[-1]
+    return name[:-3] if name.endswith(".r7") else name
+
+
+def format_summary(table: "pd.DataFrame", digits: int = 4) -> str:
+    """A summary table as CSV text with floats rounded (golden files, terminal output)."""
+    t = table.copy()
+    for c in t.columns:
+        if t[c].dtype.kind == "f":
+            t[c] = t[c].map(lambda x: "" if math.isnan(x) else f"{x:.{digits}f}")
+    return t.to_csv(index=False, lineterminator="\n")
