@@ -68,6 +68,14 @@ def measure(name: str, res: float, w: float, l: float, repeats: int, seed0: int 
     }
 
 
+def fit(x: list[float], y: list[float]) -> tuple[float, float, float]:
+    """Least-squares line y = a + b x: (a, b, largest absolute residual)."""
+    import numpy as np
+
+    b, a = np.polyfit(np.asarray(x, float), np.asarray(y, float), 1)
+    return float(a), float(b), float(np.max(np.abs(np.asarray(y) - (a + b * np.asarray(x)))))
+
+
 def k_file(tmp: Path, k: float) -> Path:
     """vl2.toml with another k (everything else equal)."""
     text = (ROOT / "terrains" / "vl2.toml").read_text()
@@ -146,21 +154,25 @@ def main() -> int:
         row(f"{w:g} x {l:g}", f"{w * l:g}", f"{r['cells']:,}", int(r["rocks"]), f"{r['time_s']:.2f}",
             f"{r['time_s'] / (w * l) * 1000:.2f}", f"{r['traced_peak_mb']:.0f}")
     a0, a1 = area_runs[(5.0, 5.0)], area_runs[(30.0, 25.0)]
-    lines += ["", f"From 25 to 750 m^2 (x30) the time grows x{a1['time_s'] / a0['time_s']:.1f}: linear in the area "
-              "(rocks and cells both grow with it) plus a fixed part (the noise lattices' set-up, Python overhead).",
-              ""]
+    fa = fit([w * l for w, l in areas], [area_runs[a]["time_s"] for a in areas])
+    lines += ["", f"From 25 to 750 m^2 (x30) the time grows x{a1['time_s'] / a0['time_s']:.1f}. Least-squares line: "
+              f"time = {fa[0]:.2f} s + {fa[1] * 1000:.2f} ms/m^2 x area (residuals up to {fa[2]:.2f} s): rocks and "
+              "cells both grow in proportion to the area, and so does the work.", ""]
     lines += ["## Growth with k (15 x 25 m, 1 cm, d = 4 cm to 1 m as in vl2.toml)", "",
               "| k | rocks | time median [s] | time / rock [us] | traced peak [MB] |", "| --- | --- | --- | --- | --- |"]
     for k, r in k_runs.items():
         row(f"{k:g}", int(r["rocks"]), f"{r['time_s']:.2f}", f"{r['time_s'] / max(r['rocks'], 1) * 1e6:.0f}",
             f"{r['traced_peak_mb']:.0f}")
     kk0, kk1 = k_runs[ks[0]], k_runs[ks[-1]]
+    fk = fit([k_runs[k]["rocks"] for k in ks], [k_runs[k]["time_s"] for k in ks])
     lines += ["", f"k {ks[0]:g} -> {ks[-1]:g}: rocks x{kk1['rocks'] / max(kk0['rocks'], 1):.1f}, time "
-              f"x{kk1['time_s'] / kk0['time_s']:.2f}. The time is a fixed grid part (soil relief, albedo "
-              "texture, array set-up: the k = 0.02 row is nearly all of it) plus a part per rock (one Qhull convex "
-              "hull and one trimesh object each, and its cells in the vectorised rasteriser), so it grows "
-              "linearly with the number of rocks, which the model makes roughly proportional to k at fixed d_min.",
-              ""]
+              f"x{kk1['time_s'] / kk0['time_s']:.2f}. Least-squares line over the rows: time = {fk[0]:.2f} s "
+              f"+ {fk[1] * 1e6:.0f} us x rocks (residuals up to {fk[2]:.2f} s): a fixed part for the grid (soil "
+              "relief, albedo texture, arrays) and a part per rock (its Qhull convex hull, its trimesh object, "
+              "its cells in the vectorised rasteriser). At fixed d_min the model's rock count grows about in "
+              "proportion to k, so the time grows linearly with k above the fixed part.", "",
+              "The machine is shared with other engineers' jobs: single runs vary by tens of per cent (see the "
+              "min-max column); the medians are what to compare.", ""]
     Path(args.out).write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     print(f"wrote {args.out}")
