@@ -66,8 +66,8 @@ SETTLE_TURN = math.radians(1.0)  # [rad] residual heading error accepted after p
 SETTLE_DRIVE = 0.01  # [m] residual drive accepted after positioning (project choice)
 MAX_ROUNDS = 3  # positioning rounds before giving up (project choice)
 DUMP_OFFSET = 0.03  # [m] project choice: the clamshell opens this high above the ground
-LANDER_DELIVERY = 0.45  # [m] project choice: the returned sample is put this far from the lander's centre,
-# inside its 0.75 m footprint (the lander's sample container)
+LANDER_DELIVERY = 0.6  # [m] project choice: the returned sample is put this far from the lander's centre,
+# inside its 0.75 m footprint, with the rover's front still outside it (the lander's sample container)
 LANDER_DUMP_RANGE = 2.0  # [m] project choice: within this (estimated) distance of the lander `dump sample`
 # delivers to the lander; elsewhere it drops the sample in front of the rover
 

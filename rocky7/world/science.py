@@ -87,6 +87,7 @@ LASER_PEAK_DN = 255.0  # [DN] project choice: the laser saturates the CCD at its
 SPOT_SAMPLES_R = 8  # polar samples of the spectrometer footprint: radii
 SPOT_SAMPLES_A = 24  # and angles (8 x 24 + 1 = 193 samples)
 RAY_STEP = 0.002  # [m] line-of-sight march step (the terrain grid is 2 cm)
+PATCH_RADIUS = 0.25  # [m] the terrain patch kept around a hole for its drawing
 RAY_MAX = 1.5  # [m] farthest the spectrometer is taken to see a surface (project choice)
 
 
@@ -175,6 +176,19 @@ class SpectrometerView:
     fractions: dict[str, float]  # area fractions by material
 
 
+@dataclass(frozen=True)
+class HolePatch:
+    """The height field around a hole before and after digging (for the drawing of the dug hole)."""
+
+    before: np.ndarray  # (h, w) float32 [m]
+    after: np.ndarray  # (h, w) float32 [m]
+    x0: float  # [m] site x of the patch's first column edge
+    y0: float  # [m] site y of its first row edge
+    resolution: float  # [m]
+    x: float  # [m] hole centre
+    y: float
+
+
 @dataclass
 class ScienceRecord:
     """Everything the science operations did to the world (for the run summary and the tests)."""
@@ -197,6 +211,29 @@ def true_planar_pose(terrain: Terrain, x: float, y: float, heading: float) -> Pl
     px = np.clip(x + c * w[:, 0] - s * w[:, 1], 0.0, terrain.width - 1e-6)
     py = np.clip(y + s * w[:, 0] + c * w[:, 1], 0.0, terrain.length - 1e-6)
     return PlanarPose(float(x), float(y), float(np.mean(terrain.height_at(px, py))), float(heading))
+
+
+def arm_in_world(world_from_rover: np.ndarray, joints: ArmJoints, arm: ArmGeometry = ArmGeometry()) -> ArmState:
+    """Forward kinematics in the rover frame, carried into the site by the TRUE 3-D pose (4, 4)."""
+    st = forward_kinematics(PlanarPose(0.0, 0.0, 0.0, 0.0), joints, arm)
+    R, t = world_from_rover[:3, :3], world_from_rover[:3, 3]
+    return ArmState(shoulder=R @ st.shoulder + t, tool=R @ st.tool + t, approach=R @ st.approach, link=R @ st.link,
+                    plane_normal=R @ st.plane_normal)
+
+
+def pose_heading(pose: PlanarPose | np.ndarray) -> float:
+    if isinstance(pose, PlanarPose):
+        return pose.heading
+    return math.atan2(float(pose[1, 0]), float(pose[0, 0]))
+
+
+def pose_matrix(pose: PlanarPose | np.ndarray) -> np.ndarray:
+    """``world_from_rover`` (4, 4) of a level PlanarPose, or the matrix itself."""
+    if isinstance(pose, PlanarPose):
+        from rocky7.world.camera import rover_pose
+
+        return rover_pose(pose.x, pose.y, pose.heading, pose.z)
+    return np.asarray(pose, float)
 
 
 def _soil_volume_in_disc(terrain: Terrain, x: float, y: float, radius: float) -> float:
@@ -276,11 +313,18 @@ class ScienceWorld:
         self.scoops = ScoopState()
         self.seismometer_aboard = True
         self.record = ScienceRecord()
+        self.last_patch: HolePatch | None = None
 
     # ---- the arm in the world --------------------------------------------------------------------
-    def tool(self, true_pose: PlanarPose, joints: ArmJoints) -> ArmState:
-        """Where the commanded joints really put the tool: forward kinematics from the TRUE pose."""
-        return forward_kinematics(true_pose, joints, self.arm)
+    def tool(self, true_pose: PlanarPose | np.ndarray, joints: ArmJoints) -> ArmState:
+        """Where the commanded joints really put the tool: forward kinematics from the TRUE pose.
+
+        ``true_pose`` is a level :class:`PlanarPose` or the true 3-D ``world_from_rover`` (4, 4) of the
+        simulator (``World.world_from_rover()``): the arm then tilts with the body's pitch and roll.
+        """
+        if isinstance(true_pose, PlanarPose):
+            return forward_kinematics(true_pose, joints, self.arm)
+        return arm_in_world(np.asarray(true_pose, float), joints, self.arm)
 
     def _changed(self) -> None:
         from rocky7.world.camera import invalidate_render_cache
@@ -328,6 +372,8 @@ class ScienceWorld:
             raise ScienceFault(ScienceFaultReason.DIG_OUT_OF_REACH,
                                f"the hole's bottom at ({x:.2f}, {y:.2f}) m, {depth * 100:.1f} cm deep, is "
                                f"{reach * 100:.1f} cm from the shoulder (arm {self.arm.length * 100:.0f} cm)")
+        win = self._window(x, y, PATCH_RADIUS)
+        patch_before = np.array(self.terrain.heights[win], dtype=np.float32)
         area = math.pi * HOLE_RADIUS ** 2
         n_pass = max(1, math.ceil(depth * area / SCOOP_CAPACITY - 1e-9))
         dz = depth / n_pass
@@ -352,6 +398,9 @@ class ScienceWorld:
                 spoil += to_pile
             sample = keep
         self._changed()
+        res = self.terrain.resolution
+        self.last_patch = HolePatch(before=patch_before, after=np.array(self.terrain.heights[win], dtype=np.float32),
+                                    x0=win[1].start * res, y0=win[0].start * res, resolution=res, x=x, y=y)
         ok = rock is None
         rec = DigRecord(x=x, y=y, commanded_depth=depth, depth=done, surface_z=surface, removed=removed,
                         spoil=spoil, sample=sample, passes=n_pass if ok else int(round(done / dz)),
@@ -363,7 +412,7 @@ class ScienceWorld:
                                f"at ({x:.2f}, {y:.2f}) m after {done * 100:.1f} of {depth * 100:.1f} cm")
         return rec, spoil_xy, spoil
 
-    def dig(self, true_pose: PlanarPose, joints: ArmJoints, depth: float) -> DigRecord:
+    def dig(self, true_pose: PlanarPose | np.ndarray, joints: ArmJoints, depth: float) -> DigRecord:
         """Dig a sample hole ``depth`` [m] deep at the tool point; the clamshell then holds the sample.
 
         Raises :class:`ScienceFault` (rock met, out of reach, scoops busy); the record is kept either way.
@@ -374,7 +423,7 @@ class ScienceWorld:
         except ScoopFault as err:
             raise ScienceFault(ScienceFaultReason.SCOOPS_BUSY, str(err)) from None
         try:
-            rec, _, _ = self._dig_hole(tool, true_pose.heading, depth, keep_sample=True, purpose="sample")
+            rec, _, _ = self._dig_hole(tool, pose_heading(true_pose), depth, keep_sample=True, purpose="sample")
         except ScienceFault:
             self.scoops = self.scoops.close_aperture()  # empty, closed
             raise
@@ -382,7 +431,7 @@ class ScienceWorld:
         return rec
 
     # ---- dumping --------------------------------------------------------------------------------------
-    def dump(self, true_pose: PlanarPose, joints: ArmJoints) -> DumpRecord:
+    def dump(self, true_pose: PlanarPose | np.ndarray, joints: ArmJoints) -> DumpRecord:
         """Open the clamshell at the tool point: the sample falls on the ground there."""
         if self.scoops.holding is not Holding.SOIL:
             raise ScienceFault(ScienceFaultReason.NO_SAMPLE, f"the scoops hold {self.scoops.holding.value}")
@@ -407,7 +456,7 @@ class ScienceWorld:
         return rec
 
     # ---- seismometer --------------------------------------------------------------------------------
-    def bury_seismometer(self, true_pose: PlanarPose, joints: ArmJoints, depth: float) -> BurialRecord:
+    def bury_seismometer(self, true_pose: PlanarPose | np.ndarray, joints: ArmJoints, depth: float) -> BurialRecord:
         """Dig the hole, place the seismometer upright at its bottom, back-fill with the spoil."""
         if not self.seismometer_aboard:
             where = self.record.burial
@@ -426,7 +475,8 @@ class ScienceWorld:
         win = self._window(float(tool.tool[0]), float(tool.tool[1]), SPOIL_OFFSET + SPOIL_RADIUS + 2 * res)
         before = np.array(self.terrain.soil[win], dtype=np.float64)  # to know exactly what the spoil pile is
         try:
-            rec, spoil_xy, spoil = self._dig_hole(tool, true_pose.heading, depth, keep_sample=False, purpose="burial")
+            rec, spoil_xy, spoil = self._dig_hole(tool, pose_heading(true_pose), depth, keep_sample=False,
+                                                   purpose="burial")
         except ScienceFault:
             self.scoops = self.scoops.close_aperture()
             raise
@@ -456,6 +506,11 @@ class ScienceWorld:
         self.terrain.deposit_soil(x, y, HOLE_RADIUS, taken + v_seis)
         self._changed()
         surface = self.surface_z(x, y)
+        if self.last_patch is not None:
+            lp = self.last_patch
+            win = self._window(x, y, PATCH_RADIUS)
+            self.last_patch = HolePatch(before=lp.before, after=np.array(self.terrain.heights[win], dtype=np.float32),
+                                        x0=lp.x0, y0=lp.y0, resolution=lp.resolution, x=x, y=y)
         top = bottom + SEISMOMETER_HEIGHT
         cover = surface - top
         ok = cover >= MIN_COVER - 1e-9 and rec.ok
@@ -517,12 +572,12 @@ class ScienceWorld:
                                        local_solar_time, rng, spot=view.spot)
 
     # ---- images -------------------------------------------------------------------------------------
-    def closeup(self, true_pose: PlanarPose, rng: np.random.Generator, local_solar_time: float,
+    def closeup(self, true_pose: PlanarPose | np.ndarray, rng: np.random.Generator, local_solar_time: float,
                 at: tuple[float, float, float] | None = None) -> "Closeup":
         """A full-resolution image from the left camera of the pair that sees ``at`` (front if neither)."""
         from rocky7.world import camera as cam
 
-        wfr = cam.rover_pose(true_pose.x, true_pose.y, true_pose.heading, true_pose.z)
+        wfr = pose_matrix(true_pose)
         chosen, pix = "front", None
         if at is not None:
             for end in ("front", "rear"):
@@ -552,7 +607,7 @@ class ScienceWorld:
             return None
         return u, v
 
-    def laser_image(self, true_pose: PlanarPose, view: SpectrometerView, rng: np.random.Generator,
+    def laser_image(self, true_pose: PlanarPose | np.ndarray, view: SpectrometerView, rng: np.random.Generator,
                     local_solar_time: float) -> "Closeup":
         """The 680 nm spot imaged: a close-up with the spot drawn where the camera sees it (if it does)."""
         from rocky7.world import camera as cam
@@ -564,7 +619,7 @@ class ScienceWorld:
         u, v = shot.target_pixel
         end = shot.camera.split()[0]
         pair = cam.TRUE_PAIRS[end]
-        wfr = cam.rover_pose(true_pose.x, true_pose.y, true_pose.heading, true_pose.z)
+        wfr = pose_matrix(true_pose)
         cam_from_world = cam.invert(wfr @ pair.rover_from_left)
         pc = cam_from_world[:3, :3] @ view.spot.centre + cam_from_world[:3, 3]
         d_img = float(shot.depth[int(round(v)), int(round(u))])
@@ -585,6 +640,22 @@ class Closeup:
     camera: str  # "front left" | "rear left"
     target_pixel: tuple[float, float] | None  # where the target / laser spot is in the image
     laser_visible: bool | None = None
+
+
+def designate(terrain: Terrain, target: Any) -> Any:
+    """The operators' designation of a ``RockTarget`` (see ``rocky7.rover.manipulation``): the rock nearest
+    the mission's point within its radius, as picked in the lander's images -- its position, size and
+    height; None when there is no rock there.  A ``PointTarget`` designates the ground at its point.
+    The material is never part of it."""
+    from rocky7.commands import RockTarget
+    from rocky7.rover.manipulation import Designation
+
+    if not isinstance(target, RockTarget):
+        return Designation(getattr(target, "name", None) or "point", float(target.x), float(target.y))
+    r = terrain.nearest_rock(float(target.near_x), float(target.near_y), within=float(target.within))
+    if r is None:
+        return None
+    return Designation(target.name, float(r.x), float(r.y), "rock", float(r.diameter), float(r.height))
 
 
 def summary_counts(record: ScienceRecord) -> dict[str, Any]:

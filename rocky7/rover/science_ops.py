@@ -1,0 +1,612 @@
+"""Command handlers of the science ops, registered into the executive's registry (issue 6).
+
+``calibrate_spectrometer``, ``spectrometer``, ``laser``, ``dig``, ``dump``, ``bury_seismometer`` and
+``image`` (closeup, panorama, stereo).  Each is a :class:`~rocky7.rover.executive.CommandBehaviour`; its
+work is written as a generator of control decisions (:meth:`_ScienceOp.steps`): every ``yield`` follows
+one bounded step that advanced the simulated clock (a motion, an arm move, a dig pass, a scan), so one
+``update()`` is one decision, as the executive's protocol asks.  A :class:`Fault` raised inside the steps
+becomes the command's fault (its ``or skip / retry / abort`` policy then applies).
+
+The split between rover and world (DESIGN.md):
+
+* the rover decides with what it knows -- its estimated pose (``ctx.estimate``), the mission's targets,
+  the operators' rock designation, its own scoop and calibration state -- through
+  :mod:`rocky7.rover.manipulation` (eqs. 1-9, positioning by turns about the nominal axis and drives,
+  executed with ``ctx.move``);
+* the world (:class:`rocky7.world.science.ScienceWorld`, one per run, attached to ``ctx.world``) does
+  what physically happens with the commanded joints at the TRUE pose: the soil removed, the spot the
+  spectrometer really sees, the images.
+
+Spectrometer calibration policy (LANGUAGE.md: "calibrate if needed").  A reading needs a dark and white
+reference younger than 30 min of local time (``SpectrometerConfig.max_calibration_age``).  Without one
+the handler calibrates first, on the white target, which needs empty scoops (the target is stored in the
+fork and is deployed by turning both scoops through 360 deg: a held sample would spill).  When that is
+impossible -- the clamshell holds a sample -- the reading faults: "spectrometer not calibrated".  That is
+the issue's "a spectrometer reading without calibration" fault; ``calibrate spectrometer`` before a dig
+avoids it (and is also how a mission calibrates explicitly).
+
+Products (only when the run has a folder, ``ctx.run_dir``): ``spectra.csv`` (one row per reading: true
+material vs best match, score, confidence, spot), ``spectrum-<id>.png`` (spectrum against its best match),
+``arm-<id>.png`` (arm pose), ``laser-<id>.png`` (the imaged 680 nm spot), ``hole-<id>.png`` (the dug
+hole), ``closeup-<id>.png``, ``panorama-<id>.png``, ``stereo-<id>-left.png`` / ``-right.png``.  Drawing
+is done by :mod:`rocky7.draw` (imported only when a product is written); the onboard decisions never
+depend on it.
+
+Timing (project choices, the paper gives none): arm move ``ARM_MOVE_TIME``, one dig pass
+``DIG_PASS_TIME``, a spectrum ``SPECTRUM_TIME``, the calibration sequence ``CALIBRATION_TIME``, an image
+``IMAGE_TIME``, a grasp or a release ``GRASP_TIME``.  The motors are on during arm work.
+
+Images.  ``image closeup [at T]``: the left camera of the pair that sees T (front first), at full
+resolution (section 5).  ``image panorama``: the left cameras of both pairs (front and rear: 2 x 120 deg
+of the horizon) without turning the rover -- a turn would change the mission's path.  ``image stereo``:
+both images of the front pair at full resolution.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import weakref
+from collections.abc import Generator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rocky7.commands import RockTarget
+from rocky7.rover.arm import ArmFault, ArmJoints, PlanarPose, STOWED
+from rocky7.rover.executive import CommandBehaviour, Status, register_handler
+from rocky7.rover.manipulation import (
+    MAX_ROUNDS,
+    Designation,
+    dig_goal,
+    dump_goal,
+    plan_reach,
+    settle,
+    spectrometer_aim,
+)
+from rocky7.rover.scoops import Holding, ScoopFault
+from rocky7.science.spectrometer import Calibration, SpectrometerFault
+
+ARM_MOVE_TIME = 10.0  # [s] one arm move (unstow, point, stow) (project choice)
+DIG_PASS_TIME = 15.0  # [s] one clamshell pass: open, lower, close, lift, dump on the spoil pile (project choice)
+SPECTRUM_TIME = 5.0  # [s] one integration of the S1000, with the laser shot (project choice)
+CALIBRATION_TIME = 30.0  # [s] dark, 360 deg scoop turn, white, turn back (project choice)
+IMAGE_TIME = 2.0  # [s] grab and store one full-resolution frame (project choice)
+GRASP_TIME = 10.0  # [s] close or open the tongs on the seismometer (project choice)
+CALIBRATION_POSE = ArmJoints(phi=0.0, theta=math.radians(45.0), sigma=math.radians(45.0))  # scoop axis straight
+# down in front of the vehicle: the white target faces the sky (project choice)
+
+SPECTRA_COLUMNS = ("command", "src", "time_s", "local_solar_time_s", "target", "approach", "true_material",
+                   "true_fraction", "best_match", "score_rad", "confidence", "margin_rad", "dust_fraction",
+                   "matched", "second_match", "spot_x_m", "spot_y_m", "spot_z_m", "spot_distance_m",
+                   "spot_diameter_m", "emission_angle_rad", "rock_id", "materials")
+
+
+class Fault(Exception):
+    """A fault of the running science command (its message becomes the command's fault)."""
+
+
+# ----------------------------------------------------------------------------- per-run state
+
+
+@dataclass
+class Onboard:
+    """What the rover itself keeps between commands: its spectrometer calibration, its scoops as commanded."""
+
+    calibration: Calibration | None = None
+    calibration_time: float | None = None  # [s] local solar time of the white reference
+    matcher: Any = None
+
+
+@dataclass
+class RunScience:
+    world: Any  # rocky7.world.science.ScienceWorld (ground truth, world side)
+    onboard: Onboard
+
+
+_RUNS: "weakref.WeakKeyDictionary[Any, RunScience]" = weakref.WeakKeyDictionary()
+
+
+def run_science(ctx: Any) -> RunScience:
+    """The science state of this run (created on first use, attached to the run's world)."""
+    rs = _RUNS.get(ctx.world)
+    if rs is None:
+        from rocky7.world.science import ScienceWorld
+
+        sw = ScienceWorld(ctx.world.terrain, sun=ctx.world.sun, lander=tuple(ctx.settings.lander))
+        rs = RunScience(sw, Onboard())
+        _RUNS[ctx.world] = rs
+    return rs
+
+
+# ----------------------------------------------------------------------------- the handlers' common outline
+
+
+class _ScienceOp(CommandBehaviour):
+    """start -> the steps generator; update -> one step; finish -> stow the arm and record the end."""
+
+    uses_arm = True
+
+    def start(self) -> Status | None:
+        self.rs = run_science(self.ctx)
+        self.sw = self.rs.world
+        self.onboard = self.rs.onboard
+        self._gen = self.steps()
+        self._arm_out = False
+        return None
+
+    def update(self) -> Status:
+        try:
+            next(self._gen)
+        except StopIteration:
+            return Status.SUCCESS
+        except Fault as f:
+            return self.fail(str(f))
+        return Status.RUNNING
+
+    def finish(self, status: Status) -> None:
+        m = self.ctx.manipulation
+        if status is not Status.SUCCESS and self.uses_arm and m.state != "fault":
+            m.go("fault", self.fault or status.value)
+        if self._arm_out:
+            self.ctx.world.idle(ARM_MOVE_TIME, "arm", motors_on=True)
+            self._arm_out = False
+        if self.uses_arm:
+            held = self.sw.scoops.holding is not Holding.NOTHING
+            nxt = "holding" if held else "stowed"
+            if m.state != nxt:
+                m.go(nxt, f"{self.command.op} {status.value}: arm stowed")
+
+    def steps(self) -> Generator[None, None, None]:  # pragma: no cover - every handler defines it
+        raise NotImplementedError
+        yield
+
+    # ---- shared steps -----------------------------------------------------------------------------------
+    def designation(self, target: Any) -> Designation:
+        from rocky7.world.science import designate
+
+        d = designate(self.ctx.world.terrain, target)
+        if d is None:
+            raise Fault(f"no rock {target.name!r} within {target.within:g} m of ({target.near_x:g}, {target.near_y:g}) m")
+        if isinstance(target, RockTarget):
+            self.ctx.emit("manipulation", "designation",
+                          f"operators designate rock {target.name!r} at ({d.x:.2f}, {d.y:.2f}) m, "
+                          f"{d.diameter * 100:.0f} cm across, {d.height * 100:.0f} cm high",
+                          x=d.x, y=d.y, diameter=d.diameter, height=d.height)
+        return d
+
+    def reach(self, goal: np.ndarray, approach: np.ndarray, what: str) -> Generator[None, None, ArmJoints]:
+        """Bring ``goal`` into reach (manipulation.plan_reach from the estimate), then set the arm."""
+        ctx = self.ctx
+        m = ctx.manipulation
+        for rnd in range(MAX_ROUNDS + 1):
+            est = ctx.estimate.pose
+            try:
+                st = settle(goal, approach, est)
+                if st.done:
+                    break
+                if rnd == MAX_ROUNDS:
+                    raise Fault(f"{what}: positioning for the arm did not settle in {MAX_ROUNDS} rounds")
+                plan = plan_reach(goal, approach, est, vehicle=ctx.vehicle)
+            except ArmFault as err:
+                raise Fault(f"{what}: target {err}") from None
+            if rnd == 0:
+                ctx.emit("manipulation", "reach-plan",
+                         f"eqs. 1-9: alpha {math.degrees(plan.paper.alpha):+.1f} deg about the shoulder, "
+                         f"drive {plan.paper.drive:+.3f} m; as Rocky 7 moves: "
+                         + ", ".join(_describe(mm) for mm in plan.motions),
+                         alpha=plan.paper.alpha, drive=plan.paper.drive,
+                         phi=plan.final.joints.phi, theta=plan.final.joints.theta, sigma=plan.final.joints.sigma)
+            if m.state != "moving":
+                m.go("moving", f"positioning the vehicle for the arm ({what})")
+            for mot in plan.motions:
+                out = ctx.move(mot)
+                if out.fault:
+                    raise Fault(out.fault)
+                if not out.completed:
+                    raise Fault(f"{what}: positioning stopped ({out.reason})")
+                yield
+        self.solution = st.solution
+        self.planned_pose = PlanarPose(est.x, est.y, 0.0, est.heading)
+        self.goal, self.approach_vec = goal, approach
+        ctx.world.idle(ARM_MOVE_TIME, "arm", motors_on=True)
+        self._arm_out = True
+        j = st.solution.joints
+        ctx.emit("manipulation", "arm", f"arm set: phi {math.degrees(j.phi):+.1f}, theta {math.degrees(j.theta):+.1f}, "
+                 f"sigma {math.degrees(j.sigma):+.1f} deg", phi=j.phi, theta=j.theta, sigma=j.sigma)
+        yield
+        return j
+
+    def true_pose(self) -> np.ndarray:
+        """The simulator's true 3-D pose, for the world side only."""
+        return self.ctx.world.world_from_rover()
+
+    def product(self, name: str) -> Path | None:
+        d = self.ctx.run_dir
+        if d is None:
+            return None
+        p = Path(d) / name
+        self.ctx.products.append(p)
+        return p
+
+    def draw_arm(self, joints: ArmJoints, title: str) -> None:
+        p = self.product(f"arm-{self.command.id}.png")
+        if p is None:
+            return
+        from rocky7.draw.science import draw_arm_pose
+
+        draw_arm_pose(self.planned_pose, joints, p, goal=self.goal, approach=self.approach_vec, title=title)
+
+
+def _describe(m: Any) -> str:
+    from rocky7.rover.vehicle import describe
+
+    return describe(m)
+
+
+# ----------------------------------------------------------------------------- spectrometer
+
+
+def _calibration_valid(onboard: Onboard, sw: Any, lst: float) -> bool:
+    return (onboard.calibration is not None and onboard.calibration_time is not None
+            and lst - onboard.calibration_time <= sw.instrument.config.max_calibration_age)
+
+
+def _calibrate(op: _ScienceOp, reason: str) -> Generator[None, None, None]:
+    ctx, sw = op.ctx, op.sw
+    ctx.manipulation.go("calibrating", reason)
+    tool = sw.tool(op.true_pose(), CALIBRATION_POSE)
+    lst = ctx.world.local_solar_time
+    try:
+        cal = sw.dark_and_white(tool, lst, ctx.rng)
+    except ScoopFault as err:
+        raise Fault(f"spectrometer not calibrated: the white target cannot be deployed ({err.reason}); "
+                    "calibrate spectrometer before digging") from None
+    except SpectrometerFault as err:
+        raise Fault(f"spectrometer not calibrated: {err}") from None
+    ctx.world.idle(CALIBRATION_TIME, "calibrate spectrometer", motors_on=True)
+    op.onboard.calibration, op.onboard.calibration_time = cal, lst
+    ctx.emit("manipulation", "calibrated", f"dark and white references taken ({reason})",
+             illumination=cal.illumination, local_solar_time=lst)
+    yield
+
+
+@register_handler("calibrate_spectrometer")
+class CalibrateSpectrometer(_ScienceOp):
+    """``calibrate spectrometer``: dark reference, white target out (scoops through 360 deg), white reference."""
+
+    def steps(self) -> Generator[None, None, None]:
+        self.ctx.manipulation.go("moving", "arm to the calibration pose")
+        self.ctx.world.idle(ARM_MOVE_TIME, "arm", motors_on=True)
+        self._arm_out = True
+        yield
+        yield from _calibrate(self, "calibrate spectrometer command")
+
+
+class _Pointing(_ScienceOp):
+    """Shared by ``spectrometer`` and ``laser``: designate, aim, bring into reach, find the true view."""
+
+    approach_kind = "side"
+
+    def point(self) -> Generator[None, None, Any]:
+        target = self.params.target
+        self.des = self.designation(target)
+        est = self.ctx.estimate.pose
+        kind = getattr(self.params, "approach", self.approach_kind) or self.approach_kind
+        self.kind = kind
+        try:
+            goal, a = spectrometer_aim(self.des, kind, (est.x, est.y))
+        except ArmFault as err:
+            raise Fault(f"target {err}") from None
+        joints = yield from self.reach(goal, a, f"{self.command.op} {self.des.name}")
+        self.joints = joints
+        from rocky7.world.science import ScienceFault
+
+        tool = self.sw.tool(self.true_pose(), joints)
+        try:
+            view = self.sw.spectrometer_view(tool)
+        except ScienceFault as err:
+            raise Fault(str(err)) from None
+        return view
+
+    def laser_shot(self, view: Any, label: str) -> dict[str, Any]:
+        """Image the 680 nm spot (section 5); the record of where the reading was taken."""
+        ctx = self.ctx
+        ctx.vision.go("capturing", "laser spot image")
+        shot = self.sw.laser_image(self.true_pose(), view, ctx.rng, ctx.world.local_solar_time)
+        ctx.world.idle(IMAGE_TIME, "laser image")
+        ctx.vision.go("idle", "laser image stored")
+        info = {"pixel": shot.target_pixel, "visible": shot.laser_visible, "camera": shot.camera}
+        p = self.product(f"laser-{self.command.id}.png")
+        if p is not None:
+            from rocky7.draw.science_run import save_laser_image
+
+            save_laser_image(shot.image, shot.target_pixel, p, visible=shot.laser_visible, label=label)
+        return info
+
+
+@register_handler("laser")
+class Laser(_Pointing):
+    """``laser T``: point the spectrometer path at T, shine the 680 nm laser, image the spot."""
+
+    def steps(self) -> Generator[None, None, None]:
+        view = yield from self.point()
+        self.ctx.manipulation.go("imaging", "laser on")
+        info = self.laser_shot(view, f"laser on {self.des.name}")
+        c = view.spot.centre
+        self.ctx.emit("vision", "laser-spot", f"680 nm spot at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m"
+                      + ("" if info["visible"] else " (not visible in the image)"),
+                      x=c[0], y=c[1], z=c[2], pixel=info["pixel"], visible=info["visible"], camera=info["camera"])
+        yield
+
+
+@register_handler("spectrometer")
+class SpectrometerReading(_Pointing):
+    """``spectrometer T [approach down|side]``: reach, point, calibrate if needed, measure, match, record."""
+
+    def steps(self) -> Generator[None, None, None]:
+        ctx, sw, ob = self.ctx, self.sw, self.onboard
+        lst = ctx.world.local_solar_time
+        if not _calibration_valid(ob, sw, lst) and sw.scoops.holding is not Holding.NOTHING:
+            raise Fault("spectrometer not calibrated: the white target cannot be deployed while the scoops hold "
+                        f"{sw.scoops.holding.value}; calibrate spectrometer before digging")
+        view = yield from self.point()
+        lst = ctx.world.local_solar_time
+        if not _calibration_valid(ob, sw, lst):
+            why = "no calibration yet" if ob.calibration is None else "calibration older than 30 min"
+            yield from _calibrate(self, f"calibrate if needed: {why}")
+        ctx.manipulation.go("measuring", f"spectrum of {self.des.name}")
+        info = self.laser_shot(view, f"spectrometer on {self.des.name}")
+        lst = ctx.world.local_solar_time
+        try:
+            reading = sw.measure(view, ob.calibration, lst, ctx.rng)
+        except SpectrometerFault as err:
+            raise Fault(f"spectrometer: {err}") from None
+        ctx.world.idle(SPECTRUM_TIME, "spectrum", motors_on=False)
+        if ob.matcher is None:
+            from rocky7.science.matching import Matcher
+
+            ob.matcher = Matcher(sw.library)
+        match = ob.matcher.match(reading.reflectance)
+        matched = match.name == view.true_material
+        ctx.metrics.spectrometer_readings += 1
+        ctx.metrics.spectrometer_matched += int(matched)
+        c = view.spot.centre
+        ctx.emit("manipulation", "spectrum",
+                 f"{self.des.name}: best match {match.name} (score {math.degrees(match.score):.2f} deg, confidence "
+                 f"{match.confidence:.2f}); true {view.true_material} " + ("[match]" if matched else "[MISMATCH]"),
+                 best=match.name, true=view.true_material, score=match.score, confidence=match.confidence,
+                 matched=matched, spot=[c[0], c[1], c[2]], laser_pixel=info["pixel"])
+        self._write(view, match, matched, lst)
+        p = self.product(f"spectrum-{self.command.id}.png")
+        if p is not None:
+            from rocky7.draw.science import draw_spectrum_match
+            from rocky7.draw.science_run import spectrum_title
+
+            draw_spectrum_match(reading.wavelengths, reading.reflectance, match, sw.library, p,
+                                true_material=view.true_material,
+                                title=spectrum_title(self.des.name, view.true_material, match.name))
+        self.draw_arm(self.joints, f"spectrometer on {self.des.name} (approach {self.kind})")
+        yield
+
+    def _write(self, view: Any, match: Any, matched: bool, lst: float) -> None:
+        d = self.ctx.run_dir
+        if d is None:
+            return
+        path = Path(d) / "spectra.csv"
+        new = not path.exists() or path.stat().st_size == 0
+        c = view.spot.centre
+        row = [self.command.id, str(self.command.src), f"{self.ctx.now:.3f}", f"{lst:.3f}", self.des.name, self.kind,
+               view.true_material, f"{view.fractions[view.true_material]:.4f}", match.name, f"{match.score:.6f}",
+               f"{match.confidence:.6f}", f"{match.margin:.6f}",
+               "" if match.dust_fraction is None else f"{match.dust_fraction:.4f}", int(matched),
+               match.ranked[1][0] if len(match.ranked) > 1 else "", f"{c[0]:.4f}", f"{c[1]:.4f}", f"{c[2]:.4f}",
+               f"{view.spot.distance:.4f}", f"{math.sqrt(view.spot.minor_diameter * view.spot.major_diameter):.4f}",
+               f"{view.spot.emission_angle:.4f}", "" if view.rock_id is None else view.rock_id,
+               ";".join(f"{k}={v:.3f}" for k, v in sorted(view.fractions.items()))]
+        with path.open("a", encoding="utf-8", newline="") as fh:
+            w = csv.writer(fh, lineterminator="\n")
+            if new:
+                w.writerow(SPECTRA_COLUMNS)
+            w.writerow(row)
+        if path not in self.ctx.products:
+            self.ctx.products.append(path)
+
+
+# ----------------------------------------------------------------------------- dig, dump, burial
+
+
+@register_handler("dig")
+class Dig(_ScienceOp):
+    """``dig T depth D``: reach the spot, dig in clamshell passes; the clamshell then holds the sample."""
+
+    def steps(self) -> Generator[None, None, None]:
+        from rocky7.world.science import ScienceFault
+
+        ctx, sw = self.ctx, self.sw
+        if sw.scoops.holding is not Holding.NOTHING:
+            raise Fault(f"dig: the scoops already hold {sw.scoops.holding.value}; dump it first")
+        des = self.designation(self.params.target)
+        depth = float(self.params.depth)
+        goal, a = dig_goal(des.x, des.y, depth)
+        joints = yield from self.reach(goal, a, f"dig {des.name}")
+        ctx.manipulation.go("digging", f"dig {depth * 100:.1f} cm")
+        try:
+            rec = sw.dig(self.true_pose(), joints, depth)
+        except ScienceFault as err:
+            last = sw.record.digs[-1] if sw.record.digs else None
+            passes = max(last.passes, 1) if last is not None else 1
+            ctx.world.idle(DIG_PASS_TIME * passes, "dig", motors_on=True)
+            ctx.metrics.digs_failed += 1
+            self._draw(last)
+            raise Fault(f"dig: {err}") from None
+        ctx.world.idle(DIG_PASS_TIME * rec.passes, "dig", motors_on=True)
+        ctx.metrics.digs_ok += 1
+        ctx.metrics.extra["sample_m3"] = rec.sample
+        ctx.emit("manipulation", "dug", f"{rec.depth * 100:.1f} cm in {rec.passes} passes; the clamshell holds "
+                 f"{rec.sample * 1e6:.0f} cm^3", x=rec.x, y=rec.y, depth=rec.depth, removed=rec.removed,
+                 sample=rec.sample, passes=rec.passes)
+        ctx.manipulation.go("holding", "sample in the clamshell")
+        self._draw(rec)
+        self.draw_arm(joints, f"dig {des.name} {depth * 100:.0f} cm")
+        yield
+
+    def _draw(self, rec: Any) -> None:
+        if rec is None or self.sw.last_patch is None:
+            return
+        p = self.product(f"hole-{self.command.id}.png")
+        if p is None:
+            return
+        from rocky7.draw.science_run import draw_hole
+
+        draw_hole(self.sw.last_patch, p, dig=rec, title=f"dig at ({rec.x:.2f}, {rec.y:.2f}) m")
+
+
+@register_handler("dump")
+class Dump(_ScienceOp):
+    """``dump sample``: near the lander, deliver it to the lander; elsewhere drop it in front of the rover."""
+
+    def steps(self) -> Generator[None, None, None]:
+        from rocky7.world.science import ScienceFault
+
+        ctx, sw = self.ctx, self.sw
+        if sw.scoops.holding is not Holding.SOIL:
+            raise Fault(f"dump: no sample held (the scoops hold {sw.scoops.holding.value})")
+        goal, a, to_lander = dump_goal(ctx.estimate.pose, tuple(ctx.settings.lander))
+        joints = yield from self.reach(goal, a, "dump at the lander" if to_lander else "dump")
+        ctx.manipulation.go("dumping", "opening the clamshell" + (" over the lander" if to_lander else ""))
+        try:
+            rec = sw.dump(self.true_pose(), joints)
+        except ScienceFault as err:
+            raise Fault(f"dump: {err}") from None
+        ctx.world.idle(ARM_MOVE_TIME / 2, "dump", motors_on=True)
+        ctx.metrics.extra["sample_returned"] = bool(rec.at_lander) or bool(ctx.metrics.extra.get("sample_returned"))
+        ctx.metrics.extra["sample_returned_m3"] = (float(ctx.metrics.extra.get("sample_returned_m3", 0.0))
+                                                   + (rec.lander_soil_gain if rec.at_lander else 0.0))
+        ctx.emit("manipulation", "dumped", f"{rec.volume * 1e6:.0f} cm^3 at ({rec.x:.2f}, {rec.y:.2f}) m, "
+                 f"{rec.distance_to_lander:.2f} m from the lander" + (" - sample returned" if rec.at_lander else ""),
+                 x=rec.x, y=rec.y, volume=rec.volume, at_lander=rec.at_lander, lander_soil_gain=rec.lander_soil_gain)
+        yield
+
+
+@register_handler("bury_seismometer")
+class BurySeismometer(_ScienceOp):
+    """``bury seismometer at P depth D``: dig the hole, grasp the 5 cm cylinder, place it, back-fill."""
+
+    def steps(self) -> Generator[None, None, None]:
+        from rocky7.world.science import ScienceFault
+
+        ctx, sw = self.ctx, self.sw
+        if not sw.seismometer_aboard:
+            b = sw.record.burial
+            where = f" (it is buried at ({b.x:.2f}, {b.y:.2f}) m)" if b is not None else ""
+            raise Fault(f"bury seismometer: no seismometer aboard, the rover carries one{where}")
+        if sw.scoops.holding is not Holding.NOTHING:
+            raise Fault(f"bury seismometer: the scoops hold {sw.scoops.holding.value}; dump it first")
+        p = self.params.at
+        depth = float(self.params.depth)
+        goal, a = dig_goal(float(p.x), float(p.y), depth)
+        joints = yield from self.reach(goal, a, "bury seismometer")
+        ctx.manipulation.go("digging", f"hole {depth * 100:.0f} cm for the seismometer")
+        try:
+            rec = sw.bury_seismometer(self.true_pose(), joints, depth)
+        except ScienceFault as err:
+            ctx.metrics.digs_failed += int(bool(sw.record.digs) and not sw.record.digs[-1].ok)
+            raise Fault(f"bury seismometer: {err}") from None
+        dig = sw.record.digs[-1]
+        ctx.world.idle(DIG_PASS_TIME * dig.passes, "dig hole", motors_on=True)
+        yield
+        ctx.manipulation.go("grasping", "tongs on the 5 cm seismometer")
+        ctx.world.idle(GRASP_TIME + ARM_MOVE_TIME, "grasp seismometer", motors_on=True)
+        yield
+        ctx.manipulation.go("placing", "seismometer into the hole")
+        ctx.world.idle(GRASP_TIME + ARM_MOVE_TIME, "place seismometer", motors_on=True)
+        yield
+        ctx.manipulation.go("digging", "back-filling")
+        ctx.world.idle(DIG_PASS_TIME * dig.passes, "back-fill", motors_on=True)
+        ctx.metrics.burial_ok = bool(rec.ok)
+        ctx.metrics.seismometer_cover_m = float(rec.cover)
+        ctx.metrics.extra["seismometer_xy_m"] = [round(rec.x, 6), round(rec.y, 6)]
+        ctx.emit("manipulation", "buried", f"seismometer at ({rec.x:.2f}, {rec.y:.2f}) m, bottom "
+                 f"{rec.bottom_z * 100:.1f} cm, {rec.cover * 100:.1f} cm of soil above it"
+                 + ("" if rec.ok else f" - NOT OK: {rec.note}"), x=rec.x, y=rec.y, bottom_z=rec.bottom_z,
+                 cover=rec.cover, ok=rec.ok)
+        pth = self.product(f"hole-{self.command.id}.png")
+        if pth is not None and sw.last_patch is not None:
+            from rocky7.draw.science_run import draw_hole
+
+            draw_hole(sw.last_patch, pth, dig=dig, burial=rec, title=f"seismometer burial at ({rec.x:.2f}, {rec.y:.2f}) m")
+        self.draw_arm(joints, "bury seismometer")
+        if not rec.ok:
+            raise Fault(f"bury seismometer: {rec.note}")
+        yield
+
+
+# ----------------------------------------------------------------------------- images
+
+
+@register_handler("image")
+class Image(_ScienceOp):
+    """``image closeup [at T]`` / ``image panorama`` / ``image stereo``: full-resolution frames saved."""
+
+    uses_arm = False
+
+    def steps(self) -> Generator[None, None, None]:
+        ctx, sw = self.ctx, self.sw
+        kind = self.params.kind
+        lst = ctx.world.local_solar_time
+        ctx.vision.go("capturing", f"{kind} image")
+        T = self.true_pose()
+        if kind == "closeup":
+            at = None
+            if self.params.at is not None:
+                d = self.designation(self.params.at)
+                at = (d.x, d.y, float(ctx.world.terrain.height_at(d.x, d.y)))
+            shot = sw.closeup(T, ctx.rng, lst, at=at)
+            ctx.world.idle(IMAGE_TIME, "image")
+            ctx.emit("vision", "image", f"close-up, {shot.camera} camera, full resolution "
+                     f"{shot.image.shape[1]}x{shot.image.shape[0]}"
+                     + ("" if at is None or shot.target_pixel is not None else " (target not in view)"),
+                     camera=shot.camera, target_pixel=shot.target_pixel)
+            p = self.product(f"closeup-{self.command.id}.png")
+            if p is not None:
+                from rocky7.draw.science_run import save_image
+
+                save_image(shot.image, p)
+        elif kind == "panorama":
+            shots = [sw.closeup(T, ctx.rng, lst, at=None)]
+            from rocky7.world import camera as cam
+
+            pair = cam.TRUE_PAIRS["rear"]
+            rear = cam.render(ctx.world.terrain, pair.left, T @ pair.rover_from_left, rng=ctx.rng, sun_time=lst,
+                              sun=ctx.world.sun)
+            ctx.world.idle(2 * IMAGE_TIME, "image")
+            ctx.emit("vision", "image", "panorama: front and rear left cameras, full resolution")
+            p = self.product(f"panorama-{self.command.id}.png")
+            if p is not None:
+                from rocky7.draw.science_run import save_panorama
+
+                save_panorama([shots[0].image, rear.image], ["front left", "rear left"], p)
+        else:  # stereo
+            cap = ctx.world.stereo_capture("front")
+            ctx.world.idle(IMAGE_TIME, "image")
+            ctx.emit("vision", "image", "stereo pair, front cameras, full resolution")
+            if cap is not None:
+                for side, im in (("left", cap.left), ("right", cap.right)):
+                    p = self.product(f"stereo-{self.command.id}-{side}.png")
+                    if p is not None:
+                        from rocky7.draw.science_run import save_image
+
+                        save_image(im, p)
+        ctx.vision.go("idle", "image stored")
+        yield
+
+    def finish(self, status: Status) -> None:
+        if self.ctx.vision.state == "capturing":
+            self.ctx.vision.go("idle", f"image {status.value}")
+
+
+__all__ = ["CalibrateSpectrometer", "SpectrometerReading", "Laser", "Dig", "Dump", "BurySeismometer", "Image",
+           "run_science", "Fault", "SPECTRA_COLUMNS", "STOWED"]
