@@ -100,7 +100,11 @@ def _nesting_depth(mission: ast.MissionFile) -> tuple[int, ast.Span | None]:
 
 def compile_text(text: str, file: str, *, base: Path | None = None,
                  known_terrains: list[str] | None | bool = True) -> CompileResult:
-    """Compile mission ``text`` shown as ``file``; ``base`` is the mission's path (for ``use`` and terrain files)."""
+    """Compile mission ``text`` shown as ``file``; ``base`` is the mission's path (for ``use`` and terrain files).
+
+    ``known_terrains``: True (default) checks ``terrain NAME`` against the files in ``terrains/``; a list
+    checks against those names; None or False does not check names.
+    """
     terrains = known_terrain_names() if known_terrains is True else (known_terrains or None)
     mission_path = base if base is not None else Path(file)
 

@@ -104,7 +104,7 @@ def run_compile(args: argparse.Namespace) -> int:
             return 1
         ck = result.checked
         print(json.dumps({"settings": {k: v for k, v in vars(ck.settings).items() if k != "budget_span"},
-                          "names": {n: b.kind for n, b in sorted(ck.procedures.items())},
+                          "procedures": {n: [p.name for p in proc.decl.params] for n, proc in sorted(ck.procedures.items())},
                           "actions": len(ck.actions)}, indent=2, default=str))
         return 1 if result.errors else 0
     if result.queue is None:
