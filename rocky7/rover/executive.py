@@ -741,7 +741,10 @@ class Executive:
 
     def move(self, motion: Motion, cameras: str = "front") -> MoveOutcome:
         r = self.world.drive(motion)
-        fault = self.estimator.propagate(motion, r.counts, r.gyro_rates, self.world.time)
+        # the motor controllers know when they stopped: the wheels were commanded only that part of the motion
+        full = self.vehicle.duration(motion)
+        done = motion if r.completed or full <= 0 else _scaled(motion, min(1.0, r.duration / full))
+        fault = self.estimator.propagate(done, r.counts, r.gyro_rates, self.world.time)
         self._level_attitude()
         self._sun_heading()
         for ev in r.events:
@@ -921,6 +924,17 @@ class Executive:
         self.executive.go("aborted", reason)
         self.current = None
         return ExecutiveResult("failed", reason, cmd, done, skipped, len(self.queue.commands))
+
+
+def _scaled(m: Motion, f: float) -> Motion:
+    """The first fraction ``f`` of a motion."""
+    from rocky7.rover.vehicle import Arc, Straight
+
+    if isinstance(m, Straight):
+        return Straight(m.distance * f)
+    if isinstance(m, Arc):
+        return Arc(m.radius, m.distance * f)
+    return Turn(m.angle * f)
 
 
 def _tilt(pitch: float, roll: float) -> float:

@@ -67,6 +67,7 @@ from rocky7.world.sensors import (
 from rocky7.world.sun import SunModel
 
 ACCEL_SAMPLES = 10  # accelerometer samples averaged per tilt reading (project choice)
+SHADING_QUANTUM = 60.0  # [s] the camera renderer's sun is that of the current minute (project choice)
 
 
 @dataclass(frozen=True)
@@ -317,7 +318,10 @@ class World:
             glare = np.full((IMAGE_HEIGHT, IMAGE_WIDTH), 255, np.uint8)
             inf = np.full((IMAGE_HEIGHT, IMAGE_WIDTH), np.inf, np.float32)
             return StereoCapture(end, glare, glare.copy(), inf, inf.copy(), T)
-        return capture_stereo(self.terrain, T, end=end, rng=self.rng, sun_time=self.local_solar_time,  # type: ignore[arg-type]
+        # the shading uses the sun of the minute (it moves 0.25 deg a minute): the renderer then reuses its
+        # shaded terrain for every frame of that minute instead of re-shading the whole site per frame
+        sun_time = math.floor(self.local_solar_time / SHADING_QUANTUM) * SHADING_QUANTUM
+        return capture_stereo(self.terrain, T, end=end, rng=self.rng, sun_time=sun_time,  # type: ignore[arg-type]
                               sun=self.sun)
 
     def oracle_classification(self, end: str):

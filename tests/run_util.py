@@ -1,0 +1,65 @@
+"""Helpers of the run tests (tests/test_run_*.py): write a small mission, run it, read the run folder."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from rocky7.harness.run import run_mission
+from rocky7.harness.summary import RunSpec
+
+ROOT = Path(__file__).resolve().parents[1]
+TERRAINS = ROOT / "tests" / "data" / "terrains"
+RUN_FILES = ("queue.json", "events.jsonl", "trajectory.csv", "energy.csv", "summary.json", "trajectory.png")
+
+
+def write_mission(folder: Path, body: str, *, start: str = "(2 m, 2 m) heading 0 deg",
+                  lander: str = "(0.5 m, 0.5 m)", extra: str = "", name: str = "m.r7") -> Path:
+    """A mission file on the flat default terrain (the tests override the terrain with a file)."""
+    text = (f'mission "test"\nterrain flat seed 0\nlander at {lander}\nstart at {start}\n{extra}\n'
+            + body.strip() + "\n")
+    p = folder / name
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+def run(folder: Path, mission: Path, terrain: str, *, perception: str = "oracle", seed: int = 0, out: str = "run",
+        **kw):
+    """Run; returns (summary, events as dicts, run folder)."""
+    t = str(TERRAINS / f"{terrain}.toml") if not terrain.endswith(".toml") and (TERRAINS / f"{terrain}.toml").exists() \
+        else terrain
+    d = folder / out
+    s = run_mission(RunSpec(str(mission), terrain=t, seed=seed, perception=perception), d, **kw)
+    return s, read_events(d), d
+
+
+def read_events(d: Path) -> list[dict]:
+    return [json.loads(line) for line in (d / "events.jsonl").read_text(encoding="utf-8").splitlines()]
+
+
+def nav_states(events: list[dict], command: int | None = None) -> list[str]:
+    """The navigation machine's states in order (the "to" of each transition)."""
+    return [e["to"] for e in events if e["machine"] == "navigation" and e["event"] == "transition"
+            and (command is None or e["command"] == command)]
+
+
+def compress(xs: list[str]) -> list[str]:
+    out: list[str] = []
+    for x in xs:
+        if not out or out[-1] != x:
+            out.append(x)
+    return out
+
+
+def trajectory(d: Path) -> np.ndarray:
+    """(n, 10) trajectory.csv (the command column as NaN when empty)."""
+    rows = (d / "trajectory.csv").read_text(encoding="utf-8").splitlines()[1:]
+    return np.array([[float(v) if v != "" else math.nan for v in r.split(",")] for r in rows])
+
+
+def moves(events: list[dict]) -> list[str]:
+    """The navigation transitions' reasons (what the navigator did and why)."""
+    return [e["detail"] for e in events if e["machine"] == "navigation" and e["event"] == "transition"]
