@@ -125,9 +125,10 @@ def groundtruth_section():
     from test_stereo_groundtruth import TERRAINS, evaluate  # the test's own evaluation
 
     pipes = {e: StereoPipeline(e) for e in ("front", "rear")}
-    lines = ["## Ground truth per terrain (10 views each, seed 1; as tests/test_stereo_groundtruth.py)", "",
+    lines = ["## Ground truth per terrain (16 views each, seed 1; as tests/test_stereo_groundtruth.py)", "",
              "| terrain | disparity >1 px (median / max over views) | elevation |err| median [cm] (median / max) |"
              " centre hazards true / reported / both |", "|---|---|---|---|"]
+    tp = fn = fp = 0
     for name in TERRAINS:
         rows = evaluate(name, pipes)
         bad = [r["bad"] for r in rows]
@@ -137,6 +138,13 @@ def groundtruth_section():
         both = sum(r["true"] >= 0.5 and r["rep"] >= 0.5 for r in rows)
         lines.append(f"| {name} | {np.median(bad):.3f} / {max(bad):.3f} | {np.median(el):.2f} / {max(el):.2f} |"
                      f" {tru} / {rep} / {both} |")
+        for r in rows:
+            if abs(r["true"] - 0.5) >= 0.2:
+                t, p = r["true"] >= 0.5, r["rep"] >= 0.5
+                tp, fn, fp = tp + (t and p), fn + (t and not p), fp + (p and not t)
+    lines += ["", f"Centre-region hazards over all terrains (membership >= 0.5; views whose true membership is"
+              f" within 0.2 of 0.5 left out): {tp} true positives, {fn} missed, {fp} false alarms:"
+              f" recall {tp / max(tp + fn, 1):.2f}, precision {tp / max(tp + fp, 1):.2f}."]
     return lines
 
 

@@ -1,7 +1,7 @@
 """The pipeline against ground truth on every terrain type.
 
-Views: per terrain 10 (front and rear pairs alternating): 6 aimed at a rock at least 12 cm
-high placed 0-40 cm beyond the vehicle's front (hazards to find), 4 at random poses.  Truth
+Views: per terrain 16 (front and rear pairs alternating): 10 aimed at a rock at least 12 cm
+high placed 0-40 cm beyond the vehicle's front (hazards to find), 6 at random poses.  Truth
 comes from the renderer's true depth through the TRUE lens and mount, binned and analysed
 by the same elevation / hazard / classification stages (``camera.ground_truth_view``).
 
@@ -33,11 +33,11 @@ def pipes():
     return {e: StereoPipeline(e) for e in ("front", "rear")}
 
 
-def views(t, rng, n=10):
+def views(t, rng, n=16):
     big = [r for r in t.rocks if r.height > 0.12 and 1 < r.x < t.width - 1 and 2 < r.y < t.length - 2]
     for i in range(n):
         end = "front" if i % 2 == 0 else "rear"
-        if big and i < 6:
+        if big and i < 10:
             r = big[int(rng.integers(len(big)))]
             travel = rng.uniform(-math.pi, math.pi)
             dist = 0.305 + r.diameter / 2 + rng.uniform(0.0, 0.4)

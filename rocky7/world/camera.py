@@ -76,6 +76,7 @@ AMBIENT = 0.25  # project choice: sky (diffuse) irradiance as a fraction of the 
 EXPOSURE = 420.0  # [DN per unit radiance] project choice: soil of albedo 0.3 in sun ~ 110 DN of 255
 SKY_DN = 175.0  # [DN] project choice: bright, featureless Mars sky
 READ_NOISE_DN = 1.2  # [DN] project choice: CCD read noise (std)
+TEXTURE_SLIDE = (0.6, 0.35)  # [m/m] project choice: albedo lookup shift per metre of height (rock faces)
 ELECTRONS_PER_DN = 60.0  # [e-/DN] project choice: shot-noise variance [DN^2] = DN / ELECTRONS_PER_DN
 
 
@@ -433,7 +434,12 @@ def render(
     py = np.float32(cpos[1]) + sa32 * rng_h
     rad = _radiance_grid(terrain, sun_dir)
     inv = np.float32(1.0 / res)
-    pano = cv2.remap(rad, px * inv - 0.5, py * inv - 0.5, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    # texture coordinates slide with height, so that steep rock faces (where a column of rays hits
+    # one cell) still show texture; on the ground it is a shift of a few millimetres
+    pz = tan_el * rng_h  # height of the hit relative to the camera [m]
+    tu = (px + TEXTURE_SLIDE[0] * pz) * inv - 0.5
+    tv = (py + TEXTURE_SLIDE[1] * pz) * inv - 0.5
+    pano = cv2.remap(rad, tu, tv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     pano *= np.float32(exposure)
     pano = np.where(hit, pano, np.where(row_el[None, :] > -0.02, np.float32(SKY_DN), np.float32(0.0)))
     # depth along the optical axis of each hit: (P - C) . axis

@@ -41,7 +41,7 @@ class PipelineConfig:
     sigma_lo: float = 0.6  # [px] band-pass inner Gaussian
     sigma_hi: float = 3.0  # [px] band-pass outer Gaussian
     min_var: float = 2.0  # [DN^2] texture test on the band-passed image
-    uniqueness: float = 1.03  # best * ratio < second best
+    uniqueness: float = 1.1  # best * ratio < second best
     lr_tol: int = 1  # [px] left-right consistency
     grid: Grid = field(default_factory=Grid)
     min_confident: float = 0.02  # fraction of valid pixels; below it the view is unknown
