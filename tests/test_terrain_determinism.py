@@ -43,6 +43,7 @@ def test_different_seeds_differ() -> None:
         load_terrain("flat", 2, resolution=RES).albedo.tobytes()
 
 
+@pytest.mark.slow
 def test_byte_identical_in_a_fresh_process() -> None:
     """A new interpreter (fresh imports, other hash seed) reproduces the digest."""
     here = digest(load_terrain("vl1", 3, resolution=RES))

@@ -8,7 +8,7 @@ import pytest
 
 from rocky7.errors import UserError
 from rocky7.world.terrain import known_terrains, load_terrain, terrains_dir
-from rocky7.world.terrain_file import ROCK_MATERIALS
+from rocky7.world.terrain_file import ROCK_MATERIALS, read_terrain_file
 
 SHIPPED = sorted(p.stem for p in terrains_dir().glob("*.toml"))
 
@@ -30,7 +30,7 @@ def test_every_shipped_terrain_loads(name: str) -> None:
 
 
 def test_the_k_values_are_the_projects_settings() -> None:
-    ks = {n: load_terrain(n, 0, resolution=0.25).settings.k for n in ("mars_nominal", "vl1", "vl2")}
+    ks = {n: read_terrain_file(terrains_dir() / f"{n}.toml").k for n in ("mars_nominal", "vl1", "vl2")}
     assert ks == {"mars_nominal": 0.05, "vl1": 0.07, "vl2": 0.16}
 
 
