@@ -82,3 +82,11 @@ def test_perception_step_inside_the_site_runs(pipe, terrain):
 def test_rear_pipeline_rejects_bad_end():
     with pytest.raises(ValueError):
         StereoPipeline("sideways")
+
+
+def test_same_seed_same_result(pipe, terrain):
+    wfr = cam.rover_pose_on_terrain(terrain, 7.5, 5.0, 0.5)
+    a = cam.perception_step(terrain, wfr, pipe, rng=np.random.default_rng(9))[1]
+    b = cam.perception_step(terrain, wfr, pipe, rng=np.random.default_rng(9))[1]
+    assert a.classification == b.classification
+    assert np.array_equal(a.disparity, b.disparity, equal_nan=True)

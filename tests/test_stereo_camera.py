@@ -102,3 +102,66 @@ def test_outside_the_site_sees_no_terrain():
                    cam.TRUE_PAIRS["front"].rover_from_left, rng=None)
     # facing away from the site: nothing but sky above and void (black) below the horizon
     assert np.all(np.isinf(r.depth))
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    f=st.floats(120.0, 200.0),
+    k1=st.floats(-0.03, 0.03),
+    k2=st.floats(-0.005, 0.005),
+    theta=st.floats(0.0, math.radians(75.0)),
+    phi=st.floats(-math.pi, math.pi),
+    dist=st.floats(0.05, 30.0),
+)
+def test_world_camera_projection_round_trip(f, k1, k2, theta, phi, dist):
+    """project(unproject(uv)) = uv and unproject(project(P)) = P / |P| for any lens in the family."""
+    c = cam.FisheyeCamera(320, 240, f, f * 1.001, 159.5, 119.5, (k1, k2, 0.0, 0.0))
+    P = dist * np.array([math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi), math.cos(theta)])
+    uv = c.project(P)
+    assert np.allclose(c.unproject(uv), P / dist, atol=1e-7)
+    # and through a full pose: world -> camera -> pixel -> ray -> world line through the point
+    wfc = cam.rover_pose(3.0, 4.0, phi) @ cam.camera_mount("front", "left")
+    Pw = wfc[:3, :3] @ P + wfc[:3, 3]
+    ray_w = wfc[:3, :3] @ c.unproject(c.project(cam.invert(wfc)[:3, :3] @ Pw + cam.invert(wfc)[:3, 3]))
+    assert np.allclose(wfc[:3, 3] + ray_w * dist, Pw, atol=1e-5 * max(dist, 1.0))
+
+
+class Ramp(Flat):
+    """A plane z = a x + b y over the whole site, uniform albedo."""
+
+    def __init__(self, a, b, albedo=0.3):
+        super().__init__()
+        ny, nx = self.heights.shape
+        x = (np.arange(nx) + 0.5) * self.resolution
+        y = (np.arange(ny) + 0.5) * self.resolution
+        self.heights = (a * x[None, :] + b * y[:, None]).astype(np.float32)
+        self.albedo = np.full((ny, nx), albedo, np.float32)
+
+
+def test_lambert_shading_of_slopes():
+    from rocky7.world.sun import SunModel
+
+    s = SunModel().direction(cam.DEFAULT_SUN_TIME)
+    pair = cam.TRUE_PAIRS["front"]
+    for a, b in ((0.0, 0.0), (0.2, 0.0), (-0.2, 0.0), (0.0, 0.25)):
+        t = Ramp(a, b)
+        z = float(t.height_at(7.5, 5.0)) + a * 7.5 + b * 5.0
+        wfc = cam.rover_pose(7.5, 5.0, 0.0, z) @ pair.rover_from_left
+        img = cam.render(t, pair.left, wfc, rng=None).image
+        n = np.array([-a, -b, 1.0]) / math.sqrt(a * a + b * b + 1)
+        expect = cam.EXPOSURE * 0.3 * (cam.AMBIENT + (1 - cam.AMBIENT) * 0.9 * max(0.0, n @ s) / max(s[2], 0.2))
+        centre = img[100:140, 140:180].astype(float)
+        assert np.median(centre) == pytest.approx(expect, abs=1.0)
+
+
+def test_night_gives_a_black_image_and_unknown():
+    from rocky7.rover.vision.pipeline import StereoPipeline
+
+    t = Flat()
+    cap = cam.capture_stereo(t, cam.rover_pose(7.5, 5.0, 0.0), rng=np.random.default_rng(0), sun_time=0.0)
+    cls = StereoPipeline("front").process(cap.left, cap.right).classification
+    assert cls.centre.unknown == 1.0 and "black" in cls.reason

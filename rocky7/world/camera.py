@@ -328,7 +328,14 @@ def invalidate_render_cache() -> None:
 
 
 def _radiance_grid(terrain: Any, sun: np.ndarray) -> np.ndarray:
-    """(ny, nx) float32 radiance = albedo * (AMBIENT + (1 - AMBIENT) * max(0, n . s)), cached per terrain."""
+    """(ny, nx) float32 radiance, cached per terrain and sun direction ``sun`` (unit, site frame):
+
+    albedo * (AMBIENT + (1 - AMBIENT) * 0.9 * max(0, n . s) / max(s_z, 0.2)).
+
+    Lambert on the height-field normal n plus a sky term.  Dividing by the sun's height s_z is
+    the cameras' automatic exposure: level ground reads the same at any time of day (down to a
+    sun 11.5 deg high, below which images darken); the 0.9 leaves head-room for slopes facing
+    the sun.  At night (sun below the horizon) only a dim sky glow remains."""
     key = (id(terrain), getattr(terrain, "version", 0), tuple(np.round(sun, 9)))
     hit = _RADIANCE_CACHE.get(key)
     if hit is not None and hit[0] is terrain:
@@ -441,7 +448,8 @@ def render(
     tv = (py + TEXTURE_SLIDE[1] * pz) * inv - 0.5
     pano = cv2.remap(rad, tu, tv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     pano *= np.float32(exposure)
-    pano = np.where(hit, pano, np.where(row_el[None, :] > -0.02, np.float32(SKY_DN), np.float32(0.0)))
+    sky_dn = np.float32(SKY_DN if sun_dir[2] > 0 else SKY_DN * 0.02)  # a night sky is dark
+    pano = np.where(hit, pano, np.where(row_el[None, :] > -0.02, sky_dn, np.float32(0.0)))
     # depth along the optical axis of each hit: (P - C) . axis
     ax = axis.astype(np.float32)
     pdep = rng_h * (ca32 * ax[0] + sa32 * ax[1] + tan_el * ax[2])
@@ -453,7 +461,7 @@ def render(
     # near the nadir every azimuth is the same point: use the panorama's centre column
     map_x[steep] = np.float32(-az_min / ang)
     img = cv2.remap(np.ascontiguousarray(both[..., 0]), map_x, map_y, cv2.INTER_LINEAR,
-                    borderMode=cv2.BORDER_CONSTANT, borderValue=float(SKY_DN))
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=float(sky_dn))
     depth = cv2.remap(np.ascontiguousarray(both[..., 1]), map_x, map_y, cv2.INTER_NEAREST,
                       borderMode=cv2.BORDER_CONSTANT, borderValue=float("inf"))
     if rng is not None:
