@@ -11,7 +11,7 @@ import pytest
 from rocky7.rover import executive as X
 from rocky7.rover.executive import Behaviour, CommandBehaviour, Status, register_handler
 from rocky7.world.sim import FaultInjection, World
-from run_util import RUN_FILES, read_events, run, write_mission
+from run_util import RUN_FILES, moves, read_events, run, write_mission
 
 DRIVE = "goto (4.4 m, 2 m) within 25 cm"
 START = "(1 m, 2 m) heading 0 deg"
@@ -67,7 +67,10 @@ def test_blinded_front_camera(tmp_path):
     s, ev, d = run(tmp_path, m, "run_clear", perception="stereo", faults=FaultInjection(blind_camera="front"))
     assert s.status == "failed"
     assert s.failure_reason.startswith("front cameras blind: left image is saturated")
-    assert s.stereo_frames == X.BLIND_FRAMES and s.distance_m < 0.05  # never drove blind
+    assert s.stereo_frames == X.BLIND_FRAMES
+    # an unseen view is blocked, never clear: it only turned in place (the centre swings 0.165 m per radian
+    # about the nominal axis: two nominal rotations, 0.17 m), it never drove into what it could not see
+    assert "loop move done" not in moves(ev) and s.distance_m < 2 * 0.5 * 0.165 + 0.01
     vis = [e["to"] for e in ev if e["machine"] == "vision" and e["event"] == "transition"]
     assert vis[-1] == "blind"
     complete(d)
