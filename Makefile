@@ -12,6 +12,7 @@ STAMP  := $(VENV)/.rocky7-installed
 
 run: $(STAMP)
 	$(BIN)/rocky7 check missions/*.r7
+	$(BIN)/rocky7 run missions/dig.r7
 	@mkdir -p out/queues
 	@for m in missions/*.r7; do \
 	  $(BIN)/rocky7 compile $$m -o out/queues/$$(basename $$m .r7).json || exit 1; \
