@@ -59,9 +59,11 @@ def write_fig8(out_dir: Path, capture, result, title: str = "") -> list[Path]:
     ext = (-g.y_half, g.y_half, g.x_min, g.x_max)  # plot looking ahead: x up, y to the left
     h = result.elevation.height
 
+    travel = "driving backwards (rear pair)" if getattr(capture, "end", "front") == "rear" else "driving forwards"
+
     def map_axes(a):
-        a.set_xlabel("y, left of the vehicle [m]")
-        a.set_ylabel("x, ahead of the vehicle centre [m]")
+        a.set_xlabel("y, left in the direction of travel [m]")
+        a.set_ylabel("x, ahead in the direction of travel [m]")
         a.invert_xaxis()  # left on the left
 
     fig, a = plt.subplots(figsize=(6, 4.6))
@@ -71,7 +73,7 @@ def write_fig8(out_dir: Path, capture, result, title: str = "") -> list[Path]:
     fig.colorbar(im, ax=a, label="height above the wheels' ground plane [m]")
     map_axes(a)
     a.set_ylim(g.x_min, g.x_max)
-    a.set_title("(c) elevation map: bright high, dark low; black unknown", fontsize=10)
+    a.set_title(f"(c) elevation map, {travel}\nbright high, dark low; black unknown", fontsize=10)
     files.append(_save(fig, out_dir / "fig8c_elevation.png"))
 
     hz = result.hazards
@@ -101,6 +103,6 @@ def write_fig8(out_dir: Path, capture, result, title: str = "") -> list[Path]:
     a.legend(handles=[Patch(color=c, label=l) for c, l in zip(cmap.colors, ("unknown", "clear", "high-centering",
                                                                              "step"))],
              loc="upper right", fontsize=7)
-    a.set_title("(d) obstacle map and fuzzy left / centre / right", fontsize=10)
+    a.set_title(f"(d) obstacle map and fuzzy left / centre / right, {travel}", fontsize=10)
     files.append(_save(fig, out_dir / "fig8d_obstacles.png"))
     return files
