@@ -34,10 +34,11 @@ range-dependent error, since the lander's cameras are outside the rover).  The r
 is decided by the world from the true arm pose.  No rock there is a fault of the command.
 
 Aim points (project choices): ``approach down`` looks straight down at the designated rock's top (a point
-target: the ground), from ``SPECTROMETER_STANDOFF`` above it; ``approach side`` looks at the rock's flank
-facing the rover, at half its height, along the mission language's side approach (30 deg below the
-horizontal, ``arm.named_approach``).  A dig puts the scoop hub straight down at the commanded depth below the
-ground the rover stands on.
+target: the ground), from ``SPECTROMETER_STANDOFF`` above it; ``approach side`` looks along the mission
+language's side approach (30 deg below the horizontal, ``arm.named_approach``, steeper for a low rock: see
+:func:`spectrometer_aim`) at the rock's axis at 3/4 of its height, so the line of sight meets the rock's near
+flank or top first.  Where it really lands is the world's business (the laser spot records it).  A dig puts
+the scoop hub straight down at the commanded depth below the ground the rover stands on.
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ from rocky7.rover.arm import (
     ArmFault,
     ArmFaultReason,
     ArmGeometry,
+    ArmJoints,
     ArmSolution,
     PlanarPose,
     inverse_kinematics,
@@ -60,11 +62,19 @@ from rocky7.rover.arm import (
 from rocky7.rover.vehicle import Motion, Pose, Straight, Turn, Vehicle, wrap_angle
 
 SPECTROMETER_STANDOFF = 0.03  # [m] project choice: the 25 deg fibre cone's spot is then 1.4 cm across
-MAX_POSITIONING_MOVE = 1.0  # [m] project choice: arm positioning moves without hazard detection, so it is
+MAX_POSITIONING_MOVE = 1.5  # [m] project choice: arm positioning moves without hazard detection, so it is
 # kept short; a target farther than this needs a `goto` first (navigation's job) -> "out of reach"
 SETTLE_TURN = math.radians(1.0)  # [rad] residual heading error accepted after positioning (project choice)
-SETTLE_DRIVE = 0.01  # [m] residual drive accepted after positioning (project choice)
+SETTLE_DRIVE = 0.01  # [m] residual tool misplacement accepted after positioning (project choice)
 MAX_ROUNDS = 3  # positioning rounds before giving up (project choice)
+BACKUP_MARGIN = 0.10  # [m] project choice: back up until eq. 1's approach point is this far ahead of the shoulder
+BACKUP_MAX = 0.6  # [m] project choice: approach points farther to the side than this are reached by turning
+FACE_TOLERANCE = math.radians(30.0)  # [rad] project choice: before backing up, face a goal farther off the heading
+SIDE_AIM_HEIGHT = 0.75  # project choice: a side look aims at the rock's axis at 3/4 of its height, so the
+# descending line of sight meets the rock's near flank or top before the ground
+SIDE_MARGIN = 0.03  # [m] project choice: how far ahead of the shoulder a side look's approach point must lie
+SETTLE_APPROACH = math.radians(5.0)  # [rad] project choice: approach direction error accepted when the arm
+# points at the goal from where the rover stands
 DUMP_OFFSET = 0.03  # [m] project choice: the clamshell opens this high above the ground
 LANDER_DELIVERY = 0.6  # [m] project choice: the returned sample is put this far from the lander's centre,
 # inside its 0.75 m footprint, with the rover's front still outside it (the lander's sample container)
@@ -137,9 +147,42 @@ def plan_reach(goal: np.ndarray, approach: np.ndarray, estimate: Pose, *, ground
     a = np.asarray(approach, float)
     a = a / np.linalg.norm(a)
     sz = ground_z if surface_z is None else surface_z
-    paper = inverse_kinematics(g, a, _planar(estimate, ground_z), surface_z=sz, arm=arm)
     pose = estimate
     motions: list[Motion] = []
+    # Eq. 1's approach point p depends only on the shoulder's height.  When it lies behind the shoulder or
+    # just ahead of it (the rover stands too close, e.g. for a shallow side approach to a low rock), eqs. 1-9
+    # turn the vehicle around or find no solution; Rocky 7 backs up first, straight, until p is ahead.
+    def ahead_of_shoulder(pz: Pose) -> tuple[float, float]:
+        q = _planar(pz, ground_z).to_site(np.array(arm.shoulder))
+        p_xy = (g + a * ((q[2] - g[2]) / a[2]))[:2]
+        f = np.array([math.cos(pz.heading), math.sin(pz.heading)])
+        rel = p_xy - q[:2]
+        return float(rel @ f), float(abs(rel[0] * f[1] - rel[1] * f[0]))
+
+    if abs(a[2]) > 1e-9:
+        ahead, side = ahead_of_shoulder(pose)
+        if ahead < BACKUP_MARGIN and side < BACKUP_MAX:
+            # too close: face the goal (a turn about the nominal axis that puts the shoulder's forward line
+            # through it) if it is off to the side, then back up straight
+            q = _planar(pose, ground_z).to_site(np.array(arm.shoulder))
+            bearing = math.atan2(g[1] - q[1], g[0] - q[0])
+            if abs(wrap_angle(bearing - pose.heading)) > FACE_TOLERANCE:
+                try:
+                    h = nominal_axis_heading(g[:2], pose, bearing, vehicle, arm)
+                except ArmFault:  # the goal is at the turning axis (right behind the shoulder): pull away first
+                    m0: Motion = Straight(2 * BACKUP_MARGIN)
+                    motions.append(m0)
+                    pose = vehicle.apply(pose, m0)
+                    h = nominal_axis_heading(g[:2], pose, bearing, vehicle, arm)
+                m0 = Turn(float(wrap_angle(h - pose.heading)))
+                motions.append(m0)
+                pose = vehicle.apply(pose, m0)
+                ahead, side = ahead_of_shoulder(pose)
+            if ahead < BACKUP_MARGIN:
+                m0 = Straight(ahead - BACKUP_MARGIN)
+                motions.append(m0)
+                pose = vehicle.apply(pose, m0)
+    paper = inverse_kinematics(g, a, _planar(pose, ground_z), surface_z=sz, arm=arm)
     sol = paper
     for _ in range(6):
         sol = inverse_kinematics(g, a, _planar(pose, ground_z), surface_z=sz, arm=arm)
@@ -152,8 +195,11 @@ def plan_reach(goal: np.ndarray, approach: np.ndarray, estimate: Pose, *, ground
             if abs(sol.alpha) > math.pi / 2 and -1.0 < ahead <= 0.0:
                 m: Motion = Straight(ahead - 0.05)  # the approach point is just behind the shoulder: back up
             else:
-                h = nominal_axis_heading(sol.approach_point, pose, pose.heading + sol.alpha, vehicle, arm)
-                m = Turn(float(wrap_angle(h - pose.heading)))
+                try:
+                    h = nominal_axis_heading(sol.approach_point, pose, pose.heading + sol.alpha, vehicle, arm)
+                    m = Turn(float(wrap_angle(h - pose.heading)))
+                except ArmFault:
+                    m = Straight(-BACKUP_MARGIN)  # p on the turning axis: step back, then turn
         else:
             m = Straight(sol.drive)
         motions.append(m)
@@ -173,37 +219,123 @@ def plan_reach(goal: np.ndarray, approach: np.ndarray, estimate: Pose, *, ground
 class Settled:
     """After positioning: either the arm joints to command, or another positioning round."""
 
-    solution: ArmSolution  # eqs. 1-9 from the current estimate
-    done: bool  # residual alpha and drive small enough: command solution.joints
+    solution: ArmSolution | None  # eqs. 1-9 from the current estimate (None when they have no solution here)
+    done: bool  # the goal is in reach from here: command ``joints``
+    joints: ArmJoints | None = None
+    miss: float = math.inf  # [m] how far the tool will be from the goal (as the rover knows its pose)
+    approach_error: float = 0.0  # [rad] angle between the achieved and the asked approach
+
+
+def point_from_here(goal: np.ndarray, approach: np.ndarray, estimate: Pose, *, ground_z: float = 0.0,
+                    arm: ArmGeometry = ArmGeometry()) -> tuple[ArmJoints, float, float] | None:
+    """Joints that point the link from the shoulder straight at the goal without moving the vehicle.
+
+    Returns (joints, miss [m] = | |g - q| - L |, approach error [rad]) or None when the goal lies behind the
+    shoulder's forward half-space or outside the joint limits.  The arm's one link leaves the tool on a sphere
+    of radius L about q, so this is exact only at |g - q| = L; the approach is the asked one projected into
+    the arm's plane (its out-of-plane part is the error).
+    """
+    pose = _planar(estimate, ground_z)
+    q = pose.to_site(np.array(arm.shoulder))
+    g = np.asarray(goal, float)
+    d = g - q
+    n = float(np.linalg.norm(d))
+    if n < 1e-9:
+        return None
+    u = d / n
+    f, lft = pose.forward, pose.left
+    ux, uy, uz = float(u @ f), float(u @ lft), float(u[2])
+    theta = math.acos(max(-1.0, min(1.0, ux)))
+    if theta < 1e-6:
+        phi = 0.0
+    else:
+        phi = math.atan2(uy, -uz)
+    lo, hi = arm.phi_limits
+    tlo, thi = arm.theta_limits
+    if not (lo <= phi <= hi and tlo <= theta <= thi):
+        return None
+    e = math.sin(phi) * lft - math.cos(phi) * np.array([0.0, 0.0, 1.0])
+    a = np.asarray(approach, float)
+    a = a / np.linalg.norm(a)
+    normal = np.cross(f, e)
+    off = float(a @ normal)
+    ang = math.atan2(float(a @ e), float(a @ f))
+    sigma = (ang - theta + math.pi) % (2.0 * math.pi) - math.pi
+    return ArmJoints(phi=phi, theta=theta, sigma=sigma), abs(n - arm.length), math.asin(min(1.0, abs(off)))
 
 
 def settle(goal: np.ndarray, approach: np.ndarray, estimate: Pose, *, ground_z: float = 0.0,
            surface_z: float | None = None, arm: ArmGeometry = ArmGeometry()) -> Settled:
     """Re-solve eqs. 1-9 from the new estimate; ``done`` when the residual turn and drive are small."""
     sz = ground_z if surface_z is None else surface_z
-    sol = inverse_kinematics(np.asarray(goal, float), np.asarray(approach, float), _planar(estimate, ground_z),
-                             surface_z=sz, arm=arm)
-    return Settled(sol, abs(sol.alpha) <= SETTLE_TURN and abs(sol.drive) <= SETTLE_DRIVE)
+    g = np.asarray(goal, float)
+    a = np.asarray(approach, float)
+    pose = _planar(estimate, ground_z)
+    try:
+        sol: ArmSolution | None = inverse_kinematics(g, a, pose, surface_z=sz, arm=arm)
+    except ArmFault:
+        sol = None
+    if sol is not None and abs(sol.alpha) <= SETTLE_TURN and abs(sol.drive) <= SETTLE_DRIVE:
+        # commanding these joints without the residual manoeuvre misplaces the tool by about the residual
+        # rotation about the shoulder times the goal's horizontal distance from it, plus the residual drive
+        q = pose.to_site(np.array(arm.shoulder))
+        miss = abs(sol.alpha) * float(np.hypot(*(g - q)[:2])) + abs(sol.drive)
+        return Settled(sol, True, sol.joints, miss, 0.0)
+    # Near-degenerate geometry (the approach line passing close to the shoulder: a 10 cm hole right under it,
+    # a side look along the link) makes alpha ill-conditioned although the goal is in reach: point from here.
+    direct = point_from_here(g, a, estimate, ground_z=ground_z, arm=arm)
+    if direct is not None:
+        joints, miss, err = direct
+        if miss <= SETTLE_DRIVE and err <= SETTLE_APPROACH:
+            return Settled(sol, True, joints, miss, err)
+    return Settled(sol, False)
 
 
 # ---- goals for each operation --------------------------------------------------------------------------------
 
 
-def spectrometer_aim(target: Designation, approach_kind: str, rover_xy: tuple[float, float],
-                     ground_z: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """(goal (3,), approach (3,)) for the aperture to look at ``target`` (see the module docstring)."""
+def spectrometer_aim(target: Designation, approach_kind: str, estimate: Pose, ground_z: float = 0.0,
+                     arm: ArmGeometry = ArmGeometry()) -> tuple[np.ndarray, np.ndarray]:
+    """(goal (3,), approach (3,)) for the aperture to look at ``target`` (see the module docstring).
+
+    The side approach is taken horizontally from the arm's shoulder (where the rover thinks it is) toward
+    the target: the approach line then passes over the shoulder, so eqs. 1-9 align the arm's plane with
+    little rotation (from the vehicle's centre, a rover not facing the target would need a plane that the
+    33 cm arm cannot reach across).
+    """
+    q = _planar(estimate, ground_z).to_site(np.array(arm.shoulder))
+    rover_xy = (float(q[0]), float(q[1]))
     a = named_approach(approach_kind, rover_xy, (target.x, target.y))
+    if approach_kind == "side":
+        # Steepen the side look for a low target: eqs. 1-9 need eq. 1's approach point p (where the line of
+        # sight reaches the shoulder's height) ahead of the shoulder once the arm reaches the goal; at 30 deg
+        # a line to a rock a few cm high reaches the shoulder's 23 cm behind it.  With the arm's plane along
+        # the line, the link then drops (q_z - g_z) over L cos(theta); the line must drop faster.
+        d_h = np.array([a[0], a[1]]) / max(float(np.hypot(a[0], a[1])), 1e-12)
+        dep = math.asin(-a[2])
+        for _ in range(3):
+            a_try = np.array([math.cos(dep) * d_h[0], math.cos(dep) * d_h[1], -math.sin(dep)])
+            gz = _side_aim_z(target, ground_z) - SPECTROMETER_STANDOFF * a_try[2]
+            drop = q[2] - gz
+            if not 0.0 < drop < arm.length:
+                break
+            run = arm.length * math.cos(math.asin(drop / arm.length)) - SIDE_MARGIN
+            if run <= 0:
+                break
+            dep = max(dep, math.atan2(drop, run))
+        a = np.array([math.cos(dep) * d_h[0], math.cos(dep) * d_h[1], -math.sin(dep)])
     if target.kind == "rock":
         if approach_kind == "down":
             aim = np.array([target.x, target.y, ground_z + target.height])
         else:
-            d = np.array([target.x - rover_xy[0], target.y - rover_xy[1]])
-            d /= max(float(np.linalg.norm(d)), 1e-9)
-            r = 0.5 * target.diameter
-            aim = np.array([target.x - 0.6 * r * d[0], target.y - 0.6 * r * d[1], ground_z + 0.5 * target.height])
+            aim = np.array([target.x, target.y, _side_aim_z(target, ground_z)])
     else:
         aim = np.array([target.x, target.y, ground_z])
     return spectrometer_goal(aim, a, SPECTROMETER_STANDOFF)
+
+
+def _side_aim_z(target: Designation, ground_z: float) -> float:
+    return ground_z + (SIDE_AIM_HEIGHT * target.height if target.kind == "rock" else 0.0)
 
 
 def dig_goal(x: float, y: float, depth: float, ground_z: float = 0.0) -> tuple[np.ndarray, np.ndarray]:

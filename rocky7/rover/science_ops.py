@@ -104,6 +104,7 @@ class Onboard:
 class RunScience:
     world: Any  # rocky7.world.science.ScienceWorld (ground truth, world side)
     onboard: Onboard
+    spectra_started: bool = False  # spectra.csv written by this run already
 
 
 _RUNS: "weakref.WeakKeyDictionary[Any, RunScience]" = weakref.WeakKeyDictionary()
@@ -208,14 +209,15 @@ class _ScienceOp(CommandBehaviour):
                 if not out.completed:
                     raise Fault(f"{what}: positioning stopped ({out.reason})")
                 yield
-        self.solution = st.solution
         self.planned_pose = PlanarPose(est.x, est.y, 0.0, est.heading)
         self.goal, self.approach_vec = goal, approach
         ctx.world.idle(ARM_MOVE_TIME, "arm", motors_on=True)
         self._arm_out = True
-        j = st.solution.joints
+        j = st.joints
+        assert j is not None
         ctx.emit("manipulation", "arm", f"arm set: phi {math.degrees(j.phi):+.1f}, theta {math.degrees(j.theta):+.1f}, "
-                 f"sigma {math.degrees(j.sigma):+.1f} deg", phi=j.phi, theta=j.theta, sigma=j.sigma)
+                 f"sigma {math.degrees(j.sigma):+.1f} deg (expected miss {st.miss * 1000:.1f} mm, approach off "
+                 f"{math.degrees(st.approach_error):.1f} deg)", phi=j.phi, theta=j.theta, sigma=j.sigma, miss=st.miss)
         yield
         return j
 
@@ -297,7 +299,7 @@ class _Pointing(_ScienceOp):
         kind = getattr(self.params, "approach", self.approach_kind) or self.approach_kind
         self.kind = kind
         try:
-            goal, a = spectrometer_aim(self.des, kind, (est.x, est.y))
+            goal, a = spectrometer_aim(self.des, kind, est)
         except ArmFault as err:
             raise Fault(f"target {err}") from None
         joints = yield from self.reach(goal, a, f"{self.command.op} {self.des.name}")
@@ -396,7 +398,8 @@ class SpectrometerReading(_Pointing):
         if d is None:
             return
         path = Path(d) / "spectra.csv"
-        new = not path.exists() or path.stat().st_size == 0
+        new = not self.rs.spectra_started  # the first reading of this run starts the file afresh
+        self.rs.spectra_started = True
         c = view.spot.centre
         row = [self.command.id, str(self.command.src), f"{self.ctx.now:.3f}", f"{lst:.3f}", self.des.name, self.kind,
                view.true_material, f"{view.fractions[view.true_material]:.4f}", match.name, f"{match.score:.6f}",
@@ -406,7 +409,7 @@ class SpectrometerReading(_Pointing):
                f"{view.spot.distance:.4f}", f"{math.sqrt(view.spot.minor_diameter * view.spot.major_diameter):.4f}",
                f"{view.spot.emission_angle:.4f}", "" if view.rock_id is None else view.rock_id,
                ";".join(f"{k}={v:.3f}" for k, v in sorted(view.fractions.items()))]
-        with path.open("a", encoding="utf-8", newline="") as fh:
+        with path.open("w" if new else "a", encoding="utf-8", newline="") as fh:
             w = csv.writer(fh, lineterminator="\n")
             if new:
                 w.writerow(SPECTRA_COLUMNS)

@@ -77,6 +77,7 @@ from rocky7.world.sun import SunModel
 from rocky7.world.terrain import NoSoilHere, RockInTheWay, Terrain
 
 HOLE_RADIUS = 0.035  # [m] project choice: the clamshell (two 4 x 3 cm cups) sweeps a 7 cm hole; fits the 5 cm seismometer
+DIG_REACH_MARGIN = 0.015  # [m] project choice: the scoop cups' lips reach this far beyond the hub (the arm's 33 cm)
 SPOIL_OFFSET = 0.12  # [m] project choice: spoil pile centre beside the hole, clear of it (0.035 + 0.05 < 0.12)
 SPOIL_RADIUS = 0.05  # [m] project choice
 DUMP_RADIUS = 0.03  # [m] project choice: a 40 cm^3 sample falls as a mound about 6 cm across
@@ -368,7 +369,7 @@ class ScienceWorld:
         bottom = surface - depth
         # the guarded move found the surface; can the arm reach the bottom from the true shoulder?
         reach = float(np.linalg.norm(tool.shoulder - np.array([x, y, bottom])))
-        if reach > self.arm.length + 1e-6:
+        if reach > self.arm.length + DIG_REACH_MARGIN:
             raise ScienceFault(ScienceFaultReason.DIG_OUT_OF_REACH,
                                f"the hole's bottom at ({x:.2f}, {y:.2f}) m, {depth * 100:.1f} cm deep, is "
                                f"{reach * 100:.1f} cm from the shoulder (arm {self.arm.length * 100:.0f} cm)")
