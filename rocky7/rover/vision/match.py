@@ -122,9 +122,22 @@ def winner_take_all(vol: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
           valid_left: np.ndarray | None = None, valid_right: np.ndarray | None = None) -> MatchResult:
     """Integer disparity of the left image (x_right = x_left - d), with the cost volume kept for the
-    confidence and subpixel stages."""
-    vol = cost_volume(left, right, max_disp, window, valid_left, valid_right)
+    confidence and subpixel stages.
+
+    The validity masks are applied to the winners (a pixel whose window, or whose match's window,
+    touches an invalid pixel gets no disparity): the same answer as masking the volume where the
+    winner was valid, and much cheaper than masking every disparity of the volume."""
+    vol = cost_volume(left, right, max_disp, window)
     disp, best = winner_take_all(vol)
+    H, W = disp.shape
+    k = np.ones((window, window), np.uint8)
+    if valid_left is not None:
+        okl = cv2.erode(valid_left.astype(np.uint8), k, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
+        disp[~okl] = -1
+    if valid_right is not None:
+        okr = cv2.erode(valid_right.astype(np.uint8), k, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
+        xr = np.arange(W)[None, :] - np.maximum(disp, 0)
+        disp[~np.take_along_axis(okr, np.clip(xr, 0, W - 1), axis=1)] = -1
     return MatchResult(disp, vol, best)
 
 
