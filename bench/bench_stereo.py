@@ -53,8 +53,11 @@ def ours_wta(left, right, D, window, cfg):
 def middlebury_section(n):
     lines = ["## Middlebury 2003 (quarter size), 64 disparities", "",
              "Bad-pixel rates over pixels with ground truth; `all` counts pixels without a disparity as bad,"
-             " `matched` is over the pixels that got one. Our matcher: band-pass, SAD 9x9, left-right,"
-             " texture and uniqueness tests, parabola subpixel. StereoBM: block 9, defaults."
+             " `matched` is over the pixels that got one. Our matcher: the pipeline's stages (band-pass"
+             f" sigma_hi {mb.MB_SIGMA_HI}, 8-bit truncated SAD {mb.MB_WINDOW}x{mb.MB_WINDOW}, left-right,"
+             f" texture {mb.MB_MIN_VAR} DN^2 and uniqueness {mb.MB_UNIQUENESS} tests, parabola subpixel);"
+             " its settings were picked by a small grid on these same two pairs, so the rates are not"
+             " held-out figures. StereoBM: block 9, defaults."
              " StereoSGBM: block 5, P1 = 8*25, P2 = 32*25, disp12MaxDiff 1, uniqueness 10, speckle 100/2.", "",
              "| scene | method | density | >1 px all | >2 px all | >1 px matched | >2 px matched | time [ms] |",
              "|---|---|---|---|---|---|---|---|"]

@@ -11,6 +11,7 @@
     hazards   -> steps a wheel cannot climb, high-centering
     classify  -> fuzzy left / centre / right ObstacleClassification (unknown never reads as clear)
     pipeline  -> StereoPipeline: all of the above, images in, classification out
+    middlebury-> the Middlebury 2003 pairs and bad-pixel rates (evaluation, not onboard)
 
 Each stage is a plain function on arrays and can be tested alone.  The onboard code
 reads only the images and the calibrated model file, never the terrain or the
