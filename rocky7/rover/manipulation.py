@@ -55,6 +55,7 @@ from rocky7.rover.arm import (
     ArmJoints,
     ArmSolution,
     PlanarPose,
+    forward_kinematics,
     inverse_kinematics,
     named_approach,
     spectrometer_goal,
@@ -230,10 +231,10 @@ def point_from_here(goal: np.ndarray, approach: np.ndarray, estimate: Pose, *, g
                     arm: ArmGeometry = ArmGeometry()) -> tuple[ArmJoints, float, float] | None:
     """Joints that point the link from the shoulder straight at the goal without moving the vehicle.
 
-    Returns (joints, miss [m] = | |g - q| - L |, approach error [rad]) or None when the goal lies behind the
-    shoulder's forward half-space or outside the joint limits.  The arm's one link leaves the tool on a sphere
-    of radius L about q, so this is exact only at |g - q| = L; the approach is the asked one projected into
-    the arm's plane (its out-of-plane part is the error).
+    Returns (joints, miss [m] = |tool - g| by forward kinematics, approach error [rad]) or None when phi would
+    leave its limits; theta is clamped to its limits.  The arm's one link leaves the tool on a sphere of
+    radius L about q, so this is exact only at |g - q| = L; the approach is the asked one projected into the
+    arm's plane (its out-of-plane part is the error).
     """
     pose = _planar(estimate, ground_z)
     q = pose.to_site(np.array(arm.shoulder))
@@ -252,16 +253,19 @@ def point_from_here(goal: np.ndarray, approach: np.ndarray, estimate: Pose, *, g
         phi = math.atan2(uy, -uz)
     lo, hi = arm.phi_limits
     tlo, thi = arm.theta_limits
-    if not (lo <= phi <= hi and tlo <= theta <= thi):
+    if not lo <= phi <= hi:
         return None
+    theta = min(max(theta, tlo), thi)  # a goal just behind the vertical (a 10 cm hole) is pointed at from the limit
     e = math.sin(phi) * lft - math.cos(phi) * np.array([0.0, 0.0, 1.0])
     a = np.asarray(approach, float)
     a = a / np.linalg.norm(a)
-    normal = np.cross(f, e)
-    off = float(a @ normal)
     ang = math.atan2(float(a @ e), float(a @ f))
     sigma = (ang - theta + math.pi) % (2.0 * math.pi) - math.pi
-    return ArmJoints(phi=phi, theta=theta, sigma=sigma), abs(n - arm.length), math.asin(min(1.0, abs(off)))
+    joints = ArmJoints(phi=phi, theta=theta, sigma=sigma)
+    st = forward_kinematics(pose, joints, arm)
+    miss = float(np.linalg.norm(st.tool - g))
+    err = math.acos(max(-1.0, min(1.0, float(st.approach @ a))))
+    return joints, miss, err
 
 
 def settle(goal: np.ndarray, approach: np.ndarray, estimate: Pose, *, ground_z: float = 0.0,
