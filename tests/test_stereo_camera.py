@@ -165,3 +165,21 @@ def test_night_gives_a_black_image_and_unknown():
     cap = cam.capture_stereo(t, cam.rover_pose(7.5, 5.0, 0.0), rng=np.random.default_rng(0), sun_time=0.0)
     cls = StereoPipeline("front").process(cap.left, cap.right).classification
     assert cls.centre.unknown == 1.0 and "black" in cls.reason
+
+
+def test_shading_follows_changes_of_the_terrain():
+    t = Flat()
+    pair = cam.TRUE_PAIRS["front"]
+    wfc = cam.rover_pose(7.5, 5.0, 0.0) @ pair.rover_from_left
+    before = cam.render(t, pair.left, wfc, rng=None).image
+    # dig a 2 cm deep, 40 cm wide pit 0.35 m in front of the lens (as the terrain's soil API does, in place)
+    ny, nx = t.heights.shape
+    x = (np.arange(nx) + 0.5) * t.resolution
+    y = (np.arange(ny) + 0.5) * t.resolution
+    pit = (np.abs(x[None, :] - (7.5 + cam.CAMERA_X + 0.35)) < 0.2) & (np.abs(y[:, None] - 5.0) < 0.2)
+    t.heights[pit] = -0.02
+    t.heights[pit & (x[None, :] > 7.5 + cam.CAMERA_X + 0.35)] = -0.06  # a slope inside the pit
+    after = cam.render(t, pair.left, wfc, rng=None)
+    assert not np.array_equal(before, after.image)
+    # the pit's floor is deeper: depth at the image centre grows
+    assert after.depth[119, 160] > cam.render(Flat(), pair.left, wfc, rng=None).depth[119, 160]

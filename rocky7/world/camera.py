@@ -323,7 +323,8 @@ _RADIANCE_CACHE: dict[tuple, tuple[Any, np.ndarray]] = {}
 
 
 def invalidate_render_cache() -> None:
-    """Forget shaded terrains (call after changing a terrain's heights without bumping its ``version``)."""
+    """Forget shaded terrains.  Not needed after digging: the cache key follows the terrain's
+    ``version`` attribute if it has one, else the sum of its heights."""
     _RADIANCE_CACHE.clear()
 
 
@@ -336,7 +337,11 @@ def _radiance_grid(terrain: Any, sun: np.ndarray) -> np.ndarray:
     the cameras' automatic exposure: level ground reads the same at any time of day (down to a
     sun 11.5 deg high, below which images darken); the 0.9 leaves head-room for slopes facing
     the sun.  At night (sun below the horizon) only a dim sky glow remains."""
-    key = (id(terrain), getattr(terrain, "version", 0), tuple(np.round(sun, 9)))
+    version = getattr(terrain, "version", None)
+    if version is None:  # no change counter: notice digging and dumping by the heights' sum (0.4 ms)
+        h0 = np.asarray(terrain.heights)
+        version = (h0.ctypes.data, float(h0.sum(dtype=np.float64)))
+    key = (id(terrain), version, tuple(np.round(sun, 9)))
     hit = _RADIANCE_CACHE.get(key)
     if hit is not None and hit[0] is terrain:
         return hit[1]
