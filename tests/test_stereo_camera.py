@@ -181,5 +181,7 @@ def test_shading_follows_changes_of_the_terrain():
     t.heights[pit & (x[None, :] > 7.5 + cam.CAMERA_X + 0.35)] = -0.06  # a slope inside the pit
     after = cam.render(t, pair.left, wfc, rng=None)
     assert not np.array_equal(before, after.image)
-    # the pit's floor is deeper: depth at the image centre grows
-    assert after.depth[119, 160] > cam.render(Flat(), pair.left, wfc, rng=None).depth[119, 160]
+    # exactly what a fresh terrain object with those heights gives (no stale shading from the cache)
+    fresh = Flat()
+    fresh.heights = t.heights.copy()
+    assert np.array_equal(after.image, cam.render(fresh, pair.left, wfc, rng=None).image)
