@@ -460,14 +460,13 @@ def render(
     pdep = rng_h * (ca32 * ax[0] + sa32 * ax[1] + tan_el * ax[2])
     pdep[~hit] = np.inf
     # transpose to (row = elevation, col = azimuth) images, then through the lens
-    both = np.ascontiguousarray(np.stack([pano, pdep], axis=-1).transpose(1, 0, 2))
     map_x = (daz - np.float32(az_min)) * np.float32(1.0 / ang)
     map_y = (el - np.float32(el_min)) * np.float32(1.0 / ang)
     # near the nadir every azimuth is the same point: use the panorama's centre column
     map_x[steep] = np.float32(-az_min / ang)
-    img = cv2.remap(np.ascontiguousarray(both[..., 0]), map_x, map_y, cv2.INTER_LINEAR,
+    img = cv2.remap(np.ascontiguousarray(pano.T), map_x, map_y, cv2.INTER_LINEAR,
                     borderMode=cv2.BORDER_CONSTANT, borderValue=float(sky_dn))
-    depth = cv2.remap(np.ascontiguousarray(both[..., 1]), map_x, map_y, cv2.INTER_NEAREST,
+    depth = cv2.remap(np.ascontiguousarray(pdep.T), map_x, map_y, cv2.INTER_NEAREST,
                       borderMode=cv2.BORDER_CONSTANT, borderValue=float("inf"))
     if rng is not None:
         sigma = np.sqrt(np.float32(READ_NOISE_DN**2) + np.clip(img, 0, None) * np.float32(1.0 / ELECTRONS_PER_DN))
