@@ -1,0 +1,75 @@
+"""The built-in commands against hand-computed values: energy of standing still (Table 1), `turn`, `face`,
+`panel`, and localization by the radio beacon instead of the lander."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from rocky7.constants import POWER_COMPUTER, POWER_CONDITIONING, POWER_MOTORS_NOMINAL, POWER_SENSORS
+from rocky7.rover import executive as X
+from rocky7.world.sim import FaultInjection
+from run_util import read_events, run, trajectory, write_mission
+
+IDLE_W = POWER_COMPUTER + POWER_SENSORS + POWER_CONDITIONING  # 40 W, Table 1
+MOTORS_W = IDLE_W + POWER_MOTORS_NOMINAL  # 48 W
+
+
+def test_waiting_draws_the_idle_loads_of_table_1(tmp_path):
+    m = write_mission(tmp_path, "wait 2 min")
+    s, _, d = run(tmp_path, m, "run_clear")
+    assert s.status == "success"
+    # gyro calibration then the wait, all standing still: 40 W x (5 + 120) s
+    t = X.GYRO_CALIBRATION_TIME + 120.0
+    assert s.sim_time_s == pytest.approx(t)
+    assert s.energy_Wh == pytest.approx(IDLE_W * t / 3600.0)
+    rows = (d / "energy.csv").read_text().splitlines()
+    assert rows[0] == "command,duration_s,load_J,solar_J,state_of_charge"
+    wait = [r.split(",") for r in rows[1:] if r.startswith("1:wait")]
+    assert float(wait[0][1]) == pytest.approx(120.0) and float(wait[0][2]) == pytest.approx(IDLE_W * 120.0)
+
+
+def test_panel_moves_with_the_motors_and_rejects_an_impossible_tilt(tmp_path):
+    m = write_mission(tmp_path, "panel tilt 30 deg\npanel track sun")
+    s, ev, _ = run(tmp_path, m, "run_clear")
+    assert s.status == "success"
+    assert s.energy_Wh == pytest.approx((IDLE_W * X.GYRO_CALIBRATION_TIME + 2 * MOTORS_W * X.PANEL_MOVE_TIME) / 3600)
+    assert [e["data"]["tilt"] for e in ev if e["event"] == "panel"][0] == pytest.approx(math.radians(30))
+    m2 = write_mission(tmp_path, "panel tilt 80 deg", name="p.r7")
+    s2, _, _ = run(tmp_path, m2, "run_clear", out="p")
+    assert s2.status == "failed" and "beyond its +-60 deg range" in s2.failure_reason
+
+
+@pytest.mark.parametrize("stmt, heading", [("turn to 90 deg", math.pi / 2), ("turn to -45 deg", -math.pi / 4),
+                                           ("face (2 m, 3 m)", math.pi / 2)])
+def test_turn_and_face(tmp_path, stmt, heading):
+    m = write_mission(tmp_path, stmt, start="(2 m, 2 m) heading 0 deg")
+    s, _, d = run(tmp_path, m, "run_clear")
+    assert s.status == "success"
+    tr = trajectory(d)
+    if stmt.startswith("face"):  # facing the point from where the swing about the nominal axis left the centre
+        heading = math.atan2(3.0 - tr[-1, 3], 2.0 - tr[-1, 2])
+    err = (tr[-1, 4] - heading + math.pi) % (2 * math.pi) - math.pi
+    assert abs(err) < X.TURN_TOLERANCE + math.radians(1.5)  # true heading: the tolerance plus the sun sensor's noise
+    # a rotation about the nominal axis (0.165 m behind the centre) swings the centre on that circle
+    swing = 2 * 0.165 * abs(math.sin(heading / 2))
+    assert math.hypot(tr[-1, 2] - 2.0, tr[-1, 3] - 2.0) == pytest.approx(swing, abs=0.02)
+
+
+def test_beacon_localization(tmp_path):
+    m = write_mission(tmp_path, "localize\ngoto (4.4 m, 2 m) within 25 cm", start="(1 m, 2 m) heading 0 deg")
+    from rocky7.harness.run import run_mission
+    from rocky7.harness.summary import RunSpec
+
+    d = tmp_path / "b"
+    s = run_mission(RunSpec(str(m), terrain="tests/data/terrains/run_clear.toml", perception="oracle",
+                            localization="beacon"), d)
+    assert s.status == "success" and s.extra["localization"] == "beacon"
+    fixes = [e for e in read_events(d) if e["event"] == "fix"]
+    assert fixes and all(e["detail"] == "beacon fix" for e in fixes)
+    # beacon 2 deg bearing at ~1.6 m plus 5 cm range noise: a fix within ~15 cm of the truth
+    assert s.max_localization_error_m < 0.2
+    lost = run_mission(RunSpec(str(m), terrain="tests/data/terrains/run_clear.toml", perception="oracle",
+                               localization="beacon"), tmp_path / "bl", faults=FaultInjection(beacon_lost=True))
+    assert lost.status == "failed" and lost.failure_reason == "no position fix: radio beacon lost"
