@@ -471,6 +471,28 @@ def _parent_error(job: Job, reason: str) -> dict[str, Any]:
     return s.to_row()
 
 
+def _probe(address: str) -> None:
+    """Fail at once, clearly, when nothing listens at a tcp:// scheduler address (Client would wait its timeout)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    u = urlsplit(address if "://" in address else f"tcp://{address}")
+    if u.scheme not in ("tcp", "tls"):
+        return  # inproc:// and others: let dask judge
+    try:
+        host, port = u.hostname, u.port
+    except ValueError:
+        host, port = None, None
+    if not host or not port:
+        raise UserError(f"--scheduler {address}: expected tcp://HOST:PORT")
+    try:
+        socket.create_connection((host, port), timeout=5).close()
+    except OSError as err:
+        raise UserError(f"cannot reach the Dask scheduler at {address}: {err.strerror or err}",
+                        hint="start one with `dask scheduler` and `dask worker ADDRESS`, or leave out --scheduler") \
+            from None
+
+
 def _run_dask(address: str, jobs: Sequence[Job], fn: RunFn, record: Callable[[dict[str, Any]], None]) -> None:
     """The same :func:`execute_run` on an existing Dask distributed cluster (whose workers must see
     the batch folder at the same path: a shared file system, or the same machine)."""
@@ -480,8 +502,9 @@ def _run_dask(address: str, jobs: Sequence[Job], fn: RunFn, record: Callable[[di
         from dask.distributed import Client, as_completed
     except ImportError as err:  # pragma: no cover - a dependency
         raise UserError(f"--scheduler needs dask.distributed: {err}") from None
+    _probe(address)
     try:
-        client = Client(address, timeout="15s", set_as_default=False)
+        client = Client(address, timeout="15s")
     except (OSError, TimeoutError, ValueError) as err:
         raise UserError(f"cannot reach the Dask scheduler at {address}: {err}",
                         hint="start one with `dask scheduler` and `dask worker ADDRESS`, or leave out --scheduler") \

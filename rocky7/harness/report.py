@@ -151,9 +151,14 @@ def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.
              ("failed", int(counts.get("failed", 0)), "status-failed"),
              ("error", int(counts.get("error", 0)), "status-error")]
     ok = table[table["status"] != "error"]
-    metric_svgs = []
+    metric_svgs, constant = [], []
     for metric, label in S.METRICS:
-        if metric in ok.columns and ok[metric].notna().any():
+        if metric not in ok.columns or not ok[metric].notna().any():
+            continue
+        values = pd.to_numeric(ok[metric], errors="coerce").astype("float64").dropna()
+        if values.nunique() == 1:  # a plot of one value says less than the value
+            constant.append(f"{label}: {_fmt(float(values.iloc[0]))}")
+        else:
             metric_svgs.append((label, P.metric_boxes(ok, metric, label)))
 
     succ_show = succ.copy()
@@ -179,7 +184,7 @@ def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.
         perceptions=sorted(table["perception"].astype(str).unique()), cards=cards,
         terrain_svg=P.success_bars(terr) if len(terr) else "",
         success_html=_table(succ_show), failures_html=_table(fails), metrics_html=_table(dist),
-        metric_svgs=metric_svgs, confusion_html=_table(conf, index=True) if not conf.empty else "",
+        metric_svgs=metric_svgs, constant_metrics=constant, confusion_html=_table(conf, index=True) if not conf.empty else "",
         n_readings=len(readings), runs_html=runs_html, version=version)
     index = out / "index.html"
     index.write_text(index_html, encoding="utf-8")
@@ -198,7 +203,7 @@ def write_run_page(tmpl: Any, row: dict[str, Any], run_path: Path | None, out: P
     summary = pd.DataFrame({"field": list(row.keys()), "value": [_fmt(v) if not _na(v) else "" for v in row.values()]})
     images: list[tuple[str, str]] = []
     error_log = ""
-    events_html, events_note = "", ""
+    events_html, events_note, folder_note = "", "", ""
     if run_path is not None and run_path.is_dir():
         pngs = sorted(run_path.rglob("*.png"), key=lambda p: (p.name != "trajectory.png", str(p)))
         for p in pngs:
@@ -211,14 +216,14 @@ def write_run_page(tmpl: Any, row: dict[str, Any], run_path: Path | None, out: P
             error_log = (run_path / "error.log").read_text(encoding="utf-8", errors="replace")[-20000:]
         events_html, events_note = _events(run_path / "events.jsonl")
     else:
-        events_note = "run folder not found"
+        folder_note = f"run folder not found: {run_path}" if run_path is not None else "no run folder recorded"
     page = tmpl.render(name=name, mission=row["mission"], terrain=row["terrain"], seed=row["seed"],
                        perception=row["perception"], status=row["status"],
                        reason="" if _na(row.get("failure_reason")) else row["failure_reason"],
                        source_line=" ".join(str(row[k]) for k in ("failed_op", "failed_source")
                                             if not _na(row.get(k))),
                        summary_html=_table(summary), error_log=error_log, images=images,
-                       events_html=events_html, events_note=events_note, version=version)
+                       events_html=events_html, events_note=events_note, folder_note=folder_note, version=version)
     path = out / run_page_name(name)
     path.write_text(page, encoding="utf-8")
     return path

@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import warnings
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -178,7 +179,8 @@ def _typed(df: "pd.DataFrame") -> "pd.DataFrame":
         df["burial_ok"] = df["burial_ok"].map(_bool_or_na).astype("boolean")
     for c in TEXT_COLUMNS:
         if c in df.columns:
-            df[c] = df[c].map(lambda v: None if _missing(v) else str(v)).astype("string")
+            # "" and missing are one thing (CSV cannot tell them apart)
+            df[c] = df[c].map(lambda v: None if _missing(v) or v == "" else str(v)).astype("string")
     return df
 
 
@@ -242,12 +244,14 @@ def read_results(path: str | os.PathLike) -> "pd.DataFrame":
         raw = pd.DataFrame(rows)
     else:
         try:
-            raw = pd.read_csv(p, dtype=str, keep_default_na=False, na_values=[""])
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", pd.errors.ParserWarning)  # a ragged row is an error, not dropped
+                raw = pd.read_csv(p, dtype=str, keep_default_na=False, na_values=[""], index_col=False)
         except UnicodeDecodeError:
             raise UserError(f"{p}: not a text CSV file (cannot decode it as UTF-8)") from None
         except pd.errors.EmptyDataError:
             raise UserError(f"{p}: the results file is empty") from None
-        except pd.errors.ParserError as err:
+        except (pd.errors.ParserError, pd.errors.ParserWarning) as err:
             raise UserError(f"{p}: not a valid CSV table ({str(err).strip()})") from None
         except OSError as err:
             raise UserError(f"{p}: cannot read results file ({err.strerror or err})") from None
