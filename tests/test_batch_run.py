@@ -113,14 +113,24 @@ def test_report_pages(batches):
     assert index.count("<svg") >= 2  # terrain chart + at least one metric plot
     for section in ('id="success-table"', 'id="failure-table"', 'id="runs-table"', 'id="terrain-chart"'):
         assert section in index
-    assert "http://" not in index.replace('xmlns="http://www.w3.org/2000/svg"', "").replace(
-        'xmlns:xlink="http://www.w3.org/1999/xlink"', "").replace("http://www.w3.org/", "")
+    _no_external_assets(index)
     pages = sorted((o.report_index.parent / "runs").glob("*.html"))
     assert len(pages) == 18
     ok = R.read_results(o.results_csv).query("status == 'success'").iloc[0]
     page = (o.report_index.parent / "runs" / (Path(ok["run_dir"]).name + ".html")).read_text()
     assert "data:image/png;base64," in page  # the trajectory picture, embedded
     assert 'id="events-table"' in page and "<table" in page.split('id="events-table"')[1]
+    _no_external_assets(page)
+
+
+def _no_external_assets(page: str) -> None:
+    """Self-contained: nothing is loaded from elsewhere (no src/href to a URL or file, no script)."""
+    import re
+
+    refs = re.findall(r'(?:src|href)\s*=\s*"([^"]*)"', page) + re.findall(r"url\(([^)]*)\)", page)
+    external = [r for r in refs if not (r.startswith(("data:", "#")) or r.endswith(".html"))]
+    assert external == []
+    assert "<script" not in page and "@import" not in page
 
 
 @pytest.mark.slow
@@ -283,7 +293,7 @@ def _console_errors(stderr: bytes) -> list[str]:
     return [ln for ln in lines if "CONSOLE" in ln or "Uncaught" in ln or "Failed to load resource" in ln]
 
 
-def _png_size_and_colours(path: Path) -> tuple[int, int]:
+def _png_size(path: Path) -> tuple[int, int]:
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     w, h = struct.unpack(">II", data[16:24])
@@ -299,6 +309,12 @@ def test_report_renders_in_chromium(batches, tmp_path):
     df = R.read_results(o.results_csv)
     ok = df.query("status == 'success'").iloc[0]
     run_page = rep / "runs" / (Path(ok["run_dir"]).name + ".html")
+    # control: the console check sees what a page logs (so an empty list below means something)
+    control = tmp_path / "control.html"
+    control.write_text('<!DOCTYPE html><html><head><link rel="icon" href="data:,"></head><body>'
+                       '<script>console.error("control message")</script></body></html>')
+    res = _chromium(["--dump-dom", control.as_uri()], tmp_path / "prof-control")
+    assert any("control message" in ln for ln in _console_errors(res.stderr))
     shots = ROOT / "reports" / "test-screenshots"
     shots.mkdir(parents=True, exist_ok=True)
     for name, page, must in [
@@ -316,6 +332,6 @@ def test_report_renders_in_chromium(batches, tmp_path):
         res = _chromium([f"--screenshot={shot}", "--window-size=1280,1600", page.as_uri()], tmp_path / f"shot-{name}")
         assert res.returncode == 0 and shot.is_file(), res.stderr.decode()[-2000:]
         assert _console_errors(res.stderr) == [], f"{name}: console errors"
-        assert _png_size_and_colours(shot) == (1280, 1600)
+        assert _png_size(shot) == (1280, 1600)
         assert len(zlib.compress(shot.read_bytes())) > 20_000  # a page with plots, not a blank image
         shutil.copy(shot, shots / f"batch-report-{name}.png")

@@ -27,7 +27,7 @@ _A, _B = "#1f77b4", "#ff7f0e"
 def _svg(fig: "Figure") -> str:
     buf = io.StringIO()
     with plt.rc_context(_RC):
-        fig.savefig(buf, format="svg", bbox_inches="tight", metadata={"Date": None})
+        fig.savefig(buf, format="svg", bbox_inches="tight", metadata={"Creator": None, "Date": None, "Format": None, "Type": None})
     plt.close(fig)
     text = buf.getvalue()
     return text[text.index("<svg"):]  # drop the XML prologue and DOCTYPE: the SVG goes inline in HTML
