@@ -117,7 +117,7 @@ from typing import Any
 import numpy as np
 
 from rocky7.commands import Command, CommandQueue, PointTarget, RockTarget, Settings, Target
-from rocky7.constants import VEHICLE_LENGTH
+from rocky7.constants import OBSTACLE_CENTRE_RANGE, VEHICLE_LENGTH
 from rocky7.rover import navigation as nav
 from rocky7.rover.estimation import StateEstimator
 from rocky7.rover.perception_types import ObstacleClassification
@@ -138,7 +138,7 @@ TURN_TOLERANCE = math.radians(3.0)  # [rad] `turn` re-turns until the sun-correc
 TURN_MAX_STEPS = 4  # motions a `turn` command may use
 WAIT_CHUNK = 60.0  # [s] a `wait` advances the clock this much per decision (budgets are checked between)
 MAX_IDLE_TICKS = 1000  # updates in a row that do not advance the clock before the command faults
-ROCK_STANDOFF = 0.05  # [m] gap left between the vehicle's end and a rock that a `goto` targets
+ROCK_STANDOFF = 0.05  # [m] margin beyond the hazard view left before a rock that a `goto` targets
 MAX_MISSION_TIME = 24 * 3600.0  # [s] without a time budget, a mission that runs longer is aborted
 
 
@@ -452,7 +452,10 @@ class Goto(CommandBehaviour):
 
     The navigator's ``position_error_small`` becomes the command's tolerance (when below the medium
     distance).  A rock target is approached to a stand-off point on the line from the rover to the
-    rock: the rock's radius + half the vehicle length + ``ROCK_STANDOFF`` short of its centre.
+    rock, the rock's radius + half the vehicle length + the 50 cm the hazard detection checks
+    (section 4.3) + ``ROCK_STANDOFF`` short of its centre: Rocky 3 navigation treats the rock as an
+    obstacle, so the rover can only arrive where the rock is just beyond its hazard view (the last
+    approach to bring an instrument into reach is the science handlers' work).
     Each navigator request is one update: Localize -> a fix (none: dead reckoning, with an event);
     DetectObstacles -> one look of the pair at the end facing the travel; Move -> one motion.
     """
@@ -468,7 +471,7 @@ class Goto(CommandBehaviour):
             rock = ctx._x.world.designate_rock(self.params.target)
             p = ctx.estimate.pose
             d = math.hypot(goal[0] - p.x, goal[1] - p.y)
-            off = rock[2] / 2.0 + VEHICLE_LENGTH / 2.0 + ROCK_STANDOFF
+            off = rock[2] / 2.0 + VEHICLE_LENGTH / 2.0 + OBSTACLE_CENTRE_RANGE + ROCK_STANDOFF
             if d > off:
                 goal = (goal[0] - (goal[0] - p.x) / d * off, goal[1] - (goal[1] - p.y) / d * off)
         self.goal = goal
@@ -476,22 +479,23 @@ class Goto(CommandBehaviour):
         tol = float(self.params.tolerance)
         if 0 < tol < params.position_error_medium:
             params = params.with_overrides({"position_error_small": tol})
-        self.nav = nav.Rocky3Navigator(goal=goal, params=params, handlers=[self._nav_event])
+        self.nav = nav.Rocky3Navigator(goal=goal, params=params)
+        self._sent = 0
         self.start_true = ctx.world.true_xy()
         self.start_dist = ctx.world.distance
-        self.idle_states()
+        if ctx.navigation.state != "idle":
+            ctx.navigation.go("idle", "reset")
         self.req: nav.Request = self.nav.start()
+        self._forward()
         return None
 
-    def idle_states(self) -> None:
-        if self.ctx.navigation.state != "idle":
-            self.ctx.navigation.go("idle", "reset")
-
-    def _nav_event(self, ev: nav.NavEvent) -> None:
-        # the navigator's own machine drives the executive's navigation machine, event for event
+    def _forward(self) -> None:
+        """The navigator's own machine drives the executive's navigation machine, event for event (all of
+        ``nav.events``, including the ones it records without calling handlers)."""
         m = self.ctx.navigation
-        m.state = ev.source.value  # in step with the navigator even for its self-transitions
-        m.go(ev.target.value, ev.reason)
+        for ev in self.nav.events[self._sent:]:
+            m.go(ev.target.value, ev.reason)
+        self._sent = len(self.nav.events)
 
     def update(self) -> Status:
         ctx, x = self.ctx, self.ctx._x
@@ -515,6 +519,7 @@ class Goto(CommandBehaviour):
             if out.fault is not None:
                 return self.fail(out.fault)
             self.req = self.nav.feed(nav.Moved(out.pose, out.completed, out.reason))
+        self._forward()
         if isinstance(self.req, nav.Arrived):
             return Status.SUCCESS
         if isinstance(self.req, nav.Failed):
