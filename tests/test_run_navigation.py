@@ -154,18 +154,24 @@ def test_orbit_case_turns_to_face_the_goal(tmp_path):
 
 def test_goto_a_rock_stops_at_a_standoff(tmp_path):
     """A rock target is approached, not driven onto: the goal is the rock's radius + half the vehicle length
-    + the 50 cm hazard view + ROCK_STANDOFF short of its centre on the line from the rover
-    (0.2 + 0.305 + 0.5 + 0.05 = 1.055 m)."""
+    + ROCK_STANDOFF short of its centre on the line from the rover (0.2 + 0.305 + 0.05 = 0.555 m).  With the
+    missions' 60 cm tolerance the rover arrives before the rock fills its 50 cm hazard view; with 25 cm it
+    cannot get that close to an obstacle and gives up with a fault (never drives into it)."""
     from rocky7.rover.executive import ROCK_STANDOFF
 
-    m = write_mission(tmp_path, "goto boulder within 25 cm", start="(1 m, 2 m) heading 0 deg",
-                      extra="target boulder = rock near (3.3 m, 2.1 m) within 30 cm")
+    tgt = "target boulder = rock near (3.3 m, 2.1 m) within 30 cm"
+    m = write_mission(tmp_path, "goto boulder within 60 cm", start="(1 m, 2 m) heading 0 deg", extra=tgt)
     s, ev, d = run(tmp_path, m, "run_one_rock")
     assert s.status == "success" and s.collisions == 0
     tr = trajectory(d)
-    standoff = ROCK[2] + 0.61 / 2 + 0.5 + ROCK_STANDOFF
-    assert math.hypot(tr[-1, 2] - ROCK[0], tr[-1, 3] - ROCK[1]) == pytest.approx(standoff, abs=0.25 + 0.05)
-    assert abs(tr[-1, 3] - 2.0) < 0.1  # on the line from the start to the rock (the designated rock's centre)
+    standoff = ROCK[2] + 0.61 / 2 + ROCK_STANDOFF
+    dist = math.hypot(tr[-1, 2] - ROCK[0], tr[-1, 3] - ROCK[1])
+    assert standoff < dist <= standoff + 0.6 + 0.05  # short of the stand-off point, within the tolerance
+    assert abs(tr[-1, 3] - 2.0) < 0.1  # on the line from the start to the designated rock's centre
+    m1 = write_mission(tmp_path, "goto boulder within 25 cm", start="(1 m, 2 m) heading 0 deg", extra=tgt,
+                       name="near.r7")
+    s1, _, _ = run(tmp_path, m1, "run_one_rock", out="near")
+    assert s1.status == "failed" and "no way to the goal" in s1.failure_reason and s1.collisions == 0
     m2 = write_mission(tmp_path, "goto nothing", name="n.r7", extra="target nothing = rock near (1 m, 3.5 m) within 10 cm")
     s2, _, _ = run(tmp_path, m2, "run_one_rock", out="n")
     assert s2.status == "failed" and "no rock 'nothing' within 0.1 m" in s2.failure_reason

@@ -117,7 +117,7 @@ from typing import Any
 import numpy as np
 
 from rocky7.commands import Command, CommandQueue, PointTarget, RockTarget, Settings, Target
-from rocky7.constants import OBSTACLE_CENTRE_RANGE, VEHICLE_LENGTH
+from rocky7.constants import VEHICLE_LENGTH
 from rocky7.rover import navigation as nav
 from rocky7.rover.estimation import StateEstimator
 from rocky7.rover.perception_types import ObstacleClassification
@@ -138,7 +138,7 @@ TURN_TOLERANCE = math.radians(3.0)  # [rad] `turn` re-turns until the sun-correc
 TURN_MAX_STEPS = 4  # motions a `turn` command may use
 WAIT_CHUNK = 60.0  # [s] a `wait` advances the clock this much per decision (budgets are checked between)
 MAX_IDLE_TICKS = 1000  # updates in a row that do not advance the clock before the command faults
-ROCK_STANDOFF = 0.05  # [m] margin beyond the hazard view left before a rock that a `goto` targets
+ROCK_STANDOFF = 0.05  # [m] gap left between the vehicle's end and a rock that a `goto` targets
 MAX_MISSION_TIME = 24 * 3600.0  # [s] without a time budget, a mission that runs longer is aborted
 
 
@@ -452,10 +452,12 @@ class Goto(CommandBehaviour):
 
     The navigator's ``position_error_small`` becomes the command's tolerance (when below the medium
     distance).  A rock target is approached to a stand-off point on the line from the rover to the
-    rock, the rock's radius + half the vehicle length + the 50 cm the hazard detection checks
-    (section 4.3) + ``ROCK_STANDOFF`` short of its centre: Rocky 3 navigation treats the rock as an
-    obstacle, so the rover can only arrive where the rock is just beyond its hazard view (the last
-    approach to bring an instrument into reach is the science handlers' work).
+    rock, the rock's radius + half the vehicle length + ``ROCK_STANDOFF`` short of its centre (the
+    vehicle's end 5 cm from the rock).  Rocky 3 navigation treats the rock as an obstacle when it
+    stands in the 50 cm the hazard detection checks (section 4.3), so the rover arrives only when the
+    tolerance covers that: with ``within`` >= about 50 cm (the missions use 60 cm) it stops one look
+    before the rock enters the view; with a small tolerance it searches and gives up with a fault.
+    The last approach that brings an instrument into reach is the science handlers' work.
     Each navigator request is one update: Localize -> a fix (none: dead reckoning, with an event);
     DetectObstacles -> one look of the pair at the end facing the travel; Move -> one motion.
     """
@@ -471,7 +473,7 @@ class Goto(CommandBehaviour):
             rock = ctx._x.world.designate_rock(self.params.target)
             p = ctx.estimate.pose
             d = math.hypot(goal[0] - p.x, goal[1] - p.y)
-            off = rock[2] / 2.0 + VEHICLE_LENGTH / 2.0 + OBSTACLE_CENTRE_RANGE + ROCK_STANDOFF
+            off = rock[2] / 2.0 + VEHICLE_LENGTH / 2.0 + ROCK_STANDOFF
             if d > off:
                 goal = (goal[0] - (goal[0] - p.x) / d * off, goal[1] - (goal[1] - p.y) / d * off)
         self.goal = goal
