@@ -32,6 +32,11 @@ height as the lander's stereo measures them (``rocky7.world.science.designate_ro
 range-dependent error, since the lander's cameras are outside the rover).  The rover then knows a
 :class:`Designation` -- where to point -- and never the rock's material: what the spectrometer really sees
 is decided by the world from the true arm pose.  No rock there is a fault of the command.
+Because the designation is in the lander's (site) frame and the rover's estimate has drifted since its last fix,
+the rover re-acquires the rock before pointing: one stereo look (``rocky7.rover.vision``), and in its elevation
+map the tallest blob within ``REACQUIRE_RADIUS`` of where the designation falls (:func:`find_rock`); the arm
+then aims at that blob, expressed in the rover's own (estimated) frame, so the localization error cancels.  A rock
+too low for stereo (under ``REACQUIRE_MIN_HEIGHT``) is aimed at by the designation alone.
 
 Aim points (project choices): ``approach down`` looks straight down at the designated rock's top (a point
 target: the ground), from ``SPECTROMETER_STANDOFF`` above it; ``approach side`` looks along the mission
@@ -71,6 +76,9 @@ MAX_ROUNDS = 3  # positioning rounds before giving up (project choice)
 BACKUP_MARGIN = 0.10  # [m] project choice: back up until eq. 1's approach point is this far ahead of the shoulder
 BACKUP_MAX = 0.6  # [m] project choice: approach points farther to the side than this are reached by turning
 FACE_TOLERANCE = math.radians(30.0)  # [rad] project choice: before backing up, face a goal farther off the heading
+REACQUIRE_RADIUS = 0.30  # [m] project choice: search around the designation, ~2x the dead-reckoning error
+# after a few metres (estimation's linear error growth)
+REACQUIRE_MIN_HEIGHT = 0.03  # [m] project choice: above the stereo elevation noise and the soil relief
 SIDE_AIM_HEIGHT = 0.75  # project choice: a side look aims at the rock's axis at 3/4 of its height, so the
 # descending line of sight meets the rock's near flank or top before the ground
 SIDE_MARGIN = 0.03  # [m] project choice: how far ahead of the shoulder a side look's approach point must lie
@@ -336,6 +344,51 @@ def spectrometer_aim(target: Designation, approach_kind: str, estimate: Pose, gr
     else:
         aim = np.array([target.x, target.y, ground_z])
     return spectrometer_goal(aim, a, SPECTROMETER_STANDOFF)
+
+
+@dataclass(frozen=True)
+class Reacquired:
+    """A rock found again in the rover's own stereo elevation map (rover / travel frame)."""
+
+    x: float  # [m] ahead, in the frame of the elevation map
+    y: float  # [m] left
+    height: float  # [m] highest cell above the ground plane under the wheels
+    cells: int
+
+
+def find_rock(elevation, near_xy: tuple[float, float], expected_height: float,
+              search_radius: float = REACQUIRE_RADIUS) -> Reacquired | None:
+    """Find the designated rock in a stereo elevation map (``rocky7.rover.vision.elevation.ElevationMap``).
+
+    ``near_xy`` is where the designation puts the rock in the map's frame (from the estimated pose).  Cells
+    within ``search_radius`` higher than max(``REACQUIRE_MIN_HEIGHT``, half the designated height) are
+    grouped into 8-connected blobs; the blob with the tallest cell wins (ties: nearest), and its
+    height-weighted centroid is the rock.  None when no cell qualifies (a rock too low for stereo, or unseen).
+    """
+    from scipy import ndimage
+
+    if elevation is None:
+        return None
+    gx, gy = elevation.grid.centres()
+    h = np.asarray(elevation.height, dtype=float)
+    thr = max(REACQUIRE_MIN_HEIGHT, 0.5 * expected_height)
+    near = np.hypot(gx - near_xy[0], gy - near_xy[1]) <= search_radius
+    mask = near & np.isfinite(h) & (np.nan_to_num(h, nan=-1.0) > thr)
+    if not mask.any():
+        return None
+    lab, n = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
+    idx = np.arange(1, n + 1)
+    tops = ndimage.maximum(np.where(mask, h, 0.0), lab, idx)
+    best = None
+    for k, top in zip(idx.tolist(), np.atleast_1d(tops).tolist()):
+        sel = lab == k
+        w = h[sel]
+        cx, cy = float(np.sum(gx[sel] * w) / w.sum()), float(np.sum(gy[sel] * w) / w.sum())
+        d = math.hypot(cx - near_xy[0], cy - near_xy[1])
+        key = (-round(top, 3), d)
+        if best is None or key < best[0]:
+            best = (key, Reacquired(cx, cy, float(top), int(sel.sum())))
+    return best[1] if best else None
 
 
 def _side_aim_z(target: Designation, ground_z: float) -> float:

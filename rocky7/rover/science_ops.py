@@ -48,7 +48,7 @@ import csv
 import math
 import weakref
 from collections.abc import Generator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -74,6 +74,7 @@ DIG_PASS_TIME = 15.0  # [s] one clamshell pass: open, lower, close, lift, dump o
 SPECTRUM_TIME = 5.0  # [s] one integration of the S1000, with the laser shot (project choice)
 CALIBRATION_TIME = 30.0  # [s] dark, 360 deg scoop turn, white, turn back (project choice)
 IMAGE_TIME = 2.0  # [s] grab and store one full-resolution frame (project choice)
+STEREO_LOOK_TIME = 2.0  # [s] one stereo look (the executive's STEREO_FRAME_TIME, 1997 CPU) (project choice)
 GRASP_TIME = 10.0  # [s] close or open the tongs on the seismometer (project choice)
 CALIBRATION_POSE = ArmJoints(phi=0.0, theta=math.radians(45.0), sigma=math.radians(45.0))  # scoop axis straight
 # down in front of the vehicle: the white target faces the sky (project choice)
@@ -98,6 +99,7 @@ class Onboard:
     calibration: Calibration | None = None
     calibration_time: float | None = None  # [s] local solar time of the white reference
     matcher: Any = None
+    pipelines: dict = field(default_factory=dict)  # the rover's stereo pipelines for re-acquisition
 
 
 @dataclass
@@ -295,6 +297,8 @@ class _Pointing(_ScienceOp):
     def point(self) -> Generator[None, None, Any]:
         target = self.params.target
         self.des = self.designation(target)
+        if self.des.kind == "rock":
+            self.des = yield from self.reacquire(self.des)
         est = self.ctx.estimate.pose
         kind = getattr(self.params, "approach", self.approach_kind) or self.approach_kind
         self.kind = kind
@@ -312,6 +316,45 @@ class _Pointing(_ScienceOp):
         except ScienceFault as err:
             raise Fault(str(err)) from None
         return view
+
+    def reacquire(self, des: Designation) -> Generator[None, None, Designation]:
+        """One stereo look at the designated rock; aim at what the rover's own cameras see there."""
+        from rocky7.rover.manipulation import find_rock
+        from rocky7.world.sensors import body_to_site
+
+        ctx, ob = self.ctx, self.onboard
+        est = ctx.estimate.pose
+        c, s_ = math.cos(est.heading), math.sin(est.heading)
+        dx, dy = des.x - est.x, des.y - est.y
+        xr, yr = c * dx + s_ * dy, -s_ * dx + c * dy  # rover frame (estimated)
+        end = "front" if xr >= 0 else "rear"
+        sign = 1.0 if end == "front" else -1.0  # the rear pair's travel frame is a half turn
+        ctx.vision.go("capturing", f"re-acquire {des.name} with the {end} cameras")
+        cap = ctx.world.stereo_capture(end)
+        ctx.world.idle(STEREO_LOOK_TIME, "stereo re-acquisition")
+        ctx.vision.go("processing", "stereo pipeline (science re-acquisition)")
+        found = None
+        if cap is not None:
+            if end not in ob.pipelines:
+                from rocky7.rover.vision.pipeline import StereoPipeline
+
+                ob.pipelines[end] = StereoPipeline(end)  # type: ignore[arg-type]
+            ctx.metrics.stereo_frames += 1
+            level = body_to_site(0.0, ctx.estimate.pitch, ctx.estimate.roll)
+            res = ob.pipelines[end].process(cap.left, cap.right, level_from_rover=level)
+            found = find_rock(res.elevation, (sign * xr, sign * yr), des.height)
+        ctx.vision.go("idle", "re-acquisition done")
+        if found is None:
+            ctx.emit("vision", "reacquire", f"{des.name} not found in the stereo elevation map: aiming at the designation")
+            yield
+            return des
+        fx, fy = sign * found.x, sign * found.y  # back to the rover frame
+        nx, ny = est.x + c * fx - s_ * fy, est.y + s_ * fx + c * fy
+        ctx.emit("vision", "reacquire", f"{des.name} found by stereo {math.hypot(nx - des.x, ny - des.y) * 100:.0f} cm "
+                 f"from the designation ({found.cells} cells, {found.height * 100:.0f} cm high)",
+                 x=nx, y=ny, height=found.height, offset=math.hypot(nx - des.x, ny - des.y))
+        yield
+        return Designation(des.name, nx, ny, "rock", des.diameter, des.height)
 
     def laser_shot(self, view: Any, label: str) -> dict[str, Any]:
         """Image the 680 nm spot (section 5); the record of where the reading was taken."""

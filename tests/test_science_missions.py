@@ -1,0 +1,85 @@
+"""The five science missions end to end on `flat` and `mars_nominal` (issue 6), their run summaries as golden
+files (tests/golden/runs/; regenerate with ROCKY7_REGEN_GOLDEN=1 and review the diff), determinism from the
+seed, and the science products in the run folder.
+
+ORACLE perception (ground-truth hazards for the navigator) keeps these runs to a few seconds each: the stereo
+pipeline is exercised by the rover's own tests, and the science operations use no oracle (the rock
+re-acquisition before pointing is always the stereo pipeline).  On `flat` there are no rocks, so the missions
+with rock targets end, honestly, at the first `goto` to a rock ("no rock ... within 1.5 m"); the golden files
+pin that too.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from rocky7.harness.run import RunArtifacts, run_mission
+from rocky7.harness.summary import RunSpec, RunSummary
+
+MISSIONS = ("dig", "sample_return", "seismometer", "spectro_survey", "marsyard_tour")
+TERRAINS = ("flat", "mars_nominal")
+
+
+def _golden_text(s: RunSummary) -> str:
+    """The summary without what differs between machines and runs (wall time, the run folder)."""
+    return replace(s, wall_time_s=0.0, run_dir="").to_json()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("terrain", TERRAINS)
+@pytest.mark.parametrize("mission", MISSIONS)
+def test_mission_run_summary_is_golden(mission: str, terrain: str, golden) -> None:
+    art = RunArtifacts()
+    s = run_mission(RunSpec(f"missions/{mission}.r7", terrain=terrain, perception="oracle"), None, artifacts=art)
+    assert s.status in ("success", "failed"), s.failure_reason  # never a simulation error
+    assert s.perception == "oracle" and s.extra["perception_label"] == "oracle (ground truth)"
+    # the science counters agree with the ground-truth record of the world
+    from rocky7.rover.science_ops import _RUNS
+
+    rs = _RUNS.get(art.world)
+    if rs is not None:
+        rec = rs.world.record
+        assert s.digs_ok == sum(1 for d in rec.digs if d.ok and d.purpose == "sample")
+        assert s.digs_failed == sum(1 for d in rec.digs if not d.ok)
+        if rec.burial is not None:
+            assert s.burial_ok == rec.burial.ok and s.seismometer_cover_m == pytest.approx(rec.burial.cover)
+        for d in rec.dumps:
+            if d.at_lander:  # a returned sample: the soil really arrived inside the lander's footprint
+                assert d.lander_soil_gain == pytest.approx(d.volume, rel=1e-3)
+    if terrain == "flat" and mission in ("spectro_survey", "marsyard_tour"):
+        assert s.status == "failed" and "no rock" in s.failure_reason and s.failed_op == "goto"
+    if s.status == "success" and mission in ("dig", "sample_return"):
+        assert s.digs_ok == 1 and s.extra.get("sample_returned") is True
+    if s.status == "success" and mission == "seismometer":
+        assert s.burial_ok is True and s.seismometer_cover_m >= 0.02
+    golden(f"runs/{mission}-{terrain}.json", _golden_text(s))
+
+
+@pytest.mark.slow
+def test_science_run_is_deterministic_and_leaves_its_products(tmp_path: Path) -> None:
+    spec = RunSpec("missions/spectro_survey.r7", terrain="mars_nominal", perception="oracle")
+    a = run_mission(spec, tmp_path / "a")
+    b = run_mission(spec, tmp_path / "b")
+    assert _golden_text(a) == _golden_text(b)
+    for name in ("events.jsonl", "spectra.csv", "trajectory.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    out = tmp_path / "a"
+    with (out / "spectra.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == a.spectrometer_readings
+    assert sum(int(r["matched"]) for r in rows) == a.spectrometer_matched
+    assert all(r["matched"] == str(int(r["best_match"] == r["true_material"])) for r in rows)
+    for r in rows:
+        cmd = int(r["command"])
+        for prod in (f"spectrum-{cmd}.png", f"laser-{cmd}.png", f"arm-{cmd}.png"):
+            assert (out / prod).stat().st_size > 0, prod
+    assert any(p.name.startswith("closeup-") for p in out.iterdir())
+    assert any(p.name.startswith("stereo-") for p in out.iterdir())
+    ev = [json.loads(x) for x in (out / "events.jsonl").read_text().splitlines()]
+    spectra = [e for e in ev if e["event"] == "spectrum"]
+    assert len(spectra) == a.spectrometer_readings and all(e["src"] for e in spectra)
