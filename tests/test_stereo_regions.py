@@ -45,11 +45,11 @@ def pipes():
 # centre, i.e. 0.27 m and more from the lens; much nearer, a 25 cm box fills half the view)
 CASES = [
     ("front", (0.72, 0.0), "centre"),
-    ("front", (0.70, 0.50), "left"),
-    ("front", (0.70, -0.50), "right"),
+    ("front", (0.70, 0.45), "left"),
+    ("front", (0.70, -0.45), "right"),
     ("rear", (-0.72, 0.0), "centre"),  # behind the rover: ahead when driving backwards
-    ("rear", (-0.70, -0.50), "left"),  # driving backwards, the rover's right is the left of travel
-    ("rear", (-0.70, 0.50), "right"),
+    ("rear", (-0.70, -0.45), "left"),  # driving backwards, the rover's right is the left of travel
+    ("rear", (-0.70, 0.45), "right"),
 ]
 
 

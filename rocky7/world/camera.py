@@ -76,7 +76,7 @@ AMBIENT = 0.25  # project choice: sky (diffuse) irradiance as a fraction of the 
 EXPOSURE = 420.0  # [DN per unit radiance] project choice: soil of albedo 0.3 in sun ~ 110 DN of 255
 SKY_DN = 175.0  # [DN] project choice: bright, featureless Mars sky
 READ_NOISE_DN = 1.2  # [DN] project choice: CCD read noise (std)
-TEXTURE_SLIDE = (0.6, 0.35)  # [m/m] project choice: albedo lookup shift per metre of height (rock faces)
+TEXTURE_SLIDE = (0.6, 0.35)  # [m/m] project choice: texture lookup shift per metre of height (rock faces)
 ELECTRONS_PER_DN = 60.0  # [e-/DN] project choice: shot-noise variance [DN^2] = DN / ELECTRONS_PER_DN
 
 
@@ -328,10 +328,16 @@ def invalidate_render_cache() -> None:
     _RADIANCE_CACHE.clear()
 
 
-def _radiance_grid(terrain: Any, sun: np.ndarray) -> np.ndarray:
-    """(ny, nx) float32 radiance, cached per terrain and sun direction ``sun`` (unit, site frame):
+def _radiance_grid(terrain: Any, sun: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Shaded terrain, cached per terrain and sun direction ``sun`` (unit, site frame):
+    ``(base, detail)``, both (ny, nx) float32, radiance = base * (1 + detail) with
 
-    albedo * (AMBIENT + (1 - AMBIENT) * 0.9 * max(0, n . s) / max(s_z, 0.2)).
+    base = smooth(albedo) * (AMBIENT + (1 - AMBIENT) * 0.9 * max(0, n . s) / max(s_z, 0.2)),
+    detail = albedo / smooth(albedo) - 1 (the texture; smooth = Gaussian of 1.5 cells).
+
+    The renderer looks ``detail`` up at coordinates that slide with height, so that steep rock
+    faces, where a whole column of rays meets one cell, still carry texture; on level ground
+    it is the albedo texture itself, shifted.
 
     Lambert on the height-field normal n plus a sky term.  Dividing by the sun's height s_z is
     the cameras' automatic exposure: level ground reads the same at any time of day (down to a
@@ -352,7 +358,10 @@ def _radiance_grid(terrain: Any, sun: np.ndarray) -> np.ndarray:
     light = AMBIENT + (1.0 - AMBIENT) * np.clip(cos_i, 0.0, None) / max(sun[2], 0.2) * 0.9
     if sun[2] <= 0:
         light = np.full_like(h, AMBIENT * 0.2)
-    rad = (np.asarray(terrain.albedo, dtype=np.float32) * light).astype(np.float32)
+    albedo = np.asarray(terrain.albedo, dtype=np.float32)
+    smooth = cv2.GaussianBlur(albedo, (0, 0), 1.5)
+    detail = np.clip(albedo / np.maximum(smooth, 1e-3) - 1.0, -0.8, 0.8).astype(np.float32)
+    rad = ((smooth * light).astype(np.float32), detail)
     if len(_RADIANCE_CACHE) >= 4:
         _RADIANCE_CACHE.pop(next(iter(_RADIANCE_CACHE)))
     _RADIANCE_CACHE[key] = (terrain, rad)
@@ -444,14 +453,14 @@ def render(
     ca32, sa32 = ca.astype(np.float32)[:, None], sa.astype(np.float32)[:, None]
     px = np.float32(cpos[0]) + ca32 * rng_h
     py = np.float32(cpos[1]) + sa32 * rng_h
-    rad = _radiance_grid(terrain, sun_dir)
+    base, detail = _radiance_grid(terrain, sun_dir)
     inv = np.float32(1.0 / res)
-    # texture coordinates slide with height, so that steep rock faces (where a column of rays hits
-    # one cell) still show texture; on the ground it is a shift of a few millimetres
+    # the texture's coordinates slide with height (see _radiance_grid): steep rock faces stay textured
     pz = tan_el * rng_h  # height of the hit relative to the camera [m]
     tu = (px + TEXTURE_SLIDE[0] * pz) * inv - 0.5
     tv = (py + TEXTURE_SLIDE[1] * pz) * inv - 0.5
-    pano = cv2.remap(rad, tu, tv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    pano = cv2.remap(base, px * inv - 0.5, py * inv - 0.5, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    pano *= 1.0 + cv2.remap(detail, tu, tv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     pano *= np.float32(exposure)
     sky_dn = np.float32(SKY_DN if sun_dir[2] > 0 else SKY_DN * 0.02)  # a night sky is dark
     pano = np.where(hit, pano, np.where(row_el[None, :] > -0.02, sky_dn, np.float32(0.0)))
