@@ -145,3 +145,26 @@ def test_dump_goal_goes_to_the_lander_when_near():
     assert to_lander and (g[0], g[1]) == pytest.approx((7.5, 2.1)) and a[2] == -1.0
     g, a, to_lander = dump_goal(Pose(7.5, 8.0, 0.0), (7.5, 1.5))
     assert not to_lander and (g[0], g[1]) == pytest.approx((8.05, 8.0))
+
+
+def test_find_rock_in_an_elevation_map():
+    """A synthetic stereo elevation map (4 cm cells): a 9 cm bump is found at its centre; a taller one
+    outside the search radius is ignored; a bump below the threshold is not a rock; unknown cells are skipped."""
+    from rocky7.rover.manipulation import REACQUIRE_MIN_HEIGHT, find_rock
+    from rocky7.rover.vision.elevation import ElevationMap, Grid
+
+    grid = Grid()
+    gx, gy = grid.centres()
+    h = np.zeros(gx.shape, np.float32)
+    bump = np.hypot(gx - 0.70, gy - 0.10) <= 0.07
+    h[bump] = 0.09
+    h[np.hypot(gx - 1.60, gy + 0.60) <= 0.10] = 0.25  # far from the designation
+    h[np.hypot(gx - 0.40, gy - 0.50) <= 0.05] = REACQUIRE_MIN_HEIGHT * 0.8  # too low
+    h[:, :3] = np.nan
+    em = ElevationMap(grid, h, np.ones(gx.shape, np.int32))
+    r = find_rock(em, (0.60, 0.0), expected_height=0.08)
+    expect = (float(gx[bump].mean()), float(gy[bump].mean()))  # flat-topped bump: plain centroid
+    assert r is not None and (r.x, r.y) == pytest.approx(expect, abs=1e-6)
+    assert r.height == pytest.approx(0.09) and r.cells == int(bump.sum())
+    assert find_rock(em, (0.40, 0.50), expected_height=0.02) is None
+    assert find_rock(None, (0.6, 0.0), 0.1) is None

@@ -1,0 +1,90 @@
+"""Spectrometer identification in real mission runs: true material under the spot vs the best library match.
+
+Runs the rock-survey missions (spectro_survey, marsyard_tour) on the Viking terrain types over seeds,
+with ORACLE perception for the navigator (the science chain -- designation, stereo re-acquisition,
+positioning by eqs. 1-9 from the estimated pose, the spot the world computes from the true pose, the
+instrument model, the matcher -- is the same as with stereo navigation), collects every row of each run's
+spectra.csv and prints Markdown tables: accuracy per true material and per terrain, how often the spot
+landed on the designated rock at all, and the confusion counts.
+
+    .venv/bin/python bench/bench_science_runs.py --terrains mars_nominal,vl1,vl2 --seeds 0-4
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import platform
+import sys
+import tempfile
+import time
+from collections import Counter, defaultdict
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from rocky7.harness.run import run_mission  # noqa: E402
+from rocky7.harness.summary import RunSpec  # noqa: E402
+
+
+def seeds(text: str) -> list[int]:
+    a, _, b = text.partition("-")
+    return list(range(int(a), int(b or a) + 1))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--missions", default="spectro_survey,marsyard_tour")
+    ap.add_argument("--terrains", default="mars_nominal,vl1,vl2")
+    ap.add_argument("--seeds", default="0-4")
+    a = ap.parse_args(argv)
+    rows: list[dict] = []
+    runs = Counter()
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        for terrain in a.terrains.split(","):
+            for m in a.missions.split(","):
+                for s in seeds(a.seeds):
+                    out = Path(tmp) / f"{m}-{terrain}-{s}"
+                    summ = run_mission(RunSpec(f"missions/{m}.r7", terrain=terrain, seed=s, perception="oracle"), out)
+                    runs[(terrain, summ.status)] += 1
+                    f = out / "spectra.csv"
+                    if f.exists():
+                        with f.open() as fh:
+                            for r in csv.DictReader(fh):
+                                r["terrain"] = terrain
+                                rows.append(r)
+    wall = time.perf_counter() - t0
+    print(f"machine: {platform.processor() or platform.machine()}, Python {platform.python_version()}; "
+          f"{sum(runs.values())} runs in {wall:.0f} s; run status: "
+          + ", ".join(f"{t} {st} {n}" for (t, st), n in sorted(runs.items())))
+    print(f"\n{len(rows)} readings\n")
+    print("| terrain | readings | matched | accuracy | spot on a rock | mean confidence |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    by_t = defaultdict(list)
+    for r in rows:
+        by_t[r["terrain"]].append(r)
+    for t, rr in sorted(by_t.items()):
+        n = len(rr)
+        k = sum(int(r["matched"]) for r in rr)
+        on = sum(1 for r in rr if r["true_material"] != "soil")
+        conf = sum(float(r["confidence"]) for r in rr) / n
+        print(f"| {t} | {n} | {k} | {k / n:.3f} | {on / n:.3f} | {conf:.3f} |")
+    print("\n| true material | readings | matched | accuracy | most common best match |")
+    print("| --- | --- | --- | --- | --- |")
+    by_m = defaultdict(list)
+    for r in rows:
+        by_m[r["true_material"]].append(r)
+    for mat, rr in sorted(by_m.items()):
+        n = len(rr)
+        k = sum(int(r["matched"]) for r in rr)
+        common = Counter(r["best_match"] for r in rr).most_common(2)
+        print(f"| {mat} | {n} | {k} | {k / n:.3f} | {', '.join(f'{b} ({c})' for b, c in common)} |")
+    mism = Counter((r["true_material"], r["best_match"]) for r in rows if r["matched"] != "1")
+    if mism:
+        print("\nmismatches (true -> best): " + ", ".join(f"{t} -> {b}: {c}" for (t, b), c in mism.most_common()))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
