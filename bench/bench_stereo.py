@@ -130,7 +130,8 @@ def groundtruth_section():
     pipes = {e: StereoPipeline(e) for e in ("front", "rear")}
     lines = ["## Ground truth per terrain (16 views each, seed 1; as tests/test_stereo_groundtruth.py)", "",
              "| terrain | disparity >1 px (median / max over views) | elevation |err| median [cm] (median / max) |"
-             " centre hazards true / reported / both |", "|---|---|---|---|"]
+             " centre hazards true / reported / both | hazard cells: recall / precision (1-cell tolerance) |",
+             "|---|---|---|---|---|"]
     tp = fn = fp = 0
     for name in TERRAINS:
         rows = evaluate(name, pipes)
@@ -139,8 +140,11 @@ def groundtruth_section():
         tru = sum(r["true"] >= 0.5 for r in rows)
         rep = sum(r["rep"] >= 0.5 for r in rows)
         both = sum(r["true"] >= 0.5 and r["rep"] >= 0.5 for r in rows)
+        ct, cf = sum(r["cells_true"] for r in rows), sum(r["cells_found"] for r in rows)
+        cr, cc = sum(r["cells_rep"] for r in rows), sum(r["cells_right"] for r in rows)
+        cells = f"{cf / ct:.2f} / {cc / cr:.2f}" if ct and cr else f"(true {ct}, reported {cr})"
         lines.append(f"| {name} | {np.median(bad):.3f} / {max(bad):.3f} | {np.median(el):.2f} / {max(el):.2f} |"
-                     f" {tru} / {rep} / {both} |")
+                     f" {tru} / {rep} / {both} | {cells} |")
         for r in rows:
             if abs(r["true"] - 0.5) >= 0.2:
                 t, p = r["true"] >= 0.5, r["rep"] >= 0.5

@@ -18,6 +18,7 @@ Bounds (measured values on seed 1 in bench/RESULTS-stereo.md, about half the bou
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -62,9 +63,17 @@ def evaluate(name, pipes):
         e, g = res.elevation.height, gt.elevation.height
         x, _ = p.config.grid.centres()
         both = np.isfinite(e) & np.isfinite(g) & (x < 1.5)
+        # cell level, over the three regions, 1 cell tolerance (a hazard edge may fall either side)
+        reg = p.regions.centre | p.regions.left | p.regions.right
+        k3 = np.ones((3, 3), np.uint8)
+        he, hg = res.hazards.hazard & reg, gt.hazards.hazard & reg
+        near_e = cv2.dilate(he.astype(np.uint8), k3) > 0
+        near_g = cv2.dilate(hg.astype(np.uint8), k3) > 0
         rows.append(dict(bad=bad, elev=float(np.median(np.abs(e - g)[both])),
                          rep=res.classification.centre.obstacle, true=gt.classification.centre.obstacle,
-                         unk=res.classification.centre.unknown))
+                         unk=res.classification.centre.unknown,
+                         cells_true=int(hg.sum()), cells_found=int((hg & near_e).sum()),
+                         cells_rep=int(he.sum()), cells_right=int((he & near_g).sum())))
     return rows
 
 
@@ -103,3 +112,15 @@ def test_centre_hazard_recall_and_precision(results):
     assert tp + fn >= 6, "the rock-aimed views must contain true hazards"
     assert tp / (tp + fn) >= 0.75
     assert tp / max(tp + fp, 1) >= 0.75
+
+
+@pytest.mark.slow
+def test_hazard_cells_recall_and_precision(results):
+    """Cell level over the three regions, with one cell (4 cm) of tolerance: at least 75 % of the
+    true hazard cells have a reported one next to them, and 75 % of the reported ones a true one
+    (measured ~0.9 on each terrain: the misses are rock rims seen at a grazing angle)."""
+    rows = [r for name in TERRAINS for r in results[name]]
+    ct, cf = sum(r["cells_true"] for r in rows), sum(r["cells_found"] for r in rows)
+    cr, cc = sum(r["cells_rep"] for r in rows), sum(r["cells_right"] for r in rows)
+    assert ct > 50 and cr > 50
+    assert cf / ct >= 0.75 and cc / cr >= 0.75
