@@ -194,7 +194,7 @@ def calibrate_pair(truth: Any, *, views: int, rng: np.random.Generator, log=None
                            np.asarray(truth.rover_from_left), size)
 
 
-def calibrate_all(*, views: int = 30, seed: int = 0, log=None) -> dict[str, PairCalibration]:
+def calibrate_all(*, views: int = 40, seed: int = 0, log=None) -> dict[str, PairCalibration]:
     from rocky7.world.camera import TRUE_PAIRS
 
     rng = np.random.default_rng(seed)
