@@ -8,7 +8,8 @@ the run: a Python exception becomes status ``"error"`` with its traceback in
 The run folder (``out_dir``; nothing is written when it is ``None``)::
 
     queue.json        the compiled command queue (CommandQueue.to_json)
-    events.jsonl      one JSON object per line: {"t": simulated s, "machine", "event",
+    events.jsonl      written as the run goes (the EventLog observer), one JSON object per line:
+                      {"t": simulated s, "machine", "event",
                       "from"/"to" (state transitions), "command": id, "op",
                       "src": "FILE:LINE:COL", "detail", "data"?}; no wall clock, so two
                       runs of the same spec give byte-identical files
@@ -60,6 +61,25 @@ class WallTimeExceeded(RuntimeError):
     pass
 
 
+class EventLog:
+    """An executive observer that streams every event to ``events.jsonl`` as it happens (one JSON object a
+    line, flushed per event), so a run that is killed or crashes keeps what happened up to that point."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._fh = path.open("w", encoding="utf-8", newline="\n")
+        self.count = 0
+
+    def __call__(self, ev: Any) -> None:
+        self._fh.write(json.dumps(ev.to_dict(), ensure_ascii=False) + "\n")
+        self._fh.flush()
+        self.count += 1
+
+    def close(self) -> None:
+        if not self._fh.closed:
+            self._fh.close()
+
+
 @dataclass
 class RunArtifacts:
     """What a run left in memory (for tests and the CLI): the executive, the world, the terrain."""
@@ -68,6 +88,7 @@ class RunArtifacts:
     world: Any = None
     terrain: Any = None
     queue: Any = None
+    event_log: Any = None  # the EventLog observer writing events.jsonl, when the run has a folder
 
 
 def default_run_dir(spec: RunSpec, terrain: str, seed: int, root: Path = Path("reports/runs")) -> Path:
@@ -135,6 +156,9 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
         summary = _run(spec, out, faults, nav_params, progress, art, base, wall0)
     except Exception:  # noqa: BLE001 - the contract: nothing escapes a run
         tb = traceback.format_exc()
+    finally:
+        if art.event_log is not None:
+            art.event_log.close()
     if summary is None:
         ex = art.executive
         first = tb.strip().splitlines()[-1] if tb else "unknown error"
@@ -190,6 +214,9 @@ def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
     ex = Executive(q, world, perception=spec.perception, localization=spec.localization, nav_params=nav_params,
                    run_dir=out)
     art.executive = ex
+    if out is not None:
+        art.event_log = EventLog(out / "events.jsonl")
+        ex.add_observer(art.event_log)
     limit = spec.wall_time_limit
     n_total = len(q.commands)
     done = [0]
@@ -253,10 +280,12 @@ def _write_folder(out: Path, art: RunArtifacts, summary: RunSummary, *, skip_sum
     ex, world, terrain = art.executive, art.world, art.terrain
     if art.queue is not None and not (out / "queue.json").exists():
         (out / "queue.json").write_text(art.queue.to_json(), encoding="utf-8")
-    events = ex.events if ex is not None else []
-    with (out / "events.jsonl").open("w", encoding="utf-8", newline="\n") as fh:
-        for e in events:
-            fh.write(json.dumps(e.to_dict(), ensure_ascii=False, sort_keys=False) + "\n")
+    if art.event_log is not None:
+        art.event_log.close()  # it has written every event as it happened
+    else:
+        with (out / "events.jsonl").open("w", encoding="utf-8", newline="\n") as fh:
+            for e in (ex.events if ex is not None else []):
+                fh.write(json.dumps(e.to_dict(), ensure_ascii=False) + "\n")
     rows = ex.trajectory if ex is not None else []
     (out / "trajectory.csv").write_text(_trajectory_csv(rows), encoding="utf-8")
     if world is not None:
