@@ -165,7 +165,9 @@ def main():
     out = ["# Stereo benchmark results", "",
            f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python"
            f" {platform.python_version()}, OpenCV {cv2.__version__}, NumPy {np.__version__}."
-           f" Medians of {n} runs. Command: `.venv/bin/python bench/bench_stereo.py`", ""]
+           f" Medians of {n} runs. Command: `.venv/bin/python bench/bench_stereo.py`",
+           f"Load average when the run started: {os.getloadavg()[0]:.1f} (the machine is shared; timings taken"
+           " under load are slower, ratios measured in the same run less affected).", ""]
     out += middlebury_section(n) + [""] + speed_section(n) + [""] + groundtruth_section()
     text = "\n".join(out) + "\n"
     Path(a.o).write_text(text)

@@ -118,7 +118,7 @@ def test_centre_hazard_recall_and_precision(results):
 def test_hazard_cells_recall_and_precision(results):
     """Cell level over the three regions, with one cell (4 cm) of tolerance: at least 75 % of the
     true hazard cells have a reported one next to them, and 75 % of the reported ones a true one
-    (measured ~0.9 on each terrain: the misses are rock rims seen at a grazing angle)."""
+    (measured 0.74-1.0 recall and 0.90-0.93 precision per terrain on seed 1, bench/RESULTS-stereo.md)."""
     rows = [r for name in TERRAINS for r in results[name]]
     ct, cf = sum(r["cells_true"] for r in rows), sum(r["cells_found"] for r in rows)
     cr, cc = sum(r["cells_rep"] for r in rows), sum(r["cells_right"] for r in rows)
