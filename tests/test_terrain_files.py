@@ -126,3 +126,13 @@ def test_bad_arguments_are_user_errors(kw: dict, words: str) -> None:
     with pytest.raises(UserError) as err:
         load_terrain("flat", **kw)
     assert words in str(err.value)
+
+
+def test_a_model_asking_for_millions_of_rocks_is_refused(tmp_path: Path) -> None:
+    """k = 0.5 down to 1 mm on 15 x 25 m: N(>=1 mm) ~ 1300 per m^2 (q = 2.094 /m: (4kq/pi) x (1000 - q E1(qD))
+    by hand), ~490,000 rocks, over the 200,000 limit: a clear refusal, not minutes of work."""
+    p = tmp_path / "dense.toml"
+    p.write_text("[rocks]\nk = 0.5\nd_min = 0.001\n")
+    with pytest.raises(UserError) as err:
+        load_terrain(p, 0, resolution=0.5)
+    assert "dense.toml" in str(err.value) and "rocks" in str(err.value) and "d_min" in str(err.value)

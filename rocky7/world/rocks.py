@@ -116,7 +116,8 @@ def place_discs(
     gap : [m] minimum clearance between two rocks.
 
     Returns (n, 2) [m] centres; NaN where a rock found no place in ``max_rounds``
-    tries.  Each round draws a candidate for every pending rock of the chunk,
+    tries.  Rocks go in chunks (``chunk``, or 1/16 of the rocks placed so far when
+    that is more).  Each round draws a candidate for every pending rock of the chunk,
     rejects those that leave the site, touch a keep-clear zone, overlap a placed
     rock (KD-tree ``sparse_distance_matrix``) or overlap an earlier (larger)
     candidate of the same round; the rest are accepted.  Deterministic for a
@@ -124,16 +125,20 @@ def place_discs(
     """
     n = radii.size
     out = np.full((n, 2), np.nan)
-    placed_xy = [np.asarray(fixed_xy, dtype=float).reshape(-1, 2)]
-    placed_r = [np.asarray(fixed_r, dtype=float).reshape(-1)]
+    pxy = np.asarray(fixed_xy, dtype=float).reshape(-1, 2)
+    pr = np.asarray(fixed_r, dtype=float).reshape(-1)
     zx = np.array([z[0] for z in zones], dtype=float)
     zy = np.array([z[1] for z in zones], dtype=float)
     zr = np.array([z[2] for z in zones], dtype=float)
-    for start in range(0, n, chunk):
-        pending = np.arange(start, min(n, start + chunk))
-        pxy = np.concatenate(placed_xy)
-        pr = np.concatenate(placed_r)
-        tree = cKDTree(pxy) if pr.size else None
+    start = 0
+    while start < n:
+        # chunks grow with the rocks already placed (1/16 of them), so that many rocks take few tree builds
+        size = max(chunk, pxy.shape[0] // 16)
+        pending = np.arange(start, min(n, start + size))
+        start += size
+        tree = cKDTree(pxy) if pr.size else None  # rocks placed before this chunk
+        new_xy = np.empty((0, 2))
+        new_r = np.empty(0)
         for _ in range(max_rounds):
             if pending.size == 0:
                 break
@@ -147,14 +152,14 @@ def place_discs(
                 dz = np.hypot(cand[:, 0, None] - zx[None], cand[:, 1, None] - zy[None])
                 bad |= np.any(dz < zr[None] + r[:, None], axis=1)
             ctree = cKDTree(cand)
-            if tree is not None:
-                reach = float(r.max() + pr.max() + gap)
-                m = ctree.sparse_distance_matrix(tree, reach, output_type="ndarray")
+            for other, orr in ((tree, pr), (cKDTree(new_xy) if new_r.size else None, new_r)):
+                if other is None:
+                    continue
+                m = ctree.sparse_distance_matrix(other, float(r.max() + orr.max() + gap), output_type="ndarray")
                 if m.size:
-                    hit = m["v"] < r[m["i"]] + pr[m["j"]] + gap
+                    hit = m["v"] < r[m["i"]] + orr[m["j"]] + gap
                     bad[m["i"][hit]] = True
-            reach = float(2 * r.max() + gap)
-            m = ctree.sparse_distance_matrix(ctree, reach, output_type="ndarray")
+            m = ctree.sparse_distance_matrix(ctree, float(2 * r.max() + gap), output_type="ndarray")
             if m.size:
                 i, j = m["i"], m["j"]
                 hit = (i < j) & (m["v"] < r[i] + r[j] + gap)
@@ -162,12 +167,11 @@ def place_discs(
             ok = ~bad
             if ok.any():
                 out[pending[ok]] = cand[ok]
-                pxy = np.concatenate([pxy, cand[ok]])
-                pr = np.concatenate([pr, r[ok]])
-                tree = cKDTree(pxy)
+                new_xy = np.concatenate([new_xy, cand[ok]])
+                new_r = np.concatenate([new_r, r[ok]])
             pending = pending[bad]
-        placed_xy = [pxy]
-        placed_r = [pr]
+        pxy = np.concatenate([pxy, new_xy])
+        pr = np.concatenate([pr, new_r])
     return out
 
 

@@ -71,6 +71,7 @@ __all__ = [
 
 DEFAULT_LANDER = (7.5, 1.5)  # [m] LANGUAGE.md: default `lander at (7.5 m, 1.5 m)`
 DEFAULT_START = (7.5, 2.5)  # [m] LANGUAGE.md: default start 1 m north of the lander
+MAX_ROCKS = 200_000  # refuse terrain files whose model asks for more random rocks (minutes of work, GBs of meshes)
 
 # Visible-band (camera) albedo of each rock material: project choice, rounded
 # band averages of typical laboratory reflectance (dark mafic basalt, bright
@@ -492,6 +493,9 @@ def _generate(st: TerrainSettings, seed: int, width: float, length: float, res: 
     # --- 1. rock sizes (model) -------------------------------------------
     model = R.RockModel(st.k, st.d_min, st.d_max) if st.model == "golombek_rapp" else None
     expected = model.density * free if (model is not None and st.random_rocks) else 0.0
+    if expected > MAX_ROCKS:
+        raise UserError(f"{st.source}: the rock model would put about {expected:,.0f} rocks on this site "
+                        f"(more than {MAX_ROCKS:,})", hint="raise rocks.d_min, lower rocks.k or use a smaller site")
     n_draw = int(rng.poisson(expected)) if expected > 0 else 0
     diam = np.sort(model.sample_diameters(rng, n_draw))[::-1] if n_draw else np.empty(0)
 
