@@ -270,3 +270,16 @@ def test_albedo_rocks_by_material_and_textured_soil(flat_rocky) -> None:  # noqa
     basalt_ids = [r.id for r in t.rocks if r.material == "basalt" and not r.explicit][:50]
     assert t.albedo[np.isin(t.rock_id, basalt_ids)].mean() < 0.2
     assert 0.0 <= t.albedo.min() and t.albedo.max() <= 1.0
+
+
+def test_rock_meshes_are_closed_convex_and_fit_their_disc(vl2_1cm) -> None:  # noqa: ANN001
+    """Every mesh: watertight, outward wound (positive volume), convex, top at the rock's height above
+    the soil at its centre, and its horizontal extent exactly diameter / 2 from the centre."""
+    t = vl2_1cm
+    for r in t.rocks[:300]:
+        m = r.mesh
+        assert m.is_watertight and m.is_winding_consistent and m.volume > 0 and m.is_convex
+        soil = float(t.soil[int(r.y / t.resolution - 0.5), int(r.x / t.resolution - 0.5)])
+        assert m.bounds[1, 2] - r.height == pytest.approx(soil, abs=0.005)  # soil varies within a cell
+        rad = np.hypot(m.vertices[:, 0] - r.x, m.vertices[:, 1] - r.y).max()
+        assert rad == pytest.approx(r.diameter / 2, rel=1e-9)

@@ -162,3 +162,51 @@ def test_bad_arguments(yard) -> None:  # noqa: ANN001
     with pytest.raises(ValueError):
         yard.deposit_soil(1.0, 1.0, 0.05, -1.0)
     assert yard.remove_soil(50.0, 50.0, 0.05, 0.01) == 0.0  # outside the site: nothing to dig
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_OPS = st.lists(st.tuples(st.sampled_from(["dig", "dump"]), st.floats(0.2, 3.8), st.floats(0.2, 3.8),
+                          st.floats(0.005, 0.2), st.floats(0.001, 0.1)), min_size=1, max_size=12)
+
+
+@settings(max_examples=25, deadline=None)
+@given(ops=_OPS)
+def test_soil_volume_bookkeeping_property(ops: list) -> None:
+    """Any sequence of digs and dumps: the height field's volume changes by exactly (dumped - dug), refused
+    digs change nothing, and rock cells never change."""
+    t = _yard_once()
+    h0 = t.heights.astype(float).copy()
+    rock = t.rock_id >= 0
+    net = 0.0
+    for op, x, y, radius, amount in ops:
+        if op == "dig":
+            try:
+                net -= t.remove_soil(x, y, radius, amount)
+            except RockInTheWay:
+                pass
+        else:
+            vol = amount * 1e-2  # up to 1 litre
+            try:
+                t.deposit_soil(x, y, radius, vol)
+                net += vol
+            except NoSoilHere:
+                pass
+    h1 = t.heights.astype(float)
+    assert (h1 - h0).sum() * t.resolution ** 2 == pytest.approx(net, abs=1e-7 + 1e-4 * abs(net))
+    np.testing.assert_array_equal(h1[rock], h0[rock])
+
+
+_YARD_FILE: list[Path] = []
+
+
+def _yard_once():  # noqa: ANN202
+    """A fresh 2 cm copy of YARD for each example (one file, written once)."""
+    import tempfile
+
+    if not _YARD_FILE:
+        d = Path(tempfile.mkdtemp(prefix="rocky7-soil-"))
+        (d / "yard.toml").write_text(YARD.replace("resolution = 0.01", "resolution = 0.02"))
+        _YARD_FILE.append(d / "yard.toml")
+    return load_terrain(_YARD_FILE[0], 0, lander=(0.5, 0.5), start=(0.5, 1.5))
