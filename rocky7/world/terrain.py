@@ -188,7 +188,7 @@ class Terrain:
 
     def __init__(self, *, name: str, seed: int, settings: TerrainSettings, model: R.RockModel | None,
                  width: float, length: float, resolution: float, heights: np.ndarray, soil: np.ndarray,
-                 rock_top: np.ndarray, rock_id: np.ndarray, albedo: np.ndarray, rocks: list[Rock],
+                 rock_id: np.ndarray, albedo: np.ndarray, rocks: list[Rock],
                  hulls: list[R.Hull], lander: tuple[float, float], start: tuple[float, float],
                  stats: dict[str, float]) -> None:
         self.name = name
@@ -201,7 +201,6 @@ class Terrain:
         self.ny, self.nx = heights.shape
         self._heights = heights
         self._soil = soil
-        self._rock_top = rock_top
         self._rock_id = rock_id
         self._albedo = albedo
         self.rocks = rocks
@@ -562,13 +561,11 @@ def _generate(st: TerrainSettings, seed: int, width: float, length: float, res: 
     cells, rid, top = R.rasterise_hulls(hulls, res, nx, ny)
     heights = soil.copy()
     rock_id = np.full((ny, nx), -1, dtype=np.int32)
-    rock_top = np.full((ny, nx), -np.inf, dtype=np.float32)
-    hflat, idflat, tflat = heights.reshape(-1), rock_id.reshape(-1), rock_top.reshape(-1)
+    hflat, idflat = heights.reshape(-1), rock_id.reshape(-1)
     above = top > soil.reshape(-1)[cells]
     cells, rid, top = cells[above], rid[above], top[above]
     hflat[cells] = top.astype(np.float32)
     idflat[cells] = rid.astype(np.int32)
-    tflat[cells] = top.astype(np.float32)
 
     # --- 6. albedo ------------------------------------------------------------
     dust = st.dust_coating
@@ -597,6 +594,6 @@ def _generate(st: TerrainSettings, seed: int, width: float, length: float, res: 
              "placed_random_rocks": float(n_rand), "unplaced_random_rocks": float(n_draw - n_rand),
              "free_area_m2": float(free), "explicit_rocks": float(len(ex))}
     return Terrain(name=st.name, seed=seed, settings=st, model=model, width=width, length=length, resolution=res,
-                   heights=heights, soil=soil, rock_top=rock_top, rock_id=rock_id, albedo=albedo, rocks=rocks,
+                   heights=heights, soil=soil, rock_id=rock_id, albedo=albedo, rocks=rocks,
                    hulls=hulls, lander=lander, start=start, stats=stats)
 
