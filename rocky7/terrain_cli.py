@@ -163,7 +163,8 @@ def run(args: argparse.Namespace) -> int:
               f"{int(r['model_lo95']):>9d}-{int(r['model_hi95']):<9d}  {r['explicit']:>8d}")
     tot_g = sum(int(r["generated"]) for r in rows)
     tot_m = sum(float(r["model"]) for r in rows)
-    print(f"{'total':>12}  {tot_g:>9d}  {tot_m:>8.1f}")
+    tot_e = sum(int(r["explicit"]) for r in rows)
+    print(f"{'total':>12}  {tot_g:>9d}  {tot_m:>8.1f}  {'':>19}  {tot_e:>8d}")
     if terrain.stats.get("unplaced_random_rocks", 0):
         print(f"note: {int(terrain.stats['unplaced_random_rocks'])} drawn rocks found no free place and were left out")
     if terrain.model is not None and st.random_rocks and terrain.rocks:
