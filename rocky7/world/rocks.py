@@ -19,8 +19,10 @@ Everything here is vectorised: diameters by inverse transform of N(>=D)
 (bisection on all samples at once), placement by KD-tree rejection in chunks,
 largest rock first, and the rock shapes as convex hulls whose facet planes give
 the rasterisation (``rasterise_hulls``): for a convex hull the top surface over
-(x, y) is the minimum over the upward facets' planes, the bottom the maximum
-over the downward ones, and the point is under the rock when top >= bottom.
+(x, y) is the minimum over the upward facets' planes; the rocks' sides drop
+vertically to the soil (``shape_rock``), so their vertical facets bound the
+footprint.  ``hull_columns`` gives top, bottom and footprint of any convex hull
+(the bottom is the maximum over the downward facets).
 """
 
 from __future__ import annotations
