@@ -8,7 +8,7 @@ minute of the default missions.
    worker process, against calling it directly in a loop; (batch - direct) / runs, pool start-up
    included, and the steady state (first row to last row) apart.
 2. speed-up: the same real batch (tests/data/missions/batch_short.r7, oracle perception, 3
-   terrains x 4 seeds) on 1 and on 2 workers, alternated (1, 2, 1, 2, ...) so that both see the
+   terrains x 8 seeds) on 1 and on 2 workers, alternated (1, 2, 1, 2, ...) so that both see the
    same machine load; medians and the ratio of medians.
 3. throughput: missions/*.r7 (stereo perception) on mars_nominal, vl1, vl2, seed 0, all cores:
    runs per minute.
@@ -74,7 +74,7 @@ def overhead(n: int, repeats: int) -> dict:
 
 def speedup(repeats: int) -> dict:
     plan = BatchPlan(missions=("tests/data/missions/batch_short.r7",), terrains=("mars_nominal", "vl1", "vl2"),
-                     seeds=(0, 1, 2, 3), perception="oracle")
+                     seeds=tuple(range(8)), perception="oracle")
     one, two = [], []
     for _ in range(repeats):
         one.append(_batch_time(plan, 1)[0])

@@ -400,12 +400,21 @@ def _progress_bar(total: int, enabled: bool) -> Any:
 Job = tuple[RunSpec, str, str]  # spec, absolute run folder, folder relative to the batch folder
 
 
-def _pool(workers: int) -> Any:
+def _pool(workers: int, fn: RunFn | None = None) -> Any:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
     method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
-    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(method), initializer=_worker_init)
+    ctx = mp.get_context(method)
+    if method == "forkserver":
+        # The fork server imports the harness and the run function's module once; every worker forked
+        # from it starts with them loaded (a module that fails to import there is simply skipped).
+        mods = ["rocky7.harness.batch"]
+        mod = getattr(fn, "__module__", None)
+        if mod and mod != "__main__":
+            mods.append(mod)
+        ctx.set_forkserver_preload(mods)
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
 
 
 def _kill_pool(pool: Any) -> None:
@@ -425,7 +434,7 @@ def _run_local(workers: int, jobs: Sequence[Job], fn: RunFn, record: Callable[[d
     pending: deque[Job] = deque(jobs)
     isolate: deque[Job] = deque()  # suspects of a broken pool, each run alone
     inflight: dict[Any, tuple[Job, bool]] = {}
-    pool = _pool(workers)
+    pool = _pool(workers, fn)
     try:
         while pending or isolate or inflight:
             if isolate:
@@ -450,7 +459,7 @@ def _run_local(workers: int, jobs: Sequence[Job], fn: RunFn, record: Callable[[d
                 broken += list(inflight.values())
                 inflight.clear()
                 _kill_pool(pool)
-                pool = _pool(workers)
+                pool = _pool(workers, fn)
                 for job, alone in broken:
                     if alone:
                         record(_parent_error(job, "the worker process died during this run "
