@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{sum(runs.values())} runs in {wall:.0f} s; run status: "
           + ", ".join(f"{t} {st} {n}" for (t, st), n in sorted(runs.items())))
     print(f"\n{len(rows)} readings\n")
-    print("| terrain | readings | matched | accuracy | spot on a rock | mean confidence |")
+    print("| terrain | readings | matched | accuracy | spot on the target rock (mean fraction) | mean confidence |")
     print("| --- | --- | --- | --- | --- | --- |")
     by_t = defaultdict(list)
     for r in rows:
@@ -67,9 +67,10 @@ def main(argv: list[str] | None = None) -> int:
     for t, rr in sorted(by_t.items()):
         n = len(rr)
         k = sum(int(r["matched"]) for r in rr)
-        on = sum(1 for r in rr if r["true_material"] != "soil")
+        on = [float(r["on_target"]) for r in rr if r["on_target"] != ""]
         conf = sum(float(r["confidence"]) for r in rr) / n
-        print(f"| {t} | {n} | {k} | {k / n:.3f} | {on / n:.3f} | {conf:.3f} |")
+        mean_on = f"{sum(on) / len(on):.3f}" if on else "-"
+        print(f"| {t} | {n} | {k} | {k / n:.3f} | {mean_on} | {conf:.3f} |")
     print("\n| true material | readings | matched | accuracy | most common best match |")
     print("| --- | --- | --- | --- | --- |")
     by_m = defaultdict(list)
@@ -80,6 +81,10 @@ def main(argv: list[str] | None = None) -> int:
         k = sum(int(r["matched"]) for r in rr)
         common = Counter(r["best_match"] for r in rr).most_common(2)
         print(f"| {mat} | {n} | {k} | {k / n:.3f} | {', '.join(f'{b} ({c})' for b, c in common)} |")
+    hit = [r for r in rows if r["on_target"] != "" and float(r["on_target"]) >= 0.5]
+    if hit:
+        k = sum(int(r["matched"]) for r in hit)
+        print(f"\nreadings with at least half the spot on the target rock: {len(hit)}, matched {k} ({k / len(hit):.3f})")
     mism = Counter((r["true_material"], r["best_match"]) for r in rows if r["matched"] != "1")
     if mism:
         print("\nmismatches (true -> best): " + ", ".join(f"{t} -> {b}: {c}" for (t, b), c in mism.most_common()))

@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 import cv2
+import pytest
 import numpy as np
 
 from rocky7.draw import science_run as D
@@ -14,6 +15,7 @@ from rocky7.world import science as S
 from rocky7.world.terrain import load_terrain
 
 
+@pytest.mark.slow
 def test_images_and_hole_drawing(tmp_path: Path):
     img = (np.arange(240 * 320) % 251).astype(np.uint8).reshape(240, 320)
     p = D.save_image(img, tmp_path / "a.png")

@@ -168,3 +168,28 @@ def test_find_rock_in_an_elevation_map():
     assert r.height == pytest.approx(0.09) and r.cells == int(bump.sum())
     assert find_rock(em, (0.40, 0.50), expected_height=0.02) is None
     assert find_rock(None, (0.6, 0.0), 0.1) is None
+
+
+def test_tilt_compensation_puts_the_tilted_tool_on_the_goal():
+    """Joints solved by the level arm model for the compensated goal, applied to the TILTED vehicle (as the
+    world does, rocky7.world.science.arm_in_world), put the tool on the real goal along the real approach."""
+    from rocky7.rover.manipulation import tilt_compensated
+    from rocky7.world.science import arm_in_world
+    from rocky7.world.sensors import body_to_site
+
+    pitch, roll = math.radians(6.0), math.radians(-4.0)
+    pose = Pose(2.0, 3.0, 0.7)
+    goal = np.array([2.0 + 0.5 * math.cos(0.7), 3.0 + 0.5 * math.sin(0.7), 0.05])
+    a = np.array([0.3, 0.2, -0.9])
+    a /= np.linalg.norm(a)
+    g_l, a_l = tilt_compensated(goal, a, pose, pitch, roll)
+    # the compensation is for the pose it was computed at: point the arm from there
+    j, miss, err = point_from_here(g_l, a_l, pose)
+    T0 = np.eye(4)
+    T0[:3, :3] = body_to_site(pose.heading, pitch, roll)
+    T0[:3, 3] = (pose.x, pose.y, 0.0)
+    level_tool = forward_kinematics(PlanarPose(pose.x, pose.y, 0.0, pose.heading), j).tool
+    st = arm_in_world(T0, j)
+    assert np.linalg.norm(level_tool - g_l) == pytest.approx(miss, abs=1e-9)
+    assert np.linalg.norm(st.tool - goal) == pytest.approx(miss, abs=1e-9)  # same miss as the level model's
+    assert math.acos(min(1.0, float(st.approach @ a))) == pytest.approx(err, abs=1e-9)

@@ -87,7 +87,7 @@ def draw_hole(patch: HolePatch, path: str | Path, *, dig: DigRecord | None = Non
     ext = (patch.x0, patch.x0 + w * res, patch.y0, patch.y0 + h * res)
     dz = (patch.after - patch.before) * 100.0
     lim = max(float(np.abs(dz).max()), 0.5)
-    im = ax1.imshow(dz, origin="lower", extent=ext, cmap="RdBu", vmin=-lim, vmax=lim)
+    im = ax1.imshow(dz, origin="lower", extent=ext, cmap="RdBu_r", vmin=-lim, vmax=lim)
     fig.colorbar(im, ax=ax1, label="height change [cm]")
     ax1.plot([patch.x], [patch.y], "k+", ms=10)
     ax1.set_xlabel("x [m] (east)")
@@ -118,9 +118,10 @@ def draw_hole(patch: HolePatch, path: str | Path, *, dig: DigRecord | None = Non
     return p
 
 
-def spectrum_title(name: str, true_material: str, best: str) -> str:
-    mark = "match" if true_material == best else "MISMATCH"
-    return f"{name}: true {true_material}, best {best} [{mark}]"
+def spectrum_title(name: str, approach: str, local_solar_time: float) -> str:
+    """Title of a run's spectrum picture (the drawing adds the match and the true material)."""
+    h, m = divmod(int(round(local_solar_time / 60.0)), 60)
+    return f"spectrometer reading of {name} (approach {approach}, {h % 24:02d}:{m:02d} local solar time)"
 
 
 __all__ = ["save_image", "save_laser_image", "save_panorama", "draw_hole", "spectrum_title"]

@@ -76,9 +76,10 @@ MAX_ROUNDS = 3  # positioning rounds before giving up (project choice)
 BACKUP_MARGIN = 0.10  # [m] project choice: back up until eq. 1's approach point is this far ahead of the shoulder
 BACKUP_MAX = 0.6  # [m] project choice: approach points farther to the side than this are reached by turning
 FACE_TOLERANCE = math.radians(30.0)  # [rad] project choice: before backing up, face a goal farther off the heading
-REACQUIRE_RADIUS = 0.30  # [m] project choice: search around the designation, ~2x the dead-reckoning error
+REACQUIRE_RADIUS = 0.25  # [m] project choice: search around the designation, ~2x the localization error
 # after a few metres (estimation's linear error growth)
-REACQUIRE_MIN_HEIGHT = 0.03  # [m] project choice: above the stereo elevation noise and the soil relief
+REACQUIRE_MIN_HEIGHT = 0.02  # [m] project choice: above the stereo elevation noise and the soil relief
+REACQUIRE_MIN_CELLS = 2  # project choice: a one-cell blob (4 cm) is taken for stereo noise
 SIDE_AIM_HEIGHT = 0.75  # project choice: a side look aims at the rock's axis at 3/4 of its height, so the
 # descending line of sight meets the rock's near flank or top before the ground
 SIDE_MARGIN = 0.03  # [m] project choice: how far ahead of the shoulder a side look's approach point must lie
@@ -101,6 +102,7 @@ class Designation:
     kind: str = "point"  # "point" (the ground) | "rock"
     diameter: float = 0.0  # [m] rock's designated size
     height: float = 0.0  # [m] rock top above the ground
+    ground: float = 0.0  # [m] the ground at the target above the ground under the rover's wheels (0: unknown)
 
 
 @dataclass(frozen=True)
@@ -338,7 +340,7 @@ def spectrometer_aim(target: Designation, approach_kind: str, estimate: Pose, gr
         a = np.array([math.cos(dep) * d_h[0], math.cos(dep) * d_h[1], -math.sin(dep)])
     if target.kind == "rock":
         if approach_kind == "down":
-            aim = np.array([target.x, target.y, ground_z + target.height])
+            aim = np.array([target.x, target.y, ground_z + target.ground + target.height])
         else:
             aim = np.array([target.x, target.y, _side_aim_z(target, ground_z)])
     else:
@@ -352,7 +354,8 @@ class Reacquired:
 
     x: float  # [m] ahead, in the frame of the elevation map
     y: float  # [m] left
-    height: float  # [m] highest cell above the ground plane under the wheels
+    height: float  # [m] the blob's top above the local ground
+    ground: float  # [m] the local ground around it, above the ground plane under the wheels
     cells: int
 
 
@@ -360,10 +363,13 @@ def find_rock(elevation, near_xy: tuple[float, float], expected_height: float,
               search_radius: float = REACQUIRE_RADIUS) -> Reacquired | None:
     """Find the designated rock in a stereo elevation map (``rocky7.rover.vision.elevation.ElevationMap``).
 
-    ``near_xy`` is where the designation puts the rock in the map's frame (from the estimated pose).  Cells
-    within ``search_radius`` higher than max(``REACQUIRE_MIN_HEIGHT``, half the designated height) are
-    grouped into 8-connected blobs; the blob with the tallest cell wins (ties: nearest), and its
-    height-weighted centroid is the rock.  None when no cell qualifies (a rock too low for stereo, or unseen).
+    ``near_xy`` is where the designation puts the rock in the map's frame (from the estimated pose).  The local
+    ground is the median of the known cells within ``search_radius`` (rocks cover few of them).  Cells higher
+    than max(``REACQUIRE_MIN_HEIGHT``, half the designated height) above it are grouped into 8-connected
+    blobs; a blob of at least ``REACQUIRE_MIN_CELLS`` cells whose top is at most 1.5 times the designated
+    height (+ 3 cm) is a candidate -- single cells and towering blobs are stereo noise or another rock -- and
+    the candidate nearest the designation wins.  Its height-weighted centroid is the rock.  None when no
+    candidate is found (a rock too low or small for stereo, or unseen).
     """
     from scipy import ndimage
 
@@ -371,28 +377,52 @@ def find_rock(elevation, near_xy: tuple[float, float], expected_height: float,
         return None
     gx, gy = elevation.grid.centres()
     h = np.asarray(elevation.height, dtype=float)
-    thr = max(REACQUIRE_MIN_HEIGHT, 0.5 * expected_height)
     near = np.hypot(gx - near_xy[0], gy - near_xy[1]) <= search_radius
-    mask = near & np.isfinite(h) & (np.nan_to_num(h, nan=-1.0) > thr)
+    known = near & np.isfinite(h)
+    if known.sum() < 5:
+        return None
+    ground = float(np.median(h[known]))
+    rel = np.where(known, h - ground, -1.0)
+    thr = max(REACQUIRE_MIN_HEIGHT, 0.5 * expected_height)
+    mask = rel > thr
     if not mask.any():
         return None
     lab, n = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
-    idx = np.arange(1, n + 1)
-    tops = ndimage.maximum(np.where(mask, h, 0.0), lab, idx)
-    best = None
-    for k, top in zip(idx.tolist(), np.atleast_1d(tops).tolist()):
+    best: tuple[float, Reacquired] | None = None
+    for k in range(1, n + 1):
         sel = lab == k
-        w = h[sel]
+        cells = int(sel.sum())
+        top = float(rel[sel].max())
+        if cells < REACQUIRE_MIN_CELLS or top > 1.5 * expected_height + 0.03:
+            continue
+        w = rel[sel]
         cx, cy = float(np.sum(gx[sel] * w) / w.sum()), float(np.sum(gy[sel] * w) / w.sum())
         d = math.hypot(cx - near_xy[0], cy - near_xy[1])
-        key = (-round(top, 3), d)
-        if best is None or key < best[0]:
-            best = (key, Reacquired(cx, cy, float(top), int(sel.sum())))
+        if best is None or d < best[0]:
+            best = (d, Reacquired(cx, cy, top, ground, cells))
     return best[1] if best else None
 
 
+def tilt_compensated(goal: np.ndarray, approach: np.ndarray, estimate: Pose, pitch: float, roll: float,
+                     ground_z: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Goal and approach for the level arm model such that the TILTED vehicle puts the tool on the real goal.
+
+    The arm equations model a level vehicle; the rover knows its pitch and roll from the accelerometers.  With
+    R the body-to-site rotation (heading, pitch, roll) and Rz its heading part, the tool of the tilted vehicle
+    is at c + R p for the rover-frame point p that the level model puts at c + Rz p; so the level model must be
+    asked for c + Rz R^T (g - c), along Rz R^T a (c: the vehicle's origin on its ground).
+    """
+    from rocky7.world.sensors import body_to_site
+
+    R = body_to_site(estimate.heading, pitch, roll)
+    Rz = body_to_site(estimate.heading, 0.0, 0.0)
+    M = Rz @ R.T
+    c = np.array([estimate.x, estimate.y, ground_z])
+    return c + M @ (np.asarray(goal, float) - c), M @ np.asarray(approach, float)
+
+
 def _side_aim_z(target: Designation, ground_z: float) -> float:
-    return ground_z + (SIDE_AIM_HEIGHT * target.height if target.kind == "rock" else 0.0)
+    return ground_z + target.ground + (SIDE_AIM_HEIGHT * target.height if target.kind == "rock" else 0.0)
 
 
 def dig_goal(x: float, y: float, depth: float, ground_z: float = 0.0) -> tuple[np.ndarray, np.ndarray]:

@@ -65,6 +65,7 @@ from rocky7.rover.manipulation import (
     plan_reach,
     settle,
     spectrometer_aim,
+    tilt_compensated,
 )
 from rocky7.rover.scoops import Holding, ScoopFault
 from rocky7.science.spectrometer import Calibration, SpectrometerFault
@@ -74,13 +75,15 @@ DIG_PASS_TIME = 15.0  # [s] one clamshell pass: open, lower, close, lift, dump o
 SPECTRUM_TIME = 5.0  # [s] one integration of the S1000, with the laser shot (project choice)
 CALIBRATION_TIME = 30.0  # [s] dark, 360 deg scoop turn, white, turn back (project choice)
 IMAGE_TIME = 2.0  # [s] grab and store one full-resolution frame (project choice)
+FIX_BEFORE_POINTING = True  # project choice: a rock designated in the lander's frame is pointed at after a
+# lander fix (section 4.3 step 1), so the rover's drift since its last fix does not move the spot off the rock
 STEREO_LOOK_TIME = 2.0  # [s] one stereo look (the executive's STEREO_FRAME_TIME, 1997 CPU) (project choice)
 GRASP_TIME = 10.0  # [s] close or open the tongs on the seismometer (project choice)
 CALIBRATION_POSE = ArmJoints(phi=0.0, theta=math.radians(45.0), sigma=math.radians(45.0))  # scoop axis straight
 # down in front of the vehicle: the white target faces the sky (project choice)
 
 SPECTRA_COLUMNS = ("command", "src", "time_s", "local_solar_time_s", "target", "approach", "true_material",
-                   "true_fraction", "best_match", "score_rad", "confidence", "margin_rad", "dust_fraction",
+                   "spot_material", "spot_fraction", "on_target", "best_match", "score_rad", "confidence", "margin_rad", "dust_fraction",
                    "matched", "second_match", "spot_x_m", "spot_y_m", "spot_z_m", "spot_distance_m",
                    "spot_diameter_m", "emission_angle_rad", "rock_id", "materials")
 
@@ -180,19 +183,30 @@ class _ScienceOp(CommandBehaviour):
                           x=d.x, y=d.y, diameter=d.diameter, height=d.height)
         return d
 
-    def reach(self, goal: np.ndarray, approach: np.ndarray, what: str) -> Generator[None, None, ArmJoints]:
-        """Bring ``goal`` into reach (manipulation.plan_reach from the estimate), then set the arm."""
+    def reach(self, goal: np.ndarray, approach: np.ndarray, what: str,
+              tilt_z: bool = True) -> Generator[None, None, ArmJoints]:
+        """Bring ``goal`` into reach (manipulation.plan_reach from the estimate), then set the arm.
+
+        The goal is corrected for the vehicle's estimated tilt (``tilt_compensated``); ``tilt_z=False`` keeps
+        the goal's height (digging and dumping: the scoop finds the surface by touch, only where matters).
+        """
         ctx = self.ctx
         m = ctx.manipulation
         for rnd in range(MAX_ROUNDS + 1):
             est = ctx.estimate.pose
             try:
-                st = settle(goal, approach, est)
+                # the level arm model, asked for the goal as the tilted vehicle (accelerometers) must reach it
+                g_l, a_l = tilt_compensated(goal, approach, est, ctx.estimate.pitch, ctx.estimate.roll)
+                surf = tilt_compensated(np.array([goal[0], goal[1], 0.0]), approach, est, ctx.estimate.pitch,
+                                        ctx.estimate.roll)[0][2]  # the ground under the goal, likewise
+                if not tilt_z:
+                    g_l, a_l, surf = np.array([g_l[0], g_l[1], goal[2]]), np.asarray(approach, float), 0.0
+                st = settle(g_l, a_l, est, surface_z=surf)
                 if st.done:
                     break
                 if rnd == MAX_ROUNDS:
                     raise Fault(f"{what}: positioning for the arm did not settle in {MAX_ROUNDS} rounds")
-                plan = plan_reach(goal, approach, est, vehicle=ctx.vehicle)
+                plan = plan_reach(g_l, a_l, est, surface_z=surf, vehicle=ctx.vehicle)
             except ArmFault as err:
                 raise Fault(f"{what}: target {err}") from None
             if rnd == 0:
@@ -298,6 +312,12 @@ class _Pointing(_ScienceOp):
         target = self.params.target
         self.des = self.designation(target)
         if self.des.kind == "rock":
+            if FIX_BEFORE_POINTING:
+                # the designation is in the lander's frame: take a fix from the lander to point in it
+                why = self.ctx.localize()
+                if why is not None:
+                    self.ctx.emit("manipulation", "no-fix", f"no fix before pointing ({why}): dead reckoning")
+                yield
             self.des = yield from self.reacquire(self.des)
         est = self.ctx.estimate.pose
         kind = getattr(self.params, "approach", self.approach_kind) or self.approach_kind
@@ -351,10 +371,11 @@ class _Pointing(_ScienceOp):
         fx, fy = sign * found.x, sign * found.y  # back to the rover frame
         nx, ny = est.x + c * fx - s_ * fy, est.y + s_ * fx + c * fy
         ctx.emit("vision", "reacquire", f"{des.name} found by stereo {math.hypot(nx - des.x, ny - des.y) * 100:.0f} cm "
-                 f"from the designation ({found.cells} cells, {found.height * 100:.0f} cm high)",
-                 x=nx, y=ny, height=found.height, offset=math.hypot(nx - des.x, ny - des.y))
+                 f"from the designation ({found.cells} cells, {found.height * 100:.0f} cm high, ground "
+                 f"{found.ground * 100:+.0f} cm)", x=nx, y=ny, height=found.height, ground=found.ground,
+                 offset=math.hypot(nx - des.x, ny - des.y))
         yield
-        return Designation(des.name, nx, ny, "rock", des.diameter, des.height)
+        return Designation(des.name, nx, ny, "rock", des.diameter, found.height, found.ground)
 
     def laser_shot(self, view: Any, label: str) -> dict[str, Any]:
         """Image the 680 nm spot (section 5); the record of where the reading was taken."""
@@ -415,28 +436,46 @@ class SpectrometerReading(_Pointing):
 
             ob.matcher = Matcher(sw.library)
         match = ob.matcher.match(reading.reflectance)
-        matched = match.name == view.true_material
+        true, on_target = self.truth(view)
+        matched = match.name == true
         ctx.metrics.spectrometer_readings += 1
         ctx.metrics.spectrometer_matched += int(matched)
         c = view.spot.centre
         ctx.emit("manipulation", "spectrum",
                  f"{self.des.name}: best match {match.name} (score {math.degrees(match.score):.2f} deg, confidence "
-                 f"{match.confidence:.2f}); true {view.true_material} " + ("[match]" if matched else "[MISMATCH]"),
-                 best=match.name, true=view.true_material, score=match.score, confidence=match.confidence,
+                 f"{match.confidence:.2f}); true {true} " + ("[match]" if matched else "[MISMATCH]")
+                 + ("" if on_target is None else f", {on_target:.0%} of the spot on the rock"),
+                 best=match.name, true=true, spot_material=view.true_material, on_target=on_target,
+                 score=match.score, confidence=match.confidence,
                  matched=matched, spot=[c[0], c[1], c[2]], laser_pixel=info["pixel"])
-        self._write(view, match, matched, lst)
+        self._write(view, match, matched, lst, true, on_target)
         p = self.product(f"spectrum-{self.command.id}.png")
         if p is not None:
             from rocky7.draw.science import draw_spectrum_match
             from rocky7.draw.science_run import spectrum_title
 
             draw_spectrum_match(reading.wavelengths, reading.reflectance, match, sw.library, p,
-                                true_material=view.true_material,
-                                title=spectrum_title(self.des.name, view.true_material, match.name))
+                                true_material=true,
+                                title=spectrum_title(self.des.name, self.kind, lst))
         self.draw_arm(self.joints, f"spectrometer on {self.des.name} (approach {self.kind})")
         yield
 
-    def _write(self, view: Any, match: Any, matched: bool, lst: float) -> None:
+    def truth(self, view: Any) -> tuple[str, float | None]:
+        """(true material, fraction of the spot on the target rock) -- ground truth, for the record only.
+
+        A rock target is judged against the rock the operators designated (the nearest rock to the mission's
+        point, within its radius): a spot on the soil beside it is a failed identification.  A point target
+        is judged against what the spot is mostly on.
+        """
+        target = self.params.target
+        if isinstance(target, RockTarget):
+            rock = self.ctx.world.terrain.nearest_rock(float(target.near_x), float(target.near_y),
+                                                       within=float(target.within))
+            if rock is not None:
+                return rock.material, float(view.rock_fractions.get(rock.id, 0.0))
+        return view.true_material, None
+
+    def _write(self, view: Any, match: Any, matched: bool, lst: float, true: str, on_target: float | None) -> None:
         d = self.ctx.run_dir
         if d is None:
             return
@@ -445,7 +484,8 @@ class SpectrometerReading(_Pointing):
         self.rs.spectra_started = True
         c = view.spot.centre
         row = [self.command.id, str(self.command.src), f"{self.ctx.now:.3f}", f"{lst:.3f}", self.des.name, self.kind,
-               view.true_material, f"{view.fractions[view.true_material]:.4f}", match.name, f"{match.score:.6f}",
+               true, view.true_material, f"{view.fractions[view.true_material]:.4f}",
+               "" if on_target is None else f"{on_target:.4f}", match.name, f"{match.score:.6f}",
                f"{match.confidence:.6f}", f"{match.margin:.6f}",
                "" if match.dust_fraction is None else f"{match.dust_fraction:.4f}", int(matched),
                match.ranked[1][0] if len(match.ranked) > 1 else "", f"{c[0]:.4f}", f"{c[1]:.4f}", f"{c[2]:.4f}",
@@ -477,7 +517,7 @@ class Dig(_ScienceOp):
         des = self.designation(self.params.target)
         depth = float(self.params.depth)
         goal, a = dig_goal(des.x, des.y, depth)
-        joints = yield from self.reach(goal, a, f"dig {des.name}")
+        joints = yield from self.reach(goal, a, f"dig {des.name}", tilt_z=False)
         ctx.manipulation.go("digging", f"dig {depth * 100:.1f} cm")
         try:
             rec = sw.dig(self.true_pose(), joints, depth)
@@ -521,7 +561,7 @@ class Dump(_ScienceOp):
         if sw.scoops.holding is not Holding.SOIL:
             raise Fault(f"dump: no sample held (the scoops hold {sw.scoops.holding.value})")
         goal, a, to_lander = dump_goal(ctx.estimate.pose, tuple(ctx.settings.lander))
-        joints = yield from self.reach(goal, a, "dump at the lander" if to_lander else "dump")
+        joints = yield from self.reach(goal, a, "dump at the lander" if to_lander else "dump", tilt_z=False)
         ctx.manipulation.go("dumping", "opening the clamshell" + (" over the lander" if to_lander else ""))
         try:
             rec = sw.dump(self.true_pose(), joints)
@@ -554,7 +594,7 @@ class BurySeismometer(_ScienceOp):
         p = self.params.at
         depth = float(self.params.depth)
         goal, a = dig_goal(float(p.x), float(p.y), depth)
-        joints = yield from self.reach(goal, a, "bury seismometer")
+        joints = yield from self.reach(goal, a, "bury seismometer", tilt_z=False)
         ctx.manipulation.go("digging", f"hole {depth * 100:.0f} cm for the seismometer")
         try:
             rec = sw.bury_seismometer(self.true_pose(), joints, depth)

@@ -40,8 +40,9 @@ along the approach vector) is marched through the height field to the first surf
 is the laser spot.  The field-of-view footprint there (:func:`~rocky7.science.spectrometer.spot_on_plane`)
 is sampled on a polar grid and each sample looks up the terrain's per-cell rock index: the area
 fractions of rock materials and soil make the :class:`~rocky7.science.spectrometer.Target`, with the
-terrain's ``dust_coating`` and the true surface normal.  The true material of a reading is the
-largest area fraction.
+terrain's ``dust_coating`` and the true surface normal.  The material the spot is mostly on is the
+largest area fraction; a reading of a designated rock is judged against that rock's material
+(``rocky7.rover.science_ops``), so a spot that misses the rock is a failed identification.
 
 Images.  Close-ups are the navigation cameras at full resolution (section 5: "we have directly extended
 the navigation imaging for scientific use. Close-up, full resolution images"): the left camera of the
@@ -172,9 +173,10 @@ class SpectrometerView:
     line_of_sight: np.ndarray  # (3,) unit
     spot: Spot  # laser-marked centre and footprint
     target: Target  # materials by area, dust, normal
-    true_material: str  # the largest area fraction
+    true_material: str  # the largest area fraction (what the spot is mostly on)
     rock_id: int | None  # the rock under the spot centre, if any
     fractions: dict[str, float]  # area fractions by material
+    rock_fractions: dict[int, float] = field(default_factory=dict)  # area fractions by rock id (soil left out)
 
 
 @dataclass(frozen=True)
@@ -547,13 +549,15 @@ class ScienceWorld:
         for k, c in zip(ids.tolist(), counts.tolist()):
             name = self.terrain.settings.soil_material if k < 0 else self.terrain.rocks[k].material
             fractions[name] = fractions.get(name, 0.0) + c / rid.size
+        rock_fractions = {int(k): c / rid.size for k, c in zip(ids.tolist(), counts.tolist()) if k >= 0}
         centre_rock = self.terrain.rock_at(spot.centre[0], spot.centre[1])
         true = max(sorted(fractions), key=lambda n: fractions[n])
         target = Target(materials=fractions, dust_coating=float(self.terrain.settings.dust_coating),
                         normal=tuple(float(c) for c in normal))
         return SpectrometerView(aperture=tool.tool.copy(), line_of_sight=tool.approach.copy(), spot=spot,
                                 target=target, true_material=true,
-                                rock_id=None if centre_rock is None else centre_rock.id, fractions=fractions)
+                                rock_id=None if centre_rock is None else centre_rock.id, fractions=fractions,
+                                rock_fractions=rock_fractions)
 
     def dark_and_white(self, tool: ArmState, local_solar_time: float, rng: np.random.Generator) -> Calibration:
         """The calibration sequence on the hardware: dark reference, white target out (scoops through
