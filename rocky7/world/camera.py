@@ -76,7 +76,6 @@ AMBIENT = 0.25  # project choice: sky (diffuse) irradiance as a fraction of the 
 EXPOSURE = 420.0  # [DN per unit radiance] project choice: soil of albedo 0.3 in sun ~ 110 DN of 255
 SKY_DN = 175.0  # [DN] project choice: bright, featureless Mars sky
 READ_NOISE_DN = 1.2  # [DN] project choice: CCD read noise (std)
-STEEP_SPLIT = math.radians(-55.0)  # [rad] project choice: rays below this get the near-field panorama
 TEXTURE_SLIDE = (0.6, 0.35)  # [m/m] project choice: texture lookup shift per metre of height (rock faces)
 ELECTRONS_PER_DN = 60.0  # [e-/DN] project choice: shot-noise variance [DN^2] = DN / ELECTRONS_PER_DN
 
@@ -329,9 +328,9 @@ def invalidate_render_cache() -> None:
     _RADIANCE_CACHE.clear()
 
 
-def _radiance_grid(terrain: Any, sun: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+def _radiance_grid(terrain: Any, sun: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Shaded terrain, cached per terrain and sun direction ``sun`` (unit, site frame):
-    ``(base, detail, lowest height [m])``, both (ny, nx) float32, radiance = base * (1 + detail) with
+    ``(base, detail)``, both (ny, nx) float32, radiance = base * (1 + detail) with
 
     base = smooth(albedo) * (AMBIENT + (1 - AMBIENT) * 0.9 * max(0, n . s) / max(s_z, 0.2)),
     detail = albedo / smooth(albedo) - 1 (the texture; smooth = Gaussian of 1.5 cells).
@@ -362,7 +361,7 @@ def _radiance_grid(terrain: Any, sun: np.ndarray) -> tuple[np.ndarray, np.ndarra
     albedo = np.asarray(terrain.albedo, dtype=np.float32)
     smooth = cv2.GaussianBlur(albedo, (0, 0), 1.5)
     detail = np.clip(albedo / np.maximum(smooth, 1e-3) - 1.0, -0.8, 0.8).astype(np.float32)
-    rad = ((smooth * light).astype(np.float32), detail, float(np.min(h)))
+    rad = ((smooth * light).astype(np.float32), detail)
     if len(_RADIANCE_CACHE) >= 4:
         _RADIANCE_CACHE.pop(next(iter(_RADIANCE_CACHE)))
     _RADIANCE_CACHE[key] = (terrain, rad)
@@ -382,50 +381,6 @@ def _range_steps(resolution: float, ang: float, r_max: float) -> np.ndarray:
     return out
 
 
-def _panorama(terrain: Any, cpos: np.ndarray, col_az: np.ndarray, el_lo: float, el_hi: float, ang: float,
-              rs: np.ndarray, crop_to_horizon: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Ray-cast an (elevation, azimuth) panorama around the camera centre ``cpos`` (3,) [m].
-
-    Columns at azimuths ``col_az`` [rad] (site frame, from +x), rows from ``el_lo`` to ``el_hi``
-    every ``ang`` [rad]; ``rs`` the range samples [m].  Returns the hit flag, the horizontal range
-    of the hit [m] (both (n_az, n_el)), the rows' elevations and the (possibly cropped) el_hi.
-    """
-    res = float(terrain.resolution)
-    n_az, n_steps = col_az.size, rs.size
-    ca, sa = np.cos(col_az), np.sin(col_az)
-    gx = ((cpos[0] + np.outer(ca, rs)) * (1.0 / res) - 0.5).astype(np.float32)
-    gy = ((cpos[1] + np.outer(sa, rs)) * (1.0 / res) - 0.5).astype(np.float32)
-    heights = np.asarray(terrain.heights, dtype=np.float32)
-    h = cv2.remap(heights, gx, gy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1e4)
-    h -= np.float32(cpos[2])  # height relative to the camera
-    prof = np.arctan2(h, rs.astype(np.float32)[None, :])  # (n_az, n_steps) elevation of the terrain
-    horizon = np.maximum.accumulate(prof, axis=1)
-    if crop_to_horizon:  # rows above every column's horizon see only sky: the panorama stops there
-        el_hi = min(el_hi, max(float(horizon[:, -1].max()), el_lo) + 2 * ang)
-    n_el = int(math.ceil((el_hi - el_lo) / ang)) + 1
-    row_el = el_lo + ang * np.arange(n_el)
-    off = 4.0 * np.arange(n_az)[:, None]
-    keys = (horizon + off).ravel()
-    queries = (row_el[None, :] + off).ravel()  # (n_az * n_el), sorted within each column
-    k = np.searchsorted(keys, queries, side="left").reshape(n_az, n_el) - (n_steps * np.arange(n_az))[:, None]
-    hit = (k >= 1) & (k < n_steps)
-    kk = np.clip(k, 1, n_steps - 1)
-    lin = kk + (n_steps * np.arange(n_az))[:, None]
-    hf = h.ravel()
-    tan_el = np.tan(row_el).astype(np.float32)[None, :]
-    rs32 = rs.astype(np.float32)
-    r0, r1 = rs32[kk - 1], rs32[kk]
-    g0 = hf[lin - 1] - r0 * tan_el
-    den = g0 - (hf[lin] - r1 * tan_el)
-    frac = np.clip(g0 / np.where(np.abs(den) > 1e-12, den, np.float32(1e-12)), 0.0, 1.0)
-    rng_h = r0 + frac * (r1 - r0)  # horizontal range of the hit [m]
-    # looking down within the first range sample (1 cm): the hit is at the first sample
-    first = (k == 0) & (h[:, :1] > -1e3)
-    rng_h[first] = rs32[0]
-    hit |= first
-    return hit, rng_h, row_el, el_hi
-
-
 def render(
     terrain: Any,
     camera: FisheyeCamera,
@@ -440,10 +395,6 @@ def render(
 
     ``world_from_camera`` : (4, 4), camera frame as in :class:`FisheyeCamera`.
     ``rng`` draws the sensor noise (``None``: noiseless, still quantised).
-
-    Two panoramas: rays steeper than STEEP_SPLIT below the horizon spread over a wide range of
-    azimuths but meet the ground close by, so they get their own panorama with coarser azimuth
-    cells (one pixel's width at that elevation) and short range samples.
     """
     sun_dir = (sun or SunModel()).direction(sun_time)
     R = world_from_camera[:3, :3]
@@ -455,60 +406,77 @@ def render(
     az0 = math.atan2(axis[1], axis[0]) if math.hypot(axis[0], axis[1]) > 1e-6 else math.atan2(R[1, 0], R[0, 0])
     daz = (az - np.float32(az0 - math.pi)) % np.float32(2 * math.pi) - np.float32(math.pi)
     ang = C.CAMERA_FOV / camera.width  # [rad] panorama cell: one pixel at the image centre
-    res = float(terrain.resolution)
-    base, detail, h_min = _radiance_grid(terrain, sun_dir)
-    inv = np.float32(1.0 / res)
-    sky_dn = np.float32(SKY_DN if sun_dir[2] > 0 else SKY_DN * 0.02)  # a night sky is dark
-    ax = axis.astype(np.float32)
+    # near the nadir azimuth is meaningless: ignore its spread below -87 deg when sizing the panorama
+    steep = el < math.radians(-87.0)
+    daz_ok = daz[~steep] if np.any(~steep) else daz
     el_min, el_max = float(el.min()) - ang, float(el.max()) + ang
-    steep_px = el < STEEP_SPLIT
-    bands = []
-    if steep_px.any() and el_max > STEEP_SPLIT:
-        bands.append((~steep_px, STEEP_SPLIT - 2 * ang, el_max, ang, None))
-        bands.append((steep_px, el_min, STEEP_SPLIT + 2 * ang, ang / math.cos(STEEP_SPLIT),
-                      (cpos[2] - h_min + 0.2) / math.tan(-STEEP_SPLIT)))
-    else:
-        bands.append((np.ones(el.shape, bool), el_min, el_max, ang, None))
-    img = np.empty(el.shape, np.float32)
-    depth = np.empty(el.shape, np.float32)
-    for sel, el_lo, el_hi, ang_az, r_reach in bands:
-        # near the nadir azimuth is meaningless: ignore its spread below -87 deg when sizing
-        nadir = el < math.radians(-87.0)
-        use = sel & ~nadir if np.any(sel & ~nadir) else sel
-        az_min = float(daz[use].min()) - ang_az
-        az_max = float(daz[use].max()) + ang_az
-        n_az = int(math.ceil((az_max - az_min) / ang_az)) + 1
-        col_az = az0 + az_min + ang_az * np.arange(n_az)
-        rs = _range_steps(res, ang, math.hypot(terrain.width, terrain.length) + 1.0)
-        if r_reach is not None:  # the near field: range samples up to where a steep ray is below all terrain
-            rs = rs[: int(np.searchsorted(rs, max(float(r_reach), 0.05))) + 2]
-        hit, rng_h, row_el, el_hi = _panorama(terrain, cpos, col_az, el_lo, el_hi, ang, rs, r_reach is None)
-        ca32 = np.cos(col_az).astype(np.float32)[:, None]
-        sa32 = np.sin(col_az).astype(np.float32)[:, None]
-        tan_el = np.tan(row_el).astype(np.float32)[None, :]
-        px = np.float32(cpos[0]) + ca32 * rng_h
-        py = np.float32(cpos[1]) + sa32 * rng_h
-        # the texture's coordinates slide with height (see _radiance_grid): steep rock faces stay textured
-        pz = tan_el * rng_h  # height of the hit relative to the camera [m]
-        tu = (px + TEXTURE_SLIDE[0] * pz) * inv - 0.5
-        tv = (py + TEXTURE_SLIDE[1] * pz) * inv - 0.5
-        pano = cv2.remap(base, px * inv - 0.5, py * inv - 0.5, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        pano *= 1.0 + cv2.remap(detail, tu, tv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        pano *= np.float32(exposure)
-        pano = np.where(hit, pano, np.where(row_el[None, :] > -0.02, sky_dn, np.float32(0.0)))
-        # depth along the optical axis of each hit: (P - C) . axis
-        pdep = rng_h * (ca32 * ax[0] + sa32 * ax[1] + tan_el * ax[2])
-        pdep[~hit] = np.inf
-        # (row = elevation, col = azimuth) images, then through the lens
-        map_x = (daz - np.float32(az_min)) * np.float32(1.0 / ang_az)
-        map_y = (el - np.float32(el_lo)) * np.float32(1.0 / ang)
-        map_x[nadir] = np.float32(-az_min / ang_az)  # at the nadir every azimuth is the same point
-        bi = cv2.remap(np.ascontiguousarray(pano.T), map_x, map_y, cv2.INTER_LINEAR,
-                       borderMode=cv2.BORDER_CONSTANT, borderValue=float(sky_dn))
-        bd = cv2.remap(np.ascontiguousarray(pdep.T), map_x, map_y, cv2.INTER_NEAREST,
-                       borderMode=cv2.BORDER_CONSTANT, borderValue=float("inf"))
-        img[sel] = bi[sel]
-        depth[sel] = bd[sel]
+    az_min, az_max = float(daz_ok.min()) - ang, float(daz_ok.max()) + ang
+    n_az = int(math.ceil((az_max - az_min) / ang)) + 1
+    col_az = az0 + az_min + ang * np.arange(n_az)
+
+    res = float(terrain.resolution)
+    r_max = math.hypot(terrain.width, terrain.length) + 1.0
+    rs = _range_steps(res, ang, r_max)
+    n_steps = rs.size
+    ca, sa = np.cos(col_az), np.sin(col_az)
+    gx = ((cpos[0] + np.outer(ca, rs)) * (1.0 / res) - 0.5).astype(np.float32)
+    gy = ((cpos[1] + np.outer(sa, rs)) * (1.0 / res) - 0.5).astype(np.float32)
+    heights = np.asarray(terrain.heights, dtype=np.float32)
+    h = cv2.remap(heights, gx, gy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1e4)
+    h -= np.float32(cpos[2])  # height relative to the camera
+    prof = np.arctan2(h, rs.astype(np.float32)[None, :])  # (n_az, n_steps) elevation of the terrain
+    horizon = np.maximum.accumulate(prof, axis=1)
+    # rows above every column's horizon see only sky: the panorama stops there
+    el_max = min(el_max, max(float(horizon[:, -1].max()), el_min) + 2 * ang)
+    n_el = int(math.ceil((el_max - el_min) / ang)) + 1
+    row_el = el_min + ang * np.arange(n_el)
+    off = 4.0 * np.arange(n_az)[:, None]
+    keys = (horizon + off).ravel()
+    queries = (row_el[None, :] + off).ravel()  # (n_az * n_el), sorted within each column
+    k = np.searchsorted(keys, queries, side="left").reshape(n_az, n_el) - (n_steps * np.arange(n_az))[:, None]
+    hit = (k >= 1) & (k < n_steps)
+    kk = np.clip(k, 1, n_steps - 1)
+    lin = kk + (n_steps * np.arange(n_az))[:, None]
+    hf = h.ravel()
+    tan_el = np.tan(row_el).astype(np.float32)[None, :]
+    rs32 = rs.astype(np.float32)
+    r0, r1 = rs32[kk - 1], rs32[kk]
+    g0 = hf[lin - 1] - r0 * tan_el
+    g1 = hf[lin] - r1 * tan_el
+    den = g0 - g1
+    frac = np.clip(g0 / np.where(np.abs(den) > 1e-12, den, np.float32(1e-12)), 0.0, 1.0)
+    rng_h = r0 + frac * (r1 - r0)  # horizontal range of the hit [m]
+    # looking down within the first range sample (1 cm): the hit is at the first sample
+    first = (k == 0) & (h[:, :1] > -1e3)
+    rng_h[first] = rs32[0]
+    hit |= first
+    ca32, sa32 = ca.astype(np.float32)[:, None], sa.astype(np.float32)[:, None]
+    px = np.float32(cpos[0]) + ca32 * rng_h
+    py = np.float32(cpos[1]) + sa32 * rng_h
+    base, detail = _radiance_grid(terrain, sun_dir)
+    inv = np.float32(1.0 / res)
+    # the texture's coordinates slide with height (see _radiance_grid): steep rock faces stay textured
+    pz = tan_el * rng_h  # height of the hit relative to the camera [m]
+    tu = (px + TEXTURE_SLIDE[0] * pz) * inv - 0.5
+    tv = (py + TEXTURE_SLIDE[1] * pz) * inv - 0.5
+    pano = cv2.remap(base, px * inv - 0.5, py * inv - 0.5, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    pano *= 1.0 + cv2.remap(detail, tu, tv, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    pano *= np.float32(exposure)
+    sky_dn = np.float32(SKY_DN if sun_dir[2] > 0 else SKY_DN * 0.02)  # a night sky is dark
+    pano = np.where(hit, pano, np.where(row_el[None, :] > -0.02, sky_dn, np.float32(0.0)))
+    # depth along the optical axis of each hit: (P - C) . axis
+    ax = axis.astype(np.float32)
+    pdep = rng_h * (ca32 * ax[0] + sa32 * ax[1] + tan_el * ax[2])
+    pdep[~hit] = np.inf
+    # transpose to (row = elevation, col = azimuth) images, then through the lens
+    map_x = (daz - np.float32(az_min)) * np.float32(1.0 / ang)
+    map_y = (el - np.float32(el_min)) * np.float32(1.0 / ang)
+    # near the nadir every azimuth is the same point: use the panorama's centre column
+    map_x[steep] = np.float32(-az_min / ang)
+    img = cv2.remap(np.ascontiguousarray(pano.T), map_x, map_y, cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=float(sky_dn))
+    depth = cv2.remap(np.ascontiguousarray(pdep.T), map_x, map_y, cv2.INTER_NEAREST,
+                      borderMode=cv2.BORDER_CONSTANT, borderValue=float("inf"))
     if rng is not None:
         sigma = np.sqrt(np.float32(READ_NOISE_DN**2) + np.clip(img, 0, None) * np.float32(1.0 / ELECTRONS_PER_DN))
         img = img + rng.standard_normal(img.shape, dtype=np.float32) * sigma
