@@ -13,7 +13,8 @@ The split between rover and world (DESIGN.md):
   the operators' rock designation, its own scoop and calibration state -- through
   :mod:`rocky7.rover.manipulation` (eqs. 1-9, positioning by turns about the nominal axis and drives,
   executed with ``ctx.move``);
-* the world (:class:`rocky7.world.science.ScienceWorld`, one per run, attached to ``ctx.world``) does
+* the world (:class:`rocky7.world.science.ScienceWorld`, one per run, kept beside ``ctx.world`` in
+  :func:`run_science`'s weak map -- nothing is added to the executive's or the world's objects) does
   what physically happens with the commanded joints at the TRUE pose: the soil removed, the spot the
   spectrometer really sees, the images.
 
@@ -24,6 +25,13 @@ fork and is deployed by turning both scoops through 360 deg: a held sample would
 impossible -- the clamshell holds a sample -- the reading faults: "spectrometer not calibrated".  That is
 the issue's "a spectrometer reading without calibration" fault; ``calibrate spectrometer`` before a dig
 avoids it (and is also how a mission calibrates explicitly).
+
+Pointing at a designated rock (``spectrometer``, ``laser``): a lander fix first (``FIX_BEFORE_POINTING``:
+the designation is in the lander's frame), then one stereo look to re-acquire the rock
+(``manipulation.find_rock``), then positioning and the arm, with the goal corrected for the tilt the
+accelerometers measure (``manipulation.tilt_compensated``).  Each reading is judged, for the record only,
+against the designated rock's true material: a spot on the soil beside the rock is a failed
+identification (``on_target`` gives the fraction of the spot on the rock).
 
 Products (only when the run has a folder, ``ctx.run_dir``): ``spectra.csv`` (one row per reading: true
 material vs best match, score, confidence, spot), ``spectrum-<id>.png`` (spectrum against its best match),
@@ -55,7 +63,7 @@ from typing import Any
 import numpy as np
 
 from rocky7.commands import RockTarget
-from rocky7.rover.arm import ArmFault, ArmJoints, PlanarPose, STOWED
+from rocky7.rover.arm import ArmFault, ArmJoints, PlanarPose
 from rocky7.rover.executive import CommandBehaviour, Status, register_handler
 from rocky7.rover.manipulation import (
     MAX_ROUNDS,
@@ -695,4 +703,4 @@ class Image(_ScienceOp):
 
 
 __all__ = ["CalibrateSpectrometer", "SpectrometerReading", "Laser", "Dig", "Dump", "BurySeismometer", "Image",
-           "run_science", "Fault", "SPECTRA_COLUMNS", "STOWED"]
+           "run_science", "Fault", "SPECTRA_COLUMNS"]
