@@ -75,15 +75,20 @@ def overhead(n: int, repeats: int) -> dict:
 def speedup(repeats: int) -> dict:
     plan = BatchPlan(missions=("tests/data/missions/batch_short.r7",), terrains=("mars_nominal", "vl1", "vl2"),
                      seeds=tuple(range(8)), perception="oracle")
-    one, two = [], []
+    one, two, occ, loads = [], [], [], []
     for _ in range(repeats):
-        one.append(_batch_time(plan, 1)[0])
-        two.append(_batch_time(plan, 2)[0])
+        for jobs, into in ((1, one), (2, two)):
+            loads.append(os.getloadavg()[0])
+            t, o = _batch_time(plan, jobs)
+            into.append(t)
+            if jobs == 2:  # busy workers: the runs' own wall times over the batch's (2.0 = both always busy)
+                occ.append(float(o.table["wall_time_s"].sum()) / t)
     sleepy = BatchPlan(missions=("m.r7",), terrains=("vl1",), seeds=tuple(range(16)), perception="oracle")
     s1 = [_batch_time(sleepy, 1, sleeper)[0] for _ in range(repeats)]
     s2 = [_batch_time(sleepy, 2, sleeper)[0] for _ in range(repeats)]
     return {"runs": len(plan.specs()), "one_s": one, "two_s": two,
-            "speedup": statistics.median(one) / statistics.median(two),
+            "speedup": statistics.median(one) / statistics.median(two), "speedup_min": min(one) / min(two),
+            "occupancy": occ, "loads": loads,
             "sleep_speedup": statistics.median(s1) / statistics.median(s2), "sleep_one_s": s1, "sleep_two_s": s2}
 
 
@@ -105,9 +110,11 @@ def main() -> int:
     ov = overhead(200 if args.quick else 500, 3)
     print(f"overhead: {ov['runs']} trivial runs, direct {ov['direct_s']:.3f} s, batch (1 worker) {ov['batch_s']:.3f} s "
           f"-> {ov['per_run_ms']:.2f} ms/run with pool start-up, {ov['steady_per_run_ms']:.2f} ms/run steady state")
-    sp = speedup(2 if args.quick else 3)
+    sp = speedup(2 if args.quick else 4)
     print(f"speed-up: {sp['runs']} real runs; 1 worker {[round(x, 2) for x in sp['one_s']]} s, "
-          f"2 workers {[round(x, 2) for x in sp['two_s']]} s -> {sp['speedup']:.2f}x (ratio of medians)")
+          f"2 workers {[round(x, 2) for x in sp['two_s']]} s -> {sp['speedup']:.2f}x (ratio of medians), "
+          f"{sp['speedup_min']:.2f}x (ratio of minima); 2-worker occupancy {[round(x, 2) for x in sp['occupancy']]} "
+          f"(sum of run wall times / batch wall time); 1-min load before each batch {[round(x, 1) for x in sp['loads']]}")
     print(f"speed-up, harness only: 16 runs of 0.25 s sleep; 1 worker {[round(x, 2) for x in sp['sleep_one_s']]} s, "
           f"2 workers {[round(x, 2) for x in sp['sleep_two_s']]} s -> {sp['sleep_speedup']:.2f}x")
     if not args.quick:
