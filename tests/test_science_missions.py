@@ -83,3 +83,35 @@ def test_science_run_is_deterministic_and_leaves_its_products(tmp_path: Path) ->
     ev = [json.loads(x) for x in (out / "events.jsonl").read_text().splitlines()]
     spectra = [e for e in ev if e["event"] == "spectrum"]
     assert len(spectra) == a.spectrometer_readings and all(e["src"] for e in spectra)
+
+
+# With their own seeds, `seismometer.r7` and `sample_return.r7` end on mars_nominal at a `goto` that finds no
+# way (the navigator's outcome, pinned above).  These seeds are ones where the traverse succeeds, so that the
+# burial and the sample return also run end to end on mars_nominal (seeds found by a scan of 0-7; the scan
+# also shows the science faults honestly: seed 2 buries onto a buried rock, seed 4 cannot reach 10 cm down).
+SCIENCE_SEEDS = (("seismometer", 1), ("sample_return", 0))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mission,seed", SCIENCE_SEEDS)
+def test_science_end_to_end_on_mars_nominal(mission: str, seed: int, golden) -> None:
+    art = RunArtifacts()
+    s = run_mission(RunSpec(f"missions/{mission}.r7", terrain="mars_nominal", seed=seed, perception="oracle"), None,
+                    artifacts=art)
+    assert s.status == "success", s.failure_reason
+    from rocky7.rover.science_ops import _RUNS
+
+    rec = _RUNS[art.world].world.record
+    if mission == "seismometer":
+        b = rec.burial
+        assert s.burial_ok is True and b.ok
+        # the end state in the terrain: the seismometer under b.cover of soil, the surface where it says
+        assert float(art.terrain.height_at(b.x, b.y)) == pytest.approx(b.surface_z, abs=1e-6)
+        assert b.cover == pytest.approx(b.surface_z - b.top_z) and b.cover >= 0.02
+        assert abs(b.x - 9.0) < 0.2 and abs(b.y - 5.0) < 0.2  # the quiet spot, within the localization error
+    else:
+        d = rec.dumps[-1]
+        assert d.at_lander and d.distance_to_lander <= art.terrain.lander_radius
+        assert d.lander_soil_gain == pytest.approx(d.volume, rel=1e-3) and d.volume > 0
+        assert s.digs_ok == 1 and s.extra["sample_returned"] is True
+    golden(f"runs/{mission}-mars_nominal-seed{seed}.json", _golden_text(s))
