@@ -115,10 +115,11 @@ def speed_section(n):
         tp.append(t2 - t1)
     res = pipe.process(cap.left, cap.right)
     lines += ["", "## One whole perception step (vl2, 320 x 240 cameras, processed at 160 x 120)", "",
-              "| part | median [ms] |", "|---|---|",
-              f"| render both cameras (world side) | {statistics.median(tr) * 1e3:.1f} |",
-              f"| onboard pipeline (rectify ... classify) | {statistics.median(tp) * 1e3:.1f} |",
-              f"| **whole step** | **{statistics.median(ts) * 1e3:.1f}** |", "",
+              "| part | median [ms] | fastest [ms] |", "|---|---|---|",
+              f"| render both cameras (world side) | {statistics.median(tr) * 1e3:.1f} | {min(tr) * 1e3:.1f} |",
+              f"| onboard pipeline (rectify ... classify) | {statistics.median(tp) * 1e3:.1f} | {min(tp) * 1e3:.1f} |",
+              f"| **whole step** | **{statistics.median(ts) * 1e3:.1f}** | {min(ts) * 1e3:.1f} |", "",
+              "(the fastest run shows the cost when the shared machine leaves this process alone)", "",
               "Pipeline stages of the last view [ms]: " + ", ".join(f"{k} {v * 1e3:.2f}" for k, v in res.timings.items())]
     return lines
 

@@ -23,7 +23,7 @@ Resolution ``320 x 240`` (4:3, the aspect of the PC-8P's analog NTSC video): the
 onboard pipeline rectifies it and processes pyramid level 1 (160 x 120), as the
 paper's pipeline works on low-resolution pyramid images; that keeps one whole
 perception step (render both, rectify, match, map, classify) within 50 ms
-(measured median 37 ms on the 2-core test machine, bench/RESULTS-stereo.md).
+(measured median 37 ms on the 2-core test machine when quiet; see bench/RESULTS-stereo.md).
 
 Lens: a 120 deg horizontal field of view is beyond what a pinhole-plus-polynomial
 (Brown) model represents well: the normalised radius tan(60 deg) = 1.73 at the
