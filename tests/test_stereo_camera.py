@@ -60,6 +60,21 @@ def test_mounting_baseline_height_and_tilt():
     assert cam.TRUE_PAIRS["front"].baseline == pytest.approx(C.STEREO_BASELINE, abs=0.001)
 
 
+def test_camera_world_pose_from_the_rover_pose():
+    # rover at (2, 3, 0.1) heading north, pitched 10 deg nose-down: the front-left camera sits
+    # 0.28 m ahead along the pitched body axis, 2.5 cm to its left (west), 0.30 m up the body's z
+    p = math.radians(10.0)
+    wfr = cam.rover_pose(2.0, 3.0, math.pi / 2, 0.1) @ cam.transform(cam.rot_y(p), np.zeros(3))
+    T = cam.camera_pose(wfr, "front", "left")
+    fwd = np.array([0.0, math.cos(p), -math.sin(p)])  # body x in the site frame
+    up = np.array([0.0, math.sin(p), math.cos(p)])  # body z
+    expect = np.array([2.0, 3.0, 0.1]) + cam.CAMERA_X * fwd + 0.025 * np.array([-1.0, 0.0, 0.0]) \
+        + cam.CAMERA_HEIGHT * up
+    assert T[:3, 3] == pytest.approx(expect, abs=1e-9)
+    # optical axis: 40 deg below the body's forward direction, i.e. 50 deg below the horizon here
+    assert math.degrees(math.asin(-T[2, 2])) == pytest.approx(50.0, abs=1e-6)
+
+
 def test_render_flat_ground_depth_matches_analytic():
     t = Flat()
     pair = cam.TRUE_PAIRS["front"]

@@ -275,6 +275,14 @@ TRUE_PAIRS: dict[str, StereoPairTruth] = {
 }
 
 
+def camera_pose(world_from_rover: np.ndarray, end: End, side: Literal["left", "right"],
+                pairs: dict[str, StereoPairTruth] | None = None) -> np.ndarray:
+    """``world_from_camera`` (4, 4) of one TRUE camera, from the rover's pose ``world_from_rover`` (4, 4)
+    (any pitch and roll; see :func:`rover_pose`, :func:`rover_pose_on_terrain`)."""
+    pair = (pairs or TRUE_PAIRS)[end]
+    return np.asarray(world_from_rover) @ (pair.rover_from_left if side == "left" else pair.rover_from_right)
+
+
 def rover_pose(x: float, y: float, heading: float, z: float = 0.0) -> np.ndarray:
     """``world_from_rover`` (4, 4) for a level rover at site position (x, y, z) [m], heading [rad]."""
     return transform(rot_z(heading), np.array([x, y, z], dtype=float))
@@ -498,8 +506,8 @@ def capture_stereo(
     """Render both cameras of the ``end`` pair (true lenses and mounts) from ``world_from_rover`` (4, 4)."""
     pair = (pairs or TRUE_PAIRS)[end]
     kw = dict(rng=rng, sun_time=sun_time, sun=sun, exposure=exposure)
-    left = render(terrain, pair.left, world_from_rover @ pair.rover_from_left, **kw)
-    right = render(terrain, pair.right, world_from_rover @ pair.rover_from_right, **kw)
+    left = render(terrain, pair.left, camera_pose(world_from_rover, end, "left", pairs), **kw)
+    right = render(terrain, pair.right, camera_pose(world_from_rover, end, "right", pairs), **kw)
     return StereoCapture(end, left.image, right.image, left.depth, right.depth, world_from_rover)
 
 
