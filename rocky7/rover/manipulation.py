@@ -34,7 +34,8 @@ range-dependent error, since the lander's cameras are outside the rover).  The r
 is decided by the world from the true arm pose.  No rock there is a fault of the command.
 Because the designation is in the lander's (site) frame and the rover's estimate has drifted since its last fix,
 the rover re-acquires the rock before pointing: one stereo look (``rocky7.rover.vision``), and in its elevation
-map the tallest blob within ``REACQUIRE_RADIUS`` of where the designation falls (:func:`find_rock`); the arm
+map the blob nearest where the designation falls, within 3 sigma of its own position uncertainty
+(:func:`reacquire_radius`, :func:`find_rock`); the arm
 then aims at that blob, expressed in the rover's own (estimated) frame, so the localization error cancels.  A rock
 too low for stereo (under ``REACQUIRE_MIN_HEIGHT``) is aimed at by the designation alone.
 
@@ -78,8 +79,10 @@ BACKUP_MAX = 0.6  # [m] project choice: approach points farther to the side than
 FACE_TOLERANCE = math.radians(30.0)  # [rad] project choice: before backing up, face a goal farther off the heading
 REACQUIRE_RADIUS = 0.25  # [m] project choice: search around the designation, ~2x the localization error
 # after a few metres (estimation's linear error growth)
+REACQUIRE_MIN_RADIUS = 0.06  # [m] project choice: the search radius right after a fix (1.5 grid cells)
 REACQUIRE_MIN_HEIGHT = 0.02  # [m] project choice: above the stereo elevation noise and the soil relief
-REACQUIRE_MIN_CELLS = 2  # project choice: a one-cell blob (4 cm) is taken for stereo noise
+REACQUIRE_MIN_CELLS = 1  # project choice: a 5-10 cm rock covers one or two 4 cm cells (measured on 40 rocks
+# of mars_nominal with a 10 cm designation error: 33 found on the rock, 3 wrong, 4 not found; 2 cells: 27/3/10)
 SIDE_AIM_HEIGHT = 0.75  # project choice: a side look aims at the rock's axis at 3/4 of its height, so the
 # descending line of sight meets the rock's near flank or top before the ground
 SIDE_MARGIN = 0.03  # [m] project choice: how far ahead of the shoulder a side look's approach point must lie
@@ -359,6 +362,13 @@ class Reacquired:
     cells: int
 
 
+def reacquire_radius(sigma_xy: float) -> float:
+    """[m] where to look for the designated rock: 3 sigma of the estimate's position uncertainty plus a cell,
+    within [``REACQUIRE_MIN_RADIUS``, ``REACQUIRE_RADIUS``] -- a blob farther away than the rover can be wrong
+    about its own position is another rock or stereo noise (a gate on the measurement)."""
+    return float(min(max(3.0 * sigma_xy + 0.04, REACQUIRE_MIN_RADIUS), REACQUIRE_RADIUS))
+
+
 def find_rock(elevation, near_xy: tuple[float, float], expected_height: float,
               search_radius: float = REACQUIRE_RADIUS) -> Reacquired | None:
     """Find the designated rock in a stereo elevation map (``rocky7.rover.vision.elevation.ElevationMap``).
@@ -367,7 +377,7 @@ def find_rock(elevation, near_xy: tuple[float, float], expected_height: float,
     ground is the median of the known cells within ``search_radius`` (rocks cover few of them).  Cells higher
     than max(``REACQUIRE_MIN_HEIGHT``, half the designated height) above it are grouped into 8-connected
     blobs; a blob of at least ``REACQUIRE_MIN_CELLS`` cells whose top is at most 1.5 times the designated
-    height (+ 3 cm) is a candidate -- single cells and towering blobs are stereo noise or another rock -- and
+    height (+ 3 cm) is a candidate -- a towering blob is stereo noise or another rock -- and
     the candidate nearest the designation wins.  Its height-weighted centroid is the rock.  None when no
     candidate is found (a rock too low or small for stereo, or unseen).
     """

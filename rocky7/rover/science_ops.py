@@ -71,6 +71,7 @@ from rocky7.rover.manipulation import (
     dig_goal,
     dump_goal,
     plan_reach,
+    reacquire_radius,
     settle,
     spectrometer_aim,
     tilt_compensated,
@@ -370,7 +371,8 @@ class _Pointing(_ScienceOp):
             ctx.metrics.stereo_frames += 1
             level = body_to_site(0.0, ctx.estimate.pitch, ctx.estimate.roll)
             res = ob.pipelines[end].process(cap.left, cap.right, level_from_rover=level)
-            found = find_rock(res.elevation, (sign * xr, sign * yr), des.height)
+            radius = reacquire_radius(float(ctx.estimate.sigma_xy))
+            found = find_rock(res.elevation, (sign * xr, sign * yr), des.height, search_radius=radius)
         ctx.vision.go("idle", "re-acquisition done")
         if found is None:
             ctx.emit("vision", "reacquire", f"{des.name} not found in the stereo elevation map: aiming at the designation")
