@@ -123,3 +123,30 @@ def test_report_of_a_table_without_run_folders(tmp_path):
     page = (tmp_path / "report" / "runs" / "m-vl1-seed1-oracle.html").read_text()
     assert "run folder not found" in page
     assert Path(tmp_path / "report" / "runs" / "m-vl1-seed0-oracle.html").is_file()
+
+
+def test_confusion_table_from_run_folders(tmp_path):
+    """Readings come from a run folder's spectra.csv, or else from summary.json's extra["spectra"]."""
+    rows = [_row(0), _row(1), _row(2)]
+    r0 = tmp_path / "runs" / "m-vl1-seed0-oracle"
+    r0.mkdir(parents=True)
+    (r0 / "spectra.csv").write_text("true_material,predicted_material\nbasalt,basalt\nbasalt,andesite\n")
+    r1 = tmp_path / "runs" / "m-vl1-seed1-oracle"
+    r1.mkdir(parents=True)
+    s1 = RunSummary(mission="m.r7", terrain="vl1", seed=1, perception="oracle", status="success",
+                    extra={"spectra": [{"true_material": "andesite", "predicted_material": "andesite"},
+                                       {"true_material": "basalt", "predicted_material": "basalt"}]})
+    (r1 / "summary.json").write_text(s1.to_json())
+    R.write_table(R.rows_to_frame(rows), tmp_path / "results.csv")
+    from rocky7.harness.report import load_readings
+
+    readings = load_readings(R.read_results(tmp_path), tmp_path)
+    assert sorted(zip(readings["seed"], readings["true_material"], readings["predicted_material"])) == [
+        (0, "basalt", "andesite"), (0, "basalt", "basalt"), (1, "andesite", "andesite"), (1, "basalt", "basalt")]
+    assert main(["report", str(tmp_path)]) == 0
+    index = (tmp_path / "report" / "index.html").read_text()
+    conf = index.split('id="confusion-table"')[1].split("</table>")[0]
+    # rows: andesite -> [andesite 1, basalt 0]; basalt -> [andesite 1, basalt 2]
+    cells = [c.split("<")[0] for c in conf.split("<td>")[1:]]
+    assert cells == ["1", "0", "1", "2"]
+    assert "4 readings" in index
