@@ -25,8 +25,10 @@ Runs every mission x terrain x seed and writes into the --out folder:
   report/index.html   the HTML report (also: rocky7 report OUT)
 Interrupted (Ctrl-C, a kill, a crash)? Run the same command again: only the missing runs run.
 A run that crashes or exceeds --time-limit is recorded with status "error" (traceback in its
-error.log) and the batch goes on.  With --scheduler the runs go to a Dask cluster, whose workers
-must see the --out folder at the same path (shared file system) and have rocky7 installed.
+error.log) and the batch goes on.  With --scheduler the runs go to a Dask cluster: its workers
+need rocky7 installed and must see the mission files (relative paths are taken from the worker's
+working folder: start `dask worker` in the same folder) and the --out folder at the same paths,
+e.g. on a shared file system; the rows come back to this command, which writes the table.
 
 exit status: 0 every run ended (success or failed), 1 bad input or some run has status error,
 2 usage error, 130 interrupted

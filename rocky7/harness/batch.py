@@ -344,7 +344,8 @@ def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None =
             bar.update(1)
             bar.set_postfix_str(f"failed {tally[STATUS_FAILED]}, error {tally[STATUS_ERROR]}", refresh=False)
 
-        jobs_list = [(sp, str(out / R.RUNS_DIR / names[sp]), f"{R.RUNS_DIR}/{names[sp]}") for sp in todo]
+        runs_root = out.resolve() / R.RUNS_DIR  # absolute: a Dask worker may have another working folder
+        jobs_list = [(sp, str(runs_root / names[sp]), f"{R.RUNS_DIR}/{names[sp]}") for sp in todo]
         try:
             if not todo:
                 pass
@@ -503,8 +504,9 @@ def _probe(address: str) -> None:
 
 
 def _run_dask(address: str, jobs: Sequence[Job], fn: RunFn, record: Callable[[dict[str, Any]], None]) -> None:
-    """The same :func:`execute_run` on an existing Dask distributed cluster (whose workers must see
-    the batch folder at the same path: a shared file system, or the same machine)."""
+    """The same :func:`execute_run` on an existing Dask distributed cluster.  Its workers must see the
+    mission files (relative to their working folder) and the batch folder (absolute) at the same
+    paths as this process: a shared file system, or the same machine.  Rows come back here."""
     import uuid
 
     try:
