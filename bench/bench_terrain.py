@@ -36,10 +36,12 @@ base_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 if trace:
     tracemalloc.start()
 t0 = time.perf_counter()
+c0 = time.process_time()
 t = load_terrain(name, seed, resolution=res, site=(w, l), lander=(w / 2, min(1.5, l / 4)), start=(w / 2, min(2.5, l / 2)))
 dt = time.perf_counter() - t0
+cpu = time.process_time() - c0
 peak = tracemalloc.get_traced_memory()[1] if trace else 0
-print(json.dumps({"time_s": dt, "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+print(json.dumps({"time_s": dt, "cpu_s": cpu, "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                   "base_rss_mb": base_rss / 1024, "traced_peak_mb": peak / 2**20, "rocks": len(t.rocks),
                   "cells": int(t.nx * t.ny)}))
 """
@@ -60,6 +62,7 @@ def measure(name: str, res: float, w: float, l: float, repeats: int, seed0: int 
         "time_s": statistics.median(r["time_s"] for r in runs),
         "time_min_s": min(r["time_s"] for r in runs),
         "time_max_s": max(r["time_s"] for r in runs),
+        "cpu_s": statistics.median(r["cpu_s"] for r in runs),
         "maxrss_mb": statistics.median(r["maxrss_mb"] for r in runs),
         "base_rss_mb": statistics.median(r["base_rss_mb"] for r in runs),
         "traced_peak_mb": traced["traced_peak_mb"],
@@ -92,6 +95,7 @@ def main() -> int:
     args = ap.parse_args()
     rep = args.repeats
     t_start = time.time()
+    load_start = os.getloadavg()[0]
     lines: list[str] = []
 
     def row(*cells: object) -> None:
@@ -118,13 +122,15 @@ def main() -> int:
         model = next(ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name"))
     except (OSError, StopIteration):
         model = cpu
+    load_end = os.getloadavg()[0]
     lines += [
         "# Terrain generation benchmark (issue 3)",
         "",
         f"Command: `.venv/bin/python bench/bench_terrain.py --repeats {rep}` "
         f"({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime(t_start))}, {time.time() - t_start:.0f} s in all).",
         f"Machine: {os.cpu_count()} cores, {model}, Python {platform.python_version()}, "
-        f"load average at start {os.getloadavg()[0]:.2f} (the machine is shared with other work).",
+        f"load average {load_start:.2f} at the start and {load_end:.2f} at the end (the machine is shared with "
+        "other engineers' jobs).",
         "",
         "Each figure: median over the repeats, each run in a fresh process (different seeds), timing",
         "`load_terrain` alone (imports excluded). Peak memory: the process's `ru_maxrss` (interpreter and",
@@ -133,20 +139,26 @@ def main() -> int:
         "",
         "## Target: VL2, 15 x 25 m at 1 cm (< 3 s, < 1 GB)",
         "",
-        "| yard | cells | rocks | time median [s] | min-max [s] | peak RSS [MB] | base RSS [MB] | traced peak [MB] |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| yard | cells | rocks | time median [s] | min-max [s] | CPU time median [s] | peak RSS [MB] | base RSS [MB] | traced peak [MB] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     m = main_run
     row("vl2 15 x 25 m, 1 cm", f"{m['cells']:,}", int(m["rocks"]), f"{m['time_s']:.2f}",
-        f"{m['time_min_s']:.2f}-{m['time_max_s']:.2f}", f"{m['maxrss_mb']:.0f}", f"{m['base_rss_mb']:.0f}",
+        f"{m['time_min_s']:.2f}-{m['time_max_s']:.2f}", f"{m['cpu_s']:.2f}", f"{m['maxrss_mb']:.0f}", f"{m['base_rss_mb']:.0f}",
         f"{m['traced_peak_mb']:.0f}")
     verdict_t = "meets" if m["time_s"] < 3.0 else "MISSES"
+    verdict_c = "meets" if m["cpu_s"] < 3.0 else "misses"
     verdict_m = "meets" if m["maxrss_mb"] < 1024 else "MISSES"
-    lines += ["", f"Time {verdict_t} the 3 s target; peak memory {verdict_m} the 1 GB target.", ""]
+    lines += ["", f"Median wall time {verdict_t} the 3 s target (CPU time {verdict_c} it); peak memory {verdict_m} "
+              "the 1 GB target. CPU time (`time.process_time`, the generation's own work, all threads) is the "
+              "figure least disturbed by the other jobs on this shared 2-core machine; wall time grows with the "
+              "load average.", ""]
     lines += ["## The terrain types at the default 2 cm grid", "",
-              "| type | rocks | time median [s] | peak RSS [MB] | traced peak [MB] |", "| --- | --- | --- | --- | --- |"]
+              "| type | rocks | time median [s] | CPU time median [s] | peak RSS [MB] | traced peak [MB] |",
+              "| --- | --- | --- | --- | --- | --- |"]
     for n, r in types.items():
-        row(n, int(r["rocks"]), f"{r['time_s']:.2f}", f"{r['maxrss_mb']:.0f}", f"{r['traced_peak_mb']:.0f}")
+        row(n, int(r["rocks"]), f"{r['time_s']:.2f}", f"{r['cpu_s']:.2f}", f"{r['maxrss_mb']:.0f}",
+            f"{r['traced_peak_mb']:.0f}")
     lines += ["", "## Growth with the yard's area (VL2, k = 0.16, 1 cm)", "",
               "| site [m] | area [m^2] | cells | rocks | time median [s] | time / area [ms/m^2] | traced peak [MB] |",
               "| --- | --- | --- | --- | --- | --- | --- |"]
