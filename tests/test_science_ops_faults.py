@@ -86,7 +86,6 @@ def test_dig_into_rock_aborts_by_default(tmp_path: Path, site: Path):
     s, art = _run(tmp_path, site, "dig (2.4 m, 2.0 m) depth 5 cm\n")
     assert s.status == "failed" and s.failed_op == "dig" and "the scoop met rock" in s.failure_reason
     assert s.digs_failed == 1
-    rec = [r for r in (art.world,) if r is not None]
     from rocky7.rover.science_ops import run_science
 
     sw = run_science(art.executive.ctx).world
