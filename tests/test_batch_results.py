@@ -4,6 +4,7 @@ of unreadable results file -> one clear message naming the file, exit 1."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -147,6 +148,6 @@ def test_confusion_table_from_run_folders(tmp_path):
     index = (tmp_path / "report" / "index.html").read_text()
     conf = index.split('id="confusion-table"')[1].split("</table>")[0]
     # rows: andesite -> [andesite 1, basalt 0]; basalt -> [andesite 1, basalt 2]
-    cells = [c.split("<")[0] for c in conf.split("<td>")[1:]]
+    cells = re.findall(r"<td[^>]*>([^<]*)</td>", conf)
     assert cells == ["1", "0", "1", "2"]
     assert "4 readings" in index

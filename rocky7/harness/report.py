@@ -22,6 +22,7 @@ import html
 import json
 import math
 import os
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -55,7 +56,11 @@ def _fmt(x: Any) -> str:
 def _table(df: "pd.DataFrame", *, index: bool = False, classes: str = "data") -> str:
     if df is None or df.empty:
         return ""
-    return df.to_html(index=index, classes=classes, border=0, na_rep="", float_format=_fmt, escape=True)
+    text = df.to_html(index=index, classes=classes, border=0, na_rep="", float_format=_fmt, escape=True)
+    return _NUMBER_CELL.sub(r'<td class="num">\1</td>', text)  # numbers right-aligned, text left
+
+
+_NUMBER_CELL = re.compile(r"<td>(-?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?)</td>")
 
 
 def _version() -> str:
