@@ -79,7 +79,7 @@ BACKUP_MAX = 0.6  # [m] project choice: approach points farther to the side than
 FACE_TOLERANCE = math.radians(30.0)  # [rad] project choice: before backing up, face a goal farther off the heading
 REACQUIRE_RADIUS = 0.25  # [m] project choice: search around the designation, ~2x the localization error
 # after a few metres (estimation's linear error growth)
-REACQUIRE_MIN_RADIUS = 0.06  # [m] project choice: the search radius right after a fix (1.5 grid cells)
+REACQUIRE_MIN_RADIUS = 0.12  # [m] project choice: the search radius right after a fix (3 grid cells)
 REACQUIRE_MIN_HEIGHT = 0.02  # [m] project choice: above the stereo elevation noise and the soil relief
 REACQUIRE_MIN_CELLS = 1  # project choice: a 5-10 cm rock covers one or two 4 cm cells (measured on 40 rocks
 # of mars_nominal with a 10 cm designation error: 33 found on the rock, 3 wrong, 4 not found; 2 cells: 27/3/10)
@@ -363,10 +363,12 @@ class Reacquired:
 
 
 def reacquire_radius(sigma_xy: float) -> float:
-    """[m] where to look for the designated rock: 3 sigma of the estimate's position uncertainty plus a cell,
+    """[m] where to look for the designated rock: 3 sigma of the estimate's position uncertainty plus 8 cm,
     within [``REACQUIRE_MIN_RADIUS``, ``REACQUIRE_RADIUS``] -- a blob farther away than the rover can be wrong
-    about its own position is another rock or stereo noise (a gate on the measurement)."""
-    return float(min(max(3.0 * sigma_xy + 0.04, REACQUIRE_MIN_RADIUS), REACQUIRE_RADIUS))
+    about its own position is another rock or stereo noise (a gate on the measurement).  The 8 cm (project
+    choice, tried against 4 and 12 cm on spectro_survey runs) covers the lander fix's error at 5-10 m, which
+    its reported sigma understates, and the rock's own extent."""
+    return float(min(max(3.0 * sigma_xy + 0.08, REACQUIRE_MIN_RADIUS), REACQUIRE_RADIUS))
 
 
 def find_rock(elevation, near_xy: tuple[float, float], expected_height: float,
