@@ -160,25 +160,25 @@ def main() -> int:
         row(n, int(r["rocks"]), f"{r['time_s']:.2f}", f"{r['cpu_s']:.2f}", f"{r['maxrss_mb']:.0f}",
             f"{r['traced_peak_mb']:.0f}")
     lines += ["", "## Growth with the yard's area (VL2, k = 0.16, 1 cm)", "",
-              "| site [m] | area [m^2] | cells | rocks | time median [s] | time / area [ms/m^2] | traced peak [MB] |",
-              "| --- | --- | --- | --- | --- | --- | --- |"]
+              "| site [m] | area [m^2] | cells | rocks | time median [s] | CPU time median [s] | CPU / area [ms/m^2] "
+              "| traced peak [MB] |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for (w, l), r in area_runs.items():
         row(f"{w:g} x {l:g}", f"{w * l:g}", f"{r['cells']:,}", int(r["rocks"]), f"{r['time_s']:.2f}",
-            f"{r['time_s'] / (w * l) * 1000:.2f}", f"{r['traced_peak_mb']:.0f}")
+            f"{r['cpu_s']:.2f}", f"{r['cpu_s'] / (w * l) * 1000:.2f}", f"{r['traced_peak_mb']:.0f}")
     a0, a1 = area_runs[(5.0, 5.0)], area_runs[(30.0, 25.0)]
-    fa = fit([w * l for w, l in areas], [area_runs[a]["time_s"] for a in areas])
-    lines += ["", f"From 25 to 750 m^2 (x30) the time grows x{a1['time_s'] / a0['time_s']:.1f}. Least-squares line: "
-              f"time = {fa[0]:.2f} s + {fa[1] * 1000:.2f} ms/m^2 x area (residuals up to {fa[2]:.2f} s): rocks and "
+    fa = fit([w * l for w, l in areas], [area_runs[a]["cpu_s"] for a in areas])
+    lines += ["", f"From 25 to 750 m^2 (x30) the CPU time grows x{a1['cpu_s'] / a0['cpu_s']:.1f}. Least-squares line: "
+              f"CPU time = {fa[0]:.2f} s + {fa[1] * 1000:.2f} ms/m^2 x area (residuals up to {fa[2]:.2f} s): rocks and "
               "cells both grow in proportion to the area, and so does the work.", ""]
     lines += ["## Growth with k (15 x 25 m, 1 cm, d = 4 cm to 1 m as in vl2.toml)", "",
-              "| k | rocks | time median [s] | time / rock [us] | traced peak [MB] |", "| --- | --- | --- | --- | --- |"]
+              "| k | rocks | time median [s] | CPU time median [s] | traced peak [MB] |", "| --- | --- | --- | --- | --- |"]
     for k, r in k_runs.items():
-        row(f"{k:g}", int(r["rocks"]), f"{r['time_s']:.2f}", f"{r['time_s'] / max(r['rocks'], 1) * 1e6:.0f}",
-            f"{r['traced_peak_mb']:.0f}")
+        row(f"{k:g}", int(r["rocks"]), f"{r['time_s']:.2f}", f"{r['cpu_s']:.2f}", f"{r['traced_peak_mb']:.0f}")
     kk0, kk1 = k_runs[ks[0]], k_runs[ks[-1]]
-    fk = fit([k_runs[k]["rocks"] for k in ks], [k_runs[k]["time_s"] for k in ks])
-    lines += ["", f"k {ks[0]:g} -> {ks[-1]:g}: rocks x{kk1['rocks'] / max(kk0['rocks'], 1):.1f}, time "
-              f"x{kk1['time_s'] / kk0['time_s']:.2f}. Least-squares line over the rows: time = {fk[0]:.2f} s "
+    fk = fit([k_runs[k]["rocks"] for k in ks], [k_runs[k]["cpu_s"] for k in ks])
+    lines += ["", f"k {ks[0]:g} -> {ks[-1]:g}: rocks x{kk1['rocks'] / max(kk0['rocks'], 1):.1f}, CPU time "
+              f"x{kk1['cpu_s'] / kk0['cpu_s']:.2f}. Least-squares line over the rows: CPU time = {fk[0]:.2f} s "
               f"+ {fk[1] * 1e6:.0f} us x rocks (residuals up to {fk[2]:.2f} s): a fixed part for the grid (soil "
               "relief, albedo texture, arrays) and a part per rock (its Qhull convex hull, its trimesh object, "
               "its cells in the vectorised rasteriser). At fixed d_min the model's rock count grows about in "
