@@ -335,7 +335,8 @@ def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None =
         workers = 0 if scheduler else min(jobs or default_jobs(), max(1, len(todo)))
         where = f"Dask scheduler {scheduler}" if scheduler else f"{workers} worker process{'es' * (workers != 1)}"
         say(f"batch: {len(specs)} runs ({skipped} already done, {len(todo)} to run) on {where} -> {out}")
-        tally = Counter(r.get("status") for r in rlog.rows if R.run_key(r) in {spec_key(s) for s in specs})
+        wanted = {spec_key(s) for s in specs}
+        tally = Counter(r.get("status") for r in rlog.rows if R.run_key(r) in wanted)
         bar = _progress_bar(len(todo), progress)
 
         def record(row: dict[str, Any]) -> None:
