@@ -316,7 +316,8 @@ def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None =
     """Run every run of ``plan`` that ``out_dir/results.jsonl`` does not hold yet; write the table and report.
 
     ``run_fn`` (default :func:`rocky7.harness.run.run_mission`) must be picklable (a module-level
-    function).  ``retry_errors`` runs again the runs recorded with status ``error``.
+    function).  ``retry_errors`` runs again the runs recorded with status ``error``.  The table and
+    the report hold every run recorded in the folder (a folder can grow: more seeds, more terrains).
     """
     say = log or (lambda msg: print(msg, file=sys.stderr))
     out = Path(out_dir)
