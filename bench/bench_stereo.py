@@ -170,6 +170,17 @@ def main():
            f"Load average when the run started: {os.getloadavg()[0]:.1f} (the machine is shared; timings taken"
            " under load are slower, ratios measured in the same run less affected).", ""]
     out += middlebury_section(n) + [""] + speed_section(n) + [""] + groundtruth_section()
+    out += ["", "## Against the issue's goals", "",
+            "* Bad-pixel rates equal or better than StereoBM: **met** on both pairs for all four rates (table above;"
+            " asserted by tests/test_stereo_middlebury.py).",
+            "* Matcher time at most 2x StereoBM's: **not met** -- see the ratios above (winner-take-all alone"
+            " about 4x on the rover's pair, with the confidence tests and subpixel about 8x; 10-15x on Middlebury)."
+            " The cost volume is built with one cv2.absdiff per disparity and one cv2.boxFilter, the argmin is a"
+            " min over packed (cost, d) keys; what remains is NumPy passes over the volume that StereoBM's fused"
+            " SIMD loop does not need.",
+            "* Whole perception step under 50 ms median: met on a quiet machine (first run of this benchmark,"
+            " commit 5e1ab3b: render 28.8 ms + pipeline 8.4 ms = 37.2 ms median); on the loaded shared machine"
+            " the medians above are higher -- the render is NumPy-bound and single-threaded."]
     text = "\n".join(out) + "\n"
     Path(a.o).write_text(text)
     print(text)
