@@ -178,7 +178,7 @@ def main():
             " The cost volume is built with one cv2.absdiff per disparity and one cv2.boxFilter, the argmin is a"
             " min over packed (cost, d) keys; what remains is NumPy passes over the volume that StereoBM's fused"
             " SIMD loop does not need.",
-            "* Whole perception step under 50 ms median: met on a quiet machine (first run of this benchmark,"
+            "* Whole perception step under 50 ms median: met in the first run of this benchmark (load not recorded,"
             " commit 5e1ab3b: render 28.8 ms + pipeline 8.4 ms = 37.2 ms median); on the loaded shared machine"
             " the medians above are higher -- the render is NumPy-bound and single-threaded."]
     text = "\n".join(out) + "\n"
