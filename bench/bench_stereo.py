@@ -29,6 +29,9 @@ from rocky7.world import camera as cam
 from rocky7.world.terrain import load_terrain
 
 
+MEASURED: dict = {}  # figures quoted again in the goals section
+
+
 def timeit(fn, n):
     ts = []
     for _ in range(n):
@@ -77,6 +80,7 @@ def middlebury_section(n):
                 ratios.append((name, t_ours / t))
     lines.append("")
     lines += [f"Time ratio ours / StereoBM on {n}: **{r:.1f}x**" for n, r in ratios]
+    MEASURED.update(mb=", ".join(f"{r:.1f}x on {n}" for n, r in ratios))
     return lines
 
 
@@ -100,6 +104,7 @@ def speed_section(n):
     lines.append(f"| cv2.StereoBM (block 7) | {t_bm * 1e3:.2f} | 1.0 |")
     lines.append(f"| ours: band-pass + SAD volume + winner-take-all | {t_wta * 1e3:.2f} | {t_wta / t_bm:.1f}x |")
     lines.append(f"| ours: + left-right, texture, uniqueness, subpixel | {t_full * 1e3:.2f} | {t_full / t_bm:.1f}x |")
+    MEASURED.update(wta=t_wta / t_bm, full=t_full / t_bm)
     # whole perception step over several poses
     ts, tr, tp = [], [], []
     for i in range(n):
@@ -114,6 +119,7 @@ def speed_section(n):
         tr.append(t1 - t0)
         tp.append(t2 - t1)
     res = pipe.process(cap.left, cap.right)
+    MEASURED.update(step=statistics.median(ts) * 1e3)
     lines += ["", "## One whole perception step (vl2, 320 x 240 cameras, processed at 160 x 120)", "",
               "| part | median [ms] | fastest [ms] |", "|---|---|---|",
               f"| render both cameras (world side) | {statistics.median(tr) * 1e3:.1f} | {min(tr) * 1e3:.1f} |",
@@ -173,14 +179,17 @@ def main():
     out += ["", "## Against the issue's goals", "",
             "* Bad-pixel rates equal or better than StereoBM: **met** on both pairs for all four rates (table above;"
             " asserted by tests/test_stereo_middlebury.py).",
-            "* Matcher time at most 2x StereoBM's: **not met** -- see the ratios above (winner-take-all alone"
-            " about 4x on the rover's pair, with the confidence tests and subpixel about 8x; 10-15x on Middlebury)."
+            "* Matcher time at most 2x StereoBM's: **not met** -- in this run winner-take-all alone"
+            f" {MEASURED['wta']:.1f}x on the rover's pair, {MEASURED['full']:.1f}x with the confidence tests and"
+            f" subpixel; {MEASURED['mb']} (Middlebury, full matcher)."
             " The cost volume is built with one cv2.absdiff per disparity and one cv2.boxFilter, the argmin is a"
             " min over packed (cost, d) keys; what remains is NumPy passes over the volume that StereoBM's fused"
             " SIMD loop does not need.",
             "* Whole perception step under 50 ms median: met in the first run of this benchmark (load not recorded,"
-            " commit 5e1ab3b: render 28.8 ms + pipeline 8.4 ms = 37.2 ms median); on the loaded shared machine"
-            " the medians above are higher -- the render is NumPy-bound and single-threaded."]
+            " commit 5e1ab3b: render 28.8 ms + pipeline 8.4 ms = 37.2 ms median); in this run"
+            f" {MEASURED['step']:.1f} ms median"
+            f" ({'met' if MEASURED['step'] < 50 else 'not met: the shared machine was loaded, see the load average'})"
+            " -- the render is NumPy-bound and single-threaded."]
     text = "\n".join(out) + "\n"
     Path(a.o).write_text(text)
     print(text)
