@@ -151,3 +151,23 @@ def test_confusion_table_from_run_folders(tmp_path):
     cells = re.findall(r"<td[^>]*>([^<]*)</td>", conf)
     assert cells == ["1", "0", "1", "2"]
     assert "4 readings" in index
+
+
+def test_confusion_table_reads_the_science_handlers_spectra_csv(tmp_path):
+    """The science handlers write `best_match` (rocky7/rover/science_ops.py SPECTRA_COLUMNS): the report reads it."""
+    import csv
+
+    from rocky7.harness.report import load_readings
+    from rocky7.rover.science_ops import SPECTRA_COLUMNS
+
+    r0 = tmp_path / "runs" / "m-vl1-seed0-oracle"
+    r0.mkdir(parents=True)
+    with open(r0 / "spectra.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=SPECTRA_COLUMNS)
+        w.writeheader()
+        for true, best in (("basalt", "basalt"), ("calcite", "chrysotile")):
+            w.writerow({c: "" for c in SPECTRA_COLUMNS} | {"true_material": true, "best_match": best})
+    R.write_table(R.rows_to_frame([_row(0)]), tmp_path / "results.csv")
+    readings = load_readings(R.read_results(tmp_path), tmp_path)
+    assert sorted(zip(readings["true_material"], readings["predicted_material"])) == [
+        ("basalt", "basalt"), ("calcite", "chrysotile")]

@@ -11,7 +11,7 @@ pandas ``to_html``.
     runs/NAME.html  the run's summary, error log, images, events table
 
 Spectrometer readings are read from each run folder: ``spectra.csv`` (columns
-``true_material``, ``predicted_material``) or else the ``spectra`` list (objects with those two
+``true_material`` and ``predicted_material`` or, as the science handlers write it, ``best_match``) or else the ``spectra`` list (objects with those two
 keys) in ``summary.json``'s ``extra``.
 """
 
@@ -98,6 +98,8 @@ def load_readings(table: "pd.DataFrame", batch_dir: Path | None) -> "pd.DataFram
         if (p / "spectra.csv").is_file():
             try:
                 sp = pd.read_csv(p / "spectra.csv")
+                if "predicted_material" not in sp.columns and "best_match" in sp.columns:
+                    sp = sp.rename(columns={"best_match": "predicted_material"})  # rocky7/rover/science_ops.py
                 if {"true_material", "predicted_material"} <= set(sp.columns):
                     recs = sp[["true_material", "predicted_material"]].to_dict("records")
             except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError):
