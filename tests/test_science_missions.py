@@ -4,9 +4,10 @@ seed, and the science products in the run folder.
 
 ORACLE perception (ground-truth hazards for the navigator) keeps these runs to a few seconds each: the stereo
 pipeline is exercised by the rover's own tests, and the science operations use no oracle (the rock
-re-acquisition before pointing is always the stereo pipeline).  On `flat` there are no rocks, so the missions
-with rock targets end, honestly, at the first `goto` to a rock ("no rock ... within 1.5 m"); the golden files
-pin that too.
+re-acquisition before pointing is always the stereo pipeline).  Every mission completes on its own seed of
+`mars_nominal` and on `flat`.  On `flat` there are no rocks: the missions with rock targets survey them with
+`or skip`, so each of the three surveys (goto, close-up, laser, spectrometer: 4 commands) is skipped and the
+mission goes on; the golden files pin that too.
 """
 
 from __future__ import annotations
@@ -51,8 +52,12 @@ def test_mission_run_summary_is_golden(mission: str, terrain: str, golden) -> No
         for d in rec.dumps:
             if d.at_lander:  # a returned sample: the soil really arrived inside the lander's footprint
                 assert d.lander_soil_gain == pytest.approx(d.volume, rel=1e-3)
-    if terrain == "flat" and mission in ("spectro_survey", "marsyard_tour"):
-        assert s.status == "failed" and "no rock" in s.failure_reason and s.failed_op == "goto"
+    assert s.status == "success", s.failure_reason  # the missions are planned for their terrain (and flat)
+    if mission in ("spectro_survey", "marsyard_tour"):
+        if terrain == "flat":  # no rock: 3 surveys x 4 commands skipped, no reading
+            assert s.extra["commands_skipped"] == 3 * 4 and s.spectrometer_readings == 0
+        else:  # three real rocks, each measured
+            assert s.extra.get("commands_skipped", 0) == 0 and s.spectrometer_readings == 3
     if s.status == "success" and mission in ("dig", "sample_return"):
         assert s.digs_ok == 1 and s.extra.get("sample_returned") is True
     if s.status == "success" and mission == "seismometer":
@@ -85,11 +90,10 @@ def test_science_run_is_deterministic_and_leaves_its_products(tmp_path: Path) ->
     assert len(spectra) == a.spectrometer_readings and all(e["src"] for e in spectra)
 
 
-# With their own seeds, `seismometer.r7` and `sample_return.r7` end on mars_nominal at a `goto` that finds no
-# way (the navigator's outcome, pinned above).  These seeds are ones where the traverse succeeds, so that the
-# burial and the sample return also run end to end on mars_nominal (seeds found by a scan of 0-7; the scan
-# also shows the science faults honestly: seed 2 buries onto a buried rock, seed 4 cannot reach 10 cm down).
-SCIENCE_SEEDS = (("seismometer", 1), ("sample_return", 0))
+# The burial and the sample return end to end on mars_nominal, with the end state checked in the terrain:
+# `seismometer.r7` on seed 1 (another seed than its own 11: its quiet spot and lane are clear there too) and
+# `sample_return.r7` on seed 5 (its own seed; its way-points are planned for seed 5 of vl1 and mars_nominal).
+SCIENCE_SEEDS = (("seismometer", 1), ("sample_return", 5))
 
 
 @pytest.mark.slow
@@ -108,7 +112,7 @@ def test_science_end_to_end_on_mars_nominal(mission: str, seed: int, golden) -> 
         # the end state in the terrain: the seismometer under b.cover of soil, the surface where it says
         assert float(art.terrain.height_at(b.x, b.y)) == pytest.approx(b.surface_z, abs=1e-6)
         assert b.cover == pytest.approx(b.surface_z - b.top_z) and b.cover >= 0.02
-        assert abs(b.x - 9.0) < 0.2 and abs(b.y - 5.0) < 0.2  # the quiet spot, within the localization error
+        assert abs(b.x - 9.3) < 0.2 and abs(b.y - 4.0) < 0.2  # the quiet spot, within the localization error
     else:
         d = rec.dumps[-1]
         assert d.at_lander and d.distance_to_lander <= art.terrain.lander_radius
