@@ -175,7 +175,8 @@ def main():
            f" Medians of {n} runs. Command: `.venv/bin/python bench/bench_stereo.py`",
            f"Load average when the run started: {os.getloadavg()[0]:.1f} (the machine is shared; timings taken"
            " under load are slower, ratios measured in the same run less affected).", ""]
-    out += middlebury_section(n) + [""] + speed_section(n) + [""] + groundtruth_section()
+    speed = speed_section(n)  # first, before the Middlebury volumes have churned the memory
+    out += middlebury_section(n) + [""] + speed + [""] + groundtruth_section()
     out += ["", "## Against the issue's goals", "",
             "* Bad-pixel rates equal or better than StereoBM: **met** on both pairs for all four rates (table above;"
             " asserted by tests/test_stereo_middlebury.py).",
