@@ -158,19 +158,20 @@ def _budget_warnings(queue: CommandQueue, checked: Checked, rep: Reporter) -> No
     how = ("the estimate is a lower bound: straight-line driving at 30 cm/s plus each operation's nominal "
            "duration, at 48 W (dsl/REFERENCE.md)")
     if s.budget_time is not None and est.time > s.budget_time:
-        rep.warning_at(s.budget_span, f"the mission's estimated time, {_duration(est.time)}, exceeds the time budget of "
-                       f"{_duration(s.budget_time)}", how)
+        rep.warning_at(s.budget_span, f"the mission's estimated time, {format_duration(est.time)}, exceeds the time budget of "
+                       f"{format_duration(s.budget_time)}", how)
     if s.budget_energy is not None and est.energy > s.budget_energy:
         rep.warning_at(s.budget_span, f"the mission's estimated energy, {est.energy:.1f} Wh, exceeds the energy budget of "
                        f"{s.budget_energy:g} Wh", how)
 
 
-def _duration(t: float) -> str:
+def format_duration(t: float, second_digits: int = 0) -> str:
+    """A duration for people: hours, minutes or seconds, whichever reads best."""
     if t >= 3600:
         return f"{t / 3600:.2f} h"
     if t >= 60:
         return f"{t / 60:.1f} min"
-    return f"{t:.0f} s"
+    return f"{t:.{second_digits}f} s"
 
 
 def compile_file(path: str | Path, *, known_terrains: list[str] | None | bool = True) -> CompileResult:

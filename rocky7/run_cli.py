@@ -56,11 +56,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _fmt_time(t: float) -> str:
-    if t >= 3600:
-        return f"{t / 3600:.2f} h"
-    if t >= 60:
-        return f"{t / 60:.1f} min"
-    return f"{t:.1f} s"
+    from dsl.compiler import format_duration
+
+    return format_duration(t, second_digits=1)
 
 
 def run(args: argparse.Namespace) -> int:
