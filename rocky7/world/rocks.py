@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import ConvexHull, cKDTree
-from scipy.special import exp1
+from scipy.special import exp1, log1p, log_ndtr, logsumexp, ndtr, ndtri_exp
 
 GR_Q0 = 1.79  # [1/m] Golombek & Rapp (1997): q(k) = 1.79 + 0.152 / k
 GR_Q1 = 0.152  # [1/m] Golombek & Rapp (1997)
@@ -235,6 +235,48 @@ class Hull:
     vertices: np.ndarray
     faces: np.ndarray
     planes: np.ndarray
+
+
+def truncated_normal(rng: np.random.Generator, mean: float, sd: float, lo: float, hi: float,
+                     size: int) -> np.ndarray:
+    """Draws of a normal(mean, sd) truncated to [lo, hi].
+
+    Exactly ``scipy.stats.truncnorm.rvs(a, b, loc=mean, scale=sd, size=size, random_state=rng)`` with
+    a = (lo - mean) / sd, b = (hi - mean) / sd — the same inverse-CDF algorithm (scipy 1.17's
+    ``truncnorm._ppf``, one ``rng.uniform`` per draw) written with ``scipy.special`` alone, because
+    importing ``scipy.stats`` costs 0.2-0.7 s of every ``rocky7 run``.  A test checks it bit for bit
+    against scipy.stats.
+    """
+    a = np.full(size, (lo - mean) / sd)
+    b = np.full(size, (hi - mean) / sd)
+    q = rng.uniform(size=size)
+
+    def log_mass(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # log of the normal's mass in [a, b]
+        out = np.full_like(a, fill_value=np.nan, dtype=np.complex128)
+        left, right = b <= 0, a > 0
+        central = ~(left | right)
+
+        def mass_left(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+            return logsumexp([log_ndtr(b), log_ndtr(a) + np.pi * 1j], axis=0)
+
+        if left.any():
+            out[left] = mass_left(a[left], b[left])
+        if right.any():
+            out[right] = mass_left(-b[right], -a[right])
+        if central.any():
+            out[central] = log1p(-ndtr(a[central]) - ndtr(-b[central]))
+        return np.real(out)
+
+    x = np.empty_like(q)
+    left = a < 0
+    right = ~left
+    if left.any():
+        ql, al, bl = q[left], a[left], b[left]
+        x[left] = ndtri_exp(logsumexp([log_ndtr(al), np.log(ql) + log_mass(al, bl)], axis=0))
+    if right.any():
+        qr, ar, br = q[right], a[right], b[right]
+        x[right] = -ndtri_exp(logsumexp([log_ndtr(-br), np.log1p(-qr) + log_mass(ar, br)], axis=0))
+    return x * sd + mean
 
 
 def convex_hull(points: np.ndarray) -> Hull:

@@ -483,7 +483,6 @@ def load_terrain(name_or_path: str | os.PathLike, seed: int = 0, *, resolution: 
 def _generate(st: TerrainSettings, seed: int, width: float, length: float, res: float, nx: int, ny: int,
               lander: tuple[float, float], start: tuple[float, float]) -> Terrain:
     import trimesh
-    from scipy.stats import truncnorm
 
     rng = np.random.default_rng(seed)
     zones = [(lander[0], lander[1], st.lander_radius), (start[0], start[1], st.start_radius)]
@@ -510,11 +509,9 @@ def _generate(st: TerrainSettings, seed: int, width: float, length: float, res: 
 
     # --- 3. shapes, materials -------------------------------------------------
     if n_rand:
-        a = (st.height_ratio_min - st.height_ratio_mean) / max(st.height_ratio_sd, 1e-12)
-        b = (st.height_ratio_max - st.height_ratio_mean) / max(st.height_ratio_sd, 1e-12)
         if st.height_ratio_sd > 0:
-            ratio = truncnorm.rvs(a, b, loc=st.height_ratio_mean, scale=st.height_ratio_sd, size=n_rand,
-                                  random_state=rng)
+            ratio = R.truncated_normal(rng, st.height_ratio_mean, st.height_ratio_sd, st.height_ratio_min,
+                                       st.height_ratio_max, n_rand)
         else:
             ratio = np.full(n_rand, st.height_ratio_mean)
         names = [m for m, _ in st.materials]
