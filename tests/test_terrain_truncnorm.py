@@ -23,11 +23,17 @@ def _scipy(seed, mean, sd, lo, hi, n):
                          random_state=np.random.default_rng(seed))
 
 
-@pytest.mark.parametrize("path", sorted((ROOT / "terrains").glob("*.toml")), ids=lambda p: p.stem)
+RANDOM_ROCK_FILES = [p for p in sorted((ROOT / "terrains").glob("*.toml"))
+                     if "height_ratio_sd" in tomllib.loads(p.read_text()).get("rocks", {})]
+
+
+def test_the_rocky_terrains_are_covered():
+    assert {p.stem for p in RANDOM_ROCK_FILES} >= {"mars_nominal", "vl1", "vl2"}
+
+
+@pytest.mark.parametrize("path", RANDOM_ROCK_FILES, ids=lambda p: p.stem)
 def test_identical_to_scipy_for_every_terrain_file(path):
     r = tomllib.loads(path.read_text())["rocks"]
-    if "height_ratio_sd" not in r:
-        pytest.skip("no random rocks")
     args = (r["height_ratio_mean"], r["height_ratio_sd"], r["height_ratio_min"], r["height_ratio_max"], 5000)
     rng = np.random.default_rng(3)
     ours = truncated_normal(rng, *args)
