@@ -71,3 +71,11 @@ def test_bad_model_file(tmp_path):
     bad.write_text("{not json")
     with pytest.raises(UserError, match="cannot read"):
         cal.load_model(bad)
+
+
+def test_an_unwritable_model_path_is_a_clear_error():
+    from rocky7.errors import UserError
+    from rocky7.rover.calibration import load_model, save_model
+
+    with pytest.raises(UserError, match="cannot write the camera model"):
+        save_model(load_model(), "/proc/rocky7-camera-model.json")

@@ -232,8 +232,12 @@ def save_model(pairs: dict[str, PairCalibration], path: Path, note: str = "") ->
         },
     }
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(doc, indent=1) + "\n")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(doc, indent=1) + "\n")
+    except OSError as err:
+        raise UserError(f"{path}: cannot write the camera model: {err.strerror or err}",
+                        hint="give a writable path with -o") from None
 
 
 def load_model(path: Path | str | None = None) -> dict[str, PairCalibration]:
