@@ -60,6 +60,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UserError as err:
         print(f"rocky7: error: {err}", file=sys.stderr)
         return 1
+    except OSError as err:  # an output folder that cannot be made, a file that cannot be read or written
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"rocky7: error: {where}{err.strerror or err}\n  hint: check the path and its permissions",
+              file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("rocky7: interrupted", file=sys.stderr)
         return 130

@@ -1,0 +1,23 @@
+"""Every sub-command: an output path that cannot be written is one clear message and exit 1, never a traceback."""
+
+from __future__ import annotations
+
+import pytest
+
+from rocky7.cli import main
+
+BAD = "/proc/rocky7-cannot-write-here"
+
+
+@pytest.mark.parametrize("argv", [
+    ["stereo", "vl1", "--seed", "1", "--pose", "7", "5", "1.57", "-o", BAD],
+    ["terrain", "flat", "-o", BAD],
+    ["run", "tests/data/missions/batch_short.r7", "--terrain", "flat", "--perception", "oracle", "--out", BAD],
+    ["batch", "tests/data/missions/batch_short.r7", "--terrains", "flat", "--seeds", "0", "--out", BAD, "-q"],
+    ["compile", "missions/dig.r7", "-o", BAD + "/q.json"],
+])
+def test_unwritable_output_is_a_clear_error(argv, capsys):
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "rocky7: error: " in err and BAD in err
+    assert "Traceback" not in err
