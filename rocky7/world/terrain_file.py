@@ -162,6 +162,22 @@ class _Reader:
             raise self.fail(f"{where}{key}", f"must be a table ([{where}{key}]), got {type(v).__name__}")
         return v
 
+    def table_array(self, parent: dict[str, Any], key: str, allowed: tuple[str, ...], required: tuple[str, ...],
+                    what: str, entry: str, hint: str | None = None):
+        """Each table of an array of tables ``[[key]]``, with its key prefix, after checking keys."""
+        items = parent.get(key, [])
+        if not isinstance(items, list):
+            raise self.fail(key, f"must be an array of tables ({what})")
+        for n, item in enumerate(items):
+            where = f"{key}[{n}]."
+            if not isinstance(item, dict):
+                raise self.fail(f"{key}[{n}]", entry)
+            self.check_keys(item, allowed, where)
+            for req in required:
+                if req not in item:
+                    raise self.fail(f"{where}{req}", "missing", hint=hint)
+            yield where, item
+
     def number(self, t: dict[str, Any], key: str, where: str, default: float, *, lo: float | None = None,
                hi: float | None = None, lo_open: bool = False, hi_open: bool = False) -> float:
         full = f"{where}{key}"
@@ -304,17 +320,9 @@ def read_terrain_file(path: Path) -> TerrainSettings:
                           lo_open=True, hi=10.0)
     dust = r.number(so, "dust_coating", "soil.", d.dust_coating, lo=0.0, hi=1.0)
     relief: list[ReliefOctave] = []
-    rel = so.get("relief", [])
-    if not isinstance(rel, list):
-        raise r.fail("soil.relief", "must be an array of tables ([[soil.relief]] with wavelength and rms)")
-    for n_oct, octave in enumerate(rel):
-        where = f"soil.relief[{n_oct}]."
-        if not isinstance(octave, dict):
-            raise r.fail(f"soil.relief[{n_oct}]", "must be a table with wavelength and rms")
-        r.check_keys(octave, RELIEF_KEYS, where)
-        for req in RELIEF_KEYS:
-            if req not in octave:
-                raise r.fail(f"{where}{req}", "missing")
+    for where, octave in r.table_array({"soil.relief": so.get("relief", [])}, "soil.relief", RELIEF_KEYS, RELIEF_KEYS,
+                                       "[[soil.relief]] with wavelength and rms",
+                                       "must be a table with wavelength and rms"):
         relief.append(ReliefOctave(
             wavelength=r.number(octave, "wavelength", where, 1.0, lo=0.0, lo_open=True, hi=1000.0),
             rms=r.number(octave, "rms", where, 0.0, lo=0.0, hi=10.0),
@@ -326,17 +334,9 @@ def read_terrain_file(path: Path) -> TerrainSettings:
     start_radius = r.number(kc, "start_radius", "keep_clear.", d.start_radius, lo=0.0, hi=100.0)
 
     explicit: list[ExplicitRock] = []
-    rocks_list = doc.get("rock", [])
-    if not isinstance(rocks_list, list):
-        raise r.fail("rock", "must be an array of tables ([[rock]] with x, y, diameter, height, material)")
-    for n_rock, rk in enumerate(rocks_list):
-        where = f"rock[{n_rock}]."
-        if not isinstance(rk, dict):
-            raise r.fail(f"rock[{n_rock}]", "must be a table")
-        r.check_keys(rk, ROCK_KEYS, where)
-        for req in ("x", "y", "diameter"):
-            if req not in rk:
-                raise r.fail(f"{where}{req}", "missing", hint="an explicit rock needs x, y and diameter")
+    for where, rk in r.table_array(doc, "rock", ROCK_KEYS, ("x", "y", "diameter"),
+                                   "[[rock]] with x, y, diameter, height, material", "must be a table",
+                                   hint="an explicit rock needs x, y and diameter"):
         dia = r.number(rk, "diameter", where, 0.0, lo=0.0, lo_open=True, hi=10.0)
         x = r.number(rk, "x", where, 0.0, lo=0.0, hi=width)
         y = r.number(rk, "y", where, 0.0, lo=0.0, hi=length)
