@@ -69,7 +69,6 @@ def display_path(path: Path) -> str:
 @dataclass
 class Resolved:
     libraries: dict[int, list[ast.Decl]] = field(default_factory=dict)  # id(Use) -> declarations, flattened
-    files: list[str] = field(default_factory=list)
 
 
 def resolve_uses(mission: ast.MissionFile, mission_path: Path, reporter: Reporter, sources: SourceSet) -> Resolved:
@@ -97,7 +96,6 @@ def resolve_uses(mission: ast.MissionFile, mission_path: Path, reporter: Reporte
         shown = display_path(target)
         sources.add(shown, text)
         done.add(target)
-        out.files.append(shown)
         try:
             lib = parse_text(text, shown, start="library")
         except ParseFailure as fail:
