@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
             bar.refresh()
 
     try:
-        summ = run_mission(spec, out, faults=faults, progress=progress)
+        summ = run_mission(spec, out, faults=faults, progress=progress, pictures="background")
     finally:
         if bar is not None:
             bar.close()

@@ -36,7 +36,8 @@ def test_outline_is_convex_hull_of_mesh_vertices():
 
 def test_only_rocks_above_the_step_limit_become_obstacles():
     m = trimesh.creation.box(extents=(0.3, 0.3, 0.3))
-    rocks = [SimpleNamespace(id=0, height=0.10, mesh=m), SimpleNamespace(id=1, height=0.25, mesh=m)]
+    rocks = [SimpleNamespace(id=0, height=0.10, vertices=m.vertices, faces=m.faces),
+             SimpleNamespace(id=1, height=0.25, vertices=m.vertices, faces=m.faces)]
     obs = obstacles_from_rocks(rocks)
     assert [o.rock_id for o in obs] == [1]
 
@@ -103,7 +104,7 @@ def test_outline_of_a_partly_buried_rock_is_its_section_above_the_soil():
     from rocky7.world.contact import above_ground_outline
 
     mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.2)
-    out = above_ground_outline(mesh, height=0.1)
+    out = above_ground_outline(mesh.vertices, mesh.faces, height=0.1)
     r = np.hypot(out[:, 0], out[:, 1])
     assert r.max() == pytest.approx(math.sqrt(0.2 ** 2 - 0.1 ** 2), abs=0.003)
     # the whole projection would be 0.2 m across

@@ -7,6 +7,7 @@ Drawing only (matplotlib, Agg backend); the terrain itself never imports this.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -36,6 +37,37 @@ def bin_label(lo: float, hi: float) -> str:
     return f"{lo * 100:g}-{hi * 100:g} cm"
 
 
+@dataclass(frozen=True)
+class RockMapView:
+    """What a rock map shows of a terrain, and no more: small enough to hand to another process
+    (rocky7.draw.pictures) where the terrain's grids and meshes (tens of MB) are not needed."""
+
+    name: str
+    seed: int
+    width: float  # [m]
+    length: float  # [m]
+    rock_x: np.ndarray  # (n,) [m]
+    rock_y: np.ndarray  # (n,) [m]
+    rock_diameter: np.ndarray  # (n,) [m]
+    explicit: tuple[tuple[float, float, float], ...]  # (x, y, diameter) [m] of the rocks the terrain file placed
+    lander: tuple[float, float]
+    lander_radius: float  # [m]
+    start: tuple[float, float]
+
+
+def map_view(terrain: "Terrain | RockMapView") -> RockMapView:
+    """The rock map's view of a terrain (a view is returned as it is)."""
+    if isinstance(terrain, RockMapView):
+        return terrain
+    return RockMapView(
+        name=terrain.name, seed=int(terrain.seed), width=float(terrain.width), length=float(terrain.length),
+        rock_x=np.asarray(terrain.rock_x, float), rock_y=np.asarray(terrain.rock_y, float),
+        rock_diameter=np.asarray(terrain.rock_diameter, float),
+        explicit=tuple((float(r.x), float(r.y), float(r.diameter)) for r in terrain.rocks if r.explicit),
+        lander=(float(terrain.lander[0]), float(terrain.lander[1])), lander_radius=float(terrain.lander_radius),
+        start=(float(terrain.start[0]), float(terrain.start[1])))
+
+
 # icon per size bin: marker, face colour, size in points (paper Fig. 12 uses one icon per bin)
 _ICONS = [
     ("o", "#8c6d46", 2.0),
@@ -46,15 +78,17 @@ _ICONS = [
 ]
 
 
-def draw_rock_map(terrain: Terrain, path: str | Path | None = None, *, ax: Axes | None = None,
+def draw_rock_map(terrain: "Terrain | RockMapView", path: str | Path | None = None, *, ax: Axes | None = None,
                   title: str | None = None) -> Axes:
-    """Rocks by size bin on a 1 m grid, lander and rover start marked; writes PNG when ``path`` is given."""
+    """Rocks by size bin on a 1 m grid, lander and rover start marked; writes PNG when ``path`` is given.
+    ``terrain``: a Terrain or its ``map_view``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import Circle, Rectangle
 
+    terrain = map_view(terrain)
     own = ax is None
     if own:
         aspect = terrain.length / terrain.width
@@ -81,10 +115,10 @@ def draw_rock_map(terrain: Terrain, path: str | Path | None = None, *, ax: Axes 
         h = ax.scatter(terrain.rock_x[sel], terrain.rock_y[sel], s=size ** 2 / 2.0, marker=marker, c=colour,
                        edgecolors="none", label=f"{bin_label(lo, hi)} ({int(sel.sum())})", zorder=3)
         handles.append(h)
-    ex = [r for r in terrain.rocks if r.explicit]
+    ex = terrain.explicit
     if ex:
-        for r in ex:
-            ax.add_patch(Circle((r.x, r.y), r.diameter / 2, fill=False, ec="#d07000", lw=1.2, zorder=4))
+        for x, y, diameter in ex:
+            ax.add_patch(Circle((x, y), diameter / 2, fill=False, ec="#d07000", lw=1.2, zorder=4))
         handles.append(ax.scatter([], [], s=60, marker="o", facecolors="none", edgecolors="#d07000",
                                   label=f"explicit rocks ({len(ex)})"))
     lx, ly = terrain.lander
@@ -98,7 +132,7 @@ def draw_rock_map(terrain: Terrain, path: str | Path | None = None, *, ax: Axes 
     handles.append(ax.scatter([], [], s=60, marker="s", c="#ffd27f", edgecolors="#8a5a00", label="rover start"))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False,
               title="rock diameter (count)", title_fontsize=8, markerscale=1.0)
-    ax.set_title(title or f"{terrain.name}, seed {terrain.seed}: {len(terrain.rocks)} rocks, 1 m grid",
+    ax.set_title(title or f"{terrain.name}, seed {terrain.seed}: {terrain.rock_x.size} rocks, 1 m grid",
                  fontsize=10)
     if own and path is not None:
         fig = ax.figure

@@ -89,6 +89,7 @@ class RunArtifacts:
     terrain: Any = None
     queue: Any = None
     event_log: Any = None  # the EventLog observer writing events.jsonl, when the run has a folder
+    pictures: Any = None  # where the run folder's figures are drawn (rocky7.draw.pictures)
 
 
 def default_run_dir(spec: RunSpec, terrain: str, seed: int, root: Path = Path("reports/runs")) -> Path:
@@ -134,12 +135,14 @@ def _energy_csv(records: list[Any]) -> str:
 
 def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_params: Any = None,
                 progress: Callable[[float, int, int], None] | None = None,
-                artifacts: RunArtifacts | None = None) -> RunSummary:
+                artifacts: RunArtifacts | None = None, pictures: str = "inline") -> RunSummary:
     """Run ``spec`` and write the run folder into ``out_dir`` (module docstring).
 
     ``faults``: a :class:`rocky7.world.sim.FaultInjection` (tests, fault studies); ``nav_params``: a
     :class:`rocky7.rover.navigation.NavigationParameters`; ``progress(sim_time, commands_done, total)`` is
-    called after every decision; ``artifacts`` is filled with the executive, world and terrain.
+    called after every decision; ``artifacts`` is filled with the executive, world and terrain;
+    ``pictures``: ``"inline"`` draws the run folder's figures here, ``"background"`` in a second
+    process while the run goes on (:mod:`rocky7.draw.pictures`; ``rocky7 run`` does that).
     """
     wall0 = time.perf_counter()
     art = artifacts if artifacts is not None else RunArtifacts()
@@ -152,6 +155,9 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
                 perception=spec.perception, options_key=spec.key(), run_dir=str(out) if out else "")
     summary: RunSummary | None = None
     tb: str | None = None
+    from rocky7.draw.pictures import InlinePictures, make_pictures
+
+    art.pictures = make_pictures(pictures) if out is not None else InlinePictures()
     try:
         summary = _run(spec, out, faults, nav_params, progress, art, base, wall0)
     except Exception:  # noqa: BLE001 - the contract: nothing escapes a run
@@ -159,6 +165,7 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
     finally:
         if art.event_log is not None:
             art.event_log.close()
+
     if summary is None:
         ex = art.executive
         first = tb.strip().splitlines()[-1] if tb else "unknown error"
@@ -172,6 +179,7 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
             (out / "error.log").write_text(tb or "", encoding="utf-8")
             try:
                 _write_folder(out, art, summary, skip_summary=True)
+                art.pictures.close()  # the run's pictures up to the error, and its trajectory
             except Exception:  # noqa: BLE001
                 with (out / "error.log").open("a", encoding="utf-8") as fh:
                     fh.write("\nwhile writing the run folder after the error:\n" + traceback.format_exc())
@@ -212,7 +220,7 @@ def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
     world = World(terrain, q.settings, rng, faults=faults)
     art.world = world
     ex = Executive(q, world, perception=spec.perception, localization=spec.localization, nav_params=nav_params,
-                   run_dir=out)
+                   run_dir=out, pictures=art.pictures)
     art.executive = ex
     if out is not None:
         art.event_log = EventLog(out / "events.jsonl")
@@ -240,6 +248,7 @@ def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
     summary = replace(summary, extra={**summary.extra, "commands_skipped": result.commands_skipped})
     if out is not None:
         _write_folder(out, art, summary, skip_summary=True)
+        art.pictures.close()  # every figure written (a drawing error is the run's error)
     summary = replace(summary, wall_time_s=time.perf_counter() - wall0)
     if out is not None:
         (out / "summary.json").write_text(summary.to_json(), encoding="utf-8")
@@ -294,6 +303,7 @@ def _write_folder(out: Path, art: RunArtifacts, summary: RunSummary, *, skip_sum
         (out / "summary.json").write_text(summary.to_json(), encoding="utf-8")
     if terrain is not None:
         from rocky7.draw.run_figs import draw_trajectory
+        from rocky7.draw.terrain_maps import map_view
 
         goals = []
         if ex is not None:
@@ -306,4 +316,5 @@ def _write_folder(out: Path, art: RunArtifacts, summary: RunSummary, *, skip_sum
         mode = "oracle (ground truth)" if summary.perception == "oracle" else summary.perception
         title = (f"{Path(summary.mission).name} on {summary.terrain}, seed {summary.seed}: {summary.status}"
                  f" - {mode} perception")
-        draw_trajectory(terrain, rows, out / "trajectory.png", goals=goals, collisions=coll, title=title)
+        art.pictures.draw(draw_trajectory, map_view(terrain), rows, out / "trajectory.png", goals=goals,
+                          collisions=coll, title=title)

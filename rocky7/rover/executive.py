@@ -98,7 +98,9 @@ What a handler may use: :class:`HandlerContext` (``self.ctx``)
   ``digs_failed``, ``burial_ok``, ``seismometer_cover_m``, ``extra``).
 - ``ctx.settings`` (the mission's :class:`~rocky7.commands.Settings`),
   ``ctx.run_dir`` (a ``Path`` to write products into, or ``None``),
-  ``ctx.products`` (append the paths you write), ``ctx.nav_params``.
+  ``ctx.products`` (append the paths you write), ``ctx.pictures`` (``ctx.pictures.draw(fn, *args)``
+  draws a product's figure, maybe in a background process: the arguments must be picklable),
+  ``ctx.nav_params``.
 
 This module imports no matplotlib and never reads the terrain itself.
 """
@@ -419,6 +421,7 @@ class HandlerContext:
         self.manipulation: StateMachine = executive.manipulation
         self.run_dir: Path | None = executive.run_dir
         self.products: list[Path] = executive.products
+        self.pictures = executive.pictures  # .draw(fn, *args, **kw): a product's figure (rocky7.draw.pictures)
         self.nav_params: nav.NavigationParameters = executive.nav_params
         self.vehicle: Vehicle = executive.vehicle
         self.perception: str = executive.perception
@@ -670,7 +673,8 @@ class Executive:
 
     def __init__(self, queue: CommandQueue, world: Any, *, perception: str = "stereo",
                  localization: str = "lander", nav_params: nav.NavigationParameters | None = None,
-                 run_dir: Path | None = None, pipelines: dict[str, Any] | None = None) -> None:
+                 run_dir: Path | None = None, pipelines: dict[str, Any] | None = None,
+                 pictures: Any = None) -> None:
         if perception not in ("stereo", "oracle"):
             raise ValueError(f"perception must be 'stereo' or 'oracle', not {perception!r}")
         if localization not in ("lander", "beacon"):
@@ -682,6 +686,11 @@ class Executive:
         self.nav_params = nav_params or nav.NavigationParameters()
         self.run_dir = run_dir
         self.products: list[Path] = []
+        if pictures is None:
+            from rocky7.draw.pictures import InlinePictures
+
+            pictures = InlinePictures()
+        self.pictures = pictures  # where the products' figures are drawn (rocky7.draw.pictures)
         self.vehicle: Vehicle = world.vehicle
         self.metrics = RunMetrics()
         self.observers: list[Callable[[Event], None]] = []

@@ -264,7 +264,8 @@ class _ScienceOp(CommandBehaviour):
             return
         from rocky7.draw.science import draw_arm_pose
 
-        draw_arm_pose(self.planned_pose, joints, p, goal=self.goal, approach=self.approach_vec, title=title)
+        self.ctx.pictures.draw(draw_arm_pose, self.planned_pose, joints, p, goal=self.goal, approach=self.approach_vec,
+                               title=title)
 
 
 def _describe(m: Any) -> str:
@@ -464,9 +465,8 @@ class SpectrometerReading(_Pointing):
             from rocky7.draw.science import draw_spectrum_match
             from rocky7.draw.science_run import spectrum_title
 
-            draw_spectrum_match(reading.wavelengths, reading.reflectance, match, sw.library, p,
-                                true_material=true,
-                                title=spectrum_title(self.des.name, self.kind, lst))
+            ctx.pictures.draw(draw_spectrum_match, reading.wavelengths, reading.reflectance, match, sw.library, p,
+                              true_material=true, title=spectrum_title(self.des.name, self.kind, lst))
         self.draw_arm(self.joints, f"spectrometer on {self.des.name} (approach {self.kind})")
         yield
 
@@ -557,7 +557,7 @@ class Dig(_ScienceOp):
             return
         from rocky7.draw.science_run import draw_hole
 
-        draw_hole(self.sw.last_patch, p, dig=rec, title=f"dig at ({rec.x:.2f}, {rec.y:.2f}) m")
+        self.ctx.pictures.draw(draw_hole, self.sw.last_patch, p, dig=rec, title=f"dig at ({rec.x:.2f}, {rec.y:.2f}) m")
 
 
 @register_handler("dump")
@@ -633,7 +633,8 @@ class BurySeismometer(_ScienceOp):
         if pth is not None and sw.last_patch is not None:
             from rocky7.draw.science_run import draw_hole
 
-            draw_hole(sw.last_patch, pth, dig=dig, burial=rec, title=f"seismometer burial at ({rec.x:.2f}, {rec.y:.2f}) m")
+            ctx.pictures.draw(draw_hole, sw.last_patch, pth, dig=dig, burial=rec,
+                              title=f"seismometer burial at ({rec.x:.2f}, {rec.y:.2f}) m")
         self.draw_arm(joints, "bury seismometer")
         if not rec.ok:
             raise Fault(f"bury seismometer: {rec.note}")

@@ -438,10 +438,18 @@ def render(
     el_max = min(el_max, max(float(horizon[:, -1].max()), el_min) + 2 * ang)
     n_el = int(math.ceil((el_max - el_min) / ang)) + 1
     row_el = el_min + ang * np.arange(n_el)
-    off = 4.0 * np.arange(n_az)[:, None]
-    keys = (horizon + off).ravel()
-    queries = (row_el[None, :] + off).ravel()  # (n_az * n_el), sorted within each column
-    k = np.searchsorted(keys, queries, side="left").reshape(n_az, n_el) - (n_steps * np.arange(n_az))[:, None]
+    # k[c, r]: the first range step whose horizon reaches row r's elevation = #{s: horizon[c, s] < row_el[r]}.
+    # With first[c, s] = #{r: row_el[r] <= horizon[c, s]} (from the division, corrected by one row either
+    # way to be exact), k[c, r] = #{s: first[c, s] <= r}: a count per (column, row) and a cumulative sum.
+    hz = horizon.astype(np.float64)
+    first = np.floor((hz - el_min) * (1.0 / ang)).astype(np.int64) + 1
+    np.clip(first, 0, n_el, out=first)
+    row_pad = np.append(row_el, np.inf)
+    first -= (first > 0) & (row_el[np.maximum(first - 1, 0)] > hz)
+    first += row_pad[first] <= hz
+    first += (n_el + 1) * np.arange(n_az)[:, None]
+    counts = np.bincount(first.ravel(), minlength=n_az * (n_el + 1)).reshape(n_az, n_el + 1)
+    k = np.cumsum(counts[:, :n_el], axis=1)
     hit = (k >= 1) & (k < n_steps)
     kk = np.clip(k, 1, n_steps - 1)
     lin = kk + (n_steps * np.arange(n_az))[:, None]

@@ -56,16 +56,19 @@ def outline_from_vertices(vertices: np.ndarray) -> np.ndarray:
     return pts[hull.vertices]  # scipy gives 2-D hull vertices counter-clockwise
 
 
-def above_ground_outline(mesh, height: float) -> np.ndarray:
-    """(k, 2) outline [m] of the part of a rock mesh above the soil.
+def above_ground_outline(vertices: np.ndarray, faces: np.ndarray, height: float) -> np.ndarray:
+    """(k, 2) outline [m] of the part of a convex rock above the soil, from its hull's
+    ``vertices`` (n, 3) [m] and triangle ``faces`` (f, 3).
 
-    The soil level is the mesh's top less the rock's ``height`` above the soil.  The outline is the
-    convex hull of the vertices above it and of the points where the mesh's edges cross it (the
+    The soil level is the rock's top less its ``height`` above the soil.  The outline is the
+    convex hull of the vertices above it and of the points where the hull's edges cross it (the
     section at the soil), projected to xy - exact for the convex rocks of the terrain.
     """
-    v = np.asarray(mesh.vertices, float)
+    v = np.asarray(vertices, float)
+    f = np.asarray(faces, np.int64)
     soil = float(v[:, 2].max()) - float(height)
-    e = np.asarray(mesh.edges_unique)
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    e = np.unique(e, axis=0)  # each edge once
     za, zb = v[e[:, 0], 2], v[e[:, 1], 2]
     cross = (za - soil) * (zb - soil) < 0
     t = (soil - za[cross]) / (zb[cross] - za[cross])
@@ -77,9 +80,9 @@ def above_ground_outline(mesh, height: float) -> np.ndarray:
 
 
 def obstacles_from_rocks(rocks: Iterable, min_height: float = STEP_CLIMB) -> list[Obstacle]:
-    """Obstacles from the terrain's rocks (``Terrain.rocks``: ``.mesh``, ``.height``, ``.id``) taller than
+    """Obstacles from the terrain's rocks (``Terrain.rocks``: ``.vertices``, ``.faces``, ``.height``, ``.id``) taller than
     ``min_height``; each outline is that of the rock's part above the soil."""
-    return [Obstacle(above_ground_outline(r.mesh, float(r.height)), float(r.height), int(r.id))
+    return [Obstacle(above_ground_outline(r.vertices, r.faces, float(r.height)), float(r.height), int(r.id))
             for r in rocks if r.height > min_height]
 
 

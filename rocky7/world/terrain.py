@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -117,8 +118,12 @@ class Rock:
     diameter : [m] the largest horizontal extent (the model's D)
     height : [m] top above the local soil surface (after burial)
     material : a spectral-library name (``ROCK_MATERIALS``)
-    mesh : trimesh.Trimesh in the site frame, z up; the buried part is below the soil
+    vertices : (v, 3) [m] the convex hull's vertices in the site frame, z up; the buried part is below the soil
+    faces : (f, 3) int, wound outward
     explicit : True when the terrain file placed it
+    mesh : (property) the same hull as a trimesh.Trimesh, built on first use — a run never needs it
+        (rasterising, contact outlines and ground-truth queries use the hull's arrays), so neither
+        trimesh's import nor 1,700 mesh objects cost a ``rocky7 run`` anything
     """
 
     id: int
@@ -127,8 +132,15 @@ class Rock:
     diameter: float
     height: float
     material: str
-    mesh: "trimesh.Trimesh"
+    vertices: np.ndarray
+    faces: np.ndarray
     explicit: bool
+
+    @cached_property
+    def mesh(self) -> "trimesh.Trimesh":
+        import trimesh
+
+        return trimesh.Trimesh(self.vertices, self.faces, process=False)
 
     def __repr__(self) -> str:  # the mesh would flood a repr
         return (f"Rock(id={self.id}, x={self.x:.3f}, y={self.y:.3f}, diameter={self.diameter:.3f}, "
@@ -201,6 +213,7 @@ class Terrain:
         self.ny, self.nx = heights.shape
         self._heights = heights
         self._soil = soil
+        self.version = 0  # counts changes of the heights (digging, dumping): renderers key their caches on it
         self._rock_id = rock_id
         self._albedo = albedo
         self.rocks = rocks
@@ -376,6 +389,7 @@ class Terrain:
         new = bottom.astype(np.float32)
         self._soil[jj, ii] = new
         self._heights[jj, ii] = new
+        self.version += 1
         return float(depth * jj.size * self.resolution ** 2)
 
     def deposit_soil(self, x: float, y: float, radius: float, volume: float) -> None:
@@ -400,6 +414,7 @@ class Terrain:
         new = (self._soil[jj, ii] + dh).astype(np.float32)
         self._soil[jj, ii] = new
         self._heights[jj, ii] = new
+        self.version += 1
 
     def free_area(self) -> float:
         """[m^2] site area outside the lander and start keep-clear discs (where random rocks may lie)."""
@@ -482,8 +497,6 @@ def load_terrain(name_or_path: str | os.PathLike, seed: int = 0, *, resolution: 
 
 def _generate(st: TerrainSettings, seed: int, width: float, length: float, res: float, nx: int, ny: int,
               lander: tuple[float, float], start: tuple[float, float]) -> Terrain:
-    import trimesh
-
     rng = np.random.default_rng(seed)
     zones = [(lander[0], lander[1], st.lander_radius), (start[0], start[1], st.start_radius)]
     free = _free_area(width, length, zones)
@@ -583,7 +596,7 @@ def _generate(st: TerrainSettings, seed: int, width: float, length: float, res: 
 
     rocks = [
         Rock(id=k, x=float(all_x[k]), y=float(all_y[k]), diameter=float(all_d[k]), height=float(all_h[k]),
-             material=all_m[k], mesh=trimesh.Trimesh(hulls[k].vertices, hulls[k].faces, process=False),
+             material=all_m[k], vertices=hulls[k].vertices, faces=hulls[k].faces,
              explicit=k < len(ex))
         for k in range(n_all)
     ]

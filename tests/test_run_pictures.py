@@ -1,0 +1,73 @@
+"""Where a run's figures are drawn (rocky7.draw.pictures): a background process writes the same files,
+raises a drawing's error at close, and loses no picture when it dies."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rocky7.draw.pictures import BackgroundPictures, InlinePictures, make_pictures
+from rocky7.draw.science_run import draw_hole
+from rocky7.world.science import HolePatch
+
+
+def _patch() -> HolePatch:
+    before = np.zeros((30, 40), np.float32)
+    after = before.copy()
+    after[10:20, 15:25] -= 0.03  # a 3 cm deep square hole
+    return HolePatch(before=before, after=after, x0=1.0, y0=2.0, resolution=0.01, x=1.2, y=2.15)
+
+
+def die_in_a_child(path: str) -> None:
+    """Draws nothing and kills the process when run in a worker; draws when run in the test."""
+    if multiprocessing.parent_process() is not None:
+        os._exit(3)
+    Path(path).write_text("drawn here", encoding="utf-8")
+
+
+def test_background_pictures_are_the_inline_pictures_byte_for_byte(tmp_path: Path) -> None:
+    inline = InlinePictures()
+    inline.draw(draw_hole, _patch(), tmp_path / "a.png", title="hole")
+    inline.close()
+    bg = BackgroundPictures()
+    bg.draw(draw_hole, _patch(), tmp_path / "b.png", title="hole")
+    bg.close()
+    a, b = (tmp_path / "a.png").read_bytes(), (tmp_path / "b.png").read_bytes()
+    assert a[:8] == b"\x89PNG\r\n\x1a\n" and len(a) > 10_000
+    assert a == b
+
+
+def test_a_drawing_error_is_raised_at_close_after_the_other_pictures(tmp_path: Path) -> None:
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("x", encoding="utf-8")
+    bg = BackgroundPictures()
+    bg.draw(draw_hole, _patch(), blocker / "hole.png")  # its folder cannot be made: a file is in the way
+    bg.draw(draw_hole, _patch(), tmp_path / "ok.png")
+    with pytest.raises(OSError):
+        bg.close()
+    assert (tmp_path / "ok.png").stat().st_size > 10_000  # the good picture was still written
+
+
+def test_pictures_of_a_dead_worker_are_drawn_here(tmp_path: Path) -> None:
+    bg = BackgroundPictures()
+    bg.draw(die_in_a_child, str(tmp_path / "first.txt"))
+    bg.draw(draw_hole, _patch(), tmp_path / "after.png")
+    bg.close()
+    assert (tmp_path / "first.txt").read_text(encoding="utf-8") == "drawn here"
+    assert (tmp_path / "after.png").stat().st_size > 10_000
+
+
+def test_make_pictures(monkeypatch: pytest.MonkeyPatch) -> None:
+    assert isinstance(make_pictures("inline"), InlinePictures)
+    with pytest.raises(ValueError, match="inline"):
+        make_pictures("sideways")
+
+    def no_children(self: BackgroundPictures) -> None:
+        raise AssertionError("daemonic processes are not allowed to have children")
+
+    monkeypatch.setattr(BackgroundPictures, "__init__", no_children)
+    assert isinstance(make_pictures("background"), InlinePictures)  # e.g. inside a batch worker
