@@ -45,8 +45,8 @@ def ours_full(left, right, D, window, cfg):
     bl = bandpass(left, cfg[0], cfg[1])
     br = bandpass(right, cfg[0], cfg[1])
     m = match(bl, br, D, window)
-    c = confident(m.disparity, m.volume, bl, window=window, min_var=cfg[2], ratio=cfg[3], lr_tol=1)
-    return subpixel(m.volume, m.disparity, c)
+    c = confident(m, bl, window=window, min_var=cfg[2], ratio=cfg[3], lr_tol=1)
+    return subpixel(m, c)
 
 
 def ours_wta(left, right, D, window, cfg):

@@ -57,7 +57,7 @@ def test_subpixel_recovers_fractional_shift():
     for d in (4.25, 5.5, 7.8):
         R = shift(L, d)
         m = match(L, R, 16, 7)
-        sub = subpixel(m.volume, m.disparity, np.ones(L.shape, bool))[5:-5, 30:-10]
+        sub = subpixel(m, np.ones(L.shape, bool))[5:-5, 30:-10]
         assert np.median(np.abs(sub - d)) < 0.15
 
 
@@ -65,14 +65,14 @@ def test_confidence_tests():
     L = texture()
     R = shift(L, 5.0)
     m = match(L, R, 16, 7)
-    lr = left_right_check(m.disparity, m.volume)
+    lr = left_right_check(m.disparity, m.disparity_right)
     assert lr[5:-5, 30:-10].mean() > 0.98
     # an occluded strip: the right image has a foreign patch where the left one does not
     R2 = R.copy()
     R2[:, 60:75] = texture(seed=9)[:, 60:75]
     m2 = match(L, R2, 16, 7)
     # (two unrelated random textures still find mutually-best matches in places: LR rejects about half)
-    assert left_right_check(m2.disparity, m2.volume)[10:-10, 68:77].mean() < 0.6
+    assert left_right_check(m2.disparity, m2.disparity_right)[10:-10, 68:77].mean() < 0.6
     flat = np.zeros_like(L)
     assert not texture_mask(flat, 7, 1.0).any()
     assert texture_mask(L, 7, 1.0)[5:-5, 5:-5].all()
@@ -80,7 +80,7 @@ def test_confidence_tests():
     x = np.arange(L.shape[1])
     stripes = np.tile(np.where(x % 4 < 2, 50.0, -50.0).astype(np.float32), (L.shape[0], 1))
     ms = match(stripes, shift(stripes, 2.0), 16, 7)
-    assert uniqueness_mask(ms.volume, ms.disparity, 1.03)[5:-5, 30:-10].mean() < 0.05
+    assert uniqueness_mask(ms.best, ms.second, ms.disparity, 1.03)[5:-5, 30:-10].mean() < 0.05
 
 
 def test_triangulation_is_f_b_over_d():

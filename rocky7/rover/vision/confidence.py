@@ -8,6 +8,9 @@ Three tests, each a function (thresholds are project choices, in ``PipelineConfi
   ``min_var`` [DN^2] (flat sky, black or saturated areas fail);
 * uniqueness: the best cost must beat the best cost outside d +- 1 by the factor
   ``ratio`` (repetitive texture fails).
+
+The matcher (``match.match``) computes the right image's winners, the best cost and the
+best cost outside d +- 1 in its one pass over the costs; these tests only compare them.
 """
 
 from __future__ import annotations
@@ -15,16 +18,15 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from rocky7.rover.vision.match import INVALID_KEY, costs, gather, right_disparity, scatter
+from rocky7.rover.vision.match import MatchResult
 
 
-def left_right_check(disp_left: np.ndarray, vol: np.ndarray, tol: int = 1) -> np.ndarray:
-    """(H, W) bool: |d_L(x) - d_R(x - d_L(x))| <= tol."""
-    dr = right_disparity(vol)
+def left_right_check(disp_left: np.ndarray, disp_right: np.ndarray, tol: int = 1) -> np.ndarray:
+    """(H, W) bool: |d_L(x) - d_R(x - d_L(x))| <= tol (both (H, W) int, -1 = none)."""
     H, W = disp_left.shape
     xr = np.arange(W)[None, :] - disp_left.astype(np.intp)
     ok = (disp_left >= 0) & (xr >= 0)
-    back = np.take_along_axis(dr, np.clip(xr, 0, W - 1), axis=1)
+    back = np.take_along_axis(disp_right, np.clip(xr, 0, W - 1), axis=1)
     return ok & (back >= 0) & (np.abs(back - disp_left) <= tol)
 
 
@@ -36,24 +38,14 @@ def texture_mask(img: np.ndarray, window: int, min_var: float) -> np.ndarray:
     return (m2 - m * m) >= min_var
 
 
-def uniqueness_mask(vol: np.ndarray, disp: np.ndarray, ratio: float) -> np.ndarray:
-    """(H, W) bool: best * ratio < min cost over |d - best| > 1 (or no competitor at all)."""
-    H, D, W = vol.shape
-    d = np.clip(disp.astype(np.intp), 0, D - 1)
-    best = costs(gather(vol, d))
-    # mask d - 1, d, d + 1 in place (no copy of the volume), take the min, put them back
-    idx = [np.clip(d + k, 0, D - 1) for k in (-1, 0, 1)]
-    saved = [gather(vol, i) for i in idx]
-    for i in idx:
-        scatter(vol, i, INVALID_KEY)
-    second = costs(vol.min(axis=1))
-    for i, v in zip(idx[::-1], saved[::-1]):
-        scatter(vol, i, v)
-    return (disp >= 0) & (best.astype(np.float32) * np.float32(ratio) < second)
+def uniqueness_mask(best: np.ndarray, second: np.ndarray, disp: np.ndarray, ratio: float) -> np.ndarray:
+    """(H, W) bool: best * ratio < second, the lowest cost over |d - disp| > 1 (True when there is no
+    competitor: ``second`` = INVALID_COST)."""
+    return (disp >= 0) & (np.asarray(best, np.float32) * np.float32(ratio) < second)
 
 
-def confident(disp: np.ndarray, vol: np.ndarray, left_bp: np.ndarray, *, window: int, min_var: float,
-              ratio: float, lr_tol: int = 1) -> np.ndarray:
-    """All three tests: (H, W) bool."""
-    return (left_right_check(disp, vol, lr_tol) & texture_mask(left_bp, window, min_var)
-            & uniqueness_mask(vol, disp, ratio))
+def confident(m: MatchResult, left_bp: np.ndarray, *, window: int, min_var: float, ratio: float,
+              lr_tol: int = 1) -> np.ndarray:
+    """All three tests on a match: (H, W) bool."""
+    return (left_right_check(m.disparity, m.disparity_right, lr_tol) & texture_mask(left_bp, window, min_var)
+            & uniqueness_mask(m.best, m.second, m.disparity, ratio))

@@ -3,134 +3,277 @@
 Cost: sum of absolute differences (SAD) of the band-passed images over a
 ``window`` x ``window`` box.  The band-passed images are quantised to 8 bits
 (``quantise``: +-4 standard deviations of the left image span 0..255, so a
-difference saturates at 255 — a truncated SAD, robust to outliers), the absolute
-differences of every shift come from one ``cv2.absdiff`` per disparity, laid out
-(H, D, W + D) so that a single ``cv2.boxFilter`` over the (H, D * (W + D)) image sums
-every window of every disparity (running sums, O(1) per pixel whatever the window;
-its horizontal pass mixes neighbouring disparities only inside the padding and
-within window/2 of the image edges, entries that are marked invalid anyway).
+difference saturates at 255 -- a truncated SAD, robust to outliers).  Disparity d
+means x_right = x_left - d.
 
-The volume holds int32 *keys*: cost << DISP_BITS | d.  A plain ``min`` over the
-disparity axis then gives the best cost and its disparity at once (NumPy's min
-reduction is several times faster than argmin along a middle axis), for the left
-image and, through a zero-copy sheared view (C_R(d, x) = C(d, x + d), possible
-because of the padding), for the right image.  Disparity d means x_right = x_left - d.
+One fused, jitted loop (numba) does all the work of this stage and of what the
+confidence and subpixel stages need from the costs, without ever holding the
+(H, D, W) cost volume: for each row of stripes of rows it keeps the column sums
+col[d, x] of |L(x) - R(x - d)| over the window's rows (add the entering row,
+subtract the leaving one), sums them across the window's columns (sums of 2, 4,
+8, ... neighbours, so a 7-wide window is 4 additions), and from each row's costs
+S[d, x] takes
+
+* the left image's winner (ties to the smaller d) as the minimum of packed keys
+  S * 128 + d (exact in float32: costs are integers below 2**17);
+* the right image's winner for every right pixel x_r, min over d of the key at
+  x_r + d, in the same pass;
+* the best cost outside d +- 1 (uniqueness) and the costs at d - 1 and d + 1
+  (subpixel parabola) in a second pass over the row.
+
+Every loop runs over x (contiguous, vectorised by LLVM) with float32 arithmetic
+(numba widens int16/int32 arithmetic to int64, which halves the SIMD width).
+A cost whose window leaves the image is never a candidate; ``valid_left`` /
+``valid_right`` masks then remove winners whose window, or whose match's window,
+touches an invalid pixel.
+
+numba is imported only when the first pair is matched (not by ``rocky7 check``);
+its compiled code is cached on disk (``cache=True``), so only the very first call
+on a machine pays the compilation (seconds; bench/RESULTS-stereo.md).
 """
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-DISP_BITS = 7  # low bits of a key hold d: up to 128 disparities
-DISP_MASK = (1 << DISP_BITS) - 1
+DISP_BITS = 7  # low bits of a packed key hold d: up to 128 disparities
 MAX_DISP = 1 << DISP_BITS
-INVALID_COST = 1 << 22  # [cost units] above any window sum (255 * 15 * 15 < 2**16)
-INVALID_KEY = np.int32(INVALID_COST << DISP_BITS)
+MAX_WINDOW = 21  # 255 * 21 * 21 < 2**17: keys cost * 128 + d stay exact in float32
+INVALID_COST = float(1 << 30)  # [cost units] "no such cost": above any window sum, exact in float32
 
 
 @dataclass(frozen=True)
 class MatchResult:
-    disparity: np.ndarray  # (H, W) int16 [px] best integer disparity (-1 where no valid match)
-    volume: np.ndarray  # (H, D, W) int32 keys: aggregated SAD << DISP_BITS | d (see module docstring)
-    best: np.ndarray  # (H, W) int32 cost at the best disparity
+    """What the matcher gives the later stages; every array (H, W).  Costs are window sums of
+    8-bit absolute differences (integers held in float32), meaningful where ``disparity >= 0``."""
+
+    disparity: np.ndarray  # int16 [px] best integer disparity of the left image (-1: no valid match)
+    best: np.ndarray  # float32 cost at ``disparity``
+    second: np.ndarray  # float32 lowest cost over d outside disparity +- 1 (INVALID_COST: no competitor)
+    cost_minus: np.ndarray  # float32 cost at disparity - 1 (INVALID_COST where d - 1 < 0)
+    cost_plus: np.ndarray  # float32 cost at disparity + 1 (INVALID_COST where d + 1 >= D or its window leaves)
+    disparity_right: np.ndarray  # int16 [px] best disparity of each RIGHT pixel x_r (x_l = x_r + d), -1 none
+    max_disp: int  # D: disparities 0 .. D - 1 were searched
 
 
 def quantise(left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Both band-passed images to uint8 with one common scale: 128 + 32 * value / std(left)."""
     std = float(np.std(left))
     s = np.float32(32.0 / std) if std > 1e-6 else np.float32(1.0)
-    q = [cv2.convertScaleAbs(np.asarray(img, np.float32) * s + np.float32(128.0)) for img in (left, right)]
-    # convertScaleAbs takes |x|; values are >= 0 after +128 except beyond -4 std: clip those to 0
-    for img, out in zip((left, right), q):
-        out[np.asarray(img, np.float32) * s < -128.0] = 0
-    return q[0], q[1]
+    out = []
+    for img in (left, right):
+        t = np.asarray(img, np.float32) * s
+        q = cv2.convertScaleAbs(t + np.float32(128.0))
+        # convertScaleAbs takes |x|; values are >= 0 after +128 except beyond -4 std: those are 0
+        q[t < -128.0] = 0
+        out.append(q)
+    return out[0], out[1]
 
 
-def cost_volume(left: np.ndarray, right: np.ndarray, max_disp: int, window: int,
-                valid_left: np.ndarray | None = None, valid_right: np.ndarray | None = None) -> np.ndarray:
-    """(H, D, W) int32 keys of the window-summed |L(x) - R(x - d)| for d = 0 .. max_disp - 1.
-
-    ``left``, ``right`` : (H, W) float32 band-passed images (or uint8, used as they are).
-    Entries whose window leaves the image, or whose pixel is invalid in either image
-    (``valid_*`` masks, (H, W) bool), hold INVALID_COST.  The returned array is a view of
-    a padded buffer (see ``right_disparity``).
-    """
-    H, W = left.shape
-    D = int(max_disp)
-    if not 1 <= D <= MAX_DISP:
-        raise ValueError(f"max_disp must be 1..{MAX_DISP}, not {D}")
-    if left.dtype == np.uint8 and right.dtype == np.uint8:
-        Lq, Rq = left, right
-    else:
-        Lq, Rq = quantise(left, right)
-    ad = np.zeros((H, D, W + D), np.uint8)
-    for d in range(D):
-        ad[:, d, d:W] = cv2.absdiff(Lq[:, d:], Rq[:, : W - d])
-    buf = cv2.boxFilter(ad.reshape(H, D * (W + D)), cv2.CV_32S, (window, window), normalize=False,
-                        borderType=cv2.BORDER_CONSTANT).reshape(H, D, W + D)
-    buf <<= DISP_BITS
-    buf |= np.arange(D, dtype=np.int32)[None, :, None]
-    half = window // 2
-    inv = INVALID_KEY
-    buf[:, :, W - half:] |= inv  # right edge and the padding
-    for d in range(D):
-        buf[:, d, : d + half] |= inv  # the right window would leave the image
-    buf[:half] |= inv
-    buf[H - half:] |= inv
-    vol = buf[:, :, :W]
-    k = np.ones((window, window), np.uint8)
-    if valid_left is not None:
-        okl = cv2.erode(valid_left.astype(np.uint8), k, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
-        vt = vol.transpose(0, 2, 1)
-        vt[~okl] |= inv
-    if valid_right is not None:
-        okr = cv2.erode(valid_right.astype(np.uint8), k, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
-        sheared = _sheared(vol, writeable=True).transpose(0, 2, 1)
-        sheared[~okr] |= inv
-    return vol
+def window_plan(window: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """How the kernel sums ``window`` neighbouring column sums: up to 4 blocks, each a sum of
+    2**k neighbours.  Returns (log2 size of each block, 5 = unused; offset of each block; the
+    largest k needed).  Block sizes are at most (window - 1) / 2 so that few block images
+    are made; 7 = 2 + 2 + 2 + 1 (one image of pair sums), 9 = 4 + 4 + 1."""
+    big = 1
+    while big * 2 <= max(1, (window - 1) // 2):
+        big *= 2
+    while True:
+        sizes, rest, size = [], window, big
+        while rest > 0:
+            while size > rest:
+                size //= 2
+            sizes.append(size)
+            rest -= size
+        if len(sizes) <= 4:
+            break
+        big *= 2
+    log2 = np.full(4, 5, np.int64)
+    offset = np.zeros(4, np.int64)
+    at = 0
+    for j, size in enumerate(sizes):
+        log2[j] = size.bit_length() - 1
+        offset[j] = at
+        at += size
+    return log2, offset, big.bit_length() - 1
 
 
-def _sheared(vol: np.ndarray, writeable: bool = False) -> np.ndarray | None:
-    """The right image's view C_R(d, x) = C(d, x + d) of a padded volume, or None if not padded."""
-    H, D, W = vol.shape
-    s0, s1, s2 = vol.strides
-    if s2 == vol.itemsize and s1 >= (W + D) * s2 and vol.base is not None:
-        return np.lib.stride_tricks.as_strided(vol, shape=(H, D, W), strides=(s0, s1 + s2, s2), writeable=writeable)
-    return None
+def _sad_kernel(L, R, D, w, nstripes, tsz, toff, nlev):  # pragma: no cover - compiled by numba
+    """The fused matcher (compiled by ``_kernel``).  L, R: (H, W) uint8.  Returns disparity,
+    best, second, cost at d - 1, cost at d + 1, right disparity: see ``MatchResult``."""
+    H, W = L.shape
+    h = w // 2
+    BIG = np.float32(INVALID_COST)
+    disp = np.full((H, W), -1, np.int16)
+    best = np.full((H, W), BIG, np.float32)
+    second = np.full((H, W), BIG, np.float32)
+    cm = np.full((H, W), BIG, np.float32)
+    cp = np.full((H, W), BIG, np.float32)
+    dright = np.full((H, W), -1, np.int16)
+    rows = H - 2 * h
+    if rows <= 0 or W - 2 * h <= 0:
+        return disp, best, second, cm, cp, dright
+    Lf = L.astype(np.float32)
+    Rf = R.astype(np.float32)
+    zero = np.zeros(W, np.float32)
+    for s in prange(nstripes):  # noqa: F821  (numba.prange, bound by _kernel)
+        y0 = h + (rows * s) // nstripes
+        y1 = h + (rows * (s + 1)) // nstripes
+        if y1 <= y0:
+            continue
+        col = np.zeros((D, W), np.float32)  # col[d, x]: sum over the window's rows of |L(x) - R(x - d)|
+        S = np.zeros((D, W), np.float32)  # this row's window sums
+        blk = np.zeros((6, W), np.float32)  # rows 1..4: sums of 2, 4, 8, 16 neighbouring col; row 5: zero
+        kb = np.empty(W, np.float32)
+        rk = np.empty(W, np.float32)
+        sec = np.empty(W, np.float32)
+        bf = np.empty(W, np.float32)
+        for yy in range(y0 - h, y1 + h):  # the row entering the window
+            la = Lf[yy]
+            ra = Rf[yy]
+            leaving = yy - w >= y0 - h
+            lr = Lf[yy - w] if leaving else zero
+            rr = Rf[yy - w] if leaving else zero
+            y = yy - h  # the window's centre row
+            out = y >= y0
+            kb[:] = BIG
+            rk[:] = BIG
+            for d in range(D):
+                m = W - d
+                if m <= 0:
+                    break
+                c = col[d, d:W]
+                l1 = la[d:W]
+                r1 = ra[0:m]
+                l2 = lr[d:W]
+                r2 = rr[0:m]
+                for i in range(m):
+                    c[i] += abs(l1[i] - r1[i]) - abs(l2[i] - r2[i])
+                n = m - 2 * h
+                if not out or n <= 0:
+                    continue
+                t2 = blk[1, 0:m - 1]
+                c0 = c[0:m - 1]
+                c1 = c[1:m]
+                for i in range(m - 1):
+                    t2[i] = c0[i] + c1[i]
+                for p in range(2, nlev + 1):
+                    hs = 1 << (p - 1)
+                    cnt = m - (1 << p) + 1
+                    dst = blk[p, 0:cnt]
+                    a0 = blk[p - 1, 0:cnt]
+                    a1 = blk[p - 1, hs:hs + cnt]
+                    for i in range(cnt):
+                        dst[i] = a0[i] + a1[i]
+                a0 = c[toff[0]:toff[0] + n] if tsz[0] == 0 else blk[tsz[0], toff[0]:toff[0] + n]
+                a1 = c[toff[1]:toff[1] + n] if tsz[1] == 0 else blk[tsz[1], toff[1]:toff[1] + n]
+                a2 = c[toff[2]:toff[2] + n] if tsz[2] == 0 else blk[tsz[2], toff[2]:toff[2] + n]
+                a3 = c[toff[3]:toff[3] + n] if tsz[3] == 0 else blk[tsz[3], toff[3]:toff[3] + n]
+                sd = S[d, d + h:W - h]  # x = d + h + i
+                kbs = kb[d + h:W - h]
+                rks = rk[h:W - h - d]  # x_r = x - d = h + i
+                fd = np.float32(d)
+                for i in range(n):
+                    v = a0[i] + a1[i] + a2[i] + a3[i]
+                    sd[i] = v
+                    k = v * np.float32(128.0) + fd
+                    kbs[i] = min(kbs[i], k)
+                    rks[i] = min(rks[i], k)
+            if not out:
+                continue
+            dy = disp[y]
+            by = best[y]
+            sy = second[y]
+            cmy = cm[y]
+            cpy = cp[y]
+            dr = dright[y]
+            for x in range(h, W - h):
+                ik = int(kb[x])
+                b = ik & 127
+                dy[x] = b
+                by[x] = np.float32(ik >> 7)
+                bf[x] = np.float32(b)
+                sec[x] = BIG
+                kr = rk[x]
+                if kr < BIG:
+                    dr[x] = int(kr) & 127
+            for d in range(D):
+                n = W - 2 * h - d
+                if n <= 0:
+                    break
+                sd = S[d, d + h:W - h]
+                bs = bf[d + h:W - h]
+                ss = sec[d + h:W - h]
+                fd = np.float32(d)
+                for i in range(n):
+                    v = sd[i] if abs(bs[i] - fd) > np.float32(1.5) else BIG
+                    ss[i] = min(ss[i], v)
+            for x in range(h, W - h):
+                b = dy[x]
+                sy[x] = sec[x]
+                if b > 0:
+                    cmy[x] = S[b - 1, x]
+                if b + 1 < D and x - h >= b + 1:
+                    cpy[x] = S[b + 1, x]
+    return disp, best, second, cm, cp, dright
 
 
-def costs(keys: np.ndarray) -> np.ndarray:
-    """The aggregated SAD of keys (any shape)."""
-    return keys >> DISP_BITS
+_COMPILED = None
+_LOCK = threading.Lock()  # one matcher at a time per process: numba's workqueue layer is not re-entrant
 
 
-def _decode(kmin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    disp = (kmin & DISP_MASK).astype(np.int16)
-    best = kmin >> DISP_BITS
-    disp[best >= INVALID_COST] = -1
-    return disp, best
+def _kernel():
+    """The compiled kernel (numba imported here, on first use; cached on disk)."""
+    global _COMPILED
+    if _COMPILED is None:
+        import numba
+
+        globals()["prange"] = numba.prange
+        _COMPILED = numba.njit(cache=True, parallel=True, boundscheck=False, fastmath=True,
+                               nogil=True)(_sad_kernel)
+    return _COMPILED
 
 
-def winner_take_all(vol: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Best disparity (H, W) int16 (ties: the smaller d) and its cost; -1 where all are invalid."""
-    return _decode(vol.min(axis=1))
+def _threads() -> int:
+    import numba
+
+    return int(numba.get_num_threads())
 
 
 def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
           valid_left: np.ndarray | None = None, valid_right: np.ndarray | None = None) -> MatchResult:
-    """Integer disparity of the left image (x_right = x_left - d), with the cost volume kept for the
-    confidence and subpixel stages.
+    """Integer disparity of the left image (x_right = x_left - d) and the costs the confidence and
+    subpixel stages need.
 
-    The validity masks are applied to the winners (a pixel whose window, or whose match's window,
-    touches an invalid pixel gets no disparity): the same answer as masking the volume where the
-    winner was valid, and much cheaper than masking every disparity of the volume."""
-    vol = cost_volume(left, right, max_disp, window)
-    disp, best = winner_take_all(vol)
+    ``left``, ``right`` : (H, W) float32 band-passed images (quantised here), or uint8 (used as
+    they are).  ``window`` : odd, 1 .. MAX_WINDOW.  A pixel whose window leaves the image gets
+    disparity -1; so does one whose window, or whose match's window in the right image,
+    touches a False pixel of ``valid_left`` / ``valid_right`` ((H, W) bool).  Images smaller
+    than the window give -1 everywhere."""
+    left = np.asarray(left)
+    right = np.asarray(right)
+    if left.ndim != 2 or left.shape != right.shape:
+        raise ValueError(f"left and right must be 2-D images of one shape, not {left.shape} and {right.shape}")
+    D = int(max_disp)
+    if not 1 <= D <= MAX_DISP:
+        raise ValueError(f"max_disp must be 1..{MAX_DISP}, not {D}")
+    w = int(window)
+    if w % 2 != 1 or not 1 <= w <= MAX_WINDOW:
+        raise ValueError(f"window must be odd, 1..{MAX_WINDOW}, not {window}")
+    if left.dtype == np.uint8 and right.dtype == np.uint8:
+        Lq, Rq = np.ascontiguousarray(left), np.ascontiguousarray(right)
+    else:
+        Lq, Rq = quantise(left, right)
+    tsz, toff, nlev = window_plan(w)
+    kern = _kernel()
+    with _LOCK:
+        disp, best, second, cm, cp, dright = kern(Lq, Rq, D, w, _threads(), tsz, toff, nlev)
     H, W = disp.shape
-    k = np.ones((window, window), np.uint8)
+    k = np.ones((w, w), np.uint8)
     if valid_left is not None:
         okl = cv2.erode(valid_left.astype(np.uint8), k, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
         disp[~okl] = -1
@@ -138,50 +281,4 @@ def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
         okr = cv2.erode(valid_right.astype(np.uint8), k, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
         xr = np.arange(W)[None, :] - np.maximum(disp, 0)
         disp[~np.take_along_axis(okr, np.clip(xr, 0, W - 1), axis=1)] = -1
-    return MatchResult(disp, vol, best)
-
-
-def right_disparity(vol: np.ndarray) -> np.ndarray:
-    """Best disparity of every RIGHT image pixel from the same volume: C_R(d, x_r) = C(d, x_r + d)."""
-    volr = _sheared(vol)
-    if volr is None:
-        H, D, W = vol.shape
-        x = np.arange(W)[None, :] + np.arange(D)[:, None]
-        volr = np.take_along_axis(vol, np.broadcast_to(np.minimum(x, W - 1)[None], (H, D, W)), axis=2)
-        volr = np.where((x < W)[None], volr, INVALID_KEY | np.arange(D, dtype=np.int32)[None, :, None])
-    return _decode(volr.min(axis=1))[0]
-
-
-def _flat_index(vol: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """A 1-D view of ``vol``'s memory and the element index of vol[y, d[y, x], x], if vol is a padded
-    C-ordered view as made by cost_volume (else None)."""
-    H, D, W = vol.shape
-    s0, s1, s2 = (s // vol.itemsize for s in vol.strides)
-    if s2 != 1 or vol.base is None or s1 < W + D or s0 < D * s1:
-        return None
-    n = (H - 1) * s0 + (D - 1) * s1 + W
-    flat = np.lib.stride_tricks.as_strided(vol, shape=(n,), strides=(vol.itemsize,))
-    idx = (np.arange(H, dtype=np.intp)[:, None] * s0 + np.asarray(d, np.intp) * s1
-           + np.arange(W, dtype=np.intp)[None, :])
-    return flat, idx
-
-
-def gather(vol: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """(H, W) vol[y, d[y, x], x] (d already clipped to 0..D-1)."""
-    fi = _flat_index(vol, d)
-    if fi is None:
-        return np.take_along_axis(vol, np.asarray(d, np.intp)[:, None, :], axis=1)[:, 0, :]
-    flat, idx = fi
-    return flat[idx]
-
-
-def scatter(vol: np.ndarray, d: np.ndarray, values) -> None:
-    """vol[y, d[y, x], x] = values, in place."""
-    fi = _flat_index(vol, d)
-    if fi is None:
-        np.put_along_axis(vol, np.asarray(d, np.intp)[:, None, :], values if np.isscalar(values) else
-                          np.asarray(values)[:, None, :], axis=1)
-        return
-    flat, idx = fi
-    flat.flags.writeable  # noqa: B018  (as_strided views of a writeable array are writeable)
-    flat[idx] = values
+    return MatchResult(disp, best, second, cm, cp, dright, D)

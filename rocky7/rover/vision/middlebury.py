@@ -59,9 +59,9 @@ def our_matcher(left: np.ndarray, right: np.ndarray, max_disp: int) -> np.ndarra
     bl = bandpass(left, MB_SIGMA_LO, MB_SIGMA_HI)
     br = bandpass(right, MB_SIGMA_LO, MB_SIGMA_HI)
     m = match(bl, br, max_disp, MB_WINDOW)
-    conf = confident(m.disparity, m.volume, bl, window=MB_WINDOW, min_var=MB_MIN_VAR, ratio=MB_UNIQUENESS,
+    conf = confident(m, bl, window=MB_WINDOW, min_var=MB_MIN_VAR, ratio=MB_UNIQUENESS,
                      lr_tol=MB_LR_TOL)
-    return subpixel(m.volume, m.disparity, conf)
+    return subpixel(m, conf)
 
 
 def opencv_bm(left: np.ndarray, right: np.ndarray, max_disp: int, block: int = 9) -> np.ndarray:

@@ -144,11 +144,11 @@ class StereoPipeline:
         m = match(bl, br, cfg.max_disp, cfg.window, self.valid_left, self.valid_right)
         t["match"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        conf = confident(m.disparity, m.volume, bl, window=cfg.window, min_var=cfg.min_var, ratio=cfg.uniqueness,
+        conf = confident(m, bl, window=cfg.window, min_var=cfg.min_var, ratio=cfg.uniqueness,
                          lr_tol=cfg.lr_tol)
         t["confidence"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        disp = subpixel(m.volume, m.disparity, conf)
+        disp = subpixel(m, conf)
         t["subpixel"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         T = self.travel_from_rect

@@ -5,21 +5,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from rocky7.rover.vision.match import INVALID_COST, costs, gather
+from rocky7.rover.vision.match import INVALID_COST, MatchResult
 
 
-def subpixel(vol: np.ndarray, disp: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """(H, W) float32 [px]; NaN where ``mask`` is False.  At d = 0 or D - 1 the integer value stays."""
-    H, D, W = vol.shape
-    d = np.clip(disp.astype(np.intp), 0, D - 1)
-    def at(k):
-        return costs(gather(vol, k)).astype(np.float32)
-
-    c0, cm, cp = at(d), at(np.clip(d - 1, 0, D - 1)), at(np.clip(d + 1, 0, D - 1))
-    interior = (d > 0) & (d < D - 1) & (cm < INVALID_COST) & (cp < INVALID_COST)
+def subpixel(m: MatchResult, mask: np.ndarray) -> np.ndarray:
+    """(H, W) float32 [px]; NaN where ``mask`` is False or there is no match.  Where d - 1 or d + 1
+    has no cost (d = 0, d = D - 1, or d + 1's window leaves the image) the integer value stays."""
+    d = m.disparity
+    c0 = np.asarray(m.best, np.float32)
+    cm = np.asarray(m.cost_minus, np.float32)
+    cp = np.asarray(m.cost_plus, np.float32)
+    interior = (d > 0) & (cm < INVALID_COST) & (cp < INVALID_COST)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         den = np.where(interior, cm - 2.0 * c0 + cp, 0.0)
         delta = np.where(interior & (den > 0), 0.5 * (cm - cp) / np.where(den > 0, den, 1.0), 0.0)
     out = d.astype(np.float32) + np.clip(delta, -0.5, 0.5).astype(np.float32)
-    out[~mask] = np.nan
+    out[~(mask & (d >= 0))] = np.nan
     return out
