@@ -150,3 +150,160 @@ def test_regions_geometry():
     assert x[reg.centre].min() >= FRONT and x[reg.centre].max() <= FRONT + 0.5
     assert (y[reg.left] > C.VEHICLE_WIDTH / 2).all() and (y[reg.right] < -C.VEHICLE_WIDTH / 2).all()
     assert not (reg.left & reg.centre).any()
+
+
+# --- the fused matcher against a brute-force cost volume ------------------------------------
+
+BIG = np.inf
+
+
+def brute_force(L, R, D, w, valid_left=None, valid_right=None):
+    """The slow obvious way: every window sum of every disparity as a (D, H, W) volume."""
+    from numpy.lib.stride_tricks import sliding_window_view as windows
+
+    Li, Ri = L.astype(np.int64), R.astype(np.int64)
+    H, W = L.shape
+    h = w // 2
+    vol = np.full((D, H, W), BIG)
+    for d in range(D):
+        for y in range(h, H - h):
+            for x in range(d + h, W - h):
+                vol[d, y, x] = np.abs(Li[y - h:y + h + 1, x - h:x + h + 1]
+                                      - Ri[y - h:y + h + 1, x - d - h:x - d + h + 1]).sum()
+    finite = np.isfinite(vol).any(axis=0)
+    disp = np.where(finite, np.argmin(vol, axis=0), -1)  # argmin: the first (smallest) d on ties
+    best = np.where(finite, vol.min(axis=0), BIG)
+    dd = np.arange(D)[:, None, None]
+    second = np.where(np.abs(dd - disp[None]) > 1, vol, BIG).min(axis=0)
+    at = lambda k: np.where((k >= 0) & (k < D), np.take_along_axis(vol, np.clip(k, 0, D - 1)[None], 0)[0], BIG)
+    cm, cp = at(disp - 1), at(disp + 1)
+    volr = np.full((D, H, W), BIG)  # right image: C_R(d, x_r) = C(d, x_r + d)
+    for d in range(min(D, W)):
+        volr[d, :, : W - d] = vol[d, :, d:]
+    fr = np.isfinite(volr).any(axis=0)
+    dright = np.where(fr, np.argmin(volr, axis=0), -1)
+    if valid_left is not None or valid_right is not None:
+        vl = np.ones((H, W), bool) if valid_left is None else valid_left
+        vr = np.ones((H, W), bool) if valid_right is None else valid_right
+        okl = np.zeros((H, W), bool)
+        okr = np.zeros((H, W), bool)
+        if H >= w and W >= w:
+            okl[h:H - h, h:W - h] = windows(vl, (w, w)).all(axis=(-1, -2))
+            okr[h:H - h, h:W - h] = windows(vr, (w, w)).all(axis=(-1, -2))
+        xr = np.arange(W)[None, :] - np.maximum(disp, 0)
+        keep = okl & np.take_along_axis(okr, np.clip(xr, 0, W - 1), axis=1)
+        disp = np.where(keep, disp, -1)
+    return disp, best, second, cm, cp, dright
+
+
+def assert_same_as_brute_force(L, R, D, w, **masks):
+    m = match(L, R, D, w, **masks)
+    disp, best, second, cm, cp, dright = brute_force(L, R, D, w, **masks)
+    np.testing.assert_array_equal(m.disparity, disp)
+    np.testing.assert_array_equal(m.disparity_right, dright)
+    ok = disp >= 0
+    from rocky7.rover.vision.match import INVALID_COST
+
+    def finite(a):
+        return np.where(a >= INVALID_COST, BIG, a)
+
+    for got, want in ((m.best, best), (m.second, second), (m.cost_minus, cm), (m.cost_plus, cp)):
+        np.testing.assert_array_equal(finite(got)[ok], want[ok])
+    return m
+
+
+@pytest.mark.parametrize("w", [3, 7, 9])
+@pytest.mark.parametrize("D", [5, 13, 24])
+def test_matcher_equals_brute_force_on_random_images(w, D):
+    rng = np.random.default_rng(w * 100 + D)
+    L = rng.integers(0, 256, (19, 41)).astype(np.uint8)
+    R = np.roll(L, -3, axis=1) // 2 + rng.integers(0, 128, L.shape).astype(np.uint8)
+    assert_same_as_brute_force(L, R, D, w)
+    # small integers: many equal costs, so the tie rules are exercised
+    Ls = rng.integers(0, 3, (15, 33)).astype(np.uint8)
+    Rs = rng.integers(0, 3, (15, 33)).astype(np.uint8)
+    assert_same_as_brute_force(Ls, Rs, D, w)
+
+
+def test_matcher_equals_brute_force_with_invalid_pixels():
+    rng = np.random.default_rng(7)
+    L = rng.integers(0, 256, (23, 47)).astype(np.uint8)
+    R = np.roll(L, -4, axis=1)
+    vl = np.ones(L.shape, bool)
+    vr = np.ones(L.shape, bool)
+    vl[5, 10] = vl[17, 30:33] = False
+    vr[8:10, 20] = vr[:, 44:] = False
+    m = assert_same_as_brute_force(L, R, 11, 5, valid_left=vl, valid_right=vr)
+    # hand-checked consequences: a window touching (5, 10) has no disparity; x_r = 20 +- 2 on rows 6..11
+    assert (m.disparity[3:8, 8:13] == -1).all()
+    assert m.disparity[8, 24] == -1 and m.disparity[8, 30] == 4  # 24 - 4 = 20 (invalid), 30 - 4 = 26 (fine)
+
+
+def test_shifted_texture_has_its_known_disparity():
+    rng = np.random.default_rng(3)
+    L = cv2.GaussianBlur(rng.integers(0, 256, (40, 90)).astype(np.uint8), (0, 0), 0.7)
+    d0, w, D = 9, 7, 20
+    R = np.zeros_like(L)
+    R[:, : 90 - d0] = L[:, d0:]  # R(x) = L(x + d0): x_right = x_left - d0
+    m = match(L, R, D, w)
+    h = w // 2
+    inner = (slice(h, 40 - h), slice(D - 1 + h, 90 - h))  # every disparity's window inside both images
+    assert (m.disparity[inner] == d0).all()
+    assert (m.best[inner] == 0).all() and (m.second[inner] > 0).all()
+    assert (m.cost_minus[inner] > 0).all() and (m.cost_plus[inner] > 0).all()
+    assert (m.disparity_right[h:40 - h, h:90 - h - d0 - h] == d0).all()
+    # borders: no window leaves the image
+    assert (m.disparity[:h] == -1).all() and (m.disparity[:, :h] == -1).all() and (m.disparity[:, -h:] == -1).all()
+    # near the left edge only d <= x - h can be searched
+    assert m.disparity[20, h + 2] <= 2
+    # a constant pair: every cost is 0, the tie goes to d = 0, nothing is unique
+    flat = np.full((20, 30), 100, np.uint8)
+    mf = match(flat, flat, 8, 5)
+    assert (mf.disparity[2:-2, 2:-2] == 0).all() and (mf.disparity_right[2:-2, 2:-2] == 0).all()
+    u = uniqueness_mask(mf.best, mf.second, mf.disparity, 1.1)
+    assert not u[:, 4:].any()  # where d = 2 can be searched (x >= h + 2), a competitor as good exists
+    assert u[2:-2, 2:4].all()  # x = h, h + 1: only d = 0, 1 fit, no competitor outside d +- 1
+
+
+@pytest.mark.parametrize("shape", [(3, 50), (50, 4), (6, 6), (1, 1), (12, 10)])
+def test_tiny_images_have_no_disparity(shape):
+    img = np.random.default_rng(0).integers(0, 256, shape).astype(np.uint8)
+    m = match(img, img, 24, 7)
+    if min(shape) < 7:
+        assert (m.disparity == -1).all() and (m.disparity_right == -1).all()
+    else:  # 12 x 10: a few pixels, fewer disparities than D fit
+        assert_same_as_brute_force(img, img, 24, 7)
+
+
+def test_matcher_does_not_depend_on_threads():
+    import numba
+
+    rng = np.random.default_rng(5)
+    L = rng.integers(0, 256, (61, 80)).astype(np.uint8)
+    R = np.roll(L, -6, axis=1)
+    n = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        a = match(L, R, 16, 7)
+    finally:
+        numba.set_num_threads(n)
+    b = match(L, R, 16, 7)
+    for f in ("disparity", "best", "second", "cost_minus", "cost_plus", "disparity_right"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+
+
+def test_quantise_and_bad_arguments():
+    from rocky7.rover.vision.match import quantise
+
+    left = np.tile(np.array([-1.0, 1.0], np.float32), (4, 4))  # std 1: scale 32
+    right = np.array([[-5.0, 0.0, 1.0, 4.1]], np.float32)
+    ql, qr = quantise(left, right)
+    assert set(ql.ravel()) == {96, 160}
+    assert qr.tolist() == [[0, 128, 160, 255]]
+    img = np.zeros((20, 20), np.uint8)
+    for kw in ({"max_disp": 0}, {"max_disp": 129}, {"window": 4}, {"window": 23}):
+        args = {"max_disp": 8, "window": 7} | kw
+        with pytest.raises(ValueError):
+            match(img, img, **args)
+    with pytest.raises(ValueError):
+        match(img, img[:, :10], 8)
