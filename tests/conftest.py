@@ -20,6 +20,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "tests" / "golden"
 
+# Every test generates its terrains (the generator is what most terrain tests test) and leaves the
+# user's cache alone; tests/test_terrain_cache.py turns the cache on in a temporary folder.
+os.environ["ROCKY7_TERRAIN_CACHE"] = "off"
+
 
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--regen-golden", action="store_true", help="rewrite golden files instead of comparing")

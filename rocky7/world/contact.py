@@ -27,9 +27,9 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 import pymunk
-from scipy.spatial import ConvexHull
 
 from rocky7.constants import CHASSIS_LENGTH, CHASSIS_WIDTH, MASS, STEP_CLIMB, WHEEL_DIAMETER
 from rocky7.rover.vehicle import WHEEL_WIDTH, Vehicle
@@ -50,10 +50,17 @@ class Obstacle:
 
 
 def outline_from_vertices(vertices: np.ndarray) -> np.ndarray:
-    """(k, 2) convex hull [m], counter-clockwise, of (n, 3) or (n, 2) vertices projected to xy."""
+    """(k, 2) convex hull [m], counter-clockwise, of (n, 3) or (n, 2) vertices projected to xy.
+
+    OpenCV finds the hull (its indices, so the vertices keep their float64 coordinates); scipy's
+    Qhull would do as well, but importing scipy.spatial costs a run 0.3 s."""
     pts = np.asarray(vertices, float)[:, :2]
-    hull = ConvexHull(pts)
-    return pts[hull.vertices]  # scipy gives 2-D hull vertices counter-clockwise
+    idx = cv2.convexHull(pts.astype(np.float32), clockwise=False, returnPoints=False).reshape(-1)
+    out = pts[idx]
+    x, y = out[:, 0], out[:, 1]
+    if np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) < 0:  # counter-clockwise with y up, whatever the sign convention
+        out = out[::-1]
+    return out
 
 
 def above_ground_outline(vertices: np.ndarray, faces: np.ndarray, height: float) -> np.ndarray:

@@ -31,8 +31,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import ConvexHull, cKDTree
-from scipy.special import exp1, log1p, log_ndtr, logsumexp, ndtr, ndtri_exp
+
+# scipy is imported where it is used: a terrain read back from the cache (rocky7/world/terrain_cache.py)
+# needs none of it, and importing scipy.spatial costs about 0.3 s
 
 GR_Q0 = 1.79  # [1/m] Golombek & Rapp (1997): q(k) = 1.79 + 0.152 / k
 GR_Q1 = 0.152  # [1/m] Golombek & Rapp (1997)
@@ -63,6 +64,8 @@ class RockModel:
         """N(>=D) [1/m^2] = (4kq/pi) [exp(-qD)/D - q E1(qD)] (untruncated)."""
         d = np.asarray(d, dtype=float)
         q = self.q
+        from scipy.special import exp1
+
         return (4.0 * self.k * q / math.pi) * (np.exp(-q * d) / d - q * exp1(q * d))
 
     def number_between(self, d1: np.ndarray | float, d2: np.ndarray | float) -> np.ndarray:
@@ -125,6 +128,8 @@ def place_discs(
     candidate of the same round; the rest are accepted.  Deterministic for a
     given generator state.
     """
+    from scipy.spatial import cKDTree
+
     n = radii.size
     out = np.full((n, 2), np.nan)
     pxy = np.asarray(fixed_xy, dtype=float).reshape(-1, 2)
@@ -247,6 +252,8 @@ def truncated_normal(rng: np.random.Generator, mean: float, sd: float, lo: float
     importing ``scipy.stats`` costs 0.2-0.7 s of every ``rocky7 run``.  A test checks it bit for bit
     against scipy.stats.
     """
+    from scipy.special import log1p, log_ndtr, logsumexp, ndtr, ndtri_exp
+
     a = np.full(size, (lo - mean) / sd)
     b = np.full(size, (hi - mean) / sd)
     q = rng.uniform(size=size)
@@ -281,6 +288,8 @@ def truncated_normal(rng: np.random.Generator, mean: float, sd: float, lo: float
 
 def convex_hull(points: np.ndarray) -> Hull:
     """Convex hull with faces wound outward (so trimesh sees a watertight, positive-volume mesh)."""
+    from scipy.spatial import ConvexHull
+
     h = ConvexHull(points)
     s = h.simplices.copy()
     v = points

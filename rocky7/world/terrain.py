@@ -464,6 +464,9 @@ def load_terrain(name_or_path: str | os.PathLike, seed: int = 0, *, resolution: 
 
     Raises UserError for an unknown name (listing the known terrains), a bad
     file (naming the file and key), a bad seed, resolution or position.
+
+    A terrain generated once is read back from the disk cache afterwards, byte for byte the same
+    (rocky7/world/terrain_cache.py; ``ROCKY7_TERRAIN_CACHE=off`` turns it off).
     """
     path = resolve_terrain(name_or_path)
     settings = read_terrain_file(path)
@@ -492,7 +495,15 @@ def load_terrain(name_or_path: str | os.PathLike, seed: int = 0, *, resolution: 
     ny = max(int(round(length / res)), 2)
     if nx * ny > 200_000_000:
         raise UserError(f"a {width:g} x {length:g} m site at {res:g} m is too large a grid ({nx} x {ny})")
-    return _generate(settings, int(seed), width, length, res, nx, ny, lander, start)
+    from rocky7.world import terrain_cache
+
+    key = terrain_cache.terrain_key(settings, int(seed), width, length, res, lander, start)
+    cached = terrain_cache.load(key, settings)
+    if cached is not None:
+        return cached
+    terrain = _generate(settings, int(seed), width, length, res, nx, ny, lander, start)
+    terrain_cache.store(key, terrain)
+    return terrain
 
 
 def _generate(st: TerrainSettings, seed: int, width: float, length: float, res: float, nx: int, ny: int,

@@ -1,0 +1,118 @@
+"""The disk cache of generated terrains (rocky7/world/terrain_cache.py): a terrain read back is the
+generated one byte for byte; any change of its inputs is another entry; a damaged entry is
+generated again; the folder keeps to its size limit; the cache can be turned off."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rocky7.world import terrain_cache
+from rocky7.world.terrain import load_terrain
+
+SITE = (4.0, 5.0)  # a small site keeps the tests quick; the code path is the MarsYard's
+
+
+@pytest.fixture
+def cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    monkeypatch.setenv("ROCKY7_TERRAIN_CACHE", "on")
+    monkeypatch.setenv("ROCKY7_CACHE_DIR", str(tmp_path))
+    return tmp_path / "terrains"
+
+
+def _entries(d: Path) -> list[Path]:
+    return sorted(d.glob("*.npz")) if d.exists() else []
+
+
+def _same(a, b) -> None:  # noqa: ANN001
+    for name in ("_heights", "_soil", "_rock_id", "_albedo"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), name
+    assert len(a.rocks) == len(b.rocks) > 0
+    for r, s in zip(a.rocks, b.rocks):
+        assert (r.id, r.x, r.y, r.diameter, r.height, r.material, r.explicit) == \
+               (s.id, s.x, s.y, s.diameter, s.height, s.material, s.explicit)
+        assert r.vertices.tobytes() == s.vertices.tobytes() and r.faces.tobytes() == s.faces.tobytes()
+    for h, g in zip(a._hulls, b._hulls):
+        assert h.planes.tobytes() == g.planes.tobytes()
+    assert (a.name, a.seed, a.width, a.length, a.resolution, a.lander, a.start, a.stats) == \
+           (b.name, b.seed, b.width, b.length, b.resolution, b.lander, b.start, b.stats)
+
+
+def test_a_cached_terrain_is_the_generated_one(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    first = load_terrain("vl2", seed=3, site=SITE)  # generated and stored
+    assert len(_entries(cache)) == 1
+    again = load_terrain("vl2", seed=3, site=SITE)  # read back
+    monkeypatch.setenv("ROCKY7_TERRAIN_CACHE", "off")
+    fresh = load_terrain("vl2", seed=3, site=SITE)
+    _same(first, fresh)
+    _same(again, fresh)
+    # the soil API works on what was read back (its arrays are its own, writable): dig where no rock is near
+    gx, gy = np.meshgrid(np.arange(0.5, 3.6, 0.1), np.arange(0.5, 4.6, 0.1))
+    gap = np.min(np.hypot(again.rock_x[None] - gx.reshape(-1, 1), again.rock_y[None] - gy.reshape(-1, 1))
+                 - again.rock_diameter[None] / 2, axis=1)
+    assert gap.max() > 0.3
+    x, y = float(gx.reshape(-1)[gap.argmax()]), float(gy.reshape(-1)[gap.argmax()])  # clear of rocks by 30 cm
+
+    def h(t) -> float:  # noqa: ANN001
+        return float(np.asarray(t.height_at(x, y)).reshape(-1)[0])
+
+    before = h(again)
+    again.remove_soil(x, y, 0.05, 0.02)
+    assert h(again) == pytest.approx(before - 0.02, abs=1e-6)
+    assert h(fresh) == before  # the terrains share no arrays
+
+
+def test_each_input_is_part_of_the_key(cache: Path) -> None:
+    load_terrain("vl2", seed=3, site=SITE)
+    load_terrain("vl2", seed=4, site=SITE)
+    load_terrain("vl1", seed=3, site=SITE)
+    load_terrain("vl2", seed=3, site=SITE, lander=(1.0, 1.0))
+    load_terrain("vl2", seed=3, site=(4.0, 5.5))
+    load_terrain("vl2", seed=3, site=SITE, resolution=0.025)
+    assert len(_entries(cache)) == 6
+    load_terrain("vl2", seed=4, site=SITE)
+    assert len(_entries(cache)) == 6
+
+
+def test_a_damaged_entry_is_generated_again(cache: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    load_terrain("vl1", seed=2, site=SITE)
+    (entry,) = _entries(cache)
+    entry.write_bytes(b"not a terrain")
+    t = load_terrain("vl1", seed=2, site=SITE)
+    monkeypatch.setenv("ROCKY7_TERRAIN_CACHE", "off")
+    _same(t, load_terrain("vl1", seed=2, site=SITE))
+    assert entry.stat().st_size > 1000  # written again
+
+
+def test_the_folder_keeps_to_its_limit_dropping_the_least_recently_used(cache: Path,
+                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    load_terrain("vl1", seed=0, site=SITE)
+    (one,) = _entries(cache)
+    size_mb = one.stat().st_size / 1e6
+    monkeypatch.setenv("ROCKY7_TERRAIN_CACHE_MB", str(2.5 * size_mb))  # room for two entries
+    import os
+    import time
+
+    os.utime(one, (time.time() - 100, time.time() - 100))
+    load_terrain("vl1", seed=1, site=SITE)
+    load_terrain("vl1", seed=0, site=SITE)  # read: now the most recently used
+    load_terrain("vl1", seed=2, site=SITE)  # the third entry: seed 1's goes
+    keys = {p.stem for p in _entries(cache)}
+    assert len(keys) == 2
+    assert one.stem in keys
+
+
+def test_the_cache_can_be_off_and_an_unwritable_folder_is_no_cache(tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("ROCKY7_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("ROCKY7_TERRAIN_CACHE", "off")
+    load_terrain("vl1", seed=0, site=SITE)
+    assert terrain_cache.cache_dir() is None and not (tmp_path / "terrains").exists()
+    blocker = tmp_path / "file"
+    blocker.write_text("x", encoding="utf-8")
+    monkeypatch.setenv("ROCKY7_TERRAIN_CACHE", "on")
+    monkeypatch.setenv("ROCKY7_CACHE_DIR", str(blocker))  # its "terrains" folder cannot be made
+    assert len(load_terrain("vl1", seed=0, site=SITE).rocks) > 0
