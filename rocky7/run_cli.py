@@ -80,9 +80,10 @@ def run(args: argparse.Namespace) -> int:
         if seed < 0:
             raise UserError(f"--seed: expected a non-negative integer, got {seed}")
     terrain = args.terrain or res.queue.settings.terrain
-    from rocky7.world.terrain_file import resolve_terrain
+    from rocky7.world.terrain_file import read_terrain_file, resolve_terrain
 
-    resolve_terrain(terrain)  # UserError for an unknown name or a missing file, before anything runs
+    # UserError for an unknown name, a missing file or a bad key or value in it, before anything runs
+    read_terrain_file(resolve_terrain(terrain))
     faults = None
     if args.fault:
         from rocky7.world.sim import FaultInjection
@@ -115,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
             bar.refresh()
 
     try:
-        summ = run_mission(spec, out, faults=faults, progress=progress, pictures="background")
+        summ = run_mission(spec, out, faults=faults, progress=progress, background=True)
     finally:
         if bar is not None:
             bar.close()

@@ -21,3 +21,13 @@ def test_unwritable_output_is_a_clear_error(argv, capsys):
     err = capsys.readouterr().err
     assert "rocky7: error: " in err and BAD in err
     assert "Traceback" not in err
+
+
+def test_run_with_a_bad_terrain_file_is_one_message_before_anything_runs(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\n', encoding="utf-8")
+    out = tmp_path / "run"
+    assert main(["run", "missions/dig.r7", "--terrain", str(bad), "--no-progress", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert f"rocky7: error: {bad}: key 'name': unknown key" in err and "Traceback" not in err
+    assert not out.exists()  # nothing ran

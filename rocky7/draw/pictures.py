@@ -1,10 +1,11 @@
-"""Where a run's matplotlib pictures are drawn: in this process, or in one background process.
+"""Where a run's matplotlib pictures are drawn: in this process, or in a background process.
 
 A run folder's figures (the dug hole, the arm pose, each spectrum against its match, the trajectory)
 take about 0.1-0.2 s each to draw and save, plus matplotlib's import (about 0.3 s): for a
 four-minute mission as much wall time as the simulation itself.  None of them feeds back into the
-run, so ``rocky7 run`` hands them to a second process that draws while the simulation goes on
-(``BackgroundPictures``; the machine has two cores), and waits for it at the end of the run.  A
+run, so ``rocky7 run`` hands them to its worker process (rocky7.worker) that draws while the
+simulation goes on (``BackgroundPictures``; the machine has two cores), and waits for them at the
+end of the run.  A
 batch, whose workers already keep the cores busy, and the library default draw them where they are
 asked for (``InlinePictures``).
 
@@ -39,7 +40,7 @@ class InlinePictures:
 
 
 def _warm_up() -> None:
-    """Run first in the background process: matplotlib's import overlaps the start of the run."""
+    """Sent to the worker before the first picture: matplotlib's import overlaps the run."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -53,55 +54,51 @@ def _warm_up() -> None:
 
 
 class BackgroundPictures:
-    """Draw pictures in one worker process (started with ``spawn``: safe whatever threads OpenCV
-    or NumPy have started here), in the order asked for."""
+    """Draw pictures in a worker process (rocky7.worker), in the order asked for.
 
-    def __init__(self) -> None:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
+    ``worker``: a ``rocky7.worker.WorkerProcess`` shared with other work of the run (its owner
+    closes it); without one, the pictures get a worker of their own, closed with them."""
 
+    def __init__(self, worker: Any = None) -> None:
+        from rocky7.worker import WorkerProcess
+
+        self._own = worker is None
+        self._worker = WorkerProcess() if worker is None else worker
         self._jobs: list[tuple[Any, Callable[..., Any], tuple, dict]] = []
-        self._pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
-        self._warm = self._pool.submit(_warm_up)
+        self._worker.submit(_warm_up)
 
     def draw(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> None:
-        from concurrent.futures.process import BrokenProcessPool
-
-        try:
-            fut = self._pool.submit(fn, *args, **kwargs)
-        except (BrokenProcessPool, RuntimeError):  # the worker died earlier: draw here
-            fut = None
-        self._jobs.append((fut, fn, args, kwargs))
+        self._jobs.append((self._worker.submit(fn, *args, **kwargs), fn, args, kwargs))
 
     def close(self) -> None:
-        from concurrent.futures.process import BrokenProcessPool
+        from rocky7.worker import result_or_none
 
         first: BaseException | None = None
         try:
             for fut, fn, args, kwargs in self._jobs:
                 try:
-                    if fut is None:
-                        raise BrokenProcessPool("not submitted")
-                    fut.result()
-                except BrokenProcessPool:
-                    fn(*args, **kwargs)  # the worker is gone: the picture is drawn here instead
+                    done, _ = result_or_none(fut)
+                    if not done:
+                        fn(*args, **kwargs)  # the worker is gone: the picture is drawn here instead
                 except Exception as e:  # noqa: BLE001 - re-raised below, after the other pictures
                     first = first or e
         finally:
             self._jobs.clear()
-            self._pool.shutdown(wait=True, cancel_futures=True)
+            if self._own:
+                self._worker.close()
         if first is not None:
             raise first
 
 
-def make_pictures(where: str) -> Pictures:
-    """``"inline"`` or ``"background"``; a background process that cannot be started means inline."""
+def make_pictures(where: str, worker: Any = None) -> Pictures:
+    """``"inline"`` or ``"background"`` (in ``worker``, a rocky7.worker.WorkerProcess, or in one of
+    their own); a background process that cannot be started means inline."""
     if where == "inline":
         return InlinePictures()
     if where != "background":
         raise ValueError(f"pictures must be drawn 'inline' or in the 'background', not {where!r}")
     try:
-        return BackgroundPictures()
+        return BackgroundPictures(worker)
     except (OSError, RuntimeError, AssertionError):  # e.g. inside a daemonic batch worker: no children
         return InlinePictures()
 

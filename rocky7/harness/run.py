@@ -49,6 +49,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from rocky7.errors import UserError
 from rocky7.harness.summary import STATUS_ERROR, STATUS_FAILED, STATUS_SUCCESS, RunSpec, RunSummary
 
 WORLD_STREAM = 0x5EED  # the world's random stream next to the run seed (project choice)
@@ -135,14 +136,15 @@ def _energy_csv(records: list[Any]) -> str:
 
 def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_params: Any = None,
                 progress: Callable[[float, int, int], None] | None = None,
-                artifacts: RunArtifacts | None = None, pictures: str = "inline") -> RunSummary:
+                artifacts: RunArtifacts | None = None, background: bool = False) -> RunSummary:
     """Run ``spec`` and write the run folder into ``out_dir`` (module docstring).
 
     ``faults``: a :class:`rocky7.world.sim.FaultInjection` (tests, fault studies); ``nav_params``: a
     :class:`rocky7.rover.navigation.NavigationParameters`; ``progress(sim_time, commands_done, total)`` is
     called after every decision; ``artifacts`` is filled with the executive, world and terrain;
-    ``pictures``: ``"inline"`` draws the run folder's figures here, ``"background"`` in a second
-    process while the run goes on (:mod:`rocky7.draw.pictures`; ``rocky7 run`` does that).
+    ``background``: a worker process (:mod:`rocky7.worker`) generates the terrain while this one
+    loads the rover's software, and draws the run folder's figures while the run goes on
+    (``rocky7 run`` does that; a batch, whose workers fill the cores already, does not).
     """
     wall0 = time.perf_counter()
     art = artifacts if artifacts is not None else RunArtifacts()
@@ -156,12 +158,17 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
     summary: RunSummary | None = None
     tb: str | None = None
     from rocky7.draw.pictures import InlinePictures, make_pictures
+    from rocky7.worker import start_worker
 
-    art.pictures = make_pictures(pictures) if out is not None else InlinePictures()
+    worker = start_worker() if background else None
+    art.pictures = make_pictures("background", worker) if worker is not None else InlinePictures()
+    bad_input: str | None = None
     try:
-        summary = _run(spec, out, faults, nav_params, progress, art, base, wall0)
-    except Exception:  # noqa: BLE001 - the contract: nothing escapes a run
+        summary = _run(spec, out, faults, nav_params, progress, art, base, wall0, worker)
+    except Exception as err:  # noqa: BLE001 - the contract: nothing escapes a run
         tb = traceback.format_exc()
+        if isinstance(err, UserError):  # a bad terrain file, say: its whole message, not a traceback's last line
+            bad_input = " ".join(str(err).split())
     finally:
         if art.event_log is not None:
             art.event_log.close()
@@ -169,7 +176,8 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
     if summary is None:
         ex = art.executive
         first = tb.strip().splitlines()[-1] if tb else "unknown error"
-        summary = RunSummary(**base, status=STATUS_ERROR, failure_reason=f"simulation error: {first}",
+        reason = f"bad input: {bad_input}" if bad_input else f"simulation error: {first}"
+        summary = RunSummary(**base, status=STATUS_ERROR, failure_reason=reason,
                              commands_total=len(art.queue.commands) if art.queue is not None else 0)
         if ex is not None:
             summary = _fill(summary, ex, art.world, status=STATUS_ERROR, reason=summary.failure_reason,
@@ -184,7 +192,23 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
                 with (out / "error.log").open("a", encoding="utf-8") as fh:
                     fh.write("\nwhile writing the run folder after the error:\n" + traceback.format_exc())
             (out / "summary.json").write_text(summary.to_json(), encoding="utf-8")
+    if worker is not None:
+        worker.close()
     return summary
+
+
+def _warm_up_matcher() -> None:
+    """Run the stereo matcher once on a small pair of the pipeline's types, so that its compiled
+    kernel (numba, cached on disk) is loaded now rather than at the rover's first look."""
+    import numpy as np
+
+    from rocky7.rover.vision.match import match
+    from rocky7.rover.vision.pipeline import PipelineConfig
+
+    cfg = PipelineConfig()
+    img = np.random.default_rng(0).random((2 * cfg.window, 2 * cfg.window + cfg.max_disp), dtype=np.float32)
+    ok = np.ones(img.shape, dtype=bool)
+    match(img, img, cfg.max_disp, cfg.window, ok, ok)
 
 
 def _done_count(ex: Any) -> int:
@@ -192,14 +216,11 @@ def _done_count(ex: Any) -> int:
 
 
 def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
-         progress: Callable[[float, int, int], None] | None, art: RunArtifacts, base: dict, wall0: float
-         ) -> RunSummary:
-    import numpy as np
-
+         progress: Callable[[float, int, int], None] | None, art: RunArtifacts, base: dict, wall0: float,
+         worker: Any = None) -> RunSummary:
     from dsl.compiler import compile_file
-    from rocky7.rover.executive import Executive
-    from rocky7.world.sim import World
     from rocky7.world.terrain import load_terrain
+    from rocky7.worker import result_or_none
 
     res = compile_file(spec.mission)
     if not res.ok or res.queue is None:
@@ -214,7 +235,18 @@ def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
     base.update(terrain=terrain_name, seed=seed)
     if out is not None:
         (out / "queue.json").write_text(q.to_json(), encoding="utf-8")
-    terrain = load_terrain(terrain_name, seed, lander=s.lander, start=s.start)
+    # the worker (rocky7 run) generates the terrain while this process loads the rover's software
+    job = worker.submit(load_terrain, terrain_name, seed, lander=s.lander, start=s.start) if worker else None
+    import numpy as np
+
+    from rocky7.rover.executive import Executive
+    from rocky7.world.sim import World
+
+    if spec.perception == "stereo":
+        _warm_up_matcher()  # its compiled kernel takes 0.2-0.5 s to load: while the terrain is made
+    done, terrain = result_or_none(job)
+    if not done:  # no worker, or it died: generate here
+        terrain = load_terrain(terrain_name, seed, lander=s.lander, start=s.start)
     art.terrain = terrain
     rng = np.random.default_rng([seed, WORLD_STREAM])
     world = World(terrain, q.settings, rng, faults=faults)

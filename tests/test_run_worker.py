@@ -66,8 +66,48 @@ def test_make_pictures(monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(ValueError, match="inline"):
         make_pictures("sideways")
 
-    def no_children(self: BackgroundPictures) -> None:
+    def no_children(self: BackgroundPictures, worker: object = None) -> None:
         raise AssertionError("daemonic processes are not allowed to have children")
 
     monkeypatch.setattr(BackgroundPictures, "__init__", no_children)
     assert isinstance(make_pictures("background"), InlinePictures)  # e.g. inside a batch worker
+
+
+# --- the worker of `rocky7 run` (rocky7.worker): the terrain made beside the run, the figures drawn there
+
+def test_a_run_with_its_worker_is_the_run_without_byte_for_byte(tmp_path: Path) -> None:
+    from run_util import write_mission
+
+    from rocky7.harness.run import run_mission
+    from rocky7.harness.summary import RunSpec
+
+    m = write_mission(tmp_path, "goto (3 m, 2.5 m)\ndig (3.2 m, 2.5 m) depth 2 cm\n")
+    for name, bg in (("inline", False), ("worker", True)):
+        s = run_mission(RunSpec(str(m), terrain="flat", seed=1, perception="oracle"), tmp_path / name,
+                        background=bg)
+        assert s.status == "success", s.failure_reason
+    files = sorted(p.name for p in (tmp_path / "inline").iterdir())
+    assert files == sorted(p.name for p in (tmp_path / "worker").iterdir())
+    assert {"hole-2.png", "arm-2.png", "trajectory.png", "events.jsonl"} <= set(files)
+    for f in files:
+        if f != "summary.json":  # it holds the wall time
+            assert (tmp_path / "inline" / f).read_bytes() == (tmp_path / "worker" / f).read_bytes(), f
+
+
+def test_a_bad_terrain_found_by_the_worker_is_the_same_error(tmp_path: Path) -> None:
+    from run_util import write_mission
+
+    from rocky7.harness.run import run_mission
+    from rocky7.harness.summary import RunSpec
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\n[rocks]\nk = -1\n', encoding="utf-8")
+    m = write_mission(tmp_path, "goto (3 m, 2 m)\n")
+    reasons = []
+    for name, bg in (("inline", False), ("worker", True)):
+        s = run_mission(RunSpec(str(m), terrain=str(bad), seed=0, perception="oracle"), tmp_path / name,
+                        background=bg)
+        assert s.status == "error"
+        reasons.append(s.failure_reason)
+    assert reasons[0] == reasons[1] and reasons[0].startswith("bad input: ") and "bad.toml" in reasons[0]
+    assert "known keys" in reasons[0]  # the hint too
