@@ -24,15 +24,16 @@ from rocky7.rover.vision.match import MatchResult
 def left_right_check(disp_left: np.ndarray, disp_right: np.ndarray, tol: int = 1) -> np.ndarray:
     """(H, W) bool: |d_L(x) - d_R(x - d_L(x))| <= tol (both (H, W) int, -1 = none)."""
     H, W = disp_left.shape
-    xr = np.arange(W)[None, :] - disp_left.astype(np.intp)
-    ok = (disp_left >= 0) & (xr >= 0)
-    back = np.take_along_axis(disp_right, np.clip(xr, 0, W - 1), axis=1)
-    return ok & (back >= 0) & (np.abs(back - disp_left) <= tol)
+    d = disp_left.astype(np.int32)
+    ok = (d >= 0) & (d <= np.arange(W, dtype=np.int32))  # a match x - d inside the image
+    idx = np.arange(H * W, dtype=np.int32).reshape(H, W) - d  # flat index of (y, x - d)
+    back = np.take(np.asarray(disp_right).ravel(), np.where(ok, idx, 0)).astype(np.int32)
+    return ok & (back >= 0) & (np.abs(back - d) <= tol)
 
 
 def texture_mask(img: np.ndarray, window: int, min_var: float) -> np.ndarray:
     """(H, W) bool: local variance of ``img`` over the window >= ``min_var``."""
-    f = img.astype(np.float32)
+    f = np.asarray(img, np.float32)
     m = cv2.boxFilter(f, -1, (window, window))
     m2 = cv2.boxFilter(f * f, -1, (window, window))
     return (m2 - m * m) >= min_var

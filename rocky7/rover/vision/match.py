@@ -104,121 +104,148 @@ def window_plan(window: int) -> tuple[np.ndarray, np.ndarray, int]:
 
 def _sad_kernel(L, R, D, w, nstripes, tsz, toff, nlev):  # pragma: no cover - compiled by numba
     """The fused matcher (compiled by ``_kernel``).  L, R: (H, W) uint8.  Returns disparity,
-    best, second, cost at d - 1, cost at d + 1, right disparity: see ``MatchResult``."""
+    best, second, cost at d - 1, cost at d + 1, right disparity: see ``MatchResult``.
+
+    Flat arrays indexed with unsigned offsets (no slice objects in the inner loops, no
+    negative-index checks), so that LLVM vectorises every loop over x."""
     H, W = L.shape
     h = w // 2
     BIG = np.float32(INVALID_COST)
-    disp = np.full((H, W), -1, np.int16)
-    best = np.full((H, W), BIG, np.float32)
-    second = np.full((H, W), BIG, np.float32)
-    cm = np.full((H, W), BIG, np.float32)
-    cp = np.full((H, W), BIG, np.float32)
-    dright = np.full((H, W), -1, np.int16)
+    disp = np.empty((H, W), np.int16)
+    best = np.empty((H, W), np.float32)
+    second = np.empty((H, W), np.float32)
+    cm = np.empty((H, W), np.float32)
+    cp = np.empty((H, W), np.float32)
+    dright = np.empty((H, W), np.int16)
     rows = H - 2 * h
     if rows <= 0 or W - 2 * h <= 0:
+        disp[:] = -1
+        dright[:] = -1
+        best[:] = BIG
+        second[:] = BIG
+        cm[:] = BIG
+        cp[:] = BIG
         return disp, best, second, cm, cp, dright
-    Lf = L.astype(np.float32)
-    Rf = R.astype(np.float32)
-    zero = np.zeros(W, np.float32)
+    for y in range(H):  # borders, where no window fits (the rest is written row by row below)
+        inner = h <= y < H - h
+        for x in range(W):
+            if not inner or x < h or x >= W - h:
+                disp[y, x] = -1
+                dright[y, x] = -1
+                best[y, x] = BIG
+                second[y, x] = BIG
+                cm[y, x] = BIG
+                cp[y, x] = BIG
+            elif x == h:
+                break
+        if inner:
+            for x in range(W - h, W):
+                disp[y, x] = -1
+                dright[y, x] = -1
+                best[y, x] = BIG
+                second[y, x] = BIG
+                cm[y, x] = BIG
+                cp[y, x] = BIG
+    # float copies with one zero row at the end (the "leaving row" before the window is full)
+    Lf = np.zeros((H + 1) * W, np.float32)
+    Rf = np.zeros((H + 1) * W, np.float32)
+    Lf[:H * W] = L.ravel()
+    Rf[:H * W] = R.ravel()
+    uW = np.uint64(W)
     for s in prange(nstripes):  # noqa: F821  (numba.prange, bound by _kernel)
         y0 = h + (rows * s) // nstripes
         y1 = h + (rows * (s + 1)) // nstripes
         if y1 <= y0:
             continue
-        col = np.zeros((D, W), np.float32)  # col[d, x]: sum over the window's rows of |L(x) - R(x - d)|
-        S = np.zeros((D, W), np.float32)  # this row's window sums
-        blk = np.zeros((6, W), np.float32)  # rows 1..4: sums of 2, 4, 8, 16 neighbouring col; row 5: zero
+        col = np.zeros(D * W, np.float32)  # col[d * W + x]: sum over the window's rows of |L(x) - R(x - d)|
+        S = np.zeros(D * W, np.float32)  # this row's window sums, S[d * W + x]
+        blk = np.zeros(6 * W, np.float32)  # rows 1..4: sums of 2, 4, 8, 16 neighbouring col; row 5: zero
         kb = np.empty(W, np.float32)
         rk = np.empty(W, np.float32)
         sec = np.empty(W, np.float32)
         bf = np.empty(W, np.float32)
         for yy in range(y0 - h, y1 + h):  # the row entering the window
-            la = Lf[yy]
-            ra = Rf[yy]
-            leaving = yy - w >= y0 - h
-            lr = Lf[yy - w] if leaving else zero
-            rr = Rf[yy - w] if leaving else zero
+            ya = np.uint64(yy) * uW
+            yl = np.uint64(yy - w) * uW if yy - w >= y0 - h else np.uint64(H) * uW
             y = yy - h  # the window's centre row
             out = y >= y0
             kb[:] = BIG
             rk[:] = BIG
-            for d in range(D):
-                m = W - d
-                if m <= 0:
-                    break
-                c = col[d, d:W]
-                l1 = la[d:W]
-                r1 = ra[0:m]
-                l2 = lr[d:W]
-                r2 = rr[0:m]
+            for d in range(min(D, W)):
+                ud = np.uint64(d)
+                m = uW - ud
+                cb = ud * uW + ud
+                la = ya + ud
+                ll = yl + ud
                 for i in range(m):
-                    c[i] += abs(l1[i] - r1[i]) - abs(l2[i] - r2[i])
-                n = m - 2 * h
+                    col[cb + i] += abs(Lf[la + i] - Rf[ya + i]) - abs(Lf[ll + i] - Rf[yl + i])
+                n = W - 2 * h - d
                 if not out or n <= 0:
                     continue
-                t2 = blk[1, 0:m - 1]
-                c0 = c[0:m - 1]
-                c1 = c[1:m]
-                for i in range(m - 1):
-                    t2[i] = c0[i] + c1[i]
+                un = np.uint64(n)
+                uW1 = uW
+                for i in range(m - np.uint64(1)):
+                    blk[uW1 + i] = col[cb + i] + col[cb + i + np.uint64(1)]
                 for p in range(2, nlev + 1):
-                    hs = 1 << (p - 1)
-                    cnt = m - (1 << p) + 1
-                    dst = blk[p, 0:cnt]
-                    a0 = blk[p - 1, 0:cnt]
-                    a1 = blk[p - 1, hs:hs + cnt]
+                    hs = np.uint64(1 << (p - 1))
+                    cnt = m - np.uint64(1 << p) + np.uint64(1)
+                    dst = np.uint64(p) * uW
+                    src = np.uint64(p - 1) * uW
                     for i in range(cnt):
-                        dst[i] = a0[i] + a1[i]
-                a0 = c[toff[0]:toff[0] + n] if tsz[0] == 0 else blk[tsz[0], toff[0]:toff[0] + n]
-                a1 = c[toff[1]:toff[1] + n] if tsz[1] == 0 else blk[tsz[1], toff[1]:toff[1] + n]
-                a2 = c[toff[2]:toff[2] + n] if tsz[2] == 0 else blk[tsz[2], toff[2]:toff[2] + n]
-                a3 = c[toff[3]:toff[3] + n] if tsz[3] == 0 else blk[tsz[3], toff[3]:toff[3] + n]
-                sd = S[d, d + h:W - h]  # x = d + h + i
-                kbs = kb[d + h:W - h]
-                rks = rk[h:W - h - d]  # x_r = x - d = h + i
+                        blk[dst + i] = blk[src + i] + blk[src + hs + i]
+                # the window sum of x = d + h + i is the sum of 4 blocks starting at col index d + i + toff
+                o0 = (np.uint64(tsz[0]) * uW if tsz[0] > 0 else np.uint64(0)) + np.uint64(toff[0])
+                o1 = (np.uint64(tsz[1]) * uW if tsz[1] > 0 else np.uint64(0)) + np.uint64(toff[1])
+                o2 = (np.uint64(tsz[2]) * uW if tsz[2] > 0 else np.uint64(0)) + np.uint64(toff[2])
+                o3 = (np.uint64(tsz[3]) * uW if tsz[3] > 0 else np.uint64(0)) + np.uint64(toff[3])
+                a0 = col[cb:cb + m] if tsz[0] == 0 else blk
+                a1 = col[cb:cb + m] if tsz[1] == 0 else blk
+                a2 = col[cb:cb + m] if tsz[2] == 0 else blk
+                a3 = col[cb:cb + m] if tsz[3] == 0 else blk
+                sb = ud * uW + ud + np.uint64(h)
+                xb = ud + np.uint64(h)
                 fd = np.float32(d)
-                for i in range(n):
-                    v = a0[i] + a1[i] + a2[i] + a3[i]
-                    sd[i] = v
+                for i in range(un):
+                    v = a0[o0 + i] + a1[o1 + i] + a2[o2 + i] + a3[o3 + i]
+                    S[sb + i] = v
                     k = v * np.float32(128.0) + fd
-                    kbs[i] = min(kbs[i], k)
-                    rks[i] = min(rks[i], k)
+                    kb[xb + i] = min(kb[xb + i], k)
+                    rk[np.uint64(h) + i] = min(rk[np.uint64(h) + i], k)
             if not out:
                 continue
+            # decode the packed keys (every x in h .. W - h - 1 has d = 0 at least, so a key)
             dy = disp[y]
             by = best[y]
-            sy = second[y]
-            cmy = cm[y]
-            cpy = cp[y]
             dr = dright[y]
             for x in range(h, W - h):
-                ik = int(kb[x])
-                b = ik & 127
-                dy[x] = b
-                by[x] = np.float32(ik >> 7)
-                bf[x] = np.float32(b)
+                q = np.floor(kb[x] * np.float32(1.0 / 128.0))
+                b = kb[x] - q * np.float32(128.0)
+                by[x] = q
+                bf[x] = b
+                dy[x] = np.int16(b)
                 sec[x] = BIG
-                kr = rk[x]
-                if kr < BIG:
-                    dr[x] = int(kr) & 127
-            for d in range(D):
+                qr = np.floor(rk[x] * np.float32(1.0 / 128.0))
+                dr[x] = np.int16(rk[x] - qr * np.float32(128.0))
+            for d in range(min(D, W)):
                 n = W - 2 * h - d
                 if n <= 0:
                     break
-                sd = S[d, d + h:W - h]
-                bs = bf[d + h:W - h]
-                ss = sec[d + h:W - h]
+                ud = np.uint64(d)
+                sb = ud * uW + ud + np.uint64(h)
+                xb = ud + np.uint64(h)
                 fd = np.float32(d)
-                for i in range(n):
-                    v = sd[i] if abs(bs[i] - fd) > np.float32(1.5) else BIG
-                    ss[i] = min(ss[i], v)
+                for i in range(np.uint64(n)):
+                    v = S[sb + i] if abs(bf[xb + i] - fd) > np.float32(1.5) else BIG
+                    sec[xb + i] = min(sec[xb + i], v)
+            sy = second[y]
+            cmy = cm[y]
+            cpy = cp[y]
             for x in range(h, W - h):
-                b = dy[x]
                 sy[x] = sec[x]
-                if b > 0:
-                    cmy[x] = S[b - 1, x]
-                if b + 1 < D and x - h >= b + 1:
-                    cpy[x] = S[b + 1, x]
+            for x in range(h, W - h):
+                b = int(dy[x])
+                cmy[x] = S[(b - 1) * W + x] if b > 0 else BIG
+                cpy[x] = S[(b + 1) * W + x] if (b + 1 < D and x - h >= b + 1) else BIG
     return disp, best, second, cm, cp, dright
 
 

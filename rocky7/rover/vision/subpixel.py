@@ -16,9 +16,11 @@ def subpixel(m: MatchResult, mask: np.ndarray) -> np.ndarray:
     cm = np.asarray(m.cost_minus, np.float32)
     cp = np.asarray(m.cost_plus, np.float32)
     interior = (d > 0) & (cm < INVALID_COST) & (cp < INVALID_COST)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        den = np.where(interior, cm - 2.0 * c0 + cp, 0.0)
-        delta = np.where(interior & (den > 0), 0.5 * (cm - cp) / np.where(den > 0, den, 1.0), 0.0)
-    out = d.astype(np.float32) + np.clip(delta, -0.5, 0.5).astype(np.float32)
+    den = cm - 2.0 * c0 + cp
+    ok = interior & (den > 0)
+    delta = np.zeros(d.shape, np.float32)
+    np.divide(0.5 * (cm - cp), den, out=delta, where=ok)
+    np.clip(delta, -0.5, 0.5, out=delta)
+    out = d.astype(np.float32) + delta
     out[~(mask & (d >= 0))] = np.nan
     return out
