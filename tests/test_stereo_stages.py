@@ -276,20 +276,15 @@ def test_tiny_images_have_no_disparity(shape):
 
 
 def test_matcher_does_not_depend_on_threads():
-    import numba
-
     rng = np.random.default_rng(5)
     L = rng.integers(0, 256, (61, 80)).astype(np.uint8)
     R = np.roll(L, -6, axis=1)
-    n = numba.get_num_threads()
-    try:
-        numba.set_num_threads(1)
-        a = match(L, R, 16, 7)
-    finally:
-        numba.set_num_threads(n)
-    b = match(L, R, 16, 7)
-    for f in ("disparity", "best", "second", "cost_minus", "cost_plus", "disparity_right"):
-        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    a = match(L, R, 16, 7, threads=1)
+    for n in (2, 3):  # row stripes 0-30 / 30-61 and 0-20 / 20-40 / 40-61
+        b = match(L, R, 16, 7, threads=n)
+        for f in ("disparity", "best", "second", "cost_minus", "cost_plus", "disparity_right"):
+            np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    assert_same_as_brute_force(L[:40, :50], R[:40, :50], 16, 7)
 
 
 def test_quantise_and_bad_arguments():

@@ -34,7 +34,6 @@ on a machine pays the compilation (seconds; bench/RESULTS-stereo.md).
 
 from __future__ import annotations
 
-import threading
 from dataclasses import dataclass
 
 import cv2
@@ -102,32 +101,18 @@ def window_plan(window: int) -> tuple[np.ndarray, np.ndarray, int]:
     return log2, offset, big.bit_length() - 1
 
 
-def _sad_kernel(L, R, D, w, nstripes, tsz, toff, nlev):  # pragma: no cover - compiled by numba
-    """The fused matcher (compiled by ``_kernel``).  L, R: (H, W) uint8.  Returns disparity,
-    best, second, cost at d - 1, cost at d + 1, right disparity: see ``MatchResult``.
+def _sad_kernel(L, R, D, w, r0, r1, tsz, toff, nlev, disp, best, second, cm, cp, dright):  # pragma: no cover
+    """The fused matcher (compiled by ``_kernel``): fills rows r0 .. r1 - 1 of the (H, W) outputs
+    disparity, best, second, cost at d - 1, cost at d + 1, right disparity (see ``MatchResult``).
+    L, R: (H, W) uint8.  Calls on disjoint row ranges may run at once (it releases the GIL).
 
     Flat arrays indexed with unsigned offsets (no slice objects in the inner loops, no
     negative-index checks), so that LLVM vectorises every loop over x."""
     H, W = L.shape
     h = w // 2
     BIG = np.float32(INVALID_COST)
-    disp = np.empty((H, W), np.int16)
-    best = np.empty((H, W), np.float32)
-    second = np.empty((H, W), np.float32)
-    cm = np.empty((H, W), np.float32)
-    cp = np.empty((H, W), np.float32)
-    dright = np.empty((H, W), np.int16)
-    rows = H - 2 * h
-    if rows <= 0 or W - 2 * h <= 0:
-        disp[:] = -1
-        dright[:] = -1
-        best[:] = BIG
-        second[:] = BIG
-        cm[:] = BIG
-        cp[:] = BIG
-        return disp, best, second, cm, cp, dright
-    for y in range(H):  # borders, where no window fits (the rest is written row by row below)
-        inner = h <= y < H - h
+    for y in range(r0, r1):  # borders, where no window fits (the rest is written row by row below)
+        inner = h <= y < H - h and W - 2 * h > 0
         for x in range(W):
             if not inner or x < h or x >= W - h:
                 disp[y, x] = -1
@@ -146,111 +131,115 @@ def _sad_kernel(L, R, D, w, nstripes, tsz, toff, nlev):  # pragma: no cover - co
                 second[y, x] = BIG
                 cm[y, x] = BIG
                 cp[y, x] = BIG
-    # float copies with one zero row at the end (the "leaving row" before the window is full)
-    Lf = np.zeros((H + 1) * W, np.float32)
-    Rf = np.zeros((H + 1) * W, np.float32)
-    Lf[:H * W] = L.ravel()
-    Rf[:H * W] = R.ravel()
+    y0 = max(r0, h)  # window centre rows of this stripe
+    y1 = min(r1, H - h)
+    if y1 <= y0 or W - 2 * h <= 0:
+        return
+    # float copies of the rows the windows touch, one zero row at the end (the "leaving row"
+    # before the window is full); local row j = image row y0 - h + j
+    nr = y1 - y0 + 2 * h
+    Lf = np.zeros((nr + 1) * W, np.float32)
+    Rf = np.zeros((nr + 1) * W, np.float32)
+    for j in range(nr):
+        lrow = L[y0 - h + j]
+        rrow = R[y0 - h + j]
+        for x in range(W):
+            Lf[j * W + x] = lrow[x]
+            Rf[j * W + x] = rrow[x]
     uW = np.uint64(W)
-    for s in prange(nstripes):  # noqa: F821  (numba.prange, bound by _kernel)
-        y0 = h + (rows * s) // nstripes
-        y1 = h + (rows * (s + 1)) // nstripes
-        if y1 <= y0:
-            continue
-        col = np.zeros(D * W, np.float32)  # col[d * W + x]: sum over the window's rows of |L(x) - R(x - d)|
-        S = np.zeros(D * W, np.float32)  # this row's window sums, S[d * W + x]
-        blk = np.zeros(6 * W, np.float32)  # rows 1..4: sums of 2, 4, 8, 16 neighbouring col; row 5: zero
-        kb = np.empty(W, np.float32)
-        rk = np.empty(W, np.float32)
-        sec = np.empty(W, np.float32)
-        bf = np.empty(W, np.float32)
-        for yy in range(y0 - h, y1 + h):  # the row entering the window
-            ya = np.uint64(yy) * uW
-            yl = np.uint64(yy - w) * uW if yy - w >= y0 - h else np.uint64(H) * uW
-            y = yy - h  # the window's centre row
-            out = y >= y0
-            kb[:] = BIG
-            rk[:] = BIG
-            for d in range(min(D, W)):
-                ud = np.uint64(d)
-                m = uW - ud
-                cb = ud * uW + ud
-                la = ya + ud
-                ll = yl + ud
-                for i in range(m):
-                    col[cb + i] += abs(Lf[la + i] - Rf[ya + i]) - abs(Lf[ll + i] - Rf[yl + i])
-                n = W - 2 * h - d
-                if not out or n <= 0:
-                    continue
-                un = np.uint64(n)
-                uW1 = uW
-                for i in range(m - np.uint64(1)):
-                    blk[uW1 + i] = col[cb + i] + col[cb + i + np.uint64(1)]
-                for p in range(2, nlev + 1):
-                    hs = np.uint64(1 << (p - 1))
-                    cnt = m - np.uint64(1 << p) + np.uint64(1)
-                    dst = np.uint64(p) * uW
-                    src = np.uint64(p - 1) * uW
-                    for i in range(cnt):
-                        blk[dst + i] = blk[src + i] + blk[src + hs + i]
-                # the window sum of x = d + h + i is the sum of 4 blocks starting at col index d + i + toff
-                o0 = (np.uint64(tsz[0]) * uW if tsz[0] > 0 else np.uint64(0)) + np.uint64(toff[0])
-                o1 = (np.uint64(tsz[1]) * uW if tsz[1] > 0 else np.uint64(0)) + np.uint64(toff[1])
-                o2 = (np.uint64(tsz[2]) * uW if tsz[2] > 0 else np.uint64(0)) + np.uint64(toff[2])
-                o3 = (np.uint64(tsz[3]) * uW if tsz[3] > 0 else np.uint64(0)) + np.uint64(toff[3])
-                a0 = col[cb:cb + m] if tsz[0] == 0 else blk
-                a1 = col[cb:cb + m] if tsz[1] == 0 else blk
-                a2 = col[cb:cb + m] if tsz[2] == 0 else blk
-                a3 = col[cb:cb + m] if tsz[3] == 0 else blk
-                sb = ud * uW + ud + np.uint64(h)
-                xb = ud + np.uint64(h)
-                fd = np.float32(d)
-                for i in range(un):
-                    v = a0[o0 + i] + a1[o1 + i] + a2[o2 + i] + a3[o3 + i]
-                    S[sb + i] = v
-                    k = v * np.float32(128.0) + fd
-                    kb[xb + i] = min(kb[xb + i], k)
-                    rk[np.uint64(h) + i] = min(rk[np.uint64(h) + i], k)
-            if not out:
+    col = np.zeros(D * W, np.float32)  # col[d * W + x]: sum over the window's rows of |L(x) - R(x - d)|
+    S = np.zeros(D * W, np.float32)  # this row's window sums, S[d * W + x]
+    blk = np.zeros(6 * W, np.float32)  # rows 1..4: sums of 2, 4, 8, 16 neighbouring col; row 5: zero
+    kb = np.empty(W, np.float32)
+    rk = np.empty(W, np.float32)
+    sec = np.empty(W, np.float32)
+    bf = np.empty(W, np.float32)
+    for yy in range(y0 - h, y1 + h):  # the row entering the window
+        ya = np.uint64(yy - (y0 - h)) * uW
+        yl = np.uint64(yy - w - (y0 - h)) * uW if yy - w >= y0 - h else np.uint64(nr) * uW
+        y = yy - h  # the window's centre row
+        out = y >= y0
+        kb[:] = BIG
+        rk[:] = BIG
+        for d in range(min(D, W)):
+            ud = np.uint64(d)
+            m = uW - ud
+            cb = ud * uW + ud
+            la = ya + ud
+            ll = yl + ud
+            for i in range(m):
+                col[cb + i] += abs(Lf[la + i] - Rf[ya + i]) - abs(Lf[ll + i] - Rf[yl + i])
+            n = W - 2 * h - d
+            if not out or n <= 0:
                 continue
-            # decode the packed keys (every x in h .. W - h - 1 has d = 0 at least, so a key)
-            dy = disp[y]
-            by = best[y]
-            dr = dright[y]
-            for x in range(h, W - h):
-                q = np.floor(kb[x] * np.float32(1.0 / 128.0))
-                b = kb[x] - q * np.float32(128.0)
-                by[x] = q
-                bf[x] = b
-                dy[x] = np.int16(b)
-                sec[x] = BIG
-                qr = np.floor(rk[x] * np.float32(1.0 / 128.0))
-                dr[x] = np.int16(rk[x] - qr * np.float32(128.0))
-            for d in range(min(D, W)):
-                n = W - 2 * h - d
-                if n <= 0:
-                    break
-                ud = np.uint64(d)
-                sb = ud * uW + ud + np.uint64(h)
-                xb = ud + np.uint64(h)
-                fd = np.float32(d)
-                for i in range(np.uint64(n)):
-                    v = S[sb + i] if abs(bf[xb + i] - fd) > np.float32(1.5) else BIG
-                    sec[xb + i] = min(sec[xb + i], v)
-            sy = second[y]
-            cmy = cm[y]
-            cpy = cp[y]
-            for x in range(h, W - h):
-                sy[x] = sec[x]
-            for x in range(h, W - h):
-                b = int(dy[x])
-                cmy[x] = S[(b - 1) * W + x] if b > 0 else BIG
-                cpy[x] = S[(b + 1) * W + x] if (b + 1 < D and x - h >= b + 1) else BIG
-    return disp, best, second, cm, cp, dright
+            un = np.uint64(n)
+            uW1 = uW
+            for i in range(m - np.uint64(1)):
+                blk[uW1 + i] = col[cb + i] + col[cb + i + np.uint64(1)]
+            for p in range(2, nlev + 1):
+                hs = np.uint64(1 << (p - 1))
+                cnt = m - np.uint64(1 << p) + np.uint64(1)
+                dst = np.uint64(p) * uW
+                src = np.uint64(p - 1) * uW
+                for i in range(cnt):
+                    blk[dst + i] = blk[src + i] + blk[src + hs + i]
+            # the window sum of x = d + h + i is the sum of 4 blocks starting at col index d + i + toff
+            o0 = (np.uint64(tsz[0]) * uW if tsz[0] > 0 else np.uint64(0)) + np.uint64(toff[0])
+            o1 = (np.uint64(tsz[1]) * uW if tsz[1] > 0 else np.uint64(0)) + np.uint64(toff[1])
+            o2 = (np.uint64(tsz[2]) * uW if tsz[2] > 0 else np.uint64(0)) + np.uint64(toff[2])
+            o3 = (np.uint64(tsz[3]) * uW if tsz[3] > 0 else np.uint64(0)) + np.uint64(toff[3])
+            a0 = col[cb:cb + m] if tsz[0] == 0 else blk
+            a1 = col[cb:cb + m] if tsz[1] == 0 else blk
+            a2 = col[cb:cb + m] if tsz[2] == 0 else blk
+            a3 = col[cb:cb + m] if tsz[3] == 0 else blk
+            sb = ud * uW + ud + np.uint64(h)
+            xb = ud + np.uint64(h)
+            fd = np.float32(d)
+            for i in range(un):
+                v = a0[o0 + i] + a1[o1 + i] + a2[o2 + i] + a3[o3 + i]
+                S[sb + i] = v
+                k = v * np.float32(128.0) + fd
+                kb[xb + i] = min(kb[xb + i], k)
+                rk[np.uint64(h) + i] = min(rk[np.uint64(h) + i], k)
+        if not out:
+            continue
+        # decode the packed keys (every x in h .. W - h - 1 has d = 0 at least, so a key)
+        dy = disp[y]
+        by = best[y]
+        dr = dright[y]
+        for x in range(h, W - h):
+            q = np.floor(kb[x] * np.float32(1.0 / 128.0))
+            b = kb[x] - q * np.float32(128.0)
+            by[x] = q
+            bf[x] = b
+            dy[x] = np.int16(b)
+            sec[x] = BIG
+            qr = np.floor(rk[x] * np.float32(1.0 / 128.0))
+            dr[x] = np.int16(rk[x] - qr * np.float32(128.0))
+        for d in range(min(D, W)):
+            n = W - 2 * h - d
+            if n <= 0:
+                break
+            ud = np.uint64(d)
+            sb = ud * uW + ud + np.uint64(h)
+            xb = ud + np.uint64(h)
+            fd = np.float32(d)
+            for i in range(np.uint64(n)):
+                v = S[sb + i] if abs(bf[xb + i] - fd) > np.float32(1.5) else BIG
+                sec[xb + i] = min(sec[xb + i], v)
+        sy = second[y]
+        cmy = cm[y]
+        cpy = cp[y]
+        for x in range(h, W - h):
+            sy[x] = sec[x]
+        for x in range(h, W - h):
+            b = int(dy[x])
+            cmy[x] = S[(b - 1) * W + x] if b > 0 else BIG
+            cpy[x] = S[(b + 1) * W + x] if (b + 1 < D and x - h >= b + 1) else BIG
 
 
 _COMPILED = None
-_LOCK = threading.Lock()  # one matcher at a time per process: numba's workqueue layer is not re-entrant
+_POOL = None  # threads for the row stripes (the kernel releases the GIL)
 
 
 def _kernel():
@@ -259,20 +248,22 @@ def _kernel():
     if _COMPILED is None:
         import numba
 
-        globals()["prange"] = numba.prange
-        _COMPILED = numba.njit(cache=True, parallel=True, boundscheck=False, fastmath=True,
-                               nogil=True)(_sad_kernel)
+        _COMPILED = numba.njit(cache=True, boundscheck=False, fastmath=True, nogil=True)(_sad_kernel)
     return _COMPILED
 
 
-def _threads() -> int:
-    import numba
+def _pool(n: int):
+    global _POOL
+    if _POOL is None or _POOL._max_workers < n:
+        from concurrent.futures import ThreadPoolExecutor
 
-    return int(numba.get_num_threads())
+        _POOL = ThreadPoolExecutor(max_workers=n, thread_name_prefix="rocky7-stereo")
+    return _POOL
 
 
 def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
-          valid_left: np.ndarray | None = None, valid_right: np.ndarray | None = None) -> MatchResult:
+          valid_left: np.ndarray | None = None, valid_right: np.ndarray | None = None,
+          threads: int | None = None) -> MatchResult:
     """Integer disparity of the left image (x_right = x_left - d) and the costs the confidence and
     subpixel stages need.
 
@@ -280,7 +271,8 @@ def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
     they are).  ``window`` : odd, 1 .. MAX_WINDOW.  A pixel whose window leaves the image gets
     disparity -1; so does one whose window, or whose match's window in the right image,
     touches a False pixel of ``valid_left`` / ``valid_right`` ((H, W) bool).  Images smaller
-    than the window give -1 everywhere."""
+    than the window give -1 everywhere.  ``threads``: row stripes matched at once (default
+    ``cv2.getNumThreads()``, OpenCV's own setting); the result does not depend on it."""
     left = np.asarray(left)
     right = np.asarray(right)
     if left.ndim != 2 or left.shape != right.shape:
@@ -295,11 +287,20 @@ def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
         Lq, Rq = np.ascontiguousarray(left), np.ascontiguousarray(right)
     else:
         Lq, Rq = quantise(left, right)
+    H, W = Lq.shape
     tsz, toff, nlev = window_plan(w)
+    out = (np.empty((H, W), np.int16), np.empty((H, W), np.float32), np.empty((H, W), np.float32),
+           np.empty((H, W), np.float32), np.empty((H, W), np.float32), np.empty((H, W), np.int16))
     kern = _kernel()
-    with _LOCK:
-        disp, best, second, cm, cp, dright = kern(Lq, Rq, D, w, _threads(), tsz, toff, nlev)
-    H, W = disp.shape
+    n = max(1, min(int(threads if threads is not None else cv2.getNumThreads()), H // 16 or 1))
+    cuts = [H * i // n for i in range(n + 1)]
+    if n == 1:
+        kern(Lq, Rq, D, w, 0, H, tsz, toff, nlev, *out)
+    else:
+        jobs = [_pool(n).submit(kern, Lq, Rq, D, w, cuts[i], cuts[i + 1], tsz, toff, nlev, *out) for i in range(n)]
+        for j in jobs:
+            j.result()
+    disp, best, second, cm, cp, dright = out
     k = np.ones((w, w), np.uint8)
     if valid_left is not None:
         okl = cv2.erode(valid_left.astype(np.uint8), k, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
