@@ -1,13 +1,19 @@
 """Benchmark of `rocky7 run`: real-time factor (simulated s per wall s) and where the time goes.
 
-    .venv/bin/python bench/bench_run.py [--repeat 3] [--out bench/RESULTS-run.md]
+    .venv/bin/python bench/bench_run.py [--repeat 5] [--out bench/RESULTS-run.md]
 
 1. The exact command ``rocky7 run missions/dig.r7 --no-progress`` (mars_nominal, seed 7, stereo perception),
-   each repeat in a fresh process (imports, terrain generation, the run, the run folder and its drawings
-   all count): median wall time, real-time factor = simulated time / wall time.
-2. The same with ``--perception oracle`` (no rendering, no stereo): what perception costs.
-3. One in-process run under cProfile: the executive's loop alone (Executive.run) and the top entries,
-   grouped into rendering, stereo pipeline, terrain generation, physics, drawing and the rest.
+   each repeat in a fresh process (imports, the terrain, the run, the run folder and its drawings all
+   count): median wall time, real-time factor = simulated time / wall time.  Four variants, interleaved
+   (one of each per round, so that the shared machine's load falls on all alike):
+   * cold: the terrain is generated (terrain cache off), as on the first run of a terrain and seed;
+   * warm: the terrain is read from the disk cache (rocky7/world/terrain_cache.py), as on every later run;
+   * cold, ``--no-worker``: everything in one process (what the worker process saves);
+   * oracle perception, cold: no rendering, no stereo (what perception costs).
+   The matcher's compiled kernel is in numba's disk cache in every variant (the first run after the
+   kernel's source changes compiles it once: reported separately by bench/bench_stereo.py).
+2. One in-process run under cProfile (cold, no worker): the top entries, grouped into rendering,
+   stereo pipeline, terrain generation, physics, drawing and the rest.
 
 Target (issue 5): at least 100x with stereo perception on this machine.
 """
@@ -33,11 +39,11 @@ BIN = ROOT / ".venv" / "bin" / "rocky7"
 MISSION = "missions/dig.r7"
 
 
-def one(args: list[str]) -> tuple[float, dict]:
+def one(args: list[str], env: dict[str, str] | None = None) -> tuple[float, dict]:
     with tempfile.TemporaryDirectory() as d:
         cmd = [str(BIN), "run", MISSION, "--no-progress", "--out", d, *args]
         t0 = time.perf_counter()
-        p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+        p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env={**os.environ, **(env or {})})
         wall = time.perf_counter() - t0
         if p.returncode not in (0, 1):
             raise SystemExit(f"{' '.join(cmd)} exited {p.returncode}:\n{p.stderr}")
@@ -72,20 +78,35 @@ def main() -> int:
     ap.add_argument("--out", default=str(ROOT / "bench" / "RESULTS-run.md"))
     a = ap.parse_args()
     os.chdir(ROOT)
+    cache = tempfile.mkdtemp(prefix="rocky7-bench-cache-")
+    off = {"ROCKY7_TERRAIN_CACHE": "off"}
+    warm = {"ROCKY7_TERRAIN_CACHE": "on", "ROCKY7_CACHE_DIR": cache}
+    variants = {
+        "stereo, cold": ([], off),
+        "stereo, warm": ([], warm),
+        "stereo, cold, --no-worker": (["--no-worker"], off),
+        "oracle, cold": (["--perception", "oracle"], off),
+    }
+    one([], warm)  # fills the terrain cache of the warm variant (and numba's cache, if the kernel changed)
+    load0 = os.getloadavg()[0]
+    runs: dict[str, list[tuple[float, dict]]] = {k: [] for k in variants}
+    for _ in range(a.repeat):
+        for name, (extra, env) in variants.items():
+            runs[name].append(one(extra, env))
+            print(name, f"{runs[name][-1][0]:.2f} s", flush=True)
+    load1 = os.getloadavg()[0]
     res = {}
-    for mode, extra in (("stereo", []), ("oracle", ["--perception", "oracle"])):
-        runs = [one(extra) for _ in range(a.repeat)]
-        walls = [w for w, _ in runs]
-        sim = runs[0][1]["sim_time_s"]
-        inner = [s["wall_time_s"] for _, s in runs]
-        res[mode] = dict(wall=statistics.median(walls), inner=statistics.median(inner), sim=sim,
-                         status=runs[0][1]["status"], frames=runs[0][1]["stereo_frames"], walls=walls)
-        print(mode, res[mode], flush=True)
+    for name, rr in runs.items():
+        walls = [w for w, _ in rr]
+        res[name] = dict(wall=statistics.median(walls), inner=statistics.median(s["wall_time_s"] for _, s in rr),
+                         sim=rr[0][1]["sim_time_s"], status=rr[0][1]["status"], frames=rr[0][1]["stereo_frames"],
+                         walls=walls)
 
     sys.path.insert(0, str(ROOT))
     from rocky7.harness.run import run_mission
     from rocky7.harness.summary import RunSpec
 
+    os.environ["ROCKY7_TERRAIN_CACHE"] = "off"
     prof = cProfile.Profile()
     with tempfile.TemporaryDirectory() as d:
         prof.enable()
@@ -107,30 +128,38 @@ def main() -> int:
                 break
     except OSError:
         pass
-    st_, orc = res["stereo"], res["oracle"]
+    st_ = res["stereo, cold"]
     rtf = st_["sim"] / st_["wall"]
+    rtf_warm = res["stereo, warm"]["sim"] / res["stereo, warm"]["wall"]
     lines = [
         "# `rocky7 run` benchmark (issue 5)",
         "",
-        f"Machine: {cpu}, {os.cpu_count()} cores (shared with other jobs), Python {platform.python_version()}.",
+        f"Machine: {cpu}, {os.cpu_count()} cores (shared with other jobs; load average {load0:.1f} when the timed "
+        f"runs started, {load1:.1f} when they ended), Python {platform.python_version()}, measured "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
         f"Command: `.venv/bin/python bench/bench_run.py --repeat {a.repeat}` "
-        f"(times `rocky7 run {MISSION} --no-progress --out TMP`, each in a fresh process).",
+        f"(times `rocky7 run {MISSION} --no-progress --out TMP`, each in a fresh process; the variants interleaved, "
+        "one of each per round).",
         "",
-        "| perception | simulated time [s] | wall, whole command [s] (median) | real-time factor | "
-        "wall inside run_mission [s] | RTF inside run_mission | stereo frames |",
-        "|---|---|---|---|---|---|---|",
-        f"| stereo | {st_['sim']:.1f} | {st_['wall']:.2f} | **{rtf:.0f}x** | {st_['inner']:.2f} | "
-        f"{st_['sim'] / st_['inner']:.0f}x | {st_['frames']} |",
-        f"| oracle | {orc['sim']:.1f} | {orc['wall']:.2f} | {orc['sim'] / orc['wall']:.0f}x | {orc['inner']:.2f} | "
-        f"{orc['sim'] / orc['inner']:.0f}x | {orc['frames']} |",
+        "| variant | simulated time [s] | wall, whole command [s] (median) | real-time factor | "
+        "wall inside run_mission [s] | RTF inside run_mission | stereo frames | every wall time [s] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, r in res.items():
+        f = r["sim"] / r["wall"]
+        lines.append(f"| {name} | {r['sim']:.1f} | {r['wall']:.2f} | "
+                     + (f"**{f:.0f}x**" if name.startswith("stereo, cold") or name == "stereo, warm" else f"{f:.0f}x")
+                     + f" | {r['inner']:.2f} | {r['sim'] / r['inner']:.0f}x | {r['frames']} | "
+                     + ", ".join(f"{w:.2f}" for w in r["walls"]) + " |")
+    lines += [
         "",
-        f"Run status: {st_['status']} (stereo), {orc['status']} (oracle). Every wall time of the stereo runs: "
-        + ", ".join(f"{w:.2f}" for w in st_["walls"]) + " s.",
+        "Cold: the first run of a terrain and seed (the terrain generated); warm: every later one (read from "
+        "the terrain cache). Run status: " + ", ".join(f"{r['status']} ({n})" for n, r in res.items()) + ".",
         "",
         f"The executive's loop alone (Executive.run, profiled run): {loop:.2f} s for {s.sim_time_s:.1f} s simulated "
         f"= {s.sim_time_s / loop:.0f}x (under cProfile, which slows Python-heavy code).",
         "",
-        "## Where the time goes (one profiled in-process run, cumulative seconds)",
+        "## Where the time goes (one profiled in-process run, cold, no worker: cumulative seconds)",
         "",
         "| part | s |",
         "|---|---|",
@@ -139,8 +168,9 @@ def main() -> int:
         lines.append(f"| {k} | {v:.2f} |")
     lines += ["", "Top entries by own time:", "", "```", top, "```", ""]
     target = 100.0
-    verdict = (f"Target 100x: {'met' if rtf >= target else 'MISSED'} - {rtf:.0f}x for the whole command"
-               + ("" if rtf >= target else f", {target / rtf:.1f}x short."))
+    verdict = (f"Target 100x: {'met' if rtf >= target else 'MISSED'} on a first (cold) run - {rtf:.0f}x for the "
+               f"whole command; {rtf_warm:.0f}x on later (warm) runs of the same terrain and seed"
+               + ("." if rtf >= target else f"; the cold run is {target / rtf:.2f}x short."))
     from rocky7.rover import executive as X
 
     n_cap = sum(v[1] for (f, _, fn), v in st.stats.items()  # type: ignore[attr-defined]
@@ -152,29 +182,38 @@ def main() -> int:
                  if f.endswith("pipeline.py") and fn == "process")
     per_look = 2 * t_render / max(n_render, 1) + g["stereo pipeline (rover/vision process)"] / max(n_proc, 1)
     sim_look = X.STEREO_FRAME_TIME + 0.25 / 0.30
+    cold, warm_, serial, orc = (res[k] for k in ("stereo, cold", "stereo, warm", "stereo, cold, --no-worker",
+                                                 "oracle, cold"))
+    gen = g["terrain generation (load_terrain)"]
     lines += [
         "## Why", "",
-        f"- Fixed costs of one command, whatever the mission's length: Python imports (numpy, scipy, cv2, pymunk, "
-        f"matplotlib: about 1-2 s), terrain generation ({g['terrain generation (load_terrain)']:.1f} s for the "
-        f"15 x 25 m site at 2 cm with its rocks) and the run folder's drawings "
-        f"({g['run folder + drawings (_write_folder)']:.1f} s). For this 4-minute mission they are about half "
-        "of the wall time; the oracle row (no rendering at all) shows them: it reaches only "
+        "- What one command costs whatever the mission's length: Python's imports (numpy, cv2, pymunk, the "
+        "mission language; scipy.spatial for the terrain's generation; numba and the matcher's compiled kernel "
+        "from its disk cache, 0.2-0.5 s), the terrain "
+        f"({gen:.2f} s to generate the 15 x 25 m site at 2 cm with its rocks, one Qhull call per rock being most "
+        "of it; a few hundredths of a second to read back from the terrain cache) and the run folder's figures "
+        f"(matplotlib's import and four figures, about 1 s). The oracle row (no rendering) shows the fixed part: "
         f"{orc['sim'] / orc['wall']:.0f}x.",
+        "- The worker process (rocky7/worker.py): the machine has two cores and a run uses one, so `rocky7 run` "
+        "starts a second process at once; it generates the terrain while the run compiles the mission and loads "
+        "the simulator and the matcher's kernel, then draws the figures while the run goes on (the run waits "
+        f"for the last, the trajectory, at its end). Here {serial['wall']:.2f} s without it against "
+        f"{cold['wall']:.2f} s with it (cold). Results are byte for byte the same (tests/test_run_worker.py). A "
+        "batch does not use it: its workers keep both cores busy already.",
+        f"- The terrain cache (rocky7/world/terrain_cache.py): {cold['wall']:.2f} s cold against "
+        f"{warm_['wall']:.2f} s warm. Every run after the first of a terrain and seed is warm - in a batch, "
+        "every mission after the first on each terrain and seed.",
         f"- Per navigation decision: one stereo look renders two 320 x 240 cameras over the whole site and runs "
         f"the pipeline: {per_look * 1000:.0f} ms of wall time per look here ({n_cap} looks, {n_render} renders "
         f"including the science images), against {sim_look:.1f} s simulated per look-and-move cycle "
         f"(STEREO_FRAME_TIME = {X.STEREO_FRAME_TIME:g} s for a look on the 33 MHz CPU of Table 2, plus a "
         "0.83 s nominal 25 cm move at 30 cm/s). That caps the navigation loop at about "
-        f"{sim_look / per_look:.0f}x; 100x needs a look under {sim_look / 100 * 1000:.0f} ms of wall time. "
-        "(The mission as a whole does better than its navigation loop because the fix, the arm and the dig take "
-        "simulated minutes that cost little wall time.)",
-        "- The machine is shared with other jobs: the repeats above spread widely; the medians are what is reported.",
+        f"{sim_look / per_look:.0f}x; the mission as a whole does better because the fix, the arm and the dig "
+        "take simulated minutes that cost little wall time.",
         "- Physics is not the limit: chassis settling and pymunk at 10 ms steps (about 80 steps per move) take "
         f"{g['physics: chassis + pymunk (World.drive)']:.2f} s for the whole run.",
-        "- The renderer and the terrain generator belong to the stereo and terrain parts (rocky7/world/camera.py, "
-        "rocky7/world/terrain.py, rocks.py): the remaining speed-up is there (e.g. rendering only the ~10 m the "
-        "cameras resolve instead of the site diagonal, caching the per-pixel rays per pose, or generating the "
-        "rock hulls vectorised).",
+        "- The machine is shared with other jobs: the repeats spread; the medians are what is reported, and "
+        "the variants ran interleaved so that they shared the load alike.",
         "",
     ]
     lines += ["## Verdict", "", verdict, ""]

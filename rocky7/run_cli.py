@@ -52,6 +52,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="global fixes from the lander's camera (default) or the radio beacon")
     p.add_argument("--fault", default=None, metavar="SPEC", help="inject faults, e.g. stalled_wheel=1,after=20")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-worker", action="store_true",
+                   help="do everything in this process (by default a second process generates the terrain "
+                        "and draws the figures while the run goes on)")
     p.set_defaults(func=run)
 
 
@@ -116,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
             bar.refresh()
 
     try:
-        summ = run_mission(spec, out, faults=faults, progress=progress, background=True)
+        summ = run_mission(spec, out, faults=faults, progress=progress, background=not args.no_worker)
     finally:
         if bar is not None:
             bar.close()
