@@ -275,12 +275,15 @@ def test_tiny_images_have_no_disparity(shape):
         assert_same_as_brute_force(img, img, 24, 7)
 
 
-def test_matcher_does_not_depend_on_threads():
+def test_matcher_does_not_depend_on_threads(monkeypatch):
+    import rocky7.rover.vision.match as match_module
+
+    monkeypatch.setattr(match_module, "MIN_STRIPE_WORK", 1000)
     rng = np.random.default_rng(5)
     L = rng.integers(0, 256, (61, 80)).astype(np.uint8)
     R = np.roll(L, -6, axis=1)
     a = match(L, R, 16, 7, threads=1)
-    for n in (2, 3):  # row stripes 0-30 / 30-61 and 0-20 / 20-40 / 40-61
+    for n in (2, 3):  # row stripes 0-30 / 30-61 and 0-20 / 20-40 / 40-61 (MIN_STRIPE_WORK lowered)
         b = match(L, R, 16, 7, threads=n)
         for f in ("disparity", "best", "second", "cost_minus", "cost_plus", "disparity_right"):
             np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
@@ -302,3 +305,17 @@ def test_quantise_and_bad_arguments():
             match(img, img, **args)
     with pytest.raises(ValueError):
         match(img, img[:, :10], 8)
+
+
+def test_matcher_quantises_as_quantise_does():
+    from rocky7.rover.vision.match import quantise
+
+    rng = np.random.default_rng(11)
+    L = rng.normal(0, 6, (30, 60)).astype(np.float32)
+    L[3, :8] = [-24.0, -24.01, 12.0, 12.0625, 2.0e9, -3.0e9, 0.0, 96.0]  # -4 std, halves, huge values
+    L = np.round(L * 16) / 16  # many values land exactly on .5 after scaling: round half to even
+    R = np.roll(L, -5, axis=1) + rng.normal(0, 1, L.shape).astype(np.float32)
+    a = match(L, R, 12, 5)  # quantised inside the kernel
+    b = match(*quantise(L, R), 12, 5)  # quantised by OpenCV, used as 8-bit values
+    for f in ("disparity", "best", "second", "cost_minus", "cost_plus", "disparity_right"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))

@@ -15,20 +15,34 @@ best cost outside d +- 1 in its one pass over the costs; these tests only compar
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import cv2
 import numpy as np
 
 from rocky7.rover.vision.match import MatchResult
 
 
+@lru_cache(maxsize=8)
+def _flat_index(H: int, W: int) -> np.ndarray:
+    """(H, W) int32 flat index of every pixel (read-only, shared)."""
+    idx = np.arange(H * W, dtype=np.int32).reshape(H, W)
+    idx.flags.writeable = False
+    return idx
+
+
 def left_right_check(disp_left: np.ndarray, disp_right: np.ndarray, tol: int = 1) -> np.ndarray:
-    """(H, W) bool: |d_L(x) - d_R(x - d_L(x))| <= tol (both (H, W) int, -1 = none)."""
+    """(H, W) bool: |d_L(x) - d_R(x - d_L(x))| <= tol (both (H, W) int16, -1 = none)."""
     H, W = disp_left.shape
-    d = disp_left.astype(np.int32)
-    ok = (d >= 0) & (d <= np.arange(W, dtype=np.int32))  # a match x - d inside the image
-    idx = np.arange(H * W, dtype=np.int32).reshape(H, W) - d  # flat index of (y, x - d)
-    back = np.take(np.asarray(disp_right).ravel(), np.where(ok, idx, 0)).astype(np.int32)
-    return ok & (back >= 0) & (np.abs(back - d) <= tol)
+    dl = np.asarray(disp_left, np.int16)
+    # d_R at (y, x - d_L): a flat gather; where x - d_L < 0 the index is wrong but the pixel fails anyway
+    back = np.take(np.asarray(disp_right, np.int16).ravel(), _flat_index(H, W) - dl, mode="clip")
+    ok = (dl >= 0) & (dl <= np.arange(W, dtype=np.int16))
+    ok &= back >= 0
+    diff = back - dl
+    np.abs(diff, out=diff)
+    ok &= diff <= tol
+    return ok
 
 
 def texture_mask(img: np.ndarray, window: int, min_var: float) -> np.ndarray:

@@ -43,6 +43,10 @@ DISP_BITS = 7  # low bits of a packed key hold d: up to 128 disparities
 MAX_DISP = 1 << DISP_BITS
 MAX_WINDOW = 21  # 255 * 21 * 21 < 2**17: keys cost * 128 + d stay exact in float32
 INVALID_COST = float(1 << 30)  # [cost units] "no such cost": above any window sum, exact in float32
+# project choice: a stripe of rows handed to another thread must hold at least this many cost terms
+# (H * W * D), else the hand-off costs more than it saves (measured: the rover's 160 x 120 x 32 pair
+# was slower on two threads, Middlebury's 450 x 375 x 64 faster)
+MIN_STRIPE_WORK = 2_000_000
 
 
 @dataclass(frozen=True)
@@ -59,10 +63,16 @@ class MatchResult:
     max_disp: int  # D: disparities 0 .. D - 1 were searched
 
 
-def quantise(left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Both band-passed images to uint8 with one common scale: 128 + 32 * value / std(left)."""
+def quantise_scale(left: np.ndarray) -> np.float32:
+    """The 8-bit scale of ``quantise``: 32 / std(left) (1 for a flat image)."""
     std = float(np.std(left))
-    s = np.float32(32.0 / std) if std > 1e-6 else np.float32(1.0)
+    return np.float32(32.0 / std) if std > 1e-6 else np.float32(1.0)
+
+
+def quantise(left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both band-passed images to uint8 with one common scale: 128 + 32 * value / std(left).
+    (The matcher does the same inside its kernel; this is the reference, and tested equal.)"""
+    s = quantise_scale(left)
     out = []
     for img in (left, right):
         t = np.asarray(img, np.float32) * s
@@ -101,10 +111,19 @@ def window_plan(window: int) -> tuple[np.ndarray, np.ndarray, int]:
     return log2, offset, big.bit_length() - 1
 
 
-def _sad_kernel(L, R, D, w, r0, r1, tsz, toff, nlev, disp, best, second, cm, cp, dright):  # pragma: no cover
+def _q8(t):  # pragma: no cover - inlined into the kernel
+    """One band-passed value times the scale to 0..255, as ``quantise``: 0 below -4 std, else
+    cv2.convertScaleAbs(t + 128): round half to even, saturate at 255."""
+    if t < np.float32(-128.0):
+        return np.float32(0.0)
+    return min(np.float32(np.rint(t + np.float32(128.0))), np.float32(255.0))
+
+
+def _sad_kernel(L, R, scale, D, w, r0, r1, tsz, toff, nlev, disp, best, second, cm, cp, dright):  # pragma: no cover
     """The fused matcher (compiled by ``_kernel``): fills rows r0 .. r1 - 1 of the (H, W) outputs
     disparity, best, second, cost at d - 1, cost at d + 1, right disparity (see ``MatchResult``).
-    L, R: (H, W) uint8.  Calls on disjoint row ranges may run at once (it releases the GIL).
+    L, R: (H, W) float32, band-passed images quantised here with ``scale`` (> 0), or 8-bit values
+    used as they are (``scale`` 0).  Calls on disjoint row ranges may run at once (nogil).
 
     Flat arrays indexed with unsigned offsets (no slice objects in the inner loops, no
     negative-index checks), so that LLVM vectorises every loop over x."""
@@ -143,9 +162,14 @@ def _sad_kernel(L, R, D, w, r0, r1, tsz, toff, nlev, disp, best, second, cm, cp,
     for j in range(nr):
         lrow = L[y0 - h + j]
         rrow = R[y0 - h + j]
-        for x in range(W):
-            Lf[j * W + x] = lrow[x]
-            Rf[j * W + x] = rrow[x]
+        if scale > 0:  # quantise as ``quantise`` does (bit for bit: no fused multiply-add here)
+            for x in range(W):
+                Lf[j * W + x] = _q8(lrow[x] * scale)
+                Rf[j * W + x] = _q8(rrow[x] * scale)
+        else:
+            for x in range(W):
+                Lf[j * W + x] = lrow[x]
+                Rf[j * W + x] = rrow[x]
     uW = np.uint64(W)
     col = np.zeros(D * W, np.float32)  # col[d * W + x]: sum over the window's rows of |L(x) - R(x - d)|
     S = np.zeros(D * W, np.float32)  # this row's window sums, S[d * W + x]
@@ -248,7 +272,13 @@ def _kernel():
     if _COMPILED is None:
         import numba
 
-        _COMPILED = numba.njit(cache=True, boundscheck=False, fastmath=True, nogil=True)(_sad_kernel)
+        # fastmath without 'contract' (a fused t * s + 128 would round differently from quantise)
+        # and without 'arcp' / 'reassoc' / 'afn': every float here is an exact integer or must round
+        # as NumPy does; 'nnan' / 'ninf' / 'nsz' let min() vectorise
+        flags = {"nnan", "ninf", "nsz"}
+        _Q8 = numba.njit(inline="always", fastmath=flags)(_q8)
+        globals()["_q8"] = _Q8
+        _COMPILED = numba.njit(cache=True, boundscheck=False, fastmath=flags, nogil=True)(_sad_kernel)
     return _COMPILED
 
 
@@ -284,20 +314,22 @@ def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
     if w % 2 != 1 or not 1 <= w <= MAX_WINDOW:
         raise ValueError(f"window must be odd, 1..{MAX_WINDOW}, not {window}")
     if left.dtype == np.uint8 and right.dtype == np.uint8:
-        Lq, Rq = np.ascontiguousarray(left), np.ascontiguousarray(right)
+        Lq, Rq, scale = left.astype(np.float32), right.astype(np.float32), np.float32(0.0)
     else:
-        Lq, Rq = quantise(left, right)
+        Lq, Rq = np.ascontiguousarray(left, np.float32), np.ascontiguousarray(right, np.float32)
+        scale = quantise_scale(Lq)
     H, W = Lq.shape
     tsz, toff, nlev = window_plan(w)
     out = (np.empty((H, W), np.int16), np.empty((H, W), np.float32), np.empty((H, W), np.float32),
            np.empty((H, W), np.float32), np.empty((H, W), np.float32), np.empty((H, W), np.int16))
     kern = _kernel()
-    n = max(1, min(int(threads if threads is not None else cv2.getNumThreads()), H // 16 or 1))
+    n = max(1, int(threads if threads is not None else cv2.getNumThreads()))
+    n = min(n, max(1, H * W * D // MIN_STRIPE_WORK))
     cuts = [H * i // n for i in range(n + 1)]
     if n == 1:
-        kern(Lq, Rq, D, w, 0, H, tsz, toff, nlev, *out)
+        kern(Lq, Rq, scale, D, w, 0, H, tsz, toff, nlev, *out)
     else:
-        jobs = [_pool(n).submit(kern, Lq, Rq, D, w, cuts[i], cuts[i + 1], tsz, toff, nlev, *out) for i in range(n)]
+        jobs = [_pool(n).submit(kern, Lq, Rq, scale, D, w, cuts[i], cuts[i + 1], tsz, toff, nlev, *out) for i in range(n)]
         for j in jobs:
             j.result()
     disp, best, second, cm, cp, dright = out
