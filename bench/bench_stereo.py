@@ -21,7 +21,7 @@ import numpy as np
 from rocky7.rover.vision import middlebury as mb
 from rocky7.rover.vision.bandpass import bandpass
 from rocky7.rover.vision.confidence import confident
-from rocky7.rover.vision.match import match
+from rocky7.rover.vision.match import MIN_STRIPE_WORK, match
 from rocky7.rover.vision.pipeline import StereoPipeline
 from rocky7.rover.vision.pyramid import pyramid
 from rocky7.rover.vision.subpixel import subpixel
@@ -42,6 +42,7 @@ def timeit(fn, n):
 
 
 def ours_full(left, right, D, window, cfg):
+    """The whole matcher: band-pass, 8-bit SAD match, left-right / texture / uniqueness, subpixel."""
     bl = bandpass(left, cfg[0], cfg[1])
     br = bandpass(right, cfg[0], cfg[1])
     m = match(bl, br, D, window)
@@ -50,7 +51,90 @@ def ours_full(left, right, D, window, cfg):
 
 
 def ours_wta(left, right, D, window, cfg):
+    """Band-pass and the matcher's kernel only (winners, costs): no confidence tests, no subpixel."""
     return match(bandpass(left, cfg[0], cfg[1]), bandpass(right, cfg[0], cfg[1]), D, window).disparity
+
+
+def interleaved(fns: dict, n: int) -> dict:
+    """Median [s] of each function, the functions called in turn n times (one warm-up call each),
+    so that the shared machine's load falls on all of them alike."""
+    for f in fns.values():
+        f()
+    ts = {k: [] for k in fns}
+    for _ in range(n):
+        for k, f in fns.items():
+            t0 = time.perf_counter()
+            f()
+            ts[k].append(time.perf_counter() - t0)
+    return {k: statistics.median(v) for k, v in ts.items()}
+
+
+def rover_pair():
+    t = load_terrain("vl2", seed=0)
+    pipe = StereoPipeline("front")
+    rng = np.random.default_rng(0)
+    wfr = cam.rover_pose_on_terrain(t, 7.5, 12.0, 1.2)
+    c = cam.capture_stereo(t, wfr, rng=rng)
+    rl, rr = pipe.rectifier.rectify(c.left, c.right)
+    return pipe, pyramid(rl, 1)[-1], pyramid(rr, 1)[-1]
+
+
+def matcher_speed_section(n):
+    pipe, pl, pr = rover_pair()
+    pc = pipe.config
+    cases = [(f"rover pair {pl.shape[1]} x {pl.shape[0]}", pl, pr, 32, 7, (pc.sigma_lo, pc.sigma_hi, pc.min_var,
+                                                                        pc.uniqueness))]
+    for name in mb.SCENES:
+        p = mb.load_pair(name)
+        cases.append((f"{name} 450 x 375", p.left, p.right, 64, 9,
+                      (mb.MB_SIGMA_LO, mb.MB_SIGMA_HI, mb.MB_MIN_VAR, mb.MB_UNIQUENESS)))
+    lines = ["## Matcher speed against cv2.StereoBM (same run, interleaved)", "",
+             "Each row: StereoBM and our matcher called in turn on the same rectified 8-bit pair, medians of"
+             f" {n} calls each. StereoBM with its own prefilter (defaults: normalised response, 9 px, cap 31)"
+             " and block 7 (rover) or 9 (Middlebury); ours with the band-pass included (its prefilter), window 7,"
+             " the pipeline's settings (rover) or middlebury.MB_* (Middlebury). `full`: band-pass, SAD match,"
+             " left-right, texture and uniqueness tests, parabola subpixel; `kernel`: band-pass and the match"
+             " stage only. Threads: cv2.setNumThreads(k); our matcher splits rows into k stripes on threads"
+             f" (cv2.getNumThreads() by default; only for images above {MIN_STRIPE_WORK:,} cost terms, so the"
+             " rover pair always runs on one). The rover pair runs at 32 disparities (StereoBM needs a multiple of"
+             " 16; the pipeline's default is 24), Middlebury at 64.", "",
+             "| pair | threads | StereoBM [ms] | ours kernel [ms] | ours full [ms] | full / StereoBM |",
+             "|---|---|---|---|---|---|"]
+    ratios = {}
+    for k in (2, 1):
+        cv2.setNumThreads(k)
+        for label, left, right, D, block, cfg in cases:
+            bm = cv2.StereoBM_create(numDisparities=D, blockSize=block)
+            med = interleaved({"bm": lambda: bm.compute(left, right),
+                               "kernel": lambda: ours_wta(left, right, D, 7, cfg),
+                               "full": lambda: ours_full(left, right, D, 7, cfg)}, n)
+            r = med["full"] / med["bm"]
+            ratios[(label.split()[0], k)] = r
+            lines.append(f"| {label} | {k} | {med['bm'] * 1e3:.2f} | {med['kernel'] * 1e3:.2f} |"
+                         f" {med['full'] * 1e3:.2f} | **{r:.2f}x** |")
+    cv2.setNumThreads(cv2.getNumberOfCPUs())
+    MEASURED.update(ratios=ratios)
+    lines += ["", "numba compile and load (fresh processes, `import numba` then the first `match` call on a tiny"
+              " pair):", ""] + numba_startup_lines()
+    return lines
+
+
+def numba_startup_lines():
+    import subprocess
+    import tempfile
+
+    code = ("import time; import numpy as np; from rocky7.rover.vision.match import match; t0 = time.perf_counter();"
+            " import numba; t1 = time.perf_counter(); img = np.zeros((40, 40), np.uint8); match(img, img, 8, 7);"
+            " t2 = time.perf_counter(); print(t1 - t0, t2 - t1)")
+    out = []
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for what in ("cold cache (compiles the kernel)", "cached (loads it)"):
+            r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+            imp, first = (float(v) for v in r.stdout.split())
+            out.append(f"* {what}: import numba {imp * 1e3:.0f} ms, first match {first * 1e3:.0f} ms")
+            MEASURED.setdefault("numba", []).append((imp, first))
+    return out
 
 
 def middlebury_section(n):
@@ -64,7 +148,6 @@ def middlebury_section(n):
              " StereoSGBM: block 5, P1 = 8*25, P2 = 32*25, disp12MaxDiff 1, uniqueness 10, speckle 100/2.", "",
              "| scene | method | density | >1 px all | >2 px all | >1 px matched | >2 px matched | time [ms] |",
              "|---|---|---|---|---|---|---|---|"]
-    ratios = []
     for name in mb.SCENES:
         p = mb.load_pair(name)
         for label, fn in (("rocky7 (ours)", mb.our_matcher), ("cv2.StereoBM", mb.opencv_bm),
@@ -74,37 +157,16 @@ def middlebury_section(n):
             r = mb.bad_rates(d, p.gt)
             lines.append(f"| {name} | {label} | {r['density']:.3f} | {r['bad1_all']:.3f} | {r['bad2_all']:.3f} |"
                          f" {r['bad1_matched']:.3f} | {r['bad2_matched']:.3f} | {t * 1e3:.1f} |")
-            if label.startswith("rocky7"):
-                t_ours = t
-            if label == "cv2.StereoBM":
-                ratios.append((name, t_ours / t))
-    lines.append("")
-    lines += [f"Time ratio ours / StereoBM on {n}: **{r:.1f}x**" for n, r in ratios]
-    MEASURED.update(mb=", ".join(f"{r:.1f}x on {n}" for n, r in ratios))
+    lines += ["", "(times in this table: one method after the other at the default threads, for scale; the ratios"
+              " to StereoBM are measured interleaved in the speed table)"]
     return lines
 
 
-def speed_section(n):
+def step_section(n):
     t = load_terrain("vl2", seed=0)
     pipe = StereoPipeline("front")
     rng = np.random.default_rng(0)
-    wfr = cam.rover_pose_on_terrain(t, 7.5, 12.0, 1.2)
-    c = cam.capture_stereo(t, wfr, rng=rng)
-    rl, rr = pipe.rectifier.rectify(c.left, c.right)
-    pl, pr = pyramid(rl, 1)[-1], pyramid(rr, 1)[-1]
-    lines = ["## Matcher speed on the rover's own rectified pair (same run)", "",
-             f"Rectified, pyramid level 1: {pl.shape[1]} x {pl.shape[0]} px. StereoBM needs a multiple of 16"
-             " disparities, so both run at 32 here (the pipeline's default is 24).", "",
-             "| matcher | median [ms] | ratio to StereoBM |", "|---|---|---|"]
-    bm = cv2.StereoBM_create(numDisparities=32, blockSize=7)
-    t_bm = timeit(lambda: bm.compute(pl, pr), n)
-    cfg = (pipe.config.sigma_lo, pipe.config.sigma_hi, pipe.config.min_var, pipe.config.uniqueness)
-    t_full = timeit(lambda: ours_full(pl, pr, 32, 7, cfg), n)
-    t_wta = timeit(lambda: ours_wta(pl, pr, 32, 7, cfg), n)
-    lines.append(f"| cv2.StereoBM (block 7) | {t_bm * 1e3:.2f} | 1.0 |")
-    lines.append(f"| ours: band-pass + SAD volume + winner-take-all | {t_wta * 1e3:.2f} | {t_wta / t_bm:.1f}x |")
-    lines.append(f"| ours: + left-right, texture, uniqueness, subpixel | {t_full * 1e3:.2f} | {t_full / t_bm:.1f}x |")
-    MEASURED.update(wta=t_wta / t_bm, full=t_full / t_bm)
+    lines = []
     # whole perception step over several poses
     ts, tr, tp = [], [], []
     for i in range(n):
@@ -120,7 +182,7 @@ def speed_section(n):
         tp.append(t2 - t1)
     res = pipe.process(cap.left, cap.right)
     MEASURED.update(step=statistics.median(ts) * 1e3)
-    lines += ["", "## One whole perception step (vl2, 320 x 240 cameras, processed at 160 x 120)", "",
+    lines += ["## One whole perception step (vl2, 320 x 240 cameras, processed at 160 x 120)", "",
               "| part | median [ms] | fastest [ms] |", "|---|---|---|",
               f"| render both cameras (world side) | {statistics.median(tr) * 1e3:.1f} | {min(tr) * 1e3:.1f} |",
               f"| onboard pipeline (rectify ... classify) | {statistics.median(tp) * 1e3:.1f} | {min(tp) * 1e3:.1f} |",
@@ -175,22 +237,35 @@ def main():
            f" Medians of {n} runs. Command: `.venv/bin/python bench/bench_stereo.py`",
            f"Load average when the run started: {os.getloadavg()[0]:.1f} (the machine is shared; timings taken"
            " under load are slower, ratios measured in the same run less affected).", ""]
-    speed = speed_section(n)  # first, before the Middlebury volumes have churned the memory
-    out += middlebury_section(n) + [""] + speed + [""] + groundtruth_section()
+    speed = matcher_speed_section(n)  # first, before the other sections have churned the memory
+    out += speed + [""] + middlebury_section(n) + [""] + step_section(n) + [""] + groundtruth_section()
+    r = MEASURED["ratios"]
+    worst = max(r.values())
+
+    def at(k):
+        return ", ".join(f"{p} {r[(p, k)]:.2f}x" for p in ("rover", "cones", "teddy"))
+
+    met = [f"{p} on {k} thread{'s' if k > 1 else ''}" for (p, k), v in r.items() if v <= 2.0]
+    missed = [f"{p} on {k} thread{'s' if k > 1 else ''}" for (p, k), v in r.items() if v > 2.0]
+    cold, warm = MEASURED["numba"]
     out += ["", "## Against the issue's goals", "",
             "* Bad-pixel rates equal or better than StereoBM: **met** on both pairs for all four rates (table above;"
             " asserted by tests/test_stereo_middlebury.py).",
-            "* Matcher time at most 2x StereoBM's: **not met** -- in this run winner-take-all alone"
-            f" {MEASURED['wta']:.1f}x on the rover's pair, {MEASURED['full']:.1f}x with the confidence tests and"
-            f" subpixel; {MEASURED['mb']} (Middlebury, full matcher)."
-            " The cost volume is built with one cv2.absdiff per disparity and one cv2.boxFilter, the argmin is a"
-            " min over packed (cost, d) keys; what remains is NumPy passes over the volume that StereoBM's fused"
-            " SIMD loop does not need.",
+            f"* Matcher time at most 2x StereoBM's (full matcher, band-pass included): "
+            f"{'**met**' if worst <= 2.0 else '**partly met**' if met else '**not met**'} in this run --"
+            f" 2 threads: {at(2)}; 1 thread: {at(1)}"
+            + (f" (over 2x: {', '.join(missed)})" if missed else "") + "."
+            " One fused numba kernel (rocky7/rover/vision/match.py) does the SAD, both images' winners, the"
+            " uniqueness runner-up and the subpixel neighbours in one pass per row; the stages after it compare"
+            f" arrays. numba's cost: the first call on a machine compiles the kernel ({cold[1]:.1f} s, once, cached"
+            f" on disk); every later process pays import numba {warm[0] * 1e3:.0f} ms + cached load"
+            f" {warm[1] * 1e3:.0f} ms on its first match.",
             "* Whole perception step under 50 ms median: met in the first run of this benchmark (load not recorded,"
             " commit 5e1ab3b: render 28.8 ms + pipeline 8.4 ms = 37.2 ms median); in this run"
             f" {MEASURED['step']:.1f} ms median"
             f" ({'met' if MEASURED['step'] < 50 else 'not met: the shared machine was loaded, see the load average'})"
-            " -- the render is NumPy-bound and single-threaded."]
+            " -- the render is NumPy-bound and single-threaded.",
+            "", f"Load average when the run ended: {os.getloadavg()[0]:.1f}."]
     text = "\n".join(out) + "\n"
     Path(a.o).write_text(text)
     print(text)
