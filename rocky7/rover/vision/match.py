@@ -171,9 +171,10 @@ def _sad_kernel(L, R, scale, D, w, r0, r1, tsz, toff, nlev, disp, best, second, 
                 Lf[j * W + x] = lrow[x]
                 Rf[j * W + x] = rrow[x]
     uW = np.uint64(W)
-    col = np.zeros(D * W, np.float32)  # col[d * W + x]: sum over the window's rows of |L(x) - R(x - d)|
+    # buf[d * W + x], d < D: col, the sum over the window's rows of |L(x) - R(x - d)|; then 6 rows of
+    # block sums: row D + p (p = 1..4) sums 2**p neighbouring col, row D + 5 stays zero
+    buf = np.zeros((D + 6) * W, np.float32)
     S = np.zeros(D * W, np.float32)  # this row's window sums, S[d * W + x]
-    blk = np.zeros(6 * W, np.float32)  # rows 1..4: sums of 2, 4, 8, 16 neighbouring col; row 5: zero
     kb = np.empty(W, np.float32)
     rk = np.empty(W, np.float32)
     sec = np.empty(W, np.float32)
@@ -192,35 +193,32 @@ def _sad_kernel(L, R, scale, D, w, r0, r1, tsz, toff, nlev, disp, best, second, 
             la = ya + ud
             ll = yl + ud
             for i in range(m):
-                col[cb + i] += abs(Lf[la + i] - Rf[ya + i]) - abs(Lf[ll + i] - Rf[yl + i])
+                buf[cb + i] += abs(Lf[la + i] - Rf[ya + i]) - abs(Lf[ll + i] - Rf[yl + i])
             n = W - 2 * h - d
             if not out or n <= 0:
                 continue
             un = np.uint64(n)
-            uW1 = uW
+            bb = np.uint64(D) * uW  # the block rows
+            uW1 = bb + uW
             for i in range(m - np.uint64(1)):
-                blk[uW1 + i] = col[cb + i] + col[cb + i + np.uint64(1)]
+                buf[uW1 + i] = buf[cb + i] + buf[cb + i + np.uint64(1)]
             for p in range(2, nlev + 1):
                 hs = np.uint64(1 << (p - 1))
                 cnt = m - np.uint64(1 << p) + np.uint64(1)
-                dst = np.uint64(p) * uW
-                src = np.uint64(p - 1) * uW
+                dst = bb + np.uint64(p) * uW
+                src = bb + np.uint64(p - 1) * uW
                 for i in range(cnt):
-                    blk[dst + i] = blk[src + i] + blk[src + hs + i]
+                    buf[dst + i] = buf[src + i] + buf[src + hs + i]
             # the window sum of x = d + h + i is the sum of 4 blocks starting at col index d + i + toff
-            o0 = (np.uint64(tsz[0]) * uW if tsz[0] > 0 else np.uint64(0)) + np.uint64(toff[0])
-            o1 = (np.uint64(tsz[1]) * uW if tsz[1] > 0 else np.uint64(0)) + np.uint64(toff[1])
-            o2 = (np.uint64(tsz[2]) * uW if tsz[2] > 0 else np.uint64(0)) + np.uint64(toff[2])
-            o3 = (np.uint64(tsz[3]) * uW if tsz[3] > 0 else np.uint64(0)) + np.uint64(toff[3])
-            a0 = col[cb:cb + m] if tsz[0] == 0 else blk
-            a1 = col[cb:cb + m] if tsz[1] == 0 else blk
-            a2 = col[cb:cb + m] if tsz[2] == 0 else blk
-            a3 = col[cb:cb + m] if tsz[3] == 0 else blk
+            o0 = (bb + np.uint64(tsz[0]) * uW if tsz[0] > 0 else cb) + np.uint64(toff[0])
+            o1 = (bb + np.uint64(tsz[1]) * uW if tsz[1] > 0 else cb) + np.uint64(toff[1])
+            o2 = (bb + np.uint64(tsz[2]) * uW if tsz[2] > 0 else cb) + np.uint64(toff[2])
+            o3 = (bb + np.uint64(tsz[3]) * uW if tsz[3] > 0 else cb) + np.uint64(toff[3])
             sb = ud * uW + ud + np.uint64(h)
             xb = ud + np.uint64(h)
             fd = np.float32(d)
             for i in range(un):
-                v = a0[o0 + i] + a1[o1 + i] + a2[o2 + i] + a3[o3 + i]
+                v = buf[o0 + i] + buf[o1 + i] + buf[o2 + i] + buf[o3 + i]
                 S[sb + i] = v
                 k = v * np.float32(128.0) + fd
                 kb[xb + i] = min(kb[xb + i], k)
@@ -329,7 +327,9 @@ def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
     if n == 1:
         kern(Lq, Rq, scale, D, w, 0, H, tsz, toff, nlev, *out)
     else:
-        jobs = [_pool(n).submit(kern, Lq, Rq, scale, D, w, cuts[i], cuts[i + 1], tsz, toff, nlev, *out) for i in range(n)]
+        jobs = [_pool(n - 1).submit(kern, Lq, Rq, scale, D, w, cuts[i], cuts[i + 1], tsz, toff, nlev, *out)
+                for i in range(1, n)]
+        kern(Lq, Rq, scale, D, w, cuts[0], cuts[1], tsz, toff, nlev, *out)  # the first stripe on this thread
         for j in jobs:
             j.result()
     disp, best, second, cm, cp, dright = out
