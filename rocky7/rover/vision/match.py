@@ -269,7 +269,15 @@ def _kernel():
     global _COMPILED
     if _COMPILED is None:
         import numba
+        from numba.core import config
 
+        if config.CPU_NAME is None and config.CPU_FEATURES is None:  # NUMBA_CPU_NAME / _FEATURES win
+            import llvmlite.binding as llvm
+
+            # the host's features (numba's default) but without LLVM's preference for 256-bit vectors on
+            # AVX-512 machines: every loop here is a plain float32 stream, measured 12-15 % faster at 512
+            # bits (bench/RESULTS-stereo.md); elsewhere the flag changes nothing
+            config.CPU_FEATURES = llvm.get_host_cpu_features().flatten() + ",-prefer-256-bit"
         # fastmath without 'contract' (a fused t * s + 128 would round differently from quantise)
         # and without 'arcp' / 'reassoc' / 'afn': every float here is an exact integer or must round
         # as NumPy does; 'nnan' / 'ninf' / 'nsz' let min() vectorise
