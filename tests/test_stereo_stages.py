@@ -319,3 +319,30 @@ def test_matcher_quantises_as_quantise_does():
     b = match(*quantise(L, R), 12, 5)  # quantised by OpenCV, used as 8-bit values
     for f in ("disparity", "best", "second", "cost_minus", "cost_plus", "disparity_right"):
         np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+
+
+def test_confidence_and_subpixel_stages_on_hand_made_matches():
+    from rocky7.rover.vision.match import INVALID_COST, MatchResult
+
+    inv = INVALID_COST
+    # one row of 6 pixels
+    disp = np.array([[-1, 0, 2, 3, 3, 1]], np.int16)
+    right = np.array([[0, 1, 2, 2, 3, -1]], np.int16)  # the right image's winners
+    # pixel x: match at x - d; LR compares d with right[x - d]
+    # x=1: d 0 -> right[1] = 1, |1-0| <= 1 ok; x=2: d 2 -> right[0] = 0 fails; x=3: d 3 -> right[0] fails
+    # x=4: d 3 -> right[1] = 1 fails; x=5: d 1 -> right[4] = 3 fails; x=0 no match.  With tol 2, x=2, 4, 5 pass
+    assert left_right_check(disp, right, 1).tolist() == [[False, True, False, False, False, False]]
+    assert left_right_check(disp, right, 2).tolist() == [[False, True, True, False, True, True]]
+    best = np.array([[inv, 10, 10, 10, 0, 5]], np.float32)
+    second = np.array([[inv, 11, 13, inv, 0, 6.5]], np.float32)
+    # best * 1.2 < second: 12 < 11 no, 12 < 13 yes, no competitor yes, 0 < 0 no, 6 < 6.5 yes
+    assert uniqueness_mask(best, second, disp, 1.2).tolist() == [[False, False, True, True, False, True]]
+    cm = np.array([[inv, inv, 10, 14, 2, 11]], np.float32)
+    cp = np.array([[inv, 12, 6, inv, 2, 6]], np.float32)
+    m = MatchResult(disp, np.array([[inv, 10, 4, 10, 0, 5]], np.float32), second, cm, cp, right, 8)
+    sub = subpixel(m, np.array([[True, True, True, True, True, False]]))
+    # x=2: parabola through 10, 4, 6 at d = 1, 2, 3: vertex 2 + 0.5 (10 - 6) / (10 - 8 + 6) = 2.25
+    # x=1 (no d - 1) and x=3 (no d + 1) keep the integer value; x=4: flat 2, 0, 2 -> vertex at 3
+    # x=0: no match -> NaN; x=5: masked -> NaN
+    assert np.isnan(sub[0, 0]) and np.isnan(sub[0, 5])
+    assert sub[0, 1:5].tolist() == [0.0, 2.25, 3.0, 3.0]

@@ -6,13 +6,13 @@ Cost: sum of absolute differences (SAD) of the band-passed images over a
 difference saturates at 255 -- a truncated SAD, robust to outliers).  Disparity d
 means x_right = x_left - d.
 
-One fused, jitted loop (numba) does all the work of this stage and of what the
-confidence and subpixel stages need from the costs, without ever holding the
-(H, D, W) cost volume: for each row of stripes of rows it keeps the column sums
-col[d, x] of |L(x) - R(x - d)| over the window's rows (add the entering row,
-subtract the leaving one), sums them across the window's columns (sums of 2, 4,
-8, ... neighbours, so a 7-wide window is 4 additions), and from each row's costs
-S[d, x] takes
+One fused, jitted loop (numba, ``_sad_kernel``) does all the work of this stage and
+what the confidence and subpixel stages need from the costs, without ever holding
+the (H, D, W) cost volume.  Going down a stripe of rows it quantises the rows it
+reads, keeps the column sums col[d, x] of |L(x) - R(x - d)| over the window's rows
+(add the entering row, subtract the leaving one), sums them across the window's
+columns (sums of 2, 4, 8, ... neighbours: a 7-wide window is 4 additions), and from
+each row's costs S[d, x] takes
 
 * the left image's winner (ties to the smaller d) as the minimum of packed keys
   S * 128 + d (exact in float32: costs are integers below 2**17);
@@ -21,15 +21,18 @@ S[d, x] takes
 * the best cost outside d +- 1 (uniqueness) and the costs at d - 1 and d + 1
   (subpixel parabola) in a second pass over the row.
 
-Every loop runs over x (contiguous, vectorised by LLVM) with float32 arithmetic
-(numba widens int16/int32 arithmetic to int64, which halves the SIMD width).
-A cost whose window leaves the image is never a candidate; ``valid_left`` /
-``valid_right`` masks then remove winners whose window, or whose match's window,
-touches an invalid pixel.
+Every loop runs over x (contiguous flat arrays, unsigned offsets: vectorised by
+LLVM, at 512 bits on AVX-512 hosts) with float32 arithmetic (numba widens
+int16/int32 arithmetic to int64, which halves the SIMD width).  A cost whose
+window leaves the image is never a candidate; ``valid_left`` / ``valid_right``
+masks then remove winners whose window, or whose match's window, touches an
+invalid pixel.  Large images are split into row stripes matched on threads (the
+kernel releases the GIL); the result does not depend on the split.
 
 numba is imported only when the first pair is matched (not by ``rocky7 check``);
 its compiled code is cached on disk (``cache=True``), so only the very first call
-on a machine pays the compilation (seconds; bench/RESULTS-stereo.md).
+on a machine pays the compilation (about 2 s; later processes load it in about
+0.3 s, plus 0.2 s to import numba: bench/RESULTS-stereo.md).
 """
 
 from __future__ import annotations
