@@ -89,8 +89,9 @@ def quantise(left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarra
 def window_plan(window: int) -> tuple[np.ndarray, np.ndarray, int]:
     """How the kernel sums ``window`` neighbouring column sums: up to 4 blocks, each a sum of
     2**k neighbours.  Returns (log2 size of each block, 5 = unused; offset of each block; the
-    largest k needed).  Block sizes are at most (window - 1) / 2 so that few block images
-    are made; 7 = 2 + 2 + 2 + 1 (one image of pair sums), 9 = 4 + 4 + 1."""
+    largest k needed).  The largest block is the largest power of two <= (window - 1) / 2 (so
+    that few block images are made), doubled while more than 4 blocks would be needed:
+    7 = 2 + 2 + 2 + 1 (one image of pair sums), 9 = 4 + 4 + 1, 15 = 8 + 4 + 2 + 1."""
     big = 1
     while big * 2 <= max(1, (window - 1) // 2):
         big *= 2
