@@ -53,8 +53,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fault", default=None, metavar="SPEC", help="inject faults, e.g. stalled_wheel=1,after=20")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-worker", action="store_true",
-                   help="do everything in this process (by default a second process generates the terrain "
-                        "and draws the figures while the run goes on)")
+                   help="do everything in this process (by default a second process draws the figures "
+                        "while the run goes on)")
     p.set_defaults(func=run)
 
 

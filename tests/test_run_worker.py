@@ -73,7 +73,7 @@ def test_make_pictures(monkeypatch: pytest.MonkeyPatch) -> None:
     assert isinstance(make_pictures("background"), InlinePictures)  # e.g. inside a batch worker
 
 
-# --- the worker of `rocky7 run` (rocky7.worker): the terrain made beside the run, the figures drawn there
+# --- `rocky7 run` with its worker (rocky7.worker) and without
 
 def test_a_run_with_its_worker_is_the_run_without_byte_for_byte(tmp_path: Path) -> None:
     from run_util import write_mission
@@ -94,7 +94,7 @@ def test_a_run_with_its_worker_is_the_run_without_byte_for_byte(tmp_path: Path) 
             assert (tmp_path / "inline" / f).read_bytes() == (tmp_path / "worker" / f).read_bytes(), f
 
 
-def test_a_bad_terrain_found_by_the_worker_is_the_same_error(tmp_path: Path) -> None:
+def test_a_bad_terrain_file_in_a_run_is_a_bad_input_error_with_its_whole_message(tmp_path: Path) -> None:
     from run_util import write_mission
 
     from rocky7.harness.run import run_mission

@@ -142,9 +142,8 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
     ``faults``: a :class:`rocky7.world.sim.FaultInjection` (tests, fault studies); ``nav_params``: a
     :class:`rocky7.rover.navigation.NavigationParameters`; ``progress(sim_time, commands_done, total)`` is
     called after every decision; ``artifacts`` is filled with the executive, world and terrain;
-    ``background``: a worker process (:mod:`rocky7.worker`) generates the terrain while this one
-    loads the rover's software, and draws the run folder's figures while the run goes on
-    (``rocky7 run`` does that; a batch, whose workers fill the cores already, does not).
+    ``background``: a worker process (:mod:`rocky7.worker`) draws the run folder's figures while
+    the run goes on (``rocky7 run`` does that; a batch, whose workers fill the cores already, does not).
     """
     wall0 = time.perf_counter()
     art = artifacts if artifacts is not None else RunArtifacts()
@@ -164,7 +163,7 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
     art.pictures = make_pictures("background", worker) if worker is not None else InlinePictures()
     bad_input: str | None = None
     try:
-        summary = _run(spec, out, faults, nav_params, progress, art, base, wall0, worker)
+        summary = _run(spec, out, faults, nav_params, progress, art, base, wall0)
     except Exception as err:  # noqa: BLE001 - the contract: nothing escapes a run
         tb = traceback.format_exc()
         if isinstance(err, UserError):  # a bad terrain file, say: its whole message, not a traceback's last line
@@ -216,11 +215,10 @@ def _done_count(ex: Any) -> int:
 
 
 def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
-         progress: Callable[[float, int, int], None] | None, art: RunArtifacts, base: dict, wall0: float,
-         worker: Any = None) -> RunSummary:
+         progress: Callable[[float, int, int], None] | None, art: RunArtifacts, base: dict, wall0: float
+         ) -> RunSummary:
     from dsl.compiler import compile_file
     from rocky7.world.terrain import load_terrain
-    from rocky7.worker import result_or_none
 
     res = compile_file(spec.mission)
     if not res.ok or res.queue is None:
@@ -235,18 +233,14 @@ def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
     base.update(terrain=terrain_name, seed=seed)
     if out is not None:
         (out / "queue.json").write_text(q.to_json(), encoding="utf-8")
-    # the worker (rocky7 run) generates the terrain while this process loads the rover's software
-    job = worker.submit(load_terrain, terrain_name, seed, lander=s.lander, start=s.start) if worker else None
     import numpy as np
 
     from rocky7.rover.executive import Executive
     from rocky7.world.sim import World
 
     if spec.perception == "stereo":
-        _warm_up_matcher()  # its compiled kernel takes 0.2-0.5 s to load: while the terrain is made
-    done, terrain = result_or_none(job)
-    if not done:  # no worker, or it died: generate here
-        terrain = load_terrain(terrain_name, seed, lander=s.lander, start=s.start)
+        _warm_up_matcher()  # its compiled kernel (numba, from the disk cache) before the first look
+    terrain = load_terrain(terrain_name, seed, lander=s.lander, start=s.start)
     art.terrain = terrain
     rng = np.random.default_rng([seed, WORLD_STREAM])
     world = World(terrain, q.settings, rng, faults=faults)
