@@ -346,3 +346,26 @@ def test_confidence_and_subpixel_stages_on_hand_made_matches():
     # x=0: no match -> NaN; x=5: masked -> NaN
     assert np.isnan(sub[0, 0]) and np.isnan(sub[0, 5])
     assert sub[0, 1:5].tolist() == [0.0, 2.25, 3.0, 3.0]
+
+
+def test_matcher_threads_in_a_forked_child(monkeypatch):
+    """A process forked after the matcher used its threads gets a fresh thread pool (no hang)."""
+    import multiprocessing as mp
+
+    import rocky7.rover.vision.match as match_module
+
+    monkeypatch.setattr(match_module, "MIN_STRIPE_WORK", 1000)
+    rng = np.random.default_rng(2)
+    L = rng.integers(0, 256, (40, 60)).astype(np.uint8)
+    want = match(L, np.roll(L, -4, axis=1), 12, 5, threads=2).disparity
+    ctx = mp.get_context("fork")
+    with ctx.Pool(1) as pool:
+        got = pool.apply_async(_match_two_threads, (L,)).get(timeout=60)
+    np.testing.assert_array_equal(got, want)
+
+
+def _match_two_threads(L):
+    import rocky7.rover.vision.match as match_module
+
+    match_module.MIN_STRIPE_WORK = 1000
+    return match(L, np.roll(L, -4, axis=1), 12, 5, threads=2).disparity

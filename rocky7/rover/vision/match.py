@@ -37,6 +37,7 @@ on a machine pays the compilation (about 2 s; later processes load it in about
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import cv2
@@ -290,6 +291,14 @@ def _kernel():
         globals()["_q8"] = _Q8
         _COMPILED = numba.njit(cache=True, boundscheck=False, fastmath=flags, nogil=True)(_sad_kernel)
     return _COMPILED
+
+
+def _forget_pool() -> None:  # a forked child has none of the parent's threads: make a new pool there
+    global _POOL
+    _POOL = None
+
+
+os.register_at_fork(after_in_child=_forget_pool)
 
 
 def _pool(n: int):
