@@ -20,7 +20,11 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from rocky7.rover.vision.match import MatchResult
+from rocky7.rover.vision.match import MatchResult, on_pool, row_stripes
+
+# project choice: weight of one pixel of these stages against one cost term of the matcher's kernel
+# (measured ~30 ns per pixel against ~0.8 ns per cost term), for deciding when threads pay off
+STAGE_WORK = 40
 
 
 @lru_cache(maxsize=8)
@@ -61,6 +65,14 @@ def uniqueness_mask(best: np.ndarray, second: np.ndarray, disp: np.ndarray, rati
 
 def confident(m: MatchResult, left_bp: np.ndarray, *, window: int, min_var: float, ratio: float,
               lr_tol: int = 1) -> np.ndarray:
-    """All three tests on a match: (H, W) bool."""
+    """All three tests on a match: (H, W) bool.  On a large image (see ``match.row_stripes``) the
+    texture test runs on another thread while this one does the other two."""
+    H, W = m.disparity.shape
+    if len(row_stripes(H, H * W * STAGE_WORK)) > 2:
+        tex = on_pool(texture_mask, left_bp, window, min_var)
+        ok = left_right_check(m.disparity, m.disparity_right, lr_tol)
+        ok &= uniqueness_mask(m.best, m.second, m.disparity, ratio)
+        ok &= tex.result()
+        return ok
     return (left_right_check(m.disparity, m.disparity_right, lr_tol) & texture_mask(left_bp, window, min_var)
             & uniqueness_mask(m.best, m.second, m.disparity, ratio))

@@ -310,6 +310,31 @@ def _pool(n: int):
     return _POOL
 
 
+def row_stripes(H: int, work: int, threads: int | None = None) -> list[int]:
+    """Row boundaries [0, ..., H] of the stripes to process at once: ``threads`` (default
+    cv2.getNumThreads()) stripes when ``work`` >= MIN_STRIPE_WORK per stripe, else one."""
+    n = max(1, int(threads if threads is not None else cv2.getNumThreads()))
+    n = min(n, max(1, work // MIN_STRIPE_WORK), max(1, H))
+    return [H * i // n for i in range(n + 1)]
+
+
+def in_stripes(fn, cuts: list[int]) -> None:
+    """fn(r0, r1) for every stripe of ``cuts``: the first on this thread, the others on the pool
+    (fn must release the GIL to gain anything: a numba nogil kernel, large NumPy / OpenCV calls)."""
+    if len(cuts) <= 2:
+        fn(cuts[0], cuts[-1])
+        return
+    jobs = [_pool(len(cuts) - 2).submit(fn, cuts[i], cuts[i + 1]) for i in range(1, len(cuts) - 1)]
+    fn(cuts[0], cuts[1])
+    for j in jobs:
+        j.result()
+
+
+def on_pool(fn, *args):
+    """A future of fn(*args) on the matcher's thread pool."""
+    return _pool(1).submit(fn, *args)
+
+
 def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
           valid_left: np.ndarray | None = None, valid_right: np.ndarray | None = None,
           threads: int | None = None) -> MatchResult:
@@ -342,17 +367,8 @@ def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
     out = (np.empty((H, W), np.int16), np.empty((H, W), np.float32), np.empty((H, W), np.float32),
            np.empty((H, W), np.float32), np.empty((H, W), np.float32), np.empty((H, W), np.int16))
     kern = _kernel()
-    n = max(1, int(threads if threads is not None else cv2.getNumThreads()))
-    n = min(n, max(1, H * W * D // MIN_STRIPE_WORK))
-    cuts = [H * i // n for i in range(n + 1)]
-    if n == 1:
-        kern(Lq, Rq, scale, D, w, 0, H, tsz, toff, nlev, *out)
-    else:
-        jobs = [_pool(n - 1).submit(kern, Lq, Rq, scale, D, w, cuts[i], cuts[i + 1], tsz, toff, nlev, *out)
-                for i in range(1, n)]
-        kern(Lq, Rq, scale, D, w, cuts[0], cuts[1], tsz, toff, nlev, *out)  # the first stripe on this thread
-        for j in jobs:
-            j.result()
+    in_stripes(lambda r0, r1: kern(Lq, Rq, scale, D, w, r0, r1, tsz, toff, nlev, *out),
+               row_stripes(H, H * W * D, threads))
     disp, best, second, cm, cp, dright = out
     k = np.ones((w, w), np.uint8)
     if valid_left is not None:
