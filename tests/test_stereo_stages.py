@@ -369,3 +369,20 @@ def _match_two_threads(L):
 
     match_module.MIN_STRIPE_WORK = 1000
     return match(L, np.roll(L, -4, axis=1), 12, 5, threads=2).disparity
+
+
+def test_stages_in_stripes_equal_the_whole_image(monkeypatch):
+    import rocky7.rover.vision.match as match_module
+    from rocky7.rover.vision.confidence import confident
+
+    L = texture(61, 90, seed=4)
+    R = shift(L, 4.5)
+    m = match(L, R, 16, 7)
+    whole = confident(m, L, window=7, min_var=1.0, ratio=1.1), subpixel(m, m.disparity >= 0)
+    monkeypatch.setattr(match_module, "MIN_STRIPE_WORK", 1000)
+    monkeypatch.setattr(cv2, "getNumThreads", lambda: 3)
+    striped = confident(m, L, window=7, min_var=1.0, ratio=1.1), subpixel(m, m.disparity >= 0)
+    assert match_module.row_stripes(61, 61 * 90 * 40) == [0, 20, 40, 61]
+    np.testing.assert_array_equal(whole[0], striped[0])
+    np.testing.assert_array_equal(whole[1], striped[1])
+    assert whole[0].mean() > 0.5 and np.isfinite(whole[1]).mean() > 0.8
