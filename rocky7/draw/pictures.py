@@ -5,9 +5,8 @@ take about 0.1-0.2 s each to draw and save, plus matplotlib's import (about 0.3 
 four-minute mission as much wall time as the simulation itself.  None of them feeds back into the
 run, so ``rocky7 run`` hands them to its worker process (rocky7.worker) that draws while the
 simulation goes on (``BackgroundPictures``; the machine has two cores), and waits for them at the
-end of the run.  A
-batch, whose workers already keep the cores busy, and the library default draw them where they are
-asked for (``InlinePictures``).
+end of the run.  A batch, whose workers already keep the cores busy, and the library default draw
+them where they are asked for (``InlinePictures``).
 
 Both give the same files byte for byte (the same functions draw them).  A picture whose drawing
 fails raises its error when the run closes its pictures (``close``), as an inline drawing would
