@@ -256,7 +256,7 @@ def main():
             f" 2 threads: {at(2)}; 1 thread: {at(1)}"
             + (f" (over 2x: {', '.join(missed)})" if missed else "") + "."
             " Repeated runs on this shared machine scatter by about 15 % (the rover pair, nearest the limit,"
-            " measured 1.8-2.0x on one thread across runs of this code): read the ratios with the load average."
+            " measured 1.7-2.0x on one thread across runs of this code): read the ratios with the load average."
             " One fused numba kernel (rocky7/rover/vision/match.py) does the SAD, both images' winners, the"
             " uniqueness runner-up and the subpixel neighbours in one pass per row; the stages after it compare"
             f" arrays. numba's cost: the first call on a machine compiles the kernel ({cold[1]:.1f} s, once, cached"
