@@ -118,6 +118,16 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix_str(f"commands {done}/{n}", refresh=False)
             bar.refresh()
 
+    if args.perception == "stereo":
+        from rocky7.harness.run import warm_up_matcher
+
+        warm_up_matcher()
+    # One run per process: what is loaded by now (numba's typing registries alone are hundreds of
+    # thousands of objects) stays for the process's life, so the garbage collector need not walk it
+    # again, in the run's collections or at exit - measured 0.3 s of a 3 s `rocky7 run`.
+    import gc
+
+    gc.freeze()
     try:
         summ = run_mission(spec, out, faults=faults, progress=progress, background=not args.no_worker)
     finally:

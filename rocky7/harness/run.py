@@ -196,7 +196,7 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
     return summary
 
 
-def _warm_up_matcher() -> None:
+def warm_up_matcher() -> None:
     """Run the stereo matcher once on a small pair of the pipeline's types, so that its compiled
     kernel (numba, cached on disk) is loaded now rather than at the rover's first look."""
     import numpy as np
@@ -239,7 +239,7 @@ def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
     from rocky7.world.sim import World
 
     if spec.perception == "stereo":
-        _warm_up_matcher()  # its compiled kernel (numba, from the disk cache) before the first look
+        warm_up_matcher()  # its compiled kernel (numba, from the disk cache) before the first look
     terrain = load_terrain(terrain_name, seed, lander=s.lander, start=s.start)
     art.terrain = terrain
     rng = np.random.default_rng([seed, WORLD_STREAM])
