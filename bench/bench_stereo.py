@@ -30,6 +30,7 @@ from rocky7.world.terrain import load_terrain
 
 
 MEASURED: dict = {}  # figures quoted again in the goals section
+REPEATS = 7  # blocks of interleaved calls per matcher-speed row
 
 
 def timeit(fn, n):
@@ -98,20 +99,26 @@ def matcher_speed_section(n):
              f" (cv2.getNumThreads() by default; only for images above {MIN_STRIPE_WORK:,} cost terms, so the"
              " rover pair always runs on one). The rover pair runs at 32 disparities (StereoBM needs a multiple of"
              " 16; the pipeline's default is 24), Middlebury at 64.", "",
-             "| pair | threads | StereoBM [ms] | ours kernel [ms] | ours full [ms] | full / StereoBM |",
-             "|---|---|---|---|---|---|"]
+             f"Each row is repeated in {REPEATS} blocks of {n} interleaved calls: the times are medians over"
+             " all calls, the ratio is the median of the blocks' ratios, with their range (the shared machine's"
+             " load drifts between blocks; within a block both matchers see the same).", "",
+             "| pair | threads | StereoBM [ms] | ours kernel [ms] | ours full [ms] | full / StereoBM (median) |"
+             " range over blocks |",
+             "|---|---|---|---|---|---|---|"]
     ratios = {}
     for k in (2, 1):
         cv2.setNumThreads(k)
         for label, left, right, D, block, cfg in cases:
             bm = cv2.StereoBM_create(numDisparities=D, blockSize=block)
-            med = interleaved({"bm": lambda: bm.compute(left, right),
-                               "kernel": lambda: ours_wta(left, right, D, 7, cfg),
-                               "full": lambda: ours_full(left, right, D, 7, cfg)}, n)
-            r = med["full"] / med["bm"]
+            blocks = [interleaved({"bm": lambda: bm.compute(left, right),
+                                   "kernel": lambda: ours_wta(left, right, D, 7, cfg),
+                                   "full": lambda: ours_full(left, right, D, 7, cfg)}, n) for _ in range(REPEATS)]
+            rs = [b["full"] / b["bm"] for b in blocks]
+            r = statistics.median(rs)
+            med = {key: statistics.median(b[key] for b in blocks) for key in ("bm", "kernel", "full")}
             ratios[(label.split()[0], k)] = r
             lines.append(f"| {label} | {k} | {med['bm'] * 1e3:.2f} | {med['kernel'] * 1e3:.2f} |"
-                         f" {med['full'] * 1e3:.2f} | **{r:.2f}x** |")
+                         f" {med['full'] * 1e3:.2f} | **{r:.2f}x** | {min(rs):.2f}-{max(rs):.2f}x |")
     cv2.setNumThreads(cv2.getNumberOfCPUs())
     MEASURED.update(ratios=ratios)
     lines += ["", "numba compile and load (fresh processes, `import numba` then the first `match` call on a tiny"
@@ -252,11 +259,11 @@ def main():
             "* Bad-pixel rates equal or better than StereoBM: **met** on both pairs for all four rates (table above;"
             " asserted by tests/test_stereo_middlebury.py).",
             f"* Matcher time at most 2x StereoBM's (full matcher, band-pass included): "
-            f"{'**met**' if worst <= 2.0 else '**partly met**' if met else '**not met**'} in this run --"
-            f" 2 threads: {at(2)}; 1 thread: {at(1)}"
+            f"{'**met**' if worst <= 2.0 else '**partly met**' if met else '**not met**'} in this run (medians of"
+            f" {REPEATS} blocks) -- 2 threads: {at(2)}; 1 thread: {at(1)}"
             + (f" (over 2x: {', '.join(missed)})" if missed else "") + "."
-            " Repeated runs on this shared machine scatter by about 15 % (the rover pair, nearest the limit,"
-            " measured 1.7-2.0x on one thread across runs of this code): read the ratios with the load average."
+            " Whole runs of this benchmark on this shared machine scatter by about 15 %: read the ratios with"
+            " the blocks' ranges and the load average."
             " One fused numba kernel (rocky7/rover/vision/match.py) does the SAD, both images' winners, the"
             " uniqueness runner-up and the subpixel neighbours in one pass per row; the stages after it compare"
             f" arrays. numba's cost: the first call on a machine compiles the kernel ({cold[1]:.1f} s, once, cached"
