@@ -102,18 +102,13 @@ class WorkerProcess:
             first.done, first.ok, first.value = True, ok, value
 
     def close(self) -> None:
-        """Wait for every job, then end the worker at once (it has nothing left to do)."""
+        """Wait for every job, then end the worker at once: it has nothing left to do, and its
+        interpreter's tear-down (50 ms or more) is of no use to the run."""
         for job in list(self._pending):
             self._collect(job)
-        try:
-            self._conn.send(None)
-        except (OSError, EOFError):
-            pass
         self._conn.close()
-        self._proc.join(timeout=0.05)
-        if self._proc.is_alive():
-            self._proc.terminate()  # its interpreter's tear-down is of no use to the run
-            self._proc.join(timeout=5)
+        self._proc.terminate()
+        self._proc.join(timeout=5)
 
 
 def start_worker() -> WorkerProcess | None:
