@@ -30,6 +30,8 @@ from rocky7.world.oracle import OraclePerception
 from rocky7.world.sensors import Fix, LanderCamera, RateGyro, WheelEncoders
 from rocky7.world.terrain import load_terrain
 
+os.environ["ROCKY7_TERRAIN_CACHE"] = "off"  # runs generate their terrains, as the figures recorded before the cache did
+
 
 def median_time(fn, repeat: int) -> float:
     ts = []

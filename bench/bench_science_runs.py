@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import os
 import platform
 import sys
 import tempfile
@@ -25,6 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from rocky7.harness.run import run_mission  # noqa: E402
 from rocky7.harness.summary import RunSpec  # noqa: E402
+
+os.environ["ROCKY7_TERRAIN_CACHE"] = "off"  # runs generate their terrains, as the figures recorded before the cache did
 
 
 def seeds(text: str) -> list[int]:

@@ -28,10 +28,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 CHILD = r"""
-import json, resource, sys, time, tracemalloc
+import json, os, resource, sys, time, tracemalloc
 from rocky7.world.terrain import load_terrain
 name, seed, res, w, l, trace = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5]), sys.argv[6] == "1"
 import numpy, scipy.spatial, scipy.special, scipy.stats, cv2, trimesh  # imports are not timed
+
+os.environ["ROCKY7_TERRAIN_CACHE"] = "off"  # these figures time the generation itself, not a read from the disk cache
 base_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 if trace:
     tracemalloc.start()
