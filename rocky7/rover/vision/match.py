@@ -136,19 +136,12 @@ def _sad_kernel(L, R, scale, D, w, r0, r1, tsz, toff, nlev, disp, best, second, 
     h = w // 2
     BIG = np.float32(INVALID_COST)
     for y in range(r0, r1):  # borders, where no window fits (the rest is written row by row below)
-        inner = h <= y < H - h and W - 2 * h > 0
-        for x in range(W):
-            if not inner or x < h or x >= W - h:
-                disp[y, x] = -1
-                dright[y, x] = -1
-                best[y, x] = BIG
-                second[y, x] = BIG
-                cm[y, x] = BIG
-                cp[y, x] = BIG
-            elif x == h:
-                break
-        if inner:
-            for x in range(W - h, W):
+        if h <= y < H - h and W - 2 * h > 0:
+            spans = ((0, h), (W - h, W))  # the left and right margins of a row with windows
+        else:
+            spans = ((0, W), (0, 0))  # the whole row
+        for x_lo, x_hi in spans:
+            for x in range(x_lo, x_hi):
                 disp[y, x] = -1
                 dright[y, x] = -1
                 best[y, x] = BIG
