@@ -386,3 +386,25 @@ def test_stages_in_stripes_equal_the_whole_image(monkeypatch):
     np.testing.assert_array_equal(whole[0], striped[0])
     np.testing.assert_array_equal(whole[1], striped[1])
     assert whole[0].mean() > 0.5 and np.isfinite(whole[1]).mean() > 0.8
+
+
+@pytest.mark.parametrize("D, w", [(5, 3), (13, 7), (24, 9)])
+def test_the_kernels_parabola_vertex_is_parabola_vertex_bit_for_bit(D, w):
+    from rocky7.rover.vision.subpixel import parabola_vertex
+
+    rng = np.random.default_rng(D * 100 + w)
+    L = rng.integers(0, 256, (37, 64)).astype(np.uint8)
+    R = np.roll(L, -3, axis=1)
+    R[:, 40:] = rng.integers(0, 256, (37, 24))  # a part without a true match: flat and odd parabolas
+    m = match(L, R, D, w)
+    inner = m.disparity >= 0
+    assert inner.mean() > 0.5
+    want = parabola_vertex(m.disparity, m.best, m.cost_minus, m.cost_plus)
+    assert want[inner].view(np.uint32).tolist() == m.vertex[inner].view(np.uint32).tolist()
+    # and the stage gives the same from either
+    mask = rng.random(L.shape) < 0.7
+    from dataclasses import replace
+
+    a, b = subpixel(m, mask), subpixel(replace(m, vertex=None), mask)
+    assert a.view(np.uint32).tolist() == b.view(np.uint32).tolist()
+    assert np.isnan(a[~mask]).all() and np.isnan(a[~inner]).all()

@@ -65,6 +65,9 @@ class MatchResult:
     cost_plus: np.ndarray  # float32 cost at disparity + 1 (INVALID_COST where d + 1 >= D or its window leaves)
     disparity_right: np.ndarray  # int16 [px] best disparity of each RIGHT pixel x_r (x_l = x_r + d), -1 none
     max_disp: int  # D: disparities 0 .. D - 1 were searched
+    # float32 [px] the parabola's vertex through the costs at d - 1, d, d + 1 (subpixel.parabola_vertex,
+    # computed in the kernel's pass); None: the subpixel stage computes it from the costs
+    vertex: np.ndarray | None = None
 
 
 def quantise_scale(left: np.ndarray) -> np.float32:
@@ -124,9 +127,11 @@ def _q8(t):  # pragma: no cover - inlined into the kernel
     return min(np.float32(np.rint(t + np.float32(128.0))), np.float32(255.0))
 
 
-def _sad_kernel(L, R, scale, D, w, r0, r1, tsz, toff, nlev, disp, best, second, cm, cp, dright):  # pragma: no cover
+def _sad_kernel(L, R, scale, D, w, r0, r1, tsz, toff, nlev, disp, best, second, cm, cp, dright, vx):  # pragma: no cover
     """The fused matcher (compiled by ``_kernel``): fills rows r0 .. r1 - 1 of the (H, W) outputs
-    disparity, best, second, cost at d - 1, cost at d + 1, right disparity (see ``MatchResult``).
+    disparity, best, second, cost at d - 1, cost at d + 1, right disparity and the parabola's vertex
+    (see ``MatchResult``; the vertex as ``subpixel.parabola_vertex``, the same float32 operations in the
+    same order, and the kernel's fastmath flags allow no reordering).
     L, R: (H, W) float32, band-passed images quantised here with ``scale`` (> 0), or 8-bit values
     used as they are (``scale`` 0).  Calls on disjoint row ranges may run at once (nogil).
 
@@ -148,6 +153,7 @@ def _sad_kernel(L, R, scale, D, w, r0, r1, tsz, toff, nlev, disp, best, second, 
                 second[y, x] = BIG
                 cm[y, x] = BIG
                 cp[y, x] = BIG
+                vx[y, x] = BIG
     y0 = max(r0, h)  # window centre rows of this stripe
     y1 = min(r1, H - h)
     if y1 <= y0 or W - 2 * h <= 0:
@@ -250,12 +256,22 @@ def _sad_kernel(L, R, scale, D, w, r0, r1, tsz, toff, nlev, disp, best, second, 
         sy = second[y]
         cmy = cm[y]
         cpy = cp[y]
+        vy = vx[y]
         for x in range(h, W - h):
             sy[x] = sec[x]
         for x in range(h, W - h):
             b = int(dy[x])
-            cmy[x] = S[(b - 1) * W + x] if b > 0 else BIG
-            cpy[x] = S[(b + 1) * W + x] if (b + 1 < D and x - h >= b + 1) else BIG
+            m1 = S[(b - 1) * W + x] if b > 0 else BIG
+            p1 = S[(b + 1) * W + x] if (b + 1 < D and x - h >= b + 1) else BIG
+            cmy[x] = m1
+            cpy[x] = p1
+            delta = np.float32(0.0)
+            if b > 0 and m1 < BIG and p1 < BIG:
+                den = (m1 - np.float32(2.0) * by[x]) + p1
+                if den > np.float32(0.0):
+                    delta = (np.float32(0.5) * (m1 - p1)) / den
+                    delta = min(max(delta, np.float32(-0.5)), np.float32(0.5))
+            vy[x] = np.float32(b) + delta
 
 
 _COMPILED = None
@@ -358,11 +374,12 @@ def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
     H, W = Lq.shape
     tsz, toff, nlev = window_plan(w)
     out = (np.empty((H, W), np.int16), np.empty((H, W), np.float32), np.empty((H, W), np.float32),
-           np.empty((H, W), np.float32), np.empty((H, W), np.float32), np.empty((H, W), np.int16))
+           np.empty((H, W), np.float32), np.empty((H, W), np.float32), np.empty((H, W), np.int16),
+           np.empty((H, W), np.float32))
     kern = _kernel()
     in_stripes(lambda r0, r1: kern(Lq, Rq, scale, D, w, r0, r1, tsz, toff, nlev, *out),
                row_stripes(H, H * W * D, threads))
-    disp, best, second, cm, cp, dright = out
+    disp, best, second, cm, cp, dright, vertex = out
     k = np.ones((w, w), np.uint8)
     if valid_left is not None:
         okl = cv2.erode(valid_left.astype(np.uint8), k, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
@@ -371,4 +388,4 @@ def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
         okr = cv2.erode(valid_right.astype(np.uint8), k, borderType=cv2.BORDER_CONSTANT, borderValue=0) > 0
         xr = np.arange(W)[None, :] - np.maximum(disp, 0)
         disp[~np.take_along_axis(okr, np.clip(xr, 0, W - 1), axis=1)] = -1
-    return MatchResult(disp, best, second, cm, cp, dright, D)
+    return MatchResult(disp, best, second, cm, cp, dright, D, vertex)
