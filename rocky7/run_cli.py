@@ -118,6 +118,12 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix_str(f"commands {done}/{n}", refresh=False)
             bar.refresh()
 
+    worker = None
+    if not args.no_worker:  # started first, so that matplotlib's import there overlaps the matcher's warm-up
+        from rocky7.draw.pictures import warm_up
+        from rocky7.worker import start_worker
+
+        worker = start_worker(warm_up)
     if args.perception == "stereo":
         from rocky7.harness.run import warm_up_matcher
 
@@ -129,7 +135,8 @@ def run(args: argparse.Namespace) -> int:
 
     gc.freeze()
     try:
-        summ = run_mission(spec, out, faults=faults, progress=progress, background=not args.no_worker)
+        summ = run_mission(spec, out, faults=faults, progress=progress, background=not args.no_worker,
+                           worker=worker)
     finally:
         if bar is not None:
             bar.close()

@@ -111,12 +111,16 @@ class WorkerProcess:
         self._proc.join(timeout=5)
 
 
-def start_worker() -> WorkerProcess | None:
-    """A worker, or None where no child process can be started (e.g. inside a daemonic process)."""
+def start_worker(warm_up: Callable[[], Any] | None = None) -> WorkerProcess | None:
+    """A worker, or None where no child process can be started (e.g. inside a daemonic process).
+    ``warm_up``: a first job (its imports, say), sent at once."""
     try:
-        return WorkerProcess()
+        worker = WorkerProcess()
     except (OSError, RuntimeError, AssertionError):
         return None
+    if warm_up is not None:
+        worker.submit(warm_up)
+    return worker
 
 
 def result_or_none(job: Job | None) -> tuple[bool, Any]:

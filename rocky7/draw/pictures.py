@@ -38,7 +38,7 @@ class InlinePictures:
         pass
 
 
-def _warm_up() -> None:
+def warm_up() -> None:
     """Sent to the worker before the first picture: matplotlib's import overlaps the run."""
     import matplotlib
 
@@ -64,7 +64,7 @@ class BackgroundPictures:
         self._own = worker is None
         self._worker = WorkerProcess() if worker is None else worker
         self._jobs: list[tuple[Any, Callable[..., Any], tuple, dict]] = []
-        self._worker.submit(_warm_up)
+        self._worker.submit(warm_up)
 
     def draw(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> None:
         self._jobs.append((self._worker.submit(fn, *args, **kwargs), fn, args, kwargs))
@@ -102,4 +102,4 @@ def make_pictures(where: str, worker: Any = None) -> Pictures:
         return InlinePictures()
 
 
-__all__ = ["Pictures", "InlinePictures", "BackgroundPictures", "make_pictures"]
+__all__ = ["Pictures", "InlinePictures", "BackgroundPictures", "make_pictures", "warm_up"]

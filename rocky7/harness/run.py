@@ -136,14 +136,17 @@ def _energy_csv(records: list[Any]) -> str:
 
 def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_params: Any = None,
                 progress: Callable[[float, int, int], None] | None = None,
-                artifacts: RunArtifacts | None = None, background: bool = False) -> RunSummary:
+                artifacts: RunArtifacts | None = None, background: bool = False,
+                worker: Any = None) -> RunSummary:
     """Run ``spec`` and write the run folder into ``out_dir`` (module docstring).
 
     ``faults``: a :class:`rocky7.world.sim.FaultInjection` (tests, fault studies); ``nav_params``: a
     :class:`rocky7.rover.navigation.NavigationParameters`; ``progress(sim_time, commands_done, total)`` is
     called after every decision; ``artifacts`` is filled with the executive, world and terrain;
     ``background``: a worker process (:mod:`rocky7.worker`) draws the run folder's figures while
-    the run goes on (``rocky7 run`` does that; a batch, whose workers fill the cores already, does not).
+    the run goes on (``rocky7 run`` does that; a batch, whose workers fill the cores already, does not);
+    ``worker``: one already started for it (``rocky7 run`` starts it first thing, so that its
+    imports are done by the first figure); the run closes it.
     """
     wall0 = time.perf_counter()
     art = artifacts if artifacts is not None else RunArtifacts()
@@ -159,7 +162,8 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
     from rocky7.draw.pictures import InlinePictures, make_pictures
     from rocky7.worker import start_worker
 
-    worker = start_worker() if background else None
+    if worker is None and background:
+        worker = start_worker()
     art.pictures = make_pictures("background", worker) if worker is not None else InlinePictures()
     bad_input: str | None = None
     try:
