@@ -30,6 +30,9 @@ def _serve(conn: Any) -> None:
             msg = conn.recv()
         except (EOFError, OSError):
             return
+        except Exception as e:  # noqa: BLE001 - a job that does not unpickle here: its answer is this error
+            conn.send((False, RuntimeError(f"the worker process could not read a job: {type(e).__name__}: {e}")))
+            continue
         if msg is None:
             return
         fn, args, kwargs = msg

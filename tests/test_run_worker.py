@@ -111,3 +111,32 @@ def test_a_bad_terrain_file_in_a_run_is_a_bad_input_error_with_its_whole_message
         reasons.append(s.failure_reason)
     assert reasons[0] == reasons[1] and reasons[0].startswith("bad input: ") and "bad.toml" in reasons[0]
     assert "known keys" in reasons[0]  # the hint too
+
+
+def test_a_job_the_worker_cannot_read_is_an_error_at_close_and_the_next_job_still_runs(tmp_path: Path) -> None:
+    from rocky7.worker import WorkerProcess
+
+    w = WorkerProcess()
+    try:
+        bad = w.submit(_Unreadable().draw)  # pickles here, fails to unpickle in the worker
+        good = w.submit(str.upper, "ok")
+        assert bad is not None and good is not None
+        with pytest.raises(RuntimeError, match="could not read a job"):
+            bad.result()
+        assert good.result() == (True, "OK")
+    finally:
+        w.close()
+
+
+class _Unreadable:
+    """An object whose unpickling fails (as a job whose module the worker cannot import would)."""
+
+    def __reduce__(self):  # noqa: ANN204
+        return (_fail, ())
+
+    def draw(self) -> None:
+        pass
+
+
+def _fail() -> None:
+    raise ImportError("no such module in the worker")
