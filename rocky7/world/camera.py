@@ -412,7 +412,11 @@ def render(
     el = np.arcsin(np.clip(rays_w[..., 2], -1.0, 1.0))
     axis = R[:, 2]
     az0 = math.atan2(axis[1], axis[0]) if math.hypot(axis[0], axis[1]) > 1e-6 else math.atan2(R[1, 0], R[0, 0])
-    daz = (az - np.float32(az0 - math.pi)) % np.float32(2 * math.pi) - np.float32(math.pi)
+    # daz = (az - (az0 - pi)) mod 2 pi - pi, the azimuth from the axis in [-pi, pi): NumPy's float
+    # remainder, written as fmod plus 2 pi where negative (the same float32 result, twice as fast)
+    daz = np.fmod(az - np.float32(az0 - math.pi), np.float32(2 * math.pi))
+    np.add(daz, np.float32(2 * math.pi), out=daz, where=daz < 0)
+    daz -= np.float32(math.pi)
     ang = C.CAMERA_FOV / camera.width  # [rad] panorama cell: one pixel at the image centre
     # near the nadir azimuth is meaningless: ignore its spread below -87 deg when sizing the panorama
     steep = el < math.radians(-87.0)
@@ -427,8 +431,15 @@ def render(
     rs = _range_steps(res, ang, r_max)
     n_steps = rs.size
     ca, sa = np.cos(col_az), np.sin(col_az)
-    gx = ((cpos[0] + np.outer(ca, rs)) * (1.0 / res) - 0.5).astype(np.float32)
-    gy = ((cpos[1] + np.outer(sa, rs)) * (1.0 / res) - 0.5).astype(np.float32)
+    def grid_coord(c0: float, u: np.ndarray) -> np.ndarray:  # ((c0 + u r) / res - 0.5) in float64, in place
+        g = np.outer(u, rs)
+        g += c0
+        g *= 1.0 / res
+        g -= 0.5
+        return g.astype(np.float32)
+
+    gx = grid_coord(float(cpos[0]), ca)
+    gy = grid_coord(float(cpos[1]), sa)
     heights = np.asarray(terrain.heights, dtype=np.float32)
     h = cv2.remap(heights, gx, gy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1e4)
     h -= np.float32(cpos[2])  # height relative to the camera
@@ -442,11 +453,18 @@ def render(
     # With first[c, s] = #{r: row_el[r] <= horizon[c, s]} (from the division, corrected by one row either
     # way to be exact), k[c, r] = #{s: first[c, s] <= r}: a count per (column, row) and a cumulative sum.
     hz = horizon.astype(np.float64)
-    first = np.floor((hz - el_min) * (1.0 / ang)).astype(np.int64) + 1
+    t = (hz - el_min) * (1.0 / ang)
+    first = np.floor(t).astype(np.int64) + 1
     np.clip(first, 0, n_el, out=first)
-    row_pad = np.append(row_el, np.inf)
-    first -= (first > 0) & (row_el[np.maximum(first - 1, 0)] > hz)
-    first += row_pad[first] <= hz
+    # only where t is (nearly) a whole number can the division's rounding put hz on the wrong side of
+    # a row's elevation: correct those few exactly against row_el
+    near = np.nonzero(np.abs(t - np.rint(t)) < 1e-6)
+    if near[0].size:
+        f, hv = first[near], hz[near]
+        row_pad = np.append(row_el, np.inf)
+        f -= (f > 0) & (row_el[np.maximum(f - 1, 0)] > hv)
+        f += row_pad[f] <= hv
+        first[near] = f
     first += (n_el + 1) * np.arange(n_az)[:, None]
     counts = np.bincount(first.ravel(), minlength=n_az * (n_el + 1)).reshape(n_az, n_el + 1)
     k = np.cumsum(counts[:, :n_el], axis=1)
