@@ -302,6 +302,13 @@ def _kernel():
     return _COMPILED
 
 
+def kernel_cache_misses() -> int:
+    """How many times this process compiled the kernel instead of loading it from numba's disk cache."""
+    if _COMPILED is None:
+        return 0
+    return int(sum(_COMPILED.stats.cache_misses.values()))
+
+
 def _forget_pool() -> None:  # a forked child has none of the parent's threads: make a new pool there
     global _POOL
     _POOL = None
