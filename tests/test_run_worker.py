@@ -140,3 +140,23 @@ class _Unreadable:
 
 def _fail() -> None:
     raise ImportError("no such module in the worker")
+
+
+def test_run_says_when_it_compiled_the_matchers_kernel(tmp_path: Path, capsys: pytest.CaptureFixture,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    import rocky7.rover.vision.match as match_module
+    from rocky7.cli import main
+
+    from run_util import write_mission
+
+    m = write_mission(tmp_path, "goto (2.6 m, 2 m)\n")
+    args = ["run", str(m), "--no-progress", "--no-worker", "--out", str(tmp_path / "r")]
+    assert main(args) == 0
+    assert match_module.kernel_cache_misses() in (0, 1)  # 1 if this test process compiled it (a fresh clone)
+    capsys.readouterr()
+    monkeypatch.setattr(match_module, "kernel_cache_misses", lambda: 0)  # loaded from numba's cache
+    assert main(args) == 0
+    assert "compiled the stereo matcher" not in capsys.readouterr().err
+    monkeypatch.setattr(match_module, "kernel_cache_misses", lambda: 1)  # as on the first run after installing
+    assert main(args) == 0
+    assert "rocky7: compiled the stereo matcher's kernel in " in capsys.readouterr().err
