@@ -116,3 +116,16 @@ def test_the_cache_can_be_off_and_an_unwritable_folder_is_no_cache(tmp_path: Pat
     monkeypatch.setenv("ROCKY7_TERRAIN_CACHE", "on")
     monkeypatch.setenv("ROCKY7_CACHE_DIR", str(blocker))  # its "terrains" folder cannot be made
     assert len(load_terrain("vl1", seed=0, site=SITE).rocks) > 0
+
+
+def test_no_home_folder_means_no_cache(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("ROCKY7_TERRAIN_CACHE", "on")
+    monkeypatch.delenv("ROCKY7_CACHE_DIR", raising=False)
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+
+    def no_home() -> Path:
+        raise RuntimeError("Could not determine home directory.")
+
+    monkeypatch.setattr(Path, "home", staticmethod(no_home))
+    assert terrain_cache.cache_dir() is None
+    assert len(load_terrain("vl1", seed=0, site=SITE).rocks) > 0

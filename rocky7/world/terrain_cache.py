@@ -49,7 +49,12 @@ def cache_dir() -> Path | None:
     if root:
         return Path(root) / "terrains"
     xdg = os.environ.get("XDG_CACHE_HOME")
-    return (Path(xdg) if xdg else Path.home() / ".cache") / "rocky7" / "terrains"
+    if xdg:
+        return Path(xdg) / "rocky7" / "terrains"
+    try:
+        return Path.home() / ".cache" / "rocky7" / "terrains"
+    except (RuntimeError, KeyError, OSError):  # no home folder to be found: no cache
+        return None
 
 
 @lru_cache(maxsize=1)
