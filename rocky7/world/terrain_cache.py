@@ -118,7 +118,7 @@ def store(key: str, terrain: Terrain) -> None:
             Path(tmp).unlink(missing_ok=True)
             raise
         _evict(d)
-    except OSError:  # a read-only or full disk: no cache, the run goes on
+    except Exception:  # noqa: BLE001 - a read-only or full disk, say: no cache entry, the run goes on
         return
 
 
