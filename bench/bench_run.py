@@ -34,6 +34,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from machine import cpu_model  # bench/machine.py (the script's folder is on sys.path)
+
 ROOT = Path(__file__).resolve().parents[1]
 BIN = ROOT / ".venv" / "bin" / "rocky7"
 MISSION = "missions/dig.r7"
@@ -120,14 +122,7 @@ def main() -> int:
     top = top[top.find("ncalls"):]
     loop = g["executive loop (Executive.run)"]
 
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
+    cpu = cpu_model()
     st_ = res["stereo, cold"]
     rtf = st_["sim"] / st_["wall"]
     rtf_warm = res["stereo, warm"]["sim"] / res["stereo, warm"]["wall"]

@@ -35,6 +35,15 @@ def seeds(text: str) -> list[int]:
     return list(range(int(a), int(b or a) + 1))
 
 
+def grouped(rows: list[dict], key: str):
+    """(value, its rows, how many, how many matched) for each value of ``key``, in order."""
+    groups = defaultdict(list)
+    for r in rows:
+        groups[r[key]].append(r)
+    for value, rr in sorted(groups.items()):
+        yield value, rr, len(rr), sum(int(r["matched"]) for r in rr)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--missions", default="spectro_survey,marsyard_tour")
@@ -64,24 +73,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\n{len(rows)} readings\n")
     print("| terrain | readings | matched | accuracy | spot on the target rock (mean fraction) | mean confidence |")
     print("| --- | --- | --- | --- | --- | --- |")
-    by_t = defaultdict(list)
-    for r in rows:
-        by_t[r["terrain"]].append(r)
-    for t, rr in sorted(by_t.items()):
-        n = len(rr)
-        k = sum(int(r["matched"]) for r in rr)
+    for t, rr, n, k in grouped(rows, "terrain"):
         on = [float(r["on_target"]) for r in rr if r["on_target"] != ""]
         conf = sum(float(r["confidence"]) for r in rr) / n
         mean_on = f"{sum(on) / len(on):.3f}" if on else "-"
         print(f"| {t} | {n} | {k} | {k / n:.3f} | {mean_on} | {conf:.3f} |")
     print("\n| true material | readings | matched | accuracy | most common best match |")
     print("| --- | --- | --- | --- | --- |")
-    by_m = defaultdict(list)
-    for r in rows:
-        by_m[r["true_material"]].append(r)
-    for mat, rr in sorted(by_m.items()):
-        n = len(rr)
-        k = sum(int(r["matched"]) for r in rr)
+    for mat, rr, n, k in grouped(rows, "true_material"):
         common = Counter(r["best_match"] for r in rr).most_common(2)
         print(f"| {mat} | {n} | {k} | {k / n:.3f} | {', '.join(f'{b} ({c})' for b, c in common)} |")
     hit = [r for r in rows if r["on_target"] != "" and float(r["on_target"]) >= 0.5]

@@ -25,6 +25,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from machine import cpu_model  # bench/machine.py (the script's folder is on sys.path)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 CHILD = r"""
@@ -119,11 +121,7 @@ def main() -> int:
         ks = [0.02, 0.05, 0.07, 0.16, 0.25]
         k_runs = {k: measure(str(k_file(Path(td), k)), 0.01, 15.0, 25.0, rep) for k in ks}
 
-    cpu = platform.processor() or platform.machine()
-    try:
-        model = next(ln.split(":", 1)[1].strip() for ln in open("/proc/cpuinfo") if ln.startswith("model name"))
-    except (OSError, StopIteration):
-        model = cpu
+    model = cpu_model()
     load_end = os.getloadavg()[0]
     lines += [
         "# Terrain generation benchmark (issue 3)",

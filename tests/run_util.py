@@ -16,6 +16,18 @@ TERRAINS = ROOT / "tests" / "data" / "terrains"
 RUN_FILES = ("queue.json", "events.jsonl", "trajectory.csv", "energy.csv", "summary.json", "trajectory.png")
 
 
+def level_site_toml(name: str, description: str, rocks: list[dict]) -> str:
+    """A terrain file: a level 4 x 4 m soil site at 2 cm, no random rocks, the given explicit rocks
+    (each a dict of x, y, diameter, height, material)."""
+    text = (f'\n[terrain]\nname = "{name}"\ndescription = "{description}"\n\n[site]\nwidth = 4.0\nlength = 4.0\n'
+            'resolution = 0.02\n\n[rocks]\nmodel = "none"\n\n[soil]\nmaterial = "soil"\nalbedo = 0.25\n'
+            'albedo_texture = 0.15\nalbedo_texture_wavelength = 0.04\ndust_coating = 0.0\n')
+    for r in rocks:
+        text += (f'\n[[rock]]\nx = {r["x"]}\ny = {r["y"]}\ndiameter = {r["diameter"]}\nheight = {r["height"]}\n'
+                 f'material = "{r["material"]}"\n')
+    return text
+
+
 def write_mission(folder: Path, body: str, *, start: str = "(2 m, 2 m) heading 0 deg",
                   lander: str = "(0.5 m, 0.5 m)", extra: str = "", name: str = "m.r7") -> Path:
     """A mission file on the flat default terrain (the tests override the terrain with a file)."""

@@ -15,34 +15,10 @@ import pytest
 from rocky7.commands import CommandQueue, FaultPolicy
 from rocky7.harness.run import RunArtifacts, run_mission
 from rocky7.harness.summary import RunSpec
+from run_util import level_site_toml
 
-TERRAIN = """
-[terrain]
-name = "science_faults"
-description = "Level 4 x 4 m soil with one low, wide rock (science fault tests)"
-
-[site]
-width = 4.0
-length = 4.0
-resolution = 0.02
-
-[rocks]
-model = "none"
-
-[soil]
-material = "soil"
-albedo = 0.25
-albedo_texture = 0.15
-albedo_texture_wavelength = 0.04
-dust_coating = 0.0
-
-[[rock]]
-x = 2.4
-y = 2.0
-diameter = 0.6
-height = 0.03
-material = "basalt"
-"""
+TERRAIN = level_site_toml("science_faults", "Level 4 x 4 m soil with one low, wide rock (science fault tests)",
+                          [dict(x=2.4, y=2.0, diameter=0.6, height=0.03, material="basalt")])
 
 HEAD = """mission "science fault test"
 site 4 m x 4 m

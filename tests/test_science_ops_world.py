@@ -16,41 +16,11 @@ from rocky7.rover.scoops import SCOOP_CAPACITY, Holding
 from rocky7.science.spectrometer import disc_overlap_fraction
 from rocky7.world import science as S
 from rocky7.world.terrain import load_terrain
+from run_util import level_site_toml
 
-ROCKS_TOML = """
-[terrain]
-name = "science_rocks"
-description = "Level soil with two explicit rocks (science tests)"
-
-[site]
-width = 4.0
-length = 4.0
-resolution = 0.02
-
-[rocks]
-model = "none"
-
-[soil]
-material = "soil"
-albedo = 0.25
-albedo_texture = 0.15
-albedo_texture_wavelength = 0.04
-dust_coating = 0.0
-
-[[rock]]
-x = 2.0
-y = 2.0
-diameter = 0.30
-height = 0.10
-material = "calcite"
-
-[[rock]]
-x = 1.0
-y = 3.0
-diameter = 0.20
-height = 0.08
-material = "basalt"
-"""
+ROCKS_TOML = level_site_toml("science_rocks", "Level soil with two explicit rocks (science tests)",
+                             [dict(x=2.0, y=2.0, diameter=0.30, height=0.10, material="calcite"),
+                              dict(x=1.0, y=3.0, diameter=0.20, height=0.08, material="basalt")])
 
 
 @pytest.fixture(scope="module")
