@@ -200,9 +200,16 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
     return summary
 
 
+_MATCHER_WARM = False
+
+
 def warm_up_matcher() -> None:
     """Run the stereo matcher once on a small pair of the pipeline's types, so that its compiled
-    kernel (numba, cached on disk) is loaded now rather than at the rover's first look."""
+    kernel (numba, cached on disk) is loaded now rather than at the rover's first look.  Once per
+    process (``rocky7 run`` calls it before ``run_mission``, which calls it again)."""
+    global _MATCHER_WARM
+    if _MATCHER_WARM:
+        return
     import numpy as np
 
     from rocky7.rover.vision.match import match
@@ -212,6 +219,7 @@ def warm_up_matcher() -> None:
     img = np.random.default_rng(0).random((2 * cfg.window, 2 * cfg.window + cfg.max_disp), dtype=np.float32)
     ok = np.ones(img.shape, dtype=bool)
     match(img, img, cfg.max_disp, cfg.window, ok, ok)
+    _MATCHER_WARM = True
 
 
 def _done_count(ex: Any) -> int:
