@@ -89,7 +89,7 @@ def main() -> int:
         "stereo, cold, --no-worker": (["--no-worker"], off),
         "oracle, cold": (["--perception", "oracle"], off),
     }
-    one([], warm)  # fills the terrain cache of the warm variant (and numba's cache, if the kernel changed)
+    one([], warm)  # fills the terrain cache of the warm variant (and the kernel cache, if the kernel changed)
     load0 = os.getloadavg()[0]
     runs: dict[str, list[tuple[float, dict]]] = {k: [] for k in variants}
     for _ in range(a.repeat):

@@ -12,8 +12,16 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
+
+# One BLAS thread, set before NumPy loads OpenBLAS (a value the user set wins).  rocky7's matrix
+# products are small (the 3 x 3 rotation of a camera's 76,800 rays is the largest), and OpenBLAS's
+# own threads spin on after each product, taking the core that a run's worker process or a batch's
+# other run needs: one thread made `rocky7 run missions/dig.r7` 2.15 -> 1.65 s (bench/RESULTS-run.md).
+# Results do not change: OpenBLAS splits a product's rows between threads, each computed alike.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from rocky7.errors import UserError
 

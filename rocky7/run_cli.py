@@ -134,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
         warm_up_matcher()
         if kernel_cache_misses():  # the first run after installing, or after the kernel's source changed
             print(f"rocky7: compiled the stereo matcher's kernel in {time.perf_counter() - t0:.1f} s "
-                  "(once: later runs load it from numba's cache)", file=sys.stderr)
+                  "(once: later runs load it from the kernel cache)", file=sys.stderr)
     # One run per process: what is loaded by now (numba's typing registries alone are hundreds of
     # thousands of objects) stays for the process's life, so the garbage collector need not walk it
     # again, in the run's collections or at exit - measured 0.3 s of a 3 s `rocky7 run`.

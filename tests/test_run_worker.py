@@ -154,7 +154,7 @@ def test_run_says_when_it_compiled_the_matchers_kernel(tmp_path: Path, capsys: p
     assert main(args) == 0
     assert match_module.kernel_cache_misses() in (0, 1)  # 1 if this test process compiled it (a fresh clone)
     capsys.readouterr()
-    monkeypatch.setattr(match_module, "kernel_cache_misses", lambda: 0)  # loaded from numba's cache
+    monkeypatch.setattr(match_module, "kernel_cache_misses", lambda: 0)  # loaded from the kernel cache
     assert main(args) == 0
     assert "compiled the stereo matcher" not in capsys.readouterr().err
     monkeypatch.setattr(match_module, "kernel_cache_misses", lambda: 1)  # as on the first run after installing

@@ -98,6 +98,10 @@ def test_the_folder_keeps_to_its_limit_dropping_the_least_recently_used(cache: P
 
     os.utime(one, (time.time() - 100, time.time() - 100))
     load_terrain("vl1", seed=1, site=SITE)
+    (two,) = set(_entries(cache)) - {one}
+    # written before seed 0's read, by more than the file system's clock step (a few ms: a read can be
+    # that quick, and equal times would leave the order to chance)
+    os.utime(two, (time.time() - 50, time.time() - 50))
     load_terrain("vl1", seed=0, site=SITE)  # read: now the most recently used
     load_terrain("vl1", seed=2, site=SITE)  # the third entry: seed 1's goes
     keys = {p.stem for p in _entries(cache)}

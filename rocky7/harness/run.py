@@ -205,7 +205,7 @@ _MATCHER_WARM = False
 
 def warm_up_matcher() -> None:
     """Run the stereo matcher once on a small pair of the pipeline's types, so that its compiled
-    kernel (numba, cached on disk) is loaded now rather than at the rover's first look.  Once per
+    kernel (rocky7/native.py, from the kernel cache) is loaded now rather than at the rover's first look.  Once per
     process (``rocky7 run`` calls it before ``run_mission``, which calls it again)."""
     global _MATCHER_WARM
     if _MATCHER_WARM:
@@ -251,7 +251,7 @@ def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
     from rocky7.world.sim import World
 
     if spec.perception == "stereo":
-        warm_up_matcher()  # its compiled kernel (numba, from the disk cache) before the first look
+        warm_up_matcher()  # its compiled kernel (from the kernel cache) before the first look
     terrain = load_terrain(terrain_name, seed, lander=s.lander, start=s.start)
     art.terrain = terrain
     rng = np.random.default_rng([seed, WORLD_STREAM])

@@ -37,8 +37,10 @@ on a machine pays the compilation (about 2 s; later processes load it in about
 
 from __future__ import annotations
 
+import ctypes
 import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -127,7 +129,10 @@ def _q8(t):  # pragma: no cover - inlined into the kernel
     return min(np.float32(np.rint(t + np.float32(128.0))), np.float32(255.0))
 
 
-def _sad_kernel(L, R, scale, D, w, r0, r1, tsz, toff, nlev, disp, best, second, cm, cp, dright, vx):  # pragma: no cover
+_Q8_PY = _q8  # the Python function (``_compile`` puts its compiled version in ``_q8``'s place)
+
+
+def _sad_kernel(L, R, scale, D, w, r0, r1, tsz, toff, nlev, disp, best, second, cm, cp, dright, vx, work):  # pragma: no cover
     """The fused matcher (compiled by ``_kernel``): fills rows r0 .. r1 - 1 of the (H, W) outputs
     disparity, best, second, cost at d - 1, cost at d + 1, right disparity and the parabola's vertex
     (see ``MatchResult``; the vertex as ``subpixel.parabola_vertex``, the same float32 operations in the
@@ -161,8 +166,13 @@ def _sad_kernel(L, R, scale, D, w, r0, r1, tsz, toff, nlev, disp, best, second, 
     # float copies of the rows the windows touch, one zero row at the end (the "leaving row"
     # before the window is full); local row j = image row y0 - h + j
     nr = y1 - y0 + 2 * h
-    Lf = np.zeros((nr + 1) * W, np.float32)
-    Rf = np.zeros((nr + 1) * W, np.float32)
+    # every buffer is a piece of ``work`` (the kernel allocates nothing: see rocky7/native.py)
+    nf = (nr + 1) * W
+    Lf = work[0:nf]
+    Rf = work[nf : 2 * nf]
+    for i in range(nr * W, nf):  # the zero row
+        Lf[i] = np.float32(0.0)
+        Rf[i] = np.float32(0.0)
     for j in range(nr):
         lrow = L[y0 - h + j]
         rrow = R[y0 - h + j]
@@ -177,12 +187,17 @@ def _sad_kernel(L, R, scale, D, w, r0, r1, tsz, toff, nlev, disp, best, second, 
     uW = np.uint64(W)
     # buf[d * W + x], d < D: col, the sum over the window's rows of |L(x) - R(x - d)|; then 6 rows of
     # block sums: row D + p (p = 1..4) sums 2**p neighbouring col, row D + 5 stays zero
-    buf = np.zeros((D + 6) * W, np.float32)
-    S = np.zeros(D * W, np.float32)  # this row's window sums, S[d * W + x]
-    kb = np.empty(W, np.float32)
-    rk = np.empty(W, np.float32)
-    sec = np.empty(W, np.float32)
-    bf = np.empty(W, np.float32)
+    at = 2 * nf
+    buf = work[at : at + (D + 6) * W]
+    at += (D + 6) * W
+    S = work[at : at + D * W]  # this row's window sums, S[d * W + x]
+    at += D * W
+    for i in range(at - (2 * D + 6) * W, at):
+        work[i] = np.float32(0.0)
+    kb = work[at : at + W]
+    rk = work[at + W : at + 2 * W]
+    sec = work[at + 2 * W : at + 3 * W]
+    bf = work[at + 3 * W : at + 4 * W]
     for yy in range(y0 - h, y1 + h):  # the row entering the window
         ya = np.uint64(yy - (y0 - h)) * uW
         yl = np.uint64(yy - w - (y0 - h)) * uW if yy - w >= y0 - h else np.uint64(nr) * uW
@@ -274,39 +289,84 @@ def _sad_kernel(L, R, scale, D, w, r0, r1, tsz, toff, nlev, disp, best, second, 
             vy[x] = np.float32(b) + delta
 
 
-_COMPILED = None
 _POOL = None  # threads for the row stripes (the kernel releases the GIL)
+_FLAGS = ("nnan", "ninf", "nsz")
+
+
+def _target() -> tuple[str, str]:
+    """(CPU name, features) the kernel is compiled for: the host's (numba's default; NUMBA_CPU_NAME and
+    NUMBA_CPU_FEATURES win), but without LLVM's preference for 256-bit vectors on AVX-512 machines:
+    every loop here is a plain float32 stream, measured 12-15 % faster at 512 bits
+    (bench/RESULTS-stereo.md); elsewhere the flag changes nothing."""
+    import llvmlite.binding as llvm
+
+    name = os.environ.get("NUMBA_CPU_NAME") or llvm.get_host_cpu_name()
+    features = os.environ.get("NUMBA_CPU_FEATURES")
+    if features is None:
+        features = llvm.get_host_cpu_features().flatten()
+        if not os.environ.get("NUMBA_CPU_NAME"):
+            features += ",-prefer-256-bit"
+    return name, features
+
+
+def _compile():  # pragma: no cover - runs once per machine (or kernel change), in whichever process needs it
+    """The kernel as a numba cfunc (numba imported here): ``_sad_kernel`` behind a C signature of
+    pointers and sizes (argument order as ``_ARGTYPES``)."""
+    import numba
+    from numba import carray, types
+    from numba.core import config
+
+    if config.CPU_NAME is None and config.CPU_FEATURES is None:
+        config.CPU_FEATURES = _target()[1]
+    # fastmath without 'contract' (a fused t * s + 128 would round differently from quantise)
+    # and without 'arcp' / 'reassoc' / 'afn': every float here is an exact integer or must round
+    # as NumPy does; 'nnan' / 'ninf' / 'nsz' let min() vectorise
+    flags = set(_FLAGS)
+    globals()["_q8"] = numba.njit(inline="always", fastmath=flags)(_Q8_PY)  # what the kernel calls
+    kern = numba.njit(boundscheck=False, fastmath=flags, nogil=True)(_sad_kernel)
+    f32, i16, i64 = types.CPointer(types.float32), types.CPointer(types.int16), types.CPointer(types.int64)
+    sig = types.void(f32, f32, types.int64, types.int64, types.float32, types.int64, types.int64, types.int64,
+                     types.int64, i64, i64, types.int64, i16, f32, f32, f32, f32, i16, f32, f32, types.int64)
+
+    def entry(lp, rp, H, W, scale, D, w, r0, r1, tszp, toffp, nlev, dp, bp, sp, cmp_, cpp, drp, vxp, wp, nw):
+        hw = (H, W)
+        kern(carray(lp, hw), carray(rp, hw), scale, D, w, r0, r1, carray(tszp, 4), carray(toffp, 4), nlev,
+             carray(dp, hw), carray(bp, hw), carray(sp, hw), carray(cmp_, hw), carray(cpp, hw), carray(drp, hw),
+             carray(vxp, hw), carray(wp, nw))
+
+    return numba.cfunc(sig, boundscheck=False, fastmath=flags, nogil=True)(entry)
+
+
+_P, _I, _F = ctypes.c_void_p, ctypes.c_int64, ctypes.c_float
+_ARGTYPES = (_P, _P, _I, _I, _F, _I, _I, _I, _I, _P, _P, _I, _P, _P, _P, _P, _P, _P, _P, _P, _I)
+
+
+def _spec():
+    from rocky7.native import KernelSpec
+
+    return KernelSpec(name="sad", compile=_compile, source=Path(__file__).read_text(encoding="utf-8"),
+                      argtypes=_ARGTYPES, target=_target)
 
 
 def _kernel():
-    """The compiled kernel (numba imported here, on first use; cached on disk)."""
-    global _COMPILED
-    if _COMPILED is None:
-        import numba
-        from numba.core import config
+    """The compiled kernel (rocky7/native.py: loaded from the kernel cache, or compiled by numba)."""
+    from rocky7.native import load
 
-        if config.CPU_NAME is None and config.CPU_FEATURES is None:  # NUMBA_CPU_NAME / _FEATURES win
-            import llvmlite.binding as llvm
+    return load(_spec())
 
-            # the host's features (numba's default) but without LLVM's preference for 256-bit vectors on
-            # AVX-512 machines: every loop here is a plain float32 stream, measured 12-15 % faster at 512
-            # bits (bench/RESULTS-stereo.md); elsewhere the flag changes nothing
-            config.CPU_FEATURES = llvm.get_host_cpu_features().flatten() + ",-prefer-256-bit"
-        # fastmath without 'contract' (a fused t * s + 128 would round differently from quantise)
-        # and without 'arcp' / 'reassoc' / 'afn': every float here is an exact integer or must round
-        # as NumPy does; 'nnan' / 'ninf' / 'nsz' let min() vectorise
-        flags = {"nnan", "ninf", "nsz"}
-        _Q8 = numba.njit(inline="always", fastmath=flags)(_q8)
-        globals()["_q8"] = _Q8
-        _COMPILED = numba.njit(cache=True, boundscheck=False, fastmath=flags, nogil=True)(_sad_kernel)
-    return _COMPILED
+
+def work_size(r0: int, r1: int, W: int, D: int, w: int) -> int:
+    """float32 elements of work space the kernel needs for rows r0 .. r1 - 1 (an upper bound)."""
+    nr = r1 - r0 + 2 * (w // 2)
+    return 2 * (nr + 1) * W + (2 * D + 6) * W + 4 * W
 
 
 def kernel_cache_misses() -> int:
-    """How many times this process compiled the kernel instead of loading it from numba's disk cache."""
-    if _COMPILED is None:
-        return 0
-    return int(sum(_COMPILED.stats.cache_misses.values()))
+    """1 when this process compiled the kernel (numba) instead of loading it from the kernel cache."""
+    from rocky7.native import loaded
+
+    got = loaded("sad")
+    return int(got is not None and got.compiled)
 
 
 def _forget_pool() -> None:  # a forked child has none of the parent's threads: make a new pool there
@@ -374,7 +434,7 @@ def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
     if w % 2 != 1 or not 1 <= w <= MAX_WINDOW:
         raise ValueError(f"window must be odd, 1..{MAX_WINDOW}, not {window}")
     if left.dtype == np.uint8 and right.dtype == np.uint8:
-        Lq, Rq, scale = left.astype(np.float32), right.astype(np.float32), np.float32(0.0)
+        Lq, Rq, scale = np.ascontiguousarray(left, np.float32), np.ascontiguousarray(right, np.float32), np.float32(0.0)
     else:
         Lq, Rq = np.ascontiguousarray(left, np.float32), np.ascontiguousarray(right, np.float32)
         scale = quantise_scale(Lq)
@@ -383,9 +443,16 @@ def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
     out = (np.empty((H, W), np.int16), np.empty((H, W), np.float32), np.empty((H, W), np.float32),
            np.empty((H, W), np.float32), np.empty((H, W), np.float32), np.empty((H, W), np.int16),
            np.empty((H, W), np.float32))
-    kern = _kernel()
-    in_stripes(lambda r0, r1: kern(Lq, Rq, scale, D, w, r0, r1, tsz, toff, nlev, *out),
-               row_stripes(H, H * W * D, threads))
+    kern = _kernel().fn
+    ptrs = [a.ctypes.data for a in out]
+
+    def stripe(r0: int, r1: int) -> None:  # ctypes releases the GIL for the call
+        n = work_size(r0, r1, W, D, w)
+        work = np.empty(n, np.float32)
+        kern(Lq.ctypes.data, Rq.ctypes.data, H, W, float(scale), D, w, r0, r1, tsz.ctypes.data, toff.ctypes.data, nlev,
+             *ptrs, work.ctypes.data, n)
+
+    in_stripes(stripe, row_stripes(H, H * W * D, threads))
     disp, best, second, cm, cp, dright, vertex = out
     k = np.ones((w, w), np.uint8)
     if valid_left is not None:

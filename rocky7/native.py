@@ -1,0 +1,267 @@
+"""Compiled kernels that later processes load without numba.
+
+numba compiles a kernel the first time a machine needs it; every later process loads the machine
+code with llvmlite alone.  Loading a function from numba's own disk cache means importing numba and
+building its typing and lowering registries, 0.5-0.6 s of every ``rocky7 run`` (bench/RESULTS-run.md);
+loading the object file here takes a few hundredths of a second (llvmlite's import and one link).
+
+A kernel is a ``numba.cfunc``: a plain C signature (pointers and numbers), no Python objects, and it
+allocates nothing (work space comes from the caller), so its code needs nothing of numba's runtime.
+What numba's cfunc wrapper still refers to, on its error path, is defined here in LLVM IR
+(``_HELPERS``): numba's two GIL helpers, as numba defines them, and the runtime's destructor call,
+which is unreachable for memory without a numba owner (a trap if it ever were reached).  The
+wrapper's IR, with those linked in, is compiled for the host into an object file and kept in the
+kernel cache; the rest of what it calls (the Python C API, libc) is looked up in the running process.
+
+Cache: ``<cache root>/kernels/<name>-<key>.o`` (the object behind a header with its SHA-256) (the root as for terrains: ``$ROCKY7_CACHE_DIR``, else
+``$XDG_CACHE_HOME/rocky7``, else ``~/.cache/rocky7``).  The key covers the kernel's source text and
+compile options, this file, the numba and llvmlite versions, Python's version and the host's CPU
+name and features, so a stale object is never loaded.  Writes are atomic (parallel batch workers);
+an object that does not load is compiled again; a cache that cannot be written means compiling in
+every process (numba's 2-3 s), never a failed run.  The code called is the same in every process:
+the first one also runs the object it has just written.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import sys
+import tempfile
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+FORMAT = 1  # bump when the object file's contents change meaning
+SYMBOL_PREFIX = "rocky7_kernel_"
+
+# numba's cfunc wrapper calls these on its error path (numba/_helperlib.c: numba_gil_ensure,
+# numba_gil_release; numba/core/runtime/nrt.cpp: NRT_MemInfo_call_dtor)
+_HELPERS = """
+declare i32 @PyGILState_Ensure()
+declare void @PyGILState_Release(i32)
+declare void @llvm.trap()
+define void @numba_gil_ensure(ptr %state) {
+  %g = call i32 @PyGILState_Ensure()
+  store i32 %g, ptr %state
+  ret void
+}
+define void @numba_gil_release(ptr %state) {
+  %g = load i32, ptr %state
+  call void @PyGILState_Release(i32 %g)
+  ret void
+}
+define void @NRT_MemInfo_call_dtor(ptr %mi) {
+  call void @llvm.trap()
+  unreachable
+}
+"""
+_HELPER_NAMES = ("numba_gil_ensure", "numba_gil_release", "NRT_MemInfo_call_dtor")
+
+
+@dataclass(frozen=True)
+class KernelSpec:
+    """One kernel: ``compile()`` imports numba and returns the ``numba.cfunc`` (called only when no
+    cached object fits); ``source`` is every text its machine code depends on (its source code and
+    compile options); ``argtypes`` the ctypes types of its arguments (it returns nothing)."""
+
+    name: str
+    compile: Callable[[], Any]
+    source: str
+    argtypes: tuple[Any, ...]
+    target: Callable[[], tuple[str, str]]  # (CPU name, CPU features) to compile for, as numba's config
+
+
+@dataclass
+class LoadedKernel:
+    fn: Any  # the ctypes function
+    compiled: bool  # True when this process compiled it (numba), False when loaded from the cache
+    path: Path | None  # the object file, None when it could not be written
+    engine: Any = None  # llvmlite's execution engine (or numba's cfunc): keeps the code alive
+
+
+_LOCK = threading.Lock()
+_LOADED: dict[str, LoadedKernel] = {}
+
+
+def cache_root() -> Path | None:
+    """The folder of rocky7's caches (``$ROCKY7_CACHE_DIR``, ``$XDG_CACHE_HOME/rocky7``,
+    ``~/.cache/rocky7``), None when no home folder is to be found."""
+    root = os.environ.get("ROCKY7_CACHE_DIR")
+    if root:
+        return Path(root)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    if xdg:
+        return Path(xdg) / "rocky7"
+    try:
+        return Path.home() / ".cache" / "rocky7"
+    except (RuntimeError, KeyError, OSError):
+        return None
+
+
+def _llvm() -> Any:
+    import llvmlite.binding as llvm
+
+    llvm.initialize_native_target()
+    llvm.initialize_native_asmprinter()
+    return llvm
+
+
+def _target_machine(llvm: Any, target: tuple[str, str]) -> Any:
+    # the options of numba's own JIT target (numba/core/codegen.py: opt 3, the JIT's code model)
+    cpu, features = target
+    return llvm.Target.from_default_triple().create_target_machine(
+        cpu=cpu, features=features, opt=3, reloc="default", codemodel="jitdefault")
+
+
+def kernel_key(spec: KernelSpec, target: tuple[str, str]) -> str:
+    """The cache key of a kernel's object file on this host (module docstring)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    import llvmlite.binding as llvm
+
+    h = hashlib.sha256()
+    h.update(f"{FORMAT};{spec.name};{sys.version};{sys.platform};".encode())
+    h.update(spec.source.encode())
+    h.update(Path(__file__).read_bytes())
+    for pkg in ("numba", "llvmlite"):
+        try:
+            h.update(f"{pkg}={version(pkg)};".encode())
+        except PackageNotFoundError:  # pragma: no cover - both are dependencies
+            h.update(f"{pkg}=?;".encode())
+    h.update(f"{llvm.get_process_triple()};{target[0]};{target[1]}".encode())
+    return h.hexdigest()[:32]
+
+
+def object_code(spec: KernelSpec, cf: Any = None) -> bytes:
+    """The host's object code of the kernel's cfunc (compiled with numba unless given), self-contained
+    but for the Python C API and libc; its entry point is ``SYMBOL_PREFIX + spec.name``."""
+    llvm = _llvm()
+    target = spec.target()
+    cf = spec.compile() if cf is None else cf
+    mod = llvm.parse_assembly(cf.inspect_llvm())
+    mod.link_in(llvm.parse_assembly(_HELPERS))
+    for name in _HELPER_NAMES:
+        try:
+            mod.get_function(name).linkage = "internal"
+        except NameError:  # this kernel's wrapper does not call it
+            pass
+    mod.get_function(cf.native_name).name = SYMBOL_PREFIX + spec.name
+    mod.verify()
+    return _target_machine(llvm, target).emit_object(mod)
+
+
+def _bind(llvm: Any, data: bytes, spec: KernelSpec) -> tuple[Any, Any]:
+    """(engine, ctypes function) of an object file's kernel."""
+    tm = _target_machine(llvm, spec.target())
+    engine = llvm.create_mcjit_compiler(llvm.parse_assembly(""), tm)
+    # the Python C API and libc, from this process, for the wrapper's error path and LLVM's memset
+    _process_symbols(llvm)
+    engine.add_object_file(llvm.ObjectFileRef.from_data(data))
+    engine.finalize_object()
+    addr = engine.get_function_address(SYMBOL_PREFIX + spec.name)
+    if not addr:
+        raise RuntimeError(f"no symbol {SYMBOL_PREFIX + spec.name} in the object")
+    return engine, ctypes.CFUNCTYPE(None, *spec.argtypes)(addr)
+
+
+_PROCESS_SYMBOLS_DONE = False
+_PROCESS_SYMBOLS = ("PyGILState_Ensure", "PyGILState_Release", "PyUnicode_FromString", "PyErr_WriteUnraisable",
+                    "Py_DecRef", "PyErr_Clear", "PyErr_SetString", "PyErr_SetNone", "PyErr_NoMemory")
+
+
+def _process_symbols(llvm: Any) -> None:
+    """Make the Python C API functions a wrapper may call known to LLVM's linker (libc and libm
+    are found by the linker itself)."""
+    global _PROCESS_SYMBOLS_DONE
+    if _PROCESS_SYMBOLS_DONE:
+        return
+    for name in _PROCESS_SYMBOLS:
+        try:
+            fn = getattr(ctypes.pythonapi, name)
+        except AttributeError:  # pragma: no cover - every CPython 3 has them
+            continue
+        llvm.add_symbol(name, ctypes.cast(fn, ctypes.c_void_p).value)
+    _PROCESS_SYMBOLS_DONE = True
+
+
+_MAGIC = b"rocky7-kernel\n"
+
+
+def _pack(data: bytes) -> bytes:
+    """An object file as stored: a header and the SHA-256 of the object, so that a damaged or truncated
+    entry is recognised before LLVM reads it (LLVM does not survive a malformed object)."""
+    return _MAGIC + hashlib.sha256(data).digest() + data
+
+
+def _unpack(blob: bytes) -> bytes | None:
+    """The object of a stored entry, None when the entry is damaged."""
+    n = len(_MAGIC)
+    if len(blob) <= n + 32 or not blob.startswith(_MAGIC):
+        return None
+    digest, data = blob[n : n + 32], blob[n + 32 :]
+    return data if hashlib.sha256(data).digest() == digest else None
+
+
+def _write_atomic(path: Path, data: bytes) -> bool:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                f.write(data)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return True
+    except OSError:
+        return False
+
+
+def load(spec: KernelSpec) -> LoadedKernel:
+    """The kernel, once per process: from the cache when its object fits this host, else compiled
+    with numba (and the object cached)."""
+    with _LOCK:
+        got = _LOADED.get(spec.name)
+        if got is not None:
+            return got
+        llvm = _llvm()
+        root = cache_root()
+        path = root / "kernels" / f"{spec.name}-{kernel_key(spec, spec.target())}.o" if root else None
+        got = None
+        if path is not None and path.is_file():
+            try:
+                data = _unpack(path.read_bytes())
+                if data is None:
+                    raise ValueError("damaged entry")
+                engine, fn = _bind(llvm, data, spec)
+                got = LoadedKernel(fn, compiled=False, path=path, engine=engine)
+            except Exception:  # noqa: BLE001 - a damaged entry or one that does not link: compile again
+                try:
+                    path.unlink(missing_ok=True)
+                except OSError:
+                    pass
+        if got is None:
+            cf = spec.compile()
+            try:
+                data = object_code(spec, cf)
+                engine, fn = _bind(llvm, data, spec)
+            except Exception as err:  # noqa: BLE001 - numba's own code then; only the cache is lost
+                print(f"rocky7: the compiled {spec.name} kernel could not be made loadable without numba "
+                      f"({type(err).__name__}: {err}); every process will compile it", file=sys.stderr)
+                got = LoadedKernel(ctypes.CFUNCTYPE(None, *spec.argtypes)(cf.address), compiled=True, path=None,
+                                   engine=cf)
+            else:
+                written = path is not None and _write_atomic(path, _pack(data))
+                got = LoadedKernel(fn, compiled=True, path=path if written else None, engine=engine)
+        _LOADED[spec.name] = got
+        return got
+
+
+def loaded(name: str) -> LoadedKernel | None:
+    """The kernel ``name`` if this process has loaded it, else None."""
+    return _LOADED.get(name)
