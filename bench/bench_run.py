@@ -10,8 +10,8 @@
    * warm: the terrain is read from the disk cache (rocky7/world/terrain_cache.py), as on every later run;
    * cold, ``--no-worker``: everything in one process (what the worker process saves);
    * oracle perception, cold: no rendering, no stereo (what perception costs).
-   The matcher's compiled kernel is in numba's disk cache in every variant (the first run after the
-   kernel's source changes compiles it once: reported separately by bench/bench_stereo.py).
+   The matcher's compiled kernel is in the kernel cache in every variant (rocky7/native.py; the first run
+   after the kernel's source changes compiles it once: reported separately by bench/bench_stereo.py).
 2. One in-process run under cProfile (cold, no worker): the top entries, grouped into rendering,
    stereo pipeline, terrain generation, physics, drawing and the rest.
 
@@ -35,6 +35,8 @@ import time
 from pathlib import Path
 
 from machine import cpu_model  # bench/machine.py (the script's folder is on sys.path)
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as the rocky7 command sets it (rocky7/cli.py), for the profile
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = ROOT / ".venv" / "bin" / "rocky7"

@@ -102,6 +102,22 @@ def cache_root() -> Path | None:
         return None
 
 
+def host_target() -> tuple[str, str]:
+    """(CPU name, features) kernels are compiled for: the host's (numba's default; NUMBA_CPU_NAME and
+    NUMBA_CPU_FEATURES win), but without LLVM's preference for 256-bit vectors on AVX-512 machines:
+    the stereo matcher's loops are plain float32 streams, measured 12-15 % faster at 512 bits
+    (bench/RESULTS-stereo.md); elsewhere the flag changes nothing."""
+    import llvmlite.binding as llvm
+
+    name = os.environ.get("NUMBA_CPU_NAME") or llvm.get_host_cpu_name()
+    features = os.environ.get("NUMBA_CPU_FEATURES")
+    if features is None:
+        features = llvm.get_host_cpu_features().flatten()
+        if not os.environ.get("NUMBA_CPU_NAME"):
+            features += ",-prefer-256-bit"
+    return name, features
+
+
 def _llvm() -> Any:
     import llvmlite.binding as llvm
 
@@ -151,6 +167,13 @@ def object_code(spec: KernelSpec, cf: Any = None) -> bytes:
             pass
     mod.get_function(cf.native_name).name = SYMBOL_PREFIX + spec.name
     mod.verify()
+    # what the code still calls must be found in any Python process: LLVM's intrinsics, libc's memory
+    # functions and the C API functions of _PROCESS_SYMBOLS; anything else (numba's exception helpers,
+    # say) would be a null address at run time
+    unknown = sorted(f.name for f in mod.functions if f.is_declaration and not f.name.startswith("llvm.")
+                     and f.name not in _PROCESS_SYMBOLS and f.name not in _LIBC_SYMBOLS)
+    if unknown:
+        raise RuntimeError(f"its code calls {', '.join(unknown)}, which only numba provides")
     return _target_machine(llvm, target).emit_object(mod)
 
 
@@ -168,6 +191,7 @@ def _bind(llvm: Any, data: bytes, spec: KernelSpec) -> tuple[Any, Any]:
     return engine, ctypes.CFUNCTYPE(None, *spec.argtypes)(addr)
 
 
+_LIBC_SYMBOLS = ("memset", "memcpy", "memmove")
 _PROCESS_SYMBOLS_DONE = False
 _PROCESS_SYMBOLS = ("PyGILState_Ensure", "PyGILState_Release", "PyUnicode_FromString", "PyErr_WriteUnraisable",
                     "Py_DecRef", "PyErr_Clear", "PyErr_SetString", "PyErr_SetNone", "PyErr_NoMemory")

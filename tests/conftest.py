@@ -23,6 +23,8 @@ GOLDEN = ROOT / "tests" / "golden"
 # Every test generates its terrains (the generator is what most terrain tests test) and leaves the
 # user's cache alone; tests/test_terrain_cache.py turns the cache on in a temporary folder.
 os.environ["ROCKY7_TERRAIN_CACHE"] = "off"
+# one BLAS thread, as the rocky7 command has (rocky7/cli.py): the tests' runs are the command's runs
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:

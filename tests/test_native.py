@@ -30,7 +30,11 @@ h = hashlib.sha256()
 for f in ("disparity", "best", "second", "cost_minus", "cost_plus", "disparity_right", "vertex"):
     h.update(np.ascontiguousarray(getattr(r, f)).tobytes())
 got = loaded("sad")
+from rocky7.world.hull import convex_hulls  # the terrain's hull kernel, through the same cache
+cube = np.array([[x, y, z] for x in (0.0, 1.0) for y in (0.0, 1.0) for z in (0.0, 1.0)] + [[0.5, 0.5, 0.5]])
+(hull,) = convex_hulls([cube])
 print(json.dumps({"compiled": kernel_cache_misses(), "numba": "numba" in sys.modules, "digest": h.hexdigest(),
+                  "hull_compiled": loaded("hull").compiled, "hull": [len(hull.vertices), len(hull.faces)],
                   "true_disparity_share": float(np.mean(d[3:-3] == 5)),
                   "path": None if got.path is None else str(got.path)}))
 """
@@ -48,18 +52,19 @@ def test_compiled_once_then_loaded_without_numba(tmp_path: Path) -> None:
     from rocky7.native import _unpack
 
     first = _child(tmp_path)
-    assert first["compiled"] == 1 and first["numba"]
+    assert first["compiled"] == 1 and first["numba"] and first["hull_compiled"]
+    assert first["hull"] == [8, 12]
     assert first["true_disparity_share"] == 1.0  # a shifted copy: every interior pixel finds d = 5
     obj = Path(first["path"])
     assert obj.parent == tmp_path / "kernels" and obj.suffix == ".o" and obj.stat().st_size > 1000
 
     second = _child(tmp_path)
-    assert second == {**first, "compiled": 0, "numba": False}  # same file, same bits, no numba
+    assert second == {**first, "compiled": 0, "numba": False, "hull_compiled": False}  # same bits, no numba
 
     good = obj.read_bytes()
     for damaged in (b"not an object file", good[: len(good) // 2], good[:-1] + bytes([good[-1] ^ 1])):
         obj.write_bytes(damaged)  # a damaged entry (garbage, truncated, one bit off) is compiled again
-        assert _child(tmp_path) == first
+        assert _child(tmp_path) == {**first, "hull_compiled": False}  # (the hull's entry is still sound)
         assert _unpack(obj.read_bytes()) is not None  # and replaced by a sound entry (numba's symbol
         # names differ from one compilation to the next, so the bytes may too; the code computes the same)
 

@@ -41,6 +41,7 @@ import numpy as np
 
 from rocky7.errors import UserError
 from rocky7.world import rocks as R
+from rocky7.world.hull import convex_hulls
 from rocky7.world.terrain_file import (
     ROCK_MATERIALS,
     SOIL_MATERIAL,
@@ -572,13 +573,14 @@ def _generate(st: TerrainSettings, seed: int, width: float, length: float, res: 
     tx, ty = fx - i0, fy - j0
     base = ((soil[j0, i0] * (1 - tx) + soil[j0, i0 + 1] * tx) * (1 - ty)
             + (soil[j0 + 1, i0] * (1 - tx) + soil[j0 + 1, i0 + 1] * tx) * ty).astype(float)
-    hulls: list[R.Hull] = []
+    clouds = []
     for k in range(n_all):
         p = R.shape_rock(unit[k], all_d[k], all_h[k], burial[k])
         p[:, 0] += all_x[k]
         p[:, 1] += all_y[k]
         p[:, 2] += base[k]
-        hulls.append(R.convex_hull(p))
+        clouds.append(p)
+    hulls = convex_hulls(clouds)
     cells, rid, top = R.rasterise_hulls(hulls, res, nx, ny)
     heights = soil.copy()
     rock_id = np.full((ny, nx), -1, dtype=np.int32)

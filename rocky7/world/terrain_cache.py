@@ -9,7 +9,7 @@ after the first of its terrain and seed (a batch runs each terrain and seed with
 
 What makes two terrains the same (the cache key, a SHA-256): the terrain file's settings as read
 (every value), the seed, the site size, resolution, lander and rover start, the source code of the
-generator (rocky7/world/terrain.py, rocks.py, terrain_file.py and this file), and the versions of
+generator (rocky7/world/terrain.py, rocks.py, hull.py, terrain_file.py and this file), and the versions of
 NumPy and SciPy.  Any change to one of them is a different key, so a stale terrain is never read.
 A cached terrain is the generated one byte for byte (tests/test_terrain_cache.py).
 
@@ -63,7 +63,7 @@ def _code_and_versions() -> str:
 
     here = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for name in ("terrain.py", "rocks.py", "terrain_file.py", "terrain_cache.py"):
+    for name in ("terrain.py", "rocks.py", "hull.py", "terrain_file.py", "terrain_cache.py"):
         h.update((here / name).read_bytes())
     for pkg in ("numpy", "scipy"):
         try:

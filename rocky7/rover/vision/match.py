@@ -293,22 +293,6 @@ _POOL = None  # threads for the row stripes (the kernel releases the GIL)
 _FLAGS = ("nnan", "ninf", "nsz")
 
 
-def _target() -> tuple[str, str]:
-    """(CPU name, features) the kernel is compiled for: the host's (numba's default; NUMBA_CPU_NAME and
-    NUMBA_CPU_FEATURES win), but without LLVM's preference for 256-bit vectors on AVX-512 machines:
-    every loop here is a plain float32 stream, measured 12-15 % faster at 512 bits
-    (bench/RESULTS-stereo.md); elsewhere the flag changes nothing."""
-    import llvmlite.binding as llvm
-
-    name = os.environ.get("NUMBA_CPU_NAME") or llvm.get_host_cpu_name()
-    features = os.environ.get("NUMBA_CPU_FEATURES")
-    if features is None:
-        features = llvm.get_host_cpu_features().flatten()
-        if not os.environ.get("NUMBA_CPU_NAME"):
-            features += ",-prefer-256-bit"
-    return name, features
-
-
 def _compile():  # pragma: no cover - runs once per machine (or kernel change), in whichever process needs it
     """The kernel as a numba cfunc (numba imported here): ``_sad_kernel`` behind a C signature of
     pointers and sizes (argument order as ``_ARGTYPES``)."""
@@ -316,14 +300,18 @@ def _compile():  # pragma: no cover - runs once per machine (or kernel change), 
     from numba import carray, types
     from numba.core import config
 
+    from rocky7.native import host_target
+
     if config.CPU_NAME is None and config.CPU_FEATURES is None:
-        config.CPU_FEATURES = _target()[1]
+        config.CPU_FEATURES = host_target()[1]
     # fastmath without 'contract' (a fused t * s + 128 would round differently from quantise)
     # and without 'arcp' / 'reassoc' / 'afn': every float here is an exact integer or must round
     # as NumPy does; 'nnan' / 'ninf' / 'nsz' let min() vectorise
     flags = set(_FLAGS)
     globals()["_q8"] = numba.njit(inline="always", fastmath=flags)(_Q8_PY)  # what the kernel calls
-    kern = numba.njit(boundscheck=False, fastmath=flags, nogil=True)(_sad_kernel)
+    # inlined into the C entry point, so that LLVM sees that no error status comes back (the wrapper's
+    # error path, with numba's exception helpers, is then dropped: rocky7/native.py)
+    kern = numba.njit(boundscheck=False, fastmath=flags, nogil=True, inline="always")(_sad_kernel)
     f32, i16, i64 = types.CPointer(types.float32), types.CPointer(types.int16), types.CPointer(types.int64)
     sig = types.void(f32, f32, types.int64, types.int64, types.float32, types.int64, types.int64, types.int64,
                      types.int64, i64, i64, types.int64, i16, f32, f32, f32, f32, i16, f32, f32, types.int64)
@@ -342,10 +330,10 @@ _ARGTYPES = (_P, _P, _I, _I, _F, _I, _I, _I, _I, _P, _P, _I, _P, _P, _P, _P, _P,
 
 
 def _spec():
-    from rocky7.native import KernelSpec
+    from rocky7.native import KernelSpec, host_target
 
     return KernelSpec(name="sad", compile=_compile, source=Path(__file__).read_text(encoding="utf-8"),
-                      argtypes=_ARGTYPES, target=_target)
+                      argtypes=_ARGTYPES, target=host_target)
 
 
 def _kernel():

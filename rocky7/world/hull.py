@@ -1,0 +1,354 @@
+"""Convex hulls of the rocks' point clouds: one compiled incremental-hull kernel for all rocks at once.
+
+The MarsYard's ~1,700 rocks each need the convex hull of their 72 points (rocks.shape_rock).  scipy's
+Qhull took 0.14 ms a rock plus 0.08-0.25 s to import scipy.spatial, the largest part of generating a
+terrain (bench/RESULTS-run.md); this kernel takes a few microseconds a rock.  It is compiled by numba
+once per machine and loaded without numba afterwards (rocky7/native.py), like the stereo matcher.
+
+The algorithm is the incremental hull: a first tetrahedron from extreme points, then each point in
+turn; the faces it sees (signed distance above a tolerance, 1e-10 of the cloud's extent) are removed
+and the horizon's edges joined to it.  Faces are wound counter-clockwise seen from outside; planes
+(unit outward normal n, offset d, n.p + d <= 0 inside) are computed from each face's vertices.  A
+point within the tolerance of the hull (coplanar with a face, as the vertical walls of a rock are)
+adds nothing, so coplanar regions come out triangulated and the vertices are the extreme points.
+After a cloud the kernel checks its hull (every point inside every face, every edge shared by two
+faces, V - E + F = 2); a cloud it cannot do (fewer than 4 points, flat, or a failed check) goes to
+scipy's Qhull instead, so the result is a hull whatever the input.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+
+from rocky7.world.rocks import Hull, convex_hull
+
+TOLERANCE = 1e-10  # [fraction of the cloud's extent] a point this near a face's plane does not see it
+
+
+def _hull_kernel(P, starts, nclouds, faces, counts, vidx, nverts, F, NB, FL, PL, HZ, SF, EF, Q, FREE, VIS, REM):  # pragma: no cover
+    """For each cloud c (points P[starts[c]:starts[c + 1]]): its hull's vertices (sorted local indices)
+    into vidx[starts[c]:], their count into nverts[c], its faces (indices into those vertices) into
+    faces[2 starts[c]:], their count into counts[c]; counts[c] < 0 when the cloud failed (module
+    docstring).  The other arguments are work space sized for the largest cloud (``convex_hulls``)."""
+    cap = F.shape[0]
+    for c in range(nclouds):
+        s0 = starts[c]
+        n = starts[c + 1] - s0
+        counts[c] = -1
+        nverts[c] = 0
+        if n < 4:
+            continue
+        cx = 0.0
+        cy = 0.0
+        cz = 0.0
+        for i in range(n):
+            cx += P[s0 + i, 0]
+            cy += P[s0 + i, 1]
+            cz += P[s0 + i, 2]
+        cx /= n
+        cy /= n
+        cz /= n
+        ext = 0.0
+        for i in range(n):
+            Q[i, 0] = P[s0 + i, 0] - cx
+            Q[i, 1] = P[s0 + i, 1] - cy
+            Q[i, 2] = P[s0 + i, 2] - cz
+            ext = max(ext, abs(Q[i, 0]), abs(Q[i, 1]), abs(Q[i, 2]))
+        if ext == 0.0:
+            continue
+        eps = TOLERANCE * ext
+        # --- the first tetrahedron: extreme in x, farthest from it, from their line, from their plane
+        i0 = 0
+        for i in range(n):
+            if Q[i, 0] < Q[i0, 0]:
+                i0 = i
+        i1 = i0
+        best = 0.0
+        for i in range(n):
+            dx = Q[i, 0] - Q[i0, 0]
+            dy = Q[i, 1] - Q[i0, 1]
+            dz = Q[i, 2] - Q[i0, 2]
+            d = dx * dx + dy * dy + dz * dz
+            if d > best:
+                best = d
+                i1 = i
+        ux = Q[i1, 0] - Q[i0, 0]
+        uy = Q[i1, 1] - Q[i0, 1]
+        uz = Q[i1, 2] - Q[i0, 2]
+        i2 = i0
+        best = 0.0
+        for i in range(n):
+            wx = Q[i, 0] - Q[i0, 0]
+            wy = Q[i, 1] - Q[i0, 1]
+            wz = Q[i, 2] - Q[i0, 2]
+            ax = uy * wz - uz * wy
+            ay = uz * wx - ux * wz
+            az = ux * wy - uy * wx
+            d = ax * ax + ay * ay + az * az
+            if d > best:
+                best = d
+                i2 = i
+        vx = Q[i2, 0] - Q[i0, 0]
+        vy = Q[i2, 1] - Q[i0, 1]
+        vz = Q[i2, 2] - Q[i0, 2]
+        nx = uy * vz - uz * vy
+        ny = uz * vx - ux * vz
+        nz = ux * vy - uy * vx
+        nn = np.sqrt(nx * nx + ny * ny + nz * nz)
+        if nn == 0.0:
+            continue
+        i3 = i0
+        best = 0.0
+        for i in range(n):
+            d = abs(nx * (Q[i, 0] - Q[i0, 0]) + ny * (Q[i, 1] - Q[i0, 1]) + nz * (Q[i, 2] - Q[i0, 2])) / nn
+            if d > best:
+                best = d
+                i3 = i
+        if best <= eps:
+            continue  # a flat cloud
+        side = nx * (Q[i3, 0] - Q[i0, 0]) + ny * (Q[i3, 1] - Q[i0, 1]) + nz * (Q[i3, 2] - Q[i0, 2])
+        if side > 0:  # i3 above (i0, i1, i2): that face looks the other way
+            t = i1
+            i1 = i2
+            i2 = t
+        # faces (i0, i1, i2) [outward: away from i3], (i0, i3, i1), (i1, i3, i2), (i2, i3, i0)
+        F[0, 0], F[0, 1], F[0, 2] = i0, i1, i2
+        F[1, 0], F[1, 1], F[1, 2] = i0, i3, i1
+        F[2, 0], F[2, 1], F[2, 2] = i1, i3, i2
+        F[3, 0], F[3, 1], F[3, 2] = i2, i3, i0
+        used = 4
+        nfree = 0
+        for f in range(4):
+            FL[f] = 1
+        for f in range(4):  # neighbours: the face holding the reversed edge
+            for k in range(3):
+                a = F[f, k]
+                b = F[f, (k + 1) % 3]
+                for g in range(4):
+                    if g != f and ((F[g, 0] == b and F[g, 1] == a) or (F[g, 1] == b and F[g, 2] == a)
+                                   or (F[g, 2] == b and F[g, 0] == a)):
+                        NB[f, k] = g
+        for f in range(4):
+            a = F[f, 0]
+            b = F[f, 1]
+            e = F[f, 2]
+            ux = Q[b, 0] - Q[a, 0]
+            uy = Q[b, 1] - Q[a, 1]
+            uz = Q[b, 2] - Q[a, 2]
+            vx = Q[e, 0] - Q[a, 0]
+            vy = Q[e, 1] - Q[a, 1]
+            vz = Q[e, 2] - Q[a, 2]
+            nx = uy * vz - uz * vy
+            ny = uz * vx - ux * vz
+            nz = ux * vy - uy * vx
+            nn = np.sqrt(nx * nx + ny * ny + nz * nz)
+            PL[f, 0] = nx / nn
+            PL[f, 1] = ny / nn
+            PL[f, 2] = nz / nn
+            PL[f, 3] = -(PL[f, 0] * Q[a, 0] + PL[f, 1] * Q[a, 1] + PL[f, 2] * Q[a, 2])
+        ok = True
+        # --- every other point in turn
+        for i in range(n):
+            if i == i0 or i == i1 or i == i2 or i == i3:
+                continue
+            nvis = 0
+            for f in range(used):
+                VIS[f] = 0
+                if FL[f] == 1:
+                    if PL[f, 0] * Q[i, 0] + PL[f, 1] * Q[i, 1] + PL[f, 2] * Q[i, 2] + PL[f, 3] > eps:
+                        VIS[f] = 1
+                        nvis += 1
+            if nvis == 0:
+                continue  # inside, or within the tolerance of the hull
+            nh = 0
+            for f in range(used):
+                if VIS[f] == 1:
+                    for k in range(3):
+                        g = NB[f, k]
+                        if VIS[g] == 0:
+                            HZ[nh, 0] = F[f, k]
+                            HZ[nh, 1] = F[f, (k + 1) % 3]
+                            HZ[nh, 2] = g
+                            HZ[nh, 3] = f
+                            nh += 1
+            if used + nh > cap:
+                ok = False
+                break
+            for h in range(nh):
+                if nfree > 0:
+                    nfree -= 1
+                    s = FREE[nfree]
+                else:
+                    s = used
+                    used += 1
+                a = HZ[h, 0]
+                b = HZ[h, 1]
+                g = HZ[h, 2]
+                F[s, 0], F[s, 1], F[s, 2] = a, b, i
+                FL[s] = 1
+                VIS[s] = 0
+                ux = Q[b, 0] - Q[a, 0]
+                uy = Q[b, 1] - Q[a, 1]
+                uz = Q[b, 2] - Q[a, 2]
+                vx = Q[i, 0] - Q[a, 0]
+                vy = Q[i, 1] - Q[a, 1]
+                vz = Q[i, 2] - Q[a, 2]
+                nx = uy * vz - uz * vy
+                ny = uz * vx - ux * vz
+                nz = ux * vy - uy * vx
+                nn = np.sqrt(nx * nx + ny * ny + nz * nz)
+                if nn == 0.0:
+                    ok = False
+                    nn = 1.0
+                PL[s, 0] = nx / nn
+                PL[s, 1] = ny / nn
+                PL[s, 2] = nz / nn
+                PL[s, 3] = -(PL[s, 0] * Q[a, 0] + PL[s, 1] * Q[a, 1] + PL[s, 2] * Q[a, 2])
+                NB[s, 0] = g
+                for k in range(3):
+                    if NB[g, k] == HZ[h, 3]:
+                        NB[g, k] = s
+                SF[a] = s  # the new face whose horizon edge starts at a
+                EF[b] = s  # ... and ends at b
+                HZ[h, 3] = s
+            for h in range(nh):  # face (a, b, i): across (b, i) the face starting at b, across (i, a) the one ending at a
+                s = HZ[h, 3]
+                NB[s, 1] = SF[HZ[h, 1]]
+                NB[s, 2] = EF[HZ[h, 0]]
+            for f in range(used):
+                if VIS[f] == 1:
+                    FL[f] = 0
+                    VIS[f] = 0
+                    FREE[nfree] = f
+                    nfree += 1
+        if not ok:
+            counts[c] = -2
+            continue
+        # --- check the hull: edges paired, every point inside, Euler's V - E + F = 2
+        nf = 0
+        for i in range(n):
+            REM[i] = -1
+        for f in range(used):
+            if FL[f] != 1:
+                continue
+            nf += 1
+            for k in range(3):
+                REM[F[f, k]] = 0
+                g = NB[f, k]
+                a = F[f, k]
+                b = F[f, (k + 1) % 3]
+                if FL[g] != 1 or not ((F[g, 0] == b and F[g, 1] == a) or (F[g, 1] == b and F[g, 2] == a)
+                                      or (F[g, 2] == b and F[g, 0] == a)):
+                    ok = False
+            for i in range(n):
+                if PL[f, 0] * Q[i, 0] + PL[f, 1] * Q[i, 1] + PL[f, 2] * Q[i, 2] + PL[f, 3] > 100.0 * eps:
+                    ok = False
+        nv = 0
+        for i in range(n):
+            if REM[i] == 0:
+                REM[i] = nv
+                vidx[s0 + nv] = i
+                nv += 1
+        if not ok or nf % 2 != 0 or nv - (3 * nf) // 2 + nf != 2 or nf > 2 * n:
+            counts[c] = -3
+            continue
+        j = 2 * s0
+        for f in range(used):
+            if FL[f] == 1:
+                faces[j, 0] = REM[F[f, 0]]
+                faces[j, 1] = REM[F[f, 1]]
+                faces[j, 2] = REM[F[f, 2]]
+                j += 1
+        counts[c] = nf
+        nverts[c] = nv
+
+
+def _compile():  # pragma: no cover - runs once per machine (or kernel change)
+    import numba
+    from numba import carray, types
+    from numba.core import config
+
+    from rocky7.native import host_target
+
+    if config.CPU_NAME is None and config.CPU_FEATURES is None:  # as host_target says (the object is made for it)
+        config.CPU_FEATURES = host_target()[1]
+    # error_model "numpy": a division never raises (it cannot be by zero here), so the code needs nothing of numba
+    kern = numba.njit(boundscheck=False, nogil=True, error_model="numpy", inline="always")(_hull_kernel)
+    f64, i64 = types.CPointer(types.float64), types.CPointer(types.int64)
+    sig = types.void(f64, types.int64, i64, types.int64, i64, i64, i64, i64, i64, i64, i64, f64, i64, i64, i64,
+                     f64, i64, i64, i64, types.int64, types.int64)
+
+    def entry(pp, ntot, sp, nclouds, fp, cp, vp, nvp, Fp, NBp, FLp, PLp, HZp, SFp, EFp, Qp, FREEp, VISp, REMp, cap,
+              nmax):
+        kern(carray(pp, (ntot, 3)), carray(sp, nclouds + 1), nclouds, carray(fp, (2 * ntot, 3)), carray(cp, nclouds),
+             carray(vp, ntot), carray(nvp, nclouds), carray(Fp, (cap, 3)), carray(NBp, (cap, 3)), carray(FLp, cap),
+             carray(PLp, (cap, 4)), carray(HZp, (cap, 4)), carray(SFp, nmax), carray(EFp, nmax), carray(Qp, (nmax, 3)),
+             carray(FREEp, cap), carray(VISp, cap), carray(REMp, nmax))
+
+    return numba.cfunc(sig, boundscheck=False, nogil=True, error_model="numpy")(entry)
+
+
+_P, _I = ctypes.c_void_p, ctypes.c_int64
+_ARGTYPES = (_P, _I, _P, _I, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _P, _I, _I)
+
+
+def _spec():
+    from rocky7.native import KernelSpec, host_target
+
+    return KernelSpec(name="hull", compile=_compile, source=Path(__file__).read_text(encoding="utf-8"),
+                      argtypes=_ARGTYPES, target=host_target)
+
+
+def convex_hulls(clouds: list[np.ndarray]) -> list[Hull]:
+    """The convex hull of each (n, 3) point cloud [m]: ``Hull`` with the vertices in the order of the
+    cloud's points, faces wound outward and unit outward planes (rocks.convex_hull's contract)."""
+    if not clouds:
+        return []
+    from rocky7.native import load
+
+    sizes = np.array([len(c) for c in clouds], np.int64)
+    starts = np.zeros(len(clouds) + 1, np.int64)
+    np.cumsum(sizes, out=starts[1:])
+    P = np.ascontiguousarray(np.concatenate(clouds), np.float64)
+    ntot, nmax = int(starts[-1]), int(sizes.max())
+    cap = 8 * nmax + 16  # faces alive (at most 2 n - 4) plus one point's new faces, slots reused
+    faces = np.empty((2 * ntot, 3), np.int64)
+    counts = np.empty(len(clouds), np.int64)
+    vidx = np.empty(ntot, np.int64)
+    nverts = np.empty(len(clouds), np.int64)
+    work = [np.zeros((cap, 3), np.int64), np.zeros((cap, 3), np.int64), np.zeros(cap, np.int64),
+            np.zeros((cap, 4), np.float64), np.zeros((cap, 4), np.int64), np.zeros(nmax, np.int64),
+            np.zeros(nmax, np.int64), np.zeros((nmax, 3), np.float64), np.zeros(cap, np.int64),
+            np.zeros(cap, np.int64), np.zeros(nmax, np.int64)]
+    fn = load(_spec()).fn
+    fn(P.ctypes.data, ntot, starts.ctypes.data, len(clouds), faces.ctypes.data, counts.ctypes.data,
+       vidx.ctypes.data, nverts.ctypes.data, *[w.ctypes.data for w in work], cap, nmax)
+    # planes of every face at once, from the vertices' own coordinates
+    out: list[Hull | None] = [None] * len(clouds)
+    ok = counts > 0
+    idx = np.flatnonzero(ok)
+    fsel = np.concatenate([np.arange(2 * starts[c], 2 * starts[c] + counts[c]) for c in idx]) if idx.size else \
+        np.empty(0, np.int64)
+    vsel = np.concatenate([np.arange(starts[c], starts[c] + nverts[c]) for c in idx]) if idx.size else \
+        np.empty(0, np.int64)
+    owner_v = np.repeat(idx, nverts[idx])
+    verts_all = P[starts[owner_v] + vidx[vsel]]
+    vstart = np.zeros(idx.size + 1, np.int64)
+    np.cumsum(nverts[idx], out=vstart[1:])
+    owner_f = np.repeat(np.arange(idx.size), counts[idx])
+    fg = faces[fsel] + vstart[owner_f][:, None]  # into verts_all
+    a, b, e = verts_all[fg[:, 0]], verts_all[fg[:, 1]], verts_all[fg[:, 2]]
+    nrm = np.cross(b - a, e - a)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    planes = np.concatenate([nrm, -np.einsum("ij,ij->i", nrm, a)[:, None]], axis=1)
+    fstart = np.zeros(idx.size + 1, np.int64)
+    np.cumsum(counts[idx], out=fstart[1:])
+    for r, c in enumerate(idx):
+        out[c] = Hull(vertices=verts_all[vstart[r]:vstart[r + 1]], faces=faces[fsel[fstart[r]:fstart[r + 1]]],
+                      planes=planes[fstart[r]:fstart[r + 1]])
+    for c in np.flatnonzero(~ok):  # what the kernel could not do: Qhull (or its error for a flat cloud)
+        out[c] = convex_hull(clouds[c])
+    return out  # type: ignore[return-value]

@@ -1,0 +1,108 @@
+"""The rocks' convex hulls (rocky7/world/hull.py) against analytic solids and against scipy's Qhull."""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial import ConvexHull
+
+from rocky7.world import rocks as R
+from rocky7.world.hull import convex_hulls
+
+
+def _rock_clouds(n: int, points: int, seed: int = 0) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    unit = R.unit_rock_points(rng, n, points, 0.3)
+    out = []
+    for k in range(n):
+        burial = (0.0, 0.1, 0.3, 0.5)[k % 4]  # 0: no buried base, the ground points alone below
+        p = R.shape_rock(unit[k], rng.uniform(0.05, 0.6), rng.uniform(0.02, 0.3), burial)
+        p[:, 0] += rng.uniform(0, 15)
+        p[:, 1] += rng.uniform(0, 25)
+        p[:, 2] += 0.01 * rng.standard_normal()
+        out.append(p)
+    return out
+
+
+def _check_solid(h: R.Hull, cloud: np.ndarray) -> trimesh.Trimesh:
+    m = trimesh.Trimesh(h.vertices, h.faces, process=False)
+    assert m.is_watertight and m.volume > 0  # closed, wound outward
+    assert np.allclose(np.linalg.norm(h.planes[:, :3], axis=1), 1.0)
+    assert (cloud @ h.planes[:, :3].T + h.planes[:, 3]).max() <= 1e-9  # every point inside every face
+    # each plane is its face's: the face's vertices lie on it
+    for k in range(3):
+        assert np.abs(np.einsum("ij,ij->i", h.vertices[h.faces[:, k]], h.planes[:, :3]) + h.planes[:, 3]).max() < 1e-12
+    return m
+
+
+def test_a_cube_with_points_inside_is_its_eight_corners() -> None:
+    rng = np.random.default_rng(1)
+    corners = np.array([[x, y, z] for x in (0.0, 2.0) for y in (0.0, 3.0) for z in (0.0, 0.5)])
+    cloud = np.vstack([rng.uniform([0.1, 0.1, 0.1], [1.9, 2.9, 0.4], (40, 3)), corners])
+    (h,) = convex_hulls([cloud])
+    assert np.array_equal(h.vertices, corners)  # the corners, in the cloud's order
+    assert len(h.faces) == 12
+    m = _check_solid(h, cloud)
+    assert m.volume == pytest.approx(2.0 * 3.0 * 0.5, rel=1e-12)
+    # planes: the six faces x = 0, x = 2, y = 0, y = 3, z = 0, z = 0.5, two triangles each
+    got = {tuple(np.round(p, 12)) for p in h.planes}
+    want = {(-1, 0, 0, 0), (1, 0, 0, -2), (0, -1, 0, 0), (0, 1, 0, -3), (0, 0, -1, 0), (0, 0, 1, -0.5)}
+    assert {tuple(float(v) + 0.0 for v in p) for p in got} == {tuple(float(v) for v in p) for p in want}
+
+
+def test_a_tetrahedron() -> None:
+    cloud = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    (h,) = convex_hulls([cloud])
+    assert len(h.faces) == 4 and np.array_equal(h.vertices, cloud)
+    assert _check_solid(h, cloud).volume == pytest.approx(1 / 6, rel=1e-12)
+
+
+def test_the_rocks_hulls_are_qhulls() -> None:
+    clouds = _rock_clouds(400, 24)
+    for h, c in zip(convex_hulls(clouds), clouds, strict=True):
+        q = ConvexHull(c)
+        m = _check_solid(h, c)
+        assert m.volume == pytest.approx(q.volume, rel=1e-12)
+        assert np.array_equal(h.vertices, c[q.vertices])  # the same extreme points
+        # every plane of ours is one of Qhull's (Qhull's merged facets may hold several of ours)
+        d = np.abs(h.planes[:, None, :] - q.equations[None, :, :]).max(axis=2).min(axis=1)
+        assert d.max() < 1e-9
+
+
+def test_dense_clouds_with_many_coplanar_points() -> None:
+    # 200 points: a rock's buried base and ground points fall on 7 depth levels each, so its bottom
+    # is a flat polygon of ~30 points; the hull is Qhull's solid (points inside a flat face may stay
+    # as vertices of it)
+    clouds = _rock_clouds(30, 200, seed=5)
+    for h, c in zip(convex_hulls(clouds), clouds, strict=True):
+        q = ConvexHull(c)
+        assert _check_solid(h, c).volume == pytest.approx(q.volume, rel=1e-12)
+        assert set(q.vertices) <= {int(np.flatnonzero((c == v).all(axis=1))[0]) for v in h.vertices}
+
+
+def test_rasterised_rocks_match_qhulls(tmp_path) -> None:
+    clouds = _rock_clouds(200, 24, seed=9)
+    ours = R.rasterise_hulls(convex_hulls(clouds), 0.02, 750, 1250)
+    ref = R.rasterise_hulls([R.convex_hull(c) for c in clouds], 0.02, 750, 1250)
+    assert np.array_equal(ours[0], ref[0]) and np.array_equal(ours[1], ref[1])  # the same cells of the same rocks
+    assert np.abs(ours[2] - ref[2]).max() < 1e-6  # [m] tops (float32 work)
+
+
+def test_what_the_kernel_cannot_do_goes_to_qhull(monkeypatch: pytest.MonkeyPatch) -> None:
+    import rocky7.native as native
+
+    class Refusing:  # a kernel that gives up on every cloud: counts -1
+        @staticmethod
+        def fn(*args):
+            n = args[3]
+            counts = np.ctypeslib.as_array(ctypes.cast(args[5], ctypes.POINTER(ctypes.c_int64)), shape=(n,))
+            counts[:] = -1
+
+    monkeypatch.setattr(native, "load", lambda spec: Refusing)
+    clouds = _rock_clouds(5, 24, seed=2)
+    for h, c in zip(convex_hulls(clouds), clouds, strict=True):
+        q = R.convex_hull(c)
+        assert np.array_equal(h.vertices, q.vertices) and np.array_equal(h.faces, q.faces)
