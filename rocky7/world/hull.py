@@ -326,29 +326,27 @@ def convex_hulls(clouds: list[np.ndarray]) -> list[Hull]:
     fn = load(_spec()).fn
     fn(P.ctypes.data, ntot, starts.ctypes.data, len(clouds), faces.ctypes.data, counts.ctypes.data,
        vidx.ctypes.data, nverts.ctypes.data, *[w.ctypes.data for w in work], cap, nmax)
-    # planes of every face at once, from the vertices' own coordinates
+    # every rock's vertices, faces and planes at once, then a view of them per rock
     out: list[Hull | None] = [None] * len(clouds)
     ok = counts > 0
     idx = np.flatnonzero(ok)
-    fsel = np.concatenate([np.arange(2 * starts[c], 2 * starts[c] + counts[c]) for c in idx]) if idx.size else \
-        np.empty(0, np.int64)
-    vsel = np.concatenate([np.arange(starts[c], starts[c] + nverts[c]) for c in idx]) if idx.size else \
-        np.empty(0, np.int64)
-    owner_v = np.repeat(idx, nverts[idx])
-    verts_all = P[starts[owner_v] + vidx[vsel]]
+    nv, nf = nverts[idx], counts[idx]
     vstart = np.zeros(idx.size + 1, np.int64)
-    np.cumsum(nverts[idx], out=vstart[1:])
-    owner_f = np.repeat(np.arange(idx.size), counts[idx])
-    fg = faces[fsel] + vstart[owner_f][:, None]  # into verts_all
+    np.cumsum(nv, out=vstart[1:])
+    fstart = np.zeros(idx.size + 1, np.int64)
+    np.cumsum(nf, out=fstart[1:])
+    vsel = np.arange(vstart[-1]) + np.repeat(starts[idx] - vstart[:-1], nv)  # into vidx: each cloud's first nv
+    verts_all = P[np.repeat(starts[idx], nv) + vidx[vsel]]
+    fsel = np.arange(fstart[-1]) + np.repeat(2 * starts[idx] - fstart[:-1], nf)  # into faces: each cloud's first nf
+    faces_all = faces[fsel]
+    fg = faces_all + np.repeat(vstart[:-1], nf)[:, None]  # into verts_all
     a, b, e = verts_all[fg[:, 0]], verts_all[fg[:, 1]], verts_all[fg[:, 2]]
     nrm = np.cross(b - a, e - a)
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
     planes = np.concatenate([nrm, -np.einsum("ij,ij->i", nrm, a)[:, None]], axis=1)
-    fstart = np.zeros(idx.size + 1, np.int64)
-    np.cumsum(counts[idx], out=fstart[1:])
-    for r, c in enumerate(idx):
-        out[c] = Hull(vertices=verts_all[vstart[r]:vstart[r + 1]], faces=faces[fsel[fstart[r]:fstart[r + 1]]],
-                      planes=planes[fstart[r]:fstart[r + 1]])
+    for r, c in enumerate(idx.tolist()):
+        v0, v1, f0, f1 = int(vstart[r]), int(vstart[r + 1]), int(fstart[r]), int(fstart[r + 1])
+        out[c] = Hull(vertices=verts_all[v0:v1], faces=faces_all[f0:f1], planes=planes[f0:f1])
     for c in np.flatnonzero(~ok):  # what the kernel could not do: Qhull (or its error for a flat cloud)
         out[c] = convex_hull(clouds[c])
     return out  # type: ignore[return-value]

@@ -205,32 +205,42 @@ def shape_rock(unit: np.ndarray, diameter: float, height: float, burial: float) 
     exactly diameter / 2 (the footprint fits in the rock's disc, so rocks whose
     discs do not overlap never touch) and its top is at ``height``; below each
     point, a point just under the soil (0.5-1.5 mm, and 1-3 % of the buried
-    depth: distinct depths keep Qhull off degenerate coplanar input).  The
+    depth: distinct depths keep the hull off degenerate coplanar input).  The
     buried part: the cloud's outline shrunk to ``BURIED_SHRINK`` toward its
     centroid at 90-100 % of the depth burial * H, with H = height / (1 - burial)
-    the rock's full height (a fraction ``burial`` of it under the soil).
+    the rock's full height (a fraction ``burial`` of it under the soil); none
+    when ``burial`` is 0.
 
     The hull of these points has no overhang above the soil (every column from
     the soil up to the top is rock, so a 2.5D height field represents it
     exactly), and its buried part lies under its exposed footprint.  The
     depths' variation is a fixed function of the unit cloud (no random draw).
     """
-    p = unit.copy()
-    n = p.shape[0]
-    rmax = float(np.hypot(p[:, 0], p[:, 1]).max())
-    p[:, :2] *= (0.5 * diameter) / rmax
-    p[:, 2] *= height / float(p[:, 2].max())
+    (out,) = shape_rocks(unit[None], np.array([diameter], float), np.array([height], float),
+                         np.array([burial], float))
+    return out
+
+
+def shape_rocks(unit: np.ndarray, diameter: np.ndarray, height: np.ndarray, burial: np.ndarray) -> list[np.ndarray]:
+    """``shape_rock`` of every rock at once: unit (r, points, 3), diameter, height, burial (r,);
+    returns r clouds, (3 points, 3) each, or (2 points, 3) for a rock without a buried part."""
+    p = np.array(unit, dtype=float)
+    r, n = p.shape[0], p.shape[1]
+    rmax = np.hypot(p[:, :, 0], p[:, :, 1]).max(axis=1)
+    p[:, :, :2] *= ((0.5 * diameter) / rmax)[:, None, None]
+    p[:, :, 2] *= (height / p[:, :, 2].max(axis=1))[:, None]
     depth = burial * height / (1.0 - burial)
     frac = (np.arange(n) % 7) / 6.0  # 0 .. 1, deterministic spread
-    ground = p.copy()
-    ground[:, 2] = -(0.0005 + 0.001 * frac) - depth * (0.01 + 0.02 * frac)
-    if depth <= 0:
-        return np.concatenate([p, ground])
-    base = p.copy()
-    c = p[:, :2].mean(axis=0)
-    base[:, :2] = c + BURIED_SHRINK * (p[:, :2] - c)
-    base[:, 2] = -depth * (0.9 + 0.1 * frac[::-1])
-    return np.concatenate([p, ground, base])
+    cloud = np.empty((r, 3 * n, 3))
+    cloud[:, :n] = p
+    ground = cloud[:, n : 2 * n]
+    ground[:, :, :2] = p[:, :, :2]
+    ground[:, :, 2] = -(0.0005 + 0.001 * frac)[None, :] - depth[:, None] * (0.01 + 0.02 * frac)[None, :]
+    base = cloud[:, 2 * n :]
+    c = p[:, :, :2].mean(axis=1)
+    base[:, :, :2] = c[:, None, :] + BURIED_SHRINK * (p[:, :, :2] - c[:, None, :])
+    base[:, :, 2] = -depth[:, None] * (0.9 + 0.1 * frac[::-1])[None, :]
+    return [cloud[k] if depth[k] > 0 else cloud[k, : 2 * n] for k in range(r)]
 
 
 @dataclass(frozen=True)

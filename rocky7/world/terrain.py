@@ -573,13 +573,9 @@ def _generate(st: TerrainSettings, seed: int, width: float, length: float, res: 
     tx, ty = fx - i0, fy - j0
     base = ((soil[j0, i0] * (1 - tx) + soil[j0, i0 + 1] * tx) * (1 - ty)
             + (soil[j0 + 1, i0] * (1 - tx) + soil[j0 + 1, i0 + 1] * tx) * ty).astype(float)
-    clouds = []
-    for k in range(n_all):
-        p = R.shape_rock(unit[k], all_d[k], all_h[k], burial[k])
-        p[:, 0] += all_x[k]
-        p[:, 1] += all_y[k]
-        p[:, 2] += base[k]
-        clouds.append(p)
+    clouds = R.shape_rocks(unit, all_d, all_h, burial) if n_all else []
+    for k, p in enumerate(clouds):  # into the site frame, on the soil at each rock's centre
+        p += (all_x[k], all_y[k], base[k])
     hulls = convex_hulls(clouds)
     cells, rid, top = R.rasterise_hulls(hulls, res, nx, ny)
     heights = soil.copy()
