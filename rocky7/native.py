@@ -30,6 +30,7 @@ import os
 import sys
 import tempfile
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -73,6 +74,7 @@ class KernelSpec:
     source: str
     argtypes: tuple[Any, ...]
     target: Callable[[], tuple[str, str]]  # (CPU name, CPU features) to compile for, as numba's config
+    title: str = ""  # what a note to the user calls it ("the stereo matcher's kernel")
 
 
 @dataclass
@@ -81,6 +83,8 @@ class LoadedKernel:
     compiled: bool  # True when this process compiled it (numba), False when loaded from the cache
     path: Path | None  # the object file, None when it could not be written
     engine: Any = None  # llvmlite's execution engine (or numba's cfunc): keeps the code alive
+    seconds: float = 0.0  # [s] the compilation's wall time (0 when loaded)
+    title: str = ""
 
 
 _LOCK = threading.Lock()
@@ -270,6 +274,7 @@ def load(spec: KernelSpec) -> LoadedKernel:
                 except OSError:
                     pass
         if got is None:
+            t0 = time.perf_counter()
             cf = spec.compile()
             try:
                 data = object_code(spec, cf)
@@ -282,6 +287,9 @@ def load(spec: KernelSpec) -> LoadedKernel:
             else:
                 written = path is not None and _write_atomic(path, _pack(data))
                 got = LoadedKernel(fn, compiled=True, path=path if written else None, engine=engine)
+        if got.compiled:
+            got.seconds = time.perf_counter() - t0
+        got.title = spec.title or f"the {spec.name} kernel"
         _LOADED[spec.name] = got
         return got
 
@@ -289,3 +297,8 @@ def load(spec: KernelSpec) -> LoadedKernel:
 def loaded(name: str) -> LoadedKernel | None:
     """The kernel ``name`` if this process has loaded it, else None."""
     return _LOADED.get(name)
+
+
+def compiled_here() -> list[LoadedKernel]:
+    """The kernels this process compiled (numba) rather than loaded from the kernel cache."""
+    return [k for k in _LOADED.values() if k.compiled]

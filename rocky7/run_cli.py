@@ -64,6 +64,21 @@ def _fmt_time(t: float) -> str:
     return format_duration(t, second_digits=1)
 
 
+_NOTED: set[str] = set()
+
+
+def _kernel_notes() -> None:
+    """Say which compiled kernels this process had to compile (the first run after installing, or
+    after a kernel's source changed), once each: it explains a slow run."""
+    from rocky7.native import compiled_here
+
+    for k in compiled_here():
+        if k.title not in _NOTED:
+            _NOTED.add(k.title)
+            print(f"rocky7: compiled {k.title} in {k.seconds:.1f} s (once: later runs load it from the kernel "
+                  "cache)", file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> int:
     from dsl.compiler import compile_file
 
@@ -125,16 +140,10 @@ def run(args: argparse.Namespace) -> int:
 
         worker = start_worker(warm_up)
     if args.perception == "stereo":
-        import time
-
         from rocky7.harness.run import warm_up_matcher
-        from rocky7.rover.vision.match import kernel_cache_misses
 
-        t0 = time.perf_counter()
         warm_up_matcher()
-        if kernel_cache_misses():  # the first run after installing, or after the kernel's source changed
-            print(f"rocky7: compiled the stereo matcher's kernel in {time.perf_counter() - t0:.1f} s "
-                  "(once: later runs load it from the kernel cache)", file=sys.stderr)
+        _kernel_notes()
     # One run per process: what is loaded by now (numba's typing registries alone are hundreds of
     # thousands of objects) stays for the process's life, so the garbage collector need not walk it
     # again, in the run's collections or at exit - measured 0.3 s of a 3 s `rocky7 run`.
@@ -147,6 +156,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
+    _kernel_notes()
     mode = "oracle (ground truth)" if summ.perception == "oracle" else "stereo"
     loc = f"{summ.final_localization_error_m * 100:.1f} cm final, {summ.max_localization_error_m * 100:.1f} cm max"
     eff = "n/a" if summ.path_efficiency is None else f"{summ.path_efficiency:.2f}"

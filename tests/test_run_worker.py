@@ -142,9 +142,10 @@ def _fail() -> None:
     raise ImportError("no such module in the worker")
 
 
-def test_run_says_when_it_compiled_the_matchers_kernel(tmp_path: Path, capsys: pytest.CaptureFixture,
-                                                      monkeypatch: pytest.MonkeyPatch) -> None:
-    import rocky7.rover.vision.match as match_module
+def test_run_says_when_it_compiled_a_kernel(tmp_path: Path, capsys: pytest.CaptureFixture,
+                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    import rocky7.native as native
+    import rocky7.run_cli as run_cli
     from rocky7.cli import main
 
     from run_util import write_mission
@@ -152,11 +153,17 @@ def test_run_says_when_it_compiled_the_matchers_kernel(tmp_path: Path, capsys: p
     m = write_mission(tmp_path, "goto (2.6 m, 2 m)\n")
     args = ["run", str(m), "--no-progress", "--no-worker", "--out", str(tmp_path / "r")]
     assert main(args) == 0
-    assert match_module.kernel_cache_misses() in (0, 1)  # 1 if this test process compiled it (a fresh clone)
     capsys.readouterr()
-    monkeypatch.setattr(match_module, "kernel_cache_misses", lambda: 0)  # loaded from the kernel cache
+    monkeypatch.setattr(run_cli, "_NOTED", set())
+    monkeypatch.setattr(native, "compiled_here", lambda: [])  # every kernel loaded from the kernel cache
     assert main(args) == 0
-    assert "compiled the stereo matcher" not in capsys.readouterr().err
-    monkeypatch.setattr(match_module, "kernel_cache_misses", lambda: 1)  # as on the first run after installing
+    assert "rocky7: compiled" not in capsys.readouterr().err
+    compiled = [native.LoadedKernel(None, True, None, seconds=3.25, title="the stereo matcher's kernel"),
+                native.LoadedKernel(None, True, None, seconds=2.5, title="the rock hulls' kernel")]
+    monkeypatch.setattr(native, "compiled_here", lambda: compiled)  # as on the first run after installing
     assert main(args) == 0
-    assert "rocky7: compiled the stereo matcher's kernel in " in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "rocky7: compiled the stereo matcher's kernel in 3.2 s (once: later runs load it from the kernel " \
+           "cache)" in err
+    assert "rocky7: compiled the rock hulls' kernel in 2.5 s" in err
+    assert err.count("rocky7: compiled") == 2  # each once

@@ -299,7 +299,7 @@ def _spec():
     from rocky7.native import KernelSpec, host_target
 
     return KernelSpec(name="hull", compile=_compile, source=Path(__file__).read_text(encoding="utf-8"),
-                      argtypes=_ARGTYPES, target=host_target)
+                      argtypes=_ARGTYPES, target=host_target, title="the rock hulls' kernel")
 
 
 def convex_hulls(clouds: list[np.ndarray]) -> list[Hull]:

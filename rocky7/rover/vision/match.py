@@ -333,7 +333,7 @@ def _spec():
     from rocky7.native import KernelSpec, host_target
 
     return KernelSpec(name="sad", compile=_compile, source=Path(__file__).read_text(encoding="utf-8"),
-                      argtypes=_ARGTYPES, target=host_target)
+                      argtypes=_ARGTYPES, target=host_target, title="the stereo matcher's kernel")
 
 
 def _kernel():
