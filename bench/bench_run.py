@@ -10,8 +10,8 @@
    * warm: the terrain is read from the disk cache (rocky7/world/terrain_cache.py), as on every later run;
    * cold, ``--no-worker``: everything in one process (what the worker process saves);
    * oracle perception, cold: no rendering, no stereo (what perception costs).
-   The matcher's compiled kernel is in the kernel cache in every variant (rocky7/native.py; the first run
-   after the kernel's source changes compiles it once: reported separately by bench/bench_stereo.py).
+   The compiled kernels (the stereo matcher's, the rock hulls') are in the kernel cache in every variant
+   (rocky7/native.py: one untimed run first compiles them; bench/bench_stereo.py reports that time).
 2. One in-process run under cProfile (cold, no worker): the top entries, grouped into rendering,
    stereo pipeline, terrain generation, physics, drawing and the rest.
 
@@ -83,7 +83,9 @@ def main() -> int:
     a = ap.parse_args()
     os.chdir(ROOT)
     cache = tempfile.mkdtemp(prefix="rocky7-bench-cache-")
-    off = {"ROCKY7_TERRAIN_CACHE": "off"}
+    # one cache folder for every variant: the kernels compiled once (by the first run below), the
+    # terrain cache on only in the warm variant
+    off = {"ROCKY7_TERRAIN_CACHE": "off", "ROCKY7_CACHE_DIR": cache}
     warm = {"ROCKY7_TERRAIN_CACHE": "on", "ROCKY7_CACHE_DIR": cache}
     variants = {
         "stereo, cold": ([], off),
@@ -91,7 +93,7 @@ def main() -> int:
         "stereo, cold, --no-worker": (["--no-worker"], off),
         "oracle, cold": (["--perception", "oracle"], off),
     }
-    one([], warm)  # fills the terrain cache of the warm variant (and the kernel cache, if the kernel changed)
+    one([], warm)  # compiles the kernels into the kernel cache, fills the terrain cache of the warm variant
     load0 = os.getloadavg()[0]
     runs: dict[str, list[tuple[float, dict]]] = {k: [] for k in variants}
     for _ in range(a.repeat):

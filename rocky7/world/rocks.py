@@ -16,7 +16,7 @@ pi D^2 / 4, the cumulative number of rocks per m^2 larger than D is
 integrated from D to infinity.
 
 Everything here is vectorised: diameters by inverse transform of N(>=D)
-(bisection on all samples at once), placement by KD-tree rejection in chunks,
+(bisection on all samples at once), placement by rejection in chunks,
 largest rock first, and the rock shapes as convex hulls whose facet planes give
 the rasterisation (``rasterise_hulls``): for a convex hull the top surface over
 (x, y) is the minimum over the upward facets' planes; the rocks' sides drop
@@ -113,7 +113,7 @@ def place_discs(
     max_rounds: int = 100,
     chunk: int = 256,
 ) -> np.ndarray:
-    """Place discs without overlap by KD-tree rejection, in the given order (largest first).
+    """Place discs without overlap by rejection, in the given order (largest first).
 
     radii : (n,) [m], sorted in decreasing order by the caller.
     fixed_xy, fixed_r : discs already there (explicit rocks), (m, 2) and (m,) [m].
@@ -124,11 +124,11 @@ def place_discs(
     tries.  Rocks go in chunks (``chunk``, or 1/16 of the rocks placed so far when
     that is more).  Each round draws a candidate for every pending rock of the chunk,
     rejects those that leave the site, touch a keep-clear zone, overlap a placed
-    rock (KD-tree ``sparse_distance_matrix``) or overlap an earlier (larger)
-    candidate of the same round; the rest are accepted.  Deterministic for a
-    given generator state.
+    rock or overlap an earlier (larger) candidate of the same round (the compiled
+    test of rocky7/world/overlap.py; it was KD-tree queries, with the same
+    decisions); the rest are accepted.  Deterministic for a given generator state.
     """
-    from scipy.spatial import cKDTree
+    from rocky7.world.overlap import overlapping
 
     n = radii.size
     out = np.full((n, 2), np.nan)
@@ -139,11 +139,10 @@ def place_discs(
     zr = np.array([z[2] for z in zones], dtype=float)
     start = 0
     while start < n:
-        # chunks grow with the rocks already placed (1/16 of them), so that many rocks take few tree builds
+        # chunks grow with the rocks already placed (1/16 of them), as when each chunk built a KD-tree
         size = max(chunk, pxy.shape[0] // 16)
         pending = np.arange(start, min(n, start + size))
         start += size
-        tree = cKDTree(pxy) if pr.size else None  # rocks placed before this chunk
         new_xy = np.empty((0, 2))
         new_r = np.empty(0)
         for _ in range(max_rounds):
@@ -158,19 +157,9 @@ def place_discs(
             if zr.size:
                 dz = np.hypot(cand[:, 0, None] - zx[None], cand[:, 1, None] - zy[None])
                 bad |= np.any(dz < zr[None] + r[:, None], axis=1)
-            ctree = cKDTree(cand)
-            for other, orr in ((tree, pr), (cKDTree(new_xy) if new_r.size else None, new_r)):
-                if other is None:
-                    continue
-                m = ctree.sparse_distance_matrix(other, float(r.max() + orr.max() + gap), output_type="ndarray")
-                if m.size:
-                    hit = m["v"] < r[m["i"]] + orr[m["j"]] + gap
-                    bad[m["i"][hit]] = True
-            m = ctree.sparse_distance_matrix(ctree, float(2 * r.max() + gap), output_type="ndarray")
-            if m.size:
-                i, j = m["i"], m["j"]
-                hit = (i < j) & (m["v"] < r[i] + r[j] + gap)
-                bad[j[hit]] = True  # the later (smaller) of a conflicting pair waits
+            # a placed rock (before this chunk, or earlier in it), or an earlier (larger) candidate of
+            # this round: the later, smaller one of a conflicting pair waits
+            bad |= overlapping(cand, r, pxy, pr, new_xy, new_r, gap)
             ok = ~bad
             if ok.any():
                 out[pending[ok]] = cand[ok]

@@ -106,3 +106,58 @@ def test_what_the_kernel_cannot_do_goes_to_qhull(monkeypatch: pytest.MonkeyPatch
     for h, c in zip(convex_hulls(clouds), clouds, strict=True):
         q = R.convex_hull(c)
         assert np.array_equal(h.vertices, q.vertices) and np.array_equal(h.faces, q.faces)
+
+
+def _kdtree_overlapping(cand, r, a_xy, a_r, b_xy, b_r, gap):
+    """The reference: the KD-tree queries place_discs made before the compiled test (scipy's cKDTree)."""
+    from scipy.spatial import cKDTree
+
+    bad = np.zeros(r.size, bool)
+    ctree = cKDTree(cand)
+    for xy, orr in ((a_xy, a_r), (b_xy, b_r)):
+        if not orr.size:
+            continue
+        m = ctree.sparse_distance_matrix(cKDTree(xy), float(r.max() + orr.max() + gap), output_type="ndarray")
+        if m.size:
+            hit = m["v"] < r[m["i"]] + orr[m["j"]] + gap
+            bad[m["i"][hit]] = True
+    m = ctree.sparse_distance_matrix(ctree, float(2 * r.max() + gap), output_type="ndarray")
+    if m.size:
+        i, j = m["i"], m["j"]
+        hit = (i < j) & (m["v"] < r[i] + r[j] + gap)
+        bad[j[hit]] = True
+    return bad
+
+
+@pytest.mark.parametrize("gap", [0.0, 0.02])
+def test_overlap_test_is_the_kdtree_queries(gap: float) -> None:
+    from rocky7.world.overlap import overlapping
+
+    rng = np.random.default_rng(4)
+    for trial in range(30):
+        m, ka, kb = rng.integers(1, 300), rng.integers(0, 800), rng.integers(0, 50)
+        r = np.sort(rng.uniform(0.01, 0.4, m))[::-1]
+        cand = rng.uniform(0, [4.0, 6.0], (m, 2))
+        a_xy, a_r = rng.uniform(0, [4.0, 6.0], (ka, 2)), rng.uniform(0.01, 0.3, ka)
+        b_xy, b_r = rng.uniform(0, [4.0, 6.0], (kb, 2)), rng.uniform(0.01, 0.3, kb)
+        if trial == 0:  # exact contacts: discs that touch do not overlap
+            cand = np.array([[1.0, 1.0], [1.5, 1.0]])
+            r = np.array([0.25, 0.25 - gap])
+            a_xy, a_r, b_xy, b_r = np.array([[1.0, 1.75]]), np.array([0.5 - gap]), np.empty((0, 2)), np.empty(0)
+        got = overlapping(cand, r, a_xy, a_r, b_xy, b_r, gap)
+        assert np.array_equal(got, _kdtree_overlapping(cand, r, a_xy, a_r, b_xy, b_r, gap))
+    assert not overlapping(np.array([[1.0, 1.0], [1.5, 1.0]]), np.array([0.25, 0.25]), np.empty((0, 2)),
+                           np.empty(0), np.empty((0, 2)), np.empty(0), 0.0).any()  # touching, hand-worked
+    assert overlapping(np.array([[1.0, 1.0], [1.4, 1.0]]), np.array([0.25, 0.25]), np.empty((0, 2)),
+                       np.empty(0), np.empty((0, 2)), np.empty(0), 0.0).tolist() == [False, True]
+
+
+def test_placement_does_not_import_scipy_spatial() -> None:
+    import subprocess
+    import sys
+
+    code = ("import sys; from rocky7.world.terrain import load_terrain; load_terrain('vl1', 0, site=(4.0, 5.0));"
+            " print('scipy.spatial' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False"
