@@ -186,19 +186,23 @@ def main() -> int:
     gen = g["terrain generation (load_terrain)"]
     lines += [
         "## Why", "",
-        "- What one command costs whatever the mission's length: Python's imports (numpy, cv2, pymunk, the "
-        "mission language; scipy.spatial for the terrain's generation; numba and the matcher's compiled kernel "
-        "from its disk cache, 0.2-0.5 s), the terrain "
-        f"({gen:.2f} s to generate the 15 x 25 m site at 2 cm with its rocks, one Qhull call per rock being most "
-        "of it; a few hundredths of a second to read back from the terrain cache) and the run folder's figures "
-        f"(matplotlib's import and four figures, about 1 s). The oracle row (no rendering) shows the fixed part: "
-        f"{orc['sim'] / orc['wall']:.0f}x.",
+        "- What one command costs whatever the mission's length: Python's imports (numpy, cv2, pymunk, lark and "
+        "the mission language, llvmlite; scipy.special for the terrain's rock population; numba is not imported: "
+        "the compiled kernels (the stereo matcher, the rocks' hulls, the rock placement's overlap test) are "
+        "loaded from the kernel cache by llvmlite alone, rocky7/native.py), the terrain "
+        f"({gen:.2f} s to generate the 15 x 25 m site at 2 cm with its ~1,700 rocks, under cProfile; a few "
+        "hundredths of a second to read back from the terrain cache) and the run folder's figures (matplotlib's "
+        "import and four figures, about 1 s, in the worker process). The oracle row (no rendering) shows the "
+        f"fixed part: {orc['sim'] / orc['wall']:.0f}x.",
+        "- One BLAS thread (rocky7/cli.py sets OPENBLAS_NUM_THREADS=1 unless the user set it): OpenBLAS's "
+        "threads spun on after each small product, taking the core the worker process needs (measured 2.15 -> "
+        "1.65 s for a warm run when this was introduced).",
         "- The worker process (rocky7/worker.py): the machine has two cores and a run uses one, so `rocky7 run` "
-        "starts a second process at once; it generates the terrain while the run compiles the mission and loads "
-        "the simulator and the matcher's kernel, then draws the figures while the run goes on (the run waits "
-        f"for the last, the trajectory, at its end). Here {serial['wall']:.2f} s without it against "
-        f"{cold['wall']:.2f} s with it (cold). Results are byte for byte the same (tests/test_run_worker.py). A "
-        "batch does not use it: its workers keep both cores busy already.",
+        "starts a second process at once; it imports matplotlib while the run compiles the mission and loads "
+        "the simulator, then draws the figures while the run goes on (the run waits for the last, the "
+        f"trajectory, at its end). Here {serial['wall']:.2f} s without it against {cold['wall']:.2f} s with it "
+        "(cold). Results are byte for byte the same (tests/test_run_worker.py). A batch does not use it: its "
+        "workers keep both cores busy already.",
         f"- The terrain cache (rocky7/world/terrain_cache.py): {cold['wall']:.2f} s cold against "
         f"{warm_['wall']:.2f} s warm. Every run after the first of a terrain and seed is warm - in a batch, "
         "every mission after the first on each terrain and seed.",

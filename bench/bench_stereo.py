@@ -121,8 +121,7 @@ def matcher_speed_section(n):
                          f" {med['full'] * 1e3:.2f} | **{r:.2f}x** | {min(rs):.2f}-{max(rs):.2f}x |")
     cv2.setNumThreads(cv2.getNumberOfCPUs())
     MEASURED.update(ratios=ratios)
-    lines += ["", "numba compile and load (fresh processes, `import numba` then the first `match` call on a tiny"
-              " pair):", ""] + numba_startup_lines()
+    lines += ["", "Compile and load (fresh processes, the first `match` call on a tiny pair):", ""] + numba_startup_lines()
     return lines
 
 
@@ -130,17 +129,17 @@ def numba_startup_lines():
     import subprocess
     import tempfile
 
-    code = ("import time; import numpy as np; from rocky7.rover.vision.match import match; t0 = time.perf_counter();"
-            " import numba; t1 = time.perf_counter(); img = np.zeros((40, 40), np.uint8); match(img, img, 8, 7);"
-            " t2 = time.perf_counter(); print(t1 - t0, t2 - t1)")
+    code = ("import sys, time; import numpy as np; from rocky7.rover.vision.match import match;"
+            " img = np.zeros((40, 40), np.uint8); t0 = time.perf_counter(); match(img, img, 8, 7);"
+            " print(time.perf_counter() - t0, 'numba' in sys.modules)")
     out = []
     with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        for what in ("cold cache (compiles the kernel)", "cached (loads it)"):
+        env = dict(os.environ, ROCKY7_CACHE_DIR=cache)  # an empty kernel cache of its own (rocky7/native.py)
+        for what in ("empty kernel cache (numba compiles the kernel)", "kernel cached (llvmlite loads its object)"):
             r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-            imp, first = (float(v) for v in r.stdout.split())
-            out.append(f"* {what}: import numba {imp * 1e3:.0f} ms, first match {first * 1e3:.0f} ms")
-            MEASURED.setdefault("numba", []).append((imp, first))
+            first, numba_in = r.stdout.split()
+            out.append(f"* {what}: first match {float(first) * 1e3:.0f} ms, numba imported: {numba_in}")
+            MEASURED.setdefault("numba", []).append(float(first))
     return out
 
 
@@ -266,9 +265,9 @@ def main():
             " the blocks' ranges and the load average."
             " One fused numba kernel (rocky7/rover/vision/match.py) does the SAD, both images' winners, the"
             " uniqueness runner-up and the subpixel neighbours in one pass per row; the stages after it compare"
-            f" arrays. numba's cost: the first call on a machine compiles the kernel ({cold[1]:.1f} s, once, cached"
-            f" on disk); every later process pays import numba {warm[0] * 1e3:.0f} ms + cached load"
-            f" {warm[1] * 1e3:.0f} ms on its first match.",
+            f" arrays. numba's cost: the first call on a machine compiles the kernel ({cold:.1f} s, once); its"
+            " object code is kept in the kernel cache and every later process loads it with llvmlite alone, without"
+            f" importing numba (rocky7/native.py): {warm * 1e3:.0f} ms on its first match.",
             "* Whole perception step under 50 ms median: met in the first run of this benchmark (load not recorded,"
             " commit 5e1ab3b: render 28.8 ms + pipeline 8.4 ms = 37.2 ms median); in this run"
             f" {MEASURED['step']:.1f} ms median"

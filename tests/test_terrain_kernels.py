@@ -83,6 +83,101 @@ def test_dense_clouds_with_many_coplanar_points() -> None:
         assert set(q.vertices) <= {int(np.flatnonzero((c == v).all(axis=1))[0]) for v in h.vertices}
 
 
+def _numpy_rasterise(
+    hulls: list[Hull],
+    resolution: float,
+    nx: int,
+    ny: int,
+    max_elements: int = 4_000_000,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The NumPy formulation the compiled rasteriser replaced (rocks.rasterise_hulls before it), kept
+    as the reference: rocks with the same window size stacked, every (rock, facet, cell) at once."""
+    if not hulls:
+        e = np.empty(0)
+        return e.astype(np.int64), e.astype(np.int64), e
+    lo = np.array([h.vertices[:, :2].min(axis=0) for h in hulls])
+    hi = np.array([h.vertices[:, :2].max(axis=0) for h in hulls])
+    i0 = np.floor(lo / resolution - 0.5).astype(np.int64)  # first cell whose centre may be inside
+    i1 = np.ceil(hi / resolution - 0.5).astype(np.int64)
+    wx = i1[:, 0] - i0[:, 0] + 1
+    wy = i1[:, 1] - i0[:, 1] + 1
+    w = np.maximum(wx, wy)
+    order = np.argsort(w, kind="stable")
+    cells_out, rock_out, top_out, bot_out = [], [], [], []
+    start = 0
+    while start < order.size:
+        wv = int(w[order[start]])
+        end = start
+        while end < order.size and w[order[end]] == wv:
+            end += 1
+        group = order[start:end]
+        fmax = max(hulls[g].planes.shape[0] for g in group)
+        step = max(1, max_elements // (fmax * wv * wv))
+        for s0 in range(0, group.size, step):
+            sub = group[s0 : s0 + step]
+            m = sub.size
+            f32 = np.float32
+            up = np.zeros((m, fmax, 3))
+            up[:, :, 2] = 1.0
+            up_d = np.full((m, fmax), -1e9)  # z <= 1e9: never binds
+            vt = np.zeros((m, fmax, 2))
+            vt_d = np.full((m, fmax), -1.0)  # 0 x + 0 y - 1 <= 0: never binds
+            for r, g in enumerate(sub):
+                p = hulls[g].planes
+                nz = p[:, 2]
+                u = p[nz > R._EPS_NZ]
+                v = p[np.abs(nz) <= R._EPS_NZ]
+                up[r, : len(u)] = u[:, :3]
+                up_d[r, : len(u)] = u[:, 3]
+                vt[r, : len(v)] = v[:, :2]
+                vt_d[r, : len(v)] = v[:, 3]
+            ii = i0[sub, 0, None] + np.arange(wv)[None]  # (m, wv)
+            jj = i0[sub, 1, None] + np.arange(wv)[None]
+            # planes moved to each rock's window origin (float64), then the work in float32:
+            # window coordinates are below a few metres, so float32 keeps ~0.1 um
+            ox = (i0[sub, 0] + 0.5) * resolution
+            oy = (i0[sub, 1] + 0.5) * resolution
+            d_up = (up_d + up[:, :, 0] * ox[:, None] + up[:, :, 1] * oy[:, None]).astype(f32)
+            d_vt = (vt_d + vt[:, :, 0] * ox[:, None] + vt[:, :, 1] * oy[:, None]).astype(f32)
+            up = up.astype(f32)
+            vt = vt.astype(f32)
+            xs = (np.arange(wv) * resolution)[None, :].astype(f32)
+            ys = xs
+            # z over each (rock, facet, j, i)
+            zt = -(up[:, :, 0, None, None] * xs[:, None, None, :] + up[:, :, 1, None, None] * ys[:, None, :, None]
+                   + d_up[:, :, None, None]) / up[:, :, 2, None, None]
+            ztop = zt.min(axis=1)
+            del zt
+            vside = (vt[:, :, 0, None, None] * xs[:, None, None, :] + vt[:, :, 1, None, None] * ys[:, None, :, None]
+                     + d_vt[:, :, None, None]).max(axis=1)
+            jj_b = np.broadcast_to(jj[:, :, None], (m, wv, wv))
+            ii_b = np.broadcast_to(ii[:, None, :], (m, wv, wv))
+            inside = (vside <= 1e-7) & (ii_b >= 0) & (ii_b < nx) & (jj_b >= 0) & (jj_b < ny)
+            rr = np.broadcast_to(sub[:, None, None], (m, wv, wv))
+            cells_out.append((jj_b[inside] * nx + ii_b[inside]).astype(np.int64))
+            rock_out.append(rr[inside].astype(np.int64))
+            top_out.append(ztop[inside])
+        start = end
+    return np.concatenate(cells_out), np.concatenate(rock_out), np.concatenate(top_out).astype(np.float64)
+
+
+def test_the_rasteriser_is_the_numpy_formulation_bit_for_bit() -> None:
+    from rocky7.world.hull import convex_hulls as hulls_of
+
+    for seed, points in ((11, 24), (12, 8), (13, 60)):
+        clouds = _rock_clouds(300, points, seed=seed)
+        hs = hulls_of(clouds)
+        got = R.rasterise_hulls(hs, 0.02, 750, 1250)
+        want = _numpy_rasterise(hs, 0.02, 750, 1250)
+        for g, w in zip(got, want, strict=True):
+            assert g.dtype == w.dtype and np.array_equal(g, w)
+    # rocks over the site's edges keep only their cells inside it
+    edge = [c - c.mean(axis=0) + (0.0, 0.0, 0.0) for c in _rock_clouds(4, 24, seed=14)]
+    hs = hulls_of(edge)
+    got, want = R.rasterise_hulls(hs, 0.02, 40, 40), _numpy_rasterise(hs, 0.02, 40, 40)
+    assert all(np.array_equal(g, w) for g, w in zip(got, want, strict=True)) and got[0].size > 0
+
+
 def test_rasterised_rocks_match_qhulls(tmp_path) -> None:
     clouds = _rock_clouds(200, 24, seed=9)
     ours = R.rasterise_hulls(convex_hulls(clouds), 0.02, 750, 1250)

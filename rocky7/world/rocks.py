@@ -314,7 +314,6 @@ def rasterise_hulls(
     resolution: float,
     nx: int,
     ny: int,
-    max_elements: int = 4_000_000,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Top surfaces of convex rocks over the grid cells they cover.
 
@@ -331,77 +330,18 @@ def rasterise_hulls(
     upward facets outside it give a very low z_top, below the soil.  (For a
     general convex hull one would also need z_top >= z_bottom, the maximum
     over the downward facets: ``hull_columns`` does that.)  Evaluated in
-    float32 relative to each rock's window, so coordinates stay small.  Rocks with the same window size are stacked (facets
-    padded with planes that never bind) and evaluated in one array operation:
-    there is no loop over cells, only over groups of similar rocks.
+    float32 relative to each rock's window, so coordinates stay small, by one compiled kernel for all
+    rocks (rocky7/world/raster.py; tests/test_terrain_kernels.py keeps the NumPy formulation it
+    replaced as the reference, equal bit for bit).
     """
     if not hulls:
         e = np.empty(0)
         return e.astype(np.int64), e.astype(np.int64), e
+    from rocky7.world.raster import rasterise
+
     lo = np.array([h.vertices[:, :2].min(axis=0) for h in hulls])
     hi = np.array([h.vertices[:, :2].max(axis=0) for h in hulls])
-    i0 = np.floor(lo / resolution - 0.5).astype(np.int64)  # first cell whose centre may be inside
-    i1 = np.ceil(hi / resolution - 0.5).astype(np.int64)
-    wx = i1[:, 0] - i0[:, 0] + 1
-    wy = i1[:, 1] - i0[:, 1] + 1
-    w = np.maximum(wx, wy)
-    order = np.argsort(w, kind="stable")
-    cells_out, rock_out, top_out, bot_out = [], [], [], []
-    start = 0
-    while start < order.size:
-        wv = int(w[order[start]])
-        end = start
-        while end < order.size and w[order[end]] == wv:
-            end += 1
-        group = order[start:end]
-        fmax = max(hulls[g].planes.shape[0] for g in group)
-        step = max(1, max_elements // (fmax * wv * wv))
-        for s0 in range(0, group.size, step):
-            sub = group[s0 : s0 + step]
-            m = sub.size
-            f32 = np.float32
-            up = np.zeros((m, fmax, 3))
-            up[:, :, 2] = 1.0
-            up_d = np.full((m, fmax), -1e9)  # z <= 1e9: never binds
-            vt = np.zeros((m, fmax, 2))
-            vt_d = np.full((m, fmax), -1.0)  # 0 x + 0 y - 1 <= 0: never binds
-            for r, g in enumerate(sub):
-                p = hulls[g].planes
-                nz = p[:, 2]
-                u = p[nz > _EPS_NZ]
-                v = p[np.abs(nz) <= _EPS_NZ]
-                up[r, : len(u)] = u[:, :3]
-                up_d[r, : len(u)] = u[:, 3]
-                vt[r, : len(v)] = v[:, :2]
-                vt_d[r, : len(v)] = v[:, 3]
-            ii = i0[sub, 0, None] + np.arange(wv)[None]  # (m, wv)
-            jj = i0[sub, 1, None] + np.arange(wv)[None]
-            # planes moved to each rock's window origin (float64), then the work in float32:
-            # window coordinates are below a few metres, so float32 keeps ~0.1 um
-            ox = (i0[sub, 0] + 0.5) * resolution
-            oy = (i0[sub, 1] + 0.5) * resolution
-            d_up = (up_d + up[:, :, 0] * ox[:, None] + up[:, :, 1] * oy[:, None]).astype(f32)
-            d_vt = (vt_d + vt[:, :, 0] * ox[:, None] + vt[:, :, 1] * oy[:, None]).astype(f32)
-            up = up.astype(f32)
-            vt = vt.astype(f32)
-            xs = (np.arange(wv) * resolution)[None, :].astype(f32)
-            ys = xs
-            # z over each (rock, facet, j, i)
-            zt = -(up[:, :, 0, None, None] * xs[:, None, None, :] + up[:, :, 1, None, None] * ys[:, None, :, None]
-                   + d_up[:, :, None, None]) / up[:, :, 2, None, None]
-            ztop = zt.min(axis=1)
-            del zt
-            vside = (vt[:, :, 0, None, None] * xs[:, None, None, :] + vt[:, :, 1, None, None] * ys[:, None, :, None]
-                     + d_vt[:, :, None, None]).max(axis=1)
-            jj_b = np.broadcast_to(jj[:, :, None], (m, wv, wv))
-            ii_b = np.broadcast_to(ii[:, None, :], (m, wv, wv))
-            inside = (vside <= 1e-7) & (ii_b >= 0) & (ii_b < nx) & (jj_b >= 0) & (jj_b < ny)
-            rr = np.broadcast_to(sub[:, None, None], (m, wv, wv))
-            cells_out.append((jj_b[inside] * nx + ii_b[inside]).astype(np.int64))
-            rock_out.append(rr[inside].astype(np.int64))
-            top_out.append(ztop[inside])
-        start = end
-    return np.concatenate(cells_out), np.concatenate(rock_out), np.concatenate(top_out).astype(np.float64)
+    return rasterise([h.planes for h in hulls], lo, hi, resolution, nx, ny)
 
 
 def hull_columns(planes: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
