@@ -201,9 +201,15 @@ _PROCESS_SYMBOLS = ("PyGILState_Ensure", "PyGILState_Release", "PyUnicode_FromSt
                     "Py_DecRef", "PyErr_Clear", "PyErr_SetString", "PyErr_SetNone", "PyErr_NoMemory")
 
 
+# what LLVM's code generator may call for an intrinsic the CPU has no instruction for (floor and rint
+# without SSE4.1, say): the C library's, found in this process
+_LIBM_SYMBOLS = ("floor", "floorf", "ceil", "ceilf", "rint", "rintf", "nearbyint", "nearbyintf", "trunc", "truncf",
+                 "round", "roundf", "sqrt", "sqrtf", "fabs", "fabsf", "fmin", "fminf", "fmax", "fmaxf", "fma", "fmaf")
+
+
 def _process_symbols(llvm: Any) -> None:
-    """Make the Python C API functions a wrapper may call known to LLVM's linker (libc and libm
-    are found by the linker itself)."""
+    """Make the Python C API functions a wrapper may call, and the C library's functions the object
+    code may call, known to LLVM's linker by their addresses in this process."""
     global _PROCESS_SYMBOLS_DONE
     if _PROCESS_SYMBOLS_DONE:
         return
@@ -213,6 +219,18 @@ def _process_symbols(llvm: Any) -> None:
         except AttributeError:  # pragma: no cover - every CPython 3 has them
             continue
         llvm.add_symbol(name, ctypes.cast(fn, ctypes.c_void_p).value)
+    libs = [ctypes.CDLL(None)]  # the process's own symbols: Python links the C and maths libraries
+    try:
+        libs.append(ctypes.CDLL("libm.so.6"))
+    except OSError:  # pragma: no cover - not glibc: the process's symbols must do
+        pass
+    for name in _LIBC_SYMBOLS + _LIBM_SYMBOLS:
+        for lib in libs:
+            try:
+                llvm.add_symbol(name, ctypes.cast(getattr(lib, name), ctypes.c_void_p).value)
+                break
+            except AttributeError:
+                continue
     _PROCESS_SYMBOLS_DONE = True
 
 
@@ -292,6 +310,13 @@ def load(spec: KernelSpec) -> LoadedKernel:
         got.title = spec.title or f"the {spec.name} kernel"
         _LOADED[spec.name] = got
         return got
+
+
+def kernel(name: str, spec: Callable[[], KernelSpec]) -> Any:
+    """The ctypes function of kernel ``name``: this process's once loaded, else ``load(spec())``
+    (the fast path is a dictionary lookup: a small stereo match calls it every time)."""
+    got = _LOADED.get(name)
+    return got.fn if got is not None else load(spec()).fn
 
 
 def loaded(name: str) -> LoadedKernel | None:

@@ -110,3 +110,17 @@ def test_numbas_own_code_when_the_object_does_not_load(monkeypatch: pytest.Monke
     assert got is not None and got.compiled and got.path is None
     assert not list(tmp_path.glob("**/*.o"))  # nothing cached that would not load
     assert np.all(r.disparity[:, 20:60][2:-2] == 4)
+
+
+def test_the_c_library_functions_code_may_call_are_known_to_llvm() -> None:
+    import ctypes
+
+    import llvmlite.binding as llvm
+
+    import rocky7.native as native
+
+    native._process_symbols(native._llvm())
+    libc = ctypes.CDLL(None)
+    for name in ("floorf", "rintf", "sqrt", "memset", "PyGILState_Ensure"):
+        want = ctypes.cast(getattr(ctypes.pythonapi if name.startswith("Py") else libc, name), ctypes.c_void_p).value
+        assert llvm.address_of_symbol(name) == want

@@ -196,7 +196,7 @@ def test_what_the_kernel_cannot_do_goes_to_qhull(monkeypatch: pytest.MonkeyPatch
             counts = np.ctypeslib.as_array(ctypes.cast(args[5], ctypes.POINTER(ctypes.c_int64)), shape=(n,))
             counts[:] = -1
 
-    monkeypatch.setattr(native, "load", lambda spec: Refusing)
+    monkeypatch.setattr(native, "kernel", lambda name, spec: Refusing.fn)
     clouds = _rock_clouds(5, 24, seed=2)
     for h, c in zip(convex_hulls(clouds), clouds, strict=True):
         q = R.convex_hull(c)

@@ -28,6 +28,40 @@ from rocky7.world.rocks import Hull, convex_hull
 TOLERANCE = 1e-10  # [fraction of the cloud's extent] a point this near a face's plane does not see it
 
 
+def _face_plane(Q, F, PL, s):  # pragma: no cover - compiled into the kernel
+    """PL[s] = the unit outward plane of face s (F[s], counter-clockwise from outside); False when the
+    face is degenerate (its plane then is set from a unit scale and must not be trusted)."""
+    a = F[s, 0]
+    b = F[s, 1]
+    e = F[s, 2]
+    ux = Q[b, 0] - Q[a, 0]
+    uy = Q[b, 1] - Q[a, 1]
+    uz = Q[b, 2] - Q[a, 2]
+    vx = Q[e, 0] - Q[a, 0]
+    vy = Q[e, 1] - Q[a, 1]
+    vz = Q[e, 2] - Q[a, 2]
+    nx = uy * vz - uz * vy
+    ny = uz * vx - ux * vz
+    nz = ux * vy - uy * vx
+    nn = np.sqrt(nx * nx + ny * ny + nz * nz)
+    good = nn > 0.0
+    if not good:
+        nn = 1.0
+    PL[s, 0] = nx / nn
+    PL[s, 1] = ny / nn
+    PL[s, 2] = nz / nn
+    PL[s, 3] = -(PL[s, 0] * Q[a, 0] + PL[s, 1] * Q[a, 1] + PL[s, 2] * Q[a, 2])
+    return good
+
+
+def _has_edge(F, g, a, b):  # pragma: no cover - compiled into the kernel
+    """Whether face g holds the directed edge a -> b."""
+    return (F[g, 0] == a and F[g, 1] == b) or (F[g, 1] == a and F[g, 2] == b) or (F[g, 2] == a and F[g, 0] == b)
+
+
+_PY_HELPERS = {"_face_plane": _face_plane, "_has_edge": _has_edge}  # ``_compile`` puts compiled ones in their place
+
+
 def _hull_kernel(P, starts, nclouds, faces, counts, vidx, nverts, F, NB, FL, PL, HZ, SF, EF, Q, FREE, VIS, REM):  # pragma: no cover
     """For each cloud c (points P[starts[c]:starts[c + 1]]): its hull's vertices (sorted local indices)
     into vidx[starts[c]:], their count into nverts[c], its faces (indices into those vertices) into
@@ -128,28 +162,11 @@ def _hull_kernel(P, starts, nclouds, faces, counts, vidx, nverts, F, NB, FL, PL,
                 a = F[f, k]
                 b = F[f, (k + 1) % 3]
                 for g in range(4):
-                    if g != f and ((F[g, 0] == b and F[g, 1] == a) or (F[g, 1] == b and F[g, 2] == a)
-                                   or (F[g, 2] == b and F[g, 0] == a)):
+                    if g != f and _has_edge(F, g, b, a):
                         NB[f, k] = g
-        for f in range(4):
-            a = F[f, 0]
-            b = F[f, 1]
-            e = F[f, 2]
-            ux = Q[b, 0] - Q[a, 0]
-            uy = Q[b, 1] - Q[a, 1]
-            uz = Q[b, 2] - Q[a, 2]
-            vx = Q[e, 0] - Q[a, 0]
-            vy = Q[e, 1] - Q[a, 1]
-            vz = Q[e, 2] - Q[a, 2]
-            nx = uy * vz - uz * vy
-            ny = uz * vx - ux * vz
-            nz = ux * vy - uy * vx
-            nn = np.sqrt(nx * nx + ny * ny + nz * nz)
-            PL[f, 0] = nx / nn
-            PL[f, 1] = ny / nn
-            PL[f, 2] = nz / nn
-            PL[f, 3] = -(PL[f, 0] * Q[a, 0] + PL[f, 1] * Q[a, 1] + PL[f, 2] * Q[a, 2])
         ok = True
+        for f in range(4):
+            ok = _face_plane(Q, F, PL, f) and ok
         # --- every other point in turn
         for i in range(n):
             if i == i0 or i == i1 or i == i2 or i == i3:
@@ -190,23 +207,7 @@ def _hull_kernel(P, starts, nclouds, faces, counts, vidx, nverts, F, NB, FL, PL,
                 F[s, 0], F[s, 1], F[s, 2] = a, b, i
                 FL[s] = 1
                 VIS[s] = 0
-                ux = Q[b, 0] - Q[a, 0]
-                uy = Q[b, 1] - Q[a, 1]
-                uz = Q[b, 2] - Q[a, 2]
-                vx = Q[i, 0] - Q[a, 0]
-                vy = Q[i, 1] - Q[a, 1]
-                vz = Q[i, 2] - Q[a, 2]
-                nx = uy * vz - uz * vy
-                ny = uz * vx - ux * vz
-                nz = ux * vy - uy * vx
-                nn = np.sqrt(nx * nx + ny * ny + nz * nz)
-                if nn == 0.0:
-                    ok = False
-                    nn = 1.0
-                PL[s, 0] = nx / nn
-                PL[s, 1] = ny / nn
-                PL[s, 2] = nz / nn
-                PL[s, 3] = -(PL[s, 0] * Q[a, 0] + PL[s, 1] * Q[a, 1] + PL[s, 2] * Q[a, 2])
+                ok = _face_plane(Q, F, PL, s) and ok
                 NB[s, 0] = g
                 for k in range(3):
                     if NB[g, k] == HZ[h, 3]:
@@ -240,8 +241,7 @@ def _hull_kernel(P, starts, nclouds, faces, counts, vidx, nverts, F, NB, FL, PL,
                 g = NB[f, k]
                 a = F[f, k]
                 b = F[f, (k + 1) % 3]
-                if FL[g] != 1 or not ((F[g, 0] == b and F[g, 1] == a) or (F[g, 1] == b and F[g, 2] == a)
-                                      or (F[g, 2] == b and F[g, 0] == a)):
+                if FL[g] != 1 or not _has_edge(F, g, b, a):
                     ok = False
             for i in range(n):
                 if PL[f, 0] * Q[i, 0] + PL[f, 1] * Q[i, 1] + PL[f, 2] * Q[i, 2] + PL[f, 3] > 100.0 * eps:
@@ -275,6 +275,8 @@ def _compile():  # pragma: no cover - runs once per machine (or kernel change)
 
     if config.CPU_NAME is None and config.CPU_FEATURES is None:  # as host_target says (the object is made for it)
         config.CPU_FEATURES = host_target()[1]
+    for name, fn in _PY_HELPERS.items():
+        globals()[name] = numba.njit(inline="always", error_model="numpy")(fn)
     # error_model "numpy": a division never raises (it cannot be by zero here), so the code needs nothing of numba
     kern = numba.njit(boundscheck=False, nogil=True, error_model="numpy", inline="always")(_hull_kernel)
     f64, i64 = types.CPointer(types.float64), types.CPointer(types.int64)
@@ -307,7 +309,7 @@ def convex_hulls(clouds: list[np.ndarray]) -> list[Hull]:
     cloud's points, faces wound outward and unit outward planes (rocks.convex_hull's contract)."""
     if not clouds:
         return []
-    from rocky7.native import load
+    from rocky7.native import kernel
 
     sizes = np.array([len(c) for c in clouds], np.int64)
     starts = np.zeros(len(clouds) + 1, np.int64)
@@ -323,7 +325,7 @@ def convex_hulls(clouds: list[np.ndarray]) -> list[Hull]:
             np.zeros((cap, 4), np.float64), np.zeros((cap, 4), np.int64), np.zeros(nmax, np.int64),
             np.zeros(nmax, np.int64), np.zeros((nmax, 3), np.float64), np.zeros(cap, np.int64),
             np.zeros(cap, np.int64), np.zeros(nmax, np.int64)]
-    fn = load(_spec()).fn
+    fn = kernel("hull", _spec)
     fn(P.ctypes.data, ntot, starts.ctypes.data, len(clouds), faces.ctypes.data, counts.ctypes.data,
        vidx.ctypes.data, nverts.ctypes.data, *[w.ctypes.data for w in work], cap, nmax)
     # every rock's vertices, faces and planes at once, then a view of them per rock

@@ -17,6 +17,19 @@ from pathlib import Path
 import numpy as np
 
 
+def _hits(xi, yi, ri, X, Y, Rr, k, gap):  # pragma: no cover - compiled into the kernel
+    """Whether the disc (xi, yi, ri) overlaps one of the k discs (X, Y, Rr)."""
+    for j in range(k):
+        dx = xi - X[j]
+        dy = yi - Y[j]
+        if np.sqrt(dx * dx + dy * dy) < ri + Rr[j] + gap:
+            return True
+    return False
+
+
+_HITS_PY = _hits  # ``_compile`` puts the compiled one in its place
+
+
 def _overlap_kernel(cx, cy, cr, m, ax, ay, ar, ka, bx, by, br, kb, gap, bad):  # pragma: no cover
     """bad[i] = 1 for every candidate i (centre cx, cy, radius cr; m of them) that overlaps a disc of set
     a or set b, or an earlier candidate j < i that overlaps it (the later, smaller one waits)."""
@@ -24,27 +37,9 @@ def _overlap_kernel(cx, cy, cr, m, ax, ay, ar, ka, bx, by, br, kb, gap, bad):  #
         xi = cx[i]
         yi = cy[i]
         ri = cr[i]
-        hit = False
-        for j in range(ka):
-            dx = xi - ax[j]
-            dy = yi - ay[j]
-            if np.sqrt(dx * dx + dy * dy) < ri + ar[j] + gap:
-                hit = True
-                break
-        if not hit:
-            for j in range(kb):
-                dx = xi - bx[j]
-                dy = yi - by[j]
-                if np.sqrt(dx * dx + dy * dy) < ri + br[j] + gap:
-                    hit = True
-                    break
-        if not hit:
-            for j in range(i):
-                dx = cx[j] - xi
-                dy = cy[j] - yi
-                if np.sqrt(dx * dx + dy * dy) < cr[j] + ri + gap:
-                    hit = True
-                    break
+        hit = _hits(xi, yi, ri, ax, ay, ar, ka, gap) or _hits(xi, yi, ri, bx, by, br, kb, gap)
+        if not hit:  # an earlier candidate: ri + r_j is r_j + ri, the KD-tree's order for this pair
+            hit = _hits(xi, yi, ri, cx, cy, cr, i, gap)
         if hit:
             bad[i] = 1
 
@@ -58,6 +53,7 @@ def _compile():  # pragma: no cover - runs once per machine (or kernel change)
 
     if config.CPU_NAME is None and config.CPU_FEATURES is None:
         config.CPU_FEATURES = host_target()[1]
+    globals()["_hits"] = numba.njit(inline="always", error_model="numpy")(_HITS_PY)
     kern = numba.njit(boundscheck=False, nogil=True, error_model="numpy", inline="always")(_overlap_kernel)
     f64, i8 = types.CPointer(types.float64), types.CPointer(types.int8)
     n = types.int64
@@ -88,9 +84,9 @@ def overlapping(cand: np.ndarray, r: np.ndarray, a_xy: np.ndarray, a_r: np.ndarr
                 b_r: np.ndarray, gap: float) -> np.ndarray:
     """(m,) bool: candidate i (centres ``cand`` (m, 2) [m], radii ``r`` (m,)) overlaps a disc of set a
     or b ((k, 2) centres, (k,) radii), or an earlier candidate (module docstring)."""
-    from rocky7.native import load
+    from rocky7.native import kernel
 
-    fn = load(_spec()).fn
+    fn = kernel("overlap", _spec)
     m = int(r.size)
     cols = [np.ascontiguousarray(v, np.float64) for v in (cand[:, 0], cand[:, 1], r, a_xy[:, 0], a_xy[:, 1], a_r,
                                                           b_xy[:, 0], b_xy[:, 1], b_r)]

@@ -119,7 +119,7 @@ def rasterise(planes: list[np.ndarray], lo: np.ndarray, hi: np.ndarray, resoluti
               ny: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """rocks.rasterise_hulls's work: ``planes`` of each rock ((f, 4) outward unit planes), ``lo``, ``hi``
     (r, 2) [m] its footprint's bounding box.  Returns (flat cell index, rock index, z_top [m] float64)."""
-    from rocky7.native import load
+    from rocky7.native import kernel
 
     r = len(planes)
     i0 = np.floor(lo / resolution - 0.5).astype(np.int64)  # first cell whose centre may be inside
@@ -140,7 +140,7 @@ def rasterise(planes: list[np.ndarray], lo: np.ndarray, hi: np.ndarray, resoluti
     fmax = int(nplanes.max())
     work = [np.empty(fmax, np.float32) for _ in range(7)]
     i0c = np.ascontiguousarray(i0)
-    load(_spec()).fn(P.ctypes.data, int(pstart[-1]), pstart.ctypes.data, i0c.ctypes.data, w.ctypes.data,
+    kernel("raster", _spec)(P.ctypes.data, int(pstart[-1]), pstart.ctypes.data, i0c.ctypes.data, w.ctypes.data,
                      order.ctypes.data, r, xs.ctypes.data, wmax, float(resolution), int(nx), int(ny), cells.ctypes.data,
                      rock.ctypes.data, top.ctypes.data, cap, count.ctypes.data, fmax, *[a.ctypes.data for a in work])
     k = int(count[0])

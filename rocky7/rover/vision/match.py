@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -337,10 +338,39 @@ def _spec():
 
 
 def _kernel():
-    """The compiled kernel (rocky7/native.py: loaded from the kernel cache, or compiled by numba)."""
-    from rocky7.native import load
+    """The compiled kernel's ctypes function (rocky7/native.py: loaded from the kernel cache, or
+    compiled by numba, once per process)."""
+    from rocky7.native import kernel
 
-    return load(_spec())
+    return kernel("sad", _spec)
+
+
+_WORK = threading.local()
+
+
+def _work(n: int) -> int:
+    """The address of this thread's work space of at least n float32, kept between calls: a fresh one
+    of the rover's size (200 kB) is new memory each time, and its page faults cost a quarter of a
+    small match."""
+    buf = getattr(_WORK, "buf", None)
+    if buf is None or buf.size < n:
+        buf = _WORK.buf = np.empty(n, np.float32)
+        _WORK.addr = buf.ctypes.data
+    return _WORK.addr
+
+
+_PLANS: dict[int, tuple[int, int, int]] = {}
+_PLAN_ARRAYS: list[np.ndarray] = []  # keeps the plans' arrays alive
+
+
+def _plan(window: int) -> tuple[int, int, int]:
+    """``window_plan`` as the kernel takes it: the addresses of its two arrays, and nlev (cached)."""
+    got = _PLANS.get(window)
+    if got is None:
+        tsz, toff, nlev = window_plan(window)
+        _PLAN_ARRAYS.extend((tsz, toff))
+        got = _PLANS[window] = (tsz.ctypes.data, toff.ctypes.data, nlev)
+    return got
 
 
 def work_size(r0: int, r1: int, W: int, D: int, w: int) -> int:
@@ -427,18 +457,16 @@ def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
         Lq, Rq = np.ascontiguousarray(left, np.float32), np.ascontiguousarray(right, np.float32)
         scale = quantise_scale(Lq)
     H, W = Lq.shape
-    tsz, toff, nlev = window_plan(w)
-    out = (np.empty((H, W), np.int16), np.empty((H, W), np.float32), np.empty((H, W), np.float32),
-           np.empty((H, W), np.float32), np.empty((H, W), np.float32), np.empty((H, W), np.int16),
-           np.empty((H, W), np.float32))
-    kern = _kernel().fn
+    tsz_p, toff_p, nlev = _plan(w)
+    out = [np.empty((H, W), dt) for dt in (np.int16, np.float32, np.float32, np.float32, np.float32, np.int16,
+                                            np.float32)]
     ptrs = [a.ctypes.data for a in out]
+    kern = _kernel()
+    lp, rp, sc = Lq.ctypes.data, Rq.ctypes.data, float(scale)
 
     def stripe(r0: int, r1: int) -> None:  # ctypes releases the GIL for the call
         n = work_size(r0, r1, W, D, w)
-        work = np.empty(n, np.float32)
-        kern(Lq.ctypes.data, Rq.ctypes.data, H, W, float(scale), D, w, r0, r1, tsz.ctypes.data, toff.ctypes.data, nlev,
-             *ptrs, work.ctypes.data, n)
+        kern(lp, rp, H, W, sc, D, w, r0, r1, tsz_p, toff_p, nlev, *ptrs, _work(n), n)
 
     in_stripes(stripe, row_stripes(H, H * W * D, threads))
     disp, best, second, cm, cp, dright, vertex = out
