@@ -113,14 +113,17 @@ def test_numbas_own_code_when_the_object_does_not_load(monkeypatch: pytest.Monke
 
 
 def test_the_c_library_functions_code_may_call_are_known_to_llvm() -> None:
-    import ctypes
-
-    import llvmlite.binding as llvm
-
-    import rocky7.native as native
-
-    native._process_symbols(native._llvm())
-    libc = ctypes.CDLL(None)
-    for name in ("floorf", "rintf", "sqrt", "memset", "PyGILState_Ensure"):
-        want = ctypes.cast(getattr(ctypes.pythonapi if name.startswith("Py") else libc, name), ctypes.c_void_p).value
-        assert llvm.address_of_symbol(name) == want
+    # in a process of its own: numba, once imported, registers functions of its own under some names
+    code = """
+import ctypes, llvmlite.binding as llvm
+import rocky7.native as native
+native._process_symbols(native._llvm())
+libc = ctypes.CDLL(None)
+for name in ("floorf", "rintf", "sqrt", "memset", "PyGILState_Ensure"):
+    lib = ctypes.pythonapi if name.startswith("Py") else libc
+    assert llvm.address_of_symbol(name) == ctypes.cast(getattr(lib, name), ctypes.c_void_p).value, name
+print("ok")
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
