@@ -56,13 +56,14 @@ def one(args: list[str], env: dict[str, str] | None = None) -> tuple[float, dict
 
 
 def groups(stats: pstats.Stats) -> dict[str, float]:
-    """Cumulative seconds of the main parts (top-level entry points; they do not nest in one another)."""
+    """Cumulative seconds of the main parts (the executive loop holds rendering, the pipeline, physics
+    and the science commands; the terrain and the run folder come before and after it)."""
     want = {
         "rendering (world/camera.py render)": ("camera.py", "capture_stereo"),
         "stereo pipeline (rover/vision process)": ("pipeline.py", "process"),
         "terrain generation (load_terrain)": ("terrain.py", "load_terrain"),
         "physics: chassis + pymunk (World.drive)": ("sim.py", "drive"),
-        "science world (rocky7/world/science.py)": ("science_ops.py", "update"),
+        "science commands, their pictures drawn inline here (rover/science_ops.py)": ("science_ops.py", "update"),
         "run folder + drawings (_write_folder)": ("run.py", "_write_folder"),
         "executive loop (Executive.run)": ("executive.py", "run"),
     }

@@ -14,7 +14,8 @@ wrapper's IR, with those linked in, is compiled for the host into an object file
 kernel cache; the rest of what it calls (the Python C API, libc) is looked up in the running process.
 
 Cache: ``<cache root>/kernels/<name>-<key>.o`` (the object behind a header with its SHA-256) (the root as for terrains: ``$ROCKY7_CACHE_DIR``, else
-``$XDG_CACHE_HOME/rocky7``, else ``~/.cache/rocky7``).  The key covers the kernel's source text and
+``$XDG_CACHE_HOME/rocky7``, else ``~/.cache/rocky7``; where that cannot be written, a folder of the
+user's in the temporary folder).  The key covers the kernel's source text and
 compile options, this file, the numba and llvmlite versions, Python's version and the host's CPU
 name and features, so a stale object is never loaded.  Writes are atomic (parallel batch workers);
 an object that does not load is compiled again; a cache that cannot be written means compiling in
@@ -104,6 +105,34 @@ def cache_root() -> Path | None:
         return Path.home() / ".cache" / "rocky7"
     except (RuntimeError, KeyError, OSError):
         return None
+
+
+def kernel_dirs() -> list[tuple[Path, bool]]:
+    """Where kernels are kept, in order: ``<cache root>/kernels``, then a folder of this user's in the
+    temporary folder (so that a home without a writable cache still compiles each kernel once per boot,
+    not once per process: the kernels take seconds to compile, a run a second or two)."""
+    root = cache_root()
+    out = [(root / "kernels", False)] if root is not None else []
+    if hasattr(os, "getuid"):  # (folder, in a shared place)
+        out.append((Path(tempfile.gettempdir()) / f"rocky7-kernels-{os.getuid()}", True))
+    return out
+
+
+def _usable(d: Path, shared: bool, create: bool) -> bool:
+    """Whether kernels may be read from (or, ``create``, written to) folder ``d``.  In a ``shared``
+    place (the temporary folder) machine code must not come from anyone else: only a folder of this
+    user's that nobody else can write counts (made with mode 0700)."""
+    if not shared:
+        return True
+    try:
+        if create:
+            d.mkdir(mode=0o700, exist_ok=True)
+        st = d.lstat()
+    except OSError:
+        return False
+    import stat
+
+    return stat.S_ISDIR(st.st_mode) and st.st_uid == os.getuid() and not st.st_mode & 0o022
 
 
 def host_target() -> tuple[str, str]:
@@ -276,16 +305,19 @@ def load(spec: KernelSpec) -> LoadedKernel:
         if got is not None:
             return got
         llvm = _llvm()
-        root = cache_root()
-        path = root / "kernels" / f"{spec.name}-{kernel_key(spec, spec.target())}.o" if root else None
+        name = f"{spec.name}-{kernel_key(spec, spec.target())}.o"
+        places = [(d / name, shared) for d, shared in kernel_dirs()]
         got = None
-        if path is not None and path.is_file():
+        for path, shared in places:
+            if not path.is_file() or not _usable(path.parent, shared, create=False):
+                continue
             try:
                 data = _unpack(path.read_bytes())
                 if data is None:
                     raise ValueError("damaged entry")
                 engine, fn = _bind(llvm, data, spec)
                 got = LoadedKernel(fn, compiled=False, path=path, engine=engine)
+                break
             except Exception:  # noqa: BLE001 - a damaged entry or one that does not link: compile again
                 try:
                     path.unlink(missing_ok=True)
@@ -303,8 +335,10 @@ def load(spec: KernelSpec) -> LoadedKernel:
                 got = LoadedKernel(ctypes.CFUNCTYPE(None, *spec.argtypes)(cf.address), compiled=True, path=None,
                                    engine=cf)
             else:
-                written = path is not None and _write_atomic(path, _pack(data))
-                got = LoadedKernel(fn, compiled=True, path=path if written else None, engine=engine)
+                packed = _pack(data)
+                written = next((path for path, shared in places
+                                if _usable(path.parent, shared, create=True) and _write_atomic(path, packed)), None)
+                got = LoadedKernel(fn, compiled=True, path=written, engine=engine)
         if got.compiled:
             got.seconds = time.perf_counter() - t0
         got.title = spec.title or f"the {spec.name} kernel"

@@ -40,8 +40,11 @@ print(json.dumps({"compiled": kernel_cache_misses(), "numba": "numba" in sys.mod
 """
 
 
-def _child(cache: Path) -> dict:
-    env = dict(os.environ, ROCKY7_CACHE_DIR=str(cache), PYTHONPATH=str(ROOT))
+def _child(cache: Path, tmp: Path | None = None) -> dict:
+    # the temporary folder is the fallback kernel cache: a test's own, so that no other run's kernels are found
+    tmp = tmp or cache / "tmp"
+    tmp.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, ROCKY7_CACHE_DIR=str(cache), PYTHONPATH=str(ROOT), TMPDIR=str(tmp))
     out = subprocess.run([sys.executable, "-c", _CHILD], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -70,11 +73,21 @@ def test_compiled_once_then_loaded_without_numba(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_a_cache_that_cannot_be_written_still_runs(tmp_path: Path) -> None:
+def test_a_cache_that_cannot_be_written_falls_back_to_a_private_temporary_folder(tmp_path: Path) -> None:
     blocker = tmp_path / "file"
     blocker.write_text("a file where the cache folder should be")
-    got = _child(blocker)
-    assert got["compiled"] == 1 and got["path"] is None and got["true_disparity_share"] == 1.0
+    tmp = tmp_path / "tmp"
+    got = _child(blocker, tmp)
+    assert got["compiled"] == 1 and got["true_disparity_share"] == 1.0
+    fallback = tmp / f"rocky7-kernels-{os.getuid()}"
+    assert Path(got["path"]).parent == fallback and fallback.stat().st_mode & 0o777 == 0o700
+    assert _child(blocker, tmp)["compiled"] == 0  # loaded from there by the next process
+    fallback.chmod(0o777)  # a folder others may write to is never read: machine code is loaded from it
+    try:
+        again = _child(blocker, tmp)
+        assert again["compiled"] == 1 and again["path"] is None
+    finally:
+        fallback.chmod(0o700)
 
 
 def test_the_key_follows_source_and_target() -> None:
