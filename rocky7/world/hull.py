@@ -28,21 +28,22 @@ from rocky7.world.rocks import Hull, convex_hull
 TOLERANCE = 1e-10  # [fraction of the cloud's extent] a point this near a face's plane does not see it
 
 
+def _normal(Q, a, b, c):  # pragma: no cover - compiled into the kernel
+    """(Q[b] - Q[a]) x (Q[c] - Q[a]): the normal of triangle (a, b, c), counter-clockwise seen from its tip."""
+    ux = Q[b, 0] - Q[a, 0]
+    uy = Q[b, 1] - Q[a, 1]
+    uz = Q[b, 2] - Q[a, 2]
+    vx = Q[c, 0] - Q[a, 0]
+    vy = Q[c, 1] - Q[a, 1]
+    vz = Q[c, 2] - Q[a, 2]
+    return uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+
+
 def _face_plane(Q, F, PL, s):  # pragma: no cover - compiled into the kernel
     """PL[s] = the unit outward plane of face s (F[s], counter-clockwise from outside); False when the
     face is degenerate (its plane then is set from a unit scale and must not be trusted)."""
     a = F[s, 0]
-    b = F[s, 1]
-    e = F[s, 2]
-    ux = Q[b, 0] - Q[a, 0]
-    uy = Q[b, 1] - Q[a, 1]
-    uz = Q[b, 2] - Q[a, 2]
-    vx = Q[e, 0] - Q[a, 0]
-    vy = Q[e, 1] - Q[a, 1]
-    vz = Q[e, 2] - Q[a, 2]
-    nx = uy * vz - uz * vy
-    ny = uz * vx - ux * vz
-    nz = ux * vy - uy * vx
+    nx, ny, nz = _normal(Q, a, F[s, 1], F[s, 2])
     nn = np.sqrt(nx * nx + ny * ny + nz * nz)
     good = nn > 0.0
     if not good:
@@ -59,7 +60,7 @@ def _has_edge(F, g, a, b):  # pragma: no cover - compiled into the kernel
     return (F[g, 0] == a and F[g, 1] == b) or (F[g, 1] == a and F[g, 2] == b) or (F[g, 2] == a and F[g, 0] == b)
 
 
-_PY_HELPERS = {"_face_plane": _face_plane, "_has_edge": _has_edge}  # ``_compile`` puts compiled ones in their place
+_PY_HELPERS = {"_normal": _normal, "_face_plane": _face_plane, "_has_edge": _has_edge}  # ``_compile`` puts compiled ones in their place
 
 
 def _hull_kernel(P, starts, nclouds, faces, counts, vidx, nverts, F, NB, FL, PL, HZ, SF, EF, Q, FREE, VIS, REM):  # pragma: no cover
@@ -109,28 +110,15 @@ def _hull_kernel(P, starts, nclouds, faces, counts, vidx, nverts, F, NB, FL, PL,
             if d > best:
                 best = d
                 i1 = i
-        ux = Q[i1, 0] - Q[i0, 0]
-        uy = Q[i1, 1] - Q[i0, 1]
-        uz = Q[i1, 2] - Q[i0, 2]
         i2 = i0
         best = 0.0
         for i in range(n):
-            wx = Q[i, 0] - Q[i0, 0]
-            wy = Q[i, 1] - Q[i0, 1]
-            wz = Q[i, 2] - Q[i0, 2]
-            ax = uy * wz - uz * wy
-            ay = uz * wx - ux * wz
-            az = ux * wy - uy * wx
+            ax, ay, az = _normal(Q, i0, i1, i)
             d = ax * ax + ay * ay + az * az
             if d > best:
                 best = d
                 i2 = i
-        vx = Q[i2, 0] - Q[i0, 0]
-        vy = Q[i2, 1] - Q[i0, 1]
-        vz = Q[i2, 2] - Q[i0, 2]
-        nx = uy * vz - uz * vy
-        ny = uz * vx - ux * vz
-        nz = ux * vy - uy * vx
+        nx, ny, nz = _normal(Q, i0, i1, i2)
         nn = np.sqrt(nx * nx + ny * ny + nz * nz)
         if nn == 0.0:
             continue
