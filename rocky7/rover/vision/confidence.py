@@ -15,6 +15,7 @@ best cost outside d +- 1 in its one pass over the costs; these tests only compar
 
 from __future__ import annotations
 
+import threading
 from functools import lru_cache
 
 import cv2
@@ -49,12 +50,29 @@ def left_right_check(disp_left: np.ndarray, disp_right: np.ndarray, tol: int = 1
     return ok
 
 
+_BUFFERS = threading.local()
+
+
+def _buffers(shape: tuple[int, ...]) -> list[np.ndarray]:
+    """Three float32 images of ``shape``, this thread's, kept between calls: on a large image fresh
+    temporaries are fresh pages each time, and their page faults took a third of the texture test."""
+    got = getattr(_BUFFERS, "arrays", None)
+    if got is None or got[0].shape != shape:
+        got = _BUFFERS.arrays = [np.empty(shape, np.float32) for _ in range(3)]
+    return got
+
+
 def texture_mask(img: np.ndarray, window: int, min_var: float) -> np.ndarray:
-    """(H, W) bool: local variance of ``img`` over the window >= ``min_var``."""
+    """(H, W) bool: local variance of ``img`` over the window >= ``min_var``, i.e.
+    box(f * f) - box(f)^2 >= min_var (box: the window's mean, cv2.boxFilter)."""
     f = np.asarray(img, np.float32)
-    m = cv2.boxFilter(f, -1, (window, window))
-    m2 = cv2.boxFilter(f * f, -1, (window, window))
-    return (m2 - m * m) >= min_var
+    sq, m, m2 = _buffers(f.shape)
+    np.multiply(f, f, out=sq)
+    cv2.boxFilter(f, -1, (window, window), dst=m)
+    cv2.boxFilter(sq, -1, (window, window), dst=m2)
+    np.multiply(m, m, out=sq)
+    np.subtract(m2, sq, out=sq)
+    return sq >= min_var
 
 
 def uniqueness_mask(best: np.ndarray, second: np.ndarray, disp: np.ndarray, ratio: float) -> np.ndarray:
