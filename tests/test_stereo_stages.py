@@ -408,3 +408,24 @@ def test_the_kernels_parabola_vertex_is_parabola_vertex_bit_for_bit(D, w):
     a, b = subpixel(m, mask), subpixel(replace(m, vertex=None), mask)
     assert a.view(np.uint32).tolist() == b.view(np.uint32).tolist()
     assert np.isnan(a[~mask]).all() and np.isnan(a[~inner]).all()
+
+
+def test_texture_variance_by_hand_and_across_shapes_and_threads() -> None:
+    # a 3 x 3 window's variance, worked by hand: a checkerboard of +-2 has mean +-2/9 and mean square 4,
+    # variance 4 - (2/9)^2 = 3.95...; a constant image has none
+    board = np.where((np.add.outer(np.arange(9), np.arange(11)) % 2) == 0, 2.0, -2.0).astype(np.float32)
+    assert texture_mask(board, 3, 3.9)[1:-1, 1:-1].all() and not texture_mask(board, 3, 4.0)[1:-1, 1:-1].any()
+    # the kept buffers follow the image's shape, and each thread has its own
+    from concurrent.futures import ThreadPoolExecutor
+
+    rng = np.random.default_rng(8)
+    imgs = [rng.standard_normal(s).astype(np.float32) for s in ((30, 40), (12, 17), (30, 40), (50, 20))]
+
+    def ref(f: np.ndarray) -> np.ndarray:
+        m = cv2.boxFilter(f, -1, (5, 5))
+        return (cv2.boxFilter(f * f, -1, (5, 5)) - m * m) >= 0.8
+
+    with ThreadPoolExecutor(2) as pool:
+        got = list(pool.map(lambda f: texture_mask(f, 5, 0.8), imgs * 5))
+    for f, g in zip(imgs * 5, got, strict=True):
+        assert np.array_equal(g, ref(f))
