@@ -92,6 +92,14 @@ _LOCK = threading.Lock()
 _LOADED: dict[str, LoadedKernel] = {}
 
 
+def _new_lock() -> None:  # a child forked while another thread held the lock would wait for ever
+    global _LOCK
+    _LOCK = threading.Lock()
+
+
+os.register_at_fork(after_in_child=_new_lock)
+
+
 def cache_root() -> Path | None:
     """The folder of rocky7's caches (``$ROCKY7_CACHE_DIR``, ``$XDG_CACHE_HOME/rocky7``,
     ``~/.cache/rocky7``), None when no home folder is to be found."""
