@@ -34,8 +34,11 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
+
+from rocky7.cache_files import cache_root, package_versions, write_atomic
 
 FORMAT = 1  # bump when the object file's contents change meaning
 SYMBOL_PREFIX = "rocky7_kernel_"
@@ -100,21 +103,6 @@ def _new_lock() -> None:  # a child forked while another thread held the lock wo
 os.register_at_fork(after_in_child=_new_lock)
 
 
-def cache_root() -> Path | None:
-    """The folder of rocky7's caches (``$ROCKY7_CACHE_DIR``, ``$XDG_CACHE_HOME/rocky7``,
-    ``~/.cache/rocky7``), None when no home folder is to be found."""
-    root = os.environ.get("ROCKY7_CACHE_DIR")
-    if root:
-        return Path(root)
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    if xdg:
-        return Path(xdg) / "rocky7"
-    try:
-        return Path.home() / ".cache" / "rocky7"
-    except (RuntimeError, KeyError, OSError):
-        return None
-
-
 def kernel_dirs() -> list[tuple[Path, bool]]:
     """Where kernels are kept, in order: ``<cache root>/kernels``, then a folder of this user's in the
     temporary folder (so that a home without a writable cache still compiles each kernel once per boot,
@@ -174,21 +162,29 @@ def _target_machine(llvm: Any, target: tuple[str, str]) -> Any:
         cpu=cpu, features=features, opt=3, reloc="default", codemodel="jitdefault")
 
 
+@lru_cache(maxsize=1)
+def _this_file() -> bytes:
+    return Path(__file__).read_bytes()
+
+
+def _configure_numba(target: tuple[str, str]) -> None:
+    """numba compiles for ``target``'s features (host_target's choice) unless the user set
+    NUMBA_CPU_NAME or NUMBA_CPU_FEATURES; the object code is then emitted for the same target."""
+    from numba.core import config
+
+    if config.CPU_NAME is None and config.CPU_FEATURES is None:
+        config.CPU_FEATURES = target[1]
+
+
 def kernel_key(spec: KernelSpec, target: tuple[str, str]) -> str:
     """The cache key of a kernel's object file on this host (module docstring)."""
-    from importlib.metadata import PackageNotFoundError, version
-
     import llvmlite.binding as llvm
 
     h = hashlib.sha256()
     h.update(f"{FORMAT};{spec.name};{sys.version};{sys.platform};".encode())
     h.update(spec.source.encode())
-    h.update(Path(__file__).read_bytes())
-    for pkg in ("numba", "llvmlite"):
-        try:
-            h.update(f"{pkg}={version(pkg)};".encode())
-        except PackageNotFoundError:  # pragma: no cover - both are dependencies
-            h.update(f"{pkg}=?;".encode())
+    h.update(_this_file())
+    h.update(package_versions("numba", "llvmlite").encode())
     h.update(f"{llvm.get_process_triple()};{target[0]};{target[1]}".encode())
     return h.hexdigest()[:32]
 
@@ -289,17 +285,9 @@ def _unpack(blob: bytes) -> bytes | None:
     return data if hashlib.sha256(data).digest() == digest else None
 
 
-def _write_atomic(path: Path, data: bytes) -> bool:
+def _write(path: Path, data: bytes) -> bool:
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                f.write(data)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        write_atomic(path, lambda fh: fh.write(data))
         return True
     except OSError:
         return False
@@ -333,6 +321,7 @@ def load(spec: KernelSpec) -> LoadedKernel:
                     pass
         if got is None:
             t0 = time.perf_counter()
+            _configure_numba(spec.target())
             cf = spec.compile()
             try:
                 data = object_code(spec, cf)
@@ -345,7 +334,7 @@ def load(spec: KernelSpec) -> LoadedKernel:
             else:
                 packed = _pack(data)
                 written = next((path for path, shared in places
-                                if _usable(path.parent, shared, create=True) and _write_atomic(path, packed)), None)
+                                if _usable(path.parent, shared, create=True) and _write(path, packed)), None)
                 got = LoadedKernel(fn, compiled=True, path=written, engine=engine)
         if got.compiled:
             got.seconds = time.perf_counter() - t0

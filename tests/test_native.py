@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 _CHILD = r"""
 import hashlib, json, sys
 import numpy as np
-from rocky7.rover.vision.match import kernel_cache_misses, match
+from rocky7.rover.vision.match import match
 from rocky7.native import loaded
 rng = np.random.default_rng(7)
 left = rng.random((60, 90), dtype=np.float32)
@@ -33,7 +33,7 @@ got = loaded("sad")
 from rocky7.world.hull import convex_hulls  # the terrain's hull kernel, through the same cache
 cube = np.array([[x, y, z] for x in (0.0, 1.0) for y in (0.0, 1.0) for z in (0.0, 1.0)] + [[0.5, 0.5, 0.5]])
 (hull,) = convex_hulls([cube])
-print(json.dumps({"compiled": kernel_cache_misses(), "numba": "numba" in sys.modules, "digest": h.hexdigest(),
+print(json.dumps({"compiled": int(got.compiled), "numba": "numba" in sys.modules, "digest": h.hexdigest(),
                   "hull_compiled": loaded("hull").compiled, "hull": [len(hull.vertices), len(hull.faces)],
                   "true_disparity_share": float(np.mean(d[3:-3] == 5)),
                   "path": None if got.path is None else str(got.path)}))

@@ -257,12 +257,7 @@ def _hull_kernel(P, starts, nclouds, faces, counts, vidx, nverts, F, NB, FL, PL,
 def _compile():  # pragma: no cover - runs once per machine (or kernel change)
     import numba
     from numba import carray, types
-    from numba.core import config
 
-    from rocky7.native import host_target
-
-    if config.CPU_NAME is None and config.CPU_FEATURES is None:  # as host_target says (the object is made for it)
-        config.CPU_FEATURES = host_target()[1]
     for name, fn in _PY_HELPERS.items():
         globals()[name] = numba.njit(inline="always", error_model="numpy")(fn)
     # error_model "numpy": a division never raises (it cannot be by zero here), so the code needs nothing of numba

@@ -47,12 +47,7 @@ def _overlap_kernel(cx, cy, cr, m, ax, ay, ar, ka, bx, by, br, kb, gap, bad):  #
 def _compile():  # pragma: no cover - runs once per machine (or kernel change)
     import numba
     from numba import carray, types
-    from numba.core import config
 
-    from rocky7.native import host_target
-
-    if config.CPU_NAME is None and config.CPU_FEATURES is None:
-        config.CPU_FEATURES = host_target()[1]
     globals()["_hits"] = numba.njit(inline="always", error_model="numpy")(_HITS_PY)
     kern = numba.njit(boundscheck=False, nogil=True, error_model="numpy", inline="always")(_overlap_kernel)
     f64, i8 = types.CPointer(types.float64), types.CPointer(types.int8)

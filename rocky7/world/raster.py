@@ -80,12 +80,7 @@ def _raster_kernel(planes, pstart, i0, w, order, nrocks, xs, res, nx, ny, cells,
 def _compile():  # pragma: no cover - runs once per machine (or kernel change)
     import numba
     from numba import carray, types
-    from numba.core import config
 
-    from rocky7.native import host_target
-
-    if config.CPU_NAME is None and config.CPU_FEATURES is None:
-        config.CPU_FEATURES = host_target()[1]
     # no fast-math: every float32 operation rounds as NumPy's does, in the same order
     kern = numba.njit(boundscheck=False, nogil=True, error_model="numpy", inline="always")(_raster_kernel)
     f64, f32, i64 = types.CPointer(types.float64), types.CPointer(types.float32), types.CPointer(types.int64)

@@ -9,8 +9,9 @@ after the first of its terrain and seed (a batch runs each terrain and seed with
 
 What makes two terrains the same (the cache key, a SHA-256): the terrain file's settings as read
 (every value), the seed, the site size, resolution, lander and rover start, the source code of the
-generator (rocky7/world/terrain.py, rocks.py, hull.py, terrain_file.py and this file), and the versions of
-NumPy and SciPy.  Any change to one of them is a different key, so a stale terrain is never read.
+generator (rocky7/world/terrain.py, rocks.py, overlap.py, hull.py, raster.py, terrain_file.py and this
+file), and the versions of NumPy and SciPy.  Any change to one of them is a different key, so a stale
+terrain is never read.
 A cached terrain is the generated one byte for byte (tests/test_terrain_cache.py).
 
 Where: ``$ROCKY7_CACHE_DIR/terrains`` if set, else ``$XDG_CACHE_HOME/rocky7/terrains``, else
@@ -26,12 +27,13 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from rocky7.cache_files import cache_root, package_versions, write_atomic
 
 if TYPE_CHECKING:  # pragma: no cover
     from rocky7.world.terrain import Terrain
@@ -45,31 +47,17 @@ def cache_dir() -> Path | None:
     """The cache folder, or None when the cache is off."""
     if os.environ.get("ROCKY7_TERRAIN_CACHE", "").strip().lower() in ("off", "0", "no", "false"):
         return None
-    root = os.environ.get("ROCKY7_CACHE_DIR")
-    if root:
-        return Path(root) / "terrains"
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    if xdg:
-        return Path(xdg) / "rocky7" / "terrains"
-    try:
-        return Path.home() / ".cache" / "rocky7" / "terrains"
-    except (RuntimeError, KeyError, OSError):  # no home folder to be found: no cache
-        return None
+    root = cache_root()
+    return None if root is None else root / "terrains"
 
 
 @lru_cache(maxsize=1)
 def _code_and_versions() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
     here = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for name in ("terrain.py", "rocks.py", "hull.py", "terrain_file.py", "terrain_cache.py"):
+    for name in ("terrain.py", "rocks.py", "overlap.py", "hull.py", "raster.py", "terrain_file.py", "terrain_cache.py"):
         h.update((here / name).read_bytes())
-    for pkg in ("numpy", "scipy"):
-        try:
-            h.update(f"{pkg}={version(pkg)};".encode())
-        except PackageNotFoundError:  # pragma: no cover - both are dependencies
-            h.update(f"{pkg}=?;".encode())
+    h.update(package_versions("numpy", "scipy").encode())
     return h.hexdigest()
 
 
@@ -108,15 +96,8 @@ def store(key: str, terrain: Terrain) -> None:
     if d is None:
         return
     try:
-        d.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{key}.", suffix=".npz.tmp", dir=d)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **_to_arrays(terrain))
-            os.replace(tmp, d / f"{key}.npz")
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        arrays = _to_arrays(terrain)
+        write_atomic(d / f"{key}.npz", lambda fh: np.savez(fh, **arrays))
         _evict(d)
     except Exception:  # noqa: BLE001 - a read-only or full disk, say: no cache entry, the run goes on
         return

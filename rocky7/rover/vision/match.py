@@ -299,12 +299,7 @@ def _compile():  # pragma: no cover - runs once per machine (or kernel change), 
     pointers and sizes (argument order as ``_ARGTYPES``)."""
     import numba
     from numba import carray, types
-    from numba.core import config
 
-    from rocky7.native import host_target
-
-    if config.CPU_NAME is None and config.CPU_FEATURES is None:
-        config.CPU_FEATURES = host_target()[1]
     # fastmath without 'contract' (a fused t * s + 128 would round differently from quantise)
     # and without 'arcp' / 'reassoc' / 'afn': every float here is an exact integer or must round
     # as NumPy does; 'nnan' / 'ninf' / 'nsz' let min() vectorise
@@ -359,32 +354,23 @@ def _work(n: int) -> int:
     return _WORK.addr
 
 
-_PLANS: dict[int, tuple[int, int, int]] = {}
-_PLAN_ARRAYS: list[np.ndarray] = []  # keeps the plans' arrays alive
+_PLANS: dict[int, tuple[int, int, int, tuple[np.ndarray, np.ndarray]]] = {}
 
 
 def _plan(window: int) -> tuple[int, int, int]:
-    """``window_plan`` as the kernel takes it: the addresses of its two arrays, and nlev (cached)."""
+    """``window_plan`` as the kernel takes it: the addresses of its two arrays, and nlev (cached,
+    with the arrays, which must outlive their addresses)."""
     got = _PLANS.get(window)
     if got is None:
         tsz, toff, nlev = window_plan(window)
-        _PLAN_ARRAYS.extend((tsz, toff))
-        got = _PLANS[window] = (tsz.ctypes.data, toff.ctypes.data, nlev)
-    return got
+        got = _PLANS[window] = (tsz.ctypes.data, toff.ctypes.data, nlev, (tsz, toff))
+    return got[:3]
 
 
 def work_size(r0: int, r1: int, W: int, D: int, w: int) -> int:
     """float32 elements of work space the kernel needs for rows r0 .. r1 - 1 (an upper bound)."""
     nr = r1 - r0 + 2 * (w // 2)
     return 2 * (nr + 1) * W + (2 * D + 6) * W + 4 * W
-
-
-def kernel_cache_misses() -> int:
-    """1 when this process compiled the kernel (numba) instead of loading it from the kernel cache."""
-    from rocky7.native import loaded
-
-    got = loaded("sad")
-    return int(got is not None and got.compiled)
 
 
 def _forget_pool() -> None:  # a forked child has none of the parent's threads: make a new pool there
