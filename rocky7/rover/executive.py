@@ -297,6 +297,7 @@ class Behaviour:
     def __init__(self) -> None:
         self.status: Status | None = None
         self.fault: str | None = None
+        self.category: str | None = None  # rocky7.failures code of the fault
         self._started = False
 
     def tick(self) -> Status:
@@ -331,8 +332,12 @@ class Behaviour:
         self.finish(s)
         return s
 
-    def fail(self, reason: str) -> Status:
+    def fail(self, reason: str, category: str | None = None) -> Status:
+        """Fault with ``reason`` (one line, in the planner's terms) and its :mod:`rocky7.failures` category."""
+        from rocky7.failures import check_category
+
         self.fault = reason
+        self.category = None if category is None else check_category(category)
         return Status.FAILURE
 
     # hooks
