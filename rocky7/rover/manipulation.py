@@ -88,11 +88,19 @@ SIDE_AIM_HEIGHT = 0.75  # project choice: a side look aims at the rock's axis at
 SIDE_MARGIN = 0.03  # [m] project choice: how far ahead of the shoulder a side look's approach point must lie
 SETTLE_APPROACH = math.radians(5.0)  # [rad] project choice: approach direction error accepted when the arm
 # points at the goal from where the rover stands
+DIG_PLAN_MARGIN = 0.02  # [m] project choice: a dig is positioned for a bottom this much deeper than asked (as
+# far as the 10 cm digging depth allows), so the bottom stays in reach where the ground at the hole is lower than
+# the plane under the wheels or the vehicle slipped while positioning (the world allows 1.5 cm of scoop lip)
 DUMP_OFFSET = 0.03  # [m] project choice: the clamshell opens this high above the ground
 LANDER_DELIVERY = 0.6  # [m] project choice: the returned sample is put this far from the lander's centre,
 # inside its 0.75 m footprint, with the rover's front still outside it (the lander's sample container)
 LANDER_DUMP_RANGE = 2.0  # [m] project choice: within this (estimated) distance of the lander `dump sample`
 # delivers to the lander; elsewhere it drops the sample in front of the rover
+
+
+class PositioningTooFar(ArmFault):
+    """Out of reach because the positioning would move the vehicle more than ``MAX_POSITIONING_MOVE``: a
+    `goto` is needed first (no other approach from here helps)."""
 
 
 @dataclass(frozen=True)
@@ -223,7 +231,7 @@ def plan_reach(goal: np.ndarray, approach: np.ndarray, estimate: Pose, *, ground
     plan = ReachPlan(goal=g, approach=a, paper=paper, motions=tuple(motions), end_pose=pose, final=sol)
     moved = math.hypot(pose.x - estimate.x, pose.y - estimate.y)
     if moved > max_move:
-        raise ArmFault(ArmFaultReason.OUT_OF_REACH,
+        raise PositioningTooFar(ArmFaultReason.OUT_OF_REACH,
                        f"the target is {moved:.2f} m of positioning away (the Manipulation state machine moves "
                        f"at most {max_move:.2f} m for the arm; goto it first)")
     return plan
@@ -440,6 +448,24 @@ def _side_aim_z(target: Designation, ground_z: float) -> float:
 def dig_goal(x: float, y: float, depth: float, ground_z: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """(goal, approach): the scoop hub straight down at ``depth`` below the ground."""
     return np.array([x, y, ground_z - depth]), np.array([0.0, 0.0, -1.0])
+
+
+def ground_plane_z(estimate: Pose, pitch: float, roll: float, x: float, y: float) -> float:
+    """[m] height at (x, y) of the plane the wheels stand on, above the ground under the vehicle centre.
+
+    What the rover knows of the ground at a hole it has not touched yet: its own tilt (accelerometers)
+    continued; the scoop then finds the real surface by touch.
+    """
+    from rocky7.rover.vehicle import body_to_site
+
+    n = body_to_site(estimate.heading, pitch, roll) @ np.array([0.0, 0.0, 1.0])
+    return float(-(n[0] * (x - estimate.x) + n[1] * (y - estimate.y)) / n[2])
+
+
+def dig_plan_margin(depth: float, arm: ArmGeometry = ArmGeometry()) -> float:
+    """[m] how much deeper than the hole's bottom the dig is positioned for: ``DIG_PLAN_MARGIN``, less where
+    the arm's 10 cm digging depth leaves less (section 2)."""
+    return max(0.0, min(DIG_PLAN_MARGIN, arm.max_dig_depth - depth))
 
 
 def dump_goal(estimate: Pose, lander: tuple[float, float] | None, ground_z: float = 0.0

@@ -63,13 +63,26 @@ from typing import Any
 import numpy as np
 
 from rocky7.commands import RockTarget
-from rocky7.rover.arm import ArmFault, ArmJoints, PlanarPose
+from rocky7.failures import (
+    ARM_BLOCKED,
+    ARM_OUT_OF_REACH,
+    DIG_ROCK,
+    DIG_SOIL,
+    PLAN_INFEASIBLE,
+    SCIENCE_NO_TARGET,
+    SCIENCE_POINTING,
+    SENSOR_FAULT,
+)
+from rocky7.rover.arm import ArmFault, ArmFaultReason, ArmJoints, PlanarPose
 from rocky7.rover.executive import CommandBehaviour, Status, register_handler
 from rocky7.rover.manipulation import (
     MAX_ROUNDS,
     Designation,
     dig_goal,
+    dig_plan_margin,
     dump_goal,
+    ground_plane_z,
+    PositioningTooFar,
     plan_reach,
     reacquire_radius,
     settle,
@@ -77,6 +90,7 @@ from rocky7.rover.manipulation import (
     tilt_compensated,
 )
 from rocky7.rover.scoops import Holding, ScoopFault
+from rocky7.rover.vehicle import Straight
 from rocky7.science.spectrometer import Calibration, SpectrometerFault
 
 ARM_MOVE_TIME = 10.0  # [s] one arm move (unstow, point, stow) (project choice)
@@ -87,6 +101,8 @@ IMAGE_TIME = 2.0  # [s] grab and store one full-resolution frame (project choice
 FIX_BEFORE_POINTING = True  # project choice: a rock designated in the lander's frame is pointed at after a
 # lander fix (section 4.3 step 1), so the rover's drift since its last fix does not move the spot off the rock
 STEREO_LOOK_TIME = 2.0  # [s] one stereo look (the executive's STEREO_FRAME_TIME, 1997 CPU) (project choice)
+APPROACH_RETREATS = (Straight(-0.25),)  # project choice: where positioning is blocked or has no plan, back away
+# this far (one nominal translation, Table 5) and approach again once
 GRASP_TIME = 10.0  # [s] close or open the tongs on the seismometer (project choice)
 CALIBRATION_POSE = ArmJoints(phi=0.0, theta=math.radians(45.0), sigma=math.radians(45.0))  # scoop axis straight
 # down in front of the vehicle: the white target faces the sky (project choice)
@@ -98,7 +114,22 @@ SPECTRA_COLUMNS = ("command", "src", "time_s", "local_solar_time_s", "target", "
 
 
 class Fault(Exception):
-    """A fault of the running science command (its message becomes the command's fault)."""
+    """A fault of the running science command: its message (in the planner's terms) and its
+    :mod:`rocky7.failures` category become the command's fault."""
+
+    def __init__(self, message: str, category: str) -> None:
+        from rocky7.failures import check_category
+
+        super().__init__(message)
+        self.category = check_category(category)
+
+
+class _Blocked(Exception):
+    """A positioning move that the executive refused or the world stopped (``reason`` says why)."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
 
 
 # ----------------------------------------------------------------------------- per-run state
@@ -158,7 +189,7 @@ class _ScienceOp(CommandBehaviour):
         except StopIteration:
             return Status.SUCCESS
         except Fault as f:
-            return self.fail(str(f))
+            return self.fail(str(f), f.category)
         return Status.RUNNING
 
     def finish(self, status: Status) -> None:
@@ -184,7 +215,11 @@ class _ScienceOp(CommandBehaviour):
 
         d = designate(self.ctx.world.terrain, target)
         if d is None:
-            raise Fault(f"no rock {target.name!r} within {target.within:g} m of ({target.near_x:g}, {target.near_y:g}) m")
+            from rocky7.world.science import MEASURABLE_MIN_DIAMETER, MEASURABLE_MIN_HEIGHT
+
+            raise Fault(f"no rock the spectrometer can measure ({MEASURABLE_MIN_DIAMETER * 100:.0f} cm across and "
+                        f"{MEASURABLE_MIN_HEIGHT * 100:.0f} cm high) within {target.within:g} m of "
+                        f"({target.near_x:g}, {target.near_y:g}) m for {target.name!r}", SCIENCE_NO_TARGET)
         if isinstance(target, RockTarget):
             self.ctx.emit("manipulation", "designation",
                           f"operators designate rock {target.name!r} at ({d.x:.2f}, {d.y:.2f}) m, "
@@ -192,54 +227,107 @@ class _ScienceOp(CommandBehaviour):
                           x=d.x, y=d.y, diameter=d.diameter, height=d.height)
         return d
 
-    def reach(self, goal: np.ndarray, approach: np.ndarray, what: str,
-              tilt_z: bool = True) -> Generator[None, None, ArmJoints]:
-        """Bring ``goal`` into reach (manipulation.plan_reach from the estimate), then set the arm.
+    def reach(self, goal: np.ndarray, approach: np.ndarray, what: str, tilt_z: bool = True,
+              dig_depth: float | None = None, des: Designation | None = None,
+              approach_kind: str | None = None) -> Generator[None, None, ArmJoints]:
+        """Bring ``goal`` into reach from wherever the rover stands, then set the arm (the one approach routine
+        of every arm operation: section 4.5's vehicle rotation and eq. 9's drive, ``manipulation.plan_reach``).
 
-        The goal is corrected for the vehicle's estimated tilt (``tilt_compensated``); ``tilt_z=False`` keeps
-        the goal's height (digging and dumping: the scoop finds the surface by touch, only where matters).
+        The goal is corrected for the vehicle's estimated tilt (``tilt_compensated``).  A dig (``dig_depth``
+        given: ``goal`` is then the hole's centre on the ground) is aimed at the plane the wheels stand on
+        (``ground_plane_z``), positioned ``dig_plan_margin`` deeper than its bottom so that slip and relief
+        do not leave the bottom out of reach.  ``tilt_z=False`` keeps the goal's height (dumping: the
+        clamshell opens in the air, only where matters).  Every positioning move goes through ``ctx.move``;
+        when one is refused or stopped (a rock in the way) or no plan exists from here, the rover backs away
+        once and plans again from there (another approach); then the fault says why in the planner's terms.
         """
+        last: _Blocked | ArmFault | None = None
+        for attempt in range(len(APPROACH_RETREATS) + 1):
+            if attempt:
+                back = APPROACH_RETREATS[attempt - 1]
+                self.ctx.emit("manipulation", "re-approach",
+                              f"{what}: {'positioning blocked' if isinstance(last, _Blocked) else 'no approach'} "
+                              f"from here ({last}); backing {abs(back.distance):.2f} m to approach again")
+                try:
+                    yield from self._position([back])
+                except _Blocked as b:
+                    raise Fault(f"{what}: the approach is blocked ({last}) and backing away too ({b.reason})",
+                                ARM_BLOCKED) from None
+            try:
+                j = yield from self._reach_once(goal, approach, what, tilt_z, dig_depth)
+                return j
+            except _Blocked as b:
+                last = b
+            except ArmFault as err:
+                if isinstance(err, PositioningTooFar) or err.reason is ArmFaultReason.TOO_DEEP:
+                    raise Fault(_reach_fault(err, what, dig_depth), ARM_OUT_OF_REACH) from None
+                last = err
+        if isinstance(last, _Blocked):
+            raise Fault(f"{what}: no approach for the arm: positioning stopped ({last.reason})", ARM_BLOCKED)
+        low = des is not None and des.kind == "rock" and approach_kind == "side"
+        if low:
+            raise Fault(f"{what}: the rock ({des.height * 100:.0f} cm high) is too low for a side approach from "
+                        "where the rover can stand; try `approach down`", ARM_OUT_OF_REACH)
+        raise Fault(f"{what}: no position of the vehicle brings the arm to the target along its approach",
+                    ARM_OUT_OF_REACH)
+
+    def _position(self, motions) -> Generator[None, None, None]:
+        """Make positioning moves through ``ctx.move``; a refused or stopped one raises :class:`_Blocked`."""
+        ctx = self.ctx
+        for mot in motions:
+            out = ctx.move(mot)
+            if out.fault:
+                raise Fault(f"{self.command.op}: {out.fault}", SENSOR_FAULT)
+            if not out.completed:
+                raise _Blocked(out.reason or "the move was refused")
+            yield
+
+    def _reach_once(self, goal: np.ndarray, approach: np.ndarray, what: str, tilt_z: bool,
+                    dig_depth: float | None) -> Generator[None, None, ArmJoints]:
         ctx = self.ctx
         m = ctx.manipulation
+        st = None
         for rnd in range(MAX_ROUNDS + 1):
             est = ctx.estimate.pose
-            try:
+            pitch, roll = ctx.estimate.pitch, ctx.estimate.roll
+            if dig_depth is not None:
+                # the hole's bottom on the plane under the wheels, planned a little deeper (dig_plan_margin)
+                zg = ground_plane_z(est, pitch, roll, float(goal[0]), float(goal[1]))
+                extra = dig_plan_margin(dig_depth)
+                g_site = np.array([goal[0], goal[1], zg - dig_depth - extra])
+                g_l = tilt_compensated(g_site, approach, est, pitch, roll)[0]
+                a_l = np.asarray(approach, float)  # the scoop goes down; its exact angle does not matter
+                surf = tilt_compensated(np.array([goal[0], goal[1], zg]), approach, est, pitch, roll)[0][2] - extra
+            elif tilt_z:
                 # the level arm model, asked for the goal as the tilted vehicle (accelerometers) must reach it
-                g_l, a_l = tilt_compensated(goal, approach, est, ctx.estimate.pitch, ctx.estimate.roll)
-                surf = tilt_compensated(np.array([goal[0], goal[1], 0.0]), approach, est, ctx.estimate.pitch,
-                                        ctx.estimate.roll)[0][2]  # the ground under the goal, likewise
-                if not tilt_z:
-                    g_l, a_l, surf = np.array([g_l[0], g_l[1], goal[2]]), np.asarray(approach, float), 0.0
-                st = settle(g_l, a_l, est, surface_z=surf)
-                if st.done:
-                    break
-                if rnd == MAX_ROUNDS:
-                    raise Fault(f"{what}: positioning for the arm did not settle in {MAX_ROUNDS} rounds")
-                plan = plan_reach(g_l, a_l, est, surface_z=surf, vehicle=ctx.vehicle)
-            except ArmFault as err:
-                raise Fault(f"{what}: target {err}") from None
+                g_l, a_l = tilt_compensated(goal, approach, est, pitch, roll)
+                surf = tilt_compensated(np.array([goal[0], goal[1], 0.0]), approach, est, pitch, roll)[0][2]
+            else:
+                g_l, _ = tilt_compensated(goal, approach, est, pitch, roll)
+                g_l, a_l, surf = np.array([g_l[0], g_l[1], goal[2]]), np.asarray(approach, float), 0.0
+            st = settle(g_l, a_l, est, surface_z=surf)
+            if st.done:
+                break
+            if rnd == MAX_ROUNDS:
+                raise Fault(f"{what}: the vehicle could not be placed for the arm: after {MAX_ROUNDS} positioning "
+                            "rounds the target is still off the arm's reach (wheel slip)", ARM_OUT_OF_REACH)
+            plan = plan_reach(g_l, a_l, est, surface_z=surf, vehicle=ctx.vehicle)
             if rnd == 0:
                 ctx.emit("manipulation", "reach-plan",
                          f"eqs. 1-9: alpha {math.degrees(plan.paper.alpha):+.1f} deg about the shoulder, "
                          f"drive {plan.paper.drive:+.3f} m; as Rocky 7 moves: "
-                         + ", ".join(_describe(mm) for mm in plan.motions),
+                         + (", ".join(_describe(mm) for mm in plan.motions) or "no move"),
                          alpha=plan.paper.alpha, drive=plan.paper.drive,
                          phi=plan.final.joints.phi, theta=plan.final.joints.theta, sigma=plan.final.joints.sigma)
             if m.state != "moving":
                 m.go("moving", f"positioning the vehicle for the arm ({what})")
-            for mot in plan.motions:
-                out = ctx.move(mot)
-                if out.fault:
-                    raise Fault(out.fault)
-                if not out.completed:
-                    raise Fault(f"{what}: positioning stopped ({out.reason})")
-                yield
+            yield from self._position(plan.motions)
+        assert st is not None and st.joints is not None
         self.planned_pose = PlanarPose(est.x, est.y, 0.0, est.heading)
         self.goal, self.approach_vec = goal, approach
         ctx.world.idle(ARM_MOVE_TIME, "arm", motors_on=True)
         self._arm_out = True
         j = st.joints
-        assert j is not None
         ctx.emit("manipulation", "arm", f"arm set: phi {math.degrees(j.phi):+.1f}, theta {math.degrees(j.theta):+.1f}, "
                  f"sigma {math.degrees(j.sigma):+.1f} deg (expected miss {st.miss * 1000:.1f} mm, approach off "
                  f"{math.degrees(st.approach_error):.1f} deg)", phi=j.phi, theta=j.theta, sigma=j.sigma, miss=st.miss)
@@ -268,6 +356,24 @@ class _ScienceOp(CommandBehaviour):
                                title=title)
 
 
+def _reach_fault(err: ArmFault, what: str, dig_depth: float | None) -> str:
+    """An arm fault of the positioning, in the planner's terms."""
+    if err.reason is ArmFaultReason.TOO_DEEP:
+        return f"{what}: {err.detail}"
+    if err.reason is ArmFaultReason.OUT_OF_REACH:
+        return f"{what}: out of reach: {err.detail}"
+    return f"{what}: no approach for the arm"
+
+
+def _science_category(err: Any) -> str:
+    """The failure category of a world-side :class:`~rocky7.world.science.ScienceFault`."""
+    from rocky7.world.science import ScienceFaultReason as R
+
+    return {R.DIG_INTO_ROCK: DIG_ROCK, R.DIG_OUT_OF_REACH: ARM_OUT_OF_REACH, R.DIG_TOO_DEEP: PLAN_INFEASIBLE,
+            R.NO_SAMPLE: PLAN_INFEASIBLE, R.SCOOPS_BUSY: PLAN_INFEASIBLE, R.NO_SEISMOMETER: PLAN_INFEASIBLE,
+            R.NOTHING_IN_VIEW: SCIENCE_POINTING, R.NO_SOIL: DIG_SOIL}[err.reason]
+
+
 def _describe(m: Any) -> str:
     from rocky7.rover.vehicle import describe
 
@@ -291,9 +397,9 @@ def _calibrate(op: _ScienceOp, reason: str) -> Generator[None, None, None]:
         cal = sw.dark_and_white(tool, lst, ctx.rng)
     except ScoopFault as err:
         raise Fault(f"spectrometer not calibrated: the white target cannot be deployed ({err.reason}); "
-                    "calibrate spectrometer before digging") from None
+                    "calibrate spectrometer before digging", PLAN_INFEASIBLE) from None
     except SpectrometerFault as err:
-        raise Fault(f"spectrometer not calibrated: {err}") from None
+        raise Fault(f"spectrometer not calibrated: {err}", SENSOR_FAULT) from None
     ctx.world.idle(CALIBRATION_TIME, "calibrate spectrometer", motors_on=True)
     op.onboard.calibration, op.onboard.calibration_time = cal, lst
     ctx.emit("manipulation", "calibrated", f"dark and white references taken ({reason})",
@@ -335,8 +441,8 @@ class _Pointing(_ScienceOp):
         try:
             goal, a = spectrometer_aim(self.des, kind, est)
         except ArmFault as err:
-            raise Fault(f"target {err}") from None
-        joints = yield from self.reach(goal, a, f"{self.command.op} {self.des.name}")
+            raise Fault(f"{self.command.op} {self.des.name}: no {kind} approach: {err.detail}", ARM_OUT_OF_REACH) from None
+        joints = yield from self.reach(goal, a, f"{self.command.op} {self.des.name}", des=self.des, approach_kind=kind)
         self.joints = joints
         from rocky7.world.science import ScienceFault
 
@@ -344,7 +450,7 @@ class _Pointing(_ScienceOp):
         try:
             view = self.sw.spectrometer_view(tool)
         except ScienceFault as err:
-            raise Fault(str(err)) from None
+            raise Fault(f"{self.command.op} {self.des.name}: {err}", SCIENCE_POINTING) from None
         return view
 
     def reacquire(self, des: Designation) -> Generator[None, None, Designation]:
@@ -428,7 +534,7 @@ class SpectrometerReading(_Pointing):
         lst = ctx.world.local_solar_time
         if not _calibration_valid(ob, sw, lst) and sw.scoops.holding is not Holding.NOTHING:
             raise Fault("spectrometer not calibrated: the white target cannot be deployed while the scoops hold "
-                        f"{sw.scoops.holding.value}; calibrate spectrometer before digging")
+                        f"{sw.scoops.holding.value}; calibrate spectrometer before digging", PLAN_INFEASIBLE)
         view = yield from self.point()
         lst = ctx.world.local_solar_time
         if not _calibration_valid(ob, sw, lst):
@@ -440,7 +546,7 @@ class SpectrometerReading(_Pointing):
         try:
             reading = sw.measure(view, ob.calibration, lst, ctx.rng)
         except SpectrometerFault as err:
-            raise Fault(f"spectrometer: {err}") from None
+            raise Fault(f"spectrometer: {err}", SENSOR_FAULT) from None
         ctx.world.idle(SPECTRUM_TIME, "spectrum", motors_on=False)
         if ob.matcher is None:
             from rocky7.science.matching import Matcher
@@ -479,8 +585,9 @@ class SpectrometerReading(_Pointing):
         """
         target = self.params.target
         if isinstance(target, RockTarget):
-            rock = self.ctx.world.terrain.nearest_rock(float(target.near_x), float(target.near_y),
-                                                       within=float(target.within))
+            from rocky7.world.science import designated_rock
+
+            rock = designated_rock(self.ctx.world.terrain, target)
             if rock is not None:
                 return rock.material, float(view.rock_fractions.get(rock.id, 0.0))
         return view.true_material, None
@@ -523,11 +630,11 @@ class Dig(_ScienceOp):
 
         ctx, sw = self.ctx, self.sw
         if sw.scoops.holding is not Holding.NOTHING:
-            raise Fault(f"dig: the scoops already hold {sw.scoops.holding.value}; dump it first")
+            raise Fault(f"dig: the scoops already hold {sw.scoops.holding.value}; dump it first", PLAN_INFEASIBLE)
         des = self.designation(self.params.target)
         depth = float(self.params.depth)
-        goal, a = dig_goal(des.x, des.y, depth)
-        joints = yield from self.reach(goal, a, f"dig {des.name}", tilt_z=False)
+        goal, a = dig_goal(des.x, des.y, 0.0)
+        joints = yield from self.reach(goal, a, f"dig {des.name}", dig_depth=depth)
         ctx.manipulation.go("digging", f"dig {depth * 100:.1f} cm")
         try:
             rec = sw.dig(self.true_pose(), joints, depth)
@@ -537,7 +644,7 @@ class Dig(_ScienceOp):
             ctx.world.idle(DIG_PASS_TIME * passes, "dig", motors_on=True)
             ctx.metrics.digs_failed += 1
             self._draw(last)
-            raise Fault(f"dig: {err}") from None
+            raise Fault(f"dig: {err}", _science_category(err)) from None
         ctx.world.idle(DIG_PASS_TIME * rec.passes, "dig", motors_on=True)
         ctx.metrics.digs_ok += 1
         ctx.metrics.extra["sample_m3"] = rec.sample
@@ -569,14 +676,14 @@ class Dump(_ScienceOp):
 
         ctx, sw = self.ctx, self.sw
         if sw.scoops.holding is not Holding.SOIL:
-            raise Fault(f"dump: no sample held (the scoops hold {sw.scoops.holding.value})")
+            raise Fault(f"dump: no sample held (the scoops hold {sw.scoops.holding.value})", PLAN_INFEASIBLE)
         goal, a, to_lander = dump_goal(ctx.estimate.pose, tuple(ctx.settings.lander))
         joints = yield from self.reach(goal, a, "dump at the lander" if to_lander else "dump", tilt_z=False)
         ctx.manipulation.go("dumping", "opening the clamshell" + (" over the lander" if to_lander else ""))
         try:
             rec = sw.dump(self.true_pose(), joints)
         except ScienceFault as err:
-            raise Fault(f"dump: {err}") from None
+            raise Fault(f"dump: {err}", _science_category(err)) from None
         ctx.world.idle(ARM_MOVE_TIME / 2, "dump", motors_on=True)
         ctx.metrics.extra["sample_returned"] = bool(rec.at_lander) or bool(ctx.metrics.extra.get("sample_returned"))
         ctx.metrics.extra["sample_returned_m3"] = (float(ctx.metrics.extra.get("sample_returned_m3", 0.0))
@@ -598,19 +705,19 @@ class BurySeismometer(_ScienceOp):
         if not sw.seismometer_aboard:
             b = sw.record.burial
             where = f" (it is buried at ({b.x:.2f}, {b.y:.2f}) m)" if b is not None else ""
-            raise Fault(f"bury seismometer: no seismometer aboard, the rover carries one{where}")
+            raise Fault(f"bury seismometer: no seismometer aboard, the rover carries one{where}", PLAN_INFEASIBLE)
         if sw.scoops.holding is not Holding.NOTHING:
-            raise Fault(f"bury seismometer: the scoops hold {sw.scoops.holding.value}; dump it first")
+            raise Fault(f"bury seismometer: the scoops hold {sw.scoops.holding.value}; dump it first", PLAN_INFEASIBLE)
         p = self.params.at
         depth = float(self.params.depth)
-        goal, a = dig_goal(float(p.x), float(p.y), depth)
-        joints = yield from self.reach(goal, a, "bury seismometer", tilt_z=False)
+        goal, a = dig_goal(float(p.x), float(p.y), 0.0)
+        joints = yield from self.reach(goal, a, "bury seismometer", dig_depth=depth)
         ctx.manipulation.go("digging", f"hole {depth * 100:.0f} cm for the seismometer")
         try:
             rec = sw.bury_seismometer(self.true_pose(), joints, depth)
         except ScienceFault as err:
             ctx.metrics.digs_failed += int(bool(sw.record.digs) and not sw.record.digs[-1].ok)
-            raise Fault(f"bury seismometer: {err}") from None
+            raise Fault(f"bury seismometer: {err}", _science_category(err)) from None
         dig = sw.record.digs[-1]
         ctx.world.idle(DIG_PASS_TIME * dig.passes, "dig hole", motors_on=True)
         yield
@@ -637,7 +744,7 @@ class BurySeismometer(_ScienceOp):
                               title=f"seismometer burial at ({rec.x:.2f}, {rec.y:.2f}) m")
         self.draw_arm(joints, "bury seismometer")
         if not rec.ok:
-            raise Fault(f"bury seismometer: {rec.note}")
+            raise Fault(f"bury seismometer: {rec.note}", DIG_SOIL)
         yield
 
 

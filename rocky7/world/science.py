@@ -75,7 +75,7 @@ from rocky7.science.spectrometer import (
     spot_on_plane,
 )
 from rocky7.world.sun import SunModel
-from rocky7.world.terrain import NoSoilHere, RockInTheWay, Terrain
+from rocky7.world.terrain import NoSoilHere, RockInTheWay, Terrain, hull_volume
 
 HOLE_RADIUS = 0.035  # [m] project choice: the clamshell (two 4 x 3 cm cups) sweeps a 7 cm hole; fits the 5 cm seismometer
 DIG_REACH_MARGIN = 0.015  # [m] project choice: the scoop cups' lips reach this far beyond the hub (the arm's 33 cm)
@@ -91,6 +91,29 @@ SPOT_SAMPLES_A = 24  # and angles (8 x 24 + 1 = 193 samples)
 RAY_STEP = 0.002  # [m] line-of-sight march step (the terrain grid is 2 cm)
 PATCH_RADIUS = 0.25  # [m] the terrain patch kept around a hole for its drawing
 RAY_MAX = 1.5  # [m] farthest the spectrometer is taken to see a surface (project choice)
+
+
+SCOOP_MOUTH = 0.04  # [m] project choice: the open clamshell's mouth, the 4 cm width of its two 4 x 3 cm cups
+# (SCOOP_CAPACITY): a rock no wider than this is lifted with the soil of its pass
+ARM_PUSH_FORCE = 2.0  # [N] project choice (the paper gives no arm force): a sideways push of the scoop that the
+# 33 cm arm's non-backdrivable joints (section 2) hold well below their stall torque
+SOIL_FRICTION = 0.6  # project choice: rock dragged over loose soil (with the soil heaped ahead of it)
+MARS_GRAVITY = 3.71  # [m/s^2]
+ROCK_DENSITY = 2800.0  # [kg/m^3] project choice: basaltic rock (2.7-3.0 g/cm^3)
+PUSH_MAX_MASS = ARM_PUSH_FORCE / (SOIL_FRICTION * MARS_GRAVITY)  # [kg] 0.90 kg: the heaviest rock pushed aside
+MAX_PEBBLES_PER_DIG = 20  # project choice: a bound on the pebbles one dig handles
+
+
+def scoop_can_take(rock: Any) -> str | None:
+    """What the scoop does with a rock in the hole: "lift" (no wider than ``SCOOP_MOUTH``: it goes with the
+    pass's soil, into the sample or onto the spoil pile), "push" (heavier up to ``PUSH_MAX_MASS``, i.e. the
+    arm's push ``ARM_PUSH_FORCE`` against sliding friction on Mars: pushed out of the hole), or None (the
+    dig stops: ``dig.rock``)."""
+    if float(rock.diameter) <= SCOOP_MOUTH:
+        return "lift"
+    if ROCK_DENSITY * hull_volume(rock.vertices, rock.faces) <= PUSH_MAX_MASS:
+        return "push"
+    return None
 
 
 class ScienceFaultReason(str, Enum):
@@ -137,6 +160,19 @@ class DigRecord:
     rock_id: int | None = None  # the rock met (ground truth), when not ok
     rock_material: str | None = None
     purpose: str = "sample"  # "sample" | "burial"
+    pebbles: tuple["PebbleRecord", ...] = ()  # the small rocks the scoop took out of the hole
+
+
+@dataclass(frozen=True)
+class PebbleRecord:
+    """A rock small enough for the scoop, met while digging (:func:`scoop_can_take`)."""
+
+    rock_id: int
+    diameter: float  # [m]
+    height: float  # [m] above the soil
+    mass: float  # [kg] hull volume x ROCK_DENSITY
+    fate: str  # "sample" (in the clamshell), "spoil" (lifted onto the spoil pile), "pushed aside"
+    to_xy: tuple[float, float]  # [m] where it went
 
 
 @dataclass(frozen=True)
@@ -385,15 +421,23 @@ class ScienceWorld:
         spoil_xy: tuple[float, float] | None = None
         rock = None
         sample = 0.0
+        pebbles: list[PebbleRecord] = []
         for k in range(n_pass):
-            try:
-                v = self.terrain.remove_soil(x, y, HOLE_RADIUS, dz)
-            except RockInTheWay as hit:
-                rock = hit.rock
+            last = k == n_pass - 1
+            v = None
+            while v is None:
+                try:
+                    v = self.terrain.remove_soil(x, y, HOLE_RADIUS, dz)
+                except RockInTheWay as hit:
+                    fate = scoop_can_take(hit.rock)
+                    if fate is None or len(pebbles) >= MAX_PEBBLES_PER_DIG:
+                        rock = hit.rock
+                        break
+                    pebbles.append(self._take_pebble(hit.rock, fate, x, y, heading, in_sample=last and keep_sample))
+            if rock is not None:
                 break
             removed += v
             done += dz
-            last = k == n_pass - 1
             keep = min(v, SCOOP_CAPACITY) if (last and keep_sample) else 0.0
             to_pile = v - keep
             if to_pile > 0:
@@ -408,12 +452,31 @@ class ScienceWorld:
         rec = DigRecord(x=x, y=y, commanded_depth=depth, depth=done, surface_z=surface, removed=removed,
                         spoil=spoil, sample=sample, passes=n_pass if ok else int(round(done / dz)),
                         spoil_xy=spoil_xy, ok=ok, rock_id=None if ok else rock.id,
-                        rock_material=None if ok else rock.material, purpose=purpose)
+                        rock_material=None if ok else rock.material, purpose=purpose, pebbles=tuple(pebbles))
         self.record.digs.append(rec)
         if not ok:
+            mass = ROCK_DENSITY * float(hull_volume(rock.vertices, rock.faces))
             raise ScienceFault(ScienceFaultReason.DIG_INTO_ROCK,
-                               f"at ({x:.2f}, {y:.2f}) m after {done * 100:.1f} of {depth * 100:.1f} cm")
+                               f"a rock {rock.diameter * 100:.1f} cm across and {rock.height * 100:.1f} cm high "
+                               f"(about {mass:.1f} kg), too big for the scoop to lift or push aside, at ({x:.2f}, "
+                               f"{y:.2f}) m after {done * 100:.1f} of {depth * 100:.1f} cm")
         return rec, spoil_xy, spoil
+
+    def _take_pebble(self, rock: Any, fate: str, x: float, y: float, heading: float, in_sample: bool) -> PebbleRecord:
+        """Take a small rock out of the hole at (x, y): lifted with the pass's soil, or pushed aside."""
+        vol = self.terrain.take_rock(rock.id)
+        d = np.array([rock.x - x, rock.y - y])
+        n = float(np.linalg.norm(d))
+        u = d / n if n > 1e-6 else np.array([1.0, 0.0])
+        if fate == "lift":
+            fate = "sample" if in_sample else "spoil"  # with the soil of its pass
+            to = (x, y) if in_sample else self._spoil_site(x, y, heading)
+        else:
+            fate = "pushed aside"
+            r = HOLE_RADIUS + 0.5 * rock.diameter + self.terrain.resolution
+            to = (float(x + r * u[0]), float(y + r * u[1]))
+        return PebbleRecord(rock_id=int(rock.id), diameter=float(rock.diameter), height=float(rock.height),
+                            mass=ROCK_DENSITY * vol, fate=fate, to_xy=(float(to[0]), float(to[1])))
 
     def dig(self, true_pose: PlanarPose | np.ndarray, joints: ArmJoints, depth: float) -> DigRecord:
         """Dig a sample hole ``depth`` [m] deep at the tool point; the clamshell then holds the sample.
@@ -647,17 +710,49 @@ class Closeup:
     laser_visible: bool | None = None
 
 
+MEASURABLE_MIN_DIAMETER = 0.10  # [m] project choice: the spectrometer's 1.4 cm spot (3 cm standoff) lands
+# within about one 4 cm cell of the stereo elevation map that re-acquires the rock, on either side; at least
+# half the spot is on the rock only when the rock is wider than twice that error plus the spot: 2 x 4 + 1.4 cm
+MEASURABLE_MIN_HEIGHT = 0.03  # [m] project choice: above the 2 cm the rover's stereo re-acquisition needs
+# (manipulation.REACQUIRE_MIN_HEIGHT) with a margin for the soil relief
+
+
+def measurable(rock: Any) -> bool:
+    """A rock the spectrometer can measure: ``MEASURABLE_MIN_DIAMETER`` across, ``MEASURABLE_MIN_HEIGHT`` high."""
+    return float(rock.diameter) >= MEASURABLE_MIN_DIAMETER and float(rock.height) >= MEASURABLE_MIN_HEIGHT
+
+
+def designated_rock(terrain: Terrain, target: Any) -> Any:
+    """The rock a ``RockTarget`` names (ground truth): of the rocks the instrument can measure
+    (:func:`measurable`), the one whose edge is nearest the mission's point, within its radius; None when
+    there is none.  The one rule of ``rock near P within R`` (dsl/REFERENCE.md): the operators' designation,
+    the goto to the rock and the judge of a reading all use it."""
+    if not terrain.rocks:
+        return None
+    ok = ((terrain.rock_diameter >= MEASURABLE_MIN_DIAMETER) & (terrain.rock_height >= MEASURABLE_MIN_HEIGHT)
+          & ~terrain.rock_taken)
+    if not ok.any():
+        return None
+    d = np.maximum(np.hypot(terrain.rock_x - float(target.near_x), terrain.rock_y - float(target.near_y))
+                   - 0.5 * terrain.rock_diameter, 0.0)
+    d = np.where(ok, d, np.inf)
+    i = int(np.argmin(d))
+    if d[i] > float(target.within):
+        return None
+    return terrain.rocks[i]
+
+
 def designate(terrain: Terrain, target: Any) -> Any:
-    """The operators' designation of a ``RockTarget`` (see ``rocky7.rover.manipulation``): the rock nearest
-    the mission's point within its radius, as picked in the lander's images -- its position, size and
-    height; None when there is no rock there.  A ``PointTarget`` designates the ground at its point.
+    """The operators' designation of a ``RockTarget`` (see ``rocky7.rover.manipulation``): the rock of
+    :func:`designated_rock`, as picked in the lander's images -- its position, size and height; None when
+    there is no measurable rock there.  A ``PointTarget`` designates the ground at its point.
     The material is never part of it."""
     from rocky7.commands import RockTarget
     from rocky7.rover.manipulation import Designation
 
     if not isinstance(target, RockTarget):
         return Designation(getattr(target, "name", None) or "point", float(target.x), float(target.y))
-    r = terrain.nearest_rock(float(target.near_x), float(target.near_y), within=float(target.within))
+    r = designated_rock(terrain, target)
     if r is None:
         return None
     return Designation(target.name, float(r.x), float(r.y), "rock", float(r.diameter), float(r.height))

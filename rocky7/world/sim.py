@@ -240,9 +240,12 @@ class World:
         return T
 
     def designate_rock(self, target: RockTarget) -> tuple[float, float, float] | None:
-        """(x, y, diameter) [m] of the rock a ``RockTarget`` names: the rock nearest the designated point
-        within its radius, as the operators pick it in the lander's images; None when there is none."""
-        r = self.terrain.nearest_rock(float(target.near_x), float(target.near_y), within=float(target.within))
+        """(x, y, diameter) [m] of the rock a ``RockTarget`` names: the rock nearest the designated point that
+        the instrument can measure within its radius (``rocky7.world.science.designated_rock``), as the operators
+        pick it in the lander's images; None when there is none."""
+        from rocky7.world.science import designated_rock
+
+        r = designated_rock(self.terrain, target)
         return None if r is None else (float(r.x), float(r.y), float(r.diameter))
 
     # -- actuators ----------------------------------------------------------------------------------------------

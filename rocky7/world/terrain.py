@@ -106,6 +106,12 @@ class RockInTheWay(Exception):
         self.y = y
 
 
+def hull_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """[m^3] volume of a closed, outward-wound triangle mesh (divergence theorem: sum of v0 . (v1 x v2) / 6)."""
+    v = np.asarray(vertices, dtype=float)[np.asarray(faces)]
+    return float(abs(np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum()) / 6.0)
+
+
 class NoSoilHere(Exception):
     """``deposit_soil`` found no soil cell to put the soil on (the region is all rock or outside the site)."""
 
@@ -229,6 +235,7 @@ class Terrain:
         self.rock_y = np.array([r.y for r in rocks], dtype=float).reshape(n)
         self.rock_diameter = np.array([r.diameter for r in rocks], dtype=float).reshape(n)
         self.rock_height = np.array([r.height for r in rocks], dtype=float).reshape(n)
+        self.rock_taken = np.zeros(n, dtype=bool)  # taken out of the ground by a scoop (take_rock)
 
     # ------------------------------------------------------------- arrays
     @staticmethod
@@ -315,6 +322,7 @@ class Terrain:
         if not self.rocks:
             return None
         d = np.maximum(np.hypot(self.rock_x - x, self.rock_y - y) - 0.5 * self.rock_diameter, 0.0)
+        d = np.where(self.rock_taken, np.inf, d)
         i = int(np.argmin(d))
         if within is not None and d[i] > within:
             return None
@@ -378,8 +386,8 @@ class Terrain:
             raise RockInTheWay(self.rocks[int(rid[rid >= 0][0])], x, y)
         soil = self._soil[jj, ii].astype(float)
         bottom = soil - depth
-        near = np.flatnonzero(np.hypot(self.rock_x - x, self.rock_y - y) <= radius + 0.5 * self.rock_diameter
-                              + self.resolution)
+        near = np.flatnonzero((np.hypot(self.rock_x - x, self.rock_y - y) <= radius + 0.5 * self.rock_diameter
+                               + self.resolution) & ~self.rock_taken)
         xs = (ii + 0.5) * self.resolution
         ys = (jj + 0.5) * self.resolution
         for k in near:  # the few rocks near the hole: do their buried parts reach into it?
@@ -392,6 +400,24 @@ class Terrain:
         self._heights[jj, ii] = new
         self.version += 1
         return float(depth * jj.size * self.resolution ** 2)
+
+    def take_rock(self, rock_id: int) -> float:
+        """Take a (small) rock out of the ground: a scoop lifted it or pushed it aside (issue 13, digging).
+
+        Its raster cells become soil again (height = the soil surface continued under it, the soil's mean
+        albedo); the rock stays in ``rocks`` (ids are stable) but is marked in ``rock_taken`` and no longer
+        stops ``remove_soil`` nor is ``nearest_rock``.  Returns its hull volume [m^3].
+        """
+        k = int(rock_id)
+        if self.rock_taken[k]:
+            return 0.0
+        sel = self._rock_id == k
+        self._heights[sel] = self._soil[sel]
+        self._albedo[sel] = np.float32(self.settings.soil_albedo)
+        self._rock_id[sel] = -1
+        self.rock_taken[k] = True
+        self.version += 1
+        return hull_volume(self.rocks[k].vertices, self.rocks[k].faces)
 
     def deposit_soil(self, x: float, y: float, radius: float, volume: float) -> None:
         """Dump ``volume`` [m^3] of soil as a mound over the disc of ``radius`` [m] at (x, y).
