@@ -44,9 +44,61 @@ def grouped(rows: list[dict], key: str):
         yield value, rr, len(rr), sum(int(r["matched"]) for r in rr)
 
 
+SURVEY_ROCKS = 3  # rocks per generated survey mission
+SURVEY_DIAMETER = (0.12, 0.40)  # [m] rocks the operators would pick: measurable, one arm's length or less
+SURVEY_HEIGHT = (0.03, 0.15)  # [m] lower than the 16 cm ground clearance
+SURVEY_CLEAR = 0.8  # [m] no rock taller than SURVEY_CLEAR_HEIGHT within this of the target's edge
+SURVEY_CLEAR_HEIGHT = 0.10  # [m]
+SURVEY_RANGE = (2.0, 7.0)  # [m] from the lander (inside the fix range)
+
+
+def survey_mission(terrain: str, seed: int, folder: Path) -> Path | None:
+    """A spectrometer survey written for this terrain and seed, as the operators would plan it from the
+    lander's images (here from the ground truth, on the judge's side): up to ``SURVEY_ROCKS`` measurable
+    rocks standing alone, each visited with `goto ... within 60 cm` and read with `spectrometer`; the
+    rocks are taken in order of distance from the lander.  None when the seed has no such rock."""
+    import numpy as np
+
+    from rocky7.world.terrain import DEFAULT_LANDER, load_terrain
+
+    t = load_terrain(terrain, seed)
+    lx, ly = DEFAULT_LANDER
+    picked = []
+    order = np.argsort(np.hypot(t.rock_x - lx, t.rock_y - ly))
+    for i in order:
+        r = t.rocks[int(i)]
+        dist = float(np.hypot(r.x - lx, r.y - ly))
+        if not (SURVEY_RANGE[0] <= dist <= SURVEY_RANGE[1]):
+            continue
+        if not (SURVEY_DIAMETER[0] <= r.diameter <= SURVEY_DIAMETER[1] and SURVEY_HEIGHT[0] <= r.height <= SURVEY_HEIGHT[1]):
+            continue
+        edge = np.hypot(t.rock_x - r.x, t.rock_y - r.y) - 0.5 * (t.rock_diameter + r.diameter)
+        near = (edge < SURVEY_CLEAR) & (t.rock_height > SURVEY_CLEAR_HEIGHT)
+        near[int(i)] = False
+        if near.any() or any(np.hypot(r.x - q.x, r.y - q.y) < 2.0 for q in picked):
+            continue
+        picked.append(r)
+        if len(picked) == SURVEY_ROCKS:
+            break
+    if not picked:
+        return None
+    lines = [f'mission "spectrometer survey, {terrain} seed {seed}"', f"terrain {terrain} seed {seed}", "time 10:30",
+             ""]
+    for k, r in enumerate(picked):
+        lines.append(f"target r{k} = rock near ({r.x:.2f} m, {r.y:.2f} m) within 10 cm   # {r.diameter * 100:.0f} cm")
+    lines += ["", "calibrate spectrometer"]
+    for k, _ in enumerate(picked):
+        lines += ["localize or skip", f"goto r{k} within 60 cm or skip", f"spectrometer r{k} or skip"]
+    p = folder / f"survey-{terrain}-{seed}.r7"
+    p.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return p
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--missions", default="spectro_survey,marsyard_tour")
+    ap.add_argument("--missions", default="spectro_survey,marsyard_tour",
+                    help="shipped missions (names in missions/), or 'survey': a survey written for each terrain and "
+                         "seed (survey_mission)")
     ap.add_argument("--terrains", default="mars_nominal,vl1,vl2")
     ap.add_argument("--seeds", default="0-4")
     a = ap.parse_args(argv)
@@ -58,7 +110,11 @@ def main(argv: list[str] | None = None) -> int:
             for m in a.missions.split(","):
                 for s in seeds(a.seeds):
                     out = Path(tmp) / f"{m}-{terrain}-{s}"
-                    summ = run_mission(RunSpec(f"missions/{m}.r7", terrain=terrain, seed=s, perception="oracle"), out)
+                    path = survey_mission(terrain, s, Path(tmp)) if m == "survey" else Path(f"missions/{m}.r7")
+                    if path is None:
+                        runs[(terrain, "no survey rock")] += 1
+                        continue
+                    summ = run_mission(RunSpec(str(path), terrain=terrain, seed=s, perception="oracle"), out)
                     runs[(terrain, summ.status)] += 1
                     f = out / "spectra.csv"
                     if f.exists():

@@ -485,3 +485,93 @@ def dump_goal(estimate: Pose, lander: tuple[float, float] | None, ground_z: floa
     c, s = math.cos(estimate.heading), math.sin(estimate.heading)
     ahead = 0.55  # [m] project choice: ahead of the vehicle centre, in reach with no move
     return np.array([estimate.x + ahead * c, estimate.y + ahead * s, ground_z + DUMP_OFFSET]), a, False
+
+
+# ---- the laser spot (section 5): where the aim really lands --------------------------------------------------
+
+LASER_MIN_DN = 40.0  # [DN] project choice: the 680 nm spot must brighten the laser-on image by this much over
+# the laser-off image (after a 1 px Gaussian smoothing); the camera's noise differs by a few DN between frames
+LASER_MAX_GAP = 0.02  # [m] project choice: the camera's ray to the spot and the line of sight must pass this close
+# (farther apart: a reflection or a bright pixel, not the spot on the line)
+LASER_TRIES = 4  # project choice: aim points tried before the reading is given up (an arm move and an image each)
+
+
+def find_laser_spot(on: np.ndarray, off: np.ndarray) -> tuple[float, float] | None:
+    """(u, v) [px] of the laser spot: the peak of (laser on - laser off), its centroid over the pixels above
+    half the peak in a 7 x 7 window; None when the peak is under ``LASER_MIN_DN`` (no spot in view)."""
+    import cv2
+
+    d = cv2.GaussianBlur(on.astype(np.float32) - off.astype(np.float32), (0, 0), 1.0)
+    v, u = np.unravel_index(int(np.argmax(d)), d.shape)
+    peak = float(d[v, u])
+    if peak < LASER_MIN_DN:
+        return None
+    v0, v1, u0, u1 = max(v - 3, 0), min(v + 4, d.shape[0]), max(u - 3, 0), min(u + 4, d.shape[1])
+    w = np.clip(d[v0:v1, u0:u1] - 0.5 * peak, 0.0, None)
+    yy, xx = np.mgrid[v0:v1, u0:u1]
+    return float((w * xx).sum() / w.sum()), float((w * yy).sum() / w.sum())
+
+
+def laser_range(uv: tuple[float, float], K: np.ndarray, D: np.ndarray, rover_from_camera: np.ndarray,
+                joints: ArmJoints, arm: ArmGeometry = ArmGeometry()) -> tuple[float, float] | None:
+    """(range [m] along the line of sight from the aperture to the spot, gap [m] between the two rays).
+
+    Both rays are in the rover's body frame, so the rover's position error does not enter: the camera's ray
+    through the spot's pixel (the calibrated fisheye model ``K``, ``D`` and the camera's mount) and the
+    spectrometer's line of sight (forward kinematics of the commanded ``joints``).  The spot is where the
+    line of sight passes closest to the camera's ray.  None when the rays are near parallel, the spot would
+    lie behind the aperture or the camera, or the rays pass farther apart than ``LASER_MAX_GAP``.
+    """
+    import cv2
+
+    n = cv2.fisheye.undistortPoints(np.array([[uv]], dtype=np.float64), np.asarray(K, float),
+                                    np.asarray(D, float).reshape(4, 1)).reshape(2)
+    r_c = np.array([n[0], n[1], 1.0])
+    r = np.asarray(rover_from_camera, float)[:3, :3] @ (r_c / np.linalg.norm(r_c))
+    c = np.asarray(rover_from_camera, float)[:3, 3]
+    st = forward_kinematics(PlanarPose(0.0, 0.0, 0.0, 0.0), joints, arm)
+    o, a = st.tool, st.approach
+    b = float(r @ a)
+    den = 1.0 - b * b
+    if den < 1e-6:
+        return None
+    w0 = c - o
+    s = (b * float(a @ w0) - float(r @ w0)) / den  # along the camera ray
+    t = (float(a @ w0) - b * float(r @ w0)) / den  # along the line of sight
+    gap = float(np.linalg.norm((c + s * r) - (o + t * a)))
+    if s <= 0.0 or t < -0.01 or gap > LASER_MAX_GAP:
+        return None
+    return max(t, 0.0), gap
+
+
+def laser_on_target_range(target: Designation, approach_kind: str, approach: np.ndarray) -> float:
+    """[m] the farthest the laser spot may lie along the line of sight for the aim to be on the rock.
+
+    On the rock the spot is at most ``SPECTROMETER_STANDOFF`` away (a down look meets the top there; a side look
+    meets the near flank at or before the aim point).  A line that misses the rock meets the ground instead:
+    a down look the rock's height farther, a side look the aim point's height over the line's sine farther.
+    The limit is half-way (project choice).
+    """
+    if target.kind != "rock":
+        return math.inf
+    if approach_kind == "down":
+        miss = target.height
+    else:
+        miss = SIDE_AIM_HEIGHT * target.height / max(abs(float(np.asarray(approach, float)[2])), 0.2)
+    return SPECTROMETER_STANDOFF + 0.5 * miss
+
+
+def aim_candidates(designated: Designation, reacquired: Designation | None) -> list[Designation]:
+    """Aim points to try, best first, until the laser shows one on the rock (``LASER_TRIES`` at most): the
+    rock as re-acquired by stereo (if it was), the operators' designation, then points a quarter of the
+    rock's diameter around the better of the two (project choice: the residual error of both is about that)."""
+    first = reacquired or designated
+    out = [first]
+    if reacquired is not None:
+        out.append(Designation(designated.name, designated.x, designated.y, "rock", designated.diameter,
+                               reacquired.height, reacquired.ground))
+    step = 0.25 * designated.diameter
+    for ang in (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi):
+        out.append(Designation(first.name, first.x + step * math.cos(ang), first.y + step * math.sin(ang), "rock",
+                               first.diameter, first.height, first.ground))
+    return out[:LASER_TRIES]

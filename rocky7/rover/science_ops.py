@@ -78,6 +78,10 @@ from rocky7.rover.executive import CommandBehaviour, Status, register_handler
 from rocky7.rover.manipulation import (
     MAX_ROUNDS,
     Designation,
+    aim_candidates,
+    find_laser_spot,
+    laser_on_target_range,
+    laser_range,
     dig_goal,
     dig_plan_margin,
     dump_goal,
@@ -425,8 +429,13 @@ class _Pointing(_ScienceOp):
     approach_kind = "side"
 
     def point(self) -> Generator[None, None, Any]:
+        """Designate, re-acquire, aim, bring into reach; for a rock, check the aim with the laser spot and
+        try the next aim point (``manipulation.aim_candidates``) while the spot is not on the rock."""
+        from rocky7.world.science import ScienceFault
+
         target = self.params.target
-        self.des = self.designation(target)
+        designated = self.des = self.designation(target)
+        reacquired = None
         if self.des.kind == "rock":
             if FIX_BEFORE_POINTING:
                 # the designation is in the lander's frame: take a fix from the lander to point in it
@@ -434,24 +443,81 @@ class _Pointing(_ScienceOp):
                 if why is not None:
                     self.ctx.emit("manipulation", "no-fix", f"no fix before pointing ({why}): dead reckoning")
                 yield
-            self.des = yield from self.reacquire(self.des)
-        est = self.ctx.estimate.pose
+            found = yield from self.reacquire(self.des)
+            reacquired = None if found is self.des else found
         kind = getattr(self.params, "approach", self.approach_kind) or self.approach_kind
         self.kind = kind
-        try:
-            goal, a = spectrometer_aim(self.des, kind, est)
-        except ArmFault as err:
-            raise Fault(f"{self.command.op} {self.des.name}: no {kind} approach: {err.detail}", ARM_OUT_OF_REACH) from None
-        joints = yield from self.reach(goal, a, f"{self.command.op} {self.des.name}", des=self.des, approach_kind=kind)
+        cands = aim_candidates(designated, reacquired) if designated.kind == "rock" else [designated]
+        what = f"{self.command.op} {designated.name}"
+        unreached: Fault | None = None
+        checked = 0
+        for k, cand in enumerate(cands):
+            est = self.ctx.estimate.pose
+            try:
+                goal, a = spectrometer_aim(cand, kind, est)
+            except ArmFault as err:
+                raise Fault(f"{what}: no {kind} approach: {err.detail}", ARM_OUT_OF_REACH) from None
+            try:
+                joints = yield from self.reach(goal, a, what, des=cand, approach_kind=kind)
+            except Fault as f:
+                if f.category not in (ARM_OUT_OF_REACH, ARM_BLOCKED) or k == len(cands) - 1 and not checked:
+                    raise
+                unreached = unreached or f
+                self.ctx.emit("manipulation", "laser-check", f"{what}: aim {k + 1} of {len(cands)} not reached ({f})",
+                              on_target=False, aim=[cand.x, cand.y])
+                continue
+            checked += 1
+            tool = self.sw.tool(self.true_pose(), joints)
+            try:
+                view = self.sw.spectrometer_view(tool)
+            except ScienceFault as err:
+                raise Fault(f"{what}: {err}", SCIENCE_POINTING) from None
+            if cand.kind != "rock":
+                break
+            on, detail = self.laser_check(view, joints, cand, kind, a)
+            self.ctx.emit("manipulation", "laser-check", f"{what}: aim {k + 1} of {len(cands)}: {detail}",
+                          on_target=on, aim=[cand.x, cand.y])
+            yield
+            if on:
+                break
+        else:
+            if not checked and unreached is not None:
+                raise unreached
+            raise Fault(f"{what}: the laser spot did not land on the rock from any of {len(cands)} aim points "
+                        "(the reading would be of the ground beside it)", SCIENCE_POINTING)
+        self.des = cand
         self.joints = joints
-        from rocky7.world.science import ScienceFault
-
-        tool = self.sw.tool(self.true_pose(), joints)
-        try:
-            view = self.sw.spectrometer_view(tool)
-        except ScienceFault as err:
-            raise Fault(f"{self.command.op} {self.des.name}: {err}", SCIENCE_POINTING) from None
         return view
+
+    def laser_check(self, view: Any, joints: ArmJoints, cand: Designation, kind: str,
+                    approach: np.ndarray) -> tuple[bool, str]:
+        """Shine the laser and image it (section 5), with a laser-off frame beside it; find the spot in the
+        image and its range along the line of sight (``manipulation.laser_range``, body frame); on the rock
+        when that range is within ``laser_on_target_range``."""
+        from rocky7.rover.calibration import load_model
+
+        ctx, ob = self.ctx, self.onboard
+        lst = ctx.world.local_solar_time
+        ctx.vision.go("capturing", "laser spot check")
+        shot = self.sw.laser_image(self.true_pose(), view, ctx.rng, lst)
+        end = shot.camera.split()[0]
+        off = self.sw.closeup(self.true_pose(), ctx.rng, lst, at=tuple(view.spot.centre))  # the same camera
+        ctx.world.idle(2 * IMAGE_TIME, "laser on / off images")
+        ctx.vision.go("idle", "laser images stored")
+        self._last_shot = (view, shot)
+        if "model" not in ob.pipelines:
+            ob.pipelines["model"] = load_model()
+        cal = ob.pipelines["model"][end]
+        uv = find_laser_spot(shot.image, off.image) if off.camera == shot.camera else None
+        if uv is None:
+            return False, f"no laser spot seen by the {shot.camera} camera"
+        got = laser_range(uv, cal.left.K, cal.left.D, cal.rover_from_left, joints)
+        if got is None:
+            return False, f"the spot at pixel ({uv[0]:.0f}, {uv[1]:.0f}) is not on the line of sight"
+        rng_, gap = got
+        limit = laser_on_target_range(cand, kind, approach)
+        return rng_ <= limit, (f"spot {rng_ * 100:.1f} cm along the line of sight (on the rock within "
+                               f"{limit * 100:.1f} cm; rays {gap * 1000:.0f} mm apart)")
 
     def reacquire(self, des: Designation) -> Generator[None, None, Designation]:
         """One stereo look at the designated rock; aim at what the rover's own cameras see there."""
@@ -497,10 +563,14 @@ class _Pointing(_ScienceOp):
     def laser_shot(self, view: Any, label: str) -> dict[str, Any]:
         """Image the 680 nm spot (section 5); the record of where the reading was taken."""
         ctx = self.ctx
-        ctx.vision.go("capturing", "laser spot image")
-        shot = self.sw.laser_image(self.true_pose(), view, ctx.rng, ctx.world.local_solar_time)
-        ctx.world.idle(IMAGE_TIME, "laser image")
-        ctx.vision.go("idle", "laser image stored")
+        last = getattr(self, "_last_shot", None)
+        if last is not None and last[0] is view:
+            shot = last[1]  # the image of the aim's check is the record
+        else:
+            ctx.vision.go("capturing", "laser spot image")
+            shot = self.sw.laser_image(self.true_pose(), view, ctx.rng, ctx.world.local_solar_time)
+            ctx.world.idle(IMAGE_TIME, "laser image")
+            ctx.vision.go("idle", "laser image stored")
         info = {"pixel": shot.target_pixel, "visible": shot.laser_visible, "camera": shot.camera}
         p = self.product(f"laser-{self.command.id}.png")
         if p is not None:
