@@ -87,8 +87,9 @@ def survey_mission(terrain: str, seed: int, folder: Path) -> Path | None:
     for k, r in enumerate(picked):
         lines.append(f"target r{k} = rock near ({r.x:.2f} m, {r.y:.2f} m) within 10 cm   # {r.diameter * 100:.0f} cm")
     lines += ["", "calibrate spectrometer"]
-    for k, _ in enumerate(picked):
-        lines += ["localize or skip", f"goto r{k} within 60 cm or skip", f"spectrometer r{k} or skip"]
+    for k, _ in enumerate(picked):  # the side approach (the default) and the down approach in turn
+        how = " approach down" if k % 2 else ""
+        lines += ["localize or skip", f"goto r{k} within 60 cm or skip", f"spectrometer r{k}{how} or skip"]
     p = folder / f"survey-{terrain}-{seed}.r7"
     p.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return p

@@ -513,8 +513,9 @@ def find_laser_spot(on: np.ndarray, off: np.ndarray) -> tuple[float, float] | No
 
 
 def laser_range(uv: tuple[float, float], K: np.ndarray, D: np.ndarray, rover_from_camera: np.ndarray,
-                joints: ArmJoints, arm: ArmGeometry = ArmGeometry()) -> tuple[float, float] | None:
-    """(range [m] along the line of sight from the aperture to the spot, gap [m] between the two rays).
+                joints: ArmJoints, arm: ArmGeometry = ArmGeometry()) -> tuple[float, float, np.ndarray] | None:
+    """(range [m] along the line of sight from the aperture to the spot, gap [m] between the two rays, the spot
+    (3,) [m] in the body frame, whose z is its height above the plane the wheels stand on).
 
     Both rays are in the rover's body frame, so the rover's position error does not enter: the camera's ray
     through the spot's pixel (the calibrated fisheye model ``K``, ``D`` and the camera's mount) and the
@@ -541,7 +542,26 @@ def laser_range(uv: tuple[float, float], K: np.ndarray, D: np.ndarray, rover_fro
     gap = float(np.linalg.norm((c + s * r) - (o + t * a)))
     if s <= 0.0 or t < -0.01 or gap > LASER_MAX_GAP:
         return None
-    return max(t, 0.0), gap
+    t = max(t, 0.0)
+    return t, gap, o + t * a
+
+
+LASER_DOWN_HEIGHT = 0.5  # project choice: a down look's spot is on the rock when it lies at least this fraction of
+# the designated height (and 1.5 cm) above the plane the wheels stand on
+
+
+def laser_on_rock(rng: float, spot_body: np.ndarray, target: Designation, designated_height: float,
+                  approach_kind: str, approach: np.ndarray) -> tuple[bool, str]:
+    """Is the laser spot on the rock?  A side look: its range along the line of sight
+    (:func:`laser_on_target_range`).  A down look: its height above the wheels' plane (body z), at least
+    ``LASER_DOWN_HEIGHT`` of the operators' designated height -- the aperture's own height is only as good as
+    the stereo's estimate of the rock's top, the spot's height is measured."""
+    if approach_kind == "down":
+        need = max(LASER_DOWN_HEIGHT * designated_height, 0.015)
+        z = float(spot_body[2])
+        return z >= need, f"spot {z * 100:.1f} cm above the wheels' plane (on the rock from {need * 100:.1f} cm)"
+    limit = laser_on_target_range(target, approach_kind, approach)
+    return rng <= limit, f"spot {rng * 100:.1f} cm along the line of sight (on the rock within {limit * 100:.1f} cm)"
 
 
 def laser_on_target_range(target: Designation, approach_kind: str, approach: np.ndarray) -> float:
@@ -575,3 +595,49 @@ def aim_candidates(designated: Designation, reacquired: Designation | None) -> l
         out.append(Designation(first.name, first.x + step * math.cos(ang), first.y + step * math.sin(ang), "rock",
                                first.diameter, first.height, first.ground))
     return out[:LASER_TRIES]
+
+
+# ---- close-up images: the target into a camera's view ----------------------------------------------------------
+
+VIEW_MARGIN_PX = 12.0  # [px] project choice: a target this far inside the image's edge is in view
+CLOSEUP_RANGE = 0.55  # [m] project choice: where a target out of view is put, ahead of the vehicle centre (the
+# front cameras see the ground from 0.32 m ahead; 0.55 m is the middle of the lower half of the image)
+
+
+def camera_sees(point_rover: np.ndarray, K: np.ndarray, D: np.ndarray, rover_from_camera: np.ndarray,
+                size: tuple[int, int]) -> tuple[float, float] | None:
+    """Pixel (u, v) of a rover-frame point in a calibrated fisheye camera, None when it is out of view."""
+    import cv2
+
+    inv = np.linalg.inv(np.asarray(rover_from_camera, float))
+    p = inv[:3, :3] @ np.asarray(point_rover, float) + inv[:3, 3]
+    if p[2] <= 0.05 * float(np.linalg.norm(p)):
+        return None
+    uv, _ = cv2.fisheye.projectPoints(p.reshape(1, 1, 3), np.zeros(3), np.zeros(3), np.asarray(K, float),
+                                      np.asarray(D, float).reshape(4, 1))
+    u, v = (float(c) for c in uv.ravel())
+    w, h = size
+    if not (VIEW_MARGIN_PX <= u <= w - VIEW_MARGIN_PX and VIEW_MARGIN_PX <= v <= h - VIEW_MARGIN_PX):
+        return None
+    return u, v
+
+
+def into_view(target_xy: tuple[float, float], estimate: Pose, pairs: dict, vehicle: Vehicle = Vehicle()
+              ) -> list[Motion]:
+    """Motions that bring a ground point into the view of the front or rear cameras (none when one sees it):
+    a turn about the nominal axis to face it, then a straight drive that puts it ``CLOSEUP_RANGE`` ahead."""
+    c, s = math.cos(estimate.heading), math.sin(estimate.heading)
+    dx, dy = target_xy[0] - estimate.x, target_xy[1] - estimate.y
+    p = np.array([c * dx + s * dy, -s * dx + c * dy, 0.0])
+    for pair in pairs.values():
+        if camera_sees(p, pair.left.K, pair.left.D, pair.rover_from_left, pair.image_size) is not None:
+            return []
+    ax = vehicle.axis_x
+    turn = math.atan2(p[1], p[0] - ax)
+    dist = math.hypot(p[0] - ax, p[1]) + ax  # ahead of the centre once the axis faces it
+    out: list[Motion] = []
+    if abs(turn) > 1e-3:
+        out.append(Turn(float(turn)))
+    if abs(dist - CLOSEUP_RANGE) > 0.02:
+        out.append(Straight(float(dist - CLOSEUP_RANGE)))
+    return out

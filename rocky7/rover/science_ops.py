@@ -80,7 +80,8 @@ from rocky7.rover.manipulation import (
     Designation,
     aim_candidates,
     find_laser_spot,
-    laser_on_target_range,
+    into_view,
+    laser_on_rock,
     laser_range,
     dig_goal,
     dig_plan_margin,
@@ -193,6 +194,7 @@ class _ScienceOp(CommandBehaviour):
         except StopIteration:
             return Status.SUCCESS
         except Fault as f:
+            self.ctx.emit("manipulation" if self.uses_arm else "vision", "fault", str(f), category=f.category)
             return self.fail(str(f), f.category)
         return Status.RUNNING
 
@@ -338,6 +340,15 @@ class _ScienceOp(CommandBehaviour):
         yield
         return j
 
+    def _cameras(self) -> dict:
+        """The rover's calibrated camera model (rocky7/data/camera_model.json), read once per run."""
+        from rocky7.rover.calibration import load_model
+
+        ob = self.onboard
+        if "model" not in ob.pipelines:
+            ob.pipelines["model"] = load_model()
+        return ob.pipelines["model"]
+
     def true_pose(self) -> np.ndarray:
         """The simulator's true 3-D pose, for the world side only."""
         return self.ctx.world.world_from_rover()
@@ -435,6 +446,7 @@ class _Pointing(_ScienceOp):
 
         target = self.params.target
         designated = self.des = self.designation(target)
+        self.designated_height = designated.height
         reacquired = None
         if self.des.kind == "rock":
             if FIX_BEFORE_POINTING:
@@ -494,9 +506,7 @@ class _Pointing(_ScienceOp):
         """Shine the laser and image it (section 5), with a laser-off frame beside it; find the spot in the
         image and its range along the line of sight (``manipulation.laser_range``, body frame); on the rock
         when that range is within ``laser_on_target_range``."""
-        from rocky7.rover.calibration import load_model
-
-        ctx, ob = self.ctx, self.onboard
+        ctx = self.ctx
         lst = ctx.world.local_solar_time
         ctx.vision.go("capturing", "laser spot check")
         shot = self.sw.laser_image(self.true_pose(), view, ctx.rng, lst)
@@ -505,19 +515,16 @@ class _Pointing(_ScienceOp):
         ctx.world.idle(2 * IMAGE_TIME, "laser on / off images")
         ctx.vision.go("idle", "laser images stored")
         self._last_shot = (view, shot)
-        if "model" not in ob.pipelines:
-            ob.pipelines["model"] = load_model()
-        cal = ob.pipelines["model"][end]
+        cal = self._cameras()[end]
         uv = find_laser_spot(shot.image, off.image) if off.camera == shot.camera else None
         if uv is None:
             return False, f"no laser spot seen by the {shot.camera} camera"
         got = laser_range(uv, cal.left.K, cal.left.D, cal.rover_from_left, joints)
         if got is None:
             return False, f"the spot at pixel ({uv[0]:.0f}, {uv[1]:.0f}) is not on the line of sight"
-        rng_, gap = got
-        limit = laser_on_target_range(cand, kind, approach)
-        return rng_ <= limit, (f"spot {rng_ * 100:.1f} cm along the line of sight (on the rock within "
-                               f"{limit * 100:.1f} cm; rays {gap * 1000:.0f} mm apart)")
+        rng_, gap, spot_b = got
+        on, why = laser_on_rock(rng_, spot_b, cand, self.designated_height, kind, approach)
+        return on, f"{why}; rays {gap * 1000:.0f} mm apart"
 
     def reacquire(self, des: Designation) -> Generator[None, None, Designation]:
         """One stereo look at the designated rock; aim at what the rover's own cameras see there."""
@@ -837,6 +844,18 @@ class Image(_ScienceOp):
             at = None
             if self.params.at is not None:
                 d = self.designation(self.params.at)
+                moves = into_view((d.x, d.y), ctx.estimate.pose, self._cameras(), ctx.vehicle)
+                if moves:
+                    ctx.vision.go("idle", "target out of view")
+                    ctx.emit("vision", "into-view", f"{d.name} is out of the cameras' view: "
+                             + ", ".join(_describe(mm) for mm in moves))
+                    try:
+                        yield from self._position(moves)
+                    except _Blocked as b:
+                        raise Fault(f"image closeup at {d.name}: the target is out of the cameras' view and the "
+                                    f"move to see it was stopped ({b.reason})", ARM_BLOCKED) from None
+                    ctx.vision.go("capturing", f"{kind} image")
+                    T = self.true_pose()
                 at = (d.x, d.y, float(ctx.world.terrain.height_at(d.x, d.y)))
             shot = sw.closeup(T, ctx.rng, lst, at=at)
             ctx.world.idle(IMAGE_TIME, "image")
