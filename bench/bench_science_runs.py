@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import json
 import os
 import platform
 import sys
@@ -105,6 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     rows: list[dict] = []
     runs = Counter()
+    asked: Counter = Counter()  # spectrometer commands per terrain
+    faults: Counter = Counter()  # (terrain, category) of the spectrometer faults
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         for terrain in a.terrains.split(","):
@@ -117,6 +120,12 @@ def main(argv: list[str] | None = None) -> int:
                         continue
                     summ = run_mission(RunSpec(str(path), terrain=terrain, seed=s, perception="oracle"), out)
                     runs[(terrain, summ.status)] += 1
+                    for line in (out / "events.jsonl").read_text(encoding="utf-8").splitlines():
+                        e = json.loads(line)
+                        if e.get("op") == "spectrometer" and e["event"] == "command-start" and "(attempt 1)" in e["detail"]:
+                            asked[terrain] += 1
+                        elif e.get("op") == "spectrometer" and e["event"] == "fault":
+                            faults[(terrain, e.get("category", "?"))] += 1
                     f = out / "spectra.csv"
                     if f.exists():
                         with f.open() as fh:
@@ -144,6 +153,15 @@ def main(argv: list[str] | None = None) -> int:
     if hit:
         k = sum(int(r["matched"]) for r in hit)
         print(f"\nreadings with at least half the spot on the target rock: {len(hit)}, matched {k} ({k / len(hit):.3f})")
+    print("\n| terrain | spectrometer commands | readings | readings on target (>= half the spot on the rock) "
+          "| faults by category |")
+    print("| --- | --- | --- | --- | --- |")
+    for t in a.terrains.split(","):
+        rr = [r for r in rows if r["terrain"] == t]
+        on = sum(1 for r in rr if r["on_target"] != "" and float(r["on_target"]) >= 0.5)
+        fl = ", ".join(f"{c} {n}" for (tt, c), n in sorted(faults.items()) if tt == t) or "-"
+        frac = f"{on} ({on / len(rr):.3f})" if rr else "-"
+        print(f"| {t} | {asked[t]} | {len(rr)} | {frac} | {fl} |")
     mism = Counter((r["true_material"], r["best_match"]) for r in rows if r["matched"] != "1")
     if mism:
         print("\nmismatches (true -> best): " + ", ".join(f"{t} -> {b}: {c}" for (t, b), c in mism.most_common()))

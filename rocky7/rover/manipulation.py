@@ -39,6 +39,20 @@ map the blob nearest where the designation falls, within 3 sigma of its own posi
 then aims at that blob, expressed in the rover's own (estimated) frame, so the localization error cancels.  A rock
 too low for stereo (under ``REACQUIRE_MIN_HEIGHT``) is aimed at by the designation alone.
 
+The laser spot (section 5: "this laser spot can then be imaged, providing a record of the exact location").
+Before a reading of a rock the aim is checked: the spot is found in a laser-on minus laser-off image
+(:func:`find_laser_spot`) and its range along the line of sight is where the camera's ray through it passes
+the line of sight (:func:`laser_range`) -- both in the body frame, so the rover's position error does not
+enter.  A spot much farther than the aim (a side look) or low on the wheels' plane (a down look) is on the
+ground beside the rock (:func:`laser_on_rock`); the rover then tries the next aim point
+(:func:`aim_candidates`).
+
+Where positioning is blocked (a move refused by the executive or stopped by a rock) or has no plan from where
+the rover stands, the science handlers back away once and approach again (``science_ops``); a dig is aimed at
+the plane under the wheels and positioned ``DIG_PLAN_MARGIN`` deeper (:func:`ground_plane_z`,
+:func:`dig_plan_margin`); a close-up target out of both camera pairs' view is brought into view by a turn and a
+drive (:func:`into_view`).
+
 Aim points (project choices): ``approach down`` looks straight down at the designated rock's top (a point
 target: the ground), from ``SPECTROMETER_STANDOFF`` above it; ``approach side`` looks along the mission
 language's side approach (30 deg below the horizontal, ``arm.named_approach``, steeper for a low rock: see

@@ -29,7 +29,8 @@ avoids it (and is also how a mission calibrates explicitly).
 Pointing at a designated rock (``spectrometer``, ``laser``): a lander fix first (``FIX_BEFORE_POINTING``:
 the designation is in the lander's frame), then one stereo look to re-acquire the rock
 (``manipulation.find_rock``), then positioning and the arm, with the goal corrected for the tilt the
-accelerometers measure (``manipulation.tilt_compensated``).  Each reading is judged, for the record only,
+accelerometers measure (``manipulation.tilt_compensated``), then the laser spot checks the aim and the next
+aim point is tried while it is off the rock (``_Pointing.point``, ``laser_check``).  Each reading is judged, for the record only,
 against the designated rock's true material: a spot on the soil beside the rock is a failed
 identification (``on_target`` gives the fraction of the spot on the rock).
 
@@ -44,8 +45,12 @@ Timing (project choices, the paper gives none): arm move ``ARM_MOVE_TIME``, one 
 ``DIG_PASS_TIME``, a spectrum ``SPECTRUM_TIME``, the calibration sequence ``CALIBRATION_TIME``, an image
 ``IMAGE_TIME``, a grasp or a release ``GRASP_TIME``.  The motors are on during arm work.
 
+Faults.  Every fault carries its :mod:`rocky7.failures` category (``Fault(message, category)``), is told in
+the planner's terms (which rock stopped the positioning, "too low for a side approach -- try `approach
+down`", how big the rock in the hole was) and is recorded as a ``fault`` event with the category.
+
 Images.  ``image closeup [at T]``: the left camera of the pair that sees T (front first), at full
-resolution (section 5).  ``image panorama``: the left cameras of both pairs (front and rear: 2 x 120 deg
+resolution (section 5); a T that neither pair sees is first brought into view (``manipulation.into_view``).  ``image panorama``: the left cameras of both pairs (front and rear: 2 x 120 deg
 of the horizon) without turning the rover -- a turn would change the mission's path.  ``image stereo``:
 both images of the front pair at full resolution.
 """

@@ -19,8 +19,14 @@ the soil of the hole's disc (radius ``HOLE_RADIUS``) by one pass depth through t
 clamshell as the sample.  The scoop finds the surface by touch (a guarded move: the joint current
 rises when the scoop meets the soil; project choice), so the depth is measured from the true local
 surface.  When a pass meets rock (``RockInTheWay``: an exposed rock cell in the disc or a buried part
-reaching into the pass) the dig stops there and faults with the depth reached; the soil already dug
-stays on the spoil pile, the clamshell is empty.  Volume is conserved: removed = spoil + sample.
+reaching into the pass), :func:`scoop_can_take` decides: a pebble no wider than the clamshell's mouth
+(``SCOOP_MOUTH``) goes with the pass's soil (the sample on the last pass, else the spoil pile); a heavier one
+up to ``PUSH_MAX_MASS`` (the arm's push against sliding friction in Mars gravity) is pushed out of the hole;
+either way it leaves the height field (``Terrain.take_rock``) and is recorded (:class:`PebbleRecord`,
+``DigRecord.pebbles``; a pushed pebble is not drawn again at its new place, only recorded there).  Only a
+bigger rock stops the dig: it faults with the rock's size and the depth reached; the soil already dug stays
+on the spoil pile, the clamshell is empty.  Volume is conserved: removed = spoil + sample (the pebbles' own
+volume is not counted as soil).
 
 Dumping (``dump``).  The clamshell opens above the ground at the tool point; the sample falls as a
 mound (``Terrain.deposit_soil``, radius ``DUMP_RADIUS``).  It "arrived at the lander" when the mound's
