@@ -125,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
                         if e.get("op") == "spectrometer" and e["event"] == "command-start" and "(attempt 1)" in e["detail"]:
                             asked[terrain] += 1
                         elif e.get("op") == "spectrometer" and e["event"] == "fault":
-                            faults[(terrain, e.get("category", "?"))] += 1
+                            faults[(terrain, e.get("data", {}).get("category", "?"))] += 1
                     f = out / "spectra.csv"
                     if f.exists():
                         with f.open() as fh:

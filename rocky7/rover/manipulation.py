@@ -507,7 +507,7 @@ LASER_MIN_DN = 40.0  # [DN] project choice: the 680 nm spot must brighten the la
 # the laser-off image (after a 1 px Gaussian smoothing); the camera's noise differs by a few DN between frames
 LASER_MAX_GAP = 0.02  # [m] project choice: the camera's ray to the spot and the line of sight must pass this close
 # (farther apart: a reflection or a bright pixel, not the spot on the line)
-LASER_TRIES = 4  # project choice: aim points tried before the reading is given up (an arm move and an image each)
+LASER_TRIES = 5  # project choice: aim points tried before the reading is given up (an arm move and an image each)
 
 
 def find_laser_spot(on: np.ndarray, off: np.ndarray) -> tuple[float, float] | None:
@@ -595,19 +595,23 @@ def laser_on_target_range(target: Designation, approach_kind: str, approach: np.
     return SPECTROMETER_STANDOFF + 0.5 * miss
 
 
-def aim_candidates(designated: Designation, reacquired: Designation | None) -> list[Designation]:
+def aim_candidates(designated: Designation, reacquired: Designation | None, rover_xy: tuple[float, float]
+                   ) -> list[Designation]:
     """Aim points to try, best first, until the laser shows one on the rock (``LASER_TRIES`` at most): the
-    rock as re-acquired by stereo (if it was), the operators' designation, then points a quarter of the
-    rock's diameter around the better of the two (project choice: the residual error of both is about that)."""
-    first = reacquired or designated
-    out = [first]
-    if reacquired is not None:
-        out.append(Designation(designated.name, designated.x, designated.y, "rock", designated.diameter,
-                               reacquired.height, reacquired.ground))
+    rock as re-acquired by stereo (if it was), the operators' designation (its size and height: a wrong blob's
+    are wrong too), then points a quarter of the rock's diameter to either side of the designation, across the
+    line from the rover (project choice: a side look that misses passes beside the rock; the residual error of
+    the rover's fix is about that)."""
+    out = [reacquired] if reacquired is not None else []
+    out.append(designated)
+    d = np.array([designated.x - rover_xy[0], designated.y - rover_xy[1]])
+    n = float(np.linalg.norm(d))
+    u = d / n if n > 1e-6 else np.array([1.0, 0.0])
     step = 0.25 * designated.diameter
-    for ang in (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi):
-        out.append(Designation(first.name, first.x + step * math.cos(ang), first.y + step * math.sin(ang), "rock",
-                               first.diameter, first.height, first.ground))
+    for side in (1.0, -1.0, 0.0):
+        off = side * step * np.array([-u[1], u[0]]) if side else -step * u
+        out.append(Designation(designated.name, designated.x + float(off[0]), designated.y + float(off[1]), "rock",
+                               designated.diameter, designated.height, designated.ground))
     return out[:LASER_TRIES]
 
 

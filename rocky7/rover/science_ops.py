@@ -443,6 +443,8 @@ class _Pointing(_ScienceOp):
     """Shared by ``spectrometer`` and ``laser``: designate, aim, bring into reach, find the true view."""
 
     approach_kind = "side"
+    verify_aim = True  # a reading of the ground beside the rock is a fault; the laser command records it instead
+    aim_missed = False
 
     def point(self) -> Generator[None, None, Any]:
         """Designate, re-acquire, aim, bring into reach; for a rock, check the aim with the laser spot and
@@ -464,7 +466,9 @@ class _Pointing(_ScienceOp):
             reacquired = None if found is self.des else found
         kind = getattr(self.params, "approach", self.approach_kind) or self.approach_kind
         self.kind = kind
-        cands = aim_candidates(designated, reacquired) if designated.kind == "rock" else [designated]
+        est0 = self.ctx.estimate.pose
+        cands = (aim_candidates(designated, reacquired, (est0.x, est0.y)) if designated.kind == "rock"
+                 else [designated])
         what = f"{self.command.op} {designated.name}"
         unreached: Fault | None = None
         checked = 0
@@ -491,6 +495,7 @@ class _Pointing(_ScienceOp):
                 raise Fault(f"{what}: {err}", SCIENCE_POINTING) from None
             if cand.kind != "rock":
                 break
+            last_checked = (cand, joints, view)
             on, detail = self.laser_check(view, joints, cand, kind, a)
             self.ctx.emit("manipulation", "laser-check", f"{what}: aim {k + 1} of {len(cands)}: {detail}",
                           on_target=on, aim=[cand.x, cand.y])
@@ -500,6 +505,10 @@ class _Pointing(_ScienceOp):
         else:
             if not checked and unreached is not None:
                 raise unreached
+            if not self.verify_aim:  # `laser` images the spot wherever it is: the record says where
+                self.des, self.joints, view = last_checked
+                self.aim_missed = True
+                return view
             raise Fault(f"{what}: the laser spot did not land on the rock from any of {len(cands)} aim points "
                         "(the reading would be of the ground beside it)", SCIENCE_POINTING)
         self.des = cand
@@ -596,13 +605,16 @@ class _Pointing(_ScienceOp):
 class Laser(_Pointing):
     """``laser T``: point the spectrometer path at T, shine the 680 nm laser, image the spot."""
 
+    verify_aim = False
+
     def steps(self) -> Generator[None, None, None]:
         view = yield from self.point()
         self.ctx.manipulation.go("imaging", "laser on")
         info = self.laser_shot(view, f"laser on {self.des.name}")
         c = view.spot.centre
         self.ctx.emit("vision", "laser-spot", f"680 nm spot at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m"
-                      + ("" if info["visible"] else " (not visible in the image)"),
+                      + ("" if info["visible"] else " (not visible in the image)")
+                      + (" - not on the rock from any aim point" if self.aim_missed else ""),
                       x=c[0], y=c[1], z=c[2], pixel=info["pixel"], visible=info["visible"], camera=info["camera"])
         yield
 
