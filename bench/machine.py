@@ -2,16 +2,9 @@
 
 from __future__ import annotations
 
-import platform
+import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-def cpu_model() -> str:
-    """The CPU's model name from /proc/cpuinfo, else what the platform module says."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine() or "unknown CPU"
+from rocky7.provenance import cpu_model  # noqa: E402,F401  (one definition, in the package)

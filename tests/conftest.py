@@ -7,11 +7,17 @@ reviewed change with either
     .venv/bin/pytest --regen-golden
 
 and review the diff with ``git diff tests/golden``.
+
+Run summaries (tests/golden/runs/) are compared field by field, not as text (issue 12): discrete fields
+exactly, every float within the tolerance that ``rocky7.harness.summary.SUMMARY_TOLERANCES`` declares for
+it, so the goldens hold on any machine (NumPy, OpenBLAS and OpenCV pick per-CPU code paths about 1 ulp
+apart) and still catch a real change.  Their files store floats rounded to a readable precision.
 """
 
 from __future__ import annotations
 
 import difflib
+import json
 import os
 from pathlib import Path
 
@@ -49,6 +55,34 @@ def golden(request: pytest.FixtureRequest):
                 expected.splitlines(True), actual.splitlines(True),
                 fromfile=f"golden/{name}", tofile="actual"))
             pytest.fail(f"output differs from golden/{name} (regenerate with --regen-golden if intended):\n{diff}",
+                        pytrace=False)
+
+    return check
+
+
+@pytest.fixture
+def golden_summary(request: pytest.FixtureRequest):
+    """``check(name, summary)``: the run summary against tests/golden/NAME within the declared tolerances."""
+    from rocky7.harness.summary import compare_summaries, golden_text
+
+    regen = request.config.getoption("--regen-golden") or os.environ.get("ROCKY7_REGEN_GOLDEN") == "1"
+
+    def check(name: str, summary) -> None:
+        path = GOLDEN / name
+        actual = golden_text(summary)
+        if regen:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(actual, encoding="utf-8")
+            return
+        if not path.exists():
+            pytest.fail(f"golden file {path.relative_to(ROOT)} is missing; create it with --regen-golden and review it")
+        expected = path.read_text(encoding="utf-8")
+        diffs = compare_summaries(json.loads(expected), json.loads(actual))
+        if diffs:
+            text = "".join(difflib.unified_diff(expected.splitlines(True), actual.splitlines(True),
+                                                fromfile=f"golden/{name}", tofile="actual"))
+            pytest.fail(f"run summary differs from golden/{name} beyond the declared tolerances "
+                        f"(regenerate with --regen-golden if intended):\n  " + "\n  ".join(diffs) + "\n" + text,
                         pytrace=False)
 
     return check

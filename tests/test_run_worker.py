@@ -3,8 +3,10 @@ raises a drawing's error at close, and loses no picture when it dies."""
 
 from __future__ import annotations
 
-import multiprocessing
 import os
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +14,7 @@ import pytest
 
 from rocky7.draw.pictures import BackgroundPictures, InlinePictures, make_pictures
 from rocky7.draw.science_run import draw_hole
+from rocky7.worker import WORKER_ENV
 from rocky7.world.science import HolePatch
 
 
@@ -24,7 +27,7 @@ def _patch() -> HolePatch:
 
 def die_in_a_child(path: str) -> None:
     """Draws nothing and kills the process when run in a worker; draws when run in the test."""
-    if multiprocessing.parent_process() is not None:
+    if os.environ.get(WORKER_ENV) == "1":
         os._exit(3)
     Path(path).write_text("drawn here", encoding="utf-8")
 
@@ -167,3 +170,45 @@ def test_run_says_when_it_compiled_a_kernel(tmp_path: Path, capsys: pytest.Captu
            "cache)" in err
     assert "rocky7: compiled the rock hulls' kernel in 2.5 s" in err
     assert err.count("rocky7: compiled") == 2  # each once
+
+# --- no child outlives `rocky7 run` (issue 12)
+
+def _group_members(pgid: int) -> list[str]:
+    """Processes whose process group is ``pgid`` (zombies included), as "PID STATE NAME"."""
+    out = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            stat = Path(f"/proc/{d}/stat").read_text()
+        except OSError:
+            continue
+        name, rest = stat.split("(", 1)[1].rsplit(")", 1)
+        state, _ppid, pgrp = rest.split()[:3]
+        if int(pgrp) == pgid:
+            out.append(f"{d} {state} {name}")
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux's /proc to list a process group")
+def test_rocky7_run_reaps_its_figure_worker_before_it_exits(tmp_path: Path) -> None:
+    from run_util import write_mission
+
+    m = write_mission(tmp_path, "goto (3 m, 2 m)\n")
+    exe = Path(sys.executable).with_name("rocky7")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "rocky7.cli"]
+    p = subprocess.Popen([*cmd, "run", str(m), "--terrain", "flat", "--perception", "oracle", "--no-progress",
+                          "--out", str(tmp_path / "run")], start_new_session=True,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    _out, err = p.communicate(timeout=300)
+    assert p.returncode == 0, err.decode()[-2000:]
+    assert (tmp_path / "run" / "trajectory.png").stat().st_size > 0  # the worker did draw
+    # the command's own process group (start_new_session: its pgid is its pid) is empty once it returned:
+    # no worker, no zombie, no helper process left behind
+    left = _group_members(p.pid)
+    for _ in range(20):  # a process exiting at this very moment is given a moment to go
+        if not left:
+            break
+        time.sleep(0.05)
+        left = _group_members(p.pid)
+    assert left == []

@@ -1,6 +1,7 @@
 """The five science missions end to end on `flat` and `mars_nominal` (issue 6), their run summaries as golden
-files (tests/golden/runs/; regenerate with ROCKY7_REGEN_GOLDEN=1 and review the diff), determinism from the
-seed, and the science products in the run folder.
+files (tests/golden/runs/; regenerate with ROCKY7_REGEN_GOLDEN=1 and review the diff; compared within the
+declared tolerances, so they hold on any machine: issue 12), determinism from the seed (byte-identical on
+one machine), and the science products in the run folder.
 
 ORACLE perception (ground-truth hazards for the navigator) keeps these runs to a few seconds each: the stereo
 pipeline is exercised by the rover's own tests, and the science operations use no oracle (the rock
@@ -26,15 +27,16 @@ MISSIONS = ("dig", "sample_return", "seismometer", "spectro_survey", "marsyard_t
 TERRAINS = ("flat", "mars_nominal")
 
 
-def _golden_text(s: RunSummary) -> str:
-    """The summary without what differs between machines and runs (wall time, the run folder)."""
+def _same_machine_text(s: RunSummary) -> str:
+    """The summary at full precision without what differs between runs (wall time, the run folder): two runs
+    of one spec on one machine give this byte for byte."""
     return replace(s, wall_time_s=0.0, run_dir="").to_json()
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("terrain", TERRAINS)
 @pytest.mark.parametrize("mission", MISSIONS)
-def test_mission_run_summary_is_golden(mission: str, terrain: str, golden) -> None:
+def test_mission_run_summary_is_golden(mission: str, terrain: str, golden_summary) -> None:
     art = RunArtifacts()
     s = run_mission(RunSpec(f"missions/{mission}.r7", terrain=terrain, perception="oracle"), None, artifacts=art)
     assert s.status in ("success", "failed"), s.failure_reason  # never a simulation error
@@ -62,7 +64,7 @@ def test_mission_run_summary_is_golden(mission: str, terrain: str, golden) -> No
         assert s.digs_ok == 1 and s.extra.get("sample_returned") is True
     if s.status == "success" and mission == "seismometer":
         assert s.burial_ok is True and s.seismometer_cover_m >= 0.02
-    golden(f"runs/{mission}-{terrain}.json", _golden_text(s))
+    golden_summary(f"runs/{mission}-{terrain}.json", s)
 
 
 @pytest.mark.slow
@@ -70,7 +72,7 @@ def test_science_run_is_deterministic_and_leaves_its_products(tmp_path: Path) ->
     spec = RunSpec("missions/spectro_survey.r7", terrain="mars_nominal", perception="oracle")
     a = run_mission(spec, tmp_path / "a")
     b = run_mission(spec, tmp_path / "b")
-    assert _golden_text(a) == _golden_text(b)
+    assert _same_machine_text(a) == _same_machine_text(b)
     for name in ("events.jsonl", "spectra.csv", "trajectory.csv"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
     out = tmp_path / "a"
@@ -98,7 +100,7 @@ SCIENCE_SEEDS = (("seismometer", 1), ("sample_return", 5))
 
 @pytest.mark.slow
 @pytest.mark.parametrize("mission,seed", SCIENCE_SEEDS)
-def test_science_end_to_end_on_mars_nominal(mission: str, seed: int, golden) -> None:
+def test_science_end_to_end_on_mars_nominal(mission: str, seed: int, golden_summary) -> None:
     art = RunArtifacts()
     s = run_mission(RunSpec(f"missions/{mission}.r7", terrain="mars_nominal", seed=seed, perception="oracle"), None,
                     artifacts=art)
@@ -118,4 +120,4 @@ def test_science_end_to_end_on_mars_nominal(mission: str, seed: int, golden) -> 
         assert d.at_lander and d.distance_to_lander <= art.terrain.lander_radius
         assert d.lander_soil_gain == pytest.approx(d.volume, rel=1e-3) and d.volume > 0
         assert s.digs_ok == 1 and s.extra["sample_returned"] is True
-    golden(f"runs/{mission}-mars_nominal-seed{seed}.json", _golden_text(s))
+    golden_summary(f"runs/{mission}-mars_nominal-seed{seed}.json", s)

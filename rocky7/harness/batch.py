@@ -16,8 +16,11 @@ dies (a crash in native code, the OOM killer) is detected; its runs are re-run o
 to find the culprit, which is recorded as ``error``.
 
 Every row depends only on its RunSpec (the simulation draws all randomness from the seed), so
-the table is the same, row for row, whatever the number of workers or where they run; only
-``wall_time_s`` differs.  ``run_dir`` is stored relative to the batch folder.
+the table is byte-identical on one machine, row for row, whatever the number of workers; only
+``wall_time_s`` differs.  Across machines (a Dask cluster of mixed CPUs) rows are equal within the
+tolerances stated in :data:`rocky7.harness.summary.SUMMARY_TOLERANCES`, and each row records the machine
+that produced it (``machine_cpu``, ``numpy_version``, ``opencv_version``).  ``run_dir`` is stored
+relative to the batch folder.
 """
 
 from __future__ import annotations
@@ -229,9 +232,13 @@ def _default_run_fn() -> RunFn:
 
 
 def error_summary(spec: RunSpec, reason: str, run_dir: str, wall: float = 0.0) -> RunSummary:
+    from rocky7.provenance import machine_info
+
+    m = machine_info()
     return RunSummary(mission=spec.mission, terrain=str(spec.terrain), seed=int(spec.seed or 0),
                       perception=spec.perception, status=STATUS_ERROR, failure_reason=reason,
-                      wall_time_s=wall, options_key=spec.key(), run_dir=run_dir)
+                      wall_time_s=wall, options_key=spec.key(), run_dir=run_dir,
+                      machine_cpu=m["cpu"], numpy_version=m["numpy"], opencv_version=m["opencv"])
 
 
 def _write_error(run_path: Path, text: str) -> None:

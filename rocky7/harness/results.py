@@ -45,7 +45,7 @@ INT_COLUMNS = ("seed", "commands_done", "commands_total", "collisions", "stereo_
 FLOAT_COLUMNS = ("sim_time_s", "distance_m", "path_efficiency", "max_tilt_rad", "final_localization_error_m",
                  "max_localization_error_m", "energy_Wh", "seismometer_cover_m", "wall_time_s")
 TEXT_COLUMNS = ("mission", "terrain", "perception", "status", "failure_reason", "failed_op", "failed_source",
-                "options_key", "run_dir")
+                "options_key", "run_dir", "machine_cpu", "numpy_version", "opencv_version")
 
 
 def run_key(row: Mapping[str, Any]) -> tuple[str, str, int, str]:

@@ -23,7 +23,11 @@ The run folder (``out_dir``; nothing is written when it is ``None``)::
 Determinism: the terrain comes from (terrain, seed); the world's one
 ``numpy.random.Generator`` is ``default_rng([seed, WORLD_STREAM])`` - derived
 from the run seed, a stream apart from the terrain's - and every draw of the
-run comes from it in the order the executive asks.
+run comes from it in the order the executive asks.  A run is byte-identical on
+one machine (any process, any number of batch workers); equal within the
+tolerances of :data:`rocky7.harness.summary.SUMMARY_TOLERANCES` across machines,
+whose CPUs pick other SIMD, BLAS and OpenCV code paths.  The summary records the
+machine (``machine_cpu``, ``numpy_version``, ``opencv_version``).
 
 Metrics:
 - ``distance_m``: path length of the true vehicle centre;
@@ -155,8 +159,12 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
         out.mkdir(parents=True, exist_ok=True)
         for stale in ("error.log",):
             (out / stale).unlink(missing_ok=True)
+    from rocky7.provenance import machine_info
+
+    mach = machine_info()
     base = dict(mission=spec.mission, terrain=spec.terrain or "", seed=spec.seed if spec.seed is not None else 0,
-                perception=spec.perception, options_key=spec.key(), run_dir=str(out) if out else "")
+                perception=spec.perception, options_key=spec.key(), run_dir=str(out) if out else "",
+                machine_cpu=mach["cpu"], numpy_version=mach["numpy"], opencv_version=mach["opencv"])
     summary: RunSummary | None = None
     tb: str | None = None
     from rocky7.draw.pictures import InlinePictures, make_pictures
