@@ -1,6 +1,7 @@
 # The README's two commands:
 #   make run    create .venv if missing, install rocky7 into it, run the main job
 #   make test   the same set-up, then the whole test suite
+#   make fuzz   the fuzz suite (tests/fuzz) with ROCKY7_FUZZ_CASES cases per test (default 1000)
 # Nothing but Python 3.11+ is needed on the machine.
 
 PYTHON ?= python3
@@ -8,7 +9,9 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.rocky7-installed
 
-.PHONY: run test test-fast bench clean
+.PHONY: run test test-fast fuzz bench clean
+
+FUZZ_CASES ?= 1000
 
 run: $(STAMP)
 	$(BIN)/rocky7 check missions/*.r7
@@ -23,6 +26,9 @@ test: $(STAMP)
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow"
+
+fuzz: $(STAMP)
+	ROCKY7_FUZZ_CASES=$(FUZZ_CASES) $(BIN)/python -m pytest -q -p no:cacheprovider tests/fuzz
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_lang.py
