@@ -75,6 +75,26 @@ def test_identical_tables_whatever_the_workers(batches, other):
     # and the simulator really ran: distances driven differ between terrains/seeds, are not all zero
     ok = a[a["status"] != "error"]
     assert (ok["distance_m"] > 0.5).all() and ok["distance_m"].nunique() > 1
+    # byte-identical on one machine (issue 12): every run's event log and summary, in other processes
+    one, two = batches["one"].out_dir, batches[other].out_dir
+    for rel in ok["run_dir"]:
+        assert (one / rel / "events.jsonl").read_bytes() == (two / rel / "events.jsonl").read_bytes(), rel
+        sa, sb = (json.loads((d / rel / "summary.json").read_text()) for d in (one, two))
+        for s in (sa, sb):
+            s.pop("wall_time_s")
+            assert Path(s.pop("run_dir")).name == Path(rel).name  # each batch's own folder
+        assert sa == sb, rel
+
+
+@pytest.mark.slow
+def test_each_row_records_the_machine_that_produced_it(batches):
+    from rocky7.provenance import machine_info
+
+    df = R.read_results(batches["two"].results_csv)
+    m = machine_info()
+    assert m["cpu"] and m["numpy"][0].isdigit() and m["opencv"][0].isdigit()
+    assert (df["machine_cpu"] == m["cpu"]).all()  # error rows too: the machine that tried
+    assert (df["numpy_version"] == m["numpy"]).all() and (df["opencv_version"] == m["opencv"]).all()
 
 
 @pytest.mark.slow
