@@ -67,8 +67,9 @@ def test_laser_range_is_where_the_camera_ray_meets_the_line_of_sight(t_true: flo
 def test_laser_on_rock_rules():
     rock = Designation("r", 1.0, 0.0, "rock", 0.2, 0.08)
     side = np.array([math.cos(0.6), 0.0, -math.sin(0.6)])
-    # side look: on the rock within 3 cm + half of (0.75 * 8 cm / sin 0.6 rad) = 3 + 5.31 = 8.31 cm
-    limit = 0.03 + 0.5 * 0.75 * 0.08 / math.sin(0.6)
+    # side look at the axis: the aperture 3 cm + 10 cm / cos 0.6 rad back along the line; on the rock within that
+    # plus half of (0.75 * 8 cm / sin 0.6 rad), the run on to the ground beyond the axis: 15.12 + 5.31 cm
+    limit = 0.03 + 0.10 / math.cos(0.6) + 0.5 * 0.75 * 0.08 / math.sin(0.6)
     assert laser_on_rock(limit - 0.001, np.zeros(3), rock, 0.08, "side", side)[0]
     assert not laser_on_rock(limit + 0.001, np.zeros(3), rock, 0.08, "side", side)[0]
     # down look: the spot's height above the wheels' plane against half the designated 8 cm

@@ -354,7 +354,7 @@ def spectrometer_aim(target: Designation, approach_kind: str, estimate: Pose, gr
         dep = math.asin(-a[2])
         for _ in range(3):
             a_try = np.array([math.cos(dep) * d_h[0], math.cos(dep) * d_h[1], -math.sin(dep)])
-            gz = _side_aim_z(target, ground_z) - SPECTROMETER_STANDOFF * a_try[2]
+            gz = _side_aim_z(target, ground_z) - aim_standoff(target, "side", a_try) * a_try[2]
             drop = q[2] - gz
             if not 0.0 < drop < arm.length:
                 break
@@ -370,7 +370,19 @@ def spectrometer_aim(target: Designation, approach_kind: str, estimate: Pose, gr
             aim = np.array([target.x, target.y, _side_aim_z(target, ground_z)])
     else:
         aim = np.array([target.x, target.y, ground_z])
-    return spectrometer_goal(aim, a, SPECTROMETER_STANDOFF)
+    return spectrometer_goal(aim, a, aim_standoff(target, approach_kind, a))
+
+
+def aim_standoff(target: Designation, approach_kind: str, approach: np.ndarray) -> float:
+    """[m] from the aim point back to the aperture along the line of sight.  A side look at a rock aims at its
+    axis: the aperture stays ``SPECTROMETER_STANDOFF`` outside the rock's designated radius, measured along the
+    descending line (radius / cos(depression)), so the arm does not reach into the rock; elsewhere the
+    standoff alone."""
+    if target.kind != "rock" or approach_kind != "side":
+        return SPECTROMETER_STANDOFF
+    a = np.asarray(approach, float)
+    c = max(float(np.hypot(a[0], a[1])) / float(np.linalg.norm(a)), 0.2)
+    return SPECTROMETER_STANDOFF + 0.5 * target.diameter / c
 
 
 @dataclass(frozen=True)
@@ -581,8 +593,8 @@ def laser_on_rock(rng: float, spot_body: np.ndarray, target: Designation, design
 def laser_on_target_range(target: Designation, approach_kind: str, approach: np.ndarray) -> float:
     """[m] the farthest the laser spot may lie along the line of sight for the aim to be on the rock.
 
-    On the rock the spot is at most ``SPECTROMETER_STANDOFF`` away (a down look meets the top there; a side look
-    meets the near flank at or before the aim point).  A line that misses the rock meets the ground instead:
+    On the rock the spot is at most ``aim_standoff`` away (a down look meets the top there; a side look meets the
+    near flank at or before the aim point on the rock's axis).  A line that misses the rock meets the ground instead:
     a down look the rock's height farther, a side look the aim point's height over the line's sine farther.
     The limit is half-way (project choice).
     """
@@ -592,7 +604,7 @@ def laser_on_target_range(target: Designation, approach_kind: str, approach: np.
         miss = target.height
     else:
         miss = SIDE_AIM_HEIGHT * target.height / max(abs(float(np.asarray(approach, float)[2])), 0.2)
-    return SPECTROMETER_STANDOFF + 0.5 * miss
+    return aim_standoff(target, approach_kind, approach) + 0.5 * miss
 
 
 def aim_candidates(designated: Designation, reacquired: Designation | None, rover_xy: tuple[float, float]
