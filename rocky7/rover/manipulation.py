@@ -91,7 +91,7 @@ MAX_ROUNDS = 3  # positioning rounds before giving up (project choice)
 BACKUP_MARGIN = 0.10  # [m] project choice: back up until eq. 1's approach point is this far ahead of the shoulder
 BACKUP_MAX = 0.6  # [m] project choice: approach points farther to the side than this are reached by turning
 FACE_TOLERANCE = math.radians(30.0)  # [rad] project choice: before backing up, face a goal farther off the heading
-REACQUIRE_RADIUS = 0.25  # [m] project choice: search around the designation, ~2x the localization error
+REACQUIRE_RADIUS = 0.40  # [m] project choice: search around the designation, ~3x the localization error
 # after a few metres (estimation's linear error growth)
 REACQUIRE_MIN_RADIUS = 0.12  # [m] project choice: the search radius right after a fix (3 grid cells)
 REACQUIRE_MIN_HEIGHT = 0.02  # [m] project choice: above the stereo elevation noise and the soil relief
@@ -399,7 +399,8 @@ class Reacquired:
 def reacquire_radius(sigma_xy: float) -> float:
     """[m] where to look for the designated rock: 3 sigma of the estimate's position uncertainty plus 8 cm,
     within [``REACQUIRE_MIN_RADIUS``, ``REACQUIRE_RADIUS``] -- a blob farther away than the rover can be wrong
-    about its own position is another rock or stereo noise (a gate on the measurement).  The 8 cm (project
+    about its own position is another rock or stereo noise (a gate on the measurement; the laser check of the
+    aim catches a wrong blob).  The 8 cm (project
     choice, tried against 4 and 12 cm on spectro_survey runs) covers the lander fix's error at 5-10 m, which
     its reported sigma understates, and the rock's own extent."""
     return float(min(max(3.0 * sigma_xy + 0.08, REACQUIRE_MIN_RADIUS), REACQUIRE_RADIUS))
