@@ -52,6 +52,9 @@ POSITION_ERROR_SMALL = 0.25  # [m] Table 5, small <= 0.25 m
 POSITION_ERROR_MEDIUM = 1.5  # [m] Table 5, medium <= 1.5 m < large
 OBSTACLE_CENTRE_RANGE = 0.50  # [m] section 4.3/4.4: centre region is the vehicle width out to 50 cm
 
+# --- Localization (section 4.3 step 1) ------------------------------------------------
+LANDER_FIX_RANGE = 10.0  # [m] project choice: beyond it the lander's cameras cannot find the rover's cylinder
+
 # --- Test area (section 6) ---------------------------------------------------------
 MARSYARD_WIDTH = 15.0  # [m] section 6, 15 x 25 m (x, east)
 MARSYARD_LENGTH = 25.0  # [m] section 6 (y, north)

@@ -27,6 +27,7 @@ SENSOR_FAULT = "sensor.fault"  # a sensor or actuator fault (blind cameras, gyro
 BUDGET_TIME = "budget.time"  # the mission's time budget (or the run's time limit) ran out
 BUDGET_ENERGY = "budget.energy"  # the mission's energy budget or the battery ran out
 SIM_ERROR = "sim.error"  # the simulation itself crashed or exceeded its wall-time limit (a defect)
+INPUT_ERROR = "input.error"  # the run's input is bad (a mission that does not compile, a bad terrain file)
 
 CATEGORIES: dict[str, str] = {
     PLAN_INFEASIBLE: "the plan asked for the impossible on this terrain and seed",
@@ -46,6 +47,7 @@ CATEGORIES: dict[str, str] = {
     BUDGET_TIME: "the time budget ran out",
     BUDGET_ENERGY: "the energy budget or the battery ran out",
     SIM_ERROR: "the simulation itself failed (a defect of the simulator)",
+    INPUT_ERROR: "the run's input (mission or terrain file) is bad",
 }
 
 

@@ -229,8 +229,12 @@ def _default_run_fn() -> RunFn:
 
 
 def error_summary(spec: RunSpec, reason: str, run_dir: str, wall: float = 0.0) -> RunSummary:
+    """The row of a run that crashed outside ``run_mission`` (its worker died, it ran over its time): sim.error."""
+    from rocky7.failures import SIM_ERROR
+
     return RunSummary(mission=spec.mission, terrain=str(spec.terrain), seed=int(spec.seed or 0),
                       perception=spec.perception, status=STATUS_ERROR, failure_reason=reason,
+                      failure_category=SIM_ERROR,
                       wall_time_s=wall, options_key=spec.key(), run_dir=run_dir)
 
 

@@ -34,6 +34,15 @@ Metrics:
   completed goto;
 - localization error: |true - estimated| position at every decision; final and maximum;
 - ``max_tilt_rad``: the largest angle of the body from vertical along every path.
+
+Failure categories (:mod:`rocky7.failures`): ``failure_category`` is the category of the fault that
+ended the run (the executive's ``ExecutiveResult.failure_category``); a crash or a run over its
+wall-time limit is ``sim.error``, bad input (a mission that does not compile, a bad terrain file)
+``input.error``.  Before the run, :func:`rocky7.harness.feasibility.check_plan` judges the plan on
+the terrain's ground truth: ``plan_feasible`` and ``plan_issues``; a run of an infeasible plan that
+does not succeed has the category ``plan.infeasible`` and keeps the rover's own in
+``extra["rover_failure_category"]``.  The faults of skipped commands are ``extra["skipped"]``
+(command, op, src, category, reason each) and ``extra["skipped_categories"]`` (category -> count).
 """
 
 from __future__ import annotations
@@ -49,6 +58,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from rocky7 import failures as F
 from rocky7.errors import UserError
 from rocky7.harness.summary import STATUS_ERROR, STATUS_FAILED, STATUS_SUCCESS, RunSpec, RunSummary
 
@@ -91,6 +101,7 @@ class RunArtifacts:
     queue: Any = None
     event_log: Any = None  # the EventLog observer writing events.jsonl, when the run has a folder
     pictures: Any = None  # where the run folder's figures are drawn (rocky7.draw.pictures)
+    feasibility: Any = None  # rocky7.harness.feasibility.Feasibility of the plan on this terrain
 
 
 def default_run_dir(spec: RunSpec, terrain: str, seed: int, root: Path = Path("reports/runs")) -> Path:
@@ -180,11 +191,13 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
         ex = art.executive
         first = tb.strip().splitlines()[-1] if tb else "unknown error"
         reason = f"bad input: {bad_input}" if bad_input else f"simulation error: {first}"
-        summary = RunSummary(**base, status=STATUS_ERROR, failure_reason=reason,
+        category = F.INPUT_ERROR if bad_input else F.SIM_ERROR
+        summary = RunSummary(**base, status=STATUS_ERROR, failure_reason=reason, failure_category=category,
                              commands_total=len(art.queue.commands) if art.queue is not None else 0)
         if ex is not None:
             summary = _fill(summary, ex, art.world, status=STATUS_ERROR, reason=summary.failure_reason,
                             failed=ex.current, done=_done_count(ex))
+        summary = _judged(summary, art.feasibility, category, [])
         summary = replace(summary, wall_time_s=time.perf_counter() - wall0)
         if out is not None:
             (out / "error.log").write_text(tb or "", encoding="utf-8")
@@ -235,7 +248,7 @@ def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
     res = compile_file(spec.mission)
     if not res.ok or res.queue is None:
         msgs = "; ".join(d.format().splitlines()[0] for d in res.errors) or "no queue"
-        raise ValueError(f"the mission does not compile: {msgs}")
+        raise UserError(f"the mission does not compile: {msgs}")
     q = res.queue
     s = q.settings
     terrain_name = spec.terrain or s.terrain
@@ -254,6 +267,9 @@ def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
         warm_up_matcher()  # its compiled kernel (from the kernel cache) before the first look
     terrain = load_terrain(terrain_name, seed, lander=s.lander, start=s.start)
     art.terrain = terrain
+    from rocky7.harness.feasibility import check_plan
+
+    art.feasibility = check_plan(q, terrain, localization=spec.localization)  # the judge's, before the run
     rng = np.random.default_rng([seed, WORLD_STREAM])
     world = World(terrain, q.settings, rng, faults=faults)
     art.world = world
@@ -284,6 +300,7 @@ def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
     summary = _fill(summary, ex, world, status=status, reason=result.failure_reason, failed=result.failed_command,
                     done=result.commands_done)
     summary = replace(summary, extra={**summary.extra, "commands_skipped": result.commands_skipped})
+    summary = _judged(summary, art.feasibility, result.failure_category, result.skipped)
     if out is not None:
         _write_folder(out, art, summary, skip_summary=True)
         art.pictures.close()  # every figure written (a drawing error is the run's error)
@@ -291,6 +308,25 @@ def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
     if out is not None:
         (out / "summary.json").write_text(summary.to_json(), encoding="utf-8")
     return summary
+
+
+def _judged(summary: RunSummary, feasibility: Any, category: str | None, skipped: list[Any]) -> RunSummary:
+    """The failure category, the plan's feasibility and the skipped commands' categories (module docstring)."""
+    extra = dict(summary.extra)
+    if skipped:
+        extra["skipped"] = [k.to_dict() for k in skipped]
+        counts: dict[str, int] = {}
+        for k in skipped:
+            counts[k.category or ""] = counts.get(k.category or "", 0) + 1
+        extra["skipped_categories"] = dict(sorted(counts.items()))
+    feasible = None if feasibility is None else feasibility.feasible
+    issues = None if feasibility is None else feasibility.text()
+    if feasible is False and summary.status == STATUS_FAILED:
+        extra["rover_failure_category"] = category
+        category = F.PLAN_INFEASIBLE
+    if summary.status == STATUS_SUCCESS:
+        category = None
+    return replace(summary, failure_category=category, plan_feasible=feasible, plan_issues=issues, extra=extra)
 
 
 def _fill(summary: RunSummary, ex: Any, world: Any, *, status: str, reason: str | None, failed: Any,

@@ -56,9 +56,14 @@ class RunSummary:
     # how it ended
     status: str  # one of STATUSES
     failure_reason: str | None = None  # e.g. "no path found after 24 turns", "energy budget exceeded"
+    failure_category: str | None = None  # rocky7.failures code of the fault that ended the run ("plan.infeasible"
+    # when the harness found the plan infeasible on this terrain and seed; the rover's own code is then in
+    # extra["rover_failure_category"])
     failed_command: int | None = None  # id of the command that faulted
     failed_op: str | None = None
     failed_source: str | None = None  # "FILE:LINE:COL" of the statement that made it
+    plan_feasible: bool | None = None  # the harness's check of the plan on ground truth (None: not checked)
+    plan_issues: str | None = None  # what is infeasible ("; "-separated, each with its source line)
     commands_done: int = 0
     commands_total: int = 0
     # the run

@@ -41,6 +41,7 @@ The handler protocol (for ``rocky7/rover/science_ops.py`` and any other op)
 Command handling is a registry ``op -> handler class``.  A handler class is a
 subclass of :class:`CommandBehaviour` (itself a :class:`Behaviour`)::
 
+    from rocky7 import failures
     from rocky7.rover.executive import CommandBehaviour, Status, register_handler
 
     @register_handler("dig")
@@ -49,7 +50,7 @@ subclass of :class:`CommandBehaviour` (itself a :class:`Behaviour`)::
             self.x, self.y = self.ctx.resolve(self.params.target)
         def update(self) -> Status:              # required
             ...                                  # one bounded step, advancing the clock
-            return Status.RUNNING / Status.SUCCESS / self.fail("scoop met rock at 4 cm")
+            return Status.RUNNING / Status.SUCCESS / self.fail("scoop met rock at 4 cm", failures.DIG_ROCK)
         def finish(self, status: Status) -> None:  # optional: stow the arm, close files ...
             ...
 
@@ -57,8 +58,15 @@ subclass of :class:`CommandBehaviour` (itself a :class:`Behaviour`)::
   (a retry gets a new object); ``self.command`` is the :class:`~rocky7.commands.Command`
   (``.id``, ``.op``, ``.src``), ``self.params`` its parameters dataclass
   (e.g. :class:`~rocky7.commands.Dig`), ``self.ctx`` the :class:`HandlerContext`.
-- Return ``self.fail(reason)`` from ``start`` or ``update`` to fault; the
-  policy of the command decides what happens next.  ``start`` may also return
+- Return ``self.fail(reason, category)`` from ``start`` or ``update`` to fault;
+  ``category`` is a :mod:`rocky7.failures` code (every ``fail`` names one; a
+  test scans the sources for calls without).  The policy of the command
+  decides what happens next.  The executive adds its own categories: a budget
+  or the run's time limit running out (``budget.time`` / ``budget.energy``), a
+  handler that never advances the clock (``sim.error``).  The category of the
+  fault that ended the run is ``ExecutiveResult.failure_category``; the faults
+  of skipped commands are ``ExecutiveResult.skipped`` and the ``category`` of
+  the ``command-fault`` and ``skip`` events.  ``start`` may also return
   ``Status.SUCCESS`` for an instantaneous command.
 - ``register_handler(op, cls=None, *, replace=False)`` is usable as a
   decorator or a call; registering an op twice without ``replace=True`` is a
@@ -119,6 +127,7 @@ from typing import Any
 import numpy as np
 
 from rocky7.commands import Command, CommandQueue, PointTarget, RockTarget, Settings, Target
+from rocky7 import failures as F
 from rocky7.constants import VEHICLE_LENGTH
 from rocky7.rover import navigation as nav
 from rocky7.rover.estimation import StateEstimator
@@ -403,10 +412,10 @@ class NotSupported(CommandBehaviour):
     """An op no module has registered a handler for: faults at once, clearly."""
 
     def start(self) -> Status:
-        return self.fail(not_supported_reason(self.command.op))
+        return self.fail(not_supported_reason(self.command.op), F.SIM_ERROR)
 
     def update(self) -> Status:  # pragma: no cover - start() always ends it
-        return self.fail(not_supported_reason(self.command.op))
+        return self.fail(not_supported_reason(self.command.op), F.SIM_ERROR)
 
 
 # --- the context handed to handlers ------------------------------------------------------------------------
@@ -597,7 +606,7 @@ class LocalizeCommand(CommandBehaviour):
     def update(self) -> Status:
         why = self.ctx.localize()
         if why is not None:
-            return self.fail(f"no position fix: {why}")
+            return self.fail(f"no position fix: {why}", F.LOC_NO_FIX)
         return Status.SUCCESS
 
     def finish(self, status: Status) -> None:
@@ -617,7 +626,7 @@ class PanelCommand(CommandBehaviour):
             tilt = float(self.params.tilt or 0.0)
             if abs(tilt) > lim + 1e-9:
                 return self.fail(f"panel tilt {math.degrees(tilt):.0f} deg beyond its "
-                                 f"+-{math.degrees(lim):.0f} deg range")
+                                 f"+-{math.degrees(lim):.0f} deg range", F.PLAN_INFEASIBLE)
             w.set_panel(track=False, tilt=tilt)
         w.idle(PANEL_MOVE_TIME, "panel", motors_on=True)
         self.ctx.emit("power", "panel", f"panel {self.params.mode}", tilt=w.power.tilt)
@@ -663,6 +672,21 @@ class TrajectoryRecord:
     est_tilt: float
 
 
+@dataclass(frozen=True)
+class SkippedCommand:
+    """A command that faulted under ``or skip``: the mission went on without it."""
+
+    command: int
+    op: str
+    src: str  # "FILE:LINE:COL"
+    category: str | None  # rocky7.failures code of its fault
+    reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"command": self.command, "op": self.op, "src": self.src, "category": self.category,
+                "reason": self.reason}
+
+
 @dataclass
 class ExecutiveResult:
     status: str  # "success" | "failed"
@@ -671,6 +695,8 @@ class ExecutiveResult:
     commands_done: int
     commands_skipped: int
     commands_total: int
+    failure_category: str | None = None  # rocky7.failures code of the fault that ended the run
+    skipped: list[SkippedCommand] = field(default_factory=list)
 
 
 class Executive:
@@ -859,21 +885,24 @@ class Executive:
         cls = _REGISTRY.get(cmd.op, NotSupported)
         return cls(cmd, self.ctx)
 
-    def _budget_exceeded(self) -> str | None:
+    def _budget_exceeded(self) -> tuple[str, str] | None:
+        """(why, category) when a budget or a run limit has run out, else None."""
         s = self.queue.settings
         t = float(self.world.time)
         if s.budget_time is not None and t > s.budget_time:
-            return f"time budget exceeded: {t:.0f} s > {s.budget_time:.0f} s"
+            return f"time budget exceeded: {t:.0f} s > {s.budget_time:.0f} s", F.BUDGET_TIME
         e = self.world.energy_used_Wh
         if s.budget_energy is not None and e > s.budget_energy:
-            return f"energy budget exceeded: {e:.2f} Wh > {s.budget_energy:.2f} Wh"
+            return f"energy budget exceeded: {e:.2f} Wh > {s.budget_energy:.2f} Wh", F.BUDGET_ENERGY
         if s.budget_time is None and t > MAX_MISSION_TIME:
-            return f"mission ran {t:.0f} s, beyond the {MAX_MISSION_TIME:.0f} s limit of a run without a time budget"
+            return (f"mission ran {t:.0f} s, beyond the {MAX_MISSION_TIME:.0f} s limit of a run without a time "
+                    f"budget", F.BUDGET_TIME)
         if self.world.power.exhausted():
-            return "battery exhausted"
+            return "battery exhausted", F.BUDGET_ENERGY
         return None
 
-    def _run_one(self, cmd: Command, progress: Callable[[], None] | None) -> tuple[Status, str | None]:
+    def _run_one(self, cmd: Command, progress: Callable[[], None] | None) -> tuple[Status, str | None, str | None]:
+        """Tick one attempt of ``cmd`` to its end: (status, fault, category)."""
         beh = self._handler(cmd)
         idle = 0
         while True:
@@ -882,16 +911,16 @@ class Executive:
             if progress is not None:
                 progress()
             if s in TERMINAL:
-                return s, beh.fault
+                return s, beh.fault, beh.category if s is not Status.SUCCESS else None
             over = self._budget_exceeded()
             if over is not None:
-                beh.interrupt(over)
-                return Status.INTERRUPTED, over
+                beh.interrupt(over[0])
+                return Status.INTERRUPTED, over[0], over[1]
             idle = idle + 1 if self.world.time <= t0 else 0
-            if idle >= MAX_IDLE_TICKS:
+            if idle >= MAX_IDLE_TICKS:  # a handler that never advances the clock is a defect
                 reason = f"{cmd.op} made no progress in {MAX_IDLE_TICKS} decisions"
                 beh.interrupt(reason)
-                return Status.FAILURE, reason
+                return Status.FAILURE, reason, F.SIM_ERROR
 
     def initialize(self) -> None:
         """Before the first command: gyro bias from a still period, encoder reference, tilt and sun heading."""
@@ -904,7 +933,8 @@ class Executive:
 
     def run(self, progress: Callable[[], None] | None = None) -> ExecutiveResult:
         cmds = self.queue.commands
-        done = skipped = 0
+        done = 0
+        skipped: list[SkippedCommand] = []
         self.initialize()
         self.executive.go("running", f"{len(cmds)} commands")
         for cmd in cmds:
@@ -913,38 +943,41 @@ class Executive:
             while True:
                 over = self._budget_exceeded()
                 if over is not None:
-                    return self._abort(cmd, over, done, skipped)
+                    return self._abort(cmd, over[0], over[1], done, skipped)
                 self.world.label = f"{cmd.id}:{cmd.op}"
                 self.emit("executive", "command-start", f"{cmd.op} (attempt {attempts + 1})")
-                status, reason = self._run_one(cmd, progress)
+                status, reason, category = self._run_one(cmd, progress)
                 if status is Status.SUCCESS:
                     self.emit("executive", "command-done", cmd.op)
                     done += 1
                     break
                 if status is Status.INTERRUPTED:
-                    return self._abort(cmd, reason or "interrupted", done, skipped)
-                self.emit("executive", "command-fault", reason or "failed", policy=cmd.on_fault.action)
+                    return self._abort(cmd, reason or "interrupted", category, done, skipped)
+                self.emit("executive", "command-fault", reason or "failed", policy=cmd.on_fault.action,
+                          category=category)
                 pol = cmd.on_fault
                 if pol.action == "retry" and attempts < pol.retries:
                     attempts += 1
                     self.emit("executive", "retry", f"retry {attempts} of {pol.retries}")
                     continue
                 if pol.action == "skip":
-                    self.emit("executive", "skip", f"skipped: {reason}")
-                    skipped += 1
+                    self.emit("executive", "skip", f"skipped: {reason}", category=category)
+                    skipped.append(SkippedCommand(cmd.id, cmd.op, str(cmd.src), category, reason or "failed"))
                     break
                 if pol.action == "retry":
                     reason = f"{reason} (after {pol.retries} retries)"
-                return self._abort(cmd, reason or "failed", done, skipped)
+                return self._abort(cmd, reason or "failed", category, done, skipped)
             self.executive.go("running", f"command {cmd.id} ended")
         self.current = None
-        self.executive.go("completed", f"{done} done, {skipped} skipped")
-        return ExecutiveResult("success", None, None, done, skipped, len(cmds))
+        self.executive.go("completed", f"{done} done, {len(skipped)} skipped")
+        return ExecutiveResult("success", None, None, done, len(skipped), len(cmds), None, skipped)
 
-    def _abort(self, cmd: Command, reason: str, done: int, skipped: int) -> ExecutiveResult:
+    def _abort(self, cmd: Command, reason: str, category: str | None, done: int,
+               skipped: list[SkippedCommand]) -> ExecutiveResult:
         self.executive.go("aborted", reason)
         self.current = None
-        return ExecutiveResult("failed", reason, cmd, done, skipped, len(self.queue.commands))
+        return ExecutiveResult("failed", reason, cmd, done, len(skipped), len(self.queue.commands), category,
+                               list(skipped))
 
 
 def _scaled(m: Motion, f: float) -> Motion:

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rocky7.constants import ACCEL_RANGE, GYRO_RANGE, MARS_GRAVITY, WHEEL_DIAMETER
+from rocky7.constants import ACCEL_RANGE, GYRO_RANGE, LANDER_FIX_RANGE, MARS_GRAVITY, WHEEL_DIAMETER
 from rocky7.rover.estimation import BeaconReading, Fix, heading_from_sun, tilt_from_accel  # noqa: F401 (readings)
 from rocky7.rover.vehicle import body_to_site
 from rocky7.world.sun import SunModel
@@ -221,7 +221,7 @@ class LanderCamera:
     position: tuple[float, float]  # [m] lander camera mast foot in the site frame
     mast_height: float = 1.5  # [m]
     target_height: float = 0.45  # [m]
-    max_range: float = 10.0  # [m]
+    max_range: float = LANDER_FIX_RANGE  # [m] (rocky7/constants.py)
     range_coeff: float = 0.002  # [1/m]
     bearing_sigma: float = 0.002  # [rad] two 1 mrad pixels
     los_step: float = 0.02  # [m]
