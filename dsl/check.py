@@ -19,7 +19,11 @@ What is checked:
   is held, a second ``bury seismometer``.  A command with ``or skip`` may not
   happen, so what follows it is only "maybe": a maybe is a warning, a
   certainty is an error;
-* warnings: unused names (in the mission file itself).
+* warnings: unused names (in the mission file itself); a ``localize`` whose
+  planned position - the last goal of the mission's own sequence before it
+  (``goto``, ``path``, ``return to lander``), or the start - is beyond the
+  lander's fix range even at the far edge of that goal's tolerance (the
+  harness's feasibility check judges the rest on the terrain itself).
 
 Budget warnings need the lowered queue and live in :mod:`dsl.estimate`.
 """
@@ -34,6 +38,7 @@ from typing import Union
 from dsl import ast
 from dsl.diagnostics import Reporter, did_you_mean
 from dsl.parser import STATEMENT_KEYWORDS
+from rocky7.constants import LANDER_FIX_RANGE
 
 # ---- facts the checks rely on (SI) -------------------------------------------
 MAX_DIG_DEPTH = 0.10  # [m] paper section 2/5: the arm digs down to 10 cm
@@ -44,6 +49,7 @@ DEFAULT_BURY_DEPTH = 0.10  # [m] LANGUAGE.md default
 MAX_PANEL_TILT = math.pi / 2  # [rad] project choice: the one-axis panel tilts at most 90 deg either way
 LANDER_APPROACH_DISTANCE = 1.0  # [m] project choice: `return to lander` goes 1 m from the lander, toward the start
 MAX_REPEAT = 1_000_000
+ROCK_GOAL_SLACK = 1.0  # [m] project choice: a rock goal's stand-off (half the vehicle + 5 cm) and the rock's radius
 MAX_RETRIES = 100
 
 UNIT_KINDS = {
@@ -182,7 +188,9 @@ class Checker:
         self.globals = Scope({})
         self.procedures: dict[str, Procedure] = {}
         self.recursive_calls: set[int] = set()  # id(ast.Call) that close a recursion cycle
-        self._flow_memo: dict[tuple, tuple[int, int]] = {}
+        self._flow_memo: dict[tuple, tuple[tuple[int, int], object]] = {}
+        # the planned position (x, y, slack [m]) along the mission's own sequence; None: not known here
+        self._pos: tuple[float, float, float] | None = None
 
     # ---- entry point ----------------------------------------------------------------------
     def check(self, mission: ast.MissionFile, libraries: dict[int, list[ast.Decl]]) -> Checked:
@@ -205,8 +213,9 @@ class Checker:
             for p in proc.decl.params:
                 scope.names[p.name] = Binding(p.name, "param", ANY, p.span, False)
             self._walk(proc.decl.body, scope, (MAYBE, MAYBE), flow=False, via=(), stack=(proc.decl.name,))
-        # the mission's actions, in order, with the sample/seismometer flow
+        # the mission's actions, in order, with the sample/seismometer flow and the planned position
         state = (NO, NO)
+        self._pos = (self.settings.start[0], self.settings.start[1], 0.0)
         for action in checked.actions:
             state = self._walk((action,), checked.scope_at[id(action)], state, flow=True, via=(), stack=())
         self._unused()
@@ -543,12 +552,40 @@ class Checker:
             return ANY
         return p
 
-    def _positive_length(self, e: ast.Expr | None, scope: Scope, what: str, hint: str | None = None) -> None:
+    def _positive_length(self, e: ast.Expr | None, scope: Scope, what: str, hint: str | None = None) -> float | None:
+        """The length [m] when it is known and positive (None otherwise; an error when it is not positive)."""
         if e is None:
-            return
+            return None
         v = self._quantity(e, "length", scope, what)
         if isinstance(v, QVal) and v.si <= 0:
             self.r.error_at(_span(e), f"{what} must be positive", hint)
+        return v.si if isinstance(v, QVal) and v.si > 0 else None
+
+    def _planned(self, flow: bool, goal: Value | tuple[float, float], tolerance: float | None) -> None:
+        """The rover is planned to end near ``goal`` (in the mission's own sequence only)."""
+        if not flow:
+            return
+        tol = DEFAULT_TOLERANCE if tolerance is None else tolerance
+        if isinstance(goal, tuple):
+            self._pos = (goal[0], goal[1], tol)
+        elif isinstance(goal, PVal):
+            self._pos = (goal.x, goal.y, tol)
+        elif isinstance(goal, RVal):
+            self._pos = (goal.near_x, goal.near_y, tol + goal.within + ROCK_GOAL_SLACK)
+        else:
+            self._pos = None
+
+    def _localize(self, flow: bool, span: ast.Span) -> None:
+        """A `localize` planned beyond the lander's fix range (the rover certainly out of range) is a warning."""
+        if not flow or self._pos is None:
+            return
+        x, y, slack = self._pos
+        lx, ly = self.settings.lander
+        d = math.hypot(x - lx, y - ly)
+        if d - slack > LANDER_FIX_RANGE:
+            self.r.warning_at(span, f"`localize` planned at ({x:g} m, {y:g} m), {d:.1f} m from the lander: beyond the "
+                              f"lander's {LANDER_FIX_RANGE:g} m fix range",
+                              "localize before driving that far, or run with `--localization beacon`")
 
     def _count(self, q: ast.Quantity, what: str, upper: int) -> int | None:
         v = q.value
@@ -577,12 +614,17 @@ class Checker:
                 via: tuple[ast.Call, ...], stack: tuple[str, ...], may_fail: bool) -> tuple[int, int]:
         sample, buried = state
         if isinstance(st, ast.Goto):
-            self._point(st.point, scope, "the goal of `goto`", allow_rock=True)
-            self._positive_length(st.within, scope, "the tolerance", "`within` is how close is close enough, e.g. `within 30 cm`")
+            goal = self._point(st.point, scope, "the goal of `goto`", allow_rock=True)
+            tol = self._positive_length(st.within, scope, "the tolerance", "`within` is how close is close enough, e.g. `within 30 cm`")
+            self._planned(flow, goal, tol)
         elif isinstance(st, ast.Path):
+            goal = ANY
             for p in st.points:
-                self._point(p, scope, "a way-point of `path`", allow_rock=True)
-            self._positive_length(st.within, scope, "the tolerance", "`within` is how close is close enough, e.g. `within 30 cm`")
+                goal = self._point(p, scope, "a way-point of `path`", allow_rock=True)
+            tol = self._positive_length(st.within, scope, "the tolerance", "`within` is how close is close enough, e.g. `within 30 cm`")
+            self._planned(flow, goal, tol)
+        elif isinstance(st, ast.Localize):
+            self._localize(flow, st.span)
         elif isinstance(st, ast.Face):
             self._point(st.point, scope, "what to face", allow_rock=True)
         elif isinstance(st, ast.TurnTo):
@@ -634,7 +676,8 @@ class Checker:
                         "an earlier `bury seismometer` has `or skip`"))
             buried = _after(buried, YES, may_fail)
         elif isinstance(st, ast.ReturnToLander):
-            self._positive_length(st.within, scope, "the tolerance", "`within` is how close is close enough, e.g. `within 30 cm`")
+            tol = self._positive_length(st.within, scope, "the tolerance", "`within` is how close is close enough, e.g. `within 30 cm`")
+            self._planned(flow, self.settings.lander_approach(), tol)
         elif isinstance(st, ast.PanelTilt):
             v = self._quantity(st.angle, "angle", scope, "the panel tilt")
             if isinstance(v, QVal) and abs(v.si) > MAX_PANEL_TILT + 1e-12:
@@ -648,9 +691,13 @@ class Checker:
             n = self._count(st.count, "the repeat count", MAX_REPEAT) or 1
             states = [(sample, buried)]  # states[k]: the flow state after k iterations
             s = states[0]
+            pos0 = self._pos
             for i in range(n):
                 s = self._walk(st.body, scope, s, flow=flow, via=via, stack=stack, may_fail=may_fail)
-                if s in states:  # periodic from here on: jump straight to the n-th state
+                # the planned position is periodic after one iteration (every goal is absolute): a body that
+                # moved the rover is walked a second time from where it left it
+                again = i == 0 and n > 1 and self._pos != pos0
+                if s in states and not again:  # periodic from here on: jump straight to the n-th state
                     j = states.index(s)
                     s = states[j + (n - j) % (i + 1 - j)]
                     break
@@ -708,16 +755,17 @@ class Checker:
             return state
         if id(call) in self.recursive_calls or call.name in stack:
             return state
-        key = (call.name, tuple(args), state, flow, may_fail)
+        key = (call.name, tuple(args), state, flow, may_fail, self._pos if flow else None)
         memo = self._flow_memo.get(key)
         if memo is not None:
-            return memo
+            self._pos = memo[1] if flow else self._pos  # type: ignore[assignment]
+            return memo[0]
         inner = Scope(dict(proc.scope.names))
         for p, v in zip(params, args):
             inner.names[p.name] = Binding(p.name, "param", v, p.span, False)
         out = self._walk(proc.decl.body, inner, state, flow=flow, via=via + (call,), stack=stack + (call.name,),
                          may_fail=may_fail)
-        self._flow_memo[key] = out
+        self._flow_memo[key] = (out, self._pos)
         return out
 
 

@@ -12,6 +12,9 @@ The rule that marks a difference (written into the report too):
 Non-overlap of two 95 % intervals is a conservative test: it marks only differences that a
 two-sample test would find at roughly the 0.5 % level, so an unmarked difference is not proof
 of equality.
+
+Failures are ranked by category, then by source line (the file's name, so two checkouts
+compare), with the free-text reasons of both sides as examples (:func:`compare_failures`).
 """
 
 from __future__ import annotations
@@ -95,6 +98,41 @@ def compare_metrics(a: "pd.DataFrame", b: "pd.DataFrame") -> "pd.DataFrame":
     return pd.DataFrame(rows)
 
 
+def _failure_keyed(df: "pd.DataFrame") -> "pd.DataFrame":
+    d = df.copy()
+    if "failed_source" in d.columns:  # "missions/dig.r7:17:1" -> "dig.r7:17:1"
+        d["failed_source"] = S._text(d, "failed_source").map(lambda v: v.replace("\\", "/").rsplit("/", 1)[-1])
+    return d
+
+
+def compare_failures(a: "pd.DataFrame", b: "pd.DataFrame") -> "pd.DataFrame":
+    """Per failure category and source line in either batch: runs and share of each side, the reasons of
+    both as examples; ranked by category (most runs of both sides first), then by source line."""
+    import pandas as pd
+
+    fa, fb = S.failure_categories(_failure_keyed(a)), S.failure_categories(_failure_keyed(b))
+    cols = ["failure_category", "failed_source", "failed_op", "runs_a", "share_a", "runs_b", "share_b",
+            "difference", "reasons"]
+    if fa.empty and fb.empty:
+        return pd.DataFrame(columns=cols)
+    key = ["failure_category", "failed_source"]
+    m = pd.merge(fa, fb, on=key, how="outer", suffixes=("_a", "_b"))
+    for side in ("a", "b"):
+        m[f"runs_{side}"] = m[f"runs_{side}"].fillna(0).astype(int)
+        m[f"share_{side}"] = m[f"share_{side}"].astype("float64").fillna(0.0)
+    m["failed_op"] = [x if isinstance(x, str) and x else (y if isinstance(y, str) else "")
+                      for x, y in zip(m["failed_op_a"], m["failed_op_b"])]
+    m["difference"] = m["share_b"] - m["share_a"]
+    m["reasons"] = [" || ".join(f"{side}: {r}" for side, r in (("A", ra), ("B", rb)) if isinstance(r, str) and r)
+                    for ra, rb in zip(m["reasons_a"], m["reasons_b"])]
+    total = m.groupby("failure_category")[["runs_a", "runs_b"]].transform("sum").sum(axis=1)
+    m["_cat"] = total
+    m["_runs"] = m["runs_a"] + m["runs_b"]
+    m = m.sort_values(["_cat", "failure_category", "_runs", "failed_source"], ascending=[False, True, False, True],
+                      kind="mergesort")
+    return m[cols].reset_index(drop=True)
+
+
 def write_compare(a_path: str | os.PathLike, b_path: str | os.PathLike, out_dir: str | os.PathLike, *,
                   label_a: str | None = None, label_b: str | None = None) -> tuple[Path, "pd.DataFrame", "pd.DataFrame"]:
     """Read two batches, write ``out_dir/compare.html``; return its path and the two comparison tables."""
@@ -107,12 +145,14 @@ def write_compare(a_path: str | os.PathLike, b_path: str | os.PathLike, out_dir:
     lb = label_b or _label(pb, b)
     succ = compare_success(a, b)
     mets = compare_metrics(a, b)
+    fails = compare_failures(a, b)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     page = _env().get_template("compare.html.j2").render(
         label_a=la, label_b=lb, source_a=str(pa), source_b=str(pb), rule=RULE,
         bars_svg=P.compare_bars(succ, f"A: {la}", f"B: {lb}") if len(succ) else "",
-        success_html=_marked(succ, _table), metrics_html=_marked(mets, _table), version=_version())
+        success_html=_marked(succ, _table), metrics_html=_marked(mets, _table),
+        failures_html=_table(fails) if not fails.empty else "", version=_version())
     path = out / "compare.html"
     path.write_text(page, encoding="utf-8")
     return path, succ, mets

@@ -6,7 +6,8 @@ asset.  Pages are rendered with Jinja2 from ``rocky7/harness/templates/*.html.j2
 pandas ``to_html``.
 
     index.html      overview (success by terrain type, bars with Wilson whiskers), success rate
-                    per mission x terrain, failure reasons ranked, metric distributions, the
+                    per mission x terrain (raw and over the runs whose plan is feasible), failures
+                    ranked by category then source line (stats.failure_categories), metric distributions, the
                     spectrometer confusion table, every run with a link to its page
     runs/NAME.html  the run's summary, error log, images, events table
 
@@ -149,7 +150,7 @@ def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.
     # ---- overview
     terr = S.terrain_success(table)
     succ = S.success_table(table)
-    fails = S.failure_reasons(table)
+    fails = S.failure_categories(table)
     dist = S.metric_distributions(table)
     readings = load_readings(table, bdir)
     conf = S.confusion_table(readings)
@@ -179,6 +180,7 @@ def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.
         "status": [f'<span class="status-{html.escape(s)}">{html.escape(s)}</span>' for s in runs["status"].astype(str)],
         "reason": runs["failure_reason"].astype("object").where(runs["failure_reason"].notna(), "").map(
             lambda s: html.escape(str(s))),
+        "category": S._text(runs, "failure_category").map(html.escape),
         "commands": [f"{d}/{t}" for d, t in zip(runs["commands_done"], runs["commands_total"])],
         "distance_m": runs["distance_m"].map(_fmt), "energy_Wh": runs["energy_Wh"].map(_fmt),
         "sim_time_s": runs["sim_time_s"].map(_fmt), "wall_time_s": runs["wall_time_s"].map(_fmt),

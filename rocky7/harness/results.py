@@ -44,8 +44,9 @@ INT_COLUMNS = ("seed", "commands_done", "commands_total", "collisions", "stereo_
                "spectrometer_readings", "spectrometer_matched", "digs_ok", "digs_failed")
 FLOAT_COLUMNS = ("sim_time_s", "distance_m", "path_efficiency", "max_tilt_rad", "final_localization_error_m",
                  "max_localization_error_m", "energy_Wh", "seismometer_cover_m", "wall_time_s")
-TEXT_COLUMNS = ("mission", "terrain", "perception", "status", "failure_reason", "failed_op", "failed_source",
-                "options_key", "run_dir")
+TEXT_COLUMNS = ("mission", "terrain", "perception", "status", "failure_reason", "failure_category", "failed_op",
+                "failed_source", "plan_issues", "options_key", "run_dir")
+BOOL_COLUMNS = ("burial_ok", "plan_feasible")  # a batch written before a column existed reads it as missing
 
 
 def run_key(row: Mapping[str, Any]) -> tuple[str, str, int, str]:
@@ -175,8 +176,9 @@ def _typed(df: "pd.DataFrame") -> "pd.DataFrame":
             df[c] = pd.to_numeric(df[c], errors="raise").astype("float64")
     if "failed_command" in df.columns:
         df["failed_command"] = pd.to_numeric(df["failed_command"], errors="raise").astype("Int64")
-    if "burial_ok" in df.columns:
-        df["burial_ok"] = df["burial_ok"].map(_bool_or_na).astype("boolean")
+    for c in BOOL_COLUMNS:
+        if c in df.columns:
+            df[c] = df[c].map(lambda v, c=c: _bool_or_na(v, c)).astype("boolean")
     for c in TEXT_COLUMNS:
         if c in df.columns:
             # "" and missing are one thing (CSV cannot tell them apart)
@@ -190,7 +192,7 @@ def _missing(v: Any) -> bool:
     return v is None or v is pd.NA or (isinstance(v, float) and math.isnan(v))
 
 
-def _bool_or_na(v: Any) -> Any:
+def _bool_or_na(v: Any, column: str = "burial_ok") -> Any:
     import pandas as pd
 
     if _missing(v):
@@ -201,7 +203,7 @@ def _bool_or_na(v: Any) -> Any:
             return True
         if low in ("false", "0"):
             return False
-        raise ValueError(f"burial_ok: not a boolean: {v!r}")
+        raise ValueError(f"{column}: not a boolean: {v!r}")
     return bool(v)
 
 

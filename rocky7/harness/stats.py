@@ -1,5 +1,5 @@
 """Summaries of a batch table: success rates with Wilson intervals, metric distributions,
-failure reasons ranked, the spectrometer confusion table.
+failures ranked by category, the spectrometer confusion table.
 
 Success rate
     ``successes / (successes + failures)`` per mission x terrain x perception.  Runs with status
@@ -14,6 +14,17 @@ Success rate
 
     with p = k / n and z = 1.959964 (the 97.5 % normal quantile).  Unlike the normal
     approximation it stays inside [0, 1] and is sensible at 0/n and n/n.
+
+Feasible runs
+    ``feasible_rate`` is the same rate over the runs whose plan the harness judged feasible on
+    their terrain and seed (``plan_feasible`` not false; a batch written before the column existed
+    counts every run as feasible), with its own Wilson interval.
+
+Failures by category
+    :func:`failure_categories` groups the runs that did not succeed by ``failure_category`` (a
+    :mod:`rocky7.failures` code; "uncategorised" when a run has none), then by the source line of
+    the command that ended them; the free-text reasons are examples (most frequent first), so
+    reasons that differ only by a rock's number stay in one row.
 """
 
 from __future__ import annotations
@@ -66,19 +77,50 @@ def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     return (lo, hi)
 
 
+FEASIBLE_COLUMNS = ["feasible", "feasible_rate", "feasible_ci_low", "feasible_ci_high"]
+
+
+def _feasible_mask(g: "pd.DataFrame") -> "pd.Series":
+    """Runs whose plan was not judged infeasible (module docstring)."""
+    if "plan_feasible" not in g.columns:
+        return g["status"].notna()
+    return g["plan_feasible"].astype("object").map(_not_infeasible).astype(bool)
+
+
+def _not_infeasible(v: object) -> bool:
+    if isinstance(v, str):
+        return v.strip().lower() not in ("false", "0")
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return True
+    try:
+        return bool(v)
+    except TypeError:  # pandas' NA: not judged
+        return True
+
+
+def _rates(g: "pd.DataFrame") -> dict[str, float | int]:
+    """success, failed, error, the success rate and its interval, over all runs and over feasible runs."""
+    s = int((g["status"] == STATUS_SUCCESS).sum())
+    f = int((g["status"] == STATUS_FAILED).sum())
+    e = int((g["status"] == STATUS_ERROR).sum())
+    lo, hi = wilson_interval(s, s + f)
+    fg = g[_feasible_mask(g)]
+    fs = int((fg["status"] == STATUS_SUCCESS).sum())
+    ff = int((fg["status"] == STATUS_FAILED).sum())
+    flo, fhi = wilson_interval(fs, fs + ff)
+    return {"runs": len(g), "success": s, "failed": f, "error": e,
+            "success_rate": s / (s + f) if s + f else math.nan, "ci_low": lo, "ci_high": hi,
+            "feasible": fs + ff, "feasible_rate": fs / (fs + ff) if fs + ff else math.nan,
+            "feasible_ci_low": flo, "feasible_ci_high": fhi}
+
+
 def success_table(df: "pd.DataFrame") -> "pd.DataFrame":
-    """Per mission x terrain x perception: runs, success, failed, error, success_rate, ci_low, ci_high."""
+    """Per mission x terrain x perception: runs, success, failed, error, success_rate, ci_low, ci_high,
+    and the same rate over the feasible runs (feasible = their count without errors, feasible_rate, ...)."""
     import pandas as pd
 
-    rows = []
-    for key, g in df.groupby(GROUP, sort=True, dropna=False):
-        s = int((g["status"] == STATUS_SUCCESS).sum())
-        f = int((g["status"] == STATUS_FAILED).sum())
-        e = int((g["status"] == STATUS_ERROR).sum())
-        lo, hi = wilson_interval(s, s + f)
-        rows.append({**dict(zip(GROUP, key)), "runs": len(g), "success": s, "failed": f, "error": e,
-                     "success_rate": s / (s + f) if s + f else math.nan, "ci_low": lo, "ci_high": hi})
-    cols = GROUP + ["runs", "success", "failed", "error", "success_rate", "ci_low", "ci_high"]
+    rows = [{**dict(zip(GROUP, key)), **_rates(g)} for key, g in df.groupby(GROUP, sort=True, dropna=False)]
+    cols = GROUP + ["runs", "success", "failed", "error", "success_rate", "ci_low", "ci_high"] + FEASIBLE_COLUMNS
     return pd.DataFrame(rows, columns=cols)
 
 
@@ -86,16 +128,9 @@ def terrain_success(df: "pd.DataFrame") -> "pd.DataFrame":
     """Success per terrain type over every mission (the report's first chart), with Wilson intervals."""
     import pandas as pd
 
-    rows = []
-    for terrain, g in df.groupby("terrain", sort=True):
-        s = int((g["status"] == STATUS_SUCCESS).sum())
-        f = int((g["status"] == STATUS_FAILED).sum())
-        e = int((g["status"] == STATUS_ERROR).sum())
-        lo, hi = wilson_interval(s, s + f)
-        rows.append({"terrain": terrain, "runs": len(g), "success": s, "failed": f, "error": e,
-                     "success_rate": s / (s + f) if s + f else math.nan, "ci_low": lo, "ci_high": hi})
+    rows = [{"terrain": terrain, **_rates(g)} for terrain, g in df.groupby("terrain", sort=True)]
     return pd.DataFrame(rows, columns=["terrain", "runs", "success", "failed", "error", "success_rate",
-                                       "ci_low", "ci_high"])
+                                       "ci_low", "ci_high"] + FEASIBLE_COLUMNS)
 
 
 def metric_distributions(df: "pd.DataFrame") -> "pd.DataFrame":
@@ -137,6 +172,57 @@ def failure_reasons(df: "pd.DataFrame") -> "pd.DataFrame":
     out = pd.DataFrame(rows, columns=cols)
     return out.sort_values(["runs", "status", "failure_reason"], ascending=[False, True, True],
                            kind="mergesort").reset_index(drop=True)
+
+
+UNCATEGORISED = "uncategorised"
+MAX_EXAMPLES = 3  # free-text reasons and runs shown per row
+MAX_REASON_CHARS = 160
+
+
+def _examples(values: "pd.Series") -> str:
+    """The distinct values, most frequent first (ties by text), with their counts when more than one."""
+    counts = values.value_counts(sort=False)
+    order = sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))
+    parts = [(v if len(v) <= MAX_REASON_CHARS else v[:MAX_REASON_CHARS - 1] + "…") + (f" (x{n})" if n > 1 else "")
+             for v, n in order[:MAX_EXAMPLES]]
+    return " | ".join(parts) + (f" | … {len(order) - MAX_EXAMPLES} more" if len(order) > MAX_EXAMPLES else "")
+
+
+def _text(df: "pd.DataFrame", col: str, default: str = "") -> "pd.Series":
+    import pandas as pd
+
+    if col not in df.columns:
+        return pd.Series([default] * len(df), index=df.index, dtype="object")
+    return df[col].astype("object").map(lambda v: default if v is None or v is pd.NA or
+                                        (isinstance(v, float) and math.isnan(v)) or v == "" else str(v))
+
+
+def failure_categories(df: "pd.DataFrame") -> "pd.DataFrame":
+    """The runs that did not succeed, by failure category, then by the source line of the command that
+    ended them (module docstring): failure_category, category_runs (all rows of the category),
+    failed_source, failed_op, runs, share (of all runs), reasons (examples), examples (runs)."""
+    import pandas as pd
+
+    cols = ["failure_category", "category_runs", "failed_source", "failed_op", "runs", "share", "reasons",
+            "examples"]
+    bad = df[df["status"] != STATUS_SUCCESS]
+    if bad.empty:
+        return pd.DataFrame(columns=cols)
+    b = pd.DataFrame({"failure_category": _text(bad, "failure_category", UNCATEGORISED),
+                      "failed_source": _text(bad, "failed_source"), "failed_op": _text(bad, "failed_op"),
+                      "failure_reason": _text(bad, "failure_reason", "(no reason)"),
+                      "run": [f"{_stem(m)} {t} seed {s}" for m, t, s in zip(bad["mission"], bad["terrain"], bad["seed"])]})
+    per_cat = b["failure_category"].value_counts()
+    rows = []
+    for (cat, src), g in b.groupby(["failure_category", "failed_source"], sort=True):
+        runs = list(g["run"])
+        rows.append({"failure_category": cat, "category_runs": int(per_cat[cat]), "failed_source": src,
+                     "failed_op": ", ".join(sorted(set(g["failed_op"]) - {""})), "runs": len(g),
+                     "share": len(g) / len(df), "reasons": _examples(g["failure_reason"]),
+                     "examples": "; ".join(runs[:MAX_EXAMPLES]) + (" ..." if len(runs) > MAX_EXAMPLES else "")})
+    out = pd.DataFrame(rows, columns=cols)
+    return out.sort_values(["category_runs", "failure_category", "runs", "failed_source"],
+                           ascending=[False, True, False, True], kind="mergesort").reset_index(drop=True)
 
 
 def confusion_table(readings: "pd.DataFrame") -> "pd.DataFrame":
