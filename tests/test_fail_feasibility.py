@@ -1,0 +1,140 @@
+"""Plan feasibility (issue 13): the harness judges the plan on ground truth before a run - hand-made
+terrains with explicit rocks (a dig point on a rock, a goal inside a rock, a goal closed off by a ring of
+rocks, a `rock near` with only a pebble in range), a localize planned beyond the lander's fix range;
+an infeasible run is still run and reported as `plan.infeasible` with the rover's own outcome kept;
+and the checker's static warning for a far `localize`."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from dsl.compiler import compile_file
+from lang_util import diags
+from rocky7 import failures as F
+from rocky7.constants import GROUND_CLEARANCE, LANDER_FIX_RANGE, VEHICLE_WIDTH
+from rocky7.harness.feasibility import check_plan
+from rocky7.obstacles import crossable, measurable_rock, scoop_takes
+from rocky7.world.terrain import load_terrain
+from run_util import level_site_toml, run, write_mission
+
+
+def _terrain(tmp_path: Path, rocks: list[dict], name: str = "yard") -> Path:
+    p = tmp_path / f"{name}.toml"
+    p.write_text(level_site_toml(name, "feasibility test", [{"material": "basalt", **r} for r in rocks]),
+                 encoding="utf-8")
+    return p
+
+
+def _issues(tmp_path: Path, body: str, rocks: list[dict], *, localization: str = "lander",
+            start: str = "(1 m, 2 m) heading 0 deg", lander: str = "(0.5 m, 0.5 m)") -> list[str]:
+    m = write_mission(tmp_path, body, start=start, lander=lander)
+    q = compile_file(str(m)).queue
+    assert q is not None
+    t = load_terrain(str(_terrain(tmp_path, rocks)), 0, lander=q.settings.lander, start=q.settings.start)
+    return [i.text() for i in check_plan(q, t, localization=localization).issues]
+
+
+def test_the_rules_at_their_edges():
+    assert crossable(GROUND_CLEARANCE) and not crossable(GROUND_CLEARANCE + 0.001)  # Table 1: 16 cm
+    assert measurable_rock(0.075, 0.03) and not measurable_rock(0.074, 0.03) and not measurable_rock(0.2, 0.0)
+    assert scoop_takes(0.05) and not scoop_takes(0.075)
+
+
+def test_a_dig_point_on_a_rock(tmp_path):
+    rock = {"x": 3.0, "y": 2.0, "diameter": 0.3, "height": 0.12}
+    body = "goto (2.5 m, 2 m) within 60 cm\ndig (3 m, 2 m) depth 5 cm"
+    assert _issues(tmp_path, body, [rock]) == [
+        f"{tmp_path / 'm.r7'}:7:1: dig: (3, 2) m is on rock 0 (30 cm across, 12 cm high), too big for the scoop"]
+    # 25 cm from the rock's centre: its edge (15 cm) is clear of the 3.5 cm hole
+    assert _issues(tmp_path, "goto (2.5 m, 2 m) within 60 cm\ndig (3 m, 2.25 m) depth 5 cm", [rock]) == []
+    # a 5 cm pebble at the point: the scoop takes it
+    assert _issues(tmp_path, body, [{**rock, "diameter": 0.05, "height": 0.02}]) == []
+    # the same for a burial point
+    bury = _issues(tmp_path, "goto (2.5 m, 2 m) within 60 cm\nbury seismometer at (3 m, 2 m)", [rock])
+    assert len(bury) == 1 and "bury_seismometer: (3, 2) m is on rock 0" in bury[0]
+
+
+def test_a_goal_inside_a_rock(tmp_path):
+    rock = {"x": 3.0, "y": 2.0, "diameter": 0.6, "height": 0.3}
+    got = _issues(tmp_path, "goto (3 m, 2 m) within 10 cm", [rock])
+    assert got == [f"{tmp_path / 'm.r7'}:6:1: goto: the goal (3, 2) m is inside rock 0 (60 cm across, 30 cm high) "
+                   "with no place within 10 cm of it that the vehicle can reach"]
+    # the vehicle's centre stops 30 cm (radius) + 24.5 cm (half its width) from the centre at the nearest:
+    # a 60 cm tolerance reaches beyond that
+    assert 0.3 + VEHICLE_WIDTH / 2 < 0.6
+    assert _issues(tmp_path, "goto (3 m, 2 m) within 60 cm", [rock]) == []
+    # a rock the vehicle drives over (12 cm, below the 16 cm clearance) is no obstacle
+    assert _issues(tmp_path, "goto (3 m, 2 m) within 10 cm", [{**rock, "height": 0.12}]) == []
+
+
+def test_a_goal_closed_off_by_a_ring_of_rocks(tmp_path):
+    # twelve 30 cm rocks, 25 cm high, on a 60 cm circle: the gaps between them (a few cm) are far narrower
+    # than the 49 cm vehicle; inside, the centre is free soil
+    ring = [{"x": round(2.8 + 0.6 * math.cos(k * math.pi / 6), 4), "y": round(2.0 + 0.6 * math.sin(k * math.pi / 6), 4),
+             "diameter": 0.3, "height": 0.25} for k in range(12)]
+    got = _issues(tmp_path, "goto (2.8 m, 2 m) within 20 cm", ring)
+    assert len(got) == 1 and "goto: no way to (2.8, 2) m within 20 cm on the ground truth" in got[0]
+    # the same ring 5 cm high (crossable): no issue
+    assert _issues(tmp_path, "goto (2.8 m, 2 m) within 20 cm", [{**r, "height": 0.05} for r in ring]) == []
+
+
+def test_rock_near_without_a_measurable_rock(tmp_path):
+    body = "target r = rock near (3 m, 2 m) within 30 cm\ngoto r within 60 cm\nspectrometer r"
+    got = _issues(tmp_path, body, [{"x": 3.0, "y": 2.1, "diameter": 0.05, "height": 0.03}])
+    assert got == [f"{tmp_path / 'm.r7'}:7:1: goto: no measurable rock (at least 7.5 cm across) within 0.3 m of "
+                   "(3, 2) m for rock 'r'"]  # once, at the first command that uses it
+    assert _issues(tmp_path, body, [{"x": 3.0, "y": 2.1, "diameter": 0.2, "height": 0.1}]) == []
+    assert len(_issues(tmp_path, body, [])) == 1  # no rock at all
+
+
+def test_a_localize_beyond_the_fix_range(tmp_path):
+    # the lander 11 m east of the start (off the 4 x 4 m terrain, inside the mission's 15 x 25 m site): beyond its 10 m range
+    assert LANDER_FIX_RANGE == 10.0
+    got = _issues(tmp_path, "localize", [], lander="(13 m, 2 m)", start="(2 m, 2 m) heading 0 deg")
+    assert got == [f"{tmp_path / 'm.r7'}:6:1: localize: planned at (2, 2) m, 11.0 m from the lander, beyond the "
+                   "10 m range of the lander fix"]
+    assert _issues(tmp_path, "localize", [], lander="(13 m, 2 m)", localization="beacon") == []  # 100 m
+    # after a goto toward the lander: 10.3 m from it, but within 50 cm: it may stop within range
+    assert _issues(tmp_path, "goto (2.7 m, 2 m) within 50 cm\nlocalize", [], lander="(13 m, 2 m)") == []
+    assert len(_issues(tmp_path, "goto (2.7 m, 2 m) within 20 cm\nlocalize", [], lander="(13 m, 2 m)")) == 1
+
+
+def test_the_shipped_missions_are_feasible_on_their_own_terrain_and_seed(repo_root):
+    for m in sorted((repo_root / "missions").glob("*.r7")):
+        q = compile_file(str(m)).queue
+        s = q.settings
+        t = load_terrain(s.terrain, s.seed, lander=s.lander, start=s.start)
+        assert check_plan(q, t).feasible, (m.name, check_plan(q, t).text())
+
+
+def test_an_infeasible_run_is_run_and_reported_as_plan_infeasible(tmp_path):
+    m = write_mission(tmp_path, "localize", lander="(13 m, 2 m)", start="(2 m, 2 m) heading 0 deg")
+    s, ev, _ = run(tmp_path, m, str(_terrain(tmp_path, [])))
+    assert s.status == "failed" and s.failure_reason.startswith("no position fix: rover 11.0 m from the lander")
+    assert s.failure_category == F.PLAN_INFEASIBLE
+    assert s.extra["rover_failure_category"] == F.LOC_NO_FIX  # the rover's own outcome is kept
+    assert s.plan_feasible is False and "beyond the 10 m range of the lander fix" in s.plan_issues
+    assert any(e["event"] == "command-fault" for e in ev)  # it was run
+    ok = write_mission(tmp_path, "localize", name="ok.r7", start="(2 m, 2 m) heading 0 deg")
+    s2, _, _ = run(tmp_path, ok, str(_terrain(tmp_path, [])), out="ok")
+    assert s2.status == "success" and s2.plan_feasible is True and s2.plan_issues is None
+    assert s2.failure_category is None
+
+
+@pytest.mark.parametrize("body, warned", [
+    ("goto (7.5 m, 14 m) within 30 cm\nlocalize", [(3, 1)]),  # 12.5 m from the lander
+    ("goto (7.5 m, 11.6 m) within 30 cm\nlocalize", []),  # 10.1 m, but within 30 cm of it: maybe in range
+    ("localize\ngoto (7.5 m, 14 m)\nreturn to lander\nlocalize", []),
+    ("define far() { goto (7.5 m, 14 m) }\nfar()\nlocalize", [(4, 1)]),  # through a call
+    ("repeat 2 { localize\ngoto (7.5 m, 14 m) }", [(2, 12)]),  # the second time round
+    ("target r = rock near (7.5 m, 13 m) within 50 cm\ngoto r within 60 cm\nlocalize", []),  # rock: 0.5 + 0.6 + 1 m slack
+    ("target r = rock near (7.5 m, 15 m) within 50 cm\ngoto r within 60 cm\nlocalize", [(4, 1)]),
+])
+def test_the_checker_warns_of_a_localize_beyond_the_fix_range(body, warned):
+    header = 'mission "t"\n'  # lander at (7.5, 1.5) m by default
+    got = [(line, col) for line, col, sev, msg in diags(body, header=header)
+           if sev == "warning" and "beyond the lander's 10 m fix range" in msg]
+    assert got == warned
