@@ -161,7 +161,10 @@ def run(args: argparse.Namespace) -> int:
     loc = f"{summ.final_localization_error_m * 100:.1f} cm final, {summ.max_localization_error_m * 100:.1f} cm max"
     eff = "n/a" if summ.path_efficiency is None else f"{summ.path_efficiency:.2f}"
     print(f"mission     {summ.mission} on {summ.terrain}, seed {summ.seed}")
-    print(f"status      {summ.status}" + (f": {summ.failure_reason}" if summ.failure_reason else ""))
+    print(f"status      {summ.status}" + (f": {summ.failure_reason}" if summ.failure_reason else "")
+          + (f" [{summ.failure_category}]" if summ.failure_category else ""))
+    if summ.plan_feasible is False:
+        print(f"plan        infeasible on this terrain and seed: {summ.plan_issues}")
     if summ.failed_command is not None:
         print(f"failed at   command {summ.failed_command} ({summ.failed_op}) from {summ.failed_source}")
     print(f"commands    {summ.commands_done}/{summ.commands_total} done")

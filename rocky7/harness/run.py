@@ -317,7 +317,8 @@ def _judged(summary: RunSummary, feasibility: Any, category: str | None, skipped
         extra["skipped"] = [k.to_dict() for k in skipped]
         counts: dict[str, int] = {}
         for k in skipped:
-            counts[k.category or ""] = counts.get(k.category or "", 0) + 1
+            c = k.category or "uncategorised"
+            counts[c] = counts.get(c, 0) + 1
         extra["skipped_categories"] = dict(sorted(counts.items()))
     feasible = None if feasibility is None else feasibility.feasible
     issues = None if feasibility is None else feasibility.text()
