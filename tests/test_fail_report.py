@@ -109,6 +109,9 @@ def test_the_report_shows_the_category_table(tmp_path):
     assert pos == sorted(pos)
     assert table.count("<td>nav.collision</td>") == 2  # two source lines
     assert "Failures by category, then by source line" in index and "feasible_rate" in index
+    page = (tmp_path / "rep" / "runs" / "dig-vl1-30.html").read_text(encoding="utf-8")
+    assert '<span class="note" id="category">[plan.infeasible]</span>' in page
+    assert "dig.r7:17:1: dig: (8.5, 4.5) m is on rock 481" in page.split('id="plan-issues"')[1]
 
 
 def test_compare_ranks_failures_by_category(tmp_path):

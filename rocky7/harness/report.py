@@ -229,6 +229,8 @@ def write_run_page(tmpl: Any, row: dict[str, Any], run_path: Path | None, out: P
     page = tmpl.render(name=name, mission=row["mission"], terrain=row["terrain"], seed=row["seed"],
                        perception=row["perception"], status=row["status"],
                        reason="" if _na(row.get("failure_reason")) else row["failure_reason"],
+                       category="" if _na(row.get("failure_category")) else row["failure_category"],
+                       plan_issues="" if _na(row.get("plan_issues")) else row["plan_issues"],
                        source_line=" ".join(str(row[k]) for k in ("failed_op", "failed_source")
                                             if not _na(row.get(k))),
                        summary_html=_table(summary), error_log=error_log, images=images,
