@@ -138,3 +138,15 @@ def test_the_checker_warns_of_a_localize_beyond_the_fix_range(body, warned):
     got = [(line, col) for line, col, sev, msg in diags(body, header=header)
            if sev == "warning" and "beyond the lander's 10 m fix range" in msg]
     assert got == warned
+
+
+def test_the_far_localize_warning_names_the_place_and_what_to_do(tmp_path):
+    from lang_util import compile_src
+
+    res = compile_src("goto (7.5 m, 14 m) within 30 cm\nlocalize")
+    (w,) = [d for d in res.diagnostics if d.severity == "warning"]
+    assert (w.line, w.column, w.message) == (3, 1, "`localize` planned at (7.5 m, 14 m), 12.5 m from the lander: "
+                                            "beyond the lander's 10 m fix range")
+    assert (w.end_line, w.end_column) == (3, 9)  # the span of `localize`
+    assert w.hint == "localize before driving that far, or run with `--localization beacon`"
+    assert res.ok  # a warning: the mission still compiles
