@@ -45,7 +45,8 @@ INT_COLUMNS = ("seed", "commands_done", "commands_total", "collisions", "stereo_
 FLOAT_COLUMNS = ("sim_time_s", "distance_m", "path_efficiency", "max_tilt_rad", "final_localization_error_m",
                  "max_localization_error_m", "energy_Wh", "seismometer_cover_m", "wall_time_s")
 TEXT_COLUMNS = ("mission", "terrain", "perception", "status", "failure_reason", "failure_category", "failed_op",
-                "failed_source", "plan_issues", "options_key", "run_dir")
+                "failed_source", "plan_issues", "options_key", "run_dir", "machine_cpu", "numpy_version",
+                "opencv_version")
 BOOL_COLUMNS = ("burial_ok", "plan_feasible")  # a batch written before a column existed reads it as missing
 
 
