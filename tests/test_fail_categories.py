@@ -208,3 +208,17 @@ def test_the_scan_finds_an_uncategorised_fail(tmp_path, monkeypatch):
         "        raise self.fail('k')\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     assert _uncategorised_fail_calls(tmp_path, "fail_scan_probe") == [("fail_scan_probe/probe.py", "Probe", 7)]
+
+
+def test_the_day_limit_of_a_run_without_a_time_budget_is_a_time_failure(tmp_path):
+    """The run's own 24 h limit (MAX_MISSION_TIME), on the executive of a finished run with its clock set past it
+    (a real day of waiting ends with an exhausted battery first, above)."""
+    from rocky7.harness.run import RunArtifacts
+
+    art = RunArtifacts()
+    m = write_mission(tmp_path, "wait 1 min")
+    s, _, _ = run(tmp_path, m, "run_clear", artifacts=art)
+    assert s.status == "success" and art.executive._budget_exceeded() is None
+    art.world.time = X.MAX_MISSION_TIME + 1.0
+    why, category = art.executive._budget_exceeded()
+    assert category == F.BUDGET_TIME and why == "mission ran 86401 s, beyond the 86400 s limit of a run without a time budget"
