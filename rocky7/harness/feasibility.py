@@ -29,8 +29,8 @@ What is infeasible (the rules of :mod:`rocky7.obstacles`):
   tolerance, and for a rock its stand-off distance);
 * a ``panel tilt`` beyond the panel's ``PANEL_TILT_LIMIT``.
 
-One vectorised pass builds the grid (a Euclidean distance transform and a connected-component
-labelling, ``scipy.ndimage``); each goal is then one window of the label image.
+One vectorised pass builds the grid (OpenCV's exact Euclidean distance transform and its
+connected-component labelling, 4-connected); each goal is then one window of the label image.
 """
 
 from __future__ import annotations
@@ -78,17 +78,19 @@ class ReachGrid:
     """Where the vehicle's centre can get from the start, on ground truth (module docstring)."""
 
     def __init__(self, terrain: Any, start: tuple[float, float], clearance: float = CLEARANCE) -> None:
-        from scipy import ndimage
+        import cv2  # OpenCV: already loaded by every run (the cameras), unlike scipy.ndimage
 
         self.res = float(terrain.resolution)
         rid = np.asarray(terrain.rock_id)
         heights = np.asarray(terrain.rock_height, dtype=float)
         tall = np.flatnonzero(heights > crossable_height())
         blocked = np.isin(rid, tall) if tall.size else np.zeros(rid.shape, bool)
-        # distance of every cell centre to the nearest blocked cell centre [m]
-        dist = ndimage.distance_transform_edt(~blocked) * self.res if blocked.any() else np.full(rid.shape, np.inf)
+        if blocked.any():  # exact Euclidean distance of every cell centre to the nearest blocked one [m]
+            dist = cv2.distanceTransform((~blocked).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * self.res
+        else:
+            dist = np.full(rid.shape, np.inf)
         self.free = dist > clearance
-        self.labels, _n = ndimage.label(self.free)
+        _n, self.labels = cv2.connectedComponents(self.free.astype(np.uint8), connectivity=4)
         self.blocked = blocked
         near = self._window(start, VEHICLE_LENGTH / 2.0)
         ids = self.labels[near] if near is not None else np.empty(0, int)
