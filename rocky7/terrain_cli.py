@@ -130,10 +130,16 @@ def run(args: argparse.Namespace) -> int:
         kw["start"] = (_float(args.start[0], "--start"), _float(args.start[1], "--start"))
 
     from rocky7.draw.terrain_maps import draw_relief, draw_rock_map
-    from rocky7.world.terrain import load_terrain
+    from rocky7.world.terrain import DEFAULT_LANDER, DEFAULT_START, load_terrain
+    from rocky7.world.terrain_file import read_terrain_file, resolve_terrain, safe_name
 
+    st = read_terrain_file(resolve_terrain(args.terrain))
+    for what, flag, default in (("lander", "--lander", DEFAULT_LANDER), ("start", "--start", DEFAULT_START)):
+        if what not in kw and not (0 <= default[0] <= st.width and 0 <= default[1] <= st.length):
+            raise UserError(f"{st.source}: the default {what} ({default[0]:g}, {default[1]:g}) m lies outside its "
+                            f"{st.width:g} x {st.length:g} m site", hint=f"give {flag} X Y inside the site")
     terrain = load_terrain(args.terrain, seed, resolution=resolution, **kw)
-    out = Path(args.out) if args.out else Path("reports") / "terrain" / f"{terrain.name}-seed{seed}"
+    out = Path(args.out) if args.out else Path("reports") / "terrain" / f"{safe_name(terrain.name)}-seed{seed}"
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -167,7 +173,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{'total':>12}  {tot_g:>9d}  {tot_m:>8.1f}  {'':>19}  {tot_e:>8d}")
     if terrain.stats.get("unplaced_random_rocks", 0):
         print(f"note: {int(terrain.stats['unplaced_random_rocks'])} drawn rocks found no free place and were left out")
-    if terrain.model is not None and st.random_rocks and terrain.rocks:
+    if terrain.model is not None and st.random_rocks and terrain.rocks and terrain.free_area() > 0:
         import numpy as np
 
         d = terrain.rock_diameter[[not r.explicit for r in terrain.rocks]]

@@ -43,9 +43,12 @@ from rocky7.errors import UserError
 from rocky7.world import rocks as R
 from rocky7.world.hull import convex_hulls
 from rocky7.world.terrain_file import (
+    MIN_SITE,
     ROCK_MATERIALS,
     SOIL_MATERIAL,
     TerrainSettings,
+    check_budget,
+    check_positions,
     known_terrains,
     read_terrain_file,
     resolve_terrain,
@@ -73,7 +76,6 @@ __all__ = [
 
 DEFAULT_LANDER = (7.5, 1.5)  # [m] LANGUAGE.md: default `lander at (7.5 m, 1.5 m)`
 DEFAULT_START = (7.5, 2.5)  # [m] LANGUAGE.md: default start 1 m north of the lander
-MAX_ROCKS = 200_000  # refuse terrain files whose model asks for more random rocks (minutes of work, GBs of meshes)
 
 # Visible-band (camera) albedo of each rock material: project choice, rounded
 # band averages of typical laboratory reflectance (dark mafic basalt, bright
@@ -476,8 +478,8 @@ def load_terrain(name_or_path: str | os.PathLike, seed: int = 0, *, resolution: 
     width, length = settings.width, settings.length
     if site is not None:
         width, length = _point(site, "site")
-        if not (width > 0 and length > 0):
-            raise UserError(f"site size must be positive, got {width:g} x {length:g} m")
+        if not (MIN_SITE <= width <= 1000.0 and MIN_SITE <= length <= 1000.0):
+            raise UserError(f"site size must be between {MIN_SITE:g} and 1000 m a side, got {width:g} x {length:g} m")
     res = settings.resolution if resolution is None else float(resolution)
     if not (0.001 <= res <= 1.0):
         raise UserError(f"resolution must be between 0.001 and 1 m, got {res:g}")
@@ -492,10 +494,11 @@ def load_terrain(name_or_path: str | os.PathLike, seed: int = 0, *, resolution: 
         if rk.x + rk.diameter / 2 > width or rk.y + rk.diameter / 2 > length:
             raise UserError(f"{path}: an explicit rock at ({rk.x:g}, {rk.y:g}) m lies outside the "
                             f"{width:g} x {length:g} m site")
+    check_positions(settings, path, lander, start)
+    check_budget(settings, width, length, res, path,
+                 resolution_key="site.resolution" if resolution is None else f"site.resolution (given as {res:g} m)")
     nx = max(int(round(width / res)), 2)
     ny = max(int(round(length / res)), 2)
-    if nx * ny > 200_000_000:
-        raise UserError(f"a {width:g} x {length:g} m site at {res:g} m is too large a grid ({nx} x {ny})")
     from rocky7.world import terrain_cache
 
     key = terrain_cache.terrain_key(settings, int(seed), width, length, res, lander, start)
@@ -516,9 +519,6 @@ def _generate(st: TerrainSettings, seed: int, width: float, length: float, res: 
     # --- 1. rock sizes (model) -------------------------------------------
     model = R.RockModel(st.k, st.d_min, st.d_max) if st.model == "golombek_rapp" else None
     expected = model.density * free if (model is not None and st.random_rocks) else 0.0
-    if expected > MAX_ROCKS:
-        raise UserError(f"{st.source}: the rock model would put about {expected:,.0f} rocks on this site "
-                        f"(more than {MAX_ROCKS:,})", hint="raise rocks.d_min, lower rocks.k or use a smaller site")
     n_draw = int(rng.poisson(expected)) if expected > 0 else 0
     diam = np.sort(model.sample_diameters(rng, n_draw))[::-1] if n_draw else np.empty(0)
 

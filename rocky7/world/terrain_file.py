@@ -10,6 +10,7 @@ from __future__ import annotations
 import difflib
 import math
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +37,24 @@ SOIL_MATERIAL = "soil"
 # Keep-clear defaults (project choices, the paper gives no sizes):
 LANDER_RADIUS = 0.75  # [m] lander footprint kept free of rocks; < 1 m so the default start (1 m north) stays outside it
 START_RADIUS = 0.50  # [m] rover start kept clear: half-diagonal of the 61 x 49 cm vehicle (Table 1) is 0.39 m, + 0.11 m margin
+
+# Ranges that keep generation within bounds of time and memory (issue 14; measured on the project's
+# 2-core machine under load, terrains/README.md "Limits"): a 100 x 100 m site at 2 cm (25 M cells)
+# generates in 7.2 s with a peak of 1.5 GB; 43,500 rocks in 21 s and 1.2 GB (about 25 kB and 0.5 ms a
+# rock).  A terrain may use cells / MAX_CELLS + rocks / MAX_ROCKS <= 1 of the budget: under 2 GB and
+# about 30 s whatever the mix.
+MAX_CELLS = 30_000_000  # height-field cells
+MAX_LATTICE = 4 * MAX_CELLS  # points of one smooth-noise lattice (the 100 x 100 m case above had 100 M)
+MAX_ROCKS = 40_000  # rocks: the model's expected count on the site plus the explicit ones
+MAX_EXPLICIT_ROCKS = 10_000  # [[rock]] tables in one file (more is a population: use the model)
+ROCK_POINTS_UNIT = 24  # a rock of more shape_points counts as shape_points / 24 rocks (its hull grows with them)
+MIN_SITE = 1.0  # [m] smallest site side: room for the 0.61 x 0.49 m rover (Table 1)
+MIN_CELLS_ACROSS = 10  # a site is at least 10 cells across (resolution <= side / 10)
+MAX_MATERIAL_WEIGHT = 1e6  # rocks.materials weights: any scale in [0, 1e6]
+MAX_KEEP_CLEAR = 10.0  # [m] keep-clear radii (the lander footprint is 0.75 m)
+MAX_NAME = 64
+_NAME_OK = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
+SOIL_MATERIALS: tuple[str, ...] = (SOIL_MATERIAL, *ROCK_MATERIALS)  # soil spectra of the spectral library
 
 ENV_TERRAINS = "ROCKY7_TERRAINS"  # environment variable: folder of terrain files (overrides the repository's terrains/)
 
@@ -77,6 +96,24 @@ def resolve_terrain(name_or_path: str | os.PathLike) -> Path:
         f"{text}: {what}; known terrains: {', '.join(known) if known else '(none found in ' + str(terrains_dir()) + ')'}",
         hint=hint,
     )
+
+
+def safe_name(text: str) -> str:
+    """``text`` made safe as one path component: letters, digits and ``_.+-`` only (anything else
+    becomes ``_``), no leading dot, no ``..``, at most MAX_NAME characters; never empty."""
+    name = re.sub(r"[^A-Za-z0-9_.+-]", "_", text)[:MAX_NAME].lstrip(".")
+    while ".." in name:
+        name = name.replace("..", "_")
+    return name or "terrain"
+
+
+def name_problem(name: str) -> str | None:
+    """Why ``name`` cannot name a terrain in output paths (None: it can)."""
+    if not 1 <= len(name) <= MAX_NAME:
+        return f"must be 1 to {MAX_NAME} characters long, got {len(name)}"
+    if not _NAME_OK.fullmatch(name) or ".." in name:
+        return "must be letters, digits and _ . + - only (it names output folders: no separators, no '..')"
+    return None
 
 
 @dataclass(frozen=True)
@@ -189,10 +226,13 @@ class _Reader:
         v = float(v)
         if not math.isfinite(v):
             raise self.fail(full, f"must be finite, got {v}")
+        rng = ""
+        if lo is not None and hi is not None:
+            rng = f" (range {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'})"
         if lo is not None and (v < lo or (lo_open and v == lo)):
-            raise self.fail(full, f"must be {'>' if lo_open else '>='} {lo:g}, got {v:g}")
+            raise self.fail(full, f"must be {'>' if lo_open else '>='} {lo:g}{rng}, got {v:g}")
         if hi is not None and (v > hi or (hi_open and v == hi)):
-            raise self.fail(full, f"must be {'<' if hi_open else '<='} {hi:g}, got {v:g}")
+            raise self.fail(full, f"must be {'<' if hi_open else '<='} {hi:g}{rng}, got {v:g}")
         return v
 
     def integer(self, t: dict[str, Any], key: str, where: str, default: int, lo: int, hi: int) -> int:
@@ -259,18 +299,22 @@ def read_terrain_file(path: Path) -> TerrainSettings:
         raise UserError(f"{path}: not valid TOML: {err}", hint="see terrains/README.md for the format") from None
     r = _Reader(path)
     r.check_keys(doc, TOP_KEYS, "")
-    d = TerrainSettings(name=path.stem)
+    d = TerrainSettings(name=safe_name(path.stem))
 
     t = r.table(doc, "terrain", "")
     r.check_keys(t, TERRAIN_KEYS, "terrain.")
-    name = r.string(t, "name", "terrain.", path.stem)
+    name = r.string(t, "name", "terrain.", d.name)
+    why = name_problem(name)
+    if why:
+        raise r.fail("terrain.name", f"{why}; got {name[:80]!r}", hint="e.g. name = \"my_yard\"")
     description = r.string(t, "description", "terrain.", "")
 
     s = r.table(doc, "site", "")
     r.check_keys(s, SITE_KEYS, "site.")
-    width = r.number(s, "width", "site.", d.width, lo=0.0, lo_open=True, hi=1000.0)
-    length = r.number(s, "length", "site.", d.length, lo=0.0, lo_open=True, hi=1000.0)
-    resolution = r.number(s, "resolution", "site.", d.resolution, lo=0.001, hi=1.0)
+    width = r.number(s, "width", "site.", d.width, lo=MIN_SITE, hi=1000.0)
+    length = r.number(s, "length", "site.", d.length, lo=MIN_SITE, hi=1000.0)
+    resolution = r.number(s, "resolution", "site.", d.resolution, lo=0.001,
+                          hi=min(1.0, min(width, length) / MIN_CELLS_ACROSS))
 
     k = r.table(doc, "rocks", "")
     r.check_keys(k, ROCKS_KEYS, "rocks.")
@@ -306,7 +350,7 @@ def read_terrain_file(path: Path) -> TerrainSettings:
         pairs = []
         for name_m, wgt in m.items():
             r.material(name_m, f"rocks.materials.{name_m}")
-            pairs.append((name_m, r.number(m, name_m, "rocks.materials.", 0.0, lo=0.0)))
+            pairs.append((name_m, r.number(m, name_m, "rocks.materials.", 0.0, lo=0.0, hi=MAX_MATERIAL_WEIGHT)))
         if sum(w for _, w in pairs) <= 0:
             raise r.fail("rocks.materials", "the weights must not all be zero")
         materials = tuple(pairs)
@@ -314,6 +358,10 @@ def read_terrain_file(path: Path) -> TerrainSettings:
     so = r.table(doc, "soil", "")
     r.check_keys(so, SOIL_KEYS, "soil.")
     soil_material = r.string(so, "material", "soil.", d.soil_material)
+    if soil_material not in SOIL_MATERIALS:
+        close = difflib.get_close_matches(soil_material, SOIL_MATERIALS, n=1)
+        raise r.fail("soil.material", f"unknown material {soil_material[:80]!r}; known: {', '.join(SOIL_MATERIALS)}",
+                     hint=f"did you mean '{close[0]}'?" if close else None)
     soil_albedo = r.number(so, "albedo", "soil.", d.soil_albedo, lo=0.0, hi=1.0)
     texture = r.number(so, "albedo_texture", "soil.", d.albedo_texture, lo=0.0, hi=1.0)
     texture_wl = r.number(so, "albedo_texture_wavelength", "soil.", d.albedo_texture_wavelength, lo=0.0,
@@ -330,10 +378,14 @@ def read_terrain_file(path: Path) -> TerrainSettings:
 
     kc = r.table(doc, "keep_clear", "")
     r.check_keys(kc, KEEP_KEYS, "keep_clear.")
-    lander_radius = r.number(kc, "lander_radius", "keep_clear.", d.lander_radius, lo=0.0, hi=100.0)
-    start_radius = r.number(kc, "start_radius", "keep_clear.", d.start_radius, lo=0.0, hi=100.0)
+    lander_radius = r.number(kc, "lander_radius", "keep_clear.", d.lander_radius, lo=0.0, hi=MAX_KEEP_CLEAR)
+    start_radius = r.number(kc, "start_radius", "keep_clear.", d.start_radius, lo=0.0, hi=MAX_KEEP_CLEAR)
 
     explicit: list[ExplicitRock] = []
+    n_rock_tables = len(doc.get("rock", [])) if isinstance(doc.get("rock", []), list) else 0
+    if n_rock_tables > MAX_EXPLICIT_ROCKS:
+        raise r.fail("rock", f"{n_rock_tables:,} explicit rocks; at most {MAX_EXPLICIT_ROCKS:,}",
+                     hint="a population that large is the rock model's job: [rocks] k, d_min, d_max")
     for where, rk in r.table_array(doc, "rock", ROCK_KEYS, ("x", "y", "diameter"),
                                    "[[rock]] with x, y, diameter, height, material", "must be a table",
                                    hint="an explicit rock needs x, y and diameter"):
@@ -347,13 +399,11 @@ def read_terrain_file(path: Path) -> TerrainSettings:
         mat = r.material(rk.get("material", materials[0][0]), f"{where}material")
         bur = r.number(rk, "burial", where, 0.5 * (b_min + b_max), lo=0.0, hi=0.9) if "burial" in rk else None
         explicit.append(ExplicitRock(x=x, y=y, diameter=dia, height=h, material=mat, burial=bur))
-    for a in range(len(explicit)):
-        for b in range(a):
-            ra, rb = explicit[a], explicit[b]
-            if math.hypot(ra.x - rb.x, ra.y - rb.y) < 0.5 * (ra.diameter + rb.diameter):
-                raise r.fail(f"rock[{a}]", f"overlaps rock[{b}]", hint="explicit rocks must not overlap")
+    pair = _first_overlap(explicit)
+    if pair is not None:
+        raise r.fail(f"rock[{pair[0]}]", f"overlaps rock[{pair[1]}]", hint="explicit rocks must not overlap")
 
-    return TerrainSettings(
+    settings = TerrainSettings(
         name=name, description=description, source=str(path), width=width, length=length,
         resolution=resolution, model=model, k=kk, d_min=d_min, d_max=d_max, random_rocks=random_rocks,
         min_gap=min_gap, height_ratio_mean=hr_mean, height_ratio_sd=hr_sd, height_ratio_min=hr_min,
@@ -362,3 +412,92 @@ def read_terrain_file(path: Path) -> TerrainSettings:
         albedo_texture=texture, albedo_texture_wavelength=texture_wl, dust_coating=dust, relief=tuple(relief),
         lander_radius=lander_radius, start_radius=start_radius, explicit_rocks=tuple(explicit),
     )
+    check_budget(settings, width, length, resolution, path)
+    return settings
+
+
+def _first_overlap(rocks: list[ExplicitRock]) -> tuple[int, int] | None:
+    """(a, b), b < a, of the overlapping pair of explicit rocks with the smallest a (then b), or None.
+    Candidate pairs from a k-d tree (within the largest diameter), so thousands of rocks cost milliseconds."""
+    if len(rocks) < 2:
+        return None
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    xy = np.array([[rk.x, rk.y] for rk in rocks], dtype=float)
+    rad = np.array([rk.diameter / 2 for rk in rocks], dtype=float)
+    pairs = cKDTree(xy).query_pairs(2.0 * float(rad.max()), output_type="ndarray")
+    if not len(pairs):
+        return None
+    i, j = pairs[:, 0], pairs[:, 1]
+    hit = np.hypot(*(xy[i] - xy[j]).T) < rad[i] + rad[j]
+    if not hit.any():
+        return None
+    a, b = np.maximum(i, j)[hit], np.minimum(i, j)[hit]
+    k = np.lexsort((b, a))[0]
+    return int(a[k]), int(b[k])
+
+
+def _lattice_cells(width: float, length: float, wavelength: float) -> int:
+    """Cells of the noise lattice ``_smooth_noise`` (rocky7/world/terrain.py) makes for a wavelength."""
+    s = wavelength / 4.0
+    return (math.ceil(width / s) + 6) * (math.ceil(length / s) + 6)
+
+
+def expected_rocks(st: TerrainSettings, width: float, length: float) -> float:
+    """Rocks a terrain will hold at most on average: the model's mean count over the whole site
+    (the generator draws over the site less the keep-clear discs) plus the explicit rocks."""
+    n = float(len(st.explicit_rocks))
+    if st.model == "golombek_rapp" and st.random_rocks:
+        from rocky7.world.rocks import RockModel
+
+        n += RockModel(st.k, st.d_min, st.d_max).density * width * length
+    return n
+
+
+def check_budget(st: TerrainSettings, width: float, length: float, resolution: float, path: Path | str,
+                 resolution_key: str = "site.resolution") -> None:
+    """Refuse a terrain whose generation would pass the stated bounds (MAX_CELLS, MAX_ROCKS; their
+    shares add up: cells / MAX_CELLS + rocks / MAX_ROCKS <= 1), naming the key to change and its range."""
+    def fail(key: str, msg: str, hint: str) -> UserError:
+        return UserError(f"{path}: key '{key}': {msg}", hint=hint)
+
+    site = f"{width:g} x {length:g} m site"
+    nx = max(int(round(width / resolution)), 2)
+    ny = max(int(round(length / resolution)), 2)
+    cells = nx * ny
+    rocks = expected_rocks(st, width, length) * max(1.0, st.shape_points / ROCK_POINTS_UNIT)
+    cell_share, rock_share = cells / MAX_CELLS, rocks / MAX_ROCKS
+    if cell_share + rock_share <= 1.0:
+        for key, wl in [(f"soil.relief[{n}].wavelength", o.wavelength) for n, o in enumerate(st.relief) if o.rms > 0] + \
+                ([("soil.albedo_texture_wavelength", st.albedo_texture_wavelength)] if st.albedo_texture > 0 else []):
+            if _lattice_cells(width, length, wl) > MAX_LATTICE:
+                lo = 4.0 * math.sqrt(width * length / MAX_LATTICE) * 1.01
+                raise fail(key, f"must be >= {lo:.3g} m on the {site}, got {wl:g}",
+                           hint=f"its noise lattice (a quarter wavelength apart) would pass {MAX_LATTICE:,} points")
+        return
+    budget = (f"a terrain may use cells / {MAX_CELLS:,} + rocks / {MAX_ROCKS:,} <= 1 "
+              f"(about 30 s and 2 GB; terrains/README.md, Limits)")
+    if cell_share >= rock_share:
+        room = max(1.0 - rock_share, 1e-9) * MAX_CELLS
+        lo = math.sqrt(width * length / room) * 1.001
+        raise fail(resolution_key, f"a {resolution:g} m grid on the {site} is {cells:,} cells; "
+                   f"it must be >= {lo:.3g} m here", hint=budget + "; or make the site smaller")
+    room = max(1.0 - cell_share, 0.0) * MAX_ROCKS
+    raise fail("rocks.d_min", f"the rock model would put about {rocks:,.0f} rocks (shape points counted) on the "
+               f"{site}; this grid leaves room for {room:,.0f}", hint=budget + "; raise rocks.d_min, lower rocks.k, "
+               "or use a coarser grid or a smaller site")
+
+
+def check_positions(st: TerrainSettings, path: Path | str, lander: tuple[float, float],
+                    start: tuple[float, float]) -> None:
+    """An explicit rock on the lander or the rover start (its disc reaching into their keep-clear
+    discs, or covering the point itself when the radius is 0) is an error naming the rock."""
+    for n, rk in enumerate(st.explicit_rocks):
+        for what, (px, py), radius, key in (("lander", lander, st.lander_radius, "keep_clear.lander_radius"),
+                                            ("rover start", start, st.start_radius, "keep_clear.start_radius")):
+            gap = math.hypot(rk.x - px, rk.y - py) - rk.diameter / 2 - radius
+            if gap < 0:
+                raise UserError(f"{path}: key 'rock[{n}]': the rock (diameter {rk.diameter:g} m at {rk.x:g}, "
+                                f"{rk.y:g}) lies on the {what} at ({px:g}, {py:g}) m ({key} {radius:g} m)",
+                                hint=f"move the rock at least {-gap:.3g} m further away, or the {what}")
