@@ -53,7 +53,7 @@ MIN_CELLS_ACROSS = 10  # a site is at least 10 cells across (resolution <= side 
 MAX_MATERIAL_WEIGHT = 1e6  # rocks.materials weights: any scale in [0, 1e6]
 MAX_KEEP_CLEAR = 10.0  # [m] keep-clear radii (the lander footprint is 0.75 m)
 MAX_NAME = 64
-_NAME_OK = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
+_NAME_OK = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]*")
 SOIL_MATERIALS: tuple[str, ...] = (SOIL_MATERIAL, *ROCK_MATERIALS)  # soil spectra of the spectral library
 
 ENV_TERRAINS = "ROCKY7_TERRAINS"  # environment variable: folder of terrain files (overrides the repository's terrains/)
