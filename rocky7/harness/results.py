@@ -17,6 +17,7 @@ that names the file and what is wrong.
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -26,7 +27,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from rocky7.errors import UserError
-from rocky7.harness.summary import ROW_COLUMNS, STATUSES
+from rocky7.harness.summary import PERCEPTION_MODES, ROW_COLUMNS, STATUSES
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -237,8 +238,9 @@ def read_results(path: str | os.PathLike) -> "pd.DataFrame":
     import pandas as pd
 
     p = resolve_results(path)
+    data = _read_capped(p)
     if p.suffix == ".jsonl":
-        rows = read_jsonl(p)
+        rows = _parse_jsonl(p, data)[0]
         if not rows:
             raise UserError(f"{p}: no results rows in this file")
         raw = pd.DataFrame(rows)
@@ -246,16 +248,56 @@ def read_results(path: str | os.PathLike) -> "pd.DataFrame":
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("error", pd.errors.ParserWarning)  # a ragged row is an error, not dropped
-                raw = pd.read_csv(p, dtype=str, keep_default_na=False, na_values=[""], index_col=False)
+                raw = pd.read_csv(io.BytesIO(data), dtype=str, keep_default_na=False, na_values=[""], index_col=False)
         except UnicodeDecodeError:
             raise UserError(f"{p}: not a text CSV file (cannot decode it as UTF-8)") from None
         except pd.errors.EmptyDataError:
             raise UserError(f"{p}: the results file is empty") from None
         except (pd.errors.ParserError, pd.errors.ParserWarning) as err:
             raise UserError(f"{p}: not a valid CSV table ({str(err).strip()})") from None
+        _check_field_counts(p, data)
+    return check_table(raw, p)
+
+
+MAX_RESULTS_BYTES = 256 * 2**20  # a results file larger than this is refused (100,000 runs take ~60 MB)
+
+
+def _read_capped(p: Path) -> bytes:
+    """The bytes of a results file: a regular file (not a device, FIFO or socket), at most
+    MAX_RESULTS_BYTES, the cap enforced while reading."""
+    import stat
+
+    try:
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK)  # a FIFO opens without waiting for a writer
+    except OSError as err:
+        raise UserError(f"{p}: cannot read results file ({err.strerror or err})") from None
+    with os.fdopen(fd, "rb") as fh:
+        if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+            raise UserError(f"{p}: not a regular file", hint="give a batch folder, results.csv or results.jsonl")
+        try:
+            data = fh.read(MAX_RESULTS_BYTES + 1)
         except OSError as err:
             raise UserError(f"{p}: cannot read results file ({err.strerror or err})") from None
-    return check_table(raw, p)
+    if len(data) > MAX_RESULTS_BYTES:
+        raise UserError(f"{p}: larger than {MAX_RESULTS_BYTES // 2**20} MB: not a results file of rocky7 batch")
+    return data
+
+
+def _check_field_counts(p: Path, data: bytes) -> None:
+    """A CSV row with fewer fields than the header (a cut-short row) is an error naming the row
+    (pandas fills the missing fields silently; one with more is already its ParserError)."""
+    import csv
+
+    reader = csv.reader(io.StringIO(data.decode("utf-8", "replace"), newline=""))
+    header = next(reader, [])
+    n = 0
+    for fields_ in reader:
+        if not fields_:
+            continue  # a blank line, as pandas skips it
+        n += 1
+        if len(fields_) != len(header):
+            raise UserError(f"{p}: row {n}: {len(fields_)} fields, the header has {len(header)} (a cut-short row?)",
+                            hint="the results file is damaged; remove that row to run that run again")
 
 
 def check_table(raw: "pd.DataFrame", source: Path) -> "pd.DataFrame":
@@ -265,10 +307,7 @@ def check_table(raw: "pd.DataFrame", source: Path) -> "pd.DataFrame":
                         hint=f"a results table has the columns {', '.join(ROW_COLUMNS)}")
     if raw.empty:
         raise UserError(f"{source}: the results table has no rows")
-    bad = raw.loc[~raw["status"].isin(STATUSES), "status"]
-    if len(bad):
-        i = int(bad.index[0])
-        raise UserError(f"{source}: row {i + 1}: status {bad.iloc[0]!r} is not one of {', '.join(STATUSES)}")
+    check_rows(raw.to_dict("records"), source)
     try:
         df = rows_to_frame(raw.to_dict("records"))
     except (ValueError, TypeError) as err:
@@ -279,3 +318,101 @@ def check_table(raw: "pd.DataFrame", source: Path) -> "pd.DataFrame":
         raise UserError(f"{source}: run {r['mission']} / {r['terrain']} / seed {r['seed']} / {r['perception']} "
                         f"appears {int(dup.sum())} times; a batch holds each run once")
     return df
+
+
+# --------------------------------------------------------------------------------------------- row checks
+
+MAX_SEED = 2**63 - 1  # seeds are exact integers (numpy's generators take any; the table holds int64)
+MAX_COUNT = 10**12  # any count of a run (commands, frames, readings, digs) is below this
+NONNEGATIVE_COLUMNS = ("sim_time_s", "distance_m", "path_efficiency", "final_localization_error_m",
+                       "max_localization_error_m", "energy_Wh", "wall_time_s")  # [0, inf)
+ANGLE_COLUMNS = ("max_tilt_rad",)  # [0, pi]
+MAX_BAD_ROWS_SHOWN = 20
+
+
+def _int_value(v: Any, lo: int, hi: int) -> tuple[int | None, str | None]:
+    """(value, None), (None, None) for a missing value, or (None, why) when ``v`` is not an exact integer in [lo, hi]."""
+    if _missing(v) or v == "":
+        return None, None
+    if isinstance(v, bool):
+        return None, f"{v!r} is of the wrong type"
+    if isinstance(v, str):
+        t = v.strip()
+        if not t.lstrip("+-").isdigit() or len(t) > 40:
+            return None, f"{v[:40]!r} is of the wrong type"
+        n = int(t)
+    elif isinstance(v, int):
+        n = v
+    elif isinstance(v, float) and math.isfinite(v) and v.is_integer() and abs(v) <= 2**53:
+        n = int(v)
+    else:
+        return None, f"{str(v)[:40]} is of the wrong type"
+    if not lo <= n <= hi:
+        return None, f"{n} is out of range"
+    return n, None
+
+
+def _float_value(v: Any, lo: float, hi: float) -> tuple[float | None, str | None]:
+    """Like :func:`_int_value` for a finite number in [lo, hi]."""
+    if _missing(v) or v == "":
+        return None, None
+    if isinstance(v, bool) or not isinstance(v, (int, float, str)):
+        return None, f"{str(v)[:40]!r} is of the wrong type"
+    try:
+        x = float(v)
+    except (ValueError, OverflowError):
+        return None, f"{str(v)[:40]!r} is of the wrong type"
+    if not math.isfinite(x):
+        return None, f"{str(v)[:40]} is not finite"
+    if not lo <= x <= hi:
+        return None, f"{x:g} is out of range"
+    return x, None
+
+
+def _row_problems(row: Mapping[str, Any]) -> list[str]:
+    """What is wrong with one results row (empty: nothing): each column against its kind."""
+    bad: list[str] = []
+    for c in REQUIRED_COLUMNS:
+        if _missing(row.get(c)) or row.get(c) == "":
+            bad.append(f"{c} is missing (a cut-short row?)")
+    status = row.get("status")
+    if not _missing(status) and status != "" and status not in STATUSES:
+        bad.append(f"status {str(status)[:40]!r} is not one of {', '.join(STATUSES)}")
+    perception = row.get("perception")
+    if isinstance(perception, str) and perception and perception not in PERCEPTION_MODES:
+        bad.append(f"perception {perception[:40]!r} is not one of {', '.join(PERCEPTION_MODES)}")
+    ints: dict[str, int | None] = {}
+    for c in (*INT_COLUMNS, "failed_command"):
+        if c in row:
+            hi = MAX_SEED if c == "seed" else MAX_COUNT
+            ints[c], why = _int_value(row[c], 0, hi)
+            if why:
+                bad.append(f"{c} {why}: an integer from 0 to {hi:,}")
+    for c in FLOAT_COLUMNS:
+        if c in row:
+            lo, hi, what = (0.0, math.pi, "0 to pi") if c in ANGLE_COLUMNS else \
+                (0.0, math.inf, "0 or more") if c in NONNEGATIVE_COLUMNS else (-math.inf, math.inf, "any")
+            _, why = _float_value(row[c], lo, hi)
+            if why:
+                bad.append(f"{c} {why}: a finite number, {what}")
+    done, total = ints.get("commands_done"), ints.get("commands_total")
+    if done is not None and total is not None and done > total:
+        bad.append(f"commands_done {done} is more than commands_total {total}")
+    for c in TEXT_COLUMNS:
+        v = row.get(c)
+        if c in row and not _missing(v) and not isinstance(v, (str, int, float)):
+            bad.append(f"{c} is of the wrong type ({type(v).__name__}, not text)")
+    return bad
+
+
+def check_rows(rows: list[Mapping[str, Any]], source: Path) -> None:
+    """Every row checked against the kinds of its columns; one UserError naming the file and, one line
+    each, every bad row (up to MAX_BAD_ROWS_SHOWN) and what is wrong with it."""
+    bad = [(i, why) for i, row in enumerate(rows) if (why := _row_problems(row))]
+    if not bad:
+        return
+    lines = [f"row {i + 1}: {'; '.join(why)}" for i, why in bad[:MAX_BAD_ROWS_SHOWN]]
+    more = f"\n  ... and {len(bad) - MAX_BAD_ROWS_SHOWN} more bad rows" if len(bad) > MAX_BAD_ROWS_SHOWN else ""
+    head = f"{source}: {lines[0]}" if len(bad) == 1 else f"{source}: {len(bad)} bad rows:\n  " + "\n  ".join(lines)
+    raise UserError(head + more, hint="the results file is damaged or not written by rocky7 batch; "
+                    "fix or remove those rows (a removed row's run is run again by rocky7 batch)")
