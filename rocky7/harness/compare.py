@@ -21,6 +21,7 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from rocky7.errors import UserError
 from rocky7.harness import results as R
 from rocky7.harness import stats as S
 from rocky7.harness.summary import STATUS_ERROR, STATUS_FAILED, STATUS_SUCCESS
@@ -108,13 +109,20 @@ def write_compare(a_path: str | os.PathLike, b_path: str | os.PathLike, out_dir:
     succ = compare_success(a, b)
     mets = compare_metrics(a, b)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: exists and is not a folder", hint="give another -o")
     page = _env().get_template("compare.html.j2").render(
         label_a=la, label_b=lb, source_a=str(pa), source_b=str(pb), rule=RULE,
         bars_svg=P.compare_bars(succ, f"A: {la}", f"B: {lb}") if len(succ) else "",
         success_html=_marked(succ, _table), metrics_html=_marked(mets, _table), version=_version())
     path = out / "compare.html"
-    path.write_text(page, encoding="utf-8")
+    tmp = out / ".compare.html.tmp"
+    try:  # written beside, then renamed: a failure leaves the previous page whole
+        out.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(page, encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError as err:
+        raise UserError(f"{out}: cannot write compare.html ({err.strerror or err})") from None
     return path, succ, mets
 
 
@@ -122,9 +130,9 @@ def _marked(df: "pd.DataFrame", table: Any) -> str:
     if df.empty:
         return "<p>Nothing to compare.</p>"
     d = df.copy()
-    d["significant"] = d["significant"].map(lambda s: "*" if s else "")
-    text = table(d)
-    return text.replace("<td>*</td>", '<td class="sig">*</td>')
+    sig = [bool(s) for s in d["significant"]]
+    d["significant"] = ["*" if s else "" for s in sig]
+    return table(d, cell_classes={"significant": ["sig" if s else "" for s in sig]})
 
 
 def _label(path: Path, df: "pd.DataFrame") -> str:

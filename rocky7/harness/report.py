@@ -2,8 +2,11 @@
 
 Self-contained: CSS inline, plots as inline SVG, each run's pictures (every PNG its run folder
 holds: trajectory, stereo, science images) embedded as base64 data URIs; no script, no external
-asset.  Pages are rendered with Jinja2 from ``rocky7/harness/templates/*.html.j2``; tables are
-pandas ``to_html``.
+asset.  Pages are rendered with Jinja2 from ``rocky7/harness/templates/*.html.j2`` with autoescape,
+and every table goes through :func:`_table` (templates/table.html.j2): each value written into a page
+is escaped, never markup (issue 14).  A row's run folder must lie inside the batch folder
+(:func:`run_folders`), and its page shows only that folder's own regular files, under caps.  The report
+is written into a temporary folder and moved into place, so a failure leaves the previous one whole.
 
     index.html      overview (success by terrain type, bars with Wilson whiskers), success rate
                     per mission x terrain, failure reasons ranked, metric distributions, the
@@ -18,7 +21,7 @@ keys) in ``summary.json``'s ``extra``.
 from __future__ import annotations
 
 import base64
-import html
+import functools
 import json
 import math
 import os
@@ -38,6 +41,7 @@ MAX_IMAGE_BYTES = 8 * 1024 * 1024  # a larger PNG is linked by name, not embedde
 TEMPLATES = Path(__file__).with_name("templates")
 
 
+@functools.lru_cache(maxsize=1)
 def _env() -> Any:
     import jinja2
 
@@ -53,14 +57,27 @@ def _fmt(x: Any) -> str:
     return str(x)
 
 
-def _table(df: "pd.DataFrame", *, index: bool = False, classes: str = "data") -> str:
+def _table(df: "pd.DataFrame", *, index: bool = False, classes: str = "data",
+           links: dict[str, list[str]] | None = None, cell_classes: dict[str, list[str]] | None = None) -> str:
+    """Every table of every page, through one path: the cells are text, escaped by the template
+    (templates/table.html.j2); numbers right-aligned.  ``links``: column -> the href of each row's cell
+    (relative page names); ``cell_classes``: column -> the CSS class of each row's cell."""
     if df is None or df.empty:
         return ""
-    text = df.to_html(index=index, classes=classes, border=0, na_rep="", float_format=_fmt, escape=True)
-    return _NUMBER_CELL.sub(r'<td class="num">\1</td>', text)  # numbers right-aligned, text left
+    links, cell_classes = links or {}, cell_classes or {}
+    header = ([str(df.index.name or df.columns.name or "")] if index else []) + [str(c) for c in df.columns]
+    rows = []
+    for n, (label, values) in enumerate(zip(df.index, df.itertuples(index=False, name=None))):
+        cells = [{"head": True, "text": _fmt(label), "cls": "", "href": ""}] if index else []
+        for col, v in zip(df.columns, values):
+            text = "" if _na(v) else _fmt(v)
+            cls = cell_classes[col][n] if col in cell_classes else ("num" if _NUMBER.fullmatch(text) else "")
+            cells.append({"head": False, "text": text, "cls": cls, "href": links[col][n] if col in links else ""})
+        rows.append(cells)
+    return _env().get_template("table.html.j2").module.table(header, rows, classes)
 
 
-_NUMBER_CELL = re.compile(r"<td>(-?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?)</td>")
+_NUMBER = re.compile(r"-?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?")
 
 
 def _version() -> str:
@@ -72,17 +89,102 @@ def _version() -> str:
         return ""
 
 
-def run_page_name(run_dir: str) -> str:
-    return Path(str(run_dir)).name + ".html"
+# ------------------------------------------------------------------------------- run folders and pages
+# A run page shows only files of its own run folder, which must lie inside the batch folder (issue 14):
+# regular files only (no symlink, device or FIFO is followed), read under caps.
+MAX_IMAGES = 200  # PNGs embedded in one run page
+MAX_PAGE_IMAGE_BYTES = 64 * 1024 * 1024  # their total
+MAX_WALK = 5000  # entries of a run folder looked at for pictures
+MAX_SIDE_FILE_BYTES = 32 * 1024 * 1024  # events.jsonl read up to this; spectra.csv, summary.json skipped beyond it
+MAX_LOG_CHARS = 20000  # the tail of error.log shown
 
 
-def _run_path(batch_dir: Path | None, run_dir: Any) -> Path | None:
-    if run_dir is None or (isinstance(run_dir, float) and math.isnan(run_dir)) or str(run_dir) in ("", "<NA>"):
+def page_names(rows: list[dict[str, Any]]) -> list[str]:
+    """The file name of each row's run page: its run folder's name (or mission-terrain-seedN), safe as a
+    file name and unique in the report."""
+    from rocky7.world.terrain_file import safe_name
+
+    names, seen = [], set()
+    for row in rows:
+        rd = row.get("run_dir")
+        base = Path(str(rd)).name if not _na(rd) and str(rd) else f"{row['mission']}-{row['terrain']}-seed{row['seed']}"
+        name, n = safe_name(base), 1
+        while name in seen:
+            n += 1
+            name = f"{safe_name(base)}-{n}"
+        seen.add(name)
+        names.append(name + ".html")
+    return names
+
+
+def run_folders(table: "pd.DataFrame", batch_dir: Path | None, source: Any = None) -> list[Path | None]:
+    """Each row's run folder, resolved: inside the batch folder (not the folder itself), or None when the
+    row records none or no batch folder is known.  A row whose run_dir resolves elsewhere is refused:
+    one UserError naming the file and every such row."""
+    if batch_dir is None:
+        return [None] * len(table)
+    base = Path(batch_dir).resolve()
+    out: list[Path | None] = []
+    bad: list[str] = []
+    for n, rd in enumerate(table["run_dir"].tolist() if "run_dir" in table.columns else [None] * len(table)):
+        if _na(rd) or str(rd) == "":
+            out.append(None)
+            continue
+        p = Path(str(rd))
+        try:
+            real = (p if p.is_absolute() else base / p).resolve()
+        except (OSError, RuntimeError):  # a symlink loop
+            real = None
+        if real is None or real == base or base not in real.parents:
+            bad.append(f"row {n + 1}: run_dir {str(rd)[:200]!r} does not resolve inside the batch folder {base}")
+            out.append(None)
+        else:
+            out.append(real)
+    if bad:
+        more = f"\n  ... and {len(bad) - 20} more" if len(bad) > 20 else ""
+        raise UserError(f"{source or base}: " + ("\n  ".join(bad[:20]) if len(bad) == 1 else
+                                                 f"{len(bad)} rows with a run folder outside the batch:\n  "
+                                                 + "\n  ".join(bad[:20])) + more,
+                        hint="a row's run_dir is its run folder, relative to the batch folder (runs/NAME)")
+    return out
+
+
+def _own_file(folder: Path, name: str, cap: int | None = None) -> Path | None:
+    """``folder/name`` when it is a regular file itself (not a symlink, device or FIFO) of at most ``cap`` bytes."""
+    import stat
+
+    p = folder / name
+    try:
+        st = os.lstat(p)
+    except OSError:
         return None
-    p = Path(str(run_dir))
-    if not p.is_absolute() and batch_dir is not None:
-        p = batch_dir / p
+    if not stat.S_ISREG(st.st_mode) or (cap is not None and st.st_size > cap):
+        return None
     return p
+
+
+def _own_pictures(folder: Path) -> list[Path]:
+    """The PNGs of a run folder and its sub-folders: regular files only, symlinks never followed (to
+    files or folders), at most MAX_WALK entries looked at; trajectory.png first."""
+    import stat
+
+    found: list[Path] = []
+    seen = 0
+    for root, dirs, files in os.walk(folder, followlinks=False):
+        dirs.sort()
+        for f in sorted(files):
+            seen += 1
+            if seen > MAX_WALK:
+                break
+            if f.lower().endswith(".png"):
+                try:
+                    if stat.S_ISREG(os.lstat(os.path.join(root, f)).st_mode):
+                        found.append(Path(root) / f)
+                except OSError:
+                    continue
+        if seen > MAX_WALK:
+            break
+    return sorted(found, key=lambda p: (p.name != "trajectory.png", str(p)))
 
 
 def load_readings(table: "pd.DataFrame", batch_dir: Path | None) -> "pd.DataFrame":
@@ -90,34 +192,69 @@ def load_readings(table: "pd.DataFrame", batch_dir: Path | None) -> "pd.DataFram
     import pandas as pd
 
     parts = []
-    for row in table.itertuples(index=False):
-        p = _run_path(batch_dir, row.run_dir)
+    for row, p in zip(table.itertuples(index=False), run_folders(table, batch_dir)):
         if p is None or not p.is_dir():
             continue
         recs: list[dict[str, Any]] = []
-        if (p / "spectra.csv").is_file():
+        spectra = _own_file(p, "spectra.csv", MAX_SIDE_FILE_BYTES)
+        summary = _own_file(p, "summary.json", MAX_SIDE_FILE_BYTES)
+        if spectra is not None:
             try:
-                sp = pd.read_csv(p / "spectra.csv")
+                sp = pd.read_csv(spectra)
                 if "predicted_material" not in sp.columns and "best_match" in sp.columns:
                     sp = sp.rename(columns={"best_match": "predicted_material"})  # rocky7/rover/science_ops.py
                 if {"true_material", "predicted_material"} <= set(sp.columns):
                     recs = sp[["true_material", "predicted_material"]].to_dict("records")
             except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError):
                 recs = []
-        elif (p / "summary.json").is_file():
+        elif summary is not None:
             try:
-                extra = json.loads((p / "summary.json").read_text(encoding="utf-8")).get("extra") or {}
+                extra = json.loads(summary.read_text(encoding="utf-8")).get("extra") or {}
                 recs = [{"true_material": r.get("true_material", r.get("true")),
                          "predicted_material": r.get("predicted_material", r.get("predicted"))}
                         for r in extra.get("spectra", []) if isinstance(r, dict)]
-            except (ValueError, OSError, AttributeError):
+            except (ValueError, OSError, AttributeError, RecursionError):
                 recs = []
         for r in recs:
-            if r["true_material"] is None or r["predicted_material"] is None:
+            if _na(r["true_material"]) or _na(r["predicted_material"]):
                 continue
             parts.append({"mission": row.mission, "terrain": row.terrain, "seed": row.seed,
                           "true_material": str(r["true_material"]), "predicted_material": str(r["predicted_material"])})
     return pd.DataFrame(parts, columns=["mission", "terrain", "seed", "true_material", "predicted_material"])
+
+
+def _report_folder(out: Path, batch_dir: Path | None) -> None:
+    """Refuse a report folder that would hold the batch, or whose runs/ holds anything but run pages
+    (the report replaces runs/ as a whole)."""
+    import stat
+
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: exists and is not a folder", hint="give another -o")
+    if batch_dir is not None:
+        o, b = out.resolve(), Path(batch_dir).resolve()
+        if o == b or o in b.parents:
+            raise UserError(f"{out}: the report folder must not hold the batch folder {b}",
+                            hint="give another -o (the default is BATCH/report)")
+    runs = out / "runs"
+    if os.path.lexists(runs):
+        if not runs.is_dir() or runs.is_symlink():
+            raise UserError(f"{runs}: exists and is not a folder of run pages", hint="give another -o")
+        for entry in os.scandir(runs):
+            if not (entry.name.endswith(".html") and stat.S_ISREG(entry.stat(follow_symlinks=False).st_mode)):
+                raise UserError(f"{runs}: holds {entry.name!r}, not a run page: not a report folder",
+                                hint="give another -o; a report replaces its runs/ folder")
+
+
+def _publish(tmp: Path, out: Path) -> None:
+    """Move a report written into ``tmp`` into ``out``: runs/ swapped, then index.html replaced (atomic)."""
+    import shutil
+
+    out.mkdir(parents=True, exist_ok=True)
+    if (out / "runs").is_dir():
+        os.rename(out / "runs", tmp / "runs.old")
+    os.rename(tmp / "runs", out / "runs")
+    os.replace(tmp / "index.html", out / "index.html")
+    shutil.rmtree(tmp, ignore_errors=True)
 
 
 def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.PathLike, *,
@@ -139,10 +276,8 @@ def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.
             batch_dir = src.parent
     bdir = Path(batch_dir) if batch_dir is not None else None
     out = Path(out_dir)
-    try:
-        (out / "runs").mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise UserError(f"{out}: cannot create the report folder ({err.strerror or err})") from None
+    folders = run_folders(table, bdir, src)  # every row's run folder checked before anything is written
+    _report_folder(out, bdir)
     env = _env()
     version = _version()
 
@@ -151,7 +286,7 @@ def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.
     succ = S.success_table(table)
     fails = S.failure_reasons(table)
     dist = S.metric_distributions(table)
-    readings = load_readings(table, bdir)
+    readings = load_readings(table, bdir if folders else None)
     conf = S.confusion_table(readings)
     counts = table["status"].value_counts()
     cards = [("runs", len(table), ""), ("success", int(counts.get("success", 0)), "status-success"),
@@ -171,19 +306,19 @@ def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.
     succ_show = succ.copy()
     succ_show["mission"] = succ_show["mission"].map(S._stem)
     runs = table.copy()
+    pages = page_names(runs.to_dict("records"))
     runs_view = pd.DataFrame({
-        "run": [f'<a href="runs/{html.escape(run_page_name(d))}">{html.escape(Path(str(d)).name)}</a>'
-                for d in runs["run_dir"].astype(str)],
+        "run": [p[: -len(".html")] for p in pages],
         "mission": runs["mission"].astype(str), "terrain": runs["terrain"].astype(str),
         "seed": runs["seed"].astype(str), "perception": runs["perception"].astype(str),
-        "status": [f'<span class="status-{html.escape(s)}">{html.escape(s)}</span>' for s in runs["status"].astype(str)],
-        "reason": runs["failure_reason"].astype("object").where(runs["failure_reason"].notna(), "").map(
-            lambda s: html.escape(str(s))),
+        "status": runs["status"].astype(str),
+        "reason": runs["failure_reason"].astype("object").where(runs["failure_reason"].notna(), ""),
         "commands": [f"{d}/{t}" for d, t in zip(runs["commands_done"], runs["commands_total"])],
         "distance_m": runs["distance_m"].map(_fmt), "energy_Wh": runs["energy_Wh"].map(_fmt),
         "sim_time_s": runs["sim_time_s"].map(_fmt), "wall_time_s": runs["wall_time_s"].map(_fmt),
     })
-    runs_html = runs_view.to_html(index=False, classes="data", border=0, escape=False)
+    runs_html = _table(runs_view, links={"run": [f"runs/{p}" for p in pages]},
+                       cell_classes={"status": [f"status-{s}" for s in runs_view["status"]]})
 
     index_html = env.get_template("index.html.j2").render(
         name=bdir.name if bdir else out.name, source=str(src) if src else "(table)", n_runs=len(table),
@@ -193,46 +328,69 @@ def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.
         success_html=_table(succ_show), failures_html=_table(fails), metrics_html=_table(dist),
         metric_svgs=metric_svgs, constant_metrics=constant, confusion_html=_table(conf, index=True) if not conf.empty else "",
         n_readings=len(readings), runs_html=runs_html, version=version)
-    index = out / "index.html"
-    index.write_text(index_html, encoding="utf-8")
+    # ---- written into a temporary folder beside the report, then moved in: a report that fails half
+    # way (a full disk) leaves the previous one as it was
+    import shutil
+    import tempfile
 
-    # ---- one page per run
-    tmpl = env.get_template("run.html.j2")
-    for row in table.to_dict("records"):
-        write_run_page(tmpl, row, _run_path(bdir, row.get("run_dir")), out / "runs", version)
-    return index
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    except OSError as err:
+        raise UserError(f"{out}: cannot create the report folder ({err.strerror or err})") from None
+    try:
+        (tmp / "runs").mkdir()
+        (tmp / "index.html").write_text(index_html, encoding="utf-8")
+        tmpl = env.get_template("run.html.j2")
+        for row, folder, page in zip(table.to_dict("records"), folders, pages):
+            write_run_page(tmpl, row, folder, tmp / "runs", version, page=page)
+        _publish(tmp, out)
+    except OSError as err:
+        raise UserError(f"{out}: cannot write the report ({err.strerror or err})") from None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out / "index.html"
 
 
-def write_run_page(tmpl: Any, row: dict[str, Any], run_path: Path | None, out: Path, version: str) -> Path:
+def write_run_page(tmpl: Any, row: dict[str, Any], run_path: Path | None, out: Path, version: str, *,
+                   page: str | None = None) -> Path:
+    """One run's page from its row and its run folder (``run_path``, already checked by run_folders)."""
     import pandas as pd
 
-    name = Path(str(row.get("run_dir") or f"{row['mission']}-{row['terrain']}-seed{row['seed']}")).name
+    page = page or page_names([row])[0]
+    name = page[: -len(".html")]
     summary = pd.DataFrame({"field": list(row.keys()), "value": [_fmt(v) if not _na(v) else "" for v in row.values()]})
     images: list[tuple[str, str]] = []
     error_log = ""
     events_html, events_note, folder_note = "", "", ""
     if run_path is not None and run_path.is_dir():
-        pngs = sorted(run_path.rglob("*.png"), key=lambda p: (p.name != "trajectory.png", str(p)))
-        for p in pngs:
-            rel = p.relative_to(run_path).as_posix()
+        total = 0
+        for p in _own_pictures(run_path):
             size = p.stat().st_size
-            if size > MAX_IMAGE_BYTES:
+            if size > MAX_IMAGE_BYTES or total + size > MAX_PAGE_IMAGE_BYTES or len(images) >= MAX_IMAGES:
                 continue
-            images.append((rel, "data:image/png;base64," + base64.b64encode(p.read_bytes()).decode("ascii")))
-        if (run_path / "error.log").is_file():
-            error_log = (run_path / "error.log").read_text(encoding="utf-8", errors="replace")[-20000:]
-        events_html, events_note = _events(run_path / "events.jsonl")
+            total += size
+            images.append((p.relative_to(run_path).as_posix(),
+                           "data:image/png;base64," + base64.b64encode(p.read_bytes()).decode("ascii")))
+        log = _own_file(run_path, "error.log")
+        if log is not None:
+            with open(log, "rb") as fh:
+                fh.seek(max(0, os.fstat(fh.fileno()).st_size - 4 * MAX_LOG_CHARS))
+                error_log = fh.read().decode("utf-8", errors="replace")[-MAX_LOG_CHARS:]
+        events_html, events_note = _events(_own_file(run_path, "events.jsonl"))
     else:
-        folder_note = f"run folder not found: {run_path}" if run_path is not None else "no run folder recorded"
-    page = tmpl.render(name=name, mission=row["mission"], terrain=row["terrain"], seed=row["seed"],
-                       perception=row["perception"], status=row["status"],
-                       reason="" if _na(row.get("failure_reason")) else row["failure_reason"],
-                       source_line=" ".join(str(row[k]) for k in ("failed_op", "failed_source")
-                                            if not _na(row.get(k))),
-                       summary_html=_table(summary), error_log=error_log, images=images,
-                       events_html=events_html, events_note=events_note, folder_note=folder_note, version=version)
-    path = out / run_page_name(name)
-    path.write_text(page, encoding="utf-8")
+        folder_note = f"run folder not found: {row.get('run_dir')}" if not _na(row.get("run_dir")) and \
+            str(row.get("run_dir")) else "no run folder recorded"
+    page_html = tmpl.render(name=name, mission=row["mission"], terrain=row["terrain"], seed=row["seed"],
+                            perception=row["perception"], status=row["status"],
+                            reason="" if _na(row.get("failure_reason")) else row["failure_reason"],
+                            source_line=" ".join(str(row[k]) for k in ("failed_op", "failed_source")
+                                                 if not _na(row.get(k))),
+                            summary_html=_table(summary), error_log=error_log, images=images,
+                            events_html=events_html, events_note=events_note, folder_note=folder_note,
+                            version=version)
+    path = out / page
+    path.write_text(page_html, encoding="utf-8")
     return path
 
 
@@ -242,28 +400,30 @@ def _na(v: Any) -> bool:
     return v is None or v is pd.NA or (isinstance(v, float) and math.isnan(v))
 
 
-def _events(path: Path) -> tuple[str, str]:
+def _events(path: Path | None) -> tuple[str, str]:
+    """The events table of a run page: the first MAX_EVENTS events of the first MAX_SIDE_FILE_BYTES."""
     import pandas as pd
 
-    if not path.is_file():
+    if path is None:
         return "", ""
+    with open(path, "rb") as fh:
+        data = fh.read(MAX_SIDE_FILE_BYTES + 1)
+    cut = len(data) > MAX_SIDE_FILE_BYTES
+    lines = [ln for ln in data[:MAX_SIDE_FILE_BYTES].split(b"\n") if ln.strip()]
     recs = []
-    total = 0
-    with open(path, encoding="utf-8", errors="replace") as fh:
-        for line in fh:
-            if not line.strip():
-                continue
-            total += 1
-            if len(recs) >= MAX_EVENTS:
-                continue
-            try:
-                obj = json.loads(line)
-            except ValueError:
-                obj = {"event": "(unreadable line)", "text": line.strip()[:200]}
-            if not isinstance(obj, dict):
-                obj = {"value": obj}
-            recs.append({k: (json.dumps(v) if isinstance(v, (dict, list)) else v) for k, v in obj.items()})
+    for raw in lines[:MAX_EVENTS]:
+        line = raw.decode("utf-8", errors="replace")
+        try:
+            obj = json.loads(line)
+        except (ValueError, RecursionError):
+            obj = {"event": "(unreadable line)", "text": line.strip()[:200]}
+        if not isinstance(obj, dict):
+            obj = {"value": obj}
+        recs.append({str(k)[:100]: (json.dumps(v)[:2000] if isinstance(v, (dict, list)) else v) for k, v in obj.items()})
     if not recs:
         return "", ""
-    note = f"first {MAX_EVENTS} of {total} events" if total > MAX_EVENTS else ""
+    note = ""
+    if len(lines) > MAX_EVENTS or cut:
+        note = f"first {MAX_EVENTS} of {len(lines)}{'+' if cut else ''} events" if len(lines) > MAX_EVENTS else \
+            f"the first {MAX_SIDE_FILE_BYTES // 2**20} MB of the events"
     return _table(pd.DataFrame(recs)), note
