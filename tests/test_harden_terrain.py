@@ -227,3 +227,36 @@ def test_a_small_site_with_positions_off_it_draws_a_normal_picture(tmp_path, cap
     for f in ("rockmap.png", "relief.png"):
         h, w = mpimg.imread(tmp_path / "o" / f).shape[:2]
         assert 300 < w < 1500 and 300 < h < 1500
+
+
+@pytest.mark.parametrize("pos", [("1e30", "0.5"), ("18446744073709551616", "5"), ("1.7976931348623157e308", "1")])
+def test_a_position_far_off_the_site_is_refused(tmp_path, capsys, pos):
+    """Found by tests/fuzz/test_fuzz_terrain.py: a start at 1e30 m crashed matplotlib's text layout."""
+    p = write(tmp_path, "[site]\nwidth = 4.0\nlength = 4.0\nresolution = 0.1\n")
+    assert main(["terrain", str(p), "--lander", "1", "1", "--start", *pos, "-o", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err
+    assert "start position" in err and "more than 100 m off the 4 x 4 m site" in err and "Traceback" not in err
+
+
+def test_positions_up_to_100_m_off_the_site_still_draw(tmp_path):
+    import matplotlib.image as mpimg
+
+    p = write(tmp_path, "[site]\nwidth = 4.0\nlength = 4.0\nresolution = 0.1\n")
+    assert main(["terrain", str(p), "--lander", "-100", "104", "--start", "104", "-100", "-o", str(tmp_path / "o")]) == 0
+    for f in ("rockmap.png", "relief.png"):
+        h, w = mpimg.imread(tmp_path / "o" / f).shape[:2]
+        assert 300 < w < 1500 and 300 < h < 1500
+
+
+@pytest.mark.parametrize("text, key", [
+    ("[rocks]\nd_min = 5e-324\n", "rocks.d_min"),  # overflowed the model's N(>=D) to inf
+    ("[[rock]]\nx = 2.0\ny = 2.0\ndiameter = 1e-300\n", "rock[0].diameter"),  # a degenerate hull (qhull error)
+    ("[[rock]]\nx = 2.0\ny = 2.0\ndiameter = 0.3\nheight = 1e-300\n", "rock[0].height"),
+    ("[rocks]\nheight_ratio_mean = 1e-300\nheight_ratio_min = 1e-300\nheight_ratio_sd = 0\n", "rocks.height_ratio_mean"),
+])
+def test_degenerate_rocks_are_refused(tmp_path, text, key):
+    """Found by tests/fuzz/test_fuzz_terrain.py: rocks smaller than 1 mm (or flatter than 5 % of their
+    diameter) made a degenerate convex hull and a traceback."""
+    with pytest.raises(UserError) as err:
+        read_terrain_file(write(tmp_path, text))
+    assert f"'{key}'" in str(err.value) and "must be >=" in str(err.value)

@@ -73,7 +73,7 @@ def test_unknown_key_names_the_key_and_suggests(tmp_path: Path) -> None:
 
 def test_negative_diameter_names_the_rock(tmp_path: Path) -> None:
     m = message(tmp_path, '[[rock]]\nx = 1.0\ny = 1.0\ndiameter = -0.2\n')
-    assert "bad.toml" in m and "'rock[0].diameter'" in m and "must be > 0" in m and "-0.2" in m
+    assert "bad.toml" in m and "'rock[0].diameter'" in m and "must be >= 0.001" in m and "-0.2" in m
 
 
 @pytest.mark.parametrize("text, key, words", [

@@ -78,6 +78,11 @@ _ICONS = [
 ]
 
 
+def _on_map(terrain: "Terrain | RockMapView", x: float, y: float) -> bool:
+    """Whether a label at (x, y) falls on the site (labels off it are not drawn)."""
+    return 0.0 <= x <= terrain.width and 0.0 <= y <= terrain.length
+
+
 def draw_rock_map(terrain: "Terrain | RockMapView", path: str | Path | None = None, *, ax: Axes | None = None,
                   title: str | None = None) -> Axes:
     """Rocks by size bin on a 1 m grid, lander and rover start marked; writes PNG when ``path`` is given.
@@ -125,12 +130,14 @@ def draw_rock_map(terrain: "Terrain | RockMapView", path: str | Path | None = No
     # axes, so the tight bounding box of the saved picture stays the map's
     lx, ly = terrain.lander
     ax.add_patch(Circle((lx, ly), terrain.lander_radius, fc="#9ec9ff", ec="#1f4e9a", lw=1.5, alpha=0.9, zorder=5))
-    ax.text(lx, ly, "lander", ha="center", va="center", fontsize=7, color="#0b2a5c", zorder=6, clip_on=True)
+    if _on_map(terrain, lx, ly):
+        ax.text(lx, ly, "lander", ha="center", va="center", fontsize=7, color="#0b2a5c", zorder=6, clip_on=True)
     sx, sy = terrain.start
     vl, vw = C.VEHICLE_LENGTH, C.VEHICLE_WIDTH
     ax.add_patch(Rectangle((sx - vw / 2, sy - vl / 2), vw, vl, fc="#ffd27f", ec="#8a5a00", lw=1.2, zorder=5))
-    ax.text(sx + vw / 2 + 0.15, sy, "start", ha="left", va="center", fontsize=7, color="#5a3a00", zorder=6,
-            clip_on=True)
+    if _on_map(terrain, sx, sy):
+        ax.text(sx + vw / 2 + 0.15, sy, "start", ha="left", va="center", fontsize=7, color="#5a3a00", zorder=6,
+                clip_on=True)
     handles.append(ax.scatter([], [], s=80, marker="o", c="#9ec9ff", edgecolors="#1f4e9a", label="lander"))
     handles.append(ax.scatter([], [], s=60, marker="s", c="#ffd27f", edgecolors="#8a5a00", label="rover start"))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False,
@@ -177,8 +184,12 @@ def draw_relief(terrain: Terrain, path: str | Path, *, max_pixels: int = 2_000_0
     ax.imshow(rgb, origin="lower", extent=(0, terrain.width, 0, terrain.length), interpolation="bilinear")
     lx, ly = terrain.lander
     ax.add_patch(plt.Circle((lx, ly), terrain.lander_radius, fill=False, ec="#9ec9ff", lw=1.2, ls="--"))
-    ax.text(lx, ly, "lander", ha="center", va="center", fontsize=6, color="#9ec9ff", clip_on=True)
-    ax.plot(*terrain.start, marker="+", color="#9ec9ff", ms=8)
+    if _on_map(terrain, lx, ly):
+        ax.text(lx, ly, "lander", ha="center", va="center", fontsize=6, color="#9ec9ff", clip_on=True)
+    if _on_map(terrain, *terrain.start):
+        ax.plot(*terrain.start, marker="+", color="#9ec9ff", ms=8)
+    ax.set_xlim(0, terrain.width)  # the site, whatever lies off it
+    ax.set_ylim(0, terrain.length)
     ax.set_xlabel("x (east) [m]")
     ax.set_ylabel("y (north) [m]")
     ax.set_title(f"{terrain.name}, seed {terrain.seed}: shaded relief ({terrain.resolution * 100:g} cm grid)",

@@ -76,6 +76,7 @@ __all__ = [
 
 DEFAULT_LANDER = (7.5, 1.5)  # [m] LANGUAGE.md: default `lander at (7.5 m, 1.5 m)`
 DEFAULT_START = (7.5, 2.5)  # [m] LANGUAGE.md: default start 1 m north of the lander
+MAX_OFF_SITE = 100.0  # [m] a lander or start may lie off the site (its disc then removes nothing), but not further
 
 # Visible-band (camera) albedo of each rock material: project choice, rounded
 # band averages of typical laboratory reflectance (dark mafic basalt, bright
@@ -488,6 +489,9 @@ def load_terrain(name_or_path: str | os.PathLike, seed: int = 0, *, resolution: 
     for what, (px, py) in (("lander", lander), ("start", start)):
         if not (math.isfinite(px) and math.isfinite(py)):
             raise UserError(f"{what} position must be finite, got ({px}, {py})")
+        if not (-MAX_OFF_SITE <= px <= width + MAX_OFF_SITE and -MAX_OFF_SITE <= py <= length + MAX_OFF_SITE):
+            raise UserError(f"{what} position ({px:g}, {py:g}) m is more than {MAX_OFF_SITE:g} m off the "
+                            f"{width:g} x {length:g} m site")
         # a position off the site is allowed (a small test site with the default lander): its keep-clear
         # disc then simply removes nothing
     for rk in settings.explicit_rocks:

@@ -52,6 +52,8 @@ MIN_SITE = 1.0  # [m] smallest site side: room for the 0.61 x 0.49 m rover (Tabl
 MIN_CELLS_ACROSS = 10  # a site is at least 10 cells across (resolution <= side / 10)
 MAX_MATERIAL_WEIGHT = 1e6  # rocks.materials weights: any scale in [0, 1e6]
 MAX_KEEP_CLEAR = 10.0  # [m] keep-clear radii (the lander footprint is 0.75 m)
+MIN_HEIGHT_RATIO = 0.05  # rock height / diameter at least this (a flatter hull is degenerate)
+MIN_ROCK = 0.001  # [m] smallest rock diameter and height (the finest grid's cell; a smaller hull is degenerate)
 MAX_NAME = 64
 _NAME_OK = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]*")
 SOIL_MATERIALS: tuple[str, ...] = (SOIL_MATERIAL, *ROCK_MATERIALS)  # soil spectra of the spectral library
@@ -322,16 +324,16 @@ def read_terrain_file(path: Path) -> TerrainSettings:
     if model not in MODELS:
         raise r.fail("rocks.model", f"unknown model '{model}'; known: {', '.join(MODELS)}")
     kk = r.number(k, "k", "rocks.", d.k, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
-    d_min = r.number(k, "d_min", "rocks.", d.d_min, lo=0.0, lo_open=True, hi=10.0)
-    d_max = r.number(k, "d_max", "rocks.", d.d_max, lo=0.0, lo_open=True, hi=10.0)
+    d_min = r.number(k, "d_min", "rocks.", d.d_min, lo=MIN_ROCK, hi=10.0)
+    d_max = r.number(k, "d_max", "rocks.", d.d_max, lo=MIN_ROCK, hi=10.0)
     if d_max <= d_min:
         raise r.fail("rocks.d_max", f"must be larger than rocks.d_min ({d_min:g} m), got {d_max:g}")
     random_rocks = r.boolean(k, "random", "rocks.", d.random_rocks) and model != "none"
     min_gap = r.number(k, "min_gap", "rocks.", d.min_gap, lo=0.0, hi=1.0)
-    hr_mean = r.number(k, "height_ratio_mean", "rocks.", d.height_ratio_mean, lo=0.0, lo_open=True, hi=2.0)
+    hr_mean = r.number(k, "height_ratio_mean", "rocks.", d.height_ratio_mean, lo=MIN_HEIGHT_RATIO, hi=2.0)
     hr_sd = r.number(k, "height_ratio_sd", "rocks.", d.height_ratio_sd, lo=0.0, hi=1.0)
-    hr_min = r.number(k, "height_ratio_min", "rocks.", d.height_ratio_min, lo=0.0, lo_open=True, hi=2.0)
-    hr_max = r.number(k, "height_ratio_max", "rocks.", d.height_ratio_max, lo=0.0, lo_open=True, hi=2.0)
+    hr_min = r.number(k, "height_ratio_min", "rocks.", d.height_ratio_min, lo=MIN_HEIGHT_RATIO, hi=2.0)
+    hr_max = r.number(k, "height_ratio_max", "rocks.", d.height_ratio_max, lo=MIN_HEIGHT_RATIO, hi=2.0)
     if not hr_min <= hr_mean <= hr_max:
         raise r.fail("rocks.height_ratio_mean", f"must lie between height_ratio_min ({hr_min:g}) and "
                      f"height_ratio_max ({hr_max:g}), got {hr_mean:g}")
@@ -389,13 +391,13 @@ def read_terrain_file(path: Path) -> TerrainSettings:
     for where, rk in r.table_array(doc, "rock", ROCK_KEYS, ("x", "y", "diameter"),
                                    "[[rock]] with x, y, diameter, height, material", "must be a table",
                                    hint="an explicit rock needs x, y and diameter"):
-        dia = r.number(rk, "diameter", where, 0.0, lo=0.0, lo_open=True, hi=10.0)
+        dia = r.number(rk, "diameter", where, 0.0, lo=MIN_ROCK, hi=10.0)
         x = r.number(rk, "x", where, 0.0, lo=0.0, hi=width)
         y = r.number(rk, "y", where, 0.0, lo=0.0, hi=length)
         if x - dia / 2 < 0 or x + dia / 2 > width or y - dia / 2 < 0 or y + dia / 2 > length:
             raise r.fail(f"{where}x", f"the rock (diameter {dia:g} m at {x:g}, {y:g}) does not fit inside the "
                          f"{width:g} x {length:g} m site")
-        h = r.number(rk, "height", where, hr_mean * dia, lo=0.0, lo_open=True, hi=10.0)
+        h = r.number(rk, "height", where, max(hr_mean * dia, MIN_ROCK), lo=MIN_ROCK, hi=10.0)
         mat = r.material(rk.get("material", materials[0][0]), f"{where}material")
         bur = r.number(rk, "burial", where, 0.5 * (b_min + b_max), lo=0.0, hi=0.9) if "burial" in rk else None
         explicit.append(ExplicitRock(x=x, y=y, diameter=dia, height=h, material=mat, burial=bur))
