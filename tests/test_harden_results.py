@@ -276,3 +276,11 @@ def test_special_results_files_are_refused_at_once(tmp_path, capsys, kind):
         err = capsys.readouterr().err
         assert err.startswith(f"rocky7: error: {p}") and "Traceback" not in err
     assert time.perf_counter() - t0 < 10
+
+
+def test_absurdly_nested_json_is_a_clear_error(tmp_path, capsys):
+    p = tmp_path / "results.jsonl"
+    p.write_text(json.dumps(row(0)) + "\n" + "[" * 200_000 + "]" * 200_000 + "\n")
+    assert main(["report", str(p), "-o", str(tmp_path / "rep")]) == 1
+    err = capsys.readouterr().err
+    assert f"{p}:2: not a results row" in err and "Traceback" not in err

@@ -130,8 +130,8 @@ def _parse_jsonl(path: Path, data: bytes) -> tuple[list[dict[str, Any]], int | N
             obj = json.loads(raw.decode("utf-8"))
             if not isinstance(obj, dict):
                 raise ValueError("not a JSON object")
-        except (ValueError, UnicodeDecodeError) as err:
-            raise UserError(f"{path}:{i + 1}: not a results row ({err})",
+        except (ValueError, UnicodeDecodeError, RecursionError) as err:  # RecursionError: absurdly deep nesting
+            raise UserError(f"{path}:{i + 1}: not a results row ({str(err)[:200]})",
                             hint="the file is damaged; remove that line to run that run again") from None
         rows.append(obj)
     return rows, cut
