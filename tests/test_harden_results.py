@@ -108,7 +108,8 @@ def test_links_of_the_runs_table_point_at_the_run_pages(tmp_path, capsys):
 # ------------------------------------------------------------------------------------- run folders
 
 
-@pytest.mark.parametrize("run_dir", ["/", "/etc", "../elsewhere", "runs/../../elsewhere", ".", "runs/x/../.."])
+@pytest.mark.parametrize("run_dir", ["/", "/etc", "../elsewhere", "runs/../../elsewhere", ".", "runs/x/../..",
+                                     "runs/a\x00b"])
 def test_a_run_dir_outside_the_batch_is_refused_naming_the_row(tmp_path, capsys, run_dir):
     rows = [row(0), row(1, run_dir=run_dir)]
     b = batch(tmp_path / "b", rows, folders=False)

@@ -133,7 +133,7 @@ def run_folders(table: "pd.DataFrame", batch_dir: Path | None, source: Any = Non
         p = Path(str(rd))
         try:
             real = (p if p.is_absolute() else base / p).resolve()
-        except (OSError, RuntimeError):  # a symlink loop
+        except (OSError, RuntimeError, ValueError):  # a symlink loop, a NUL byte
             real = None
         if real is None or real == base or base not in real.parents:
             bad.append(f"row {n + 1}: run_dir {str(rd)[:200]!r} does not resolve inside the batch folder {base}")
