@@ -253,6 +253,9 @@ def test_positions_up_to_100_m_off_the_site_still_draw(tmp_path):
     ("[[rock]]\nx = 2.0\ny = 2.0\ndiameter = 1e-300\n", "rock[0].diameter"),  # a degenerate hull (qhull error)
     ("[[rock]]\nx = 2.0\ny = 2.0\ndiameter = 0.3\nheight = 1e-300\n", "rock[0].height"),
     ("[rocks]\nheight_ratio_mean = 1e-300\nheight_ratio_min = 1e-300\nheight_ratio_sd = 0\n", "rocks.height_ratio_mean"),
+    ("[[soil.relief]]\nwavelength = 5e-324\nrms = 0.01\n", "soil.relief[0].wavelength"),  # ZeroDivisionError
+    ("[rocks]\nk = 5e-324\n", "rocks.k"),  # q = 1.79 + 0.152 / k overflowed: "about nan rocks"
+    ("[soil]\nalbedo_texture_wavelength = 5e-324\n", "soil.albedo_texture_wavelength"),
 ])
 def test_degenerate_rocks_are_refused(tmp_path, text, key):
     """Found by tests/fuzz/test_fuzz_terrain.py: rocks smaller than 1 mm (or flatter than 5 % of their

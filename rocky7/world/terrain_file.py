@@ -52,8 +52,9 @@ MIN_SITE = 1.0  # [m] smallest site side: room for the 0.61 x 0.49 m rover (Tabl
 MIN_CELLS_ACROSS = 10  # a site is at least 10 cells across (resolution <= side / 10)
 MAX_MATERIAL_WEIGHT = 1e6  # rocks.materials weights: any scale in [0, 1e6]
 MAX_KEEP_CLEAR = 10.0  # [m] keep-clear radii (the lander footprint is 0.75 m)
+MIN_K = 0.001  # rocks.k: a smaller total rock cover overflows the model's q = 1.79 + 0.152 / k
 MIN_HEIGHT_RATIO = 0.05  # rock height / diameter at least this (a flatter hull is degenerate)
-MIN_ROCK = 0.001  # [m] smallest rock diameter and height (the finest grid's cell; a smaller hull is degenerate)
+MIN_ROCK = 0.001  # [m] smallest rock diameter and height, and noise wavelength (the finest grid's cell)
 MAX_NAME = 64
 _NAME_OK = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]*")
 SOIL_MATERIALS: tuple[str, ...] = (SOIL_MATERIAL, *ROCK_MATERIALS)  # soil spectra of the spectral library
@@ -323,7 +324,7 @@ def read_terrain_file(path: Path) -> TerrainSettings:
     model = r.string(k, "model", "rocks.", d.model)
     if model not in MODELS:
         raise r.fail("rocks.model", f"unknown model '{model}'; known: {', '.join(MODELS)}")
-    kk = r.number(k, "k", "rocks.", d.k, lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+    kk = r.number(k, "k", "rocks.", d.k, lo=MIN_K, hi=1.0, hi_open=True)
     d_min = r.number(k, "d_min", "rocks.", d.d_min, lo=MIN_ROCK, hi=10.0)
     d_max = r.number(k, "d_max", "rocks.", d.d_max, lo=MIN_ROCK, hi=10.0)
     if d_max <= d_min:
@@ -366,15 +367,15 @@ def read_terrain_file(path: Path) -> TerrainSettings:
                      hint=f"did you mean '{close[0]}'?" if close else None)
     soil_albedo = r.number(so, "albedo", "soil.", d.soil_albedo, lo=0.0, hi=1.0)
     texture = r.number(so, "albedo_texture", "soil.", d.albedo_texture, lo=0.0, hi=1.0)
-    texture_wl = r.number(so, "albedo_texture_wavelength", "soil.", d.albedo_texture_wavelength, lo=0.0,
-                          lo_open=True, hi=10.0)
+    texture_wl = r.number(so, "albedo_texture_wavelength", "soil.", d.albedo_texture_wavelength, lo=MIN_ROCK,
+                          hi=10.0)
     dust = r.number(so, "dust_coating", "soil.", d.dust_coating, lo=0.0, hi=1.0)
     relief: list[ReliefOctave] = []
     for where, octave in r.table_array({"soil.relief": so.get("relief", [])}, "soil.relief", RELIEF_KEYS, RELIEF_KEYS,
                                        "[[soil.relief]] with wavelength and rms",
                                        "must be a table with wavelength and rms"):
         relief.append(ReliefOctave(
-            wavelength=r.number(octave, "wavelength", where, 1.0, lo=0.0, lo_open=True, hi=1000.0),
+            wavelength=r.number(octave, "wavelength", where, 1.0, lo=MIN_ROCK, hi=1000.0),
             rms=r.number(octave, "rms", where, 0.0, lo=0.0, hi=10.0),
         ))
 
@@ -469,6 +470,9 @@ def check_budget(st: TerrainSettings, width: float, length: float, resolution: f
     ny = max(int(round(length / resolution)), 2)
     cells = nx * ny
     rocks = expected_rocks(st, width, length) * max(1.0, st.shape_points / ROCK_POINTS_UNIT)
+    if not math.isfinite(rocks):  # the model's N(>=D) overflowed
+        raise fail("rocks.k", f"the rock model gives no finite rock count for k = {st.k:g}, d_min = {st.d_min:g} m",
+                   hint="use the model within its range: k 0.01-0.5, d_min of centimetres")
     cell_share, rock_share = cells / MAX_CELLS, rocks / MAX_ROCKS
     if cell_share + rock_share <= 1.0:
         for key, wl in [(f"soil.relief[{n}].wavelength", o.wavelength) for n, o in enumerate(st.relief) if o.rms > 0] + \
