@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from rocky7.errors import UserError
 
@@ -153,6 +154,7 @@ def run_batch_cmd(args: argparse.Namespace) -> int:
     c = outcome.counts
     print(f"batch: {len(outcome.table)} runs: {c.get('success', 0)} success, {c.get('failed', 0)} failed, "
           f"{c.get('error', 0)} error ({outcome.ran} run now, {outcome.skipped} from before)")
+    _print_failures(outcome.table)
     print(f"wrote {outcome.results_csv}")
     if outcome.report_index is not None:
         print(f"wrote {outcome.report_index}")
@@ -160,6 +162,22 @@ def run_batch_cmd(args: argparse.Namespace) -> int:
         print("rocky7: some runs ended with status error (see their error.log)", file=sys.stderr)
         return 1
     return 0
+
+
+def _print_failures(table: Any) -> None:
+    """The success rate over the runs whose plan is feasible beside the raw one, and the failure categories."""
+    from rocky7.harness import stats as S
+
+    if table is None or len(table) == 0:
+        return
+    r = S.overall_rates(table)
+    if r["success"] + r["failed"]:
+        print(f"success: {r['success']}/{r['success'] + r['failed']} runs, {r['success_rate']:.0%}; over the "
+              f"{r['feasible']} whose plan is feasible on their seed: {r['feasible_rate']:.0%}"
+              if r["feasible"] else f"success: {r['success']}/{r['success'] + r['failed']} runs; no plan was feasible")
+    cats = S.category_counts(table)
+    if cats:
+        print("failures by category: " + ", ".join(f"{c} {n}" for c, n in cats))
 
 
 def run_report_cmd(args: argparse.Namespace) -> int:

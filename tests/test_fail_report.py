@@ -138,3 +138,14 @@ def test_compare_ranks_failures_by_category(tmp_path):
     page = (tmp_path / "cmp" / "compare.html").read_text(encoding="utf-8")
     assert 'id="compare-failures"' in page and "dig.rock" in page
     assert not math.isnan(first["share_a"])
+
+
+def test_the_batch_command_prints_the_feasible_rate_and_the_categories(capsys):
+    from rocky7.batch_cli import _print_failures
+
+    _print_failures(_batch())
+    out = capsys.readouterr().out.splitlines()
+    # 4 success, 8 failed (2 errors apart): 4/12; without the 2 infeasible runs 4/10
+    assert out == ["success: 4/12 runs, 33%; over the 10 whose plan is feasible on their seed: 40%",
+                   "failures by category: nav.collision 4, plan.infeasible 2, sim.error 2, budget.time 1, "
+                   "uncategorised 1"]

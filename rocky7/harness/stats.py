@@ -114,6 +114,18 @@ def _rates(g: "pd.DataFrame") -> dict[str, float | int]:
             "feasible_ci_low": flo, "feasible_ci_high": fhi}
 
 
+def overall_rates(df: "pd.DataFrame") -> dict[str, float | int]:
+    """The success counts and rates of the whole table, raw and over the feasible runs (``success_table``'s
+    columns for one group of every run)."""
+    return _rates(df)
+
+
+def category_counts(df: "pd.DataFrame") -> list[tuple[str, int]]:
+    """(failure category, runs) of the runs that did not succeed, most frequent first (ties by name)."""
+    f = failure_categories(df)
+    return [(str(c), int(n)) for c, n in dict(zip(f["failure_category"], f["category_runs"])).items()]
+
+
 def success_table(df: "pd.DataFrame") -> "pd.DataFrame":
     """Per mission x terrain x perception: runs, success, failed, error, success_rate, ci_low, ci_high,
     and the same rate over the feasible runs (feasible = their count without errors, feasible_rate, ...)."""
