@@ -24,6 +24,7 @@ CALIBRATE_EPILOG = """\
 examples:
   rocky7 calibrate                      writes rocky7/data/camera_model.json (the model the rover loads)
   rocky7 calibrate -o /tmp/model.json --views 60 --seed 3
+  rocky7 calibrate --lander             the lander's stereo camera -> rocky7/data/lander_camera_model.json
 
 Renders a checkerboard target at many poses through each true camera, finds the corners,
 and runs cv2.fisheye.calibrate / cv2.fisheye.stereoCalibrate for the front and rear pairs.
@@ -52,6 +53,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("-o", "--output", metavar="PATH", help="model file (default rocky7/data/camera_model.json)")
     c.add_argument("--views", type=int, default=40, help="target poses per pair (default 40)")
     c.add_argument("--seed", type=int, default=0, help="seed of the target poses and image noise (default 0)")
+    c.add_argument("--lander", action="store_true",
+                   help="calibrate the lander's stereo camera instead (default -o rocky7/data/lander_camera_model.json)")
     c.set_defaults(func=run_calibrate)
 
 
@@ -61,9 +64,16 @@ def run_calibrate(args: argparse.Namespace) -> int:
 
     if args.views < 6:
         raise UserError(f"--views {args.views}: need at least 6 target poses per pair")
-    out = Path(args.output) if args.output else cal.DEFAULT_MODEL_PATH
-    pairs = cal.calibrate_all(views=args.views, seed=args.seed, log=print)
-    cal.save_model(pairs, out, note=f"rocky7 calibrate --views {args.views} --seed {args.seed}")
+    if getattr(args, "lander", False):
+        from rocky7.world.lander_camera import LANDER_MODEL_PATH, calibrate_lander
+
+        out = Path(args.output) if args.output else LANDER_MODEL_PATH
+        pairs = {"lander": calibrate_lander(views=args.views, seed=args.seed, log=print)}
+    else:
+        out = Path(args.output) if args.output else cal.DEFAULT_MODEL_PATH
+        pairs = cal.calibrate_all(views=args.views, seed=args.seed, log=print)
+    lander = " --lander" if getattr(args, "lander", False) else ""
+    cal.save_model(pairs, out, note=f"rocky7 calibrate{lander} --views {args.views} --seed {args.seed}")
     print(f"camera model written to {out}")
     return 0
 

@@ -68,15 +68,15 @@ class PairCalibration:
 # ----------------------------------------------------------------------------- target rendering
 
 
-def board_object_points() -> np.ndarray:
-    """(N, 3) [m] inner corners in the board frame, row by row (OpenCV's order)."""
+def board_object_points(square: float = BOARD_SQUARE) -> np.ndarray:
+    """(N, 3) [m] inner corners in the board frame, row by row (OpenCV's order); ``square`` [m]."""
     nx, ny = BOARD_INNER
     g = np.mgrid[0:nx, 0:ny].T.reshape(-1, 2).astype(np.float64)
-    return np.hstack([(g + 1.0) * BOARD_SQUARE, np.zeros((g.shape[0], 1))])
+    return np.hstack([(g + 1.0) * square, np.zeros((g.shape[0], 1))])
 
 
 def render_target(camera: Any, camera_from_board: np.ndarray, rng: np.random.Generator | None,
-                  supersample: int = 3) -> np.ndarray:
+                  supersample: int = 3, square: float = BOARD_SQUARE) -> np.ndarray:
     """8-bit image of the checkerboard seen by ``camera`` (a true ``FisheyeCamera``).
 
     ``camera_from_board`` (4, 4): board frame x along the rows of squares, z its normal.
@@ -97,7 +97,7 @@ def render_target(camera: Any, camera_from_board: np.ndarray, rng: np.random.Gen
     p = d * lam[..., None] - t
     bx, by = p @ R[:, 0], p @ R[:, 1]
     nx, ny = BOARD_INNER
-    sq = BOARD_SQUARE
+    sq = square
     on_board = (lam > 0) & (bx >= -sq) & (bx <= (nx + 2) * sq) & (by >= -sq) & (by <= (ny + 2) * sq)
     in_checks = (bx >= 0) & (bx <= (nx + 1) * sq) & (by >= 0) & (by <= (ny + 1) * sq)
     parity = (np.floor(bx / sq).astype(np.int64) + np.floor(by / sq).astype(np.int64)) % 2
@@ -108,27 +108,60 @@ def render_target(camera: Any, camera_from_board: np.ndarray, rng: np.random.Gen
     return np.clip(np.rint(img), 0, 255).astype(np.uint8)
 
 
-def target_poses(n: int, rng: np.random.Generator) -> list[np.ndarray]:
-    """``n`` board poses in the left camera's frame, spread over the field of view, 0.25-0.6 m away,
-    tilted up to ~35 deg: what a person waving the target in front of the pair does."""
+@dataclass(frozen=True)
+class TargetSetup:
+    """How the target is shown to a pair: square size [m], distances [m] of the board's centre, and the
+    largest angle [rad] of its direction from the optical axis (every fourth pose within ``near_axis``)."""
+
+    square: float = BOARD_SQUARE
+    distance: tuple[float, float] = (0.22, 0.45)
+    cone: float = math.radians(50.0)
+    near_axis: float = math.radians(15.0)
+    tilt: float = 0.6  # [rad] largest tilt of the board about either of its axes
+    focal_guess: float | None = None  # [px] initial focal length; None: width / 2.1 (a 120 deg lens)
+    # a narrow lens: no distortion coefficient and the principal point at the image centre (its 14 deg
+    # show neither: k1's effect at the edge is below 0.01 px, and a shifted centre is indistinguishable
+    # from a turn of the camera, which the pair's R and the mount absorb); the focal lengths refined in the
+    # stereo step with R and T (alone, each camera's focal length trades against the board's distance,
+    # and the pair's ratio of focal lengths against T's depth component)
+    narrow: bool = False
+    # [m/m] the square size grows with the board's distance (several targets, as a lab has for a narrow
+    # lens: each fills the view at its distance); None: one board of ``square``
+    square_per_metre: float | None = None
+
+
+ROVER_TARGET = TargetSetup()
+
+
+def target_views(n: int, rng: np.random.Generator, setup: TargetSetup = ROVER_TARGET) -> list[tuple[np.ndarray, float]]:
+    """``n`` board poses in the left camera's frame, spread over the field of view, 0.25-0.6 m away
+    (the rover's ``setup``), tilted up to ~35 deg: what a person waving the target in front of the pair does;
+    each with the square size [m] of the board shown."""
     from rocky7.world.camera import rot_x, rot_y, rot_z, transform
 
     nx, ny = BOARD_INNER
-    centre = np.array([(nx + 1) * BOARD_SQUARE / 2, (ny + 1) * BOARD_SQUARE / 2, 0.0])
     poses = []
     for i in range(n):
-        dist = rng.uniform(0.22, 0.45)
-        # direction of the board centre: cover the field of view out to ~50 deg from the axis
-        ang = math.radians(50.0) * math.sqrt(rng.uniform(0.0, 1.0)) if i % 4 else math.radians(rng.uniform(0, 15))
+        dist = rng.uniform(*setup.distance)
+        square = setup.square if setup.square_per_metre is None else setup.square_per_metre * dist
+        centre = np.array([(nx + 1) * square / 2, (ny + 1) * square / 2, 0.0])
+        # direction of the board centre: cover the field of view out to ~50 deg from the axis (rover)
+        ang = setup.cone * math.sqrt(rng.uniform(0.0, 1.0)) if i % 4 else \
+            setup.near_axis / math.radians(15.0) * math.radians(rng.uniform(0, 15))
         phi = rng.uniform(-math.pi, math.pi)
         dirv = np.array([math.sin(ang) * math.cos(phi), math.sin(ang) * math.sin(phi) * 0.8, math.cos(ang)])
         dirv /= np.linalg.norm(dirv)
         # board faces the camera, plus random tilt, modest in-plane roll (never upside down)
         Rb = rot_y(math.atan2(dirv[0], dirv[2])) @ rot_x(-math.asin(dirv[1]))
-        Rb = Rb @ rot_x(rng.uniform(-0.6, 0.6)) @ rot_y(rng.uniform(-0.6, 0.6)) @ rot_z(rng.uniform(-0.35, 0.35))
+        Rb = Rb @ rot_x(rng.uniform(-setup.tilt, setup.tilt)) @ rot_y(rng.uniform(-setup.tilt, setup.tilt)) @ rot_z(rng.uniform(-0.35, 0.35))
         t = dirv * dist - Rb @ centre
-        poses.append(transform(Rb, t))
+        poses.append((transform(Rb, t), square))
     return poses
+
+
+def target_poses(n: int, rng: np.random.Generator, setup: TargetSetup = ROVER_TARGET) -> list[np.ndarray]:
+    """The poses of :func:`target_views`."""
+    return [pose for pose, _ in target_views(n, rng, setup)]
 
 
 def detect_corners(img: np.ndarray) -> np.ndarray | None:
@@ -149,17 +182,19 @@ def detect_corners(img: np.ndarray) -> np.ndarray | None:
 # ----------------------------------------------------------------------------- calibration
 
 
-def calibrate_pair(truth: Any, *, views: int, rng: np.random.Generator, log=None) -> PairCalibration:
-    """Calibrate one pair (``truth`` a ``StereoPairTruth``, used ONLY to render the target images)."""
-    obj = board_object_points()
+def calibrate_pair(truth: Any, *, views: int, rng: np.random.Generator, log=None,
+                   setup: TargetSetup = ROVER_TARGET) -> PairCalibration:
+    """Calibrate one pair (``truth`` a ``StereoPairTruth``, used ONLY to render the target images);
+    ``setup``: the target and how it is shown (the rover's by default; the lander's camera in
+    ``rocky7.world.lander_camera``)."""
     right_from_left = truth.right_from_left
     size = (truth.left.width, truth.left.height)
     obj_l, img_l, obj_r, img_r, obj_s, img_sl, img_sr = [], [], [], [], [], [], []
-    for pose in target_poses(views, rng):
-        il = render_target(truth.left, pose, rng)
-        ir = render_target(truth.right, right_from_left @ pose, rng)
+    for pose, square in target_views(views, rng, setup):
+        il = render_target(truth.left, pose, rng, square=square)
+        ir = render_target(truth.right, right_from_left @ pose, rng, square=square)
         cl, cr = detect_corners(il), detect_corners(ir)
-        o = obj.reshape(-1, 1, 3).astype(np.float64)
+        o = board_object_points(square).reshape(-1, 1, 3).astype(np.float64)
         if cl is not None:
             obj_l.append(o)
             img_l.append(cl.astype(np.float64))
@@ -174,24 +209,54 @@ def calibrate_pair(truth: Any, *, views: int, rng: np.random.Generator, log=None
         raise UserError(f"calibration found the target in only {len(obj_s)} stereo views (need 6)",
                         hint="use more --views")
     flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
+    if setup.narrow:
+        flags |= (cv2.fisheye.CALIB_FIX_K1 | cv2.fisheye.CALIB_FIX_K2 | cv2.fisheye.CALIB_FIX_K3
+                  | cv2.fisheye.CALIB_FIX_K4 | cv2.fisheye.CALIB_FIX_PRINCIPAL_POINT)
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-10)
 
     def mono(objs, imgs) -> CameraCalibration:
-        K0 = np.array([[size[0] / 2.1, 0, size[0] / 2 - 0.5], [0, size[0] / 2.1, size[1] / 2 - 0.5], [0, 0, 1]])
+        f0 = setup.focal_guess or size[0] / 2.1
+        K0 = np.array([[f0, 0, size[0] / 2 - 0.5], [0, f0, size[1] / 2 - 0.5], [0, 0, 1]])
         rms, K, D, _, _ = cv2.fisheye.calibrate(objs, imgs, size, K0, np.zeros((4, 1)),
                                                 flags=flags | cv2.fisheye.CALIB_USE_INTRINSIC_GUESS, criteria=crit)
         return CameraCalibration(K, D.reshape(4), float(rms), len(objs))
 
     cal_l = mono(obj_l, img_l)
     cal_r = mono(obj_r, img_r)
+    stereo_flags = cv2.fisheye.CALIB_FIX_INTRINSIC
+    if setup.narrow:
+        stereo_flags = (flags | cv2.fisheye.CALIB_USE_INTRINSIC_GUESS) & ~cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC
     rms, K1, D1, K2, D2, R, T, *_ = cv2.fisheye.stereoCalibrate(
         obj_s, img_sl, img_sr, cal_l.K.copy(), cal_l.D.reshape(4, 1).copy(), cal_r.K.copy(),
-        cal_r.D.reshape(4, 1).copy(), size, flags=cv2.fisheye.CALIB_FIX_INTRINSIC, criteria=crit)
+        cal_r.D.reshape(4, 1).copy(), size, flags=stereo_flags, criteria=crit)
+    if setup.narrow:  # the focal lengths as the stereo step refined them, the centres back in the middle
+        (K1, R_l), (K2, R_r) = _centred(np.asarray(K1), size), _centred(np.asarray(K2), size)
+        R = R_r @ np.asarray(R) @ R_l.T
+        T = R_r @ np.asarray(T).reshape(3)
+        cal_l = CameraCalibration(K1, np.asarray(D1).reshape(4), cal_l.rms, cal_l.views)
+        cal_r = CameraCalibration(K2, np.asarray(D2).reshape(4), cal_r.rms, cal_r.views)
     if log:
         log(f"  left  {cal_l.views} views, RMS {cal_l.rms:.3f} px; right {cal_r.views} views, RMS {cal_r.rms:.3f} px;"
             f" stereo {len(obj_s)} views, RMS {rms:.3f} px, baseline {np.linalg.norm(T) * 100:.2f} cm")
     return PairCalibration(cal_l, cal_r, np.asarray(R), np.asarray(T).reshape(3), float(rms),
                            np.asarray(truth.rover_from_left), size)
+
+
+def _centred(K: np.ndarray, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """A narrow lens's principal point moved back to the image centre, and the small rotation of the
+    camera frame (new from old) that shows the same rays there.  The stereo step moves both eyes'
+    centres together with the pair's rotation, which the board cannot see (its pose is free); the
+    pointing of the pair is the mount's, not the calibration's.  Within 7 deg of the axis the two
+    differ by under 0.1 px."""
+    from rocky7.world.camera import rot_x, rot_y
+
+    c0 = ((size[0] - 1) / 2.0, (size[1] - 1) / 2.0)
+    Kc = K.copy()
+    Kc[0, 2], Kc[1, 2] = c0
+    # a ray at the old centre (x = 0) must show at the old centre's pixel in the new frame: a turn about
+    # y by atan((cx - c0) / fx) moves it to +x, about x by -atan((cy - c0) / fy) to +y
+    R = rot_x(-math.atan((K[1, 2] - c0[1]) / K[1, 1])) @ rot_y(math.atan((K[0, 2] - c0[0]) / K[0, 0]))
+    return Kc, R
 
 
 def calibrate_all(*, views: int = 40, seed: int = 0, log=None) -> dict[str, PairCalibration]:

@@ -398,11 +398,14 @@ def render(
     sun_time: float = DEFAULT_SUN_TIME,
     sun: SunModel | None = None,
     exposure: float = EXPOSURE,
+    pixel_angle: float | None = None,
 ) -> Rendered:
     """Render one camera's 8-bit image and true depth from the terrain.
 
     ``world_from_camera`` : (4, 4), camera frame as in :class:`FisheyeCamera`.
     ``rng`` draws the sensor noise (``None``: noiseless, still quantised).
+    ``pixel_angle`` [rad]: the internal panorama's cell, about one pixel at the image centre; default
+    the rover cameras' 120 deg / width (a narrower lens, the lander's, gives its own).
     """
     sun_dir = (sun or SunModel()).direction(sun_time)
     R = world_from_camera[:3, :3]
@@ -417,7 +420,7 @@ def render(
     daz = np.fmod(az - np.float32(az0 - math.pi), np.float32(2 * math.pi))
     np.add(daz, np.float32(2 * math.pi), out=daz, where=daz < 0)
     daz -= np.float32(math.pi)
-    ang = C.CAMERA_FOV / camera.width  # [rad] panorama cell: one pixel at the image centre
+    ang = pixel_angle or C.CAMERA_FOV / camera.width  # [rad] panorama cell: one pixel at the image centre
     # near the nadir azimuth is meaningless: ignore its spread below -87 deg when sizing the panorama
     steep = el < math.radians(-87.0)
     daz_ok = daz[~steep] if np.any(~steep) else daz
