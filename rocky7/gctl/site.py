@@ -62,14 +62,17 @@ class PlannerSite:
     """The panorama, the operators' top view and the designation service for one terrain."""
 
     def __init__(self, terrain: Any, info: SiteInfo, *, seed: int, stereo: LanderStereo | None = None,
-                 sun_time: float | None = None) -> None:
+                 sun_time: float | None = None, pointings: list[tuple[float, float]] | None = None) -> None:
+        """``pointings``: (azimuth, elevation) [rad] of the frames to take (default the whole panorama,
+        ``rocky7.world.lander_camera.panorama_pointings``; tests take a few)."""
         from rocky7.world.lander_camera import LANDER_HFOV, LANDER_WIDTH, capture_panorama
 
         self.terrain = terrain
         self.info = info
         self.stereo = stereo if stereo is not None else LanderStereo()
         # one Generator for the panorama's sensor noise, seeded by the terrain's seed (a seed reproduces it)
-        self.frames = capture_panorama(terrain, rng=np.random.default_rng(seed), sun_time=sun_time)
+        self.frames = capture_panorama(terrain, rng=np.random.default_rng(seed), sun_time=sun_time,
+                                       pointings=pointings)
         self.ifov = LANDER_HFOV / LANDER_WIDTH
         self.recon: Reconstruction = reconstruct(self.stereo, self.frames, terrain.width, terrain.length, TOP_CELL)
         known = self.recon.height[np.isfinite(self.recon.height)]

@@ -142,12 +142,12 @@ def panorama_pointings(terrain: Any) -> list[tuple[float, float]]:
     return [(float(math.remainder(a, 2 * math.pi)), float(e)) for e in PANO_TIERS for a in azs]
 
 
-def capture_panorama(terrain: Any, *, rng: np.random.Generator | None, sun_time: float | None = None
-                     ) -> list[LanderFrame]:
-    """Every frame of the panorama in ``panorama_pointings``' order, the noise drawn from ``rng`` in
-    that order."""
-    return [capture(terrain, a, e, rng=rng, index=i, sun_time=sun_time)
-            for i, (a, e) in enumerate(panorama_pointings(terrain))]
+def capture_panorama(terrain: Any, *, rng: np.random.Generator | None, sun_time: float | None = None,
+                     pointings: list[tuple[float, float]] | None = None) -> list[LanderFrame]:
+    """Every frame of the panorama in ``panorama_pointings``' order (or of ``pointings``), the noise
+    drawn from ``rng`` in that order."""
+    todo = panorama_pointings(terrain) if pointings is None else pointings
+    return [capture(terrain, a, e, rng=rng, index=i, sun_time=sun_time) for i, (a, e) in enumerate(todo)]
 
 
 def calibrate_lander(*, views: int = 40, seed: int = 0, log=None):
