@@ -206,14 +206,17 @@ class Reconstruction:
     points: int  # triangulated points used
 
 
+MAX_TOP_SIGMA = 0.5  # [m] project choice: points ranged worse than this (beyond ~16 m) stay off the top view
+
+
 def reconstruct(stereo: LanderStereo, frames: list[Any], width: float, length: float, cell: float = 0.1
                 ) -> Reconstruction:
     """Match every frame whole (the designation's stages on the full images), triangulate the confident
-    pixels into site coordinates and bin them (``rocky7.rover.vision.elevation``, mean height per cell)."""
+    pixels whose range is known to ``MAX_TOP_SIGMA`` into site coordinates, drop the gross mismatches
+    (heights no yard has) and take the median height of each cell (robust to the rest)."""
     from rocky7.rover.vision.confidence import confident
-    from rocky7.rover.vision.elevation import Grid, elevation_map
-    from rocky7.rover.vision.triangulate import triangulate
     from rocky7.rover.vision.rectify import RectifiedGeometry
+    from rocky7.rover.vision.triangulate import triangulate
 
     (mlx, mly), (mrx, mry) = stereo._maps(stereo.cx, stereo.cy)
     ones = np.full((stereo.size[1], stereo.size[0]), 255, np.uint8)
@@ -221,8 +224,8 @@ def reconstruct(stereo: LanderStereo, frames: list[Any], width: float, length: f
     vr = cv2.remap(ones, mrx, mry, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=0) > 0
     geom = RectifiedGeometry(stereo.size[0], stereo.size[1], stereo.f, stereo.cx, stereo.cy, stereo.baseline,
                              stereo.R1, stereo.head_from_left)
-    shift = np.eye(4)
-    shift[1, 3] = -length / 2.0  # the grid is centred on y = 0
+    # sigma_r = r sigma_d / d and r ~ f B / d: a disparity below sqrt(f B sigma_d / MAX_TOP_SIGMA) ranges worse
+    d_min = max(MIN_DISPARITY, math.sqrt(stereo.f * stereo.baseline * SIGMA_DISPARITY / MAX_TOP_SIGMA))
     pts = []
     for fr in frames:
         rl = cv2.remap(fr.left, mlx, mly, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
@@ -230,11 +233,28 @@ def reconstruct(stereo: LanderStereo, frames: list[Any], width: float, length: f
         bl, br = bandpass(rl, SIGMA_LO, SIGMA_HI), bandpass(rr, SIGMA_LO, SIGMA_HI)
         m = match(bl, br, MAX_DISP, WINDOW, vl, vr)
         conf = confident(m, bl, window=WINDOW, min_var=MIN_VAR, ratio=UNIQUENESS, lr_tol=LR_TOL)
-        conf &= (m.disparity < MAX_DISP - 1)
+        conf &= m.disparity < MAX_DISP - 1
         disp = subpixel(m, conf)
-        disp[~(disp >= MIN_DISPARITY)] = np.nan
-        pts.append(triangulate(disp, geom, shift @ stereo.site_from_rect(fr.site_from_head)).reshape(-1, 3))
+        disp[~(disp >= d_min)] = np.nan
+        pts.append(triangulate(disp, geom, stereo.site_from_rect(fr.site_from_head)).reshape(-1, 3))
     P = np.concatenate(pts) if pts else np.zeros((0, 3), np.float32)
-    grid = Grid(0.0, width, length / 2.0, cell)
-    elev = elevation_map(P, grid)
-    return Reconstruction(elev.height, cell, int(np.isfinite(P).all(axis=1).sum()))
+    P = P[np.isfinite(P).all(axis=1)]
+    if frames:  # gross mismatches: nothing in the yard lies a metre below the lander's ground or 1.5 m above it
+        from rocky7.world.lander_camera import LANDER_MAST_HEIGHT
+
+        z0 = float(frames[0].site_from_head[2, 3]) - LANDER_MAST_HEIGHT
+        P = P[(P[:, 2] > z0 - 1.0) & (P[:, 2] < z0 + 1.5)]
+    nx, ny = int(round(width / cell)), int(round(length / cell))
+    i = np.floor(P[:, 0] / cell).astype(np.int64)
+    j = np.floor(P[:, 1] / cell).astype(np.int64)
+    inside = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
+    idx, z = j[inside] * nx + i[inside], P[inside, 2]
+    # the median of each cell: sort by (cell, height), take the middle of each cell's run
+    order = np.lexsort((z, idx))
+    idx, z = idx[order], z[order]
+    cnt = np.bincount(idx, minlength=nx * ny)
+    start = np.concatenate([[0], np.cumsum(cnt)[:-1]])
+    height = np.full(nx * ny, np.nan, np.float32)
+    has = cnt > 0
+    height[has] = z[start[has] + cnt[has] // 2]
+    return Reconstruction(height.reshape(ny, nx), cell, int(inside.sum()))
