@@ -85,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     try:
         sock.bind(("127.0.0.1", port))
+        sock.listen(64)  # connections wait in the backlog until uvicorn serves them
     except OSError as err:
         sock.close()
         raise UserError(f"--port {port}: cannot listen on 127.0.0.1:{port}: {err.strerror or err}",
