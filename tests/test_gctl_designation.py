@@ -133,7 +133,8 @@ def test_image_edge_is_refused(yard, stereo):
 
 
 def test_expected_error_follows_the_disparity():
-    """error = 2 sqrt(s_r^2 + 2 s_lat^2), s_r = r sigma_d / d, s_lat = r sigma_px / f (hand-worked)."""
+    """error = 2 sqrt(s_r^2 + 2 s_lat^2), s_r = r sqrt((sigma_d / d)^2 + sigma_s^2),
+    s_lat = r sqrt((sigma_px / f)^2 + sigma_p^2) (hand-worked)."""
     from rocky7.gctl import designate as D
 
     t = load_terrain("mars_nominal", 3)
@@ -141,8 +142,8 @@ def test_expected_error_follows_the_disparity():
     f = L.capture(t, math.radians(90.0), math.radians(-22.0), rng=np.random.default_rng(4))
     d = stereo.designate(f.left, f.right, f.site_from_head, 128.0, 124.0)
     assert isinstance(d, Designation)
-    s_r = d.range_m * D.SIGMA_DISPARITY / d.disparity_px
-    s_l = d.range_m * D.SIGMA_PIXEL / stereo.f
+    s_r = d.range_m * math.sqrt((D.SIGMA_DISPARITY / d.disparity_px) ** 2 + D.SIGMA_SCALE**2)
+    s_l = d.range_m * math.sqrt((D.SIGMA_PIXEL / stereo.f) ** 2 + D.SIGMA_POINTING**2)
     assert d.sigma_range_m == pytest.approx(s_r)
     assert d.error_m == pytest.approx(2 * math.sqrt(s_r**2 + 2 * s_l**2))
     # Z = f B / d: the disparity of a point at the stated range (the centre pixel looks along the axis)

@@ -16,11 +16,12 @@ the terrain:
 4. triangulation (Z = f B / d) in the rectified frame, then through the left eye's mount on the head
    and the head's known pointing into site coordinates.
 
-Expected error.  The disparity's uncertainty ``SIGMA_DISPARITY`` [px] (project choice: it covers the
-sub-pixel estimate's scatter and the calibration's residual, measured in bench/bench_designation.py;
-bench/RESULTS.md) moves the point along its ray by r * sigma_d / d; a pixel's own uncertainty
-``SIGMA_PIXEL`` moves it across by r * sigma_px / f.  ``Designation.error_m`` is twice the combined
-standard deviation (about 95 % for the near-Gaussian, ray-dominated error).
+Expected error.  The disparity's uncertainty ``SIGMA_DISPARITY`` [px] (project choice: the sub-pixel
+estimate's scatter, measured in bench/bench_designation.py; bench/RESULTS-designation.md) moves the point
+along its ray by r * sigma_d / d, the calibration's scale ``SIGMA_SCALE`` by r * sigma_s; a pixel's own
+uncertainty ``SIGMA_PIXEL`` and the pair's pointing ``SIGMA_POINTING`` move it across by
+r * sqrt((sigma_px / f)^2 + sigma_p^2).  ``Designation.error_m`` is twice the combined standard deviation,
+2 sqrt(s_along^2 + 2 s_across^2) (about 95 % for a near-Gaussian error; measured: 86-98 % per range).
 
 Refusals name the reason: a click outside the image, a point whose window leaves the rectified image,
 too little texture (the sky, a featureless patch), no match inside the search range (closer than
@@ -53,6 +54,9 @@ LR_TOL = 1  # [px]
 MIN_DISPARITY = 1.0  # [px] project choice: below it (ranges beyond ~150 m) a point is not ranged
 SIGMA_DISPARITY = 0.3  # [px] project choice, see module docstring (measured: bench/RESULTS.md)
 SIGMA_PIXEL = 0.5  # [px] where the operator's pixel really is
+SIGMA_SCALE = 0.003  # [-] project choice: the calibrated pair's scale (focal length x baseline), measured 0.3 % off
+SIGMA_POINTING = 0.0015  # [rad] project choice: the pair's common pointing, which the target cannot calibrate
+#                          (the true left eye's centre is 1.5 px, 1.5 mrad, off: rocky7.world.lander_camera)
 HALF = WINDOW // 2
 
 
@@ -69,7 +73,7 @@ class Designation:
     range_m: float  # [m] from the left eye
     disparity_px: float
     error_m: float  # [m] expected error (2 sigma), see module docstring
-    sigma_range_m: float  # [m] 1 sigma along the line of sight
+    sigma_range_m: float  # [m] 1 sigma along the line of sight (disparity and calibrated scale)
     confidence: float  # 1 - best / second-best cost (0: ambiguous, 1: unique)
 
     def to_dict(self) -> dict[str, Any]:
@@ -189,8 +193,8 @@ class LanderStereo:
         Pr = np.array([(iu - cx) * Z / self.f, (iv - cy) * Z / self.f, Z, 1.0])
         P = self.site_from_rect(site_from_head) @ Pr
         r = float(np.linalg.norm(Pr[:3]))
-        s_range = r * SIGMA_DISPARITY / d
-        s_lat = r * SIGMA_PIXEL / self.f
+        s_range = r * math.hypot(SIGMA_DISPARITY / d, SIGMA_SCALE)
+        s_lat = r * math.hypot(SIGMA_PIXEL / self.f, SIGMA_POINTING)
         second = float(m.second[row, iu])
         conf = 1.0 if second >= 1e29 else max(0.0, 1.0 - float(m.best[row, iu]) / max(second, 1e-9))
         return Designation(frame, float(u), float(v), float(P[0]), float(P[1]), float(P[2]), r, d,
