@@ -45,7 +45,8 @@ from rocky7.rover.vision.confidence import left_right_check, texture_mask, uniqu
 from rocky7.rover.vision.match import match
 from rocky7.rover.vision.subpixel import subpixel
 
-WINDOW = 11  # [px] project choice: measured best of 7..15 on the panorama (bench/bench_designation.py)
+# [px] project choice: of 7..15, 11 to 15 range alike (bench/RESULTS-designation.md); 11 fattens rocks least
+WINDOW = 11
 MAX_DISP = 128  # [px] the matcher's maximum: ranges down to f B / 127 = 1.2 m (the panorama starts at 1.7 m)
 SIGMA_LO, SIGMA_HI = 0.6, 3.0  # [px] band-pass, as the rover pipeline's
 MIN_VAR = 2.0  # [DN^2] texture test on the band-passed image, as the rover pipeline's

@@ -266,7 +266,8 @@ class Planner:
         except KeyError as err:
             raise BadRequest(400, f"designate needs 'frame', 'u' and 'v' (missing {err})") from None
         except (TypeError, ValueError):
-            raise BadRequest(400, "'frame' must be an integer, 'u' and 'v' numbers (pixels of the left image)") from None
+            raise BadRequest(400, "'frame' must be an integer, 'u' and 'v' numbers (pixels of the left image)"
+                             ) from None
         if not 0 <= frame < len(self.site.frames):
             raise BadRequest(400, f"no frame {frame}: the panorama has frames 0..{len(self.site.frames) - 1}")
         res = self.site.designate(frame, u, v)

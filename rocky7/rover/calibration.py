@@ -21,6 +21,11 @@ The file written (``rocky7/data/camera_model.json``) holds, per end, both camera
 K and D with their RMS reprojection errors, R and T, and the nominal mount of the
 left camera on the vehicle (``rover_from_left``, from the design drawing: the
 calibration target gives no information about where the pair sits on the rover).
+
+The lander's stereo camera (``rocky7.world.lander_camera``, a 14 deg lens) is calibrated by the same
+procedure with its own :class:`TargetSetup` (larger targets, far away, ``narrow``), into its own file
+(``rocky7/data/lander_camera_model.json``, pair ``lander``; its ``rover_from_left`` is the left eye's
+mount on the camera head).
 """
 
 from __future__ import annotations
@@ -153,7 +158,8 @@ def target_views(n: int, rng: np.random.Generator, setup: TargetSetup = ROVER_TA
         dirv /= np.linalg.norm(dirv)
         # board faces the camera, plus random tilt, modest in-plane roll (never upside down)
         Rb = rot_y(math.atan2(dirv[0], dirv[2])) @ rot_x(-math.asin(dirv[1]))
-        Rb = Rb @ rot_x(rng.uniform(-setup.tilt, setup.tilt)) @ rot_y(rng.uniform(-setup.tilt, setup.tilt)) @ rot_z(rng.uniform(-0.35, 0.35))
+        tilt = setup.tilt
+        Rb = Rb @ rot_x(rng.uniform(-tilt, tilt)) @ rot_y(rng.uniform(-tilt, tilt)) @ rot_z(rng.uniform(-0.35, 0.35))
         t = dirv * dist - Rb @ centre
         poses.append((transform(Rb, t), square))
     return poses

@@ -28,8 +28,10 @@ How the rover knows a rock.  ``target NAME = rock near P within R`` names a rock
 designate at run time, as on the paper's tests ("acquisition of a set of lander images, specification by the
 operator of a series of way-points with several spectrometer pointing operations interspersed", section 6):
 the operators pick, in the lander's images, the rock nearest P within R, and uplink its position, size and
-height as the lander's stereo measures them (``rocky7.world.science.designate_rock``: ground truth plus a
-range-dependent error, since the lander's cameras are outside the rover).  The rover then knows a
+height (``rocky7.world.science.designate``: the true rock nearest P within R).  The operators' error is in P
+itself: a mission planned in the browser (``rocky7 plan``, ``rocky7.gctl``) holds the lander stereo's
+estimate of the point the operator clicked, with its range-dependent error, so a wrong P finds another
+rock, or none.  The rover then knows a
 :class:`Designation` -- where to point -- and never the rock's material: what the spectrometer really sees
 is decided by the world from the true arm pose.  No rock there is a fault of the command.
 Because the designation is in the lander's (site) frame and the rover's estimate has drifted since its last fix,

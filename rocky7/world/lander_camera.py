@@ -151,10 +151,11 @@ def capture_panorama(terrain: Any, *, rng: np.random.Generator | None, sun_time:
 
 
 def calibrate_lander(*, views: int = 40, seed: int = 0, log=None):
-    """The lander pair's off-line calibration, as the rover's (``rocky7.rover.calibration``): a larger
-    target (squares of 1.2 cm per metre of distance: 2.4 to 18 cm) shown 2-15 m away, within 4 deg of the axis, tilted up to 57 deg (the lens sees 7.2 deg either
-    side); focal lengths only, no distortion and the principal point at the centre
-    (``TargetSetup.narrow``: a 14 deg lens shows neither)."""
+    """The lander pair's off-line calibration, as the rover's (``rocky7.rover.calibration``): a target
+    whose squares grow with its distance (1.2 cm per metre: 2.4 to 18 cm) shown 2-15 m away, within
+    4 deg of the axis (the lens sees 7.2 deg either side), tilted up to 57 deg; focal lengths only, no
+    distortion and the principal point at the centre (``TargetSetup.narrow``: a 14 deg lens shows
+    neither)."""
     from rocky7.rover.calibration import TargetSetup, calibrate_pair
 
     f0 = (LANDER_WIDTH / 2.0) / math.tan(LANDER_HFOV / 2.0)

@@ -43,7 +43,9 @@ function layoutFrames() {
   const f0 = state.frames[0];
   let relMax = -1e9, elMax = -1e9;
   for (const f of state.frames) {
-    f.rel = ((f.azimuth_deg - f0.azimuth_deg + 540) % 360) - 180;
+    // the frames of a tier go counter-clockwise from the first (a panorama may span more than 180 deg)
+    f.rel = (((f.azimuth_deg - f0.azimuth_deg) % 360) + 360) % 360;
+    if (f.rel > 359) f.rel -= 360;  // the first frame itself, after rounding
     relMax = Math.max(relMax, f.rel);
     elMax = Math.max(elMax, f.elevation_deg);
   }
