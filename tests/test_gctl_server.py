@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+import time
 import sys
 from pathlib import Path
 
@@ -206,3 +207,32 @@ def test_designate_endpoint(client, site):
     assert r["ok"] and r["x"] == pytest.approx(d.x, abs=1e-3) and r["error_m"] > 0
     sky = client.post("/api/designate", json={"frame": 0, "u": -10, "v": 5}).json()
     assert sky["ok"] is False and "outside" in sky["reason"]
+
+
+# ----------------------------------------------------------------------------- run
+
+
+@pytest.mark.slow
+def test_run_reports_a_failure_with_its_source_line(client, tmp_path):
+    """A rock target with no rock there (the flat terrain has none): the spectrometer's command faults and the
+    mission aborts; the run's status carries the summary, the failing source line and the trajectory."""
+    text = ('mission "no rock"\n\nterrain flat seed 0\n\ntarget r = rock near (7.5 m, 6 m) within 5 cm\n\n'
+            "goto (7.5 m, 4 m)\nspectrometer r approach side\nreturn to lander\n")
+    assert client.post("/api/save", json={"path": "norock.r7", "text": text}).status_code == 200
+    job = client.post("/api/run", json={"path": "norock.r7"}).json()
+    t0 = time.monotonic()
+    while True:
+        st = client.get(f"/api/run/{job['id']}").json()
+        if not st["running"]:
+            break
+        assert time.monotonic() - t0 < 240, st
+        time.sleep(0.5)
+    s = st["summary"]
+    assert s["status"] == "failed"
+    assert s["failed_source"] == "norock.r7:8:1"  # the spectrometer line
+    assert "failure_category" in s
+    assert len(st["trajectory"]) >= 2
+    folder = client.get(job["folder"])
+    assert folder.status_code == 200 and "summary.json" in folder.text
+    assert client.get(job["folder"] + "summary.json").json()["status"] == "failed"
+    assert client.get(job["folder"] + "../../norock.r7").status_code == 404
