@@ -4,9 +4,7 @@ malformed requests, and the compile endpoint against `rocky7 check`."""
 from __future__ import annotations
 
 import json
-import subprocess
 import time
-import sys
 from pathlib import Path
 
 import pytest
@@ -151,16 +149,25 @@ def test_a_huge_body_is_refused(client):
 # ----------------------------------------------------------------------------- compile = rocky7 check
 
 
+def _check(*args: str) -> tuple[str, str]:
+    """`rocky7 check ARGS` run from the repository's folder (in this process: the same code as the command)."""
+    import contextlib
+    import io
+
+    from rocky7.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        main(["check", *args])
+    return out.getvalue(), err.getvalue()
+
+
 def _check_json(rel: str) -> list[dict]:
-    out = subprocess.run([sys.executable, "-m", "rocky7.cli", "check", "--json", rel], cwd=ROOT,
-                         capture_output=True, text=True, timeout=120)
-    return [json.loads(line) for line in out.stdout.splitlines() if line.strip()]
+    return [json.loads(line) for line in _check("--json", rel)[0].splitlines() if line.strip()]
 
 
 def _check_text(rel: str) -> str:
-    out = subprocess.run([sys.executable, "-m", "rocky7.cli", "check", rel], cwd=ROOT,
-                         capture_output=True, text=True, timeout=120)
-    return out.stderr
+    return _check(rel)[1]
 
 
 @pytest.mark.parametrize("bad", BAD, ids=[p.name for p in BAD])
@@ -236,3 +243,15 @@ def test_run_reports_a_failure_with_its_source_line(client, tmp_path):
     assert folder.status_code == 200 and "summary.json" in folder.text
     assert client.get(job["folder"] + "summary.json").json()["status"] == "failed"
     assert client.get(job["folder"] + "../../norock.r7").status_code == 404
+
+
+def test_a_mission_outside_the_folder_is_offered_for_saving_inside(site, tmp_path):
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    (other / "m.r7").write_text('mission "outside"\n', encoding="utf-8")
+    root = tmp_path / "root"
+    root.mkdir()
+    planner = Planner(site, root, mission=other / "m.r7", terrain=None, seed=None, token=TOKEN)
+    with TestClient(make_app(planner)) as c:
+        st = c.get("/api/state", headers={"X-Rocky7-Token": TOKEN}).json()
+    assert st["path"] == "m.r7" and st["text"] == 'mission "outside"\n'

@@ -221,9 +221,11 @@ class Planner:
     async def state(self, request: Request) -> Response:
         text, path = "", ""
         if self.mission is not None:
-            path = _shown(self.root, self.mission.resolve()) if self.mission.exists() else str(self.mission)
-            if self.mission.exists():
-                text = self.mission.read_text(encoding="utf-8", errors="replace")
+            m = (self.root / self.mission).resolve()
+            # a mission outside the start folder is saved inside it, under its own name
+            path = _shown(self.root, m) if self.root in m.parents else m.name
+            if m.is_file():
+                text = m.read_text(encoding="utf-8", errors="replace")
         if not text:
             i = self.site.info
             text = (f'mission "Planned from the lander\'s images"\n\nterrain {i.terrain} seed {i.seed}\n'
