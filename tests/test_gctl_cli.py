@@ -74,7 +74,10 @@ def test_plan_serves_the_mission_site_on_loopback():
         assert "bury seismometer at quiet_spot" in state["text"]
         # 127.0.0.1 only: the port is not open on the machine's other addresses
         port = int(base.rsplit(":", 1)[1])
-        others = {ai[4][0] for ai in socket.getaddrinfo(socket.gethostname(), None, socket.AF_INET)} - {"127.0.0.1"}
+        try:
+            others = {ai[4][0] for ai in socket.getaddrinfo(socket.gethostname(), None, socket.AF_INET)}
+        except socket.gaierror:  # a host name that does not resolve: no other address to try
+            others = set()
         for addr in others:
             if addr.startswith("127."):
                 continue

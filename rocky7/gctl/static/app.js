@@ -453,6 +453,8 @@ async function main() {
   const c = $("top-canvas");
   c.width = Math.round(st.site.width_m / st.top.cell_m * st.top.scale);
   c.height = Math.round(st.site.length_m / st.top.cell_m * st.top.scale);
+  $("top-legend").textContent = `height ${fmt(st.top.height_lo_m)} m (dark blue) to ${fmt(st.top.height_hi_m)} m ` +
+    "(yellow), grey unknown; dashed: the planned route; red: the run's true path; circle: the lander";
   setTruth(false);
   layoutFrames();
   state.zoom = Math.max(0.1, $("pano-view").clientWidth / state.panoSize[0]);
