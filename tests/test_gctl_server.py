@@ -237,7 +237,11 @@ def test_run_reports_a_failure_with_its_source_line(client, tmp_path):
     s = st["summary"]
     assert s["status"] == "failed"
     assert s["failed_source"] == "norock.r7:8:1"  # the spectrometer line
-    assert "failure_category" in s
+    # rocky7/failures.py: the harness judges the plan infeasible (no rock there on this terrain); the rover's
+    # own code, where its command gave one, is shown beside it
+    assert s["failure_category"] == "plan.infeasible"
+    assert s["failure_category_text"] == "the plan asked for the impossible on this terrain and seed"
+    assert "rover_failure_category" in s
     assert len(st["trajectory"]) >= 2
     folder = client.get(job["folder"])
     assert folder.status_code == 200 and "summary.json" in folder.text

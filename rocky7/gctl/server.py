@@ -93,8 +93,13 @@ class RunJob:
         if summ.is_file():
             d = json.loads(summ.read_text(encoding="utf-8"))
             d.pop("schema", None)
-            # failure_category: another part of issue 13 adds it to RunSummary; older summaries lack it
-            d.setdefault("failure_category", None)
+            from rocky7.failures import CATEGORIES
+
+            # a summary written before failure categories existed has none
+            cat = d.setdefault("failure_category", None)
+            d["failure_category_text"] = CATEGORIES.get(cat) if cat else None
+            # when the harness judged the plan infeasible, the rover's own code is kept beside it
+            d["rover_failure_category"] = (d.get("extra") or {}).get("rover_failure_category")
             out["summary"] = d
         out["trajectory"] = _trajectory(self.out / "trajectory.csv")
         return out

@@ -409,7 +409,9 @@ function showRun(r) {
     return;
   }
   $("run-progress").textContent = `run ${r.id}: ${s.status}`;
-  const rows = [["status", s.status], ["failure", s.failure_reason], ["failure category", s.failure_category],
+  const rows = [["status", s.status], ["failure", s.failure_reason], ["failure category", s.failure_category && (s.failure_category +
+      (s.failure_category_text ? ` (${s.failure_category_text})` : ""))],
+    ["rover's failure category", s.rover_failure_category],
     ["failed at", s.failed_source], ["commands", `${s.commands_done} / ${s.commands_total}`],
     ["simulated time", duration(s.sim_time_s)], ["distance", `${fmt(s.distance_m)} m`],
     ["energy", `${fmt(s.energy_Wh)} Wh`], ["collisions", s.collisions],
