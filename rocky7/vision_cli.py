@@ -47,7 +47,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("-o", "--output", metavar="DIR", default="stereo_out", help="output folder (default stereo_out)")
     s.set_defaults(func=run_stereo)
 
-    c = sub.add_parser("calibrate", help="off-line calibration of the four cameras, or the lander's (writes the camera model)",
+    c = sub.add_parser("calibrate",
+                       help="off-line calibration of the four cameras, or the lander's (writes the camera model)",
                        description="Calibrate both stereo pairs from rendered checkerboard views with OpenCV.",
                        epilog=CALIBRATE_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     c.add_argument("-o", "--output", metavar="PATH", help="model file (default rocky7/data/camera_model.json)")
