@@ -55,7 +55,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--views", type=int, default=40, help="target poses per pair (default 40)")
     c.add_argument("--seed", type=int, default=0, help="seed of the target poses and image noise (default 0)")
     c.add_argument("--lander", action="store_true",
-                   help="calibrate the lander's stereo camera instead (default -o rocky7/data/lander_camera_model.json)")
+                   help="calibrate the lander's stereo camera instead "
+                        "(default -o rocky7/data/lander_camera_model.json)")
     c.set_defaults(func=run_calibrate)
 
 
