@@ -492,7 +492,14 @@ class _Pointing(_ScienceOp):
             try:
                 view = self.sw.spectrometer_view(tool)
             except ScienceFault as err:
-                raise Fault(f"{what}: {err}", SCIENCE_POINTING) from None
+                if cand.kind != "rock" or k == len(cands) - 1:
+                    raise Fault(f"{what}: {err}", SCIENCE_POINTING) from None
+                # the laser lights no surface the camera could see: this aim is a miss, try the next
+                self.ctx.world.idle(2 * IMAGE_TIME, "laser on / off images")
+                self.ctx.emit("manipulation", "laser-check", f"{what}: aim {k + 1} of {len(cands)}: no laser spot "
+                              "seen", on_target=False, aim=[cand.x, cand.y])
+                yield
+                continue
             if cand.kind != "rock":
                 break
             last_checked = (cand, joints, view)
