@@ -24,6 +24,11 @@ MASS = 11.5  # [kg] Table 1
 MAX_SPEED = 0.30  # [m/s] Table 1, 30 cm/s
 STEP_CLIMB = 1.5 * WHEEL_DIAMETER  # [m] section 2: "approximately 1.5 wheel diameters"
 MAX_DIG_DEPTH = 0.10  # [m] section 2 and section 5: "reach down to 10 cm below the surface"
+# One definition of an obstacle (issue 13; rocky7/obstacles.py): a rock whose top stands higher above the
+# soil than this cannot be crossed.  Between the wheels it would high-centre the 16 cm belly (Table 1);
+# under a wheel, above 1.5 wheel diameters (19.5 cm) it stops the wheel.  The lower of the two limits is
+# the one a reactive rover that does not choose where its wheels go can rely on.
+OBSTACLE_HEIGHT = min(GROUND_CLEARANCE, STEP_CLIMB)  # [m] 0.16 m: Table 1 clearance, section 2 step
 SEISMOMETER_DIAMETER = 0.05  # [m] section 5: 5 cm cylindrical vessels
 
 # --- Power (Table 1) -----------------------------------------------------------

@@ -83,12 +83,14 @@ def test_rock_dead_ahead_turns_right_then_arcs_back():
     nav = Rocky3Navigator(goal=(3.0, 0.0))
     req, motions, states, _, _ = drive(nav, Pose(0, 0, 0), [CENTRE])
     assert isinstance(req, Arrived)
-    first = [m for m, _ in motions[:2]]
-    # centre obstacle: nominal rotation right; then heading error ~ +0.5 rad (medium): large-radius arc left
+    first = [m for m, _ in motions[:3]]
+    # centre obstacle: nominal rotation right; the search found a clear heading: one nominal translation
+    # along it (CORRECTION Fig. 6); then heading error ~ +0.5 rad (medium): large-radius arc left
     assert first[0] == Turn(-0.5)
-    assert isinstance(first[1], Arc) and first[1].radius == 3.0 and first[1].distance == 0.25
-    assert compress(states)[3:8] == [S.OBSTACLE_DETECT, S.TURN_IN_PLACE, S.OBSTACLE_DETECT, S.TURN_IN_PLACE,
-                                     S.LOOP_TO_GOAL]
+    assert first[1] == Straight(0.25)
+    assert isinstance(first[2], Arc) and first[2].radius == 3.0 and first[2].distance == 0.25
+    assert compress(states)[3:10] == [S.OBSTACLE_DETECT, S.TURN_IN_PLACE, S.OBSTACLE_DETECT, S.TURN_IN_PLACE,
+                                      S.OBSTACLE_DETECT, S.TURN_IN_PLACE, S.LOOP_TO_GOAL]
 
 
 def test_left_and_right_together_turns_right():

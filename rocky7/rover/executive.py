@@ -120,8 +120,10 @@ import numpy as np
 
 from rocky7.commands import Command, CommandQueue, PointTarget, RockTarget, Settings, Target
 from rocky7.constants import VEHICLE_LENGTH
+from rocky7.failures import NAV_COLLISION, NAV_HIGH_CENTRE, NAV_NO_PATH, SCIENCE_NO_TARGET, SENSOR_FAULT
 from rocky7.rover import navigation as nav
 from rocky7.rover.estimation import StateEstimator
+from rocky7.rover.motion_check import HazardMemory
 from rocky7.rover.perception_types import ObstacleClassification
 from rocky7.rover.vehicle import Motion, Pose, Turn, Vehicle, wrap_angle
 
@@ -280,8 +282,9 @@ class RunMetrics:
 class MoveOutcome:
     pose: Pose  # estimated pose after the motion
     completed: bool
-    reason: str | None = None  # why the world stopped it (collision, step, high-centring)
+    reason: str | None = None  # why the world stopped it (collision, step, high-centring), or why it was refused
     fault: str | None = None  # an onboard fault found while moving (a stalled wheel)
+    refused: bool = False  # not made at all: it would sweep the vehicle into a known hazard (motion_check.py)
 
 
 # --- behaviours -------------------------------------------------------------------------------------------
@@ -476,7 +479,7 @@ class Goto(CommandBehaviour):
         if goal is None:
             t = self.params.target
             return self.fail(f"no rock {getattr(t, 'name', '')!r} within {getattr(t, 'within', 0):g} m "
-                             f"of ({t.x:g}, {t.y:g})")
+                             f"of ({t.x:g}, {t.y:g})", SCIENCE_NO_TARGET)
         if isinstance(self.params.target, RockTarget):
             rock = ctx._x.world.designate_rock(self.params.target)
             p = ctx.estimate.pose
@@ -513,7 +516,7 @@ class Goto(CommandBehaviour):
         if isinstance(req, nav.Arrived):
             return Status.SUCCESS
         if isinstance(req, nav.Failed):
-            return self.fail(req.reason)
+            return self.fail(req.reason, req.category)
         if isinstance(req, nav.Localize):
             why = x.localize()
             if why is not None:
@@ -522,18 +525,18 @@ class Goto(CommandBehaviour):
         elif isinstance(req, nav.DetectObstacles):
             c = x.perceive(req.cameras.value)
             if x.fault is not None:
-                return self.fail(x.fault)
+                return self.fail(x.fault, SENSOR_FAULT)
             self.req = self.nav.feed(nav.Classified(c))
         elif isinstance(req, nav.Move):
             out = x.move(req.motion, req.cameras.value)
             if out.fault is not None:
-                return self.fail(out.fault)
-            self.req = self.nav.feed(nav.Moved(out.pose, out.completed, out.reason))
+                return self.fail(out.fault, SENSOR_FAULT)
+            self.req = self.nav.feed(nav.Moved(out.pose, out.completed, out.reason, out.refused))
         self._forward()
         if isinstance(self.req, nav.Arrived):
             return Status.SUCCESS
         if isinstance(self.req, nav.Failed):
-            return self.fail(self.req.reason)
+            return self.fail(self.req.reason, self.req.category)
         return Status.RUNNING
 
     def finish(self, status: Status) -> None:
@@ -557,7 +560,7 @@ class TurnCommand(CommandBehaviour):
         if self.params.face is not None:
             p = self.ctx.resolve(self.params.face)
             if p is None:
-                return self.fail("no rock to face at the designated place")
+                return self.fail("no rock to face at the designated place", SCIENCE_NO_TARGET)
             self.face = p
         self.ctx.navigation.go("turning", "turn command")
         return None
@@ -573,13 +576,16 @@ class TurnCommand(CommandBehaviour):
         if abs(e) <= TURN_TOLERANCE:
             return Status.SUCCESS
         if self.steps >= TURN_MAX_STEPS:
-            return self.fail(f"heading still {math.degrees(e):.1f} deg off after {self.steps} turns")
+            return self.fail(f"heading still {math.degrees(e):.1f} deg off after {self.steps} turns", NAV_NO_PATH)
         self.steps += 1
         out = self.ctx.move(Turn(e))
         if out.fault:
-            return self.fail(out.fault)
+            return self.fail(out.fault, SENSOR_FAULT)
+        if out.refused:
+            return self.fail(f"turn not made: {out.reason}", NAV_COLLISION)
         if not out.completed:
-            return self.fail(f"turn stopped: {out.reason}")
+            r = out.reason or ""
+            return self.fail(f"turn stopped: {out.reason}", NAV_COLLISION if "collision" in r else NAV_HIGH_CENTRE)
         return Status.RUNNING
 
     def finish(self, status: Status) -> None:
@@ -705,6 +711,7 @@ class Executive:
         self.fault: str | None = None  # an onboard fault found by a sensor check during the current command
         self._blind = {"front": 0, "rear": 0}
         self._pipelines = pipelines
+        self.hazards = HazardMemory(self.vehicle)  # the latest looks' hazards: every motion is checked against them
         s = queue.settings
         self.estimator = StateEstimator(Pose(s.start[0], s.start[1], s.start_heading), vehicle=self.vehicle,
                                         sun=world.sun)
@@ -761,6 +768,16 @@ class Executive:
             self.estimator.update_sun(s, self.world.local_solar_time, self.world.time)
 
     def move(self, motion: Motion, cameras: str = "front") -> MoveOutcome:
+        """Make one motion, after checking it against the latest hazard map (``rocky7/rover/motion_check.py``):
+        a motion that would sweep the vehicle into a known hazard is not made and comes back not completed,
+        ``refused``, with the reason naming the hazard.  Every motion of every command comes here."""
+        refusal = self.hazards.check(self.estimator.pose, motion)
+        if refusal is not None:
+            from rocky7.rover.vehicle import describe
+
+            why = refusal.text(describe(motion))
+            self.emit("navigation", "refused", why, x=refusal.x, y=refusal.y)
+            return MoveOutcome(self.estimator.pose, False, why, None, refused=True)
         r = self.world.drive(motion)
         # the motor controllers know when they stopped: the wheels were commanded only that part of the motion
         full = self.vehicle.duration(motion)
@@ -795,6 +812,7 @@ class Executive:
         if self.perception == "oracle":
             v.go("processing", "ORACLE ground-truth hazards")
             c = self.world.oracle_classification(end)
+            self.hazards.add_look(self.estimator.pose, end, c.hazards)
             self.world.idle(max(STEREO_FRAME_TIME - GYRO_CHECK_TIME, 0.0), "oracle perception")
         else:
             cap = self.world.stereo_capture(end)
@@ -806,7 +824,14 @@ class Executive:
                 from rocky7.world.sensors import body_to_site
 
                 level = body_to_site(0.0, self.estimator.pitch, self.estimator.roll)
-                c = self.pipeline(end).process(cap.left, cap.right, level_from_rover=level).classification
+                res = self.pipeline(end).process(cap.left, cap.right, level_from_rover=level)
+                c = res.classification
+                if res.hazards is not None and res.elevation is not None:
+                    g = res.elevation.grid
+                    from rocky7.rover.perception_types import LocalHazards
+
+                    self.hazards.add_look(self.estimator.pose, end, LocalHazards(
+                        g.x_min, g.y_half, g.cell, res.hazards.hazard, res.hazards.known))
             self.world.idle(max(STEREO_FRAME_TIME - GYRO_CHECK_TIME, 0.0), "stereo")
         bad = c.reason is not None and any(w in c.reason for w in ("black", "saturated", "not a"))
         self._blind[end] = self._blind[end] + 1 if bad else 0

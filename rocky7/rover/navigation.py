@@ -89,6 +89,7 @@ from rocky7.constants import (
     POSITION_ERROR_SMALL,
 )
 from rocky7.errors import UserError
+from rocky7.failures import NAV_COLLISION, NAV_HIGH_CENTRE, NAV_NO_PATH
 from rocky7.rover.perception_types import ObstacleClassification
 from rocky7.rover.vehicle import Arc, Motion, Pose, Straight, Turn, describe, wrap_angle
 
@@ -136,8 +137,10 @@ class NavigationParameters:
     progress_distance: float = 0.10  # [m] improvement of the goal distance that counts as progress
     max_motions: int = 400  # give-up bound per way-point (project choice: 100 m of nominal moves)
     max_interrupted_moves: int = 4  # stopped motions without progress before giving up (project choice)
+    max_refused_moves: int = 12  # motions refused by the hazard check without progress before giving up
     check_rear_before_retreat: bool = True  # look with the rear cameras before backing out of an alley
     dead_end_radius: float = POSITION_ERROR_SMALL  # [m] how near an alley mouth a remembered dead end applies
+    clearing_moves: int = 3  # loop-to-goal moves after a search that arc rather than face the goal (project choice)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -199,6 +202,7 @@ class Arrived:
 @dataclass(frozen=True)
 class Failed:
     reason: str
+    category: str = NAV_NO_PATH  # rocky7.failures code
 
 
 Request = Union[Localize, DetectObstacles, Move, Arrived, Failed]
@@ -218,7 +222,8 @@ class Classified:
 class Moved:
     pose: Pose  # estimated pose after the motion
     completed: bool = True
-    reason: str | None = None  # why the world stopped it (collision, step, high-centring)
+    reason: str | None = None  # why the world stopped it (collision, step, high-centring), or why it was refused
+    refused: bool = False  # not made: the hazard map says it would sweep the vehicle into a hazard
 
 
 Response = Union[Localized, Classified, Moved]
@@ -261,8 +266,12 @@ class Rocky3Navigator:
         self.turned_without_progress = 0.0  # [rad]
         self.best_distance = math.inf
         self.interrupted = 0
+        self.refused = 0
+        self._refused_turn: float = 0.0  # sign of the last refused turn (0: the last motion was not one)
         self.dead_ends: list[_DeadEnd] = []
         self._resume_after_retreat = False
+        self._searched = False  # a turn-in-place search turned since the last clear view
+        self._clearing = 0  # loop-to-goal moves left during which the obstacle just avoided is being cleared
         self._awaiting: str | None = None  # what the last request expects
         self._after_move: Callable[[], Request] | None = None
         self._cameras = CameraEnd.FRONT
@@ -304,10 +313,21 @@ class Rocky3Navigator:
             self._awaiting = None
             self.pose = response.pose
             self._account_progress()
+            if response.refused:
+                self.refused += 1
+                if self.refused >= self.params.max_refused_moves:
+                    return self._fail(f"no way to the goal found: {self.refused} motions refused without progress "
+                                      f"({response.reason})")
+                self._after_move = None
+                return self._do_refused(response.reason or "refused")
+            if not isinstance(self._last_motion, Turn):
+                self._refused_turn = 0.0  # a translation moved the vehicle: the refused turns are history
             if not response.completed:
                 self.interrupted += 1
                 if self.interrupted >= self.params.max_interrupted_moves:
-                    return self._fail(f"{self.interrupted} motions stopped without progress ({response.reason})")
+                    r = response.reason or ""
+                    cat = NAV_COLLISION if "collision" in r else NAV_HIGH_CENTRE if r else NAV_NO_PATH
+                    return self._fail(f"{self.interrupted} motions stopped without progress ({response.reason})", cat)
                 self._after_move = None
                 self.alley_length = 0.0
                 self.previous_obstacle = None
@@ -332,9 +352,9 @@ class Rocky3Navigator:
             h(ev)
         return action()  # type: ignore[return-value]
 
-    def _fail(self, reason: str) -> Failed:
+    def _fail(self, reason: str, category: str = NAV_NO_PATH) -> Failed:
         self._go(NavState.FAULT, reason, lambda: None)
-        return Failed(reason)
+        return Failed(reason, category)
 
     def _distance(self) -> float:
         assert self.pose is not None
@@ -363,6 +383,7 @@ class Rocky3Navigator:
             self.best_distance = d
             self.turned_without_progress = 0.0
             self.interrupted = 0
+            self.refused = 0
 
     # -- steps -------------------------------------------------------------------------------------
     def _do_localize(self) -> Request:
@@ -399,6 +420,7 @@ class Rocky3Navigator:
         return False
 
     def _turn_then_detect(self, angle: float, reason: str) -> Request:
+        self._searched = True
         return self._move(Turn(angle), lambda: self._go(NavState.OBSTACLE_DETECT, reason, self._do_detect))
 
     def _do_turn_in_place(self, c: ObstacleClassification) -> Request:
@@ -412,9 +434,14 @@ class Rocky3Navigator:
             self.previous_obstacle = None
             return self._turn_then_detect(self.search_direction * nom, "remembered dead-end alley ahead")
         if centre or (left and right):
-            self.search_direction = -1.0
+            # CORRECTION Fig. 6: the figure turns right on every centre obstacle.  Read literally, "right
+            # blocked -> turn left -> centre blocked -> turn right -> right blocked ..." oscillates between two
+            # rocks for ever (missions/dig.r7, mars_nominal seed 0, oracle perception).  Step 5's intent is to
+            # keep the turn direction of the search (the paper's "remember the previous obstacle side"), so a
+            # centre obstacle turns the search's way; a fresh search still starts to the right.
             self.previous_obstacle = None
-            return self._turn_then_detect(-nom, "turned nominal rotation right")
+            way = "right" if self.search_direction < 0 else "left"
+            return self._turn_then_detect(self.search_direction * nom, f"turned nominal rotation {way}")
         if left or right:
             side = "left" if left else "right"
             other = "right" if left else "left"
@@ -431,6 +458,16 @@ class Rocky3Navigator:
             self.search_direction = away
             return self._turn_then_detect(away * nom, f"turned nominal rotation {other}")
         self.previous_obstacle = None
+        if self._searched:
+            # CORRECTION Fig. 6: after a turn-in-place search, step 7 with a large orientation error within the
+            # medium distance turns straight back to face the goal (step 3) without moving, sees the same rock and
+            # searches again, for ever (missions/dig.r7, mars_nominal seed 3, oracle perception).  The search has
+            # just found a clear heading: move the nominal translation along it first, as step 6 does when the
+            # needle is threaded, then loop to the goal.
+            self._searched = False
+            self._clearing = self.params.clearing_moves
+            return self._move(Straight(self.params.nominal_translation), lambda: self._go(
+                NavState.OBSTACLE_DETECT, "moved along the heading the search found clear", self._do_detect))
         return self._go(NavState.LOOP_TO_GOAL, "clear", self._do_loop)
 
     def _do_thread_detect(self) -> Request:
@@ -519,6 +556,39 @@ class Rocky3Navigator:
 
         return self._move(Straight(-self.params.nominal_translation), then, cameras=CameraEnd.REAR)
 
+    # -- a motion the hazard check refused (motion_check.py) ----------------------------------------------
+    def _do_refused(self, reason: str) -> Request:
+        m = self._last_motion
+        nom = self.params.nominal_rotation
+        if isinstance(m, Turn) and m.angle != 0.0:
+            way = math.copysign(1.0, m.angle)
+            if self._refused_turn == -way:
+                # both ways refused: the vehicle stands too close to hazards to turn; back off (checked too)
+                self._refused_turn = 0.0
+                return self._go(NavState.RECOVER, f"{reason}; the other way too", self._back_off_straight)
+            # CORRECTION Fig. 6: a turn in place swings the front corners 0.53 m about the nominal axis, outside
+            # the regions the cameras check (Fig. 6 assumes a turn in place is always safe).  A turn that the
+            # hazard map refuses is made the other way, and the search goes on that way.
+            self._refused_turn = way
+            self.search_direction = -way
+            self.previous_obstacle = None
+            return self._go(NavState.TURN_IN_PLACE, reason, lambda: self._turn_then_detect(
+                -way * nom, f"turn refused: turned nominal rotation {'left' if way < 0 else 'right'} instead"))
+        self._refused_turn = 0.0
+        if isinstance(m, Straight) and m.distance < 0:
+            return self._go(NavState.OBSTACLE_DETECT, f"{reason}: look again", self._do_detect)
+        # a forward motion into a remembered hazard: as a centre obstacle (step 5), in the search's direction
+        self.alley_length = 0.0
+        self.previous_obstacle = None
+        way = "right" if self.search_direction < 0 else "left"
+        return self._go(NavState.TURN_IN_PLACE, reason, lambda: self._turn_then_detect(
+            self.search_direction * nom, f"motion refused: turned nominal rotation {way}"))
+
+    def _back_off_straight(self) -> Request:
+        return self._move(Straight(-self.params.nominal_translation),
+                          lambda: self._go(NavState.OBSTACLE_DETECT, "backed off", self._do_detect),
+                          cameras=CameraEnd.REAR)
+
     def _do_loop(self) -> Request:
         p = self.params
         d = self._distance()
@@ -530,6 +600,14 @@ class Rocky3Navigator:
             return self._move(Straight(p.nominal_translation), back)
         if abs(e) <= p.orientation_error_medium:
             return self._move(Arc(math.copysign(p.arc_radius_large, e), p.nominal_translation), back)
+        clearing, self._clearing = self._clearing > 0, max(0, self._clearing - 1)
+        if clearing:
+            # CORRECTION Fig. 6: "after clearing an obstacle, the rover does not turn to face the goal, but rather
+            # moves in an arc toward it" (section 4.3); the face-the-goal rule within the medium distance, meant
+            # to stop orbiting, would turn it straight back into the obstacle it has just avoided.  For the first
+            # ``clearing_moves`` moves after a search, a large error within the medium distance takes the
+            # small-radius arc too.
+            return self._move(Arc(math.copysign(p.arc_radius_small, e), p.nominal_translation), back)
         if d <= p.position_error_medium:
             return self._go(NavState.TURN_TO_GOAL,
                             f"large orientation error {e:.2f} rad within medium distance {d:.2f} m: face the goal",

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
+from typing import Any
 
 
 class Region(str, Enum):
@@ -37,6 +38,21 @@ class ObstacleClassification:
     centre: RegionReport
     right: RegionReport
     reason: str | None = None  # why the view is (partly) unknown, e.g. "image saturated"
+    hazards: Any = None  # the look's LocalHazards (below), for the motion check; None when the look gave none
+
+
+@dataclass(frozen=True, eq=False)
+class LocalHazards:
+    """One look's hazard map on a grid in the frame of the looking end (x ahead from the vehicle centre
+    along the cameras' direction, y to their left): cell (row j, column i) is centred at
+    x = x_min + (i + 0.5) cell, y = -y_half + (j + 0.5) cell.  ``known`` the cells seen, ``hazard`` the
+    cells holding an obstacle (rocky7/obstacles.py)."""
+
+    x_min: float  # [m]
+    y_half: float  # [m]
+    cell: float  # [m]
+    hazard: Any  # (ny, nx) bool numpy array
+    known: Any  # (ny, nx) bool numpy array
 
     @classmethod
     def all_unknown(cls, reason: str) -> "ObstacleClassification":

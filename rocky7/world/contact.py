@@ -2,11 +2,13 @@
 
 The vehicle is one dynamic pymunk body (11.5 kg, Table 1) with seven box
 shapes: the 41 x 27 cm chassis (Table 1) and six 13 x 8 cm wheels at their
-positions (rocky7/rover/vehicle.py).  The rocks that stop it - taller than
-the step the wheels can climb (``STEP_CLIMB``, about 1.5 wheel diameters,
-section 2) - are static polygons: the convex hull of each rock mesh's
-vertices projected to the xy plane (the rock's outline).  Lower rocks are
-climbed (the chassis model settles over them and detects high-centring).
+positions (rocky7/rover/vehicle.py).  The rocks that stop it are the
+obstacles of the one rule in ``rocky7/obstacles.py`` (taller than
+``OBSTACLE_HEIGHT`` = 16 cm above the soil: Table 1's clearance, below the
+step climb of about 1.5 wheel diameters of section 2), the very rocks that
+ORACLE perception reports: static polygons, the outline of each rock's part
+above the soil.  Lower rocks are crossed (the chassis model settles over them
+and still detects a step or high-centring on the ground they make).
 
 The motion is velocity-controlled, as the LM629 motor controllers hold wheel
 speeds (section 3): before each fixed step (10 ms, several per control
@@ -27,70 +29,20 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 import pymunk
 
-from rocky7.constants import CHASSIS_LENGTH, CHASSIS_WIDTH, MASS, STEP_CLIMB, WHEEL_DIAMETER
+from rocky7.constants import CHASSIS_LENGTH, CHASSIS_WIDTH, MASS, WHEEL_DIAMETER
+from rocky7.obstacles import Obstacle, above_ground_outline, obstacles_from_rocks, outline_from_vertices
 from rocky7.rover.vehicle import WHEEL_WIDTH, Vehicle
 from rocky7.world.chassis import ChassisEvent
+
+__all__ = ["Obstacle", "above_ground_outline", "obstacles_from_rocks", "outline_from_vertices", "ContactWorld",
+           "ContactResult", "PHYSICS_STEP"]
 
 ROVER_TYPE = 1
 ROCK_TYPE = 2
 PHYSICS_STEP = 0.01  # [s] fixed pymunk step (project choice: 3 mm of travel at 30 cm/s)
-
-
-@dataclass(frozen=True)
-class Obstacle:
-    """A rock the vehicle cannot climb: its outline (k, 2) [m] (convex, counter-clockwise, site frame)."""
-
-    outline: np.ndarray
-    height: float  # [m] top above the soil
-    rock_id: int
-
-
-def outline_from_vertices(vertices: np.ndarray) -> np.ndarray:
-    """(k, 2) convex hull [m], counter-clockwise, of (n, 3) or (n, 2) vertices projected to xy.
-
-    OpenCV finds the hull (its indices, so the vertices keep their float64 coordinates); scipy's
-    Qhull would do as well, but importing scipy.spatial costs a run 0.3 s."""
-    pts = np.asarray(vertices, float)[:, :2]
-    idx = cv2.convexHull(pts.astype(np.float32), clockwise=False, returnPoints=False).reshape(-1)
-    out = pts[idx]
-    x, y = out[:, 0], out[:, 1]
-    if np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) < 0:  # counter-clockwise with y up, whatever the sign convention
-        out = out[::-1]
-    return out
-
-
-def above_ground_outline(vertices: np.ndarray, faces: np.ndarray, height: float) -> np.ndarray:
-    """(k, 2) outline [m] of the part of a convex rock above the soil, from its hull's
-    ``vertices`` (n, 3) [m] and triangle ``faces`` (f, 3).
-
-    The soil level is the rock's top less its ``height`` above the soil.  The outline is the
-    convex hull of the vertices above it and of the points where the hull's edges cross it (the
-    section at the soil), projected to xy - exact for the convex rocks of the terrain.
-    """
-    v = np.asarray(vertices, float)
-    f = np.asarray(faces, np.int64)
-    soil = float(v[:, 2].max()) - float(height)
-    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-    e = np.unique(e, axis=0)  # each edge once
-    za, zb = v[e[:, 0], 2], v[e[:, 1], 2]
-    cross = (za - soil) * (zb - soil) < 0
-    t = (soil - za[cross]) / (zb[cross] - za[cross])
-    cut = v[e[cross, 0]] + t[:, None] * (v[e[cross, 1]] - v[e[cross, 0]])
-    pts = np.vstack([v[v[:, 2] >= soil], cut])
-    if len(pts) < 3:
-        pts = v
-    return outline_from_vertices(pts)
-
-
-def obstacles_from_rocks(rocks: Iterable, min_height: float = STEP_CLIMB) -> list[Obstacle]:
-    """Obstacles from the terrain's rocks (``Terrain.rocks``: ``.vertices``, ``.faces``, ``.height``, ``.id``) taller than
-    ``min_height``; each outline is that of the rock's part above the soil."""
-    return [Obstacle(above_ground_outline(r.vertices, r.faces, float(r.height)), float(r.height), int(r.id))
-            for r in rocks if r.height > min_height]
 
 
 @dataclass(frozen=True)

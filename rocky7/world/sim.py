@@ -329,7 +329,8 @@ class World:
         from rocky7.world.oracle import OraclePerception
 
         if self._oracle is None:
-            self._oracle = OraclePerception(self.terrain.height_at, bounds=self.bounds)
+            self._oracle = OraclePerception(self.terrain.height_at, bounds=self.bounds,
+                                           obstacles=self.contact.obstacles)
         return self._oracle.classify(float(self.pose[0]), float(self.pose[1]), float(self.pose[2]), end)
 
 

@@ -1,11 +1,16 @@
 """Stage 9: hazards in the elevation map (Fig. 8d).
 
+Both thresholds are the one definition of an obstacle (``rocky7/obstacles.py``):
+``constants.OBSTACLE_HEIGHT`` = min(16 cm clearance, Table 1; 1.5 wheel diameters
+= 19.5 cm step climb, section 2) = 16 cm, the height of a rock the vehicle cannot
+cross, which is also what ORACLE perception reports and what the contact model stops.
+
 * Step: within a window one wheel diameter across (``constants.WHEEL_DIAMETER``,
-  rounded up to an odd number of cells), the known heights differ by more than a
-  wheel can climb, ``constants.STEP_CLIMB`` (1.5 wheel diameters, section 2).
+  rounded up to an odd number of cells), the known heights differ by more than
+  ``OBSTACLE_HEIGHT``.
 * High-centering: driving along x (the direction of travel) with the cell midway
   between the wheels, the wheels stand WHEEL_TRACK / 2 to either side; the belly is
-  ``constants.GROUND_CLEARANCE`` (16 cm, Table 1) above the mean of the two wheels'
+  ``OBSTACLE_HEIGHT`` (the 16 cm clearance) above the mean of the two wheels'
   ground (the lowest known height within one cell of each wheel position).  The cell
   is a hazard when it stands above the belly.  WHEEL_TRACK = VEHICLE_WIDTH - half a
   wheel diameter (0.425 m): project choice, the wheels' centre lines inside the 49 cm
@@ -46,8 +51,8 @@ def _odd_cells(length: float, cell: float) -> int:
     return n + 1 if n % 2 == 0 else n
 
 
-def hazard_map(elev: ElevationMap, *, step_climb: float = C.STEP_CLIMB,
-               clearance: float = C.GROUND_CLEARANCE) -> HazardMap:
+def hazard_map(elev: ElevationMap, *, step_climb: float = C.OBSTACLE_HEIGHT,
+               clearance: float = C.OBSTACLE_HEIGHT) -> HazardMap:
     h = elev.height
     known = np.isfinite(h)
     cell = elev.grid.cell

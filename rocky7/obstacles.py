@@ -1,0 +1,125 @@
+"""One definition of an obstacle (issue 13): which rocks Rocky 7 cannot cross.
+
+The rule
+--------
+A rock is an **obstacle** when its top stands higher above the soil than
+``constants.OBSTACLE_HEIGHT`` = min(ground clearance, step climb) = min(16 cm,
+1.5 x 13 cm) = **16 cm** (Table 1's 16 cm ground clearance; section 2's step
+climb of about 1.5 wheel diameters).  Such a rock high-centres the chassis
+belly when it passes between the wheels, and above 19.5 cm it stops a wheel
+outright; a reactive rover (Rocky 3, Fig. 6) does not choose where its wheels
+go, so it can rely only on the lower limit.  Lower rocks are crossed: the
+wheels climb them and the belly clears them.
+
+Where it is used (each reads ``OBSTACLE_HEIGHT``, none has a threshold of its own):
+
+- the contact model (``rocky7/world/contact.py``): every obstacle is a static
+  shape, the outline of the rock's part above the soil (:func:`obstacles_from_rocks`);
+- ORACLE perception (``rocky7/world/oracle.py``): a region holds a hazard exactly
+  when it overlaps one of those same outlines, so ``--perception oracle`` is
+  perfect perception of the hazards the vehicle can collide with, and a
+  collision under oracle perception is a navigation defect;
+- the stereo hazard analysis (``rocky7/rover/vision/hazards.py``): a step or a
+  height above the wheels' ground larger than ``OBSTACLE_HEIGHT`` is a hazard;
+- the navigation benchmark (``bench/bench_nav.py``) and its corridor search.
+
+Pure NumPy and OpenCV (for the convex hull): importable from the world, the rover's
+tests and the benchmarks without pymunk.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from rocky7.constants import OBSTACLE_HEIGHT
+
+
+def is_obstacle(height: float | np.ndarray) -> bool | np.ndarray:
+    """True where a rock ``height`` [m] above the soil is an obstacle (taller than ``OBSTACLE_HEIGHT``)."""
+    return np.asarray(height) > OBSTACLE_HEIGHT if isinstance(height, np.ndarray) else float(height) > OBSTACLE_HEIGHT
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A rock the vehicle cannot cross: its outline (k, 2) [m] (convex, counter-clockwise, site frame)."""
+
+    outline: np.ndarray
+    height: float  # [m] top above the soil
+    rock_id: int
+
+
+def outline_from_vertices(vertices: np.ndarray) -> np.ndarray:
+    """(k, 2) convex hull [m], counter-clockwise, of (n, 3) or (n, 2) vertices projected to xy.
+
+    OpenCV finds the hull (its indices, so the vertices keep their float64 coordinates); scipy's
+    Qhull would do as well, but importing scipy.spatial costs a run 0.3 s."""
+    pts = np.asarray(vertices, float)[:, :2]
+    idx = cv2.convexHull(pts.astype(np.float32), clockwise=False, returnPoints=False).reshape(-1)
+    out = pts[idx]
+    x, y = out[:, 0], out[:, 1]
+    if np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) < 0:  # counter-clockwise with y up, whatever the sign convention
+        out = out[::-1]
+    return out
+
+
+def above_ground_outline(vertices: np.ndarray, faces: np.ndarray, height: float) -> np.ndarray:
+    """(k, 2) outline [m] of the part of a convex rock above the soil, from its hull's
+    ``vertices`` (n, 3) [m] and triangle ``faces`` (f, 3).
+
+    The soil level is the rock's top less its ``height`` above the soil.  The outline is the
+    convex hull of the vertices above it and of the points where the hull's edges cross it (the
+    section at the soil), projected to xy - exact for the convex rocks of the terrain.
+    """
+    v = np.asarray(vertices, float)
+    f = np.asarray(faces, np.int64)
+    soil = float(v[:, 2].max()) - float(height)
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    e = np.unique(e, axis=0)  # each edge once
+    za, zb = v[e[:, 0], 2], v[e[:, 1], 2]
+    cross = (za - soil) * (zb - soil) < 0
+    t = (soil - za[cross]) / (zb[cross] - za[cross])
+    cut = v[e[cross, 0]] + t[:, None] * (v[e[cross, 1]] - v[e[cross, 0]])
+    pts = np.vstack([v[v[:, 2] >= soil], cut])
+    if len(pts) < 3:
+        pts = v
+    return outline_from_vertices(pts)
+
+
+def obstacles_from_rocks(rocks: Iterable, min_height: float = OBSTACLE_HEIGHT) -> list[Obstacle]:
+    """The obstacles among the terrain's rocks (``Terrain.rocks``: ``.vertices``, ``.faces``, ``.height``,
+    ``.id``): those taller than ``min_height`` (the rule above); each outline is that of the rock's part
+    above the soil."""
+    return [Obstacle(above_ground_outline(r.vertices, r.faces, float(r.height)), float(r.height), int(r.id))
+            for r in rocks if r.height > min_height]
+
+
+def inside_obstacles(obstacles: Sequence[Obstacle], x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Boolean array (the shape of ``x``): the point lies inside (or on) an obstacle's outline.
+
+    Vectorised over the points; each convex counter-clockwise outline is tested only on the points
+    inside its bounding box (the left-of-every-edge test)."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    px, py = x.ravel(), y.ravel()
+    hit = np.zeros(px.shape, bool)
+    if not len(obstacles) or not px.size:
+        return hit.reshape(x.shape)
+    x0, x1, y0, y1 = px.min(), px.max(), py.min(), py.max()
+    for ob in obstacles:
+        o = ob.outline
+        if o[:, 0].max() < x0 or o[:, 0].min() > x1 or o[:, 1].max() < y0 or o[:, 1].min() > y1:
+            continue
+        box = (px >= o[:, 0].min()) & (px <= o[:, 0].max()) & (py >= o[:, 1].min()) & (py <= o[:, 1].max())
+        idx = np.flatnonzero(box & ~hit)
+        if not idx.size:
+            continue
+        a = o
+        b = np.roll(o, -1, axis=0)
+        cross = ((b[:, 0] - a[:, 0])[None, :] * (py[idx, None] - a[None, :, 1])
+                 - (b[:, 1] - a[:, 1])[None, :] * (px[idx, None] - a[None, :, 0]))
+        hit[idx[np.all(cross >= -1e-12, axis=1)]] = True
+    return hit.reshape(x.shape)
