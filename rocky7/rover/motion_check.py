@@ -38,7 +38,7 @@ MAX_RANGE = 1.3  # [m] ahead of the vehicle centre: hazards taken from a look (t
 # half a metre; stereo range error grows with the square of the range, project choice)
 MIN_BLOB = 0.005  # [m^2] a hazard smaller than this (three 4 cm cells) is not remembered: half the area that makes
 # a region an obstacle (vision/classify.py HAZARD_AREA_FULL), so a stray mismatch does not refuse motions
-MARGIN = 0.02  # [m] half a 4 cm hazard cell: a rock's rim may lie that far beyond the centre of its cell
+MARGIN = 0.03  # [m] a rock's rim may lie this far beyond the centre of a hazard cell (4 cm stereo cells; 2 cm oracle cells)
 MEMORY_RADIUS = 3.0  # [m] hazards remembered around the rover (project choice: the 2 m map plus a turn)
 SAMPLE_SPACING = 0.01  # [m] wheel travel between swept poses
 

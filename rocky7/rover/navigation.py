@@ -133,13 +133,15 @@ class NavigationParameters:
     arc_radius_large: float = ARC_RADIUS_LARGE  # [m] project choice (see above)
     obstacle_threshold: float = 0.5  # fuzzy membership at which a region is an obstacle (project choice)
     unknown_threshold: float = 0.5  # unseen fraction at which a region counts as blocked (project choice)
-    max_turn_without_progress: float = 4.0 * math.pi  # [rad] give-up bound (project choice)
+    max_turn_without_progress: float = 6.0 * math.pi  # [rad] give-up bound (project choice: three searches around)
     progress_distance: float = 0.10  # [m] improvement of the goal distance that counts as progress
     max_motions: int = 400  # give-up bound per way-point (project choice: 100 m of nominal moves)
     max_interrupted_moves: int = 4  # stopped motions without progress before giving up (project choice)
     max_refused_moves: int = 12  # motions refused by the hazard check without progress before giving up
     check_rear_before_retreat: bool = True  # look with the rear cameras before backing out of an alley
     dead_end_radius: float = POSITION_ERROR_SMALL  # [m] how near an alley mouth a remembered dead end applies
+    advance_after_search: bool = True  # CORRECTION Fig. 6: a nominal translation along the heading a search cleared
+    search_toward_goal: bool = True  # CORRECTION Fig. 6: a fresh search on a centre obstacle turns to the goal's side
     clearing_moves: int = 3  # loop-to-goal moves after a search that arc rather than face the goal (project choice)
 
     def __post_init__(self) -> None:
@@ -271,6 +273,7 @@ class Rocky3Navigator:
         self.dead_ends: list[_DeadEnd] = []
         self._resume_after_retreat = False
         self._searched = False  # a turn-in-place search turned since the last clear view
+        self._fresh_search = True  # no search turn since the rover last translated
         self._clearing = 0  # loop-to-goal moves left during which the obstacle just avoided is being cleared
         self._awaiting: str | None = None  # what the last request expects
         self._after_move: Callable[[], Request] | None = None
@@ -322,6 +325,7 @@ class Rocky3Navigator:
                 return self._do_refused(response.reason or "refused")
             if not isinstance(self._last_motion, Turn):
                 self._refused_turn = 0.0  # a translation moved the vehicle: the refused turns are history
+                self._fresh_search = True
             if not response.completed:
                 self.interrupted += 1
                 if self.interrupted >= self.params.max_interrupted_moves:
@@ -421,6 +425,7 @@ class Rocky3Navigator:
 
     def _turn_then_detect(self, angle: float, reason: str) -> Request:
         self._searched = True
+        self._fresh_search = False
         return self._move(Turn(angle), lambda: self._go(NavState.OBSTACLE_DETECT, reason, self._do_detect))
 
     def _do_turn_in_place(self, c: ObstacleClassification) -> Request:
@@ -440,6 +445,13 @@ class Rocky3Navigator:
             # keep the turn direction of the search (the paper's "remember the previous obstacle side"), so a
             # centre obstacle turns the search's way; a fresh search still starts to the right.
             self.previous_obstacle = None
+            if self._fresh_search and self.params.search_toward_goal:
+                # CORRECTION Fig. 6: a fresh search (the first since the rover last moved on) turns toward the
+                # side the goal lies on rather than always right: always right, the persistent search walks the
+                # rover round the right of every rock cluster, away from a goal on its left (vl2 seed 9 of
+                # bench/bench_nav.py).  Fig. 6's right turn stays when the goal is straight ahead.
+                e = self._heading_error()
+                self.search_direction = 1.0 if e > self.params.orientation_error_small else -1.0
             way = "right" if self.search_direction < 0 else "left"
             return self._turn_then_detect(self.search_direction * nom, f"turned nominal rotation {way}")
         if left or right:
@@ -450,6 +462,7 @@ class Rocky3Navigator:
                 # Fig. 7a: obstacles on both sides in turn: turn halfway back and thread the needle
                 self.previous_obstacle = None
                 self.alley_length = 0.0
+                self._searched = False  # step 6 moves on by itself
                 half = away * nom / 2.0
                 return self._move(Turn(half), lambda: self._go(
                     NavState.THREAD_THE_NEEDLE, f"obstacle {side} after obstacle {other}: half turn {other}",
@@ -458,14 +471,15 @@ class Rocky3Navigator:
             self.search_direction = away
             return self._turn_then_detect(away * nom, f"turned nominal rotation {other}")
         self.previous_obstacle = None
-        if self._searched:
+        searched, self._searched = self._searched, False
+        if searched:
+            self._clearing = self.params.clearing_moves
+        if searched and self.params.advance_after_search:
             # CORRECTION Fig. 6: after a turn-in-place search, step 7 with a large orientation error within the
             # medium distance turns straight back to face the goal (step 3) without moving, sees the same rock and
             # searches again, for ever (missions/dig.r7, mars_nominal seed 3, oracle perception).  The search has
             # just found a clear heading: move the nominal translation along it first, as step 6 does when the
             # needle is threaded, then loop to the goal.
-            self._searched = False
-            self._clearing = self.params.clearing_moves
             return self._move(Straight(self.params.nominal_translation), lambda: self._go(
                 NavState.OBSTACLE_DETECT, "moved along the heading the search found clear", self._do_detect))
         return self._go(NavState.LOOP_TO_GOAL, "clear", self._do_loop)

@@ -28,7 +28,7 @@ for the part of it that lies outside the site.
 
 Besides the classification, each look hands over its hazard map
 (:class:`~rocky7.rover.perception_types.LocalHazards`) on the stereo pipeline's
-grid (2 m ahead of the vehicle centre, 1.5 m to either side, 4 cm cells),
+grid (2 m ahead of the vehicle centre, 1.5 m to either side; 2 cm cells),
 limited to the 120 deg field of view from the vehicle's end: the executive
 checks every motion against it (``rocky7/rover/motion_check.py``).
 """
@@ -65,7 +65,7 @@ class OraclePerception:
     label: str = LABEL
     map_x_max: float = 2.0  # [m] the hazard map's extent: the stereo pipeline's grid (vision/elevation.py)
     map_y_half: float = 1.5  # [m]
-    map_cell: float = 0.04  # [m]
+    map_cell: float = 0.02  # [m] (finer than the stereo grid's 4 cm: ground truth is exact)
 
     def _grid(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Sample points in the camera frame: u forward from the vehicle end, v left; and region index
