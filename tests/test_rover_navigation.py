@@ -145,21 +145,24 @@ def test_dead_end_with_blocked_way_back_is_a_fault():
 
 
 def test_goal_beside_a_rock():
-    # the rock shows on the right when the rover is 0.5 m short of the goal: it turns left,
-    # then (medium heading error) arcs right toward the goal and arrives
+    # the rock shows on the right when the rover is 0.5 m short of the goal: it turns left, moves the
+    # nominal translation along the cleared heading (CORRECTION Fig. 6), which leaves the goal more than
+    # 1 rad to its right within the medium distance: step 7 turns it to face the goal (step 3), and it arrives
     nav = Rocky3Navigator(goal=(1.25, 0.0))
     req, motions, states, _, pose = drive(nav, Pose(0, 0, 0), [CLEAR, CLEAR, CLEAR, RIGHT])
     assert isinstance(req, Arrived)
     ms = [m for m, _ in motions]
-    assert ms[:4] == [Straight(0.25), Straight(0.25), Straight(0.25), Turn(0.5)]
-    assert isinstance(ms[4], Arc) and ms[4].radius == -3.0
+    assert ms[:5] == [Straight(0.25), Straight(0.25), Straight(0.25), Turn(0.5), Straight(0.25)]
+    assert isinstance(ms[5], Turn) and ms[5].angle < -1.0
     assert math.hypot(pose.x - 1.25, pose.y) <= 0.25
 
 
 def test_orbit_prevention_turns_to_face_goal():
     # goal 1.2 m to the left; after three centre obstacles the heading error is large and the
-    # distance medium: Fig. 6 step 7 goes back to step 3 (turn to face the goal)
-    nav = Rocky3Navigator(goal=(0.0, 1.2), params=NavigationParameters(arc_radius_small=2.0))
+    # distance medium: Fig. 6 step 7 goes back to step 3 (turn to face the goal) - the literal rule,
+    # with the two corrections that follow a search switched off
+    nav = Rocky3Navigator(goal=(0.0, 1.2), params=NavigationParameters(
+        arc_radius_small=2.0, advance_after_search=False))
     req, motions, states, _, _ = drive(nav, Pose(0, 0, math.pi / 2), [CENTRE, CENTRE, CENTRE])
     assert isinstance(req, Arrived)
     i = states.index(S.LOOP_TO_GOAL)
@@ -170,24 +173,25 @@ def test_orbit_prevention_turns_to_face_goal():
 
 def test_without_orbit_prevention_it_orbits_and_gives_up():
     # the same case with the medium distance shrunk to 0.3 m: a 2 m arc circles the goal (which
-    # lies inside it) for ever; the give-up bound (4 pi turned without progress) ends it with a fault
+    # lies inside it) for ever; the give-up bound (6 pi turned without progress) ends it with a fault
     params = NavigationParameters(arc_radius_small=2.0, position_error_medium=0.3)
     nav = Rocky3Navigator(goal=(0.0, 1.2), params=params)
     req, motions, states, _, _ = drive(nav, Pose(0, 0, math.pi / 2), [CENTRE, CENTRE, CENTRE])
     assert isinstance(req, Failed) and "without progress" in req.reason
     arcs = [m for m, _ in motions if isinstance(m, Arc)]
     assert arcs and all(a.radius == 2.0 for a in arcs)
-    # the three 0.5 rad turns plus arcs of 0.25 / 2 = 0.125 rad pass 4 pi at the
-    # ceil((4 pi - 1.5) / 0.125) = 89th arc (the goal distance never improves by 0.1 m on the orbit)
-    assert len(arcs) == 89
+    # the three 0.5 rad turns plus arcs of 0.25 / 2 = 0.125 rad pass 6 pi at the
+    # ceil((6 pi - 1.5) / 0.125) = 139th arc (the goal distance never improves by 0.1 m on the orbit; the
+    # straight move along the cleared heading turns nothing)
+    assert len(arcs) == 139
 
 
 def test_endless_obstacles_give_up():
     nav = Rocky3Navigator(goal=(3.0, 0.0))
     req, motions, _, _, _ = drive(nav, Pose(0, 0, 0), [], default=CENTRE)
     assert isinstance(req, Failed)
-    # 0.5 rad per turn: the bound of 4 pi is passed at the 26th turn
-    assert len(motions) == 26
+    # 0.5 rad per turn: the bound of 6 pi (18.85 rad) is passed at the 38th turn (19 rad)
+    assert len(motions) == 38
 
 
 def test_unknown_counts_as_blocked():
@@ -213,9 +217,13 @@ def test_stopped_motion_backs_off_turns_away_and_gives_up():
     assert req == Move(Turn(-0.5))  # straight move: away = the search direction (right)
     req = nav.feed(Moved(Pose(-0.15, 0, -0.5)))
     assert req == DetectObstacles(CameraEnd.FRONT)
-    # a stopped left arc turns away to the right after backing off; the rear blocked: no back-off
+    # clear after the turn away: the nominal translation along it (CORRECTION Fig. 6), then a left arc
+    req = nav.feed(Classified(CLEAR))
+    assert req == Move(Straight(0.25))
+    req = nav.feed(Moved(Pose(0.07, -0.12, -0.5)))
     req = nav.feed(Classified(CLEAR))
     assert isinstance(req, Move) and isinstance(req.motion, Arc) and req.motion.radius > 0
+    # a stopped left arc turns away to the right after backing off; the rear blocked: no back-off
     req = nav.feed(Moved(Pose(-0.1, 0, -0.45), completed=False, reason="collision"))
     req = nav.feed(Classified(CENTRE))  # rear view
     assert req == Move(Turn(-0.5))

@@ -156,7 +156,8 @@ def test_goto_a_rock_stops_at_a_standoff(tmp_path):
     """A rock target is approached, not driven onto: the goal is the rock's radius + half the vehicle length
     + ROCK_STANDOFF short of its centre on the line from the rover (0.2 + 0.305 + 0.05 = 0.555 m).  With the
     missions' 60 cm tolerance the rover arrives before the rock fills its 50 cm hazard view; with 25 cm it
-    cannot get that close to an obstacle and gives up with a fault (never drives into it)."""
+    searches round the rock in front of it, every motion checked against the hazard map, until it stands
+    within 25 cm of the stand-off point, and never touches the rock."""
     from rocky7.rover.executive import ROCK_STANDOFF
 
     tgt = "target boulder = rock near (3.3 m, 2.1 m) within 30 cm"
@@ -170,8 +171,11 @@ def test_goto_a_rock_stops_at_a_standoff(tmp_path):
     assert abs(tr[-1, 3] - 2.0) < 0.1  # on the line from the start to the designated rock's centre
     m1 = write_mission(tmp_path, "goto boulder within 25 cm", start="(1 m, 2 m) heading 0 deg", extra=tgt,
                        name="near.r7")
-    s1, _, _ = run(tmp_path, m1, "run_one_rock", out="near")
-    assert s1.status == "failed" and "no way to the goal" in s1.failure_reason and s1.collisions == 0
+    s1, _, d1 = run(tmp_path, m1, "run_one_rock", out="near")
+    assert s1.status == "success" and s1.collisions == 0
+    tr1 = trajectory(d1)
+    goal = (ROCK[0] - standoff, 2.0)  # the stand-off point on the line from the start (y = 2 m) to the rock
+    assert math.hypot(tr1[-1, 2] - goal[0], tr1[-1, 3] - goal[1]) <= 0.25 + 0.05  # tolerance + estimate error
     m2 = write_mission(tmp_path, "goto nothing", name="n.r7", extra="target nothing = rock near (1 m, 3.5 m) within 10 cm")
     s2, _, _ = run(tmp_path, m2, "run_one_rock", out="n")
     assert s2.status == "failed" and "no rock 'nothing' within 0.1 m" in s2.failure_reason

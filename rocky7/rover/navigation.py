@@ -63,12 +63,32 @@ Interpretations (the figure is terse; each is a documented choice):
   (The cameras see only the regions ahead, so a rock beside the vehicle can
   be met by an arc or a turn; Rocky 7 knows only that its wheels stopped.)
 
+Corrections (issue 13; each marked ``# CORRECTION Fig. 6`` in the code and
+tested in tests/test_nav_corrections.py from the terrain and seed where the
+literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
+- Step 5's centre obstacle turns the search's current direction, not always
+  right (the literal rule oscillates between two rocks); a fresh search (the
+  first turn since the rover last translated) turns toward the goal's side
+  (``search_toward_goal``), right when the goal is straight ahead.
+- When a search has found a clear heading, the rover moves the nominal
+  translation along it before looping to the goal (``advance_after_search``;
+  section 4.3: "after clearing an obstacle, the rover does not turn to face
+  the goal"), as step 6 does when the needle is threaded.
+- Every motion is checked against the latest hazard map before it is made
+  (``rocky7/rover/motion_check.py``); a refused turn is made the other way
+  (a turn in place sweeps the front corners 0.53 m about the nominal axis,
+  outside the regions the cameras check); both ways refused: back off the
+  nominal translation; a refused forward motion counts as a centre obstacle.
+
 Give-up bounds (a fault, never an endless loop), all settings:
-``max_turn_without_progress`` (default 4 pi: two full searches around) of
+``max_turn_without_progress`` (default 6 pi: three full searches around) of
 turning - turn-in-place and arc heading change alike - without the distance
 to the goal improving by ``progress_distance``; ``max_motions`` motions per
-way-point; ``max_interrupted_moves`` stopped motions without progress; a dead-end
-alley whose way back is blocked.
+way-point; ``max_interrupted_moves`` stopped motions without progress;
+``max_refused_moves`` motions the hazard check refused without progress; a dead-end
+alley whose way back is blocked.  Each fault carries its category
+(``rocky7/failures.py``): ``nav.no_path``, or ``nav.collision`` /
+``nav.high_centre`` for stopped motions.
 """
 
 from __future__ import annotations
@@ -141,8 +161,8 @@ class NavigationParameters:
     check_rear_before_retreat: bool = True  # look with the rear cameras before backing out of an alley
     dead_end_radius: float = POSITION_ERROR_SMALL  # [m] how near an alley mouth a remembered dead end applies
     advance_after_search: bool = True  # CORRECTION Fig. 6: a nominal translation along the heading a search cleared
+    keep_search_direction: bool = True  # CORRECTION Fig. 6: a centre obstacle turns the search's way, not always right
     search_toward_goal: bool = True  # CORRECTION Fig. 6: a fresh search on a centre obstacle turns to the goal's side
-    clearing_moves: int = 3  # loop-to-goal moves after a search that arc rather than face the goal (project choice)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -274,7 +294,6 @@ class Rocky3Navigator:
         self._resume_after_retreat = False
         self._searched = False  # a turn-in-place search turned since the last clear view
         self._fresh_search = True  # no search turn since the rover last translated
-        self._clearing = 0  # loop-to-goal moves left during which the obstacle just avoided is being cleared
         self._awaiting: str | None = None  # what the last request expects
         self._after_move: Callable[[], Request] | None = None
         self._cameras = CameraEnd.FRONT
@@ -445,6 +464,8 @@ class Rocky3Navigator:
             # keep the turn direction of the search (the paper's "remember the previous obstacle side"), so a
             # centre obstacle turns the search's way; a fresh search still starts to the right.
             self.previous_obstacle = None
+            if not self.params.keep_search_direction:
+                self.search_direction = -1.0  # the literal rule
             if self._fresh_search and self.params.search_toward_goal:
                 # CORRECTION Fig. 6: a fresh search (the first since the rover last moved on) turns toward the
                 # side the goal lies on rather than always right: always right, the persistent search walks the
@@ -472,8 +493,6 @@ class Rocky3Navigator:
             return self._turn_then_detect(away * nom, f"turned nominal rotation {other}")
         self.previous_obstacle = None
         searched, self._searched = self._searched, False
-        if searched:
-            self._clearing = self.params.clearing_moves
         if searched and self.params.advance_after_search:
             # CORRECTION Fig. 6: after a turn-in-place search, step 7 with a large orientation error within the
             # medium distance turns straight back to face the goal (step 3) without moving, sees the same rock and
@@ -614,14 +633,6 @@ class Rocky3Navigator:
             return self._move(Straight(p.nominal_translation), back)
         if abs(e) <= p.orientation_error_medium:
             return self._move(Arc(math.copysign(p.arc_radius_large, e), p.nominal_translation), back)
-        clearing, self._clearing = self._clearing > 0, max(0, self._clearing - 1)
-        if clearing:
-            # CORRECTION Fig. 6: "after clearing an obstacle, the rover does not turn to face the goal, but rather
-            # moves in an arc toward it" (section 4.3); the face-the-goal rule within the medium distance, meant
-            # to stop orbiting, would turn it straight back into the obstacle it has just avoided.  For the first
-            # ``clearing_moves`` moves after a search, a large error within the medium distance takes the
-            # small-radius arc too.
-            return self._move(Arc(math.copysign(p.arc_radius_small, e), p.nominal_translation), back)
         if d <= p.position_error_medium:
             return self._go(NavState.TURN_TO_GOAL,
                             f"large orientation error {e:.2f} rad within medium distance {d:.2f} m: face the goal",
