@@ -8,10 +8,8 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from pathlib import Path
 
-import pytest
 
 from rocky7.harness.run import run_mission
 from rocky7.harness.summary import RunSpec

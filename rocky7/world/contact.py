@@ -26,7 +26,6 @@ along an oblique face and stalls against a square one.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
