@@ -1,4 +1,11 @@
-"""One definition of an obstacle (issue 13): which rocks Rocky 7 cannot cross.
+"""What the vehicle cannot cross, what an instrument can measure and what the scoop can take: one rule each.
+
+The harness's feasibility check (:mod:`rocky7.harness.feasibility`) judges a plan on ground truth with
+these rules; the rover's hazard detection, the contact model and the science handlers follow the same
+ones (issue 13), so that "the plan is feasible" and "the rover can do it" speak of the same rocks.
+Each rule is one small function of a rock's size, so that a change of rule is a change here.
+
+One definition of an obstacle: which rocks Rocky 7 cannot cross.
 
 The rule
 --------
@@ -21,7 +28,8 @@ Where it is used (each reads ``OBSTACLE_HEIGHT``, none has a threshold of its ow
   collision under oracle perception is a navigation defect;
 - the stereo hazard analysis (``rocky7/rover/vision/hazards.py``): a step or a
   height above the wheels' ground larger than ``OBSTACLE_HEIGHT`` is a hazard;
-- the navigation benchmark (``bench/bench_nav.py``) and its corridor search.
+- the navigation benchmark (``bench/bench_nav.py``) and its corridor search;
+- the harness's plan feasibility check (``crossable``).
 
 Pure NumPy and OpenCV (for the convex hull): importable from the world, the rover's
 tests and the benchmarks without pymunk.
@@ -35,12 +43,40 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from rocky7.constants import OBSTACLE_HEIGHT
+from rocky7.constants import OBSTACLE_HEIGHT, ROCK_SIZE_BINS
+
+# project choice: the smallest size bin of the paper's rock counts (section 6, Fig. 12: 0-7.5 cm) is
+# pebbles: smaller rocks are too small to aim an instrument at and small enough for the scoop
+PEBBLE_DIAMETER = ROCK_SIZE_BINS[1]  # [m] 7.5 cm
+
+
+def crossable_height() -> float:
+    """[m] the tallest rock top above the soil that the vehicle drives over: ``OBSTACLE_HEIGHT`` (the rule
+    above, 16 cm)."""
+    return OBSTACLE_HEIGHT
+
+
+def crossable(height: float) -> bool:
+    """True when a rock standing ``height`` [m] above the soil is no obstacle to the vehicle."""
+    return height <= crossable_height()
 
 
 def is_obstacle(height: float | np.ndarray) -> bool | np.ndarray:
     """True where a rock ``height`` [m] above the soil is an obstacle (taller than ``OBSTACLE_HEIGHT``)."""
     return np.asarray(height) > OBSTACLE_HEIGHT if isinstance(height, np.ndarray) else float(height) > OBSTACLE_HEIGHT
+
+
+def measurable_rock(diameter: float, height: float) -> bool:
+    """True when the spectrometer and the laser can be aimed at a rock ``diameter`` [m] across and
+    ``height`` [m] high: larger than a pebble (``PEBBLE_DIAMETER``, project choice) and standing above
+    the soil at all.  Element-wise on arrays too."""
+    return (diameter >= PEBBLE_DIAMETER) & (height > 0.0)
+
+
+def scoop_takes(diameter: float) -> bool:
+    """True when the scoop takes a rock ``diameter`` [m] across into the sample or pushes it aside
+    (a pebble, ``PEBBLE_DIAMETER``, project choice); a larger rock stops a dig."""
+    return diameter < PEBBLE_DIAMETER
 
 
 @dataclass(frozen=True)
