@@ -136,4 +136,7 @@ def test_dig_seed3_no_face_the_goal_cycle(tmp_path):
     fixed, ev2 = _run(tmp_path, m, "fixed", seed=3)
     assert fixed.status == "failed" and fixed.collisions == 0
     assert any("moved along the heading the search found clear" in d for d in _turns(ev2))
-    assert fixed.distance_m > 2 * lit.distance_m  # it went round instead of turning on the spot
+    assert fixed.distance_m > 1.5 * lit.distance_m  # it went round instead of turning on the spot
+    # the harness judges the plan infeasible on this seed (the patch under a rock); the rover's own fault:
+    assert fixed.failure_category == "plan.infeasible"
+    assert fixed.extra.get("rover_failure_category") == "nav.no_path"

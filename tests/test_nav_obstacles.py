@@ -136,11 +136,11 @@ def _executive(tmp_path, start: str, perception: str = "oracle"):
 
 
 def test_every_motion_goes_through_the_check(tmp_path):
-    """run_one_rock.toml: a 30 cm high rock of 20 cm radius at (3.3, 2.0) m.  The rover 0.55 m west of it,
+    """run_one_rock.toml: a 30 cm high rock of 20 cm radius at (3.3, 2.0) m.  The rover 0.75 m west of it,
     facing it: after one look, a 0.5 m drive (its front would pass 3.1 m, the rock's edge, after 0.245 m)
     is not made: a MoveOutcome not completed, refused, naming the hazard; no time passes, nothing is hit.
     Backing away is made.  The same check covers ``ctx.move``, the science handlers' way of moving."""
-    ex, world = _executive(tmp_path, "(2.75 m, 2 m) heading 0 deg")
+    ex, world = _executive(tmp_path, "(2.55 m, 2 m) heading 0 deg")
     ex.initialize()
     ex.perceive("front")
     t0, x0 = world.time, world.true_xy()
