@@ -22,8 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # Behaviour classes whose fail() calls their owners (the NAV and MANIP parts of issue 13) are giving
 # categories in their own branches; the lead empties this set at the merge.
-PENDING = {("rocky7/rover/executive.py", "Goto"), ("rocky7/rover/executive.py", "TurnCommand"),
-           ("rocky7/rover/science_ops.py", "_ScienceOp")}
+PENDING = {("rocky7/rover/science_ops.py", "_ScienceOp")}  # the NAV part's Goto and TurnCommand give categories
 
 
 def test_the_catalogue_is_well_formed():

@@ -40,6 +40,14 @@ class ObstacleClassification:
     reason: str | None = None  # why the view is (partly) unknown, e.g. "image saturated"
     hazards: Any = None  # the look's LocalHazards (below), for the motion check; None when the look gave none
 
+    @classmethod
+    def all_unknown(cls, reason: str) -> "ObstacleClassification":
+        unk = RegionReport(obstacle=0.0, unknown=1.0)
+        return cls(unk, unk, unk, reason)
+
+    def region(self, r: Region) -> RegionReport:
+        return {Region.LEFT: self.left, Region.CENTRE: self.centre, Region.RIGHT: self.right}[r]
+
 
 @dataclass(frozen=True, eq=False)
 class LocalHazards:
@@ -53,11 +61,3 @@ class LocalHazards:
     cell: float  # [m]
     hazard: Any  # (ny, nx) bool numpy array
     known: Any  # (ny, nx) bool numpy array
-
-    @classmethod
-    def all_unknown(cls, reason: str) -> "ObstacleClassification":
-        unk = RegionReport(obstacle=0.0, unknown=1.0)
-        return cls(unk, unk, unk, reason)
-
-    def region(self, r: Region) -> RegionReport:
-        return {Region.LEFT: self.left, Region.CENTRE: self.centre, Region.RIGHT: self.right}[r]
