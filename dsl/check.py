@@ -27,6 +27,7 @@ Budget warnings need the lowered queue and live in :mod:`dsl.estimate`.
 from __future__ import annotations
 
 import math
+from decimal import Decimal, InvalidOperation
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Union
@@ -45,6 +46,18 @@ MAX_PANEL_TILT = math.pi / 2  # [rad] project choice: the one-axis panel tilts a
 LANDER_APPROACH_DISTANCE = 1.0  # [m] project choice: `return to lander` goes 1 m from the lander, toward the start
 MAX_REPEAT = 1_000_000
 MAX_RETRIES = 100
+MAX_SEED = 2**63 - 1  # seeds are exact whole numbers 0 … 2^63 - 1 (numpy's generators take any; the queue's JSON too)
+MAX_PATH_POINTS = 10_000  # way-points in one `path` (dsl/REFERENCE.md, "Limits")
+
+# The range of every quantity, by kind, in SI (dsl/REFERENCE.md, "Limits"; all project choices): far
+# beyond any mission on a site, small enough that no sum or product the compiler or the estimate
+# forms can overflow.  A value outside (1e999, 1e309 …) is an error at its span.
+QUANTITY_LIMITS = {
+    "length": (1_000.0, "1000 m"),  # the largest site a terrain file may describe (rocky7/world/terrain_file.py)
+    "angle": (2 * math.pi * 10, "3600 deg (10 turns)"),
+    "duration": (1_000_000.0, "1,000,000 s (about 11.6 days)"),
+    "energy": (100_000.0, "100,000 Wh"),
+}
 
 UNIT_KINDS = {
     "mm": ("length", 1e-3), "cm": ("length", 1e-2), "m": ("length", 1.0),
@@ -64,6 +77,23 @@ def to_si(value: float, unit: str) -> float:
     if unit == "cm":
         return value / 100.0
     return value * factor
+
+
+def exact_number(text: str) -> Decimal | None:
+    """A NUMBER token's exact value (never through a float: `9007199254740993` stays itself)."""
+    try:
+        d = Decimal(text)
+    except InvalidOperation:
+        return None
+    return d if d.is_finite() else None
+
+
+def exact_whole(text: str) -> int | None:
+    """The whole number a NUMBER token writes (`3`, `3.0`, `1e3`), or None when it is not one."""
+    d = exact_number(text)
+    if d is None or d != d.to_integral_value() or d.adjusted() > 30:
+        return None
+    return int(d)
 
 
 # ---- values -------------------------------------------------------------------------
@@ -108,14 +138,38 @@ class Binding:
     in_mission: bool
     decl: object = None
     used: bool = False
+    order: int = -1  # a global's place in declaration order (-1: a parameter)
 
 
 @dataclass
 class Scope:
+    """The names visible at one place: ``names`` (a procedure's parameters, or the globals) seen up to
+    declaration ``upto`` (None: all of them), then ``parent``'s.  Every view of the globals shares the
+    one dict, so a scope costs the same however many names exist (a copy per action or call made the
+    checker's memory grow with the square of the mission, issue 14)."""
+
     names: dict[str, Binding]
+    upto: int | None = None
+    parent: "Scope | None" = None
 
     def lookup(self, name: str) -> Binding | None:
-        return self.names.get(name)
+        b = self.names.get(name)
+        if b is not None and (self.upto is None or b.order < self.upto):
+            return b
+        return self.parent.lookup(name) if self.parent is not None else None
+
+    def visible(self) -> dict[str, Binding]:
+        """Every visible name (for hints: linear in the names, so only on the error path)."""
+        out = self.parent.visible() if self.parent is not None else {}
+        out.update((n, b) for n, b in self.names.items() if self.upto is None or b.order < self.upto)
+        return out
+
+    def view(self) -> "Scope":
+        """The names visible now, unchanged by later declarations."""
+        return Scope(self.names, len(self.names), None)
+
+    def inner(self, params: dict[str, Binding]) -> "Scope":
+        return Scope(params, None, self)
 
 
 @dataclass(frozen=True)
@@ -197,13 +251,11 @@ class Checker:
                 self._declare(item, in_mission=True)
             elif isinstance(item, ast.Action):
                 checked.actions.append(item)
-                checked.scope_at[id(item)] = Scope(dict(self.globals.names))
+                checked.scope_at[id(item)] = self.globals.view()
         self._find_recursion()
         # procedures on their own (unknown names inside bodies that are never called)
         for proc in self.procedures.values():
-            scope = Scope(dict(proc.scope.names))
-            for p in proc.decl.params:
-                scope.names[p.name] = Binding(p.name, "param", ANY, p.span, False)
+            scope = proc.scope.inner({p.name: Binding(p.name, "param", ANY, p.span, False) for p in proc.decl.params})
             self._walk(proc.decl.body, scope, (MAYBE, MAYBE), flow=False, via=(), stack=(proc.decl.name,))
         # the mission's actions, in order, with the sample/seismometer flow
         state = (NO, NO)
@@ -305,11 +357,19 @@ class Checker:
                                 (hint + " " if hint else "") + f"known terrains: {known}")
             s.terrain = item.name
         if item.seed is not None:
-            v = item.seed.value
-            if v < 0 or v != int(v) or v >= 2**63:
-                self.r.error_at(item.seed.span, f"seed `{item.seed.text}` is not a whole number ≥ 0")
+            v = exact_whole(item.seed.text)
+            d = exact_number(item.seed.text)
+            if d is not None and d > MAX_SEED:
+                self.r.error_at(item.seed.span, f"seed `{item.seed.text}` is too large",
+                                f"a seed is a whole number from 0 to {MAX_SEED:,} (2^63 - 1)")
+            elif v is None or v < 0:
+                self.r.error_at(item.seed.span, f"seed `{item.seed.text}` is not a whole number ≥ 0",
+                                f"a seed is a whole number from 0 to {MAX_SEED:,} (2^63 - 1)")
+            elif v > MAX_SEED:
+                self.r.error_at(item.seed.span, f"seed `{item.seed.text}` is too large",
+                                f"a seed is a whole number from 0 to {MAX_SEED:,} (2^63 - 1)")
             else:
-                s.seed = int(v)
+                s.seed = v
 
     # ---- declarations ----------------------------------------------------------------------
     def _declare(self, decl: ast.Decl, in_mission: bool) -> None:
@@ -352,8 +412,9 @@ class Checker:
                 if p.name in seen:
                     self.r.error_at(p.span, f"parameter `{p.name}` appears twice in `{name}`")
                 seen[p.name] = p
-            self.procedures[name] = Procedure(decl, Scope(dict(self.globals.names)))
-        self.globals.names[name] = Binding(name, kind, value, name_span, in_mission, decl)
+            self.procedures[name] = Procedure(decl, self.globals.view())
+        self.globals.names[name] = Binding(name, kind, value, name_span, in_mission, decl,
+                                            order=len(self.globals.names))
 
     def _find_recursion(self) -> None:
         """A call cycle between procedures is an error at the call that closes it."""
@@ -413,7 +474,7 @@ class Checker:
                                 f"move its declaration (line {later.span.line}) above this line")
                 later.used = True
                 return None
-            hint = did_you_mean(ref.name, scope.names)
+            hint = did_you_mean(ref.name, scope.visible()) if not self.r.full else None
             self.r.error_at(ref.span, f"unknown name `{ref.name}`",
                             hint or "declare it first with `let`, `target` or `define`")
             return None
@@ -450,7 +511,10 @@ class Checker:
                 self.r.error_at(e.span, f"{what} is {_a(kind)}, but `{e.text} {e.unit}` is {_a(qkind)}",
                                 f"{kind} takes {KIND_UNITS[kind]}")
                 return ANY
-            return QVal(qkind, to_si(e.value, e.unit))
+            si = to_si(e.value, e.unit)
+            if not self._in_range(e, e.unit, qkind, si):
+                return ANY
+            return QVal(qkind, si)
         if isinstance(e, ast.Ref):
             v = self._value(e, scope, what)
             if isinstance(v, AnyVal):
@@ -463,6 +527,15 @@ class Checker:
         self.r.error_at(_span(e), f"{what} is {_a(kind or 'quantity')}, not a point",
                         f"write a number with a unit ({KIND_UNITS[kind]})" if kind else None)
         return ANY
+
+    def _in_range(self, q: ast.Quantity, unit: str, kind: str, si: float) -> bool:
+        """A quantity within :data:`QUANTITY_LIMITS` for its kind; else an error at its span."""
+        limit, shown = QUANTITY_LIMITS[kind]
+        if math.isfinite(si) and abs(si) <= limit:
+            return True
+        self.r.error_at(q.span, f"`{q.text} {unit}` is out of range for {_a(kind)}",
+                        f"{kind}s are at most {shown} either way (dsl/REFERENCE.md, \"Limits\")")
+        return False
 
     def _point(self, e: ast.Expr, scope: Scope, what: str, *, allow_rock: bool,
                allow_lander: bool = True) -> Value:
@@ -518,7 +591,11 @@ class Checker:
                         self.r.error_at(p.span, f"a point's coordinates are lengths, but `{p.unit}` is {_a(kind)} unit",
                                         "write e.g. `(6, 9) m`")
                         return None
-                    out.append(to_si(c.value, p.unit))
+                    si = to_si(c.value, p.unit)
+                    if not self._in_range(c, p.unit, "length", si):
+                        ok = False
+                        continue
+                    out.append(si)
                     continue
                 if isinstance(c, ast.Quantity):
                     self.r.error_at(c.span, f"`{c.text} {c.unit}` has its own unit inside `( … ) {p.unit}`",
@@ -551,14 +628,15 @@ class Checker:
             self.r.error_at(_span(e), f"{what} must be positive", hint)
 
     def _count(self, q: ast.Quantity, what: str, upper: int) -> int | None:
-        v = q.value
-        if v != int(v) or v < 1:
-            self.r.error_at(q.span, f"{what} must be a whole number ≥ 1, not `{q.text}`")
+        v = exact_whole(q.text)
+        d = exact_number(q.text)
+        if d is not None and d > upper:
+            self.r.error_at(q.span, f"{what} `{q.text}` is more than {upper:,}", f"{what} is 1 to {upper:,}")
             return None
-        if v > upper:
-            self.r.error_at(q.span, f"{what} `{q.text}` is more than {upper:,}")
+        if v is None or v < 1:
+            self.r.error_at(q.span, f"{what} must be a whole number ≥ 1, not `{q.text}`", f"{what} is 1 to {upper:,}")
             return None
-        return int(v)
+        return v
 
     # ---- actions and flow -----------------------------------------------------------------
     def _walk(self, actions: tuple[ast.Action, ...], scope: Scope, state: tuple[int, int], *, flow: bool,
@@ -580,6 +658,10 @@ class Checker:
             self._point(st.point, scope, "the goal of `goto`", allow_rock=True)
             self._positive_length(st.within, scope, "the tolerance", "`within` is how close is close enough, e.g. `within 30 cm`")
         elif isinstance(st, ast.Path):
+            if len(st.points) > MAX_PATH_POINTS:
+                self.r.error_at(st.span, f"a `path` of {len(st.points):,} way-points; at most {MAX_PATH_POINTS:,} are allowed",
+                                "split it into several `path` statements (dsl/REFERENCE.md, \"Limits\")")
+                return (sample, buried)
             for p in st.points:
                 self._point(p, scope, "a way-point of `path`", allow_rock=True)
             self._positive_length(st.within, scope, "the tolerance", "`within` is how close is close enough, e.g. `within 30 cm`")
@@ -682,7 +764,7 @@ class Checker:
                                 f"move `define {call.name}` (line {later.span.line}) above this line")
                 later.used = True
             else:
-                procs = [n for n, x in scope.names.items() if x.kind == "define"]
+                procs = [n for n, x in scope.visible().items() if x.kind == "define"] if not self.r.full else []
                 hint = did_you_mean(call.name, procs)
                 keyword = did_you_mean(call.name, STATEMENT_KEYWORDS)
                 if hint is None and keyword is not None:  # `spectromter (1 m, 1 m)` reads as a call
@@ -712,9 +794,7 @@ class Checker:
         memo = self._flow_memo.get(key)
         if memo is not None:
             return memo
-        inner = Scope(dict(proc.scope.names))
-        for p, v in zip(params, args):
-            inner.names[p.name] = Binding(p.name, "param", v, p.span, False)
+        inner = proc.scope.inner({p.name: Binding(p.name, "param", v, p.span, False) for p, v in zip(params, args)})
         out = self._walk(proc.decl.body, inner, state, flow=flow, via=via + (call,), stack=stack + (call.name,),
                          may_fail=may_fail)
         self._flow_memo[key] = out

@@ -81,17 +81,36 @@ class SourceSet:
         return lines[line - 1]
 
 
+MAX_DIAGNOSTICS = 1_000  # kept per compilation; past it they are counted, not kept (dsl/REFERENCE.md, "Limits")
+
+
 class Reporter:
-    """Collects diagnostics; ``error_at`` is the one way a semantic error is made."""
+    """Collects diagnostics; ``error_at`` is the one way a semantic error is made.
+
+    At most :data:`MAX_DIAGNOSTICS` are kept; the rest are counted (``dropped``) and :meth:`sorted`
+    ends with one diagnostic saying how many were left out, so a mission with 100,000 mistakes
+    costs linear time and memory."""
 
     def __init__(self, sources: SourceSet) -> None:
         self.sources = sources
         self._seen: set[tuple] = set()
         self.items: list[Diagnostic] = []
+        self.dropped = 0
+        self._dropped_error: Span | None = None
+
+    @property
+    def full(self) -> bool:
+        """True once no more diagnostics are kept (a caller may then skip computing hints)."""
+        return len(self.items) >= MAX_DIAGNOSTICS
 
     def _add(self, severity: str, span: Span, message: str, hint: str | None) -> None:
         key = (span.file, span.line, span.column, severity, message)
         if key in self._seen:  # a procedure body expanded twice reports once
+            return
+        if self.full:
+            self.dropped += 1
+            if severity == ERROR and self._dropped_error is None:
+                self._dropped_error = span
             return
         self._seen.add(key)
         self.items.append(
@@ -109,10 +128,17 @@ class Reporter:
 
     @property
     def has_errors(self) -> bool:
-        return any(d.is_error for d in self.items)
+        return self._dropped_error is not None or any(d.is_error for d in self.items)
 
     def sorted(self) -> list[Diagnostic]:
-        return sorted(self.items, key=Diagnostic.sort_key)
+        out = sorted(self.items, key=Diagnostic.sort_key)
+        if self.dropped:
+            last = out[-1]
+            severity = ERROR if self._dropped_error is not None else WARNING
+            out.append(Diagnostic(last.file, last.line, last.column, last.line, last.column, severity,
+                                  f"{self.dropped:,} more diagnostics not shown (at most {MAX_DIAGNOSTICS:,} are)",
+                                  "fix the ones shown and check again"))
+        return out
 
 
 def did_you_mean(word: str, candidates: Iterable[str]) -> str | None:

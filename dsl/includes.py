@@ -15,8 +15,9 @@ from pathlib import Path
 from dsl import ast
 from dsl.diagnostics import ERROR, Diagnostic, Reporter, SourceSet
 from dsl.parser import ParseFailure, parse_text
+from rocky7.safe_io import UnsafeFile, read_bytes_capped
 
-MAX_SOURCE_BYTES = 64 * 1024 * 1024  # a mission larger than this is certainly a mistake
+MAX_SOURCE_BYTES = 8 * 1024 * 1024  # [bytes] a mission or library larger than this is refused (dsl/REFERENCE.md, "Limits")
 
 
 class SourceError(Exception):
@@ -26,21 +27,17 @@ class SourceError(Exception):
 
 
 def read_source(path: Path) -> str:
-    """The text of a mission file, or :class:`SourceError` saying what is wrong with it."""
+    """The text of a mission file, or :class:`SourceError` saying what is wrong with it.
+
+    Read through :mod:`rocky7.safe_io`: regular files only (no device, FIFO, socket or folder; a
+    symlink loop is an error), at most :data:`MAX_SOURCE_BYTES`, the cap enforced while reading."""
     try:
-        size = path.stat().st_size
-    except FileNotFoundError:
-        raise SourceError("no such file", "check the path; missions usually live in missions/") from None
-    except OSError as err:
-        raise SourceError(f"cannot read the file: {err.strerror}") from None
-    if path.is_dir():
-        raise SourceError("is a folder, not a mission file", "name a .r7 file, e.g. missions/dig.r7")
-    if size > MAX_SOURCE_BYTES:
-        raise SourceError(f"file is {size / 1e6:.0f} MB; a mission is at most {MAX_SOURCE_BYTES // 2**20} MiB")
-    try:
-        data = path.read_bytes()
-    except OSError as err:
-        raise SourceError(f"cannot read the file: {err.strerror}") from None
+        data = read_bytes_capped(path, MAX_SOURCE_BYTES, "mission")
+    except UnsafeFile as err:
+        hint = err.hint
+        if err.message == "no such file":
+            hint = "check the path; missions usually live in missions/"
+        raise SourceError(err.message, hint) from None
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as err:
@@ -76,8 +73,13 @@ def resolve_uses(mission: ast.MissionFile, mission_path: Path, reporter: Reporte
     done: set[Path] = set()
 
     def bring(use: ast.Use, including: Path, chain: tuple[Path, ...]) -> list[ast.Decl]:
-        base = including.parent.resolve()
-        target = (base / use.path).resolve()
+        try:
+            base = including.parent.resolve()
+            target = (base / use.path).resolve()
+        except (OSError, RuntimeError):  # a symlink loop (RuntimeError before Python 3.13)
+            reporter.error_at(use.path_span, f"cannot use `{use.path}`: a loop of symbolic links",
+                              "point the link at a real file")
+            return []
         if Path(use.path).is_absolute() or not target.is_relative_to(base):
             reporter.error_at(use.path_span, f"`use \"{use.path}\"` climbs out of `{display_path(including.parent) or '.'}`",
                               "a library must be in the including file's folder or below it")

@@ -17,7 +17,7 @@ import math
 
 from dsl import ast
 from dsl.check import (
-    ANY, DEFAULT_BURY_DEPTH, DEFAULT_TOLERANCE, Binding, Checked, PVal, QVal, RVal, Scope, to_si,
+    ANY, DEFAULT_BURY_DEPTH, DEFAULT_TOLERANCE, Binding, Checked, PVal, QVal, RVal, Scope, exact_whole, to_si,
 )
 from rocky7 import commands as cq
 
@@ -41,7 +41,7 @@ def count_commands(checked: Checked) -> None:
         if isinstance(st, ast.Path):
             return len(st.points)
         if isinstance(st, ast.Repeat):
-            return int(st.count.value) * block(st.body)
+            return (exact_whole(st.count.text) or 1) * block(st.body)
         if isinstance(st, ast.Call):
             if st.name not in memo:
                 memo[st.name] = 0  # (recursion was refused by the checker)
@@ -119,7 +119,7 @@ class Lowerer:
         for a in actions:
             policy = inherited
             if a.policy is not None:
-                retries = int(a.policy.retries.value) if a.policy.retries is not None else 0
+                retries = (exact_whole(a.policy.retries.text) or 0) if a.policy.retries is not None else 0
                 policy = cq.FaultPolicy(a.policy.kind, retries)
             self._action(a.stmt, scope, policy, via)
 
@@ -171,12 +171,11 @@ class Lowerer:
             start = len(self.out)
             self._block(st.body, scope, inherited, via)
             body = self.out[start:]
-            self.out.extend(body * (int(st.count.value) - 1))
+            self.out.extend(body * ((exact_whole(st.count.text) or 1) - 1))
         elif isinstance(st, ast.Call):
             proc = self.c.procedures[st.name]
-            inner = Scope(dict(proc.scope.names))
-            for p, a in zip(proc.decl.params, st.args):
-                inner.names[p.name] = Binding(p.name, "param", self._value(a, scope), p.span, False)
+            inner = proc.scope.inner({p.name: Binding(p.name, "param", self._value(a, scope), p.span, False)
+                                      for p, a in zip(proc.decl.params, st.args)})
             self._block(proc.decl.body, inner, inherited, via + (st.span,))
         else:  # pragma: no cover - the grammar has no other statement
             raise AssertionError(st)

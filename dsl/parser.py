@@ -10,6 +10,7 @@ name says so.  Nothing from lark ever reaches the user.
 
 from __future__ import annotations
 
+import re
 import tempfile
 import threading
 from functools import lru_cache
@@ -42,6 +43,8 @@ _FRIENDLY = {
     "$END": "end of file",
 }
 
+
+MAX_STATEMENTS = 200_000  # statements and declarations in one file (dsl/REFERENCE.md, "Limits")
 
 _OPTIONS = dict(parser="lalr", lexer="basic", start=["mission", "library"], maybe_placeholders=True)
 
@@ -87,18 +90,13 @@ def _tok_span(file: str, tok: Token) -> ast.Span:
     return ast.Span(file, tok.line, tok.column, tok.end_line, tok.end_column)
 
 
+_ESCAPE = re.compile(r'\\(["\\])')
+
+
 def _unescape(s: str) -> str:
-    body = s[1:-1]
-    out, i = [], 0
-    while i < len(body):
-        c = body[i]
-        if c == "\\" and i + 1 < len(body):
-            out.append(body[i + 1])
-            i += 2
-        else:
-            out.append(c)
-            i += 1
-    return "".join(out)
+    """A STRING token's text without its quotes, ``\\"`` and ``\\\\`` read (the only escapes the grammar
+    has).  One regular-expression pass: linear, and fast for a megabyte title."""
+    return _ESCAPE.sub(r"\1", s[1:-1])
 
 
 # tokens whose meaning is in the rule itself (keywords, punctuation): dropped before a rule sees them
@@ -156,10 +154,22 @@ def _rule(fn):
     return wrapper
 
 
+class TooManyStatements(Exception):
+    def __init__(self, span: ast.Span) -> None:
+        super().__init__(span)
+        self.span = span
+
+
 class _ToAst(Transformer):
     def __init__(self, file: str = "") -> None:
         super().__init__()
         self.file = file
+        self.statements = 0  # statements and declarations so far in this file
+
+    def _count(self, span: ast.Span) -> None:
+        self.statements += 1
+        if self.statements > MAX_STATEMENTS:  # stop parsing here: the cost of the rest is not paid
+            raise TooManyStatements(span)
 
     # files
     @_rule
@@ -221,14 +231,17 @@ class _ToAst(Transformer):
     # declarations
     @_rule
     def let(self, span, c):
+        self._count(span)
         return ast.Let(str(c[0]), c[1], _tok_span(self.file, c[0]), span)
 
     @_rule
     def target_point(self, span, c):
+        self._count(span)
         return ast.TargetPoint(str(c[0]), c[1], _tok_span(self.file, c[0]), span)
 
     @_rule
     def target_rock(self, span, c):
+        self._count(span)
         return ast.TargetRock(str(c[0]), c[1], c[2], _tok_span(self.file, c[0]), span)
 
     @_rule
@@ -237,16 +250,19 @@ class _ToAst(Transformer):
 
     @_rule
     def define(self, span, c):
+        self._count(span)
         name, params, body = c
         return ast.Define(str(name), params or (), body, _tok_span(self.file, name), span)
 
     @_rule
     def use(self, span, c):
+        self._count(span)
         return ast.Use(_unescape(c[0]), _tok_span(self.file, c[0]), span)
 
     # actions
     @_rule
     def action(self, span, c):
+        self._count(span)
         return ast.Action(c[0], c[1], span)
 
     @_rule
@@ -513,14 +529,27 @@ def _syntax_diagnostic(parser: Lark, err: UnexpectedInput, text: str, file: str,
     return diag(line, col, end_col, f"unexpected `{value}`, expected {_describe_expected(parser, expected)}", hint)
 
 
+def _too_many(span: ast.Span, text: str) -> Diagnostic:
+    line = text.split("\n", span.line)[span.line - 1] if span.line >= 1 else ""
+    return Diagnostic(span.file, span.line, span.column, span.line, span.column + 1, ERROR,
+                      f"more than {MAX_STATEMENTS:,} statements in one file",
+                      "split the mission, or use `repeat` and `define` for repeated work (dsl/REFERENCE.md, \"Limits\")",
+                      line)
+
+
 def parse_text(text: str, file: str, *, start: str = "mission") -> ast.MissionFile | ast.LibraryFile:
     """Parse ``text`` (the contents of ``file``) into the AST; raise :class:`ParseFailure` on a syntax error."""
     parser, builder = _ast_parser()
     with _AST_LOCK:
         builder.file = file
+        builder.statements = 0
         try:
             return parser.parse(text, start=start)
         except UnexpectedInput as err:
             raise ParseFailure(_syntax_diagnostic(lark_parser(), err, text, file, start)) from None
+        except TooManyStatements as err:
+            raise ParseFailure(_too_many(err.span, text)) from None
         except VisitError as err:  # a defect in this module, not the user's: still no lark traceback
+            if isinstance(err.orig_exc, TooManyStatements):
+                raise ParseFailure(_too_many(err.orig_exc.span, text)) from None
             raise ParseFailure(Diagnostic(file, 1, 1, 1, 1, ERROR, f"internal compiler error: {err.orig_exc!r}")) from None

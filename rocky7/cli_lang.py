@@ -145,26 +145,37 @@ def _dump_tokens(file: str) -> int:
     return 0
 
 
-def _pretty(node: object, indent: int = 0) -> str:
-    """An indented dump of the AST (iterative enough for ordinary missions)."""
+def _pretty(root: object) -> str:
+    """An indented dump of the AST.  Iterative (an explicit stack), so any nesting the compiler
+    accepts prints: recursion here hit RecursionError at 300 nested `repeat`s (issue 14)."""
     from dsl import ast
 
-    pad = "  " * indent
-    if isinstance(node, tuple):
-        return "\n".join(_pretty(n, indent) for n in node)
-    if isinstance(node, ast.Span) or not hasattr(node, "__dataclass_fields__"):
-        return pad + repr(node)
-    fields = [f for f in node.__dataclass_fields__ if not f.endswith("span")]  # type: ignore[attr-defined]
-    simple = {f: getattr(node, f) for f in fields if not hasattr(getattr(node, f), "__dataclass_fields__")
-              and not isinstance(getattr(node, f), tuple)}
-    span = getattr(node, "span", None)
-    where = f" @{span.line}:{span.column}" if span is not None else ""
-    head = pad + type(node).__name__ + where + (" " + " ".join(f"{k}={v!r}" for k, v in simple.items()) if simple else "")
-    parts = [head]
-    for f in fields:
-        v = getattr(node, f)
-        if f in simple:
+    lines: list[str] = []
+    todo: list[tuple[object, int]] = [(root, 0)]
+    while todo:
+        node, indent = todo.pop()
+        if isinstance(node, str) and indent < 0:  # a field label, already indented
+            lines.append(node)
             continue
-        parts.append(pad + f"  {f}:")
-        parts.append(_pretty(v, indent + 2))
-    return "\n".join(parts)
+        pad = "  " * indent
+        if isinstance(node, tuple):
+            todo.extend((n, indent) for n in reversed(node))
+            continue
+        if isinstance(node, ast.Span) or not hasattr(node, "__dataclass_fields__"):
+            lines.append(pad + repr(node))
+            continue
+        fields = [f for f in node.__dataclass_fields__ if not f.endswith("span")]  # type: ignore[attr-defined]
+        values = {f: getattr(node, f) for f in fields}
+        simple = {f: v for f, v in values.items() if not hasattr(v, "__dataclass_fields__") and not isinstance(v, tuple)}
+        span = getattr(node, "span", None)
+        where = f" @{span.line}:{span.column}" if span is not None else ""
+        lines.append(pad + type(node).__name__ + where
+                     + (" " + " ".join(f"{k}={v!r}" for k, v in simple.items()) if simple else ""))
+        nested: list[tuple[object, int]] = []
+        for f in fields:
+            if f in simple:
+                continue
+            nested.append((pad + f"  {f}:", -1))
+            nested.append((values[f], indent + 2))
+        todo.extend(reversed(nested))
+    return "\n".join(lines)
