@@ -27,6 +27,7 @@ Budget warnings need the lowered queue and live in :mod:`dsl.estimate`.
 from __future__ import annotations
 
 import math
+import os
 from decimal import Decimal, InvalidOperation
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +36,7 @@ from typing import Union
 from dsl import ast
 from dsl.diagnostics import Reporter, did_you_mean
 from dsl.parser import STATEMENT_KEYWORDS
+from rocky7.errors import UserError
 
 # ---- facts the checks rely on (SI) -------------------------------------------
 MAX_DIG_DEPTH = 0.10  # [m] paper section 2/5: the arm digs down to 10 cm
@@ -47,6 +49,7 @@ LANDER_APPROACH_DISTANCE = 1.0  # [m] project choice: `return to lander` goes 1 
 MAX_REPEAT = 1_000_000
 MAX_RETRIES = 100
 MAX_SEED = 2**63 - 1  # seeds are exact whole numbers 0 … 2^63 - 1 (numpy's generators take any; the queue's JSON too)
+MAX_CALL_DEPTH = 100  # procedure calls nested in one another (dsl/REFERENCE.md, "Limits")
 MAX_PATH_POINTS = 10_000  # way-points in one `path` (dsl/REFERENCE.md, "Limits")
 
 # The range of every quantity, by kind, in SI (dsl/REFERENCE.md, "Limits"; all project choices): far
@@ -237,6 +240,7 @@ class Checker:
         self.procedures: dict[str, Procedure] = {}
         self.recursive_calls: set[int] = set()  # id(ast.Call) that close a recursion cycle
         self._flow_memo: dict[tuple, tuple[int, int]] = {}
+        self._active: set[str] = set()  # procedures whose bodies are being walked (the call chain)
 
     # ---- entry point ----------------------------------------------------------------------
     def check(self, mission: ast.MissionFile, libraries: dict[int, list[ast.Decl]]) -> Checked:
@@ -345,10 +349,8 @@ class Checker:
             path = Path(item.name)
             if not path.is_absolute() and self.mission_dir is not None:
                 path = self.mission_dir / path
-            if not path.is_file():
-                self.r.error_at(item.name_span, f"terrain file `{item.name}` not found",
-                                "the path is relative to the mission file; or name a terrain type such as mars_nominal")
             s.terrain = str(path)
+            self._terrain_file(item, path)
         else:
             if self.known_terrains is not None and item.name not in self.known_terrains:
                 hint = did_you_mean(item.name, self.known_terrains)
@@ -370,6 +372,37 @@ class Checker:
                                 f"a seed is a whole number from 0 to {MAX_SEED:,} (2^63 - 1)")
             else:
                 s.seed = v
+
+    def _terrain_file(self, item: ast.TerrainSetting, path: Path) -> None:
+        """``terrain "FILE"``: inside the mission's folder or the terrains folder (as ``use``), a regular
+        file within the size cap, and a valid terrain file — all known when the mission is checked."""
+        from dsl.terrains import terrain_dir
+        from rocky7.safe_io import MAX_TERRAIN_FILE_BYTES, UnsafeFile, check_regular, read_bytes_capped, resolve_inside
+        from rocky7.world.terrain_file import read_terrain_file
+
+        here = self.mission_dir if self.mission_dir is not None else Path(".")
+        if not os.path.lexists(path):
+            self.r.error_at(item.name_span, f"terrain file `{item.name}` not found",
+                            "the path is relative to the mission file; or name a terrain type such as mars_nominal")
+            return
+        try:
+            check_regular(path, "terrain")
+        except UnsafeFile as err:
+            self.r.error_at(item.name_span, f"terrain file `{item.name}`: {err.message}", err.hint)
+            return
+        if resolve_inside(path, [here, terrain_dir()]) is None:
+            self.r.error_at(item.name_span, f"terrain file `{item.name}` is outside the mission's folder and the terrains folder",
+                            "a terrain file must be in the mission's folder (or below it) or in terrains/")
+            return
+        try:
+            read_bytes_capped(path, MAX_TERRAIN_FILE_BYTES, "terrain")
+            read_terrain_file(path)
+        except UnsafeFile as err:
+            self.r.error_at(item.name_span, f"terrain file `{item.name}`: {err.message}", err.hint)
+        except UserError as err:
+            message = err.message.removeprefix(f"{path}: ")
+            self.r.error_at(item.name_span, f"terrain file `{item.name}`: {message}",
+                            err.hint or "see terrains/README.md for the format")
 
     # ---- declarations ----------------------------------------------------------------------
     def _declare(self, decl: ast.Decl, in_mission: bool) -> None:
@@ -788,15 +821,23 @@ class Checker:
                             f"({names}), given {len(args)}",
                             f"declared at {proc.decl.name_span.file}:{proc.decl.name_span.line}")
             return state
-        if id(call) in self.recursive_calls or call.name in stack:
+        if id(call) in self.recursive_calls or call.name in stack or call.name in self._active:
+            return state
+        if len(self._active) >= MAX_CALL_DEPTH:
+            self.r.error_at(call.name_span, f"procedure calls nested more than {MAX_CALL_DEPTH:,} deep",
+                            "call the procedures one after another instead of each from the next (dsl/REFERENCE.md, \"Limits\")")
             return state
         key = (call.name, tuple(args), state, flow, may_fail)
         memo = self._flow_memo.get(key)
         if memo is not None:
             return memo
         inner = proc.scope.inner({p.name: Binding(p.name, "param", v, p.span, False) for p, v in zip(params, args)})
-        out = self._walk(proc.decl.body, inner, state, flow=flow, via=via + (call,), stack=stack + (call.name,),
-                         may_fail=may_fail)
+        # the procedures being walked: a set, not `stack + (name,)` (a copy per call was quadratic in a call chain)
+        self._active.add(call.name)
+        try:
+            out = self._walk(proc.decl.body, inner, state, flow=flow, via=via, stack=stack, may_fail=may_fail)
+        finally:
+            self._active.discard(call.name)
         self._flow_memo[key] = out
         return out
 

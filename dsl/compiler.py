@@ -28,7 +28,7 @@ from dsl.check import Checked, Checker
 from dsl.diagnostics import ERROR, Diagnostic, Reporter, SourceSet
 from dsl.estimate import estimate
 from dsl.includes import SourceError, display_path, read_source, resolve_uses, source_diagnostic
-from dsl.lower import MAX_COMMANDS, Lowerer, TooManyCommands, count_commands
+from dsl.lower import MAX_CALL_RECORDS, MAX_COMMANDS, Lowerer, TooManyCommands, count_commands
 from dsl.parser import ParseFailure, parse_text
 from dsl.terrains import known_terrain_names
 from rocky7.commands import CommandQueue
@@ -131,8 +131,13 @@ def compile_text(text: str, file: str, *, base: Path | None = None,
                 count_commands(checked)
                 queue = Lowerer(checked).run(mission.title, file)
             except TooManyCommands as err:
-                rep.error_at(err.span, f"the mission expands to more than {MAX_COMMANDS:,} commands",
-                             "a command queue that long cannot be uplinked; reduce the `repeat` counts")
+                if err.what == "commands":
+                    rep.error_at(err.span, f"the mission expands to more than {MAX_COMMANDS:,} commands",
+                                 "a command queue that long cannot be uplinked; reduce the `repeat` counts")
+                else:
+                    rep.error_at(err.span, f"the mission's commands record more than {MAX_CALL_RECORDS:,} call sites",
+                                 "each command made inside nested procedure calls records every call it came "
+                                 "through; nest fewer calls or repeat less inside them (dsl/REFERENCE.md, \"Limits\")")
             else:
                 result.queue = queue
                 _budget_warnings(queue, checked, rep)

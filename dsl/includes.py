@@ -17,7 +17,7 @@ from dsl.diagnostics import ERROR, Diagnostic, Reporter, SourceSet
 from dsl.parser import ParseFailure, parse_text
 from rocky7.safe_io import UnsafeFile, read_bytes_capped
 
-MAX_SOURCE_BYTES = 8 * 1024 * 1024  # [bytes] a mission or library larger than this is refused (dsl/REFERENCE.md, "Limits")
+MAX_SOURCE_BYTES = 4 * 1024 * 1024  # [bytes] a mission or library larger than this is refused (dsl/REFERENCE.md, "Limits")
 
 
 class SourceError(Exception):

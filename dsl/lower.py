@@ -22,38 +22,52 @@ from dsl.check import (
 from rocky7 import commands as cq
 
 MAX_COMMANDS = 250_000  # a mission that expands to more is refused (see dsl/REFERENCE.md)
+MAX_CALL_RECORDS = 1_000_000  # call sites recorded in the queue's `via` lists, all commands together
 
 
 class TooManyCommands(Exception):
-    def __init__(self, span: ast.Span, count: int) -> None:
+    def __init__(self, span: ast.Span, count: int, what: str = "commands") -> None:
         super().__init__(count)
-        self.span, self.count = span, count
+        self.span, self.count, self.what = span, count, what
 
 
 def count_commands(checked: Checked) -> None:
-    """Raise :class:`TooManyCommands` before expanding a mission past :data:`MAX_COMMANDS`."""
-    memo: dict[str, int] = {}
+    """Raise :class:`TooManyCommands` before expanding a mission past :data:`MAX_COMMANDS` commands
+    or :data:`MAX_CALL_RECORDS` call-site records (a command made inside N nested calls records N):
+    the queue's size is known before any of it is built."""
+    memo: dict[str, tuple[int, int]] = {}
 
-    def block(actions: tuple[ast.Action, ...]) -> int:
-        return sum(one(a.stmt) for a in actions)
+    def block(actions: tuple[ast.Action, ...]) -> tuple[int, int]:
+        n = v = 0
+        for a in actions:
+            dn, dv = one(a.stmt)
+            n, v = n + dn, v + dv
+        return n, v
 
-    def one(st: ast.Simple) -> int:
+    def one(st: ast.Simple) -> tuple[int, int]:
+        """(commands, call-site records below this statement, counted from here)."""
         if isinstance(st, ast.Path):
-            return len(st.points)
+            return len(st.points), 0
         if isinstance(st, ast.Repeat):
-            return (exact_whole(st.count.text) or 1) * block(st.body)
+            k = exact_whole(st.count.text) or 1
+            n, v = block(st.body)
+            return k * n, k * v
         if isinstance(st, ast.Call):
             if st.name not in memo:
-                memo[st.name] = 0  # (recursion was refused by the checker)
-                memo[st.name] = block(checked.procedures[st.name].decl.body)
+                memo[st.name] = (0, 0)  # (recursion was refused by the checker)
+                n, v = block(checked.procedures[st.name].decl.body)
+                memo[st.name] = (n, v + n)  # every command inside records this call too
             return memo[st.name]
-        return 1
+        return 1, 0
 
-    total = 0
+    total = records = 0
     for a in checked.actions:
-        total += one(a.stmt)
+        n, v = one(a.stmt)
+        total, records = total + n, records + v
         if total > MAX_COMMANDS:
             raise TooManyCommands(a.span, total)
+        if records > MAX_CALL_RECORDS:
+            raise TooManyCommands(a.span, records, "call-site records")
 
 
 class Lowerer:

@@ -132,6 +132,13 @@ def run_batch_cmd(args: argparse.Namespace) -> int:
 
     seeds = args.seeds if isinstance(args.seeds, list) else parse_seeds(args.seeds)
     terrains = check_terrains(args.terrains.split(","))
+    from rocky7.safe_io import MAX_TERRAIN_FILE_BYTES, read_input
+    from rocky7.world.terrain_file import read_terrain_file, resolve_terrain
+
+    for t in terrains:  # every terrain file read safely and validated before any run starts
+        path = resolve_terrain(t)
+        read_input(path, MAX_TERRAIN_FILE_BYTES, "terrain")
+        read_terrain_file(path)
     missions = check_missions(args.missions)
     if args.out:
         out = Path(args.out)

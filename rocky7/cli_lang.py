@@ -65,11 +65,17 @@ def _expand(files: list[str]) -> list[str]:
 
 def run_check(args: argparse.Namespace) -> int:
     from dsl.compiler import compile_file
+    from rocky7.errors import UserError
 
     n_err = n_warn = 0
     files = _expand(args.files)
     for f in files:
-        result = compile_file(f)
+        try:
+            result = compile_file(f)
+        except (OSError, UserError) as err:  # one file's trouble never stops the others being checked
+            print(f"{f}:1:1: error: {err}", file=sys.stderr)
+            n_err += 1
+            continue
         for d in result.diagnostics:
             if args.json:
                 print(json.dumps(d.to_dict(), ensure_ascii=False))

@@ -101,7 +101,11 @@ def run(args: argparse.Namespace) -> int:
     from rocky7.world.terrain_file import read_terrain_file, resolve_terrain
 
     # UserError for an unknown name, a missing file or a bad key or value in it, before anything runs
-    read_terrain_file(resolve_terrain(terrain))
+    from rocky7.safe_io import MAX_TERRAIN_FILE_BYTES, read_input
+
+    terrain_path = resolve_terrain(terrain)
+    read_input(terrain_path, MAX_TERRAIN_FILE_BYTES, "terrain")  # no device, FIFO or giant file
+    read_terrain_file(terrain_path)
     faults = None
     if args.fault:
         from rocky7.world.sim import FaultInjection

@@ -21,6 +21,7 @@ from pathlib import Path
 from rocky7.errors import UserError
 
 CHUNK = 1 << 20
+MAX_TERRAIN_FILE_BYTES = 1 << 20  # [bytes] a terrain file (TOML) larger than 1 MiB is refused (project choice)
 
 
 class UnsafeFile(UserError):
@@ -146,3 +147,12 @@ def resolve_inside(path: str | os.PathLike, bases: list[Path]) -> Path | None:
         except (OSError, RuntimeError):
             continue
     return None
+
+
+def read_input(path: str | os.PathLike, cap: int, what: str = "file") -> bytes:
+    """:func:`read_bytes_capped` for a path named on the command line: the error names the path
+    (``rocky7: error: PATH: is a named pipe (FIFO), not a terrain file``)."""
+    try:
+        return read_bytes_capped(path, cap, what)
+    except UnsafeFile as err:
+        raise UnsafeFile(f"{os.fspath(path)}: {err.message}", err.hint) from None

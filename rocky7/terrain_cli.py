@@ -129,6 +129,11 @@ def run(args: argparse.Namespace) -> int:
     if args.start is not None:
         kw["start"] = (_float(args.start[0], "--start"), _float(args.start[1], "--start"))
 
+    from rocky7.safe_io import MAX_TERRAIN_FILE_BYTES, read_input
+    from rocky7.world.terrain_file import resolve_terrain
+
+    read_input(resolve_terrain(args.terrain), MAX_TERRAIN_FILE_BYTES, "terrain")  # no device, FIFO or giant file
+
     from rocky7.draw.terrain_maps import draw_relief, draw_rock_map
     from rocky7.world.terrain import load_terrain
 
