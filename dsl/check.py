@@ -69,6 +69,7 @@ UNIT_KINDS = {
     "Wh": ("energy", 1.0),
 }
 KIND_UNITS = {"length": "mm, cm or m", "angle": "deg or rad", "duration": "s, min or h", "energy": "Wh"}
+KIND_PLURAL = {"length": "lengths", "angle": "angles", "duration": "durations", "energy": "energies"}
 KIND_EXAMPLE = {"length": "cm", "angle": "deg", "duration": "s", "energy": "Wh"}
 
 
@@ -567,7 +568,7 @@ class Checker:
         if math.isfinite(si) and abs(si) <= limit:
             return True
         self.r.error_at(q.span, f"`{q.text} {unit}` is out of range for {_a(kind)}",
-                        f"{kind}s are at most {shown} either way (dsl/REFERENCE.md, \"Limits\")")
+                        f"{KIND_PLURAL[kind]} are at most {shown} either way (dsl/REFERENCE.md, \"Limits\")")
         return False
 
     def _point(self, e: ast.Expr, scope: Scope, what: str, *, allow_rock: bool,
