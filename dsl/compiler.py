@@ -33,7 +33,7 @@ from dsl.parser import ParseFailure, parse_text
 from dsl.terrains import known_terrain_names
 from rocky7.commands import CommandQueue
 
-MAX_NESTING = 5_000  # blocks nested deeper than this are refused rather than risk the stack
+MAX_NESTING = 1_000  # blocks nested deeper than this are refused (dsl/REFERENCE.md, "Limits"): at 5,000 `--dump ast` alone printed 300 MB
 
 T = TypeVar("T")
 

@@ -97,7 +97,7 @@ def test_nesting_beyond_the_limit_is_a_diagnostic():
     depth = 6000
     text = 'mission "deeper"\n' + "repeat 1 {" * depth + "localize" + "}" * depth
     r = _compiles_or_reports(text)
-    assert not r.ok and r.errors[0].message == "blocks nested 6000 deep; at most 5000 are allowed"
+    assert not r.ok and r.errors[0].message == "blocks nested 6000 deep; at most 1000 are allowed"
 
 
 def test_expansion_limit_is_a_diagnostic():
