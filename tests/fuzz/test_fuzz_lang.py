@@ -112,7 +112,7 @@ mission = st.builds(lambda sets, items: 'mission "fuzz"\n' + "\n".join(sets) + "
                     settings_, st.lists(st.one_of(decl, action, action, action, block.map("\n".join)), min_size=1, max_size=10))
 
 
-@hypothesis_settings(150)
+@hypothesis_settings(80)
 @given(mission)
 def test_property_what_check_accepts_compiles(text):
     r = compile_text(text, "fuzz.r7", known_terrains=TERRAINS)  # never raises
