@@ -19,7 +19,11 @@ What is checked:
   is held, a second ``bury seismometer``.  A command with ``or skip`` may not
   happen, so what follows it is only "maybe": a maybe is a warning, a
   certainty is an error;
-* warnings: unused names (in the mission file itself).
+* warnings: unused names (in the mission file itself); a ``localize`` whose
+  planned position - the last goal of the mission's own sequence before it
+  (``goto``, ``path``, ``return to lander``), or the start - is beyond the
+  lander's fix range even at the far edge of that goal's tolerance (the
+  harness's feasibility check judges the rest on the terrain itself).
 
 Budget warnings need the lowered queue and live in :mod:`dsl.estimate`.
 """
@@ -37,6 +41,7 @@ from dsl import ast
 from dsl.diagnostics import Reporter, did_you_mean
 from dsl.parser import STATEMENT_KEYWORDS
 from rocky7.errors import UserError
+from rocky7.constants import LANDER_FIX_RANGE
 
 # ---- facts the checks rely on (SI) -------------------------------------------
 MAX_DIG_DEPTH = 0.10  # [m] paper section 2/5: the arm digs down to 10 cm
@@ -47,6 +52,7 @@ DEFAULT_BURY_DEPTH = 0.10  # [m] LANGUAGE.md default
 MAX_PANEL_TILT = math.pi / 2  # [rad] project choice: the one-axis panel tilts at most 90 deg either way
 LANDER_APPROACH_DISTANCE = 1.0  # [m] project choice: `return to lander` goes 1 m from the lander, toward the start
 MAX_REPEAT = 1_000_000
+ROCK_GOAL_SLACK = 1.0  # [m] project choice: a rock goal's stand-off (half the vehicle + 5 cm) and the rock's radius
 MAX_RETRIES = 100
 MAX_SEED = 2**63 - 1  # seeds are exact whole numbers 0 … 2^63 - 1 (numpy's generators take any; the queue's JSON too)
 MAX_CALL_DEPTH = 100  # procedure calls nested in one another (dsl/REFERENCE.md, "Limits")
@@ -240,7 +246,9 @@ class Checker:
         self.globals = Scope({})
         self.procedures: dict[str, Procedure] = {}
         self.recursive_calls: set[int] = set()  # id(ast.Call) that close a recursion cycle
-        self._flow_memo: dict[tuple, tuple[int, int]] = {}
+        self._flow_memo: dict[tuple, tuple[tuple[int, int], object]] = {}
+        # the planned position (x, y, slack [m]) along the mission's own sequence; None: not known here
+        self._pos: tuple[float, float, float] | None = None
         self._active: set[str] = set()  # procedures whose bodies are being walked (the call chain)
 
     # ---- entry point ----------------------------------------------------------------------
@@ -262,8 +270,9 @@ class Checker:
         for proc in self.procedures.values():
             scope = proc.scope.inner({p.name: Binding(p.name, "param", ANY, p.span, False) for p in proc.decl.params})
             self._walk(proc.decl.body, scope, (MAYBE, MAYBE), flow=False, via=(), stack=(proc.decl.name,))
-        # the mission's actions, in order, with the sample/seismometer flow
+        # the mission's actions, in order, with the sample/seismometer flow and the planned position
         state = (NO, NO)
+        self._pos = (self.settings.start[0], self.settings.start[1], 0.0)
         for action in checked.actions:
             state = self._walk((action,), checked.scope_at[id(action)], state, flow=True, via=(), stack=())
         self._unused()
@@ -654,12 +663,40 @@ class Checker:
             return ANY
         return p
 
-    def _positive_length(self, e: ast.Expr | None, scope: Scope, what: str, hint: str | None = None) -> None:
+    def _positive_length(self, e: ast.Expr | None, scope: Scope, what: str, hint: str | None = None) -> float | None:
+        """The length [m] when it is known and positive (None otherwise; an error when it is not positive)."""
         if e is None:
-            return
+            return None
         v = self._quantity(e, "length", scope, what)
         if isinstance(v, QVal) and v.si <= 0:
             self.r.error_at(_span(e), f"{what} must be positive", hint)
+        return v.si if isinstance(v, QVal) and v.si > 0 else None
+
+    def _planned(self, flow: bool, goal: Value | tuple[float, float], tolerance: float | None) -> None:
+        """The rover is planned to end near ``goal`` (in the mission's own sequence only)."""
+        if not flow:
+            return
+        tol = DEFAULT_TOLERANCE if tolerance is None else tolerance
+        if isinstance(goal, tuple):
+            self._pos = (goal[0], goal[1], tol)
+        elif isinstance(goal, PVal):
+            self._pos = (goal.x, goal.y, tol)
+        elif isinstance(goal, RVal):
+            self._pos = (goal.near_x, goal.near_y, tol + goal.within + ROCK_GOAL_SLACK)
+        else:
+            self._pos = None
+
+    def _localize(self, flow: bool, span: ast.Span) -> None:
+        """A `localize` planned beyond the lander's fix range (the rover certainly out of range) is a warning."""
+        if not flow or self._pos is None:
+            return
+        x, y, slack = self._pos
+        lx, ly = self.settings.lander
+        d = math.hypot(x - lx, y - ly)
+        if d - slack > LANDER_FIX_RANGE:
+            self.r.warning_at(span, f"`localize` planned at ({x:g} m, {y:g} m), {d:.1f} m from the lander: beyond the "
+                              f"lander's {LANDER_FIX_RANGE:g} m fix range",
+                              "localize before driving that far, or run with `--localization beacon`")
 
     def _count(self, q: ast.Quantity, what: str, upper: int) -> int | None:
         v = exact_whole(q.text)
@@ -689,16 +726,21 @@ class Checker:
                 via: tuple[ast.Call, ...], stack: tuple[str, ...], may_fail: bool) -> tuple[int, int]:
         sample, buried = state
         if isinstance(st, ast.Goto):
-            self._point(st.point, scope, "the goal of `goto`", allow_rock=True)
-            self._positive_length(st.within, scope, "the tolerance", "`within` is how close is close enough, e.g. `within 30 cm`")
+            goal = self._point(st.point, scope, "the goal of `goto`", allow_rock=True)
+            tol = self._positive_length(st.within, scope, "the tolerance", "`within` is how close is close enough, e.g. `within 30 cm`")
+            self._planned(flow, goal, tol)
         elif isinstance(st, ast.Path):
             if len(st.points) > MAX_PATH_POINTS:
                 self.r.error_at(st.span, f"a `path` of {len(st.points):,} way-points; at most {MAX_PATH_POINTS:,} are allowed",
                                 "split it into several `path` statements (dsl/REFERENCE.md, \"Limits\")")
                 return (sample, buried)
+            goal = ANY
             for p in st.points:
-                self._point(p, scope, "a way-point of `path`", allow_rock=True)
-            self._positive_length(st.within, scope, "the tolerance", "`within` is how close is close enough, e.g. `within 30 cm`")
+                goal = self._point(p, scope, "a way-point of `path`", allow_rock=True)
+            tol = self._positive_length(st.within, scope, "the tolerance", "`within` is how close is close enough, e.g. `within 30 cm`")
+            self._planned(flow, goal, tol)
+        elif isinstance(st, ast.Localize):
+            self._localize(flow, st.span)
         elif isinstance(st, ast.Face):
             self._point(st.point, scope, "what to face", allow_rock=True)
         elif isinstance(st, ast.TurnTo):
@@ -750,7 +792,8 @@ class Checker:
                         "an earlier `bury seismometer` has `or skip`"))
             buried = _after(buried, YES, may_fail)
         elif isinstance(st, ast.ReturnToLander):
-            self._positive_length(st.within, scope, "the tolerance", "`within` is how close is close enough, e.g. `within 30 cm`")
+            tol = self._positive_length(st.within, scope, "the tolerance", "`within` is how close is close enough, e.g. `within 30 cm`")
+            self._planned(flow, self.settings.lander_approach(), tol)
         elif isinstance(st, ast.PanelTilt):
             v = self._quantity(st.angle, "angle", scope, "the panel tilt")
             if isinstance(v, QVal) and abs(v.si) > MAX_PANEL_TILT + 1e-12:
@@ -764,9 +807,13 @@ class Checker:
             n = self._count(st.count, "the repeat count", MAX_REPEAT) or 1
             states = [(sample, buried)]  # states[k]: the flow state after k iterations
             s = states[0]
+            pos0 = self._pos
             for i in range(n):
                 s = self._walk(st.body, scope, s, flow=flow, via=via, stack=stack, may_fail=may_fail)
-                if s in states:  # periodic from here on: jump straight to the n-th state
+                # the planned position is periodic after one iteration (every goal is absolute): a body that
+                # moved the rover is walked a second time from where it left it
+                again = i == 0 and n > 1 and self._pos != pos0
+                if s in states and not again:  # periodic from here on: jump straight to the n-th state
                     j = states.index(s)
                     s = states[j + (n - j) % (i + 1 - j)]
                     break
@@ -828,10 +875,11 @@ class Checker:
             self.r.error_at(call.name_span, f"procedure calls nested more than {MAX_CALL_DEPTH:,} deep",
                             "call the procedures one after another instead of each from the next (dsl/REFERENCE.md, \"Limits\")")
             return state
-        key = (call.name, tuple(args), state, flow, may_fail)
+        key = (call.name, tuple(args), state, flow, may_fail, self._pos if flow else None)
         memo = self._flow_memo.get(key)
         if memo is not None:
-            return memo
+            self._pos = memo[1] if flow else self._pos  # type: ignore[assignment]
+            return memo[0]
         inner = proc.scope.inner({p.name: Binding(p.name, "param", v, p.span, False) for p, v in zip(params, args)})
         # the procedures being walked: a set, not `stack + (name,)` (a copy per call was quadratic in a call chain)
         self._active.add(call.name)
@@ -839,7 +887,7 @@ class Checker:
             out = self._walk(proc.decl.body, inner, state, flow=flow, via=via, stack=stack, may_fail=may_fail)
         finally:
             self._active.discard(call.name)
-        self._flow_memo[key] = out
+        self._flow_memo[key] = (out, self._pos)
         return out
 
 
