@@ -179,8 +179,9 @@ def test_files_terrain_file_must_be_inside_the_mission_folder_or_terrains(tmp_pa
 def test_files_terrain_file_is_validated_when_the_mission_is_checked(tmp_path):
     (tmp_path / "bad.toml").write_text("[site]\nwidth = -3\n")
     errs = compile_file(_mission_with_terrain(tmp_path, "bad.toml")).errors
-    assert [(e.line, e.column, e.message) for e in errs] == [
-        (2, 9, "terrain file `bad.toml`: key 'site.width': must be > 0, got -3")]
+    # the key's own message is rocky7/world/terrain_file.py's; here: where it lands and that it names the key
+    assert [(e.line, e.column) for e in errs] == [(2, 9)]
+    assert errs[0].message.startswith("terrain file `bad.toml`: key 'site.width': ") and errs[0].message.endswith("got -3")
     os.mkfifo(tmp_path / "pipe.toml")
     errs = compile_file(_mission_with_terrain(tmp_path, "pipe.toml")).errors
     assert errs[0].message == "terrain file `pipe.toml`: is a named pipe (FIFO), not a terrain file"
