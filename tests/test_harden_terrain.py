@@ -263,3 +263,22 @@ def test_degenerate_rocks_are_refused(tmp_path, text, key):
     with pytest.raises(UserError) as err:
         read_terrain_file(write(tmp_path, text))
     assert f"'{key}'" in str(err.value) and "must be >=" in str(err.value)
+
+
+def test_read_terrain_file_refuses_special_files_and_reads_under_its_cap(tmp_path) -> None:
+    """issue 14, files: the terrain reader itself (not only the CLIs) takes only a regular file, under its cap."""
+    import os
+
+    from rocky7.errors import UserError
+    from rocky7.safe_io import MAX_TERRAIN_FILE_BYTES
+    from rocky7.world.terrain_file import read_terrain_file
+
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    big = tmp_path / "big.toml"
+    big.write_bytes(b"#" * (MAX_TERRAIN_FILE_BYTES + 1))
+    for path, words in ((fifo, "named pipe"), (Path("/dev/zero"), "character device"), (tmp_path, "folder"),
+                        (big, "larger than")):
+        with pytest.raises(UserError) as err:
+            read_terrain_file(path)  # returns at once: no read that never ends
+        assert str(path) in str(err.value) and words in str(err.value)

@@ -290,10 +290,12 @@ MODELS = ("golombek_rapp", "none")
 
 def read_terrain_file(path: Path) -> TerrainSettings:
     """Parse and validate one terrain file; raises UserError naming the file and key on any problem."""
-    try:
-        raw = path.read_bytes()
-    except OSError as err:
-        raise UserError(f"{path}: cannot read terrain file: {err.strerror or err}") from None
+    from rocky7.safe_io import MAX_TERRAIN_FILE_BYTES, UnsafeFile, read_bytes_capped
+
+    try:  # a regular file, read under its byte cap (never a FIFO, a device or a huge file)
+        raw = read_bytes_capped(path, MAX_TERRAIN_FILE_BYTES, "terrain")
+    except UnsafeFile as err:
+        raise UserError(f"{path}: {err.message}", hint=err.hint) from None
     try:
         doc = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError as err:
