@@ -63,12 +63,32 @@ Interpretations (the figure is terse; each is a documented choice):
   (The cameras see only the regions ahead, so a rock beside the vehicle can
   be met by an arc or a turn; Rocky 7 knows only that its wheels stopped.)
 
+Corrections (issue 13; each marked ``# CORRECTION Fig. 6`` in the code and
+tested in tests/test_nav_corrections.py from the terrain and seed where the
+literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
+- Step 5's centre obstacle turns the search's current direction, not always
+  right (the literal rule oscillates between two rocks); a fresh search (the
+  first turn since the rover last translated) turns toward the goal's side
+  (``search_toward_goal``), right when the goal is straight ahead.
+- When a search has found a clear heading, the rover moves the nominal
+  translation along it before looping to the goal (``advance_after_search``;
+  section 4.3: "after clearing an obstacle, the rover does not turn to face
+  the goal"), as step 6 does when the needle is threaded.
+- Every motion is checked against the latest hazard map before it is made
+  (``rocky7/rover/motion_check.py``); a refused turn is made the other way
+  (a turn in place sweeps the front corners 0.53 m about the nominal axis,
+  outside the regions the cameras check); both ways refused: back off the
+  nominal translation; a refused forward motion counts as a centre obstacle.
+
 Give-up bounds (a fault, never an endless loop), all settings:
-``max_turn_without_progress`` (default 4 pi: two full searches around) of
+``max_turn_without_progress`` (default 6 pi: three full searches around) of
 turning - turn-in-place and arc heading change alike - without the distance
 to the goal improving by ``progress_distance``; ``max_motions`` motions per
-way-point; ``max_interrupted_moves`` stopped motions without progress; a dead-end
-alley whose way back is blocked.
+way-point; ``max_interrupted_moves`` stopped motions without progress;
+``max_refused_moves`` motions the hazard check refused without progress; a dead-end
+alley whose way back is blocked.  Each fault carries its category
+(``rocky7/failures.py``): ``nav.no_path``, or ``nav.collision`` /
+``nav.high_centre`` for stopped motions.
 """
 
 from __future__ import annotations
@@ -89,6 +109,7 @@ from rocky7.constants import (
     POSITION_ERROR_SMALL,
 )
 from rocky7.errors import UserError
+from rocky7.failures import NAV_COLLISION, NAV_HIGH_CENTRE, NAV_NO_PATH
 from rocky7.rover.perception_types import ObstacleClassification
 from rocky7.rover.vehicle import Arc, Motion, Pose, Straight, Turn, describe, wrap_angle
 
@@ -132,12 +153,16 @@ class NavigationParameters:
     arc_radius_large: float = ARC_RADIUS_LARGE  # [m] project choice (see above)
     obstacle_threshold: float = 0.5  # fuzzy membership at which a region is an obstacle (project choice)
     unknown_threshold: float = 0.5  # unseen fraction at which a region counts as blocked (project choice)
-    max_turn_without_progress: float = 4.0 * math.pi  # [rad] give-up bound (project choice)
+    max_turn_without_progress: float = 6.0 * math.pi  # [rad] give-up bound (project choice: three searches around)
     progress_distance: float = 0.10  # [m] improvement of the goal distance that counts as progress
     max_motions: int = 400  # give-up bound per way-point (project choice: 100 m of nominal moves)
     max_interrupted_moves: int = 4  # stopped motions without progress before giving up (project choice)
+    max_refused_moves: int = 12  # motions refused by the hazard check without progress before giving up
     check_rear_before_retreat: bool = True  # look with the rear cameras before backing out of an alley
     dead_end_radius: float = POSITION_ERROR_SMALL  # [m] how near an alley mouth a remembered dead end applies
+    advance_after_search: bool = True  # CORRECTION Fig. 6: a nominal translation along the heading a search cleared
+    keep_search_direction: bool = True  # CORRECTION Fig. 6: a centre obstacle turns the search's way, not always right
+    search_toward_goal: bool = True  # CORRECTION Fig. 6: a fresh search on a centre obstacle turns to the goal's side
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -199,6 +224,7 @@ class Arrived:
 @dataclass(frozen=True)
 class Failed:
     reason: str
+    category: str = NAV_NO_PATH  # rocky7.failures code
 
 
 Request = Union[Localize, DetectObstacles, Move, Arrived, Failed]
@@ -218,7 +244,8 @@ class Classified:
 class Moved:
     pose: Pose  # estimated pose after the motion
     completed: bool = True
-    reason: str | None = None  # why the world stopped it (collision, step, high-centring)
+    reason: str | None = None  # why the world stopped it (collision, step, high-centring), or why it was refused
+    refused: bool = False  # not made: the hazard map says it would sweep the vehicle into a hazard
 
 
 Response = Union[Localized, Classified, Moved]
@@ -261,8 +288,12 @@ class Rocky3Navigator:
         self.turned_without_progress = 0.0  # [rad]
         self.best_distance = math.inf
         self.interrupted = 0
+        self.refused = 0
+        self._refused_turn: float = 0.0  # sign of the last refused turn (0: the last motion was not one)
         self.dead_ends: list[_DeadEnd] = []
         self._resume_after_retreat = False
+        self._searched = False  # a turn-in-place search turned since the last clear view
+        self._fresh_search = True  # no search turn since the rover last translated
         self._awaiting: str | None = None  # what the last request expects
         self._after_move: Callable[[], Request] | None = None
         self._cameras = CameraEnd.FRONT
@@ -304,10 +335,22 @@ class Rocky3Navigator:
             self._awaiting = None
             self.pose = response.pose
             self._account_progress()
+            if response.refused:
+                self.refused += 1
+                if self.refused >= self.params.max_refused_moves:
+                    return self._fail(f"no way to the goal found: {self.refused} motions refused without progress "
+                                      f"({response.reason})")
+                self._after_move = None
+                return self._do_refused(response.reason or "refused")
+            if not isinstance(self._last_motion, Turn):
+                self._refused_turn = 0.0  # a translation moved the vehicle: the refused turns are history
+                self._fresh_search = True
             if not response.completed:
                 self.interrupted += 1
                 if self.interrupted >= self.params.max_interrupted_moves:
-                    return self._fail(f"{self.interrupted} motions stopped without progress ({response.reason})")
+                    r = response.reason or ""
+                    cat = NAV_COLLISION if "collision" in r else NAV_HIGH_CENTRE if r else NAV_NO_PATH
+                    return self._fail(f"{self.interrupted} motions stopped without progress ({response.reason})", cat)
                 self._after_move = None
                 self.alley_length = 0.0
                 self.previous_obstacle = None
@@ -332,9 +375,9 @@ class Rocky3Navigator:
             h(ev)
         return action()  # type: ignore[return-value]
 
-    def _fail(self, reason: str) -> Failed:
+    def _fail(self, reason: str, category: str = NAV_NO_PATH) -> Failed:
         self._go(NavState.FAULT, reason, lambda: None)
-        return Failed(reason)
+        return Failed(reason, category)
 
     def _distance(self) -> float:
         assert self.pose is not None
@@ -363,6 +406,7 @@ class Rocky3Navigator:
             self.best_distance = d
             self.turned_without_progress = 0.0
             self.interrupted = 0
+            self.refused = 0
 
     # -- steps -------------------------------------------------------------------------------------
     def _do_localize(self) -> Request:
@@ -399,6 +443,8 @@ class Rocky3Navigator:
         return False
 
     def _turn_then_detect(self, angle: float, reason: str) -> Request:
+        self._searched = True
+        self._fresh_search = False
         return self._move(Turn(angle), lambda: self._go(NavState.OBSTACLE_DETECT, reason, self._do_detect))
 
     def _do_turn_in_place(self, c: ObstacleClassification) -> Request:
@@ -412,9 +458,23 @@ class Rocky3Navigator:
             self.previous_obstacle = None
             return self._turn_then_detect(self.search_direction * nom, "remembered dead-end alley ahead")
         if centre or (left and right):
-            self.search_direction = -1.0
+            # CORRECTION Fig. 6: the figure turns right on every centre obstacle.  Read literally, "right
+            # blocked -> turn left -> centre blocked -> turn right -> right blocked ..." oscillates between two
+            # rocks for ever (missions/dig.r7, mars_nominal seed 0, oracle perception).  Step 5's intent is to
+            # keep the turn direction of the search (the paper's "remember the previous obstacle side"), so a
+            # centre obstacle turns the search's way; a fresh search still starts to the right.
             self.previous_obstacle = None
-            return self._turn_then_detect(-nom, "turned nominal rotation right")
+            if not self.params.keep_search_direction:
+                self.search_direction = -1.0  # the literal rule
+            if self._fresh_search and self.params.search_toward_goal:
+                # CORRECTION Fig. 6: a fresh search (the first since the rover last moved on) turns toward the
+                # side the goal lies on rather than always right: always right, the persistent search walks the
+                # rover round the right of every rock cluster, away from a goal on its left (vl2 seed 9 of
+                # bench/bench_nav.py).  Fig. 6's right turn stays when the goal is straight ahead.
+                e = self._heading_error()
+                self.search_direction = 1.0 if e > self.params.orientation_error_small else -1.0
+            way = "right" if self.search_direction < 0 else "left"
+            return self._turn_then_detect(self.search_direction * nom, f"turned nominal rotation {way}")
         if left or right:
             side = "left" if left else "right"
             other = "right" if left else "left"
@@ -423,6 +483,7 @@ class Rocky3Navigator:
                 # Fig. 7a: obstacles on both sides in turn: turn halfway back and thread the needle
                 self.previous_obstacle = None
                 self.alley_length = 0.0
+                self._searched = False  # step 6 moves on by itself
                 half = away * nom / 2.0
                 return self._move(Turn(half), lambda: self._go(
                     NavState.THREAD_THE_NEEDLE, f"obstacle {side} after obstacle {other}: half turn {other}",
@@ -431,6 +492,15 @@ class Rocky3Navigator:
             self.search_direction = away
             return self._turn_then_detect(away * nom, f"turned nominal rotation {other}")
         self.previous_obstacle = None
+        searched, self._searched = self._searched, False
+        if searched and self.params.advance_after_search:
+            # CORRECTION Fig. 6: after a turn-in-place search, step 7 with a large orientation error within the
+            # medium distance turns straight back to face the goal (step 3) without moving, sees the same rock and
+            # searches again, for ever (missions/dig.r7, mars_nominal seed 3, oracle perception).  The search has
+            # just found a clear heading: move the nominal translation along it first, as step 6 does when the
+            # needle is threaded, then loop to the goal.
+            return self._move(Straight(self.params.nominal_translation), lambda: self._go(
+                NavState.OBSTACLE_DETECT, "moved along the heading the search found clear", self._do_detect))
         return self._go(NavState.LOOP_TO_GOAL, "clear", self._do_loop)
 
     def _do_thread_detect(self) -> Request:
@@ -518,6 +588,39 @@ class Rocky3Navigator:
             return self._turn_then_detect(away * self.params.nominal_rotation, "backed off and turned away from the stop")
 
         return self._move(Straight(-self.params.nominal_translation), then, cameras=CameraEnd.REAR)
+
+    # -- a motion the hazard check refused (motion_check.py) ----------------------------------------------
+    def _do_refused(self, reason: str) -> Request:
+        m = self._last_motion
+        nom = self.params.nominal_rotation
+        if isinstance(m, Turn) and m.angle != 0.0:
+            way = math.copysign(1.0, m.angle)
+            if self._refused_turn == -way:
+                # both ways refused: the vehicle stands too close to hazards to turn; back off (checked too)
+                self._refused_turn = 0.0
+                return self._go(NavState.RECOVER, f"{reason}; the other way too", self._back_off_straight)
+            # CORRECTION Fig. 6: a turn in place swings the front corners 0.53 m about the nominal axis, outside
+            # the regions the cameras check (Fig. 6 assumes a turn in place is always safe).  A turn that the
+            # hazard map refuses is made the other way, and the search goes on that way.
+            self._refused_turn = way
+            self.search_direction = -way
+            self.previous_obstacle = None
+            return self._go(NavState.TURN_IN_PLACE, reason, lambda: self._turn_then_detect(
+                -way * nom, f"turn refused: turned nominal rotation {'left' if way < 0 else 'right'} instead"))
+        self._refused_turn = 0.0
+        if isinstance(m, Straight) and m.distance < 0:
+            return self._go(NavState.OBSTACLE_DETECT, f"{reason}: look again", self._do_detect)
+        # a forward motion into a remembered hazard: as a centre obstacle (step 5), in the search's direction
+        self.alley_length = 0.0
+        self.previous_obstacle = None
+        way = "right" if self.search_direction < 0 else "left"
+        return self._go(NavState.TURN_IN_PLACE, reason, lambda: self._turn_then_detect(
+            self.search_direction * nom, f"motion refused: turned nominal rotation {way}"))
+
+    def _back_off_straight(self) -> Request:
+        return self._move(Straight(-self.params.nominal_translation),
+                          lambda: self._go(NavState.OBSTACLE_DETECT, "backed off", self._do_detect),
+                          cameras=CameraEnd.REAR)
 
     def _do_loop(self) -> Request:
         p = self.params
