@@ -43,11 +43,23 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from rocky7.constants import OBSTACLE_HEIGHT, ROCK_SIZE_BINS
+from rocky7.constants import MARS_GRAVITY, OBSTACLE_HEIGHT
 
-# project choice: the smallest size bin of the paper's rock counts (section 6, Fig. 12: 0-7.5 cm) is
-# pebbles: smaller rocks are too small to aim an instrument at and small enough for the scoop
-PEBBLE_DIAMETER = ROCK_SIZE_BINS[1]  # [m] 7.5 cm
+# What the spectrometer and the laser can be aimed at (``rock near P``; the harness's judge of a reading)
+MEASURABLE_MIN_DIAMETER = 0.10  # [m] project choice: the spectrometer's 1.4 cm spot (3 cm standoff) lands
+# within about one 4 cm cell of the stereo elevation map that re-acquires the rock, on either side; at least
+# half the spot is on the rock only when the rock is wider than twice that error plus the spot: 2 x 4 + 1.4 cm
+MEASURABLE_MIN_HEIGHT = 0.03  # [m] project choice: above the 2 cm the rover's stereo re-acquisition needs
+# (manipulation.REACQUIRE_MIN_HEIGHT) with a margin for the soil relief
+
+# What the scoop does with a rock in a hole
+SCOOP_MOUTH = 0.04  # [m] project choice: the open clamshell's mouth, the 4 cm width of its two 4 x 3 cm cups
+# (scoops.SCOOP_CAPACITY): a rock no wider than this is lifted with the soil of its pass
+ARM_PUSH_FORCE = 2.0  # [N] project choice (the paper gives no arm force): a sideways push of the scoop that the
+# 33 cm arm's non-backdrivable joints (section 2) hold well below their stall torque
+SOIL_FRICTION = 0.6  # project choice: rock dragged over loose soil (with the soil heaped ahead of it)
+ROCK_DENSITY = 2800.0  # [kg/m^3] project choice: basaltic rock (2.7-3.0 g/cm^3)
+PUSH_MAX_MASS = ARM_PUSH_FORCE / (SOIL_FRICTION * MARS_GRAVITY)  # [kg] 0.90 kg: the heaviest rock pushed aside
 
 
 def crossable_height() -> float:
@@ -68,15 +80,27 @@ def is_obstacle(height: float | np.ndarray) -> bool | np.ndarray:
 
 def measurable_rock(diameter: float, height: float) -> bool:
     """True when the spectrometer and the laser can be aimed at a rock ``diameter`` [m] across and
-    ``height`` [m] high: larger than a pebble (``PEBBLE_DIAMETER``, project choice) and standing above
-    the soil at all.  Element-wise on arrays too."""
-    return (diameter >= PEBBLE_DIAMETER) & (height > 0.0)
+    ``height`` [m] high: at least ``MEASURABLE_MIN_DIAMETER`` across and ``MEASURABLE_MIN_HEIGHT`` high
+    (project choices, reasons above).  Element-wise on arrays too."""
+    return (diameter >= MEASURABLE_MIN_DIAMETER) & (height >= MEASURABLE_MIN_HEIGHT)
 
 
-def scoop_takes(diameter: float) -> bool:
-    """True when the scoop takes a rock ``diameter`` [m] across into the sample or pushes it aside
-    (a pebble, ``PEBBLE_DIAMETER``, project choice); a larger rock stops a dig."""
-    return diameter < PEBBLE_DIAMETER
+def scoop_action(diameter: float, volume: float) -> str | None:
+    """What the scoop does with a rock ``diameter`` [m] across of ``volume`` [m^3] in the hole: "lift" (no
+    wider than ``SCOOP_MOUTH``: it goes with the pass's soil), "push" (heavier, up to ``PUSH_MAX_MASS`` at
+    ``ROCK_DENSITY``: the arm's push against sliding friction on Mars pushes it out of the hole), or None
+    (too big: the dig stops, ``dig.rock``)."""
+    if float(diameter) <= SCOOP_MOUTH:
+        return "lift"
+    if ROCK_DENSITY * float(volume) <= PUSH_MAX_MASS:
+        return "push"
+    return None
+
+
+def scoop_takes(diameter: float, volume: float) -> bool:
+    """True when the scoop lifts or pushes aside a rock ``diameter`` [m] across of ``volume`` [m^3]
+    (:func:`scoop_action`); a larger rock stops a dig."""
+    return scoop_action(diameter, volume) is not None
 
 
 @dataclass(frozen=True)

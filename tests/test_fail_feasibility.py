@@ -39,8 +39,10 @@ def _issues(tmp_path: Path, body: str, rocks: list[dict], *, localization: str =
 
 def test_the_rules_at_their_edges():
     assert crossable(GROUND_CLEARANCE) and not crossable(GROUND_CLEARANCE + 0.001)  # Table 1: 16 cm
-    assert measurable_rock(0.075, 0.03) and not measurable_rock(0.074, 0.03) and not measurable_rock(0.2, 0.0)
-    assert scoop_takes(0.05) and not scoop_takes(0.075)
+    # project choices of rocky7/obstacles.py: measurable from 10 cm across and 3 cm high; the scoop lifts a
+    # rock up to its 4 cm mouth and pushes aside one up to 2 N / (0.6 x 3.71 m/s^2) = 0.898 kg at 2800 kg/m^3
+    assert measurable_rock(0.10, 0.03) and not measurable_rock(0.099, 0.03) and not measurable_rock(0.2, 0.029)
+    assert scoop_takes(0.04, 1.0) and scoop_takes(0.078, 3.2e-4) and not scoop_takes(0.078, 3.3e-4)
 
 
 def test_a_dig_point_on_a_rock(tmp_path):
@@ -84,7 +86,7 @@ def test_a_goal_closed_off_by_a_ring_of_rocks(tmp_path):
 def test_rock_near_without_a_measurable_rock(tmp_path):
     body = "target r = rock near (3 m, 2 m) within 30 cm\ngoto r within 60 cm\nspectrometer r"
     got = _issues(tmp_path, body, [{"x": 3.0, "y": 2.1, "diameter": 0.05, "height": 0.03}])
-    assert got == [f"{tmp_path / 'm.r7'}:7:1: goto: no measurable rock (at least 7.5 cm across) within 0.3 m of "
+    assert got == [f"{tmp_path / 'm.r7'}:7:1: goto: no measurable rock (at least 10 cm across and 3 cm high) within 0.3 m of "
                    "(3, 2) m for rock 'r'"]  # once, at the first command that uses it
     assert _issues(tmp_path, body, [{"x": 3.0, "y": 2.1, "diameter": 0.2, "height": 0.1}]) == []
     assert len(_issues(tmp_path, body, [])) == 1  # no rock at all

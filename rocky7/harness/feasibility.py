@@ -43,7 +43,7 @@ import numpy as np
 
 from rocky7.commands import CommandQueue, PointTarget, RockTarget, Target
 from rocky7.constants import ARM_REACH, POSITION_ERROR_MEDIUM, POSITION_ERROR_SMALL, VEHICLE_LENGTH, VEHICLE_WIDTH
-from rocky7.obstacles import PEBBLE_DIAMETER, crossable_height, measurable_rock, scoop_takes
+from rocky7.obstacles import MEASURABLE_MIN_DIAMETER, MEASURABLE_MIN_HEIGHT, crossable_height, measurable_rock, scoop_takes
 
 CLEARANCE = VEHICLE_WIDTH / 2.0  # [m] nearest approach of the vehicle's centre to an uncrossable rock
 
@@ -131,20 +131,22 @@ def _rock_issue(terrain: Any, t: RockTarget) -> str | None:
     ok = (edge <= t.within) & measurable_rock(terrain.rock_diameter, terrain.rock_height)
     if ok.any():
         return None
-    return (f"no measurable rock (at least {PEBBLE_DIAMETER * 100:g} cm across) within {t.within:g} m of "
+    return (f"no measurable rock (at least {MEASURABLE_MIN_DIAMETER * 100:g} cm across and "
+            f"{MEASURABLE_MIN_HEIGHT * 100:g} cm high) within {t.within:g} m of "
             f"({t.near_x:g}, {t.near_y:g}) m for rock {t.name!r}")
 
 
 def _dig_issue(terrain: Any, x: float, y: float) -> str | None:
     """A rock the scoop cannot take inside the hole's disc at (x, y)."""
     from rocky7.world.science import HOLE_RADIUS
+    from rocky7.world.terrain import hull_volume
 
     if not len(terrain.rocks):
         return None
     edge = np.hypot(terrain.rock_x - x, terrain.rock_y - y) - 0.5 * terrain.rock_diameter
     for k in np.flatnonzero(edge <= HOLE_RADIUS):
         rock = terrain.rocks[int(k)]
-        if scoop_takes(rock.diameter):
+        if scoop_takes(rock.diameter, hull_volume(rock.vertices, rock.faces)):
             continue
         ys, xs = terrain.y_coords, terrain.x_coords
         j0, j1 = np.searchsorted(ys, [y - HOLE_RADIUS, y + HOLE_RADIUS])

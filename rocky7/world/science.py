@@ -68,6 +68,15 @@ from typing import Any
 import numpy as np
 
 from rocky7.constants import MAX_DIG_DEPTH, SEISMOMETER_DIAMETER
+from rocky7.obstacles import (  # noqa: F401  (the one home of the size rules; re-exported for the science code)
+    MEASURABLE_MIN_DIAMETER,
+    MEASURABLE_MIN_HEIGHT,
+    PUSH_MAX_MASS,
+    ROCK_DENSITY,
+    SCOOP_MOUTH,
+    measurable_rock,
+    scoop_action,
+)
 from rocky7.rover.arm import ArmGeometry, ArmJoints, ArmState, PlanarPose, forward_kinematics
 from rocky7.rover.scoops import SCOOP_CAPACITY, Holding, ScoopFault, ScoopState, SEISMOMETER_WIDTH
 from rocky7.science.library import SpectralLibrary, load_library
@@ -99,14 +108,6 @@ PATCH_RADIUS = 0.25  # [m] the terrain patch kept around a hole for its drawing
 RAY_MAX = 1.5  # [m] farthest the spectrometer is taken to see a surface (project choice)
 
 
-SCOOP_MOUTH = 0.04  # [m] project choice: the open clamshell's mouth, the 4 cm width of its two 4 x 3 cm cups
-# (SCOOP_CAPACITY): a rock no wider than this is lifted with the soil of its pass
-ARM_PUSH_FORCE = 2.0  # [N] project choice (the paper gives no arm force): a sideways push of the scoop that the
-# 33 cm arm's non-backdrivable joints (section 2) hold well below their stall torque
-SOIL_FRICTION = 0.6  # project choice: rock dragged over loose soil (with the soil heaped ahead of it)
-MARS_GRAVITY = 3.71  # [m/s^2]
-ROCK_DENSITY = 2800.0  # [kg/m^3] project choice: basaltic rock (2.7-3.0 g/cm^3)
-PUSH_MAX_MASS = ARM_PUSH_FORCE / (SOIL_FRICTION * MARS_GRAVITY)  # [kg] 0.90 kg: the heaviest rock pushed aside
 MAX_PEBBLES_PER_DIG = 20  # project choice: a bound on the pebbles one dig handles
 
 
@@ -115,11 +116,7 @@ def scoop_can_take(rock: Any) -> str | None:
     pass's soil, into the sample or onto the spoil pile), "push" (heavier up to ``PUSH_MAX_MASS``, i.e. the
     arm's push ``ARM_PUSH_FORCE`` against sliding friction on Mars: pushed out of the hole), or None (the
     dig stops: ``dig.rock``)."""
-    if float(rock.diameter) <= SCOOP_MOUTH:
-        return "lift"
-    if ROCK_DENSITY * hull_volume(rock.vertices, rock.faces) <= PUSH_MAX_MASS:
-        return "push"
-    return None
+    return scoop_action(rock.diameter, hull_volume(rock.vertices, rock.faces))
 
 
 class ScienceFaultReason(str, Enum):
@@ -716,16 +713,9 @@ class Closeup:
     laser_visible: bool | None = None
 
 
-MEASURABLE_MIN_DIAMETER = 0.10  # [m] project choice: the spectrometer's 1.4 cm spot (3 cm standoff) lands
-# within about one 4 cm cell of the stereo elevation map that re-acquires the rock, on either side; at least
-# half the spot is on the rock only when the rock is wider than twice that error plus the spot: 2 x 4 + 1.4 cm
-MEASURABLE_MIN_HEIGHT = 0.03  # [m] project choice: above the 2 cm the rover's stereo re-acquisition needs
-# (manipulation.REACQUIRE_MIN_HEIGHT) with a margin for the soil relief
-
-
 def measurable(rock: Any) -> bool:
     """A rock the spectrometer can measure: ``MEASURABLE_MIN_DIAMETER`` across, ``MEASURABLE_MIN_HEIGHT`` high."""
-    return float(rock.diameter) >= MEASURABLE_MIN_DIAMETER and float(rock.height) >= MEASURABLE_MIN_HEIGHT
+    return bool(measurable_rock(float(rock.diameter), float(rock.height)))
 
 
 def designated_rock(terrain: Terrain, target: Any) -> Any:
@@ -735,8 +725,7 @@ def designated_rock(terrain: Terrain, target: Any) -> Any:
     the goto to the rock and the judge of a reading all use it."""
     if not terrain.rocks:
         return None
-    ok = ((terrain.rock_diameter >= MEASURABLE_MIN_DIAMETER) & (terrain.rock_height >= MEASURABLE_MIN_HEIGHT)
-          & ~terrain.rock_taken)
+    ok = measurable_rock(terrain.rock_diameter, terrain.rock_height) & ~terrain.rock_taken
     if not ok.any():
         return None
     d = np.maximum(np.hypot(terrain.rock_x - float(target.near_x), terrain.rock_y - float(target.near_y))
