@@ -1,14 +1,30 @@
-"""What rocky7's disk caches (terrains: rocky7/world/terrain_cache.py; compiled kernels:
-rocky7/native.py) share: where they live, how an entry is written, the package versions in their keys."""
+"""What rocky7's disk caches share: where they live (terrains: rocky7/world/terrain_cache.py; the
+compiled kernels: numba's own cache, in ``NUMBA_CACHE_DIR``), how an entry is written, the package
+versions in their keys; and the compiled kernels themselves (``kernel``), so that a run can say when
+it had to compile one.
+
+The kernels (the stereo matcher's, the rock placement's overlap test, the rocks' rasteriser) are
+``numba.njit(signature, cache=True)`` functions: numba compiles each once per machine (and again when
+its source file, numba or the CPU changes) and keeps the machine code in its cache; every later process
+loads it from there (numba's import, about 0.5 s, plus a few hundredths of a second a kernel).  The
+cache folder is ``<cache root>/numba`` (``use_numba_cache_dir``, called by ``rocky7/__init__.py``
+before anything imports numba) unless the user set ``NUMBA_CACHE_DIR``.  Where that folder cannot be
+written numba uses its documented fallbacks (the ``__pycache__`` beside the source, then the user's
+own cache folder); where none can, the kernel is compiled in every process (``kernel``): a slower
+run, never a failed one.
+"""
 
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
+import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 
 def cache_root() -> Path | None:
@@ -24,6 +40,65 @@ def cache_root() -> Path | None:
         return Path.home() / ".cache" / "rocky7"
     except (RuntimeError, KeyError, OSError):
         return None
+
+
+def use_numba_cache_dir() -> None:
+    """``NUMBA_CACHE_DIR`` = ``<cache root>/numba`` unless the user set it (or there is no cache root:
+    numba's own locations then).  It must run before numba is imported: numba reads it then."""
+    if "NUMBA_CACHE_DIR" in os.environ:
+        return
+    root = cache_root()
+    if root is not None:
+        os.environ["NUMBA_CACHE_DIR"] = str(root / "numba")
+
+
+@dataclass
+class Kernel:
+    """One compiled kernel of this process: numba's dispatcher, what a note calls it, and the wall time
+    its compilation or its load from numba's cache took."""
+
+    title: str  # "the stereo matcher's kernel"
+    dispatcher: Any  # numba's CPUDispatcher
+    seconds: float  # [s]
+    cached: bool  # False: numba could not cache it anywhere (compiled in every process)
+
+    @property
+    def compiled(self) -> bool:
+        """Whether this process compiled it (a miss in numba's cache statistics) rather than loaded it."""
+        st = self.dispatcher.stats
+        return not self.cached or sum(st.cache_misses.values()) > 0
+
+
+_KERNELS: list[Kernel] = []
+
+
+def kernel(title: str, signature: Any, **options: Any) -> Callable[[Callable[..., Any]], Any]:
+    """A decorator: ``numba.njit(signature, cache=True, **options)``, compiled (or loaded from numba's
+    cache) at once, and recorded for ``kernels_compiled_here``.  When numba finds no folder it may
+    write its cache to (its "no locator available" error), the kernel is compiled without a cache."""
+    import numba
+
+    def wrap(fn: Callable[..., Any]) -> Any:
+        t0 = time.perf_counter()
+        cached = True
+        try:
+            disp = numba.njit(signature, cache=True, **options)(fn)
+        except RuntimeError as err:
+            if "cannot cache function" not in str(err):
+                raise
+            print(f"rocky7: numba cannot cache {title} in any folder ({err}); it is compiled in every process "
+                  "(set NUMBA_CACHE_DIR to a folder you can write)", file=sys.stderr)
+            cached = False
+            disp = numba.njit(signature, **options)(fn)
+        _KERNELS.append(Kernel(title, disp, time.perf_counter() - t0, cached))
+        return disp
+
+    return wrap
+
+
+def kernels_compiled_here() -> list[Kernel]:
+    """The kernels this process compiled (with numba) rather than loaded from numba's cache."""
+    return [k for k in _KERNELS if k.compiled]
 
 
 def write_atomic(path: Path, write: Callable[[BinaryIO], object]) -> None:
