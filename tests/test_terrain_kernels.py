@@ -1,16 +1,13 @@
-"""The rocks' convex hulls (rocky7/world/hull.py) against analytic solids and against scipy's Qhull."""
+"""The terrain's geometry: the rocks' convex hulls (Qhull, rocks.convex_hull) against analytic solids, the
+compiled rasteriser against its NumPy formulation, the compiled overlap test against KD-tree queries."""
 
 from __future__ import annotations
-
-import ctypes
 
 import numpy as np
 import pytest
 import trimesh
-from scipy.spatial import ConvexHull
 
 from rocky7.world import rocks as R
-from rocky7.world.hull import convex_hulls
 
 
 def _rock_clouds(n: int, points: int, seed: int = 0) -> list[np.ndarray]:
@@ -42,7 +39,7 @@ def test_a_cube_with_points_inside_is_its_eight_corners() -> None:
     rng = np.random.default_rng(1)
     corners = np.array([[x, y, z] for x in (0.0, 2.0) for y in (0.0, 3.0) for z in (0.0, 0.5)])
     cloud = np.vstack([rng.uniform([0.1, 0.1, 0.1], [1.9, 2.9, 0.4], (40, 3)), corners])
-    (h,) = convex_hulls([cloud])
+    h = R.convex_hull(cloud)
     assert np.array_equal(h.vertices, corners)  # the corners, in the cloud's order
     assert len(h.faces) == 12
     m = _check_solid(h, cloud)
@@ -55,32 +52,22 @@ def test_a_cube_with_points_inside_is_its_eight_corners() -> None:
 
 def test_a_tetrahedron() -> None:
     cloud = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
-    (h,) = convex_hulls([cloud])
+    h = R.convex_hull(cloud)
     assert len(h.faces) == 4 and np.array_equal(h.vertices, cloud)
     assert _check_solid(h, cloud).volume == pytest.approx(1 / 6, rel=1e-12)
 
 
-def test_the_rocks_hulls_are_qhulls() -> None:
-    clouds = _rock_clouds(400, 24)
-    for h, c in zip(convex_hulls(clouds), clouds, strict=True):
-        q = ConvexHull(c)
-        m = _check_solid(h, c)
-        assert m.volume == pytest.approx(q.volume, rel=1e-12)
-        assert np.array_equal(h.vertices, c[q.vertices])  # the same extreme points
-        # every plane of ours is one of Qhull's (Qhull's merged facets may hold several of ours)
-        d = np.abs(h.planes[:, None, :] - q.equations[None, :, :]).max(axis=2).min(axis=1)
-        assert d.max() < 1e-9
-
-
-def test_dense_clouds_with_many_coplanar_points() -> None:
-    # 200 points: a rock's buried base and ground points fall on 7 depth levels each, so its bottom
-    # is a flat polygon of ~30 points; the hull is Qhull's solid (points inside a flat face may stay
-    # as vertices of it)
-    clouds = _rock_clouds(30, 200, seed=5)
-    for h, c in zip(convex_hulls(clouds), clouds, strict=True):
-        q = ConvexHull(c)
-        assert _check_solid(h, c).volume == pytest.approx(q.volume, rel=1e-12)
-        assert set(q.vertices) <= {int(np.flatnonzero((c == v).all(axis=1))[0]) for v in h.vertices}
+def test_the_rocks_hulls_are_closed_outward_solids() -> None:
+    # rock clouds of 24 points, and of 200 (a rock's buried base and ground points fall on 7 depth
+    # levels each, so its bottom is a flat polygon of ~30 coplanar points)
+    for n, points, seed in ((400, 24, 0), (30, 200, 5)):
+        for c in _rock_clouds(n, points, seed=seed):
+            h = R.convex_hull(c)
+            m = _check_solid(h, c)
+            # a closed solid inside whose every face plane all points lie, with vertices from the cloud: the
+            # convex hull of the cloud (it holds the cloud and is held by the cloud's hull)
+            assert (h.vertices[:, None, :] == c[None, :, :]).all(axis=2).any(axis=1).all()
+            assert m.is_convex
 
 
 def _numpy_rasterise(
@@ -162,45 +149,18 @@ def _numpy_rasterise(
 
 
 def test_the_rasteriser_is_the_numpy_formulation_bit_for_bit() -> None:
-    from rocky7.world.hull import convex_hulls as hulls_of
-
     for seed, points in ((11, 24), (12, 8), (13, 60)):
         clouds = _rock_clouds(300, points, seed=seed)
-        hs = hulls_of(clouds)
+        hs = [R.convex_hull(c) for c in clouds]
         got = R.rasterise_hulls(hs, 0.02, 750, 1250)
         want = _numpy_rasterise(hs, 0.02, 750, 1250)
         for g, w in zip(got, want, strict=True):
             assert g.dtype == w.dtype and np.array_equal(g, w)
     # rocks over the site's edges keep only their cells inside it
     edge = [c - c.mean(axis=0) + (0.0, 0.0, 0.0) for c in _rock_clouds(4, 24, seed=14)]
-    hs = hulls_of(edge)
+    hs = [R.convex_hull(c) for c in edge]
     got, want = R.rasterise_hulls(hs, 0.02, 40, 40), _numpy_rasterise(hs, 0.02, 40, 40)
     assert all(np.array_equal(g, w) for g, w in zip(got, want, strict=True)) and got[0].size > 0
-
-
-def test_rasterised_rocks_match_qhulls(tmp_path) -> None:
-    clouds = _rock_clouds(200, 24, seed=9)
-    ours = R.rasterise_hulls(convex_hulls(clouds), 0.02, 750, 1250)
-    ref = R.rasterise_hulls([R.convex_hull(c) for c in clouds], 0.02, 750, 1250)
-    assert np.array_equal(ours[0], ref[0]) and np.array_equal(ours[1], ref[1])  # the same cells of the same rocks
-    assert np.abs(ours[2] - ref[2]).max() < 1e-6  # [m] tops (float32 work)
-
-
-def test_what_the_kernel_cannot_do_goes_to_qhull(monkeypatch: pytest.MonkeyPatch) -> None:
-    import rocky7.native as native
-
-    class Refusing:  # a kernel that gives up on every cloud: counts -1
-        @staticmethod
-        def fn(*args):
-            n = args[3]
-            counts = np.ctypeslib.as_array(ctypes.cast(args[5], ctypes.POINTER(ctypes.c_int64)), shape=(n,))
-            counts[:] = -1
-
-    monkeypatch.setattr(native, "kernel", lambda name, spec: Refusing.fn)
-    clouds = _rock_clouds(5, 24, seed=2)
-    for h, c in zip(convex_hulls(clouds), clouds, strict=True):
-        q = R.convex_hull(c)
-        assert np.array_equal(h.vertices, q.vertices) and np.array_equal(h.faces, q.faces)
 
 
 def _kdtree_overlapping(cand, r, a_xy, a_r, b_xy, b_r, gap):
@@ -247,12 +207,13 @@ def test_overlap_test_is_the_kdtree_queries(gap: float) -> None:
                        np.empty(0), np.empty((0, 2)), np.empty(0), 0.0).tolist() == [False, True]
 
 
-def test_placement_does_not_import_scipy_spatial() -> None:
+def test_the_overlap_test_does_not_import_scipy_spatial() -> None:
     import subprocess
     import sys
 
-    code = ("import sys; from rocky7.world.terrain import load_terrain; load_terrain('vl1', 0, site=(4.0, 5.0));"
-            " print('scipy.spatial' in sys.modules)")
+    code = ("import sys, numpy as np; from rocky7.world.overlap import overlapping;"
+            " e = np.empty((0, 2)); print(overlapping(np.zeros((2, 2)), np.ones(2), e, e[:, 0], e, e[:, 0], 0.0).tolist(),"
+            " 'scipy.spatial' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "False"
+    assert out.stdout.strip() == "[False, True] False"  # two discs at one place: the second waits

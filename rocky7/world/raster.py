@@ -5,26 +5,37 @@ minimum over its upward facets (n_z > EPS_NZ) of z = -(n_x x + n_y y + d) / n_z,
 the rock when it is inside every vertical facet (n_x x + n_y y + d <= 1e-7).  The arithmetic is the
 NumPy formulation's (tests/test_terrain_kernels.py keeps that as the reference and compares bit for
 bit): the planes moved to the window's origin in float64, then everything in float32 in the same order,
-which the kernel's compile options (no fast-math, no fused multiply-add) keep.  Compiled once per
-machine and loaded without numba (rocky7/native.py).
+which the kernel's compile options (no fast-math, no fused multiply-add) keep.  A numba kernel, compiled
+once per machine and kept in numba's cache (rocky7/cache_files.py).
 """
 
 from __future__ import annotations
 
-import ctypes
-from pathlib import Path
-
 import numpy as np
+from numba import types
+
+from rocky7.cache_files import kernel
 
 from rocky7.world.rocks import _EPS_NZ as EPS_NZ  # |n_z| below this: a vertical wall
 
 INSIDE = 1e-7  # [m] a cell centre this far outside a vertical wall still counts as under the rock
 
 
-def _raster_kernel(planes, pstart, i0, w, order, nrocks, xs, res, nx, ny, cells, rock, top, count,
+_F1 = types.Array(types.float32, 1, "C")
+_I1 = types.Array(types.int64, 1, "C")
+_I1R = types.Array(types.int64, 1, "C", readonly=True)  # a writable array is accepted too
+_SIGNATURE = types.void(types.Array(types.float64, 2, "C", readonly=True), _I1R, types.Array(types.int64, 2, "C", readonly=True),
+                        _I1R, _I1R, types.int64, types.Array(types.float32, 1, "C", readonly=True), types.float64,
+                        types.int64, types.int64, types.float64, _I1, _I1, _F1, _I1, _F1, _F1, _F1, _F1, _F1, _F1, _F1)
+
+
+# no fast-math: every float32 operation rounds as NumPy's does, in the same order
+@kernel("the rock rasteriser's kernel", _SIGNATURE, boundscheck=False, nogil=True, error_model="numpy")
+def _raster_kernel(planes, pstart, i0, w, order, nrocks, xs, res, nx, ny, eps_nz, cells, rock, top, count,
                    ua, ub, uc, ud, va, vb, vd):  # pragma: no cover
     """Fill cells / rock / top with every covered cell, rocks in ``order``, each window row by row;
-    count[0] = how many.  ua .. vd: work space for one rock's planes (float32)."""
+    count[0] = how many.  eps_nz: rocks._EPS_NZ (an argument, so that a change to it cannot meet stale
+    machine code in numba's cache).  ua .. vd: work space for one rock's planes (float32)."""
     k = 0
     inside_tol = np.float32(INSIDE)
     for q in range(nrocks):
@@ -38,13 +49,13 @@ def _raster_kernel(planes, pstart, i0, w, order, nrocks, xs, res, nx, ny, cells,
             b = planes[p, 1]
             c = planes[p, 2]
             d = planes[p, 3]
-            if c > EPS_NZ:
+            if c > eps_nz:
                 ua[nu] = np.float32(a)
                 ub[nu] = np.float32(b)
                 uc[nu] = np.float32(c)
                 ud[nu] = np.float32(d + a * ox + b * oy)
                 nu += 1
-            elif abs(c) <= EPS_NZ:
+            elif abs(c) <= eps_nz:
                 va[nv] = np.float32(a)
                 vb[nv] = np.float32(b)
                 vd[nv] = np.float32(d + a * ox + b * oy)
@@ -77,45 +88,10 @@ def _raster_kernel(planes, pstart, i0, w, order, nrocks, xs, res, nx, ny, cells,
     count[0] = k
 
 
-def _compile():  # pragma: no cover - runs once per machine (or kernel change)
-    import numba
-    from numba import carray, types
-
-    # no fast-math: every float32 operation rounds as NumPy's does, in the same order
-    kern = numba.njit(boundscheck=False, nogil=True, error_model="numpy", inline="always")(_raster_kernel)
-    f64, f32, i64 = types.CPointer(types.float64), types.CPointer(types.float32), types.CPointer(types.int64)
-    n = types.int64
-    sig = types.void(f64, n, i64, i64, i64, i64, n, f32, n, types.float64, n, n, i64, i64, f32, n, i64, n,
-                     f32, f32, f32, f32, f32, f32, f32)
-
-    def entry(pp, nplanes, psp, i0p, wp, op, nrocks, xsp, nxs, res, nx, ny, cp, rp, tp, cap, cnt, fmax,
-              uap, ubp, ucp, udp, vap, vbp, vdp):
-        kern(carray(pp, (nplanes, 4)), carray(psp, nrocks + 1), carray(i0p, (nrocks, 2)), carray(wp, nrocks),
-             carray(op, nrocks), nrocks, carray(xsp, nxs), res, nx, ny, carray(cp, cap), carray(rp, cap),
-             carray(tp, cap), carray(cnt, 1), carray(uap, fmax), carray(ubp, fmax), carray(ucp, fmax),
-             carray(udp, fmax), carray(vap, fmax), carray(vbp, fmax), carray(vdp, fmax))
-
-    return numba.cfunc(sig, boundscheck=False, nogil=True, error_model="numpy")(entry)
-
-
-_P, _I = ctypes.c_void_p, ctypes.c_int64
-_ARGTYPES = (_P, _I, _P, _P, _P, _P, _I, _P, _I, ctypes.c_double, _I, _I, _P, _P, _P, _I, _P, _I,
-             _P, _P, _P, _P, _P, _P, _P)
-
-
-def _spec():
-    from rocky7.native import KernelSpec, host_target
-
-    return KernelSpec(name="raster", compile=_compile, source=Path(__file__).read_text(encoding="utf-8"),
-                      argtypes=_ARGTYPES, target=host_target, title="the rock rasteriser's kernel")
-
-
 def rasterise(planes: list[np.ndarray], lo: np.ndarray, hi: np.ndarray, resolution: float, nx: int,
               ny: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """rocks.rasterise_hulls's work: ``planes`` of each rock ((f, 4) outward unit planes), ``lo``, ``hi``
     (r, 2) [m] its footprint's bounding box.  Returns (flat cell index, rock index, z_top [m] float64)."""
-    from rocky7.native import kernel
-
     r = len(planes)
     i0 = np.floor(lo / resolution - 0.5).astype(np.int64)  # first cell whose centre may be inside
     i1 = np.ceil(hi / resolution - 0.5).astype(np.int64)
@@ -135,8 +111,6 @@ def rasterise(planes: list[np.ndarray], lo: np.ndarray, hi: np.ndarray, resoluti
     fmax = int(nplanes.max())
     work = [np.empty(fmax, np.float32) for _ in range(7)]
     i0c = np.ascontiguousarray(i0)
-    kernel("raster", _spec)(P.ctypes.data, int(pstart[-1]), pstart.ctypes.data, i0c.ctypes.data, w.ctypes.data,
-                     order.ctypes.data, r, xs.ctypes.data, wmax, float(resolution), int(nx), int(ny), cells.ctypes.data,
-                     rock.ctypes.data, top.ctypes.data, cap, count.ctypes.data, fmax, *[a.ctypes.data for a in work])
+    _raster_kernel(P, pstart, i0c, w, order, r, xs, float(resolution), int(nx), int(ny), EPS_NZ, cells, rock, top, count, *work)
     k = int(count[0])
     return cells[:k].copy(), rock[:k].copy(), top[:k].astype(np.float64)

@@ -286,7 +286,10 @@ def truncated_normal(rng: np.random.Generator, mean: float, sd: float, lo: float
 
 
 def convex_hull(points: np.ndarray) -> Hull:
-    """Convex hull with faces wound outward (so trimesh sees a watertight, positive-volume mesh)."""
+    """The convex hull of (n, 3) points [m], by Qhull (``scipy.spatial.ConvexHull``): its vertices in
+    the points' order, its triangulated facets wound outward (so trimesh sees a watertight,
+    positive-volume mesh) and their unit outward planes (Qhull's equations: the triangles of a merged
+    coplanar facet share its plane)."""
     from scipy.spatial import ConvexHull
 
     h = ConvexHull(points)

@@ -41,7 +41,6 @@ import numpy as np
 
 from rocky7.errors import UserError
 from rocky7.world import rocks as R
-from rocky7.world.hull import convex_hulls
 from rocky7.world.terrain_file import (
     ROCK_MATERIALS,
     SOIL_MATERIAL,
@@ -576,7 +575,7 @@ def _generate(st: TerrainSettings, seed: int, width: float, length: float, res: 
     clouds = R.shape_rocks(unit, all_d, all_h, burial) if n_all else []
     for k, p in enumerate(clouds):  # into the site frame, on the soil at each rock's centre
         p += (all_x[k], all_y[k], base[k])
-    hulls = convex_hulls(clouds)
+    hulls = [R.convex_hull(p) for p in clouds]  # Qhull, one call a rock
     cells, rid, top = R.rasterise_hulls(hulls, res, nx, ny)
     heights = soil.copy()
     rock_id = np.full((ny, nx), -1, dtype=np.int32)

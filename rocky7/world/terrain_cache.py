@@ -1,7 +1,7 @@
 """A disk cache of generated terrains: the same terrain file, seed and site give the same terrain, so
 a terrain is generated once and read back afterwards.
 
-Generating the 15 x 25 m MarsYard with its ~1,700 rocks takes about 0.7 s (most of it one Qhull call
+Generating the 15 x 25 m MarsYard with its ~1,700 rocks takes about 0.7 s (a third of it one Qhull call
 per rock) plus 0.3 s to import scipy.spatial; reading it back takes a few hundredths of a second.
 Every ``rocky7 run`` of a mission after the first on the same terrain and seed, every run of a batch
 after the first of its terrain and seed (a batch runs each terrain and seed with every mission),
@@ -9,8 +9,10 @@ after the first of its terrain and seed (a batch runs each terrain and seed with
 
 What makes two terrains the same (the cache key, a SHA-256): the terrain file's settings as read
 (every value), the seed, the site size, resolution, lander and rover start, the source code of the
-generator (rocky7/world/terrain.py, rocks.py, overlap.py, hull.py, raster.py, terrain_file.py and this
-file), and the versions of NumPy and SciPy.  Any change to one of them is a different key, so a stale
+generator (``SOURCES``: every module of rocky7 that generating a terrain runs, tested in
+tests/test_terrain_cache.py), and the versions of the libraries that compute it (NumPy; SciPy's Qhull
+and special functions; OpenCV's blur and warp of the relief; numba and llvmlite, which compile the
+placement's and the rasteriser's kernels).  Any change to one of them is a different key, so a stale
 terrain is never read.
 A cached terrain is the generated one byte for byte (tests/test_terrain_cache.py).
 
@@ -51,13 +53,19 @@ def cache_dir() -> Path | None:
     return None if root is None else root / "terrains"
 
 
+# what a terrain's arrays depend on, besides its settings: these files of rocky7/world ...
+SOURCES = ("terrain.py", "rocks.py", "overlap.py", "raster.py", "terrain_file.py", "terrain_cache.py")
+# ... and these packages (OpenCV under either of its wheels' names; "?" for the one not installed)
+PACKAGES = ("numpy", "scipy", "opencv-python-headless", "opencv-python", "numba", "llvmlite")
+
+
 @lru_cache(maxsize=1)
 def _code_and_versions() -> str:
     here = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for name in ("terrain.py", "rocks.py", "overlap.py", "hull.py", "raster.py", "terrain_file.py", "terrain_cache.py"):
+    for name in SOURCES:
         h.update((here / name).read_bytes())
-    h.update(package_versions("numpy", "scipy").encode())
+    h.update(package_versions(*PACKAGES).encode())
     return h.hexdigest()
 
 
