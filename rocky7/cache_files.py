@@ -101,6 +101,25 @@ def kernels_compiled_here() -> list[Kernel]:
     return [k for k in _KERNELS if k.compiled]
 
 
+# the modules that define kernels (each imports numba; importing one compiles or loads its kernels)
+KERNEL_MODULES = ("rocky7.rover.vision.match_kernel", "rocky7.world.overlap", "rocky7.world.raster")
+
+
+def load_kernels() -> list[Kernel]:
+    """Every kernel in this process now (numba compiles what its cache lacks); those it compiled."""
+    import importlib
+
+    for name in KERNEL_MODULES:
+        importlib.import_module(name)
+    return kernels_compiled_here()
+
+
+def compile_note(k: Kernel) -> str:
+    """What ``rocky7 run`` and ``rocky7 batch`` say about a kernel they had to compile."""
+    later = "later runs load it from numba's cache" if k.cached else "numba could not cache it"
+    return f"rocky7: compiled {k.title} in {k.seconds:.1f} s (once: {later})"
+
+
 def write_atomic(path: Path, write: Callable[[BinaryIO], object]) -> None:
     """Write ``path`` through ``write(file)`` into a temporary file beside it, then rename it into
     place, so that a reader (a parallel batch worker) never sees half an entry.  The folder is made

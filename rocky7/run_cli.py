@@ -69,14 +69,14 @@ _NOTED: set[str] = set()
 
 def _kernel_notes() -> None:
     """Say which compiled kernels this process had to compile (the first run after installing, or
-    after a kernel's source changed), once each: it explains a slow run."""
-    from rocky7.native import compiled_here
+    after a kernel's source, numba or the CPU changed: numba's cache statistics say it), once each:
+    it explains a slow run."""
+    from rocky7.cache_files import compile_note, kernels_compiled_here
 
-    for k in compiled_here():
+    for k in kernels_compiled_here():
         if k.title not in _NOTED:
             _NOTED.add(k.title)
-            print(f"rocky7: compiled {k.title} in {k.seconds:.1f} s (once: later runs load it from the kernel "
-                  "cache)", file=sys.stderr)
+            print(compile_note(k), file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:

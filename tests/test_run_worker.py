@@ -144,7 +144,7 @@ def _fail() -> None:
 
 def test_run_says_when_it_compiled_a_kernel(tmp_path: Path, capsys: pytest.CaptureFixture,
                                             monkeypatch: pytest.MonkeyPatch) -> None:
-    import rocky7.native as native
+    import rocky7.cache_files as cache_files
     import rocky7.run_cli as run_cli
     from rocky7.cli import main
 
@@ -155,15 +155,15 @@ def test_run_says_when_it_compiled_a_kernel(tmp_path: Path, capsys: pytest.Captu
     assert main(args) == 0
     capsys.readouterr()
     monkeypatch.setattr(run_cli, "_NOTED", set())
-    monkeypatch.setattr(native, "compiled_here", lambda: [])  # every kernel loaded from the kernel cache
+    monkeypatch.setattr(cache_files, "kernels_compiled_here", lambda: [])  # every kernel loaded from numba's cache
     assert main(args) == 0
     assert "rocky7: compiled" not in capsys.readouterr().err
-    compiled = [native.LoadedKernel(None, True, None, seconds=3.25, title="the stereo matcher's kernel"),
-                native.LoadedKernel(None, True, None, seconds=2.5, title="the rock hulls' kernel")]
-    monkeypatch.setattr(native, "compiled_here", lambda: compiled)  # as on the first run after installing
+    compiled = [cache_files.Kernel("the stereo matcher's kernel", None, seconds=3.25, cached=True),
+                cache_files.Kernel("the rock rasteriser's kernel", None, seconds=2.5, cached=True)]
+    monkeypatch.setattr(cache_files, "kernels_compiled_here", lambda: compiled)  # as on the first run after installing
     assert main(args) == 0
     err = capsys.readouterr().err
-    assert "rocky7: compiled the stereo matcher's kernel in 3.2 s (once: later runs load it from the kernel " \
+    assert "rocky7: compiled the stereo matcher's kernel in 3.2 s (once: later runs load it from numba's " \
            "cache)" in err
-    assert "rocky7: compiled the rock hulls' kernel in 2.5 s" in err
+    assert "rocky7: compiled the rock rasteriser's kernel in 2.5 s" in err
     assert err.count("rocky7: compiled") == 2  # each once

@@ -346,6 +346,13 @@ def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None =
             bar.update(1)
             bar.set_postfix_str(f"failed {tally[STATUS_FAILED]}, error {tally[STATUS_ERROR]}", refresh=False)
 
+        if todo and not scheduler and run_fn is None:
+            # the compiled kernels, here and now: a machine's first batch compiles them once, says so, and
+            # the workers (forked from a server that loads them: _pool) find them in numba's cache
+            from rocky7.cache_files import compile_note, load_kernels
+
+            for k in load_kernels():
+                say(compile_note(k))
         runs_root = out.resolve() / R.RUNS_DIR  # absolute: a Dask worker may have another working folder
         jobs_list = [(sp, str(runs_root / names[sp]), f"{R.RUNS_DIR}/{names[sp]}") for sp in todo]
         try:
@@ -416,6 +423,10 @@ def _pool(workers: int, fn: RunFn | None = None) -> Any:
         mod = getattr(fn, "__module__", None)
         if mod and mod != "__main__":
             mods.append(mod)
+        if mod == "rocky7.harness.run":  # the simulator: numba and its kernels, once for all workers
+            from rocky7.cache_files import KERNEL_MODULES
+
+            mods.extend(KERNEL_MODULES)
         ctx.set_forkserver_preload(mods)
     return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
 

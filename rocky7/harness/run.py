@@ -205,7 +205,7 @@ _MATCHER_WARM = False
 
 def warm_up_matcher() -> None:
     """Run the stereo matcher once on a small pair of the pipeline's types, so that its compiled
-    kernel (rocky7/native.py, from the kernel cache) is loaded now rather than at the rover's first look.  Once per
+    kernel (numba's, from its cache: rocky7/cache_files.py) is loaded now rather than at the rover's first look.  Once per
     process (``rocky7 run`` calls it before ``run_mission``, which calls it again)."""
     global _MATCHER_WARM
     if _MATCHER_WARM:
