@@ -10,8 +10,8 @@
    * warm: the terrain is read from the disk cache (rocky7/world/terrain_cache.py), as on every later run;
    * cold, ``--no-worker``: everything in one process (what the worker process saves);
    * oracle perception, cold: no rendering, no stereo (what perception costs).
-   The compiled kernels (the stereo matcher's, the rock hulls') are in the kernel cache in every variant
-   (rocky7/native.py: one untimed run first compiles them; bench/bench_stereo.py reports that time).
+   The compiled kernels (the stereo matcher's, the rock placement's and the rasteriser's) are in numba's
+   cache in every variant (one untimed run first compiles them; bench/bench_stereo.py reports that time).
 2. One in-process run under cProfile (cold, no worker): the top entries, grouped into rendering,
    stereo pipeline, terrain generation, physics, drawing and the rest.
 
@@ -94,7 +94,7 @@ def main() -> int:
         "stereo, cold, --no-worker": (["--no-worker"], off),
         "oracle, cold": (["--perception", "oracle"], off),
     }
-    one([], warm)  # compiles the kernels into the kernel cache, fills the terrain cache of the warm variant
+    one([], warm)  # compiles the kernels into numba's cache, fills the terrain cache of the warm variant
     load0 = os.getloadavg()[0]
     runs: dict[str, list[tuple[float, dict]]] = {k: [] for k in variants}
     for _ in range(a.repeat):
@@ -188,9 +188,9 @@ def main() -> int:
     lines += [
         "## Why", "",
         "- What one command costs whatever the mission's length: Python's imports (numpy, cv2, pymunk, lark and "
-        "the mission language, llvmlite; scipy.special for the terrain's rock population; numba is not imported: "
-        "the compiled kernels (the stereo matcher, the rocks' hulls, the rock placement's overlap test) are "
-        "loaded from the kernel cache by llvmlite alone, rocky7/native.py), the terrain "
+        "the mission language, numba (about 0.5 s) and the compiled kernels (the stereo matcher, the rock "
+        "placement's overlap test, the rasteriser) loaded from numba's cache; scipy.special and scipy.spatial "
+        "(Qhull) for the terrain's rocks), the terrain "
         f"({gen:.2f} s to generate the 15 x 25 m site at 2 cm with its ~1,700 rocks, under cProfile; a few "
         "hundredths of a second to read back from the terrain cache) and the run folder's figures (matplotlib's "
         "import and four figures, about 1 s, in the worker process). The oracle row (no rendering) shows the "

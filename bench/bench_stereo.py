@@ -134,8 +134,9 @@ def numba_startup_lines():
             " print(time.perf_counter() - t0, 'numba' in sys.modules)")
     out = []
     with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, ROCKY7_CACHE_DIR=cache)  # an empty kernel cache of its own (rocky7/native.py)
-        for what in ("empty kernel cache (numba compiles the kernel)", "kernel cached (llvmlite loads its object)"):
+        env = dict(os.environ, ROCKY7_CACHE_DIR=cache)  # an empty numba cache of its own (rocky7/cache_files.py)
+        env.pop("NUMBA_CACHE_DIR", None)
+        for what in ("empty numba cache (numba compiles the kernel)", "kernel cached (numba loads it from its cache)"):
             r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
             first, numba_in = r.stdout.split()
             out.append(f"* {what}: first match {float(first) * 1e3:.0f} ms, numba imported: {numba_in}")
@@ -266,8 +267,8 @@ def main():
             " One fused numba kernel (rocky7/rover/vision/match.py) does the SAD, both images' winners, the"
             " uniqueness runner-up and the subpixel neighbours in one pass per row; the stages after it compare"
             f" arrays. numba's cost: the first call on a machine compiles the kernel ({cold:.1f} s, once); its"
-            " object code is kept in the kernel cache and every later process loads it with llvmlite alone, without"
-            f" importing numba (rocky7/native.py): {warm * 1e3:.0f} ms on its first match.",
+            " machine code is kept in numba's cache (njit(cache=True), rocky7/cache_files.py) and every later"
+            f" process loads it from there: {warm * 1e3:.0f} ms on its first match, numba's import included.",
             "* Whole perception step under 50 ms median: met in the first run of this benchmark (load not recorded,"
             " commit 5e1ab3b: render 28.8 ms + pipeline 8.4 ms = 37.2 ms median); in this run"
             f" {MEASURED['step']:.1f} ms median"

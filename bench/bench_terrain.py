@@ -34,10 +34,8 @@ import json, os, resource, sys, time, tracemalloc
 from rocky7.world.terrain import load_terrain
 name, seed, res, w, l, trace = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5]), sys.argv[6] == "1"
 import numpy, scipy.spatial, scipy.special, scipy.stats, cv2, trimesh  # imports are not timed
-from rocky7.native import load
-from rocky7.world import hull, overlap, raster
-for kernel in (hull, overlap, raster):  # nor the compiled kernels' loading (or compiling, the first time)
-    load(kernel._spec())
+from rocky7.cache_files import load_kernels
+load_kernels()  # nor the compiled kernels' loading from numba's cache (or compiling, the first time)
 
 os.environ["ROCKY7_TERRAIN_CACHE"] = "off"  # these figures time the generation itself, not a read from the disk cache
 base_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -185,7 +183,7 @@ def main() -> int:
               f"x{kk1['cpu_s'] / kk0['cpu_s']:.2f}. Least-squares line over the rows: CPU time = {fk[0]:.2f} s "
               f"+ {fk[1] * 1e6:.0f} us x rocks (residuals up to {fk[2]:.2f} s): a fixed part for the grid (soil "
               "relief, albedo texture, arrays) and a part per rock (its placement, its convex hull and its cells, "
-              "by the compiled kernels of rocky7/world/overlap.py, hull.py and raster.py). At fixed d_min the model's rock count grows about in "
+              "by the compiled kernels of rocky7/world/overlap.py and raster.py; the hulls are Qhull's). At fixed d_min the model's rock count grows about in "
               "proportion to k, so the time grows linearly with k above the fixed part.", "",
               "The machine is shared with other engineers' jobs: single runs vary by tens of per cent (see the "
               "min-max column); the medians are what to compare.", ""]

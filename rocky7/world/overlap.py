@@ -5,8 +5,9 @@ Disc i of the candidates and disc j of a placed set overlap when their centres a
 r_i + r_j + gap: ``sqrt(dx * dx + dy * dy) < (r_i + r_j) + gap`` in float64, the distance as scipy's
 cKDTree reports it, so the placements are the ones its KD-tree queries gave (tests/test_terrain_kernels.py
 compares the two).  All pairs are tested (a few hundred candidates against at most a few thousand placed
-discs per round); a KD-tree saved less than it cost, with scipy.spatial's import (0.07-0.25 s) on top.
-A numba kernel, compiled once per machine and kept in numba's cache (rocky7/cache_files.py).
+discs per round); the whole placement takes half to two thirds of the time it took with cKDTree queries
+(bench/bench_terrain_kernels.py, bench/RESULTS-terrain.md).  A numba kernel, compiled once per machine
+and kept in numba's cache (rocky7/cache_files.py).
 """
 
 from __future__ import annotations

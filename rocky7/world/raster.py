@@ -5,7 +5,8 @@ minimum over its upward facets (n_z > EPS_NZ) of z = -(n_x x + n_y y + d) / n_z,
 the rock when it is inside every vertical facet (n_x x + n_y y + d <= 1e-7).  The arithmetic is the
 NumPy formulation's (tests/test_terrain_kernels.py keeps that as the reference and compares bit for
 bit): the planes moved to the window's origin in float64, then everything in float32 in the same order,
-which the kernel's compile options (no fast-math, no fused multiply-add) keep.  A numba kernel, compiled
+which the kernel's compile options (no fast-math, no fused multiply-add) keep.  9-24 times as fast as
+that NumPy formulation on the MarsYard's rocks (bench/bench_terrain_kernels.py).  A numba kernel, compiled
 once per machine and kept in numba's cache (rocky7/cache_files.py).
 """
 
@@ -24,9 +25,10 @@ INSIDE = 1e-7  # [m] a cell centre this far outside a vertical wall still counts
 _F1 = types.Array(types.float32, 1, "C")
 _I1 = types.Array(types.int64, 1, "C")
 _I1R = types.Array(types.int64, 1, "C", readonly=True)  # a writable array is accepted too
-_SIGNATURE = types.void(types.Array(types.float64, 2, "C", readonly=True), _I1R, types.Array(types.int64, 2, "C", readonly=True),
-                        _I1R, _I1R, types.int64, types.Array(types.float32, 1, "C", readonly=True), types.float64,
-                        types.int64, types.int64, types.float64, _I1, _I1, _F1, _I1, _F1, _F1, _F1, _F1, _F1, _F1, _F1)
+_SIGNATURE = types.void(types.Array(types.float64, 2, "C", readonly=True), _I1R,
+                        types.Array(types.int64, 2, "C", readonly=True), _I1R, _I1R, types.int64,
+                        types.Array(types.float32, 1, "C", readonly=True), types.float64, types.int64, types.int64,
+                        types.float64, _I1, _I1, _F1, _I1, _F1, _F1, _F1, _F1, _F1, _F1, _F1)
 
 
 # no fast-math: every float32 operation rounds as NumPy's does, in the same order
@@ -111,6 +113,7 @@ def rasterise(planes: list[np.ndarray], lo: np.ndarray, hi: np.ndarray, resoluti
     fmax = int(nplanes.max())
     work = [np.empty(fmax, np.float32) for _ in range(7)]
     i0c = np.ascontiguousarray(i0)
-    _raster_kernel(P, pstart, i0c, w, order, r, xs, float(resolution), int(nx), int(ny), EPS_NZ, cells, rock, top, count, *work)
+    _raster_kernel(P, pstart, i0c, w, order, r, xs, float(resolution), int(nx), int(ny), EPS_NZ, cells, rock, top,
+                   count, *work)
     k = int(count[0])
     return cells[:k].copy(), rock[:k].copy(), top[:k].astype(np.float64)
