@@ -56,18 +56,30 @@ def _table(out: Path):
     return t.drop(columns=drop).sort_values(["mission", "terrain", "seed"]).reset_index(drop=True)
 
 
+def compare_tables(old: Path, new: Path) -> bool:
+    """Whether two batch folders' results tables agree in every column but the wall times (printed)."""
+    a, b = _table(old), _table(new)
+    same = a.equals(b)
+    print(f"results tables (all columns but wall times) identical: {same}", flush=True)
+    if not same and a.shape == b.shape:
+        diff = (a != b) & ~(a.isna() & b.isna())
+        print("differing columns:", sorted(a.columns[diff.any(axis=0)].tolist()), flush=True)
+    return same
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("old", type=Path)
     ap.add_argument("new", type=Path)
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--runs", type=int, default=0, help="rounds of `rocky7 run missions/dig.r7` after the batches")
+    ap.add_argument("--no-warm-up", action="store_true", help="the caches are warm already")
     ap.add_argument("--cache", type=Path, default=Path(tempfile.gettempdir()) / "rocky7-bench-ab-cache")
     args = ap.parse_args()
     trees = {"old": args.old.resolve(), "new": args.new.resolve()}
     work = Path(tempfile.mkdtemp(prefix="bench-ab-"))
     print(f"machine: {os.cpu_count()} CPUs; load at start {os.getloadavg()}; work in {work}", flush=True)
-    for name, tree in trees.items():
+    for name, tree in trees.items() if not args.no_warm_up else ():
         dt = _cmd(tree, WARM, work / f"warm-{name}", args.cache)
         print(f"warm-up {name}: {dt:.1f} s", flush=True)
     times: dict[str, list[float]] = {"old": [], "new": []}
@@ -82,15 +94,11 @@ def main() -> int:
             times[name].append(dt)
             last[name] = out
             print(f"round {r} {name}: {dt:.1f} s (load before {loads[name][-1]:.1f})", flush=True)
-    mo, mn = statistics.median(times["old"]), statistics.median(times["new"])
-    print(f"batch: old {[round(t, 1) for t in times['old']]} s, new {[round(t, 1) for t in times['new']]} s; "
-          f"medians {mo:.1f} / {mn:.1f} s -> new/old {mn / mo:.3f}", flush=True)
-    a, b = _table(last["old"]), _table(last["new"])
-    same = a.equals(b)
-    print(f"results tables (all columns but wall times) identical: {same}", flush=True)
-    if not same:
-        diff = (a != b) & ~(a.isna() & b.isna())
-        print("differing columns:", sorted(a.columns[diff.any(axis=0)].tolist()), flush=True)
+    if args.rounds:
+        mo, mn = statistics.median(times["old"]), statistics.median(times["new"])
+        print(f"batch: old {[round(t, 1) for t in times['old']]} s, new {[round(t, 1) for t in times['new']]} s; "
+              f"medians {mo:.1f} / {mn:.1f} s -> new/old {mn / mo:.3f}", flush=True)
+        compare_tables(last["old"], last["new"])
     if args.runs:
         rt: dict[str, list[float]] = {"old": [], "new": []}
         for r in range(args.runs):

@@ -133,3 +133,25 @@ def test_no_home_folder_means_no_cache(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(Path, "home", staticmethod(no_home))
     assert terrain_cache.cache_dir() is None
     assert len(load_terrain("vl1", seed=0, site=SITE).rocks) > 0
+
+
+def test_the_key_covers_every_module_that_generating_a_terrain_runs() -> None:
+    import subprocess
+    import sys
+
+    from rocky7.world import terrain_cache
+
+    # in a process of its own: which of rocky7's modules a generation loads (the terrain cache off)
+    code = ("import os, sys; os.environ['ROCKY7_TERRAIN_CACHE'] = 'off';"
+            " from rocky7.world.terrain import load_terrain; load_terrain('vl1', 0, site=(4.0, 5.0));"
+            " print('\\n'.join(sorted(m.__file__ for n, m in list(sys.modules.items())"
+            " if n.startswith('rocky7') and getattr(m, '__file__', None))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    root = Path(terrain_cache.__file__).resolve().parents[1]
+    used = {Path(f).resolve().relative_to(root).as_posix() for f in out.stdout.split()}
+    # what shapes no terrain: the package's start-up (numba's cache folder), the kernels' decorator, errors
+    neutral = {"__init__.py", "cache_files.py", "errors.py", "world/__init__.py"}
+    hashed = set(terrain_cache.SOURCES)
+    assert used - neutral <= hashed, sorted(used - neutral - hashed)
+    assert "world/overlap.py" in used and "world/raster.py" in used  # (the generation did run)

@@ -53,15 +53,17 @@ def cache_dir() -> Path | None:
     return None if root is None else root / "terrains"
 
 
-# what a terrain's arrays depend on, besides its settings: these files of rocky7/world ...
-SOURCES = ("terrain.py", "rocks.py", "overlap.py", "raster.py", "terrain_file.py", "terrain_cache.py")
+# what a terrain's arrays depend on, besides its settings: these files of the rocky7 package (the
+# constants for the MarsYard's default size) ...
+SOURCES = ("world/terrain.py", "world/rocks.py", "world/overlap.py", "world/raster.py", "world/terrain_file.py",
+           "world/terrain_cache.py", "constants.py")
 # ... and these packages (OpenCV under either of its wheels' names; "?" for the one not installed)
 PACKAGES = ("numpy", "scipy", "opencv-python-headless", "opencv-python", "numba", "llvmlite")
 
 
 @lru_cache(maxsize=1)
 def _code_and_versions() -> str:
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parents[1]  # the rocky7 package
     h = hashlib.sha256()
     for name in SOURCES:
         h.update((here / name).read_bytes())
