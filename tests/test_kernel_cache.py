@@ -97,22 +97,23 @@ def test_the_users_numba_cache_dir_wins_and_an_unwritable_one_still_gives_correc
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root writes into read-only folders")
+@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() == 0,
+                    reason="needs POSIX permissions that bind (root writes into read-only folders)")
 def test_no_writable_cache_anywhere_compiles_in_every_process(tmp_path: Path) -> None:
-    # a copy of the package in read-only folders (no __pycache__ can be made beside the source), and
-    # no writable NUMBA_CACHE_DIR or home cache folder: numba has nowhere to cache, the kernels are
-    # compiled in the process, and the results are still right
-    tree = tmp_path / "tree"
-    shutil.copytree(ROOT / "rocky7", tree / "rocky7", ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copytree(ROOT / "dsl", tree / "dsl", ignore=shutil.ignore_patterns("__pycache__"))
+    # no folder numba may cache in: no writable NUMBA_CACHE_DIR, no home cache folder, and a copy of the
+    # package in read-only folders (no __pycache__ beside the source).  The kernels are compiled in the
+    # process, it says so, and the results are still right.
     blocker = tmp_path / "file"
     blocker.write_text("no folder here")
+    env = {"ROCKY7_CACHE_DIR": str(blocker), "HOME": str(blocker), "XDG_CACHE_HOME": str(blocker),
+           "PYTHONDONTWRITEBYTECODE": "1"}
+    tree = tmp_path / "tree"
+    for pkg in ("rocky7", "dsl"):
+        shutil.copytree(ROOT / pkg, tree / pkg, ignore=shutil.ignore_patterns("__pycache__"))
     dirs = [d for d in tree.rglob("*") if d.is_dir()] + [tree]
     for d in dirs:
         d.chmod(stat.S_IRUSR | stat.S_IXUSR)
     try:
-        env = {"ROCKY7_CACHE_DIR": str(blocker), "HOME": str(blocker), "XDG_CACHE_HOME": str(blocker),
-               "PYTHONDONTWRITEBYTECODE": "1"}
         got = _child(env, str(tree))
     finally:
         for d in dirs:

@@ -294,6 +294,11 @@ def _write_summary(path: Path, summary: RunSummary) -> None:
 def _worker_init() -> None:
     # Ctrl-C goes to the whole process group: the parent decides what to do, the workers ignore it.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # What the worker has loaded by now (the harness, numba and the kernels from the fork server: _pool)
+    # stays for its life: out of the garbage collector's walks, as `rocky7 run` does (rocky7/run_cli.py)
+    import gc
+
+    gc.freeze()
 
 
 # ---------------------------------------------------------------------------------------------- batch
