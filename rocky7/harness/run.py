@@ -259,7 +259,7 @@ def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
     from rocky7.world.sim import World
 
     if spec.perception == "stereo":
-        warm_up_matcher()  # its compiled kernel (from the kernel cache) before the first look
+        warm_up_matcher()  # its compiled kernel (from numba's cache) before the first look
     terrain = load_terrain(terrain_name, seed, lander=s.lander, start=s.start)
     art.terrain = terrain
     rng = np.random.default_rng([seed, WORLD_STREAM])
