@@ -352,6 +352,17 @@ class Checker:
                             self.r.error_at(_span(item.energy), "the energy budget must be positive")
                         else:
                             s.budget_energy = e.si
+        if "start" not in seen:  # LANGUAGE.md: the default start is 1 m north of the lander, heading 90 deg
+            s.start = (s.lander[0], s.lander[1] + 1.0)
+        # a smaller site than the MarsYard: the default lander and start must lie inside it too (issue 14)
+        site = next((it for it in items if isinstance(it, ast.SiteSize) and seen.get("site") is it.span), None)
+        if site is not None:
+            w, l = s.site_width, s.site_length
+            for key, what, (x, y) in (("lander", "lander", s.lander), ("start", "start", s.start)):
+                if key not in seen and not (0.0 <= x <= w and 0.0 <= y <= l):
+                    self.r.error_at(site.span, f"the default {what} position ({x:g} m, {y:g} m) is outside this "
+                                    f"site ({w:g} m × {l:g} m)",
+                                    f"give `{'lander at' if key == 'lander' else 'start at'}` a point inside the site")
 
     def _terrain(self, item: ast.TerrainSetting) -> None:
         s = self.settings

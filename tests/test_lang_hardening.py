@@ -312,3 +312,20 @@ def test_cost_dump_ast_of_deep_nesting(tmp_path, capsys):
     assert out.count("Repeat @") == depth and out.count("Localize @") == 1
     # the innermost statement is indented 2 spaces per level of fields: Action -> stmt -> Repeat -> body
     assert max(len(line) - len(line.lstrip()) for line in out.splitlines()) >= 4 * depth
+
+
+# ---- a small site: the default lander and start inside it (issue 14, terrain files' last case) -----
+
+def test_a_small_site_checks_the_default_lander_and_start() -> None:
+    assert errors("site 1 m x 1 m") == [
+        (2, 1, "the default lander position (7.5 m, 1.5 m) is outside this site (1 m × 1 m)",
+         "give `lander at` a point inside the site"),
+        (2, 1, "the default start position (7.5 m, 2.5 m) is outside this site (1 m × 1 m)",
+         "give `start at` a point inside the site")]
+    # LANGUAGE.md: the default start is 1 m north of the lander, so a lander inside a 2 m site is enough
+    assert errors("site 2 m x 2 m\nlander at (1 m, 0.5 m)") == []
+    r = comp("site 2 m x 2 m\nlander at (1 m, 0.5 m)")
+    assert tuple(r.queue.settings.start) == (1.0, 1.5)
+    assert errors("site 2 m x 2 m\nlander at (1 m, 1.5 m)") == [
+        (2, 1, "the default start position (1 m, 2.5 m) is outside this site (2 m × 2 m)",
+         "give `start at` a point inside the site")]
