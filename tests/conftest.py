@@ -37,25 +37,36 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--regen-golden", action="store_true", help="rewrite golden files instead of comparing")
 
 
+def _regen(request: pytest.FixtureRequest) -> bool:
+    return bool(request.config.getoption("--regen-golden") or os.environ.get("ROCKY7_REGEN_GOLDEN") == "1")
+
+
+def _expected_or_write(name: str, actual: str, regen: bool) -> str | None:
+    """The golden file's text; or, when regenerating, ``actual`` written there and None."""
+    path = GOLDEN / name
+    if regen:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(actual, encoding="utf-8")
+        return None
+    if not path.exists():
+        pytest.fail(f"golden file {path.relative_to(ROOT)} is missing; create it with --regen-golden and review it")
+    return path.read_text(encoding="utf-8")
+
+
+def _diff(name: str, expected: str, actual: str) -> str:
+    return "".join(difflib.unified_diff(expected.splitlines(True), actual.splitlines(True),
+                                        fromfile=f"golden/{name}", tofile="actual"))
+
+
 @pytest.fixture
 def golden(request: pytest.FixtureRequest):
-    regen = request.config.getoption("--regen-golden") or os.environ.get("ROCKY7_REGEN_GOLDEN") == "1"
+    regen = _regen(request)
 
     def check(name: str, actual: str) -> None:
-        path = GOLDEN / name
-        if regen:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(actual, encoding="utf-8")
-            return
-        if not path.exists():
-            pytest.fail(f"golden file {path.relative_to(ROOT)} is missing; create it with --regen-golden and review it")
-        expected = path.read_text(encoding="utf-8")
-        if expected != actual:
-            diff = "".join(difflib.unified_diff(
-                expected.splitlines(True), actual.splitlines(True),
-                fromfile=f"golden/{name}", tofile="actual"))
-            pytest.fail(f"output differs from golden/{name} (regenerate with --regen-golden if intended):\n{diff}",
-                        pytrace=False)
+        expected = _expected_or_write(name, actual, regen)
+        if expected is not None and expected != actual:
+            pytest.fail(f"output differs from golden/{name} (regenerate with --regen-golden if intended):\n"
+                        f"{_diff(name, expected, actual)}", pytrace=False)
 
     return check
 
@@ -65,25 +76,18 @@ def golden_summary(request: pytest.FixtureRequest):
     """``check(name, summary)``: the run summary against tests/golden/NAME within the declared tolerances."""
     from rocky7.harness.summary import compare_summaries, golden_text
 
-    regen = request.config.getoption("--regen-golden") or os.environ.get("ROCKY7_REGEN_GOLDEN") == "1"
+    regen = _regen(request)
 
     def check(name: str, summary) -> None:
-        path = GOLDEN / name
         actual = golden_text(summary)
-        if regen:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(actual, encoding="utf-8")
+        expected = _expected_or_write(name, actual, regen)
+        if expected is None:
             return
-        if not path.exists():
-            pytest.fail(f"golden file {path.relative_to(ROOT)} is missing; create it with --regen-golden and review it")
-        expected = path.read_text(encoding="utf-8")
         diffs = compare_summaries(json.loads(expected), json.loads(actual))
         if diffs:
-            text = "".join(difflib.unified_diff(expected.splitlines(True), actual.splitlines(True),
-                                                fromfile=f"golden/{name}", tofile="actual"))
             pytest.fail(f"run summary differs from golden/{name} beyond the declared tolerances "
-                        f"(regenerate with --regen-golden if intended):\n  " + "\n  ".join(diffs) + "\n" + text,
-                        pytrace=False)
+                        f"(regenerate with --regen-golden if intended):\n  " + "\n  ".join(diffs) + "\n"
+                        + _diff(name, expected, actual), pytrace=False)
 
     return check
 
