@@ -150,8 +150,9 @@ def test_the_key_covers_every_module_that_generating_a_terrain_runs() -> None:
     assert out.returncode == 0, out.stderr
     root = Path(terrain_cache.__file__).resolve().parents[1]
     used = {Path(f).resolve().relative_to(root).as_posix() for f in out.stdout.split()}
-    # what shapes no terrain: the package's start-up (numba's cache folder), the kernels' decorator, errors
-    neutral = {"__init__.py", "cache_files.py", "errors.py", "world/__init__.py"}
+    # what shapes no terrain: the package's start-up (numba's cache folder), the kernels' decorator, errors,
+    # the safe file reader (it reads the terrain file or refuses it; the settings read are in the key)
+    neutral = {"__init__.py", "cache_files.py", "errors.py", "world/__init__.py", "safe_io.py"}
     hashed = set(terrain_cache.SOURCES)
     assert used - neutral <= hashed, sorted(used - neutral - hashed)
     assert "world/overlap.py" in used and "world/raster.py" in used  # (the generation did run)
