@@ -14,9 +14,7 @@ PLAN_INFEASIBLE = "plan.infeasible"  # the plan asked for the impossible on this
 NAV_NO_PATH = "nav.no_path"  # the navigator found no way to the goal
 NAV_COLLISION = "nav.collision"  # motions stopped by a rock the vehicle could not cross
 NAV_HIGH_CENTRE = "nav.high_centre"  # the chassis high-centred or met a step it cannot climb
-NAV_TILT = "nav.tilt"  # the vehicle tilted beyond its limit
 LOC_NO_FIX = "loc.no_fix"  # no position fix (lander out of view or range, beacon out of range)
-LOC_ERROR = "loc.error"  # the position estimate is known to be too poor (a fault of the estimator or sensors)
 ARM_OUT_OF_REACH = "arm.out_of_reach"  # no approach brings the target within the arm's reach
 ARM_BLOCKED = "arm.blocked"  # a rock or the terrain is in the way of the approach or the arm
 DIG_ROCK = "dig.rock"  # the scoop met a rock too big for it
@@ -34,9 +32,7 @@ CATEGORIES: dict[str, str] = {
     NAV_NO_PATH: "the navigator found no way to the goal",
     NAV_COLLISION: "the vehicle was stopped by a rock it could not cross",
     NAV_HIGH_CENTRE: "the chassis high-centred or met a step it cannot climb",
-    NAV_TILT: "the vehicle tilted beyond its limit",
     LOC_NO_FIX: "no position fix could be had",
-    LOC_ERROR: "the position estimate is too poor",
     ARM_OUT_OF_REACH: "no approach brings the target within the arm's reach",
     ARM_BLOCKED: "a rock or the terrain is in the way of the approach or the arm",
     DIG_ROCK: "the scoop met a rock too big for it",
