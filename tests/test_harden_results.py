@@ -285,3 +285,23 @@ def test_absurdly_nested_json_is_a_clear_error(tmp_path, capsys):
     assert main(["report", str(p), "-o", str(tmp_path / "rep")]) == 1
     err = capsys.readouterr().err
     assert f"{p}:2: not a results row" in err and "Traceback" not in err
+
+
+def test_a_fifo_named_results_jsonl_in_the_batch_folder_is_refused_not_read_forever(tmp_path) -> None:
+    """issue 14, files: ResultsLog opens results.jsonl for appending and reads it back; a named pipe there
+    would block that read forever."""
+    import os
+
+    from rocky7.errors import UserError
+    from rocky7.harness.results import ResultsLog
+
+    os.mkfifo(tmp_path / "results.jsonl")
+    with pytest.raises(UserError, match="not a regular file"):
+        ResultsLog(tmp_path / "results.jsonl")
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "results.jsonl").mkdir()
+    with pytest.raises(UserError, match="is a folder"):
+        ResultsLog(tmp_path / "sub" / "results.jsonl")
+    with ResultsLog(tmp_path / "ok" / "results.jsonl") as log:  # a new one is made as before
+        log.append({"mission": "m"})
+    assert (tmp_path / "ok" / "results.jsonl").read_text() == '{"mission": "m"}\n'

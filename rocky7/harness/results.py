@@ -77,6 +77,10 @@ class ResultsLog:
 
         self.path = path
         path.parent.mkdir(parents=True, exist_ok=True)
+        if (path.exists() or path.is_symlink()) and not path.is_file():  # a FIFO would block the read forever
+            what = "a folder" if path.is_dir() else "not a regular file (a named pipe, a device or a broken link)"
+            raise UserError(f"{path}: is {what}, not a results file",
+                            hint="remove it, or give the batch another --out folder")
         self._fh = open(path, "a+b")  # noqa: SIM115 - held for the batch's lifetime
         try:
             fcntl.flock(self._fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
