@@ -65,20 +65,6 @@ class _Channel:
                 pass
 
 
-class _Conn:
-    """The worker's end: reading a job and unpickling it are separate steps (a bad job is answered)."""
-
-    def __init__(self, ch: _Channel) -> None:
-        self._ch = ch
-
-    def recv(self) -> Any:
-        data = self._ch.recv_bytes()
-        return pickle.loads(data)
-
-    def send(self, obj: Any) -> None:
-        self._ch.send(obj)
-
-
 def _serve(conn: Any) -> None:
     """The worker's loop: run each job sent, send back (True, result) or (False, exception)."""
     import signal
@@ -221,7 +207,7 @@ def _main(argv: list[str]) -> None:
     """The worker's entry point: ``python -m rocky7.worker JOB_FD ANSWER_FD SYS_PATH_JSON``: the run's own
     module search path, so that a job's function imports here as it does in the run (as ``spawn`` does)."""
     sys.path[:] = [p for p in json.loads(argv[2]) if isinstance(p, str)] + [p for p in sys.path if p]
-    _serve(_Conn(_Channel(int(argv[0]), int(argv[1]))))
+    _serve(_Channel(int(argv[0]), int(argv[1])))
 
 
 if __name__ == "__main__":
