@@ -77,19 +77,9 @@ def record(only: list[str] | None) -> Path:
     return path
 
 
-def _flat(d: dict, prefix: str = "") -> dict:
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flat(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
-
-
 def compare() -> str:
     sys.path.insert(0, str(ROOT))
-    from rocky7.harness.summary import SUMMARY_TOLERANCES, within_tolerance
+    from rocky7.harness.summary import flatten_summary, tolerance_for, within_tolerance
 
     recs = {p.stem: json.loads(p.read_text()) for p in sorted(OUT.glob("*.json"))}
     lines = []
@@ -104,7 +94,7 @@ def compare() -> str:
         worst: dict[str, tuple[float, float, str]] = {}
         discrete: list[str] = []
         for run in common:
-            fa, fb = _flat(recs[a]["runs"][run]), _flat(recs[b]["runs"][run])
+            fa, fb = flatten_summary(recs[a]["runs"][run]), flatten_summary(recs[b]["runs"][run])
             for k in sorted(set(fa) | set(fb)):
                 va, vb = fa.get(k), fb.get(k)
                 if isinstance(va, float) and isinstance(vb, float) and not isinstance(va, bool):
@@ -117,7 +107,7 @@ def compare() -> str:
         lines.append("| field | largest difference | relative | in run | tolerance | within |")
         lines.append("|---|---|---|---|---|---|")
         for k, (d, r, run) in sorted(worst.items()):
-            tol = SUMMARY_TOLERANCES.get(k)
+            tol = tolerance_for(k)
             ok = "n/a" if tol is None else ("yes" if within_tolerance(k, 0.0, d) else "**no**")
             lines.append(f"| `{k}` | {d:.3g} | {r:.2g} | {run} | {tol.describe() if tol else '-'} | {ok} |")
         lines.append("")

@@ -198,16 +198,22 @@ def _tolerance_key(name: str) -> str:
     return name.split("[", 1)[0]
 
 
+def tolerance_for(name: str) -> Tolerance | None:
+    """The declared tolerance of a flattened field name (``extra.key[i]`` shares ``extra.key``'s), or None."""
+    return SUMMARY_TOLERANCES.get(_tolerance_key(name))
+
+
 def within_tolerance(name: str, expected: float, actual: float) -> bool:
     """Whether ``actual`` is within the declared tolerance of field ``name`` (KeyError when it has none)."""
     return SUMMARY_TOLERANCES[_tolerance_key(name)].allows(expected, actual)
 
 
-def _flatten(doc: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+def flatten_summary(doc: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A summary document as {"field" | "extra.key" | "key[i]": value}; a list also gives "key[]": its length."""
     out: dict[str, Any] = {}
     for k, v in doc.items():
         if isinstance(v, Mapping):
-            out.update(_flatten(v, f"{prefix}{k}."))
+            out.update(flatten_summary(v, f"{prefix}{k}."))
         elif isinstance(v, (list, tuple)):
             out[f"{prefix}{k}[]"] = len(v)
             for i, x in enumerate(v):
@@ -229,8 +235,8 @@ def compare_summaries(expected: Mapping[str, Any], actual: Mapping[str, Any]) ->
     difference in itself, so a new field cannot slip through uncompared.  ``MACHINE_FIELDS`` are skipped.
     Returns one line per difference; empty when the two agree.
     """
-    fe = {k: v for k, v in _flatten(expected).items() if k not in MACHINE_FIELDS}
-    fa = {k: v for k, v in _flatten(actual).items() if k not in MACHINE_FIELDS}
+    fe = {k: v for k, v in flatten_summary(expected).items() if k not in MACHINE_FIELDS}
+    fa = {k: v for k, v in flatten_summary(actual).items() if k not in MACHINE_FIELDS}
     out: list[str] = []
     for k in sorted(set(fe) | set(fa)):
         if k not in fe or k not in fa:
@@ -238,7 +244,7 @@ def compare_summaries(expected: Mapping[str, Any], actual: Mapping[str, Any]) ->
             continue
         e, a = fe[k], fa[k]
         if _is_float(e) or _is_float(a):
-            tol = SUMMARY_TOLERANCES.get(_tolerance_key(k))
+            tol = tolerance_for(k)
             if tol is None:
                 out.append(f"{k}: a float field without a declared tolerance (add it to SUMMARY_TOLERANCES)")
             elif not (isinstance(e, (int, float)) and isinstance(a, (int, float))) \
@@ -254,7 +260,7 @@ def compare_summaries(expected: Mapping[str, Any], actual: Mapping[str, Any]) ->
 
 def _round_floats(v: Any, name: str) -> Any:
     if _is_float(v):
-        tol = SUMMARY_TOLERANCES.get(_tolerance_key(name))
+        tol = tolerance_for(name)
         if tol is None:
             raise KeyError(f"{name}: a float field without a declared tolerance (add it to SUMMARY_TOLERANCES)")
         return round(v, tol.decimals) if math.isfinite(v) else v
