@@ -140,3 +140,30 @@ def test_dig_seed3_no_face_the_goal_cycle(tmp_path):
     # the harness judges the plan infeasible on this seed (the patch under a rock); the rover's own fault:
     assert fixed.failure_category == "plan.infeasible"
     assert fixed.extra.get("rover_failure_category") == "nav.no_path"
+
+
+def test_batch_short_arrival_beside_a_rock(tmp_path):
+    """tests/data/missions/batch_short.r7 (one goto of 1 m within 30 cm) on mars_nominal seed 0 and vl2 seed 2:
+    a rock taller than 16 cm stands 32 cm (rock 16) and 35 cm (rock 2) from the goal's edge, so every view near
+    the goal is blocked.  Read literally, step 3's position test is made only on a clear view: a search move
+    ends within the tolerance, nobody looks, and the rover searches round its goal until the 6 pi bound.  With
+    the test after every motion it arrives, without touching anything."""
+    m = ROOT / "tests" / "data" / "missions" / "batch_short.r7"
+    goal = (7.5, 3.5)
+    for terrain, seed in (("mars_nominal", 0), ("vl2", 2)):
+        spec = RunSpec(str(m), terrain=terrain, seed=seed, perception="oracle")
+        lit = run_mission(spec, None, nav_params=NavigationParameters(position_test_every_look=False))
+        assert lit.status == "failed" and "without progress" in lit.failure_reason, (terrain, seed)
+        out = tmp_path / f"{terrain}-{seed}"
+        fixed = run_mission(spec, out)
+        assert fixed.status == "success" and fixed.collisions == 0, (terrain, seed, fixed.failure_reason)
+        ev = [json.loads(line) for line in (out / "events.jsonl").read_text(encoding="utf-8").splitlines()]
+        # the arrival came after a blocked view (the corrected test), not from a clear one
+        nav = [e for e in ev if e["machine"] == "navigation" and e.get("to")]
+        arrive = next(i for i, e in enumerate(nav) if e["to"] == "arrived")
+        assert nav[arrive - 1]["from"] == "turn-in-place" and nav[arrive - 1]["to"] == "turn-to-goal"
+        last_view = [e["detail"] for e in nav[:arrive] if e["from"] == "obstacle-detect"][-1]
+        assert "blocked" in last_view
+        # the true vehicle stands within the tolerance of the goal (plus the estimate's few centimetres)
+        end = (out / "trajectory.csv").read_text(encoding="utf-8").splitlines()[-1].split(",")
+        assert math.hypot(float(end[2]) - goal[0], float(end[3]) - goal[1]) <= 0.30 + 0.05

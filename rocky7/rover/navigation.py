@@ -74,6 +74,9 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
   translation along it before looping to the goal (``advance_after_search``;
   section 4.3: "after clearing an obstacle, the rover does not turn to face
   the goal"), as step 6 does when the needle is threaded.
+- Step 3's position test is made after every motion (at step 5, before the view is acted on), not only
+  on a clear view (``position_test_every_look``): a search or threading move that ends within the
+  tolerance beside a rock that blocks the view is an arrival.
 - Every motion is checked against the latest hazard map before it is made
   (``rocky7/rover/motion_check.py``); a refused turn is made the other way
   (a turn in place sweeps the front corners 0.53 m about the nominal axis,
@@ -163,6 +166,7 @@ class NavigationParameters:
     advance_after_search: bool = True  # CORRECTION Fig. 6: a nominal translation along the heading a search cleared
     keep_search_direction: bool = True  # CORRECTION Fig. 6: a centre obstacle turns the search's way, not always right
     search_toward_goal: bool = True  # CORRECTION Fig. 6: a fresh search on a centre obstacle turns to the goal's side
+    position_test_every_look: bool = True  # CORRECTION Fig. 6: step 3's position test after every motion, not only on a clear view
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -450,6 +454,14 @@ class Rocky3Navigator:
     def _do_turn_in_place(self, c: ObstacleClassification) -> Request:
         nom = self.params.nominal_rotation
         left, centre, right = self._blocked(c)
+        if self.params.position_test_every_look and self._distance() <= self.params.position_error_small:
+            # CORRECTION Fig. 6: the position test of step 3 is made only on the way to step 7 (a clear view), so
+            # a motion of the search or of threading that ends within the goal's tolerance, with a rock beside the
+            # goal blocking the view, goes unnoticed and the rover searches round its goal until the give-up bound
+            # (tests/data/missions/batch_short.r7, mars_nominal seed 0 and vl2 seed 2).  The test is made after
+            # every motion, at step 5, before the obstacles are acted on.
+            d = self._distance()
+            return self._go(NavState.TURN_TO_GOAL, f"position error {d:.3f} m is small", self._do_turn_to_goal)
         if self._resume_after_retreat:
             self._resume_after_retreat = False
             self.previous_obstacle = None
