@@ -78,26 +78,37 @@ def memory(points: list[tuple[float, float]]) -> HazardMemory:
 
 
 def test_turn_that_sweeps_a_corner_into_a_rock_is_refused():
-    # a point 0.40 m ahead, 0.30 m left of the centre: outside the envelope (|y| <= 0.245 + 0.03), at
-    # hypot(0.40 + 0.165, 0.30) = 0.640 m from the axis: beyond the corners' 0.53 m circle -> no turn hits it.
-    assert memory([(0.40, 0.30)]).check(Pose(0, 0, 0), Turn(0.5)) is None
-    # at (0.30, 0.30): 0.553 m from the axis, inside the 0.53 + 0.03 circle: turning left brings the left
-    # side onto it; turning right swings the front away from it
-    m = memory([(0.30, 0.30)])
+    # The envelope grown by the 8 cm margin: |x| <= 0.305 + 0.08 = 0.385, |y| <= 0.245 + 0.08 = 0.325; the nominal
+    # axis 0.165 m behind the centre, so the grown front corners sweep a circle of hypot(0.55, 0.325) = 0.639 m.
+    # A point 0.50 m ahead, 0.40 m left: outside the envelope, hypot(0.665, 0.40) = 0.776 m from the axis -> no
+    # turn reaches it.
+    assert memory([(0.50, 0.40)]).check(Pose(0, 0, 0), Turn(0.5)) is None
+    assert memory([(0.50, 0.40)]).check(Pose(0, 0, 0), Turn(-0.5)) is None
+    # at (0.30, 0.38): outside the envelope (0.38 > 0.325), 0.6005 m from the axis at 39.3 deg.  Turning left, it
+    # moves (in the vehicle's frame) to 10.7 deg and crosses the corner region (23.7-32.8 deg at that radius):
+    # refused, the hazard seen on the left; turning right swings the front away from it
+    m = memory([(0.30, 0.38)])
     r = m.check(Pose(0, 0, 0), Turn(0.5))
-    assert r is not None and r.side == "left" and "hazard seen left at (0.30, 0.30)" in r.text("turn")
+    assert r is not None and r.side == "left" and "hazard seen left at (0.30, 0.38)" in r.text("turn")
     assert m.check(Pose(0, 0, 0), Turn(-0.5)) is None
 
 
 def test_straight_into_a_rock_is_refused_and_a_touching_point_is_ignored():
     m = memory([(0.50, 0.0)])
     r = m.check(Pose(0, 0, 0), Straight(0.25))
-    # the front face (0.305 + 0.03 margin) reaches x = 0.50 after 0.165 m: 66 % of the motion, at the
-    # next of the poses sampled every centimetre (0.17 m, 68 %)
-    assert r is not None and r.side == "ahead" and r.fraction == pytest.approx(0.68)
+    # the front face (0.305 + 0.08 margin) reaches x = 0.50 after 0.115 m: 46 % of the motion, at the
+    # next of the poses sampled every centimetre (0.12 m, 48 %)
+    assert r is not None and r.side == "ahead" and r.fraction == pytest.approx(0.48)
     assert m.check(Pose(0, 0, 0), Straight(-0.25)) is None  # backing away
     # a point already inside the envelope at the start does not block the way out
     assert memory([(0.2, 0.0)]).check(Pose(0, 0, 0), Straight(-0.25)) is None
+    # a point inside the grown envelope (0.36 < 0.385) but clear of the vehicle (0.305): the margin covers the
+    # estimate's drift, so driving toward it is refused at once (1 cm deeper at the second pose, 4 %),
+    # backing away is not
+    near = memory([(0.36, 0.0)])
+    r = near.check(Pose(0, 0, 0), Straight(0.25))
+    assert r is not None and r.side == "ahead" and r.fraction == pytest.approx(0.01 / 0.25)
+    assert near.check(Pose(0, 0, 0), Straight(-0.25)) is None
 
 
 def test_a_new_look_replaces_what_it_saw():

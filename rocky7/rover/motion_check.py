@@ -38,8 +38,13 @@ MAX_RANGE = 1.3  # [m] ahead of the vehicle centre: hazards taken from a look (t
 # half a metre; stereo range error grows with the square of the range, project choice)
 MIN_BLOB = 0.005  # [m^2] a hazard smaller than this (three 4 cm cells) is not remembered: half the area that makes
 # a region an obstacle (vision/classify.py HAZARD_AREA_FULL), so a stray mismatch does not refuse motions
-MARGIN = 0.03  # [m] a rock's rim may lie this far beyond the centre of a hazard cell (4 cm stereo cells; 2 cm oracle cells)
+MARGIN = 0.08  # [m] project choice: 3 cm for a rock's rim beyond the centre of a hazard cell (4 cm stereo cells;
+# 2 cm oracle cells) plus 5 cm for the estimate's drift between the look that saw a hazard and the motion that
+# passes it (dead reckoning on rough ground: 6-10 cm seen on vl2 between a look and a collision at 3 cm, bench
+# vl2 seeds 5 and 105, oracle perception)
 MEMORY_RADIUS = 3.0  # [m] hazards remembered around the rover (project choice: the 2 m map plus a turn)
+DEEPER = 0.01  # [m] a point already inside the envelope where a motion starts refuses it only when the motion takes
+# it this much deeper (the sampled poses' spacing: a turn in place moves a point beside the axis a little)
 SAMPLE_SPACING = 0.01  # [m] wheel travel between swept poses
 
 
@@ -115,10 +120,14 @@ class HazardMemory:
         dy = p[None, :, 1] - poses[:, None, 1]
         c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
         u, v = c * dx + s * dy, -s * dx + c * dy
-        inside = (np.abs(u) <= hl) & (np.abs(v) <= hw)  # (n poses, k points)
-        hit = inside.any(axis=0) & ~inside[0]
+        depth = np.minimum(hl - np.abs(u), hw - np.abs(v))  # (n poses, k points) [m] inside the envelope when >= 0
+        # a point the envelope reaches, deeper than where the motion starts (a point already inside the grown
+        # envelope - the margin covers the estimate's drift - may be moved away from, not into)
+        deeper = (depth >= 0.0) & (depth >= depth[:1] + DEEPER - 1e-9)
+        hit = deeper.any(axis=0)
         if not hit.any():
             return None
+        inside = deeper
         first = np.argmax(inside[:, hit], axis=0)  # first pose reaching each hit point
         k = int(np.argmin(first))
         q = p[hit][k]

@@ -166,6 +166,8 @@ class NavigationParameters:
     advance_after_search: bool = True  # CORRECTION Fig. 6: a nominal translation along the heading a search cleared
     keep_search_direction: bool = True  # CORRECTION Fig. 6: a centre obstacle turns the search's way, not always right
     search_toward_goal: bool = True  # CORRECTION Fig. 6: a fresh search on a centre obstacle turns to the goal's side
+    thread_between_both_sides: bool = True  # CORRECTION Fig. 6: left and right blocked, centre clear: thread the needle
+    no_turn_back_to_refusal: bool = True  # CORRECTION Fig. 6: back off rather than turn back toward a refused turn
     position_test_every_look: bool = True  # CORRECTION Fig. 6: step 3's position test after every motion, not only on a clear view
 
     def __post_init__(self) -> None:
@@ -447,6 +449,16 @@ class Rocky3Navigator:
         return False
 
     def _turn_then_detect(self, angle: float, reason: str) -> Request:
+        if self.params.no_turn_back_to_refusal and self._refused_turn != 0.0 and math.copysign(1.0, angle) == self._refused_turn:
+            # CORRECTION Fig. 6: a turn the hazard map refused was made the other way; when the view there asks
+            # for a turn back the refused way (an obstacle on that side), the two rules alternate for ever
+            # between two headings (bench/bench_nav.py, vl2 seed 110: a rock on the left, the site's edge on
+            # the right).  Standing where the refused turn would sweep the vehicle into a hazard, the rover
+            # backs off the nominal translation first (the back-off checked too), then looks again.
+            self._refused_turn = 0.0
+            self.previous_obstacle = None
+            return self._go(NavState.RECOVER, f"{reason}: back toward a refused turn",
+                            lambda: self._back_off_straight(angle))
         self._searched = True
         self._fresh_search = False
         return self._move(Turn(angle), lambda: self._go(NavState.OBSTACLE_DETECT, reason, self._do_detect))
@@ -469,6 +481,17 @@ class Rocky3Navigator:
         if self._at_dead_end():
             self.previous_obstacle = None
             return self._turn_then_detect(self.search_direction * nom, "remembered dead-end alley ahead")
+        if left and right and not centre and self.params.thread_between_both_sides:
+            # CORRECTION Fig. 6: obstacles left and right with the centre clear is Fig. 7a's needle seen in one look
+            # (two obstacles the vehicle can drive between, within its turning circle); the figure's step 5 turns
+            # away from it as from a centre obstacle, and in a rock field whose gaps are narrower than the side
+            # regions' reach (0.87 m each side) the rover turns round every gap until the give-up bound
+            # (bench/bench_nav.py, vl2 seed 113).  It threads the needle (step 6), as after the half turn.
+            self.previous_obstacle = None
+            self.alley_length = 0.0
+            self._searched = False
+            return self._go(NavState.THREAD_THE_NEEDLE, "obstacles left and right, centre clear: thread the needle",
+                            lambda: self._do_thread(c))
         if centre or (left and right):
             # CORRECTION Fig. 6: the figure turns right on every centre obstacle.  Read literally, "right
             # blocked -> turn left -> centre blocked -> turn right -> right blocked ..." oscillates between two
@@ -610,7 +633,11 @@ class Rocky3Navigator:
             if self._refused_turn == -way:
                 # both ways refused: the vehicle stands too close to hazards to turn; back off (checked too)
                 self._refused_turn = 0.0
-                return self._go(NavState.RECOVER, f"{reason}; the other way too", self._back_off_straight)
+                # CORRECTION Fig. 6: after backing off, the search's turn is made from there (a clear view right after
+                # the back-off would otherwise move the search's nominal translation straight back into the place
+                # that refused both turns: bench/bench_nav.py, vl2 seed 115)
+                return self._go(NavState.RECOVER, f"{reason}; the other way too",
+                                lambda: self._back_off_straight(self.search_direction * nom))
             # CORRECTION Fig. 6: a turn in place swings the front corners 0.53 m about the nominal axis, outside
             # the regions the cameras check (Fig. 6 assumes a turn in place is always safe).  A turn that the
             # hazard map refuses is made the other way, and the search goes on that way.
@@ -629,10 +656,13 @@ class Rocky3Navigator:
         return self._go(NavState.TURN_IN_PLACE, reason, lambda: self._turn_then_detect(
             self.search_direction * nom, f"motion refused: turned nominal rotation {way}"))
 
-    def _back_off_straight(self) -> Request:
-        return self._move(Straight(-self.params.nominal_translation),
-                          lambda: self._go(NavState.OBSTACLE_DETECT, "backed off", self._do_detect),
-                          cameras=CameraEnd.REAR)
+    def _back_off_straight(self, turn: float | None = None) -> Request:
+        """Back off the nominal translation; then look (``turn`` None) or turn ``turn`` [rad] first and look."""
+        if turn is None:
+            then = lambda: self._go(NavState.OBSTACLE_DETECT, "backed off", self._do_detect)  # noqa: E731
+        else:
+            then = lambda: self._turn_then_detect(turn, "backed off and made the turn")  # noqa: E731
+        return self._move(Straight(-self.params.nominal_translation), then, cameras=CameraEnd.REAR)
 
     def _do_loop(self) -> Request:
         p = self.params
