@@ -161,3 +161,22 @@ def test_every_motion_goes_through_the_check(tmp_path):
     assert any(e.event == "refused" for e in ex.events)
     ok = ex.ctx.move(Straight(-0.2))
     assert ok.completed and not ok.refused and world.collisions == 0
+
+
+def test_a_far_look_does_not_erase_a_near_hazard():
+    """A look adds the hazards within MAX_RANGE (1.3 m) of the vehicle centre; it erases only there too.  A hazard
+    seen 0.46 m ahead stays remembered when a later look, 1 m farther back, sees its cells (1.46 m away) clear:
+    at that range the look would not have added it either (before: it was forgotten, and a later turn beside
+    it was not refused)."""
+    ny, nx = 10, 50  # 4 cm cells, 2 m ahead x 0.4 m across
+    known = np.ones((ny, nx), bool)
+    hazard = np.zeros((ny, nx), bool)
+    hazard[4:7, 11:14] = True  # cells centred 0.46-0.54 m ahead
+    m = HazardMemory()
+    m.add_look(Pose(0.0, 0.0, 0.0), "front", LocalHazards(0.0, 0.2, 0.04, hazard, known))
+    assert len(m.points) == 9
+    clear = np.zeros((ny, nx), bool)
+    m.add_look(Pose(-1.0, 0.0, 0.0), "front", LocalHazards(0.0, 0.2, 0.04, clear, known))
+    assert len(m.points) == 9
+    m.add_look(Pose(-0.5, 0.0, 0.0), "front", LocalHazards(0.0, 0.2, 0.04, clear, known))  # 0.96-1.04 m: erased
+    assert len(m.points) == 0

@@ -3,8 +3,10 @@
 Onboard: the rover keeps the hazards of its recent looks (stereo, section 4.4, or
 ORACLE perception: both hand over a :class:`~rocky7.rover.perception_types.LocalHazards`
 grid in the looking end's frame) as points in the site frame of its own pose
-estimate.  A new look is authoritative for the cells it saw: remembered
-points that fall in a cell it saw are replaced by what it saw there.  A look
+estimate.  A new look is authoritative for the cells it saw within ``MAX_RANGE``:
+remembered points that fall in such a cell are replaced by what it saw there
+(farther cells neither add nor erase: a hazard seen near stays remembered when
+a later look sees it only from afar).  A look
 contributes the hazards within ``MAX_RANGE`` ahead of the vehicle centre that
 cover at least ``MIN_BLOB`` (stereo mismatches are small and far).  Points
 farther than ``MEMORY_RADIUS`` from the rover are forgotten (dead reckoning
@@ -14,10 +16,11 @@ Before a motion is made, the vehicle's envelope (61 x 49 cm, Table 1: the
 wheels' outer extent), grown by ``MARGIN``, is swept along the exact motion
 (``Vehicle.sample``, about one pose per centimetre of wheel travel).  A
 remembered hazard point that the envelope would reach is a refusal: the motion
-is not made.  Points already inside the envelope where the motion starts are
-ignored (the rover cannot move away from a hazard it is touching otherwise;
-a hazard it is touching is behind a stopped motion, which the navigator
-handles).  ``Executive.move`` applies the check, so every motion - the
+is not made.  A point already inside the grown envelope where the motion starts
+refuses it only when the motion takes it ``DEEPER`` inside (the margin covers the
+estimate's drift: the rover must be able to move away from a hazard it stands
+beside, and a hazard it is touching is behind a stopped motion, which the
+navigator handles).  ``Executive.move`` applies the check, so every motion - the
 navigator's, a ``turn`` command's, recovery moves, the science handlers'
 positioning moves - goes through it.
 """
@@ -79,6 +82,7 @@ class HazardMemory:
         look = pose.heading if end == "front" else pose.heading + math.pi
         c, s = math.cos(look), math.sin(look)
         ny, nx = hz.known.shape
+        imax = int(math.ceil((MAX_RANGE - hz.x_min) / hz.cell))  # the columns within MAX_RANGE
         if len(self.points):
             dx, dy = self.points[:, 0] - pose.x, self.points[:, 1] - pose.y
             u, v = c * dx + s * dy, -s * dx + c * dy  # into the look's frame
@@ -86,11 +90,11 @@ class HazardMemory:
             j = np.floor((v + hz.y_half) / hz.cell).astype(np.int64)
             inmap = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
             seen = np.zeros(len(self.points), bool)
-            seen[inmap] = hz.known[j[inmap], i[inmap]]
+            seen[inmap] = hz.known[j[inmap], i[inmap]] & (i[inmap] < imax)  # the cells a look adds from
             keep = ~seen & (np.hypot(dx, dy) <= self.radius)
             self.points = self.points[keep]
         ok = np.asarray(hz.hazard & hz.known, np.uint8)
-        ok[:, int(math.ceil((MAX_RANGE - hz.x_min) / hz.cell)):] = 0
+        ok[:, imax:] = 0
         n, lab, stats, _ = cv2.connectedComponentsWithStats(ok, connectivity=8)
         big = stats[:, cv2.CC_STAT_AREA] * hz.cell * hz.cell >= MIN_BLOB
         big[0] = False  # the background

@@ -77,6 +77,12 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
 - Step 3's position test is made after every motion (at step 5, before the view is acted on), not only
   on a clear view (``position_test_every_look``): a search or threading move that ends within the
   tolerance beside a rock that blocks the view is an arrival.
+- Obstacles left and right with the centre clear are Fig. 7a's needle seen in one look: the rover
+  threads it (step 6) instead of turning away as from a centre obstacle
+  (``thread_between_both_sides``).
+- A turn the hazard check refused is not turned back into: when the view asks for a turn the refused
+  way, the rover backs off the nominal translation and makes the turn from there; after both ways were
+  refused, it backs off and makes the search's turn (``no_turn_back_to_refusal``).
 - Every motion is checked against the latest hazard map before it is made
   (``rocky7/rover/motion_check.py``); a refused turn is made the other way
   (a turn in place sweeps the front corners 0.53 m about the nominal axis,
@@ -633,11 +639,12 @@ class Rocky3Navigator:
             if self._refused_turn == -way:
                 # both ways refused: the vehicle stands too close to hazards to turn; back off (checked too)
                 self._refused_turn = 0.0
-                # CORRECTION Fig. 6: after backing off, the search's turn is made from there (a clear view right after
-                # the back-off would otherwise move the search's nominal translation straight back into the place
-                # that refused both turns: bench/bench_nav.py, vl2 seed 115)
+                # CORRECTION Fig. 6 (with ``no_turn_back_to_refusal``): after backing off, the search's turn is made
+                # from there; a clear view right after the back-off would move the search's nominal translation
+                # straight back into the place that refused both turns
+                turn = self.search_direction * nom if self.params.no_turn_back_to_refusal else None
                 return self._go(NavState.RECOVER, f"{reason}; the other way too",
-                                lambda: self._back_off_straight(self.search_direction * nom))
+                                lambda: self._back_off_straight(turn))
             # CORRECTION Fig. 6: a turn in place swings the front corners 0.53 m about the nominal axis, outside
             # the regions the cameras check (Fig. 6 assumes a turn in place is always safe).  A turn that the
             # hazard map refuses is made the other way, and the search goes on that way.
