@@ -167,3 +167,77 @@ def test_batch_short_arrival_beside_a_rock(tmp_path):
         # the true vehicle stands within the tolerance of the goal (plus the estimate's few centimetres)
         end = (out / "trajectory.csv").read_text(encoding="utf-8").splitlines()[-1].split(",")
         assert math.hypot(float(end[2]) - goal[0], float(end[3]) - goal[1]) <= 0.30 + 0.05
+
+
+def _refusing(nav: Rocky3Navigator, pose: Pose, view, refuse, limit: int = 600):
+    """As :func:`_scripted`, with a hazard check: ``refuse(pose, motion)`` True -> the motion is not made."""
+    req = nav.start()
+    refusals = 0
+    for _ in range(limit):
+        if isinstance(req, (Arrived, Failed)):
+            break
+        if isinstance(req, Localize):
+            req = nav.feed(Localized(pose))
+        elif isinstance(req, DetectObstacles):
+            req = nav.feed(Classified(view(pose)))
+        elif refuse(pose, req.motion):
+            refusals += 1
+            req = nav.feed(Moved(pose, False, "refused: hazard", refused=True))
+        else:
+            pose = VEH.apply(pose, req.motion)
+            req = nav.feed(Moved(pose))
+    return req, refusals, pose
+
+
+def test_no_turn_back_toward_a_refused_turn():
+    """bench/bench_nav.py, vl2 seed 110 (oracle, 8 cm check margin, before the needle correction): at the site's
+    south edge (9.98, 0.58), heading -24 deg, the view has the right blocked (the edge: unknown) and the left turn
+    is refused (a rock beside the left side, at (10.28, 0.91)); the refused turn is made right instead (-52 deg),
+    where the right is blocked again, so step 5 turns left, back to -24 deg: the log alternates between the two
+    headings until 12 refusals.  Scripted from that log: the views blocked on the right within 10 cm of the spot,
+    clear beyond; a left turn refused at the spot facing -24 deg.  With the correction the rover backs off
+    before turning back that way and drives on to the goal (14.1, 4.3)."""
+    spot, h0 = (9.98, 0.58), math.radians(-24.0)
+
+    def at_spot(p: Pose) -> bool:
+        return math.hypot(p.x - spot[0], p.y - spot[1]) < 0.10
+
+    def view(p: Pose):
+        return RIGHT if at_spot(p) else CLEAR
+
+    def refuse(p: Pose, motion) -> bool:
+        return (isinstance(motion, Turn) and motion.angle > 0 and at_spot(p)
+                and abs(float(wrap_angle(p.heading - h0))) < 0.1)
+
+    goal = (14.1, 4.3)
+    start = Pose(spot[0], spot[1], h0)
+    lit = NavigationParameters(no_turn_back_to_refusal=False, search_toward_goal=False)
+    req, refusals, _ = _refusing(Rocky3Navigator(goal=goal, params=lit), start, view, refuse)
+    assert isinstance(req, Failed) and "12 motions refused without progress" in req.reason and refusals == 12
+    fixed = NavigationParameters(search_toward_goal=False)
+    req, refusals, pose = _refusing(Rocky3Navigator(goal=goal, params=fixed), start, view, refuse)
+    assert isinstance(req, Arrived) and math.hypot(pose.x - goal[0], pose.y - goal[1]) <= 0.25
+    assert refusals == 1
+
+
+def test_thread_between_obstacles_left_and_right_vl2_seed113(tmp_path):
+    """bench/bench_nav.py, vl2 seed 113 (oracle): the goal 5.0 m away along the grid's path, through a field of
+    rocks whose gaps (about 1 m) are narrower than the side regions' reach: views "left blocked, centre clear,
+    right blocked" in every gap.  Read literally (step 5 turns away as from a centre obstacle) the rover turns
+    round every gap and gives up (nav.no_path, 6 pi without progress); threading the needle on such a view it
+    arrives, with a path no longer than 1.3 times the grid's, and touches nothing."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    import bench_nav
+
+    case = bench_nav.make_case("vl2", 113)
+    assert case is not None and case.goal == (3.53, 4.98)
+    m = tmp_path / "nav.r7"
+    m.write_text(bench_nav.mission_text(case), encoding="utf-8")
+    lit, _ = _run(tmp_path, m, "literal", thread_between_both_sides=False)
+    assert lit.status == "failed" and lit.failure_category == "nav.no_path" and "without progress" in lit.failure_reason
+    fixed, ev = _run(tmp_path, m, "fixed")
+    assert fixed.status == "success" and fixed.collisions == 0
+    assert any("thread the needle" in e["detail"] for e in ev if e["machine"] == "navigation")
+    assert fixed.distance_m <= 1.3 * case.grid_path
