@@ -94,9 +94,21 @@ def test_rock_dead_ahead_turns_right_then_arcs_back():
 
 
 def test_left_and_right_together_turns_right():
-    nav = Rocky3Navigator(goal=(3.0, 0.0))
+    # Fig. 6 read literally: "obstacles ... left and right: turn nominal rotation right"
+    nav = Rocky3Navigator(goal=(3.0, 0.0), params=NavigationParameters(thread_between_both_sides=False))
     _, motions, _, _, _ = drive(nav, Pose(0, 0, 0), [BOTH])
     assert motions[0][0] == Turn(-0.5)
+
+
+def test_left_and_right_with_centre_clear_threads_the_needle():
+    # CORRECTION Fig. 6: the needle of Fig. 7a seen in one look: step 6 at once, a nominal translation into the
+    # alley (0.25 m), then the alley's next view: right only -> another 0.25 m (0.5 m alley), clear -> one more
+    # nominal translation and back to step 4; nothing turned
+    nav = Rocky3Navigator(goal=(3.0, 0.0))
+    req, motions, states, _, _ = drive(nav, Pose(0, 0, 0), [BOTH, RIGHT, CLEAR])
+    assert isinstance(req, Arrived)
+    assert [m for m, _ in motions[:3]] == [Straight(0.25)] * 3
+    assert compress(states)[3:7] == [S.OBSTACLE_DETECT, S.TURN_IN_PLACE, S.THREAD_THE_NEEDLE, S.OBSTACLE_DETECT]
 
 
 def test_fig7a_thread_the_needle():

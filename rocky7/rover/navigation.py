@@ -74,8 +74,8 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
   translation along it before looping to the goal (``advance_after_search``;
   section 4.3: "after clearing an obstacle, the rover does not turn to face
   the goal"), as step 6 does when the needle is threaded.
-- Step 3's position test is made after every motion (at step 5, before the view is acted on), not only
-  on a clear view (``position_test_every_look``): a search or threading move that ends within the
+- Step 3's position test is made after every motion (at step 5, before a blocked view is acted on;
+  a clear view goes to step 7, which makes it), not only on a clear view (``position_test_every_look``): a search or threading move that ends within the
   tolerance beside a rock that blocks the view is an arrival.
 - Obstacles left and right with the centre clear are Fig. 7a's needle seen in one look: the rover
   threads it (step 6) instead of turning away as from a centre obstacle
@@ -472,12 +472,13 @@ class Rocky3Navigator:
     def _do_turn_in_place(self, c: ObstacleClassification) -> Request:
         nom = self.params.nominal_rotation
         left, centre, right = self._blocked(c)
-        if self.params.position_test_every_look and self._distance() <= self.params.position_error_small:
+        blocked = left or centre or right
+        if blocked and self.params.position_test_every_look and self._distance() <= self.params.position_error_small:
             # CORRECTION Fig. 6: the position test of step 3 is made only on the way to step 7 (a clear view), so
             # a motion of the search or of threading that ends within the goal's tolerance, with a rock beside the
             # goal blocking the view, goes unnoticed and the rover searches round its goal until the give-up bound
             # (tests/data/missions/batch_short.r7, mars_nominal seed 0 and vl2 seed 2).  The test is made after
-            # every motion, at step 5, before the obstacles are acted on.
+            # every motion: at step 5, before a blocked view is acted on (a clear view goes to step 7, which tests).
             d = self._distance()
             return self._go(NavState.TURN_TO_GOAL, f"position error {d:.3f} m is small", self._do_turn_to_goal)
         if self._resume_after_retreat:
