@@ -221,7 +221,8 @@ def main(argv: list[str] | None = None) -> int:
             for r in pool.map(run_case, [(c, p, tmp) for c, p in jobs]):
                 rows.append(r)
                 print(f"{r['terrain']:>12} {r['seed']:4d} {r['perception']:6} {r['status']:7} "
-                      f"{r['category'] or '':16} {r['distance']:5.1f} m / grid {r['grid_path']:4.1f} m", flush=True)
+                      f"{r['category'] or '':16} {r['distance']:5.1f} m / grid {r['grid_path']:4.1f} m "
+                      f"collisions {r['collisions']} sim {r['sim_time']:.0f} s", flush=True)
     print()
     print(table(rows))
     if skipped:

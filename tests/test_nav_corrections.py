@@ -46,10 +46,13 @@ def _turns(ev: list[dict]) -> list[str]:
     return [e["detail"] for e in ev if e["machine"] == "navigation" and e.get("from") == "turn-in-place"]
 
 
-def _scripted(nav: Rocky3Navigator, pose: Pose, view, limit: int = 400):
-    """Drive the navigator with exact kinematics; ``view(pose)`` gives the classification at a pose."""
+def _scripted(nav: Rocky3Navigator, pose: Pose, view, limit: int = 400, refuse=None):
+    """Drive the navigator with exact kinematics; ``view(pose)`` gives the classification at a pose; ``refuse``
+    (optional), a hazard check: ``refuse(pose, motion)`` True -> the motion is not made.  Returns the final
+    request, the turns made, the final pose and the number of refusals."""
     req = nav.start()
     turns = []
+    refusals = 0
     for _ in range(limit):
         if isinstance(req, (Arrived, Failed)):
             break
@@ -57,12 +60,15 @@ def _scripted(nav: Rocky3Navigator, pose: Pose, view, limit: int = 400):
             req = nav.feed(Localized(pose))
         elif isinstance(req, DetectObstacles):
             req = nav.feed(Classified(view(pose)))
+        elif refuse is not None and refuse(pose, req.motion):
+            refusals += 1
+            req = nav.feed(Moved(pose, False, "refused: hazard", refused=True))
         else:
             if isinstance(req.motion, Turn):
                 turns.append(req.motion.angle)
             pose = VEH.apply(pose, req.motion)
             req = nav.feed(Moved(pose))
-    return req, turns, pose
+    return req, turns, pose, refusals
 
 
 def test_dig_seed0_oscillation_between_two_rocks():
@@ -85,10 +91,10 @@ def test_dig_seed0_oscillation_between_two_rocks():
         return CLEAR
 
     start = Pose(7.5, 2.5, h0)
-    lit, turns, _ = _scripted(Rocky3Navigator(goal=(12.0, 11.5), params=NavigationParameters(**LITERAL)), start, view)
+    lit, turns, _, _ = _scripted(Rocky3Navigator(goal=(12.0, 11.5), params=NavigationParameters(**LITERAL)), start, view)
     assert isinstance(lit, Failed) and "without progress" in lit.reason
     assert turns[:6] == [0.5, -0.5, 0.5, -0.5, 0.5, -0.5]  # the oscillation
-    fixed, turns2, pose = _scripted(Rocky3Navigator(goal=(12.0, 11.5)), start, view)
+    fixed, turns2, pose, _ = _scripted(Rocky3Navigator(goal=(12.0, 11.5)), start, view)
     assert turns2[:2] == [0.5, 0.5]  # right blocked: left; centre blocked: left again (the search's way)
     assert not isinstance(fixed, Failed)
 
@@ -114,9 +120,9 @@ def test_face_the_goal_cycle_after_a_search():
             return RIGHT
         return CLEAR
 
-    lit, turns, _ = _scripted(Rocky3Navigator(goal=goal, params=NavigationParameters(**LITERAL)), Pose(0, 0, 0), view)
+    lit, turns, _, _ = _scripted(Rocky3Navigator(goal=goal, params=NavigationParameters(**LITERAL)), Pose(0, 0, 0), view)
     assert isinstance(lit, Failed) and "without progress" in lit.reason
-    fixed, _, pose = _scripted(Rocky3Navigator(goal=goal), Pose(0, 0, 0), view)
+    fixed, _, pose, _ = _scripted(Rocky3Navigator(goal=goal), Pose(0, 0, 0), view)
     assert isinstance(fixed, Arrived) and math.hypot(pose.x - goal[0], pose.y - goal[1]) <= 0.25
 
 
@@ -169,26 +175,6 @@ def test_batch_short_arrival_beside_a_rock(tmp_path):
         assert math.hypot(float(end[2]) - goal[0], float(end[3]) - goal[1]) <= 0.30 + 0.05
 
 
-def _refusing(nav: Rocky3Navigator, pose: Pose, view, refuse, limit: int = 600):
-    """As :func:`_scripted`, with a hazard check: ``refuse(pose, motion)`` True -> the motion is not made."""
-    req = nav.start()
-    refusals = 0
-    for _ in range(limit):
-        if isinstance(req, (Arrived, Failed)):
-            break
-        if isinstance(req, Localize):
-            req = nav.feed(Localized(pose))
-        elif isinstance(req, DetectObstacles):
-            req = nav.feed(Classified(view(pose)))
-        elif refuse(pose, req.motion):
-            refusals += 1
-            req = nav.feed(Moved(pose, False, "refused: hazard", refused=True))
-        else:
-            pose = VEH.apply(pose, req.motion)
-            req = nav.feed(Moved(pose))
-    return req, refusals, pose
-
-
 def test_no_turn_back_toward_a_refused_turn():
     """bench/bench_nav.py, vl2 seed 110 (oracle, 8 cm check margin, before the needle correction): at the site's
     south edge (9.98, 0.58), heading -24 deg, the view has the right blocked (the edge: unknown) and the left turn
@@ -212,10 +198,10 @@ def test_no_turn_back_toward_a_refused_turn():
     goal = (14.1, 4.3)
     start = Pose(spot[0], spot[1], h0)
     lit = NavigationParameters(no_turn_back_to_refusal=False, search_toward_goal=False)
-    req, refusals, _ = _refusing(Rocky3Navigator(goal=goal, params=lit), start, view, refuse)
+    req, _, _, refusals = _scripted(Rocky3Navigator(goal=goal, params=lit), start, view, 600, refuse)
     assert isinstance(req, Failed) and "12 motions refused without progress" in req.reason and refusals == 12
     fixed = NavigationParameters(search_toward_goal=False)
-    req, refusals, pose = _refusing(Rocky3Navigator(goal=goal, params=fixed), start, view, refuse)
+    req, _, pose, refusals = _scripted(Rocky3Navigator(goal=goal, params=fixed), start, view, 600, refuse)
     assert isinstance(req, Arrived) and math.hypot(pose.x - goal[0], pose.y - goal[1]) <= 0.25
     assert refusals == 1
 
