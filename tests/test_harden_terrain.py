@@ -176,6 +176,14 @@ def test_a_rock_just_clear_of_the_start_disc_is_accepted(tmp_path):
     assert "lies on the rover start" in refusal(p, lander=(5.0, 5.0), start=(3.64, 3.0))
 
 
+def test_a_rock_whose_rim_touches_the_start_disc_is_accepted_and_a_tiny_overlap_asks_for_a_millimetre(tmp_path):
+    """Rim exactly on the disc: 0.3 + 0.2 + 0.5 = 1.0 m (in decimal; 5.55e-17 m short in binary floats, which
+    was refused with "move the rock at least 5.55e-17 m further away")."""
+    p = write(tmp_path, "[site]\nwidth = 6.0\nlength = 6.0\n[[rock]]\nx = 0.3\ny = 2.0\ndiameter = 0.4\n")
+    load_terrain(p, 0, lander=(5.0, 5.0), start=(1.0, 2.0))
+    assert "move the rock at least 0.001 m further away" in refusal(p, lander=(5.0, 5.0), start=(0.9999, 2.0))
+
+
 def test_a_file_name_with_separators_or_markup_gives_a_safe_default_name(tmp_path):
     p = write(tmp_path, "[rocks]\nmodel = \"none\"\n", name="..<b>yard one<i>.toml")
     assert read_terrain_file(p).name == "_b_yard_one_i_"

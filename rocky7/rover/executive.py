@@ -796,7 +796,17 @@ class Executive:
     def move(self, motion: Motion, cameras: str = "front") -> MoveOutcome:
         """Make one motion, after checking it against the latest hazard map (``rocky7/rover/motion_check.py``):
         a motion that would sweep the vehicle into a known hazard is not made and comes back not completed,
-        ``refused``, with the reason naming the hazard.  Every motion of every command comes here."""
+        ``refused``, with the reason naming the hazard.  Every motion of every command comes here.  A motion
+        into ground no recent look has seen is preceded by a look with the cameras facing it
+        (``HazardMemory.look_first``)."""
+        end = self.hazards.look_first(self.estimator.pose, motion)
+        if end is not None:
+            from rocky7.rover.vehicle import describe
+
+            self.emit("navigation", "look-first", f"{end} cameras: the {describe(motion)} enters ground not seen yet")
+            self.perceive(end)
+            if self.fault:
+                return MoveOutcome(self.estimator.pose, False, self.fault, self.fault)
         refusal = self.hazards.check(self.estimator.pose, motion)
         if refusal is not None:
             from rocky7.rover.vehicle import describe

@@ -20,6 +20,16 @@ a hazard it is touching is behind a stopped motion, which the navigator
 handles).  ``Executive.move`` applies the check, so every motion - the
 navigator's, a ``turn`` command's, recovery moves, the science handlers'
 positioning moves - goes through it.
+
+A hazard map is only as good as the ground it covers: the memory also keeps the
+cells its looks *saw* (known, hazard or not) on a ``SEEN_CELL`` grid.  A motion
+whose swept envelope enters more than ``UNSEEN_LIMIT`` of ground no look has seen
+(outside the envelope where it starts) is preceded by a look with the cameras
+facing the motion (``look_end``), unless the rover has already looked with those
+cameras from where it stands: so a ``dig`` or a ``turn`` at the start of a
+mission, or an arm-positioning drive after a turn, does not drive blind into a
+rock (issue 13: `dig` two rock-widths past a 30 cm rock hit it).  The navigator
+looks before each of its moves anyway (Fig. 6, step 1), so it is not slowed.
 """
 
 from __future__ import annotations
@@ -32,7 +42,7 @@ import numpy as np
 
 from rocky7.constants import VEHICLE_LENGTH, VEHICLE_WIDTH
 from rocky7.rover.perception_types import LocalHazards
-from rocky7.rover.vehicle import Motion, Pose, Vehicle
+from rocky7.rover.vehicle import Arc, Motion, Pose, Straight, Vehicle, wrap_angle
 
 MAX_RANGE = 1.3  # [m] ahead of the vehicle centre: hazards taken from a look (the 0.8 m the regions cover, plus
 # half a metre; stereo range error grows with the square of the range, project choice)
@@ -41,6 +51,10 @@ MIN_BLOB = 0.005  # [m^2] a hazard smaller than this (three 4 cm cells) is not r
 MARGIN = 0.03  # [m] a rock's rim may lie this far beyond the centre of a hazard cell (4 cm stereo cells; 2 cm oracle cells)
 MEMORY_RADIUS = 3.0  # [m] hazards remembered around the rover (project choice: the 2 m map plus a turn)
 SAMPLE_SPACING = 0.01  # [m] wheel travel between swept poses
+SEEN_CELL = 0.05  # [m] cells of the seen-ground memory (project choice: about the stereo map's 4 cm)
+UNSEEN_LIMIT = 0.02  # [m^2] unseen ground a motion may sweep without a look first (eight 5 cm cells; project
+# choice: a rock the vehicle cannot cross covers more than that at 16 cm across)
+SAME_PLACE = 0.01  # [m] and SAME_PLACE rad: a look from within this of the pose counts as "from here"
 
 
 @dataclass(frozen=True)
@@ -66,6 +80,8 @@ class HazardMemory:
     margin: float = MARGIN
     radius: float = MEMORY_RADIUS
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    seen: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # sorted keys of seen SEEN_CELLs
+    looked_from: dict[str, Pose] = field(default_factory=dict)  # the latest look's pose per camera pair
 
     def add_look(self, pose: Pose, end: str, hz: LocalHazards | None) -> None:
         """Merge one look's hazard map, taken from estimated ``pose`` with the ``end`` cameras."""
@@ -74,6 +90,17 @@ class HazardMemory:
         look = pose.heading if end == "front" else pose.heading + math.pi
         c, s = math.cos(look), math.sin(look)
         ny, nx = hz.known.shape
+        self.looked_from[end] = pose
+        kj, ki = np.nonzero(hz.known)
+        if len(ki):
+            u = hz.x_min + (ki + 0.5) * hz.cell
+            v = -hz.y_half + (kj + 0.5) * hz.cell
+            keys = _keys(pose.x + c * u - s * v, pose.y + s * u + c * v)
+            old = self.seen
+            if len(old):
+                cx, cy = _centres(old)
+                old = old[np.hypot(cx - pose.x, cy - pose.y) <= self.radius]
+            self.seen = np.union1d(old, keys)
         if len(self.points):
             dx, dy = self.points[:, 0] - pose.x, self.points[:, 1] - pose.y
             u, v = c * dx + s * dy, -s * dx + c * dy  # into the look's frame
@@ -95,6 +122,32 @@ class HazardMemory:
             v = -hz.y_half + (jj + 0.5) * hz.cell
             new = np.column_stack([pose.x + c * u - s * v, pose.y + s * u + c * v])
             self.points = np.vstack([self.points, new])
+
+    def unseen_area(self, pose: Pose, motion: Motion) -> float:
+        """[m^2] ground that the motion's swept envelope from ``pose`` enters and no remembered look has seen
+        (the envelope where the motion starts excluded)."""
+        n = max(2, int(math.ceil(self.vehicle.samples_for(motion, SAMPLE_SPACING) * SAMPLE_SPACING / SEEN_CELL)) + 1)
+        poses = self.vehicle.sample(pose, motion, n)
+        hl, hw = VEHICLE_LENGTH / 2.0 + self.margin, VEHICLE_WIDTH / 2.0 + self.margin
+        gu, gv = np.meshgrid(np.arange(-hl, hl + 1e-9, SEEN_CELL / 2), np.arange(-hw, hw + 1e-9, SEEN_CELL / 2))
+        gu, gv = gu.ravel(), gv.ravel()
+        c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+        keys = np.unique(_keys(poses[:, 0:1] + c * gu - s * gv, poses[:, 1:2] + s * gu + c * gv))
+        start = np.unique(_keys(pose.x + math.cos(pose.heading) * gu - math.sin(pose.heading) * gv,
+                                pose.y + math.sin(pose.heading) * gu + math.cos(pose.heading) * gv))
+        new = np.setdiff1d(keys, start, assume_unique=True)
+        unseen = new[~np.isin(new, self.seen, assume_unique=True)] if len(self.seen) else new
+        return float(len(unseen)) * SEEN_CELL * SEEN_CELL
+
+    def look_first(self, pose: Pose, motion: Motion) -> str | None:
+        """The camera pair to look with before ``motion`` (module docstring), or None: the ground it sweeps is
+        seen, or the rover has looked with that pair from here already."""
+        end = look_end(motion)
+        was = self.looked_from.get(end)
+        if was is not None and math.hypot(was.x - pose.x, was.y - pose.y) <= SAME_PLACE \
+                and abs(float(wrap_angle(was.heading - pose.heading))) <= SAME_PLACE:
+            return None
+        return end if self.unseen_area(pose, motion) > UNSEEN_LIMIT else None
 
     def check(self, pose: Pose, motion: Motion) -> Refusal | None:
         """None when the motion's swept envelope from ``pose`` meets no remembered hazard, else why not."""
@@ -125,3 +178,24 @@ class HazardMemory:
         u0, v0 = float(u[0, hit][k]), float(v[0, hit][k])
         side = ("ahead" if u0 > 0 else "behind") if abs(u0) - hl >= abs(v0) - hw else ("left" if v0 > 0 else "right")
         return Refusal(float(q[0]), float(q[1]), float(first[k]) / (n - 1), side, int(hit.sum()))
+
+
+def look_end(motion: Motion) -> str:
+    """The cameras that face a motion: the rear pair for a backward drive, else the front pair."""
+    return "rear" if isinstance(motion, (Straight, Arc)) and motion.distance < 0 else "front"
+
+
+_J0 = 1 << 31  # the j index is stored offset, so cells off the site's low edges decode too
+
+
+def _keys(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """int64 keys of the SEEN_CELLs holding site points (x, y): the cells' indices packed in one integer."""
+    i = np.floor(np.asarray(x) / SEEN_CELL).astype(np.int64).ravel()
+    j = np.floor(np.asarray(y) / SEEN_CELL).astype(np.int64).ravel()
+    return np.unique((i << 32) + (j + _J0))
+
+
+def _centres(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    i = keys >> 32
+    j = (keys & 0xFFFFFFFF) - _J0
+    return (i + 0.5) * SEEN_CELL, (j + 0.5) * SEEN_CELL

@@ -505,7 +505,7 @@ def check_positions(st: TerrainSettings, path: Path | str, lander: tuple[float, 
         for what, (px, py), radius, key in (("lander", lander, st.lander_radius, "keep_clear.lander_radius"),
                                             ("rover start", start, st.start_radius, "keep_clear.start_radius")):
             gap = math.hypot(rk.x - px, rk.y - py) - rk.diameter / 2 - radius
-            if gap < 0:
+            if gap < -1e-9:  # a rock whose rim just touches the disc is clear (rounding of the decimal inputs)
                 raise UserError(f"{path}: key 'rock[{n}]': the rock (diameter {rk.diameter:g} m at {rk.x:g}, "
                                 f"{rk.y:g}) lies on the {what} at ({px:g}, {py:g}) m ({key} {radius:g} m)",
-                                hint=f"move the rock at least {-gap:.3g} m further away, or the {what}")
+                                hint=f"move the rock at least {max(-gap, 0.001):.3g} m further away, or the {what}")
