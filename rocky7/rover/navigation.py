@@ -446,10 +446,11 @@ class Rocky3Navigator:
         f = lambda r: r.blocked(p.obstacle_threshold, p.unknown_threshold)  # noqa: E731
         return f(c.left), f(c.centre), f(c.right)
 
-    def _at_dead_end(self) -> bool:
+    def _at_dead_end(self, reach: float = 1.0) -> bool:
+        """Facing along a remembered dead end from within ``reach`` x ``dead_end_radius`` of its mouth."""
         assert self.pose is not None
         for d in self.dead_ends:
-            near = math.hypot(self.pose.x - d.x, self.pose.y - d.y) <= self.params.dead_end_radius
+            near = math.hypot(self.pose.x - d.x, self.pose.y - d.y) <= reach * self.params.dead_end_radius
             if near and abs(wrap_angle(self.pose.heading - d.heading)) < self.params.nominal_rotation / 2.0:
                 return True
         return False
@@ -488,12 +489,15 @@ class Rocky3Navigator:
         if self._at_dead_end():
             self.previous_obstacle = None
             return self._turn_then_detect(self.search_direction * nom, "remembered dead-end alley ahead")
-        if left and right and not centre and self.params.thread_between_both_sides:
+        if left and right and not centre and self.params.thread_between_both_sides and not self._at_dead_end(2.0):
             # CORRECTION Fig. 6: obstacles left and right with the centre clear is Fig. 7a's needle seen in one look
             # (two obstacles the vehicle can drive between, within its turning circle); the figure's step 5 turns
             # away from it as from a centre obstacle, and in a rock field whose gaps are narrower than the side
             # regions' reach (0.87 m each side) the rover turns round every gap until the give-up bound
-            # (bench/bench_nav.py, vl2 seed 113).  It threads the needle (step 6), as after the half turn.
+            # (bench/bench_nav.py, vl2 seed 113).  It threads the needle (step 6), as after the half turn -
+            # except along a remembered dead end from within twice its radius of the mouth (after the retreat
+            # and the search's nominal translation, the view along the alley showed both sides again:
+            # tests/test_run_navigation.py, run_dead_end.toml).
             self.previous_obstacle = None
             self.alley_length = 0.0
             self._searched = False
