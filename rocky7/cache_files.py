@@ -102,7 +102,8 @@ def kernels_compiled_here() -> list[Kernel]:
 
 
 # the modules that define kernels (each imports numba; importing one compiles or loads its kernels)
-KERNEL_MODULES = ("rocky7.rover.vision.match_kernel", "rocky7.world.overlap", "rocky7.world.raster")
+KERNEL_MODULES = ("rocky7.rover.vision.match_kernel", "rocky7.world.overlap", "rocky7.world.raster",
+                  "rocky7.world.render_kernel")
 
 
 def load_kernels() -> list[Kernel]:

@@ -389,6 +389,57 @@ def _range_steps(resolution: float, ang: float, r_max: float) -> np.ndarray:
     return out
 
 
+def _panorama_extent(daz: np.ndarray, el: np.ndarray, ang: float) -> tuple[np.ndarray, float, float, float, int]:
+    """The internal panorama around the pixels' rays (azimuth from the axis ``daz``, elevation ``el``
+    [rad], cells of ``ang``): (pixels near the nadir, el_min, el_max, az_min, number of columns)."""
+    # near the nadir azimuth is meaningless: ignore its spread below -87 deg when sizing the panorama
+    steep = el < math.radians(-87.0)
+    daz_ok = daz[~steep] if np.any(~steep) else daz
+    el_min, el_max = float(el.min()) - ang, float(el.max()) + ang
+    az_min, az_max = float(daz_ok.min()) - ang, float(daz_ok.max()) + ang
+    n_az = int(math.ceil((az_max - az_min) / ang)) + 1
+    return steep, el_min, el_max, az_min, n_az
+
+
+def _through_lens(pano: np.ndarray, pdep: np.ndarray, daz: np.ndarray, el: np.ndarray, steep: np.ndarray,
+                  az_min: float, el_min: float, ang: float, sky_dn: np.float32,
+                  rng: np.random.Generator | None) -> Rendered:
+    """The panorama (row = elevation, column = azimuth; values [DN] and depths [m]) resampled into the
+    camera's pixels through the true lens, then sensor noise and 8-bit quantisation."""
+    map_x = (daz - np.float32(az_min)) * np.float32(1.0 / ang)
+    map_y = (el - np.float32(el_min)) * np.float32(1.0 / ang)
+    # near the nadir every azimuth is the same point: use the panorama's centre column
+    map_x[steep] = np.float32(-az_min / ang)
+    img = cv2.remap(pano, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=float(sky_dn))
+    depth = cv2.remap(pdep, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
+                      borderValue=float("inf"))
+    if rng is not None:
+        sigma = np.sqrt(np.float32(READ_NOISE_DN**2) + np.clip(img, 0, None) * np.float32(1.0 / ELECTRONS_PER_DN))
+        img = img + rng.standard_normal(img.shape, dtype=np.float32) * sigma
+    image = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+    return Rendered(image, depth)
+
+
+_RENDER_KERNELS = None
+
+
+def _render_kernels():
+    """(lens_kernel, cast_kernel) of rocky7/world/render_kernel.py, imported with numba on the first
+    render of a process (numba's cache holds their machine code; the first process compiles them)."""
+    global _RENDER_KERNELS
+    if _RENDER_KERNELS is None:
+        from rocky7.world.render_kernel import cast_kernel, lens_kernel
+
+        _RENDER_KERNELS = (lens_kernel, cast_kernel)
+    return _RENDER_KERNELS
+
+
+@lru_cache(maxsize=16)
+def _flat_rays(cam: FisheyeCamera) -> np.ndarray:
+    """The pixels' unit rays as one contiguous (H * W, 3) float64 array (cached, read-only)."""
+    return np.ascontiguousarray(cam.rays().reshape(-1, 3))
+
+
 def render(
     terrain: Any,
     camera: FisheyeCamera,
@@ -406,7 +457,57 @@ def render(
     ``rng`` draws the sensor noise (``None``: noiseless, still quantised).
     ``pixel_angle`` [rad]: the internal panorama's cell, about one pixel at the image centre; default
     the rover cameras' 120 deg / width (a narrower lens, the lander's, gives its own).
+
+    The module docstring's voxel-space caster as two compiled kernels (rocky7/world/render_kernel.py):
+    the pixels' rays to panorama coordinates, then the panorama column by column (profile, horizon,
+    first hits, shading, depth) in one pass; the lens resampling, noise and quantisation as before.
+    Statistically the same images as :func:`render_reference` (tests/test_render_kernel.py).
     """
+    lens_kernel, cast_kernel = _render_kernels()
+    sun_dir = (sun or SunModel()).direction(sun_time)
+    R = np.ascontiguousarray(world_from_camera[:3, :3], dtype=np.float64)
+    cpos = np.asarray(world_from_camera[:3, 3], dtype=np.float64)
+    axis = R[:, 2]
+    az0 = math.atan2(axis[1], axis[0]) if math.hypot(axis[0], axis[1]) > 1e-6 else math.atan2(R[1, 0], R[0, 0])
+    n_pix = camera.height * camera.width
+    daz = np.empty(n_pix, np.float32)
+    el = np.empty(n_pix, np.float32)
+    lens_kernel(_flat_rays(camera), R, az0, daz, el)
+    daz = daz.reshape(camera.height, camera.width)
+    el = el.reshape(camera.height, camera.width)
+    ang = pixel_angle or C.CAMERA_FOV / camera.width  # [rad] panorama cell: one pixel at the image centre
+    steep, el_min, el_max, az_min, n_az = _panorama_extent(daz, el, ang)
+    n_el = int(math.ceil((el_max - el_min) / ang)) + 1
+    col_az = az0 + az_min + ang * np.arange(n_az)
+    row_el = el_min + ang * np.arange(n_el)
+    res = float(terrain.resolution)
+    rs = _range_steps(res, ang, math.hypot(terrain.width, terrain.length) + 1.0)
+    base, detail = _radiance_grid(terrain, sun_dir)
+    sky_dn = np.float32(SKY_DN if sun_dir[2] > 0 else SKY_DN * 0.02)  # a night sky is dark
+    pano = np.empty((n_az, n_el), np.float32)  # column by column: the kernel writes each column's rows in turn
+    pdep = np.empty((n_az, n_el), np.float32)
+    cast_kernel(np.ascontiguousarray(terrain.heights, dtype=np.float32), base, detail, np.cos(col_az),
+                np.sin(col_az), rs, row_el, np.tan(row_el), float(cpos[0]), float(cpos[1]), float(cpos[2]), res,
+                float(axis[0]), float(axis[1]), float(axis[2]), TEXTURE_SLIDE[0], TEXTURE_SLIDE[1], float(exposure),
+                float(sky_dn), pano, pdep)
+    return _through_lens(np.ascontiguousarray(pano.T), np.ascontiguousarray(pdep.T), daz, el, steep, az_min,
+                         el_min, ang, sky_dn, rng)
+
+
+def render_reference(
+    terrain: Any,
+    camera: FisheyeCamera,
+    world_from_camera: np.ndarray,
+    *,
+    rng: np.random.Generator | None,
+    sun_time: float = DEFAULT_SUN_TIME,
+    sun: SunModel | None = None,
+    exposure: float = EXPOSURE,
+    pixel_angle: float | None = None,
+) -> Rendered:
+    """:func:`render` in NumPy and OpenCV (cv2.remap samples the heights and the shading), the
+    renderer before its compiled kernels: kept as the reference its images are compared with
+    (tests/test_render_kernel.py, bench/bench_render.py).  The same arguments and results."""
     sun_dir = (sun or SunModel()).direction(sun_time)
     R = world_from_camera[:3, :3]
     cpos = world_from_camera[:3, 3]
@@ -421,12 +522,7 @@ def render(
     np.add(daz, np.float32(2 * math.pi), out=daz, where=daz < 0)
     daz -= np.float32(math.pi)
     ang = pixel_angle or C.CAMERA_FOV / camera.width  # [rad] panorama cell: one pixel at the image centre
-    # near the nadir azimuth is meaningless: ignore its spread below -87 deg when sizing the panorama
-    steep = el < math.radians(-87.0)
-    daz_ok = daz[~steep] if np.any(~steep) else daz
-    el_min, el_max = float(el.min()) - ang, float(el.max()) + ang
-    az_min, az_max = float(daz_ok.min()) - ang, float(daz_ok.max()) + ang
-    n_az = int(math.ceil((az_max - az_min) / ang)) + 1
+    steep, el_min, el_max, az_min, n_az = _panorama_extent(daz, el, ang)
     col_az = az0 + az_min + ang * np.arange(n_az)
 
     res = float(terrain.resolution)
@@ -505,20 +601,8 @@ def render(
     ax = axis.astype(np.float32)
     pdep = rng_h * (ca32 * ax[0] + sa32 * ax[1] + tan_el * ax[2])
     pdep[~hit] = np.inf
-    # transpose to (row = elevation, col = azimuth) images, then through the lens
-    map_x = (daz - np.float32(az_min)) * np.float32(1.0 / ang)
-    map_y = (el - np.float32(el_min)) * np.float32(1.0 / ang)
-    # near the nadir every azimuth is the same point: use the panorama's centre column
-    map_x[steep] = np.float32(-az_min / ang)
-    img = cv2.remap(np.ascontiguousarray(pano.T), map_x, map_y, cv2.INTER_LINEAR,
-                    borderMode=cv2.BORDER_CONSTANT, borderValue=float(sky_dn))
-    depth = cv2.remap(np.ascontiguousarray(pdep.T), map_x, map_y, cv2.INTER_NEAREST,
-                      borderMode=cv2.BORDER_CONSTANT, borderValue=float("inf"))
-    if rng is not None:
-        sigma = np.sqrt(np.float32(READ_NOISE_DN**2) + np.clip(img, 0, None) * np.float32(1.0 / ELECTRONS_PER_DN))
-        img = img + rng.standard_normal(img.shape, dtype=np.float32) * sigma
-    image = np.clip(np.rint(img), 0, 255).astype(np.uint8)
-    return Rendered(image, depth)
+    return _through_lens(np.ascontiguousarray(pano.T), np.ascontiguousarray(pdep.T), daz, el, steep, az_min,
+                         el_min, ang, sky_dn, rng)
 
 
 def capture_stereo(
