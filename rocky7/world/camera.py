@@ -463,35 +463,83 @@ def render(
     first hits, shading, depth) in one pass; the lens resampling, noise and quantisation as before.
     Statistically the same images as :func:`render_reference` (tests/test_render_kernel.py).
     """
-    lens_kernel, cast_kernel = _render_kernels()
     sun_dir = (sun or SunModel()).direction(sun_time)
+    p = _panorama_rays(terrain, camera, world_from_camera, pixel_angle)
+    base, detail = _radiance_grid(terrain, sun_dir)
+    sky_dn = np.float32(SKY_DN if sun_dir[2] > 0 else SKY_DN * 0.02)  # a night sky is dark
+    pano = np.empty((p.ca.size, p.row_el.size), np.float32)  # column by column, as the kernel fills it
+    pdep = np.empty((p.ca.size, p.row_el.size), np.float32)
+    horizon = np.empty(p.ca.size)
+    _render_kernels()[1](*p.cast_args(terrain), base, detail, TEXTURE_SLIDE[0], TEXTURE_SLIDE[1], float(exposure),
+                         float(sky_dn), True, pano, pdep, horizon)
+    # rows above every column's horizon see only sky, also below the horizon's level (a camera looking
+    # off the site), as render_reference's panorama, which stops two cells above the highest horizon
+    top = max(math.atan(float(horizon.max())), p.el_min) + 2 * p.ang
+    keep = int(math.ceil((top - p.el_min) / p.ang)) + 1
+    if keep < p.row_el.size:
+        pano[:, keep:] = sky_dn
+        pdep[:, keep:] = np.inf
+    return _through_lens(np.ascontiguousarray(pano.T), np.ascontiguousarray(pdep.T), p.daz, p.el, p.steep, p.az_min,
+                         p.el_min, p.ang, sky_dn, rng)
+
+
+@dataclass(frozen=True)
+class _PanoramaRays:
+    """The rays of :func:`render`'s internal panorama and of the pixels that look into it."""
+
+    daz: np.ndarray  # (H, W) float32 [rad] each pixel's azimuth from the optical axis's
+    el: np.ndarray  # (H, W) float32 [rad] each pixel's elevation
+    steep: np.ndarray  # (H, W) bool: pixels near the nadir (their azimuth is meaningless)
+    az_min: float  # [rad] the first column's azimuth from the axis's
+    el_min: float  # [rad] the first row's elevation
+    ang: float  # [rad] the panorama's cell
+    ca: np.ndarray  # (n_az,) cos and sin of each column's azimuth
+    sa: np.ndarray
+    rs: np.ndarray  # (n_steps,) [m] range steps
+    row_el: np.ndarray  # (n_el,) [rad] each row's elevation
+    cpos: np.ndarray  # (3,) [m] camera centre
+    axis: np.ndarray  # (3,) optical axis, site frame
+
+    def cast_args(self, terrain: Any) -> tuple:
+        """The ray caster's arguments up to the shading grids (render_kernel.cast_kernel)."""
+        return (np.ascontiguousarray(terrain.heights, dtype=np.float32), self.ca, self.sa, self.rs, self.row_el,
+                np.tan(self.row_el), float(self.cpos[0]), float(self.cpos[1]), float(self.cpos[2]),
+                float(terrain.resolution), float(self.axis[0]), float(self.axis[1]), float(self.axis[2]))
+
+
+def _panorama_rays(terrain: Any, camera: FisheyeCamera, world_from_camera: np.ndarray,
+                   pixel_angle: float | None) -> _PanoramaRays:
+    """The pixels' rays in panorama coordinates (the lens kernel) and the panorama around them."""
     R = np.ascontiguousarray(world_from_camera[:3, :3], dtype=np.float64)
     cpos = np.asarray(world_from_camera[:3, 3], dtype=np.float64)
     axis = R[:, 2]
     az0 = math.atan2(axis[1], axis[0]) if math.hypot(axis[0], axis[1]) > 1e-6 else math.atan2(R[1, 0], R[0, 0])
-    n_pix = camera.height * camera.width
-    daz = np.empty(n_pix, np.float32)
-    el = np.empty(n_pix, np.float32)
-    lens_kernel(_flat_rays(camera), R, az0, daz, el)
+    daz = np.empty(camera.height * camera.width, np.float32)
+    el = np.empty(camera.height * camera.width, np.float32)
+    _render_kernels()[0](_flat_rays(camera), R, az0, daz, el)
     daz = daz.reshape(camera.height, camera.width)
     el = el.reshape(camera.height, camera.width)
     ang = pixel_angle or C.CAMERA_FOV / camera.width  # [rad] panorama cell: one pixel at the image centre
     steep, el_min, el_max, az_min, n_az = _panorama_extent(daz, el, ang)
     n_el = int(math.ceil((el_max - el_min) / ang)) + 1
     col_az = az0 + az_min + ang * np.arange(n_az)
-    row_el = el_min + ang * np.arange(n_el)
-    res = float(terrain.resolution)
-    rs = _range_steps(res, ang, math.hypot(terrain.width, terrain.length) + 1.0)
-    base, detail = _radiance_grid(terrain, sun_dir)
-    sky_dn = np.float32(SKY_DN if sun_dir[2] > 0 else SKY_DN * 0.02)  # a night sky is dark
-    pano = np.empty((n_az, n_el), np.float32)  # column by column: the kernel writes each column's rows in turn
-    pdep = np.empty((n_az, n_el), np.float32)
-    cast_kernel(np.ascontiguousarray(terrain.heights, dtype=np.float32), base, detail, np.cos(col_az),
-                np.sin(col_az), rs, row_el, np.tan(row_el), float(cpos[0]), float(cpos[1]), float(cpos[2]), res,
-                float(axis[0]), float(axis[1]), float(axis[2]), TEXTURE_SLIDE[0], TEXTURE_SLIDE[1], float(exposure),
-                float(sky_dn), pano, pdep)
-    return _through_lens(np.ascontiguousarray(pano.T), np.ascontiguousarray(pdep.T), daz, el, steep, az_min,
-                         el_min, ang, sky_dn, rng)
+    rs = _range_steps(float(terrain.resolution), ang, math.hypot(terrain.width, terrain.length) + 1.0)
+    return _PanoramaRays(daz, el, steep, az_min, el_min, ang, np.cos(col_az), np.sin(col_az), rs,
+                         el_min + ang * np.arange(n_el), cpos, axis)
+
+
+def cast_ranges(terrain: Any, camera: FisheyeCamera, world_from_camera: np.ndarray, *,
+                pixel_angle: float | None = None) -> np.ndarray:
+    """The bare ray caster: the horizontal range [m] of the first hit of every ray of :func:`render`'s
+    panorama, (n_az, n_el) (negative or inf: none), from the pixels' rays through the same lens kernel and
+    column march, without shading, lens resampling or noise.  The limit bench/bench_render.py measures
+    ``render`` against; not used by the simulator."""
+    p = _panorama_rays(terrain, camera, world_from_camera, pixel_angle)
+    out = np.empty((p.ca.size, p.row_el.size), np.float32)
+    heights = np.ascontiguousarray(terrain.heights, dtype=np.float32)
+    _render_kernels()[1](*p.cast_args(terrain), heights, heights, 0.0, 0.0, 0.0, 0.0, False, out, out,
+                         np.empty(p.ca.size))
+    return out
 
 
 def render_reference(

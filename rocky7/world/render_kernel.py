@@ -72,24 +72,27 @@ def _clamped_bilinear(img, gx, gy):  # pragma: no cover - inlined
             + (img[j0 + 1, i0] * (1.0 - tx) + img[j0 + 1, i0 + 1] * tx) * ty)
 
 
-CAST_SIGNATURE = types.void(_F2R, _F2R, _F2R, _D1R, _D1R, _D1R, _D1R, _D1R, _D, _D, _D, _D, _D, _D, _D, _D, _D,
-                            _D, _D, _F2, _F2)
+CAST_SIGNATURE = types.void(_F2R, _D1R, _D1R, _D1R, _D1R, _D1R, _D, _D, _D, _D, _D, _D, _D, _F2R, _F2R, _D, _D, _D,
+                            _D, types.boolean, _F2, _F2, types.Array(types.float64, 1, "C"))
 
 OUTSIDE = -1.0e4  # [m] height of the world outside the height field (below every camera)
 
 
 # no fast-math, no contraction: the same float operations in the same order on every CPU
 @kernel("the renderer's ray caster", CAST_SIGNATURE, boundscheck=False, nogil=True, error_model="numpy")
-def cast_kernel(heights, base, detail, ca, sa, rs, row_el, tan_el, cx, cy, cz, res, ax0, ax1, ax2, slide_x,
-                slide_y, exposure, sky_dn, pano, pdep):  # pragma: no cover
-    """Fill pano (n_el, n_az) [DN, before noise] and pdep (n_el, n_az) [m] (inf: no hit).
+def cast_kernel(heights, ca, sa, rs, row_el, tan_el, cx, cy, cz, res, ax0, ax1, ax2, base, detail, slide_x,
+                slide_y, exposure, sky_dn, shade, pano, pdep, horizon):  # pragma: no cover
+    """Fill pano (n_az, n_el) [DN, before noise] and pdep (n_az, n_el) [m] (inf: no hit).
 
-    heights, base, detail: (ny, nx) float32 grids of cell size res [m], cell (j, i) centred at
-    ((i + 0.5) res, (j + 0.5) res); ca, sa: cos, sin of each column's azimuth; rs: range steps [m]
+    heights (and the shading grids base, detail): (ny, nx) float32 grids of cell size res [m], cell (j, i)
+    centred at ((i + 0.5) res, (j + 0.5) res); ca, sa: cos, sin of each column's azimuth; rs: range steps [m]
     (increasing); row_el, tan_el: each row's elevation [rad] (increasing) and its tangent; (cx, cy, cz)
     the camera centre [m]; (ax0, ax1, ax2) the optical axis (unit, site frame); slide_*: the texture's
     shift per metre of height; sky_dn: the sky's value.  Heights outside the grid are OUTSIDE (blended
-    bilinearly with the edge cells); base and detail are clamped to the edge."""
+    bilinearly with the edge cells); base and detail are clamped to the edge.  ``shade`` False: the
+    bare caster (bench/bench_render.py's limit): pdep gets each hit's horizontal range, pano is not
+    written, no shading.  horizon (n_az): each column's horizon as a tangent (the running maximum of
+    height / range: at the column's last sample, or once every row has found its hit)."""
     ny, nx = heights.shape
     n_steps = rs.shape[0]
     n_el = row_el.shape[0]
@@ -140,7 +143,9 @@ def cast_kernel(heights, base, detail, ca, sa, rs, row_el, tan_el, cx, cy, cz, r
                         fr = g0 / (den if abs(den) > 1e-12 else 1e-12)
                         fr = min(max(fr, 0.0), 1.0)
                         rh = rs[s - 1] + fr * (rs[s] - rs[s - 1])
-                    if rh < 0.0:
+                    if not shade:
+                        pdep[c, r] = rh
+                    elif rh < 0.0:
                         pano[c, r] = sky_dn if row_el[r] > -0.02 else 0.0
                         pdep[c, r] = np.inf
                     else:
@@ -155,6 +160,8 @@ def cast_kernel(heights, base, detail, ca, sa, rs, row_el, tan_el, cx, cy, cz, r
                     r += 1
                 if r == n_el:
                     break
+        horizon[c] = hz
         for q in range(r, n_el):  # rows above the column's horizon
-            pano[c, q] = sky_dn if row_el[q] > -0.02 else 0.0
+            if shade:
+                pano[c, q] = sky_dn if row_el[q] > -0.02 else 0.0
             pdep[c, q] = np.inf
