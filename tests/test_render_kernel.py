@@ -102,11 +102,16 @@ def test_bare_caster_ranges_on_a_plane_are_analytic():
     gx = wfc[0, 3] + p.ca[:, None] * expect
     gy = wfc[1, 3] + p.sa[:, None] * expect
     m = 2 * t.resolution + 2.5 * p.ang * expect
-    on = (el < math.radians(-1.0)) & (gx > m) & (gx < t.width - m) & (gy > m) & (gy < t.length - m)
+    rows = np.arange(p.row_el.size)[None, :]
+    need = (rows >= p.lo[:, None]) & (rows <= p.hi[:, None])  # the rows the lens resampling reads
+    assert 0.5 < need.mean() < 0.9  # the image's outline in the panorama: most of its bounding box, not all
+    assert np.all(got[~need] == 0)  # the others are not cast
+    on = need & (el < math.radians(-1.0)) & (gx > m) & (gx < t.width - m) & (gy > m) & (gy < t.length - m)
     assert on.sum() > 10000
     assert np.allclose(got[on], expect[on], rtol=1e-5, atol=1e-6)
     # above the horizon: no hit
-    assert np.all(~np.isfinite(got[el > 0.01]) | (got[el > 0.01] < 0))
+    sky = need & (el > 0.01)
+    assert sky.any() and np.all(np.isinf(got[sky]))
 
 
 def test_lens_kernel_against_the_numpy_formulas():

@@ -401,15 +401,20 @@ def _panorama_extent(daz: np.ndarray, el: np.ndarray, ang: float) -> tuple[np.nd
     return steep, el_min, el_max, az_min, n_az
 
 
-def _through_lens(pano: np.ndarray, pdep: np.ndarray, daz: np.ndarray, el: np.ndarray, steep: np.ndarray,
-                  az_min: float, el_min: float, ang: float, sky_dn: np.float32,
-                  rng: np.random.Generator | None) -> Rendered:
-    """The panorama (row = elevation, column = azimuth; values [DN] and depths [m]) resampled into the
-    camera's pixels through the true lens, then sensor noise and 8-bit quantisation."""
+def _lens_maps(daz: np.ndarray, el: np.ndarray, steep: np.ndarray, az_min: float, el_min: float,
+               ang: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each pixel's coordinates in the panorama (row = elevation, column = azimuth), float32 (H, W)."""
     map_x = (daz - np.float32(az_min)) * np.float32(1.0 / ang)
     map_y = (el - np.float32(el_min)) * np.float32(1.0 / ang)
     # near the nadir every azimuth is the same point: use the panorama's centre column
     map_x[steep] = np.float32(-az_min / ang)
+    return map_x, map_y
+
+
+def _through_lens(pano: np.ndarray, pdep: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, sky_dn: np.float32,
+                  rng: np.random.Generator | None) -> Rendered:
+    """The panorama (row = elevation, column = azimuth; values [DN] and depths [m]) resampled into the
+    camera's pixels (``_lens_maps``) through the true lens, then sensor noise and 8-bit quantisation."""
     img = cv2.remap(pano, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=float(sky_dn))
     depth = cv2.remap(pdep, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
                       borderValue=float("inf"))
@@ -424,13 +429,13 @@ _RENDER_KERNELS = None
 
 
 def _render_kernels():
-    """(lens_kernel, cast_kernel) of rocky7/world/render_kernel.py, imported with numba on the first
+    """(lens_kernel, cast_kernel, rows_kernel) of rocky7/world/render_kernel.py, imported with numba on the first
     render of a process (numba's cache holds their machine code; the first process compiles them)."""
     global _RENDER_KERNELS
     if _RENDER_KERNELS is None:
-        from rocky7.world.render_kernel import cast_kernel, lens_kernel
+        from rocky7.world.render_kernel import cast_kernel, lens_kernel, rows_kernel
 
-        _RENDER_KERNELS = (lens_kernel, cast_kernel)
+        _RENDER_KERNELS = (lens_kernel, cast_kernel, rows_kernel)
     return _RENDER_KERNELS
 
 
@@ -467,11 +472,12 @@ def render(
     p = _panorama_rays(terrain, camera, world_from_camera, pixel_angle)
     base, detail = _radiance_grid(terrain, sun_dir)
     sky_dn = np.float32(SKY_DN if sun_dir[2] > 0 else SKY_DN * 0.02)  # a night sky is dark
-    pano = np.empty((p.ca.size, p.row_el.size), np.float32)  # column by column, as the kernel fills it
-    pdep = np.empty((p.ca.size, p.row_el.size), np.float32)
+    # column by column, as the kernel fills it; the cells the lens resampling does not read stay 0
+    pano = np.zeros((p.ca.size, p.row_el.size), np.float32)
+    pdep = np.zeros((p.ca.size, p.row_el.size), np.float32)
     horizon = np.empty(p.ca.size)
     _render_kernels()[1](*p.cast_args(terrain), base, detail, TEXTURE_SLIDE[0], TEXTURE_SLIDE[1], float(exposure),
-                         float(sky_dn), True, pano, pdep, horizon)
+                         float(sky_dn), True, p.lo, p.hi, pano, pdep, horizon)
     # rows above every column's horizon see only sky, also below the horizon's level (a camera looking
     # off the site), as render_reference's panorama, which stops two cells above the highest horizon
     top = max(math.atan(float(horizon.max())), p.el_min) + 2 * p.ang
@@ -479,8 +485,7 @@ def render(
     if keep < p.row_el.size:
         pano[:, keep:] = sky_dn
         pdep[:, keep:] = np.inf
-    return _through_lens(np.ascontiguousarray(pano.T), np.ascontiguousarray(pdep.T), p.daz, p.el, p.steep, p.az_min,
-                         p.el_min, p.ang, sky_dn, rng)
+    return _through_lens(np.ascontiguousarray(pano.T), np.ascontiguousarray(pdep.T), p.map_x, p.map_y, sky_dn, rng)
 
 
 @dataclass(frozen=True)
@@ -489,8 +494,10 @@ class _PanoramaRays:
 
     daz: np.ndarray  # (H, W) float32 [rad] each pixel's azimuth from the optical axis's
     el: np.ndarray  # (H, W) float32 [rad] each pixel's elevation
-    steep: np.ndarray  # (H, W) bool: pixels near the nadir (their azimuth is meaningless)
-    az_min: float  # [rad] the first column's azimuth from the axis's
+    map_x: np.ndarray  # (H, W) float32 each pixel's column and row in the panorama (_lens_maps)
+    map_y: np.ndarray
+    lo: np.ndarray  # (n_az,) int64: the rows lo .. hi of each column the lens resampling reads
+    hi: np.ndarray
     el_min: float  # [rad] the first row's elevation
     ang: float  # [rad] the panorama's cell
     ca: np.ndarray  # (n_az,) cos and sin of each column's azimuth
@@ -524,7 +531,11 @@ def _panorama_rays(terrain: Any, camera: FisheyeCamera, world_from_camera: np.nd
     n_el = int(math.ceil((el_max - el_min) / ang)) + 1
     col_az = az0 + az_min + ang * np.arange(n_az)
     rs = _range_steps(float(terrain.resolution), ang, math.hypot(terrain.width, terrain.length) + 1.0)
-    return _PanoramaRays(daz, el, steep, az_min, el_min, ang, np.cos(col_az), np.sin(col_az), rs,
+    map_x, map_y = _lens_maps(daz, el, steep, az_min, el_min, ang)
+    lo = np.full(n_az, n_el, np.int64)
+    hi = np.full(n_az, -1, np.int64)
+    _render_kernels()[2](map_x.ravel(), map_y.ravel(), lo, hi)
+    return _PanoramaRays(daz, el, map_x, map_y, lo, hi, el_min, ang, np.cos(col_az), np.sin(col_az), rs,
                          el_min + ang * np.arange(n_el), cpos, axis)
 
 
@@ -535,9 +546,9 @@ def cast_ranges(terrain: Any, camera: FisheyeCamera, world_from_camera: np.ndarr
     column march, without shading, lens resampling or noise.  The limit bench/bench_render.py measures
     ``render`` against; not used by the simulator."""
     p = _panorama_rays(terrain, camera, world_from_camera, pixel_angle)
-    out = np.empty((p.ca.size, p.row_el.size), np.float32)
+    out = np.zeros((p.ca.size, p.row_el.size), np.float32)
     heights = np.ascontiguousarray(terrain.heights, dtype=np.float32)
-    _render_kernels()[1](*p.cast_args(terrain), heights, heights, 0.0, 0.0, 0.0, 0.0, False, out, out,
+    _render_kernels()[1](*p.cast_args(terrain), heights, heights, 0.0, 0.0, 0.0, 0.0, False, p.lo, p.hi, out, out,
                          np.empty(p.ca.size))
     return out
 
@@ -649,8 +660,8 @@ def render_reference(
     ax = axis.astype(np.float32)
     pdep = rng_h * (ca32 * ax[0] + sa32 * ax[1] + tan_el * ax[2])
     pdep[~hit] = np.inf
-    return _through_lens(np.ascontiguousarray(pano.T), np.ascontiguousarray(pdep.T), daz, el, steep, az_min,
-                         el_min, ang, sky_dn, rng)
+    return _through_lens(np.ascontiguousarray(pano.T), np.ascontiguousarray(pdep.T),
+                         *_lens_maps(daz, el, steep, az_min, el_min, ang), sky_dn, rng)
 
 
 def capture_stereo(

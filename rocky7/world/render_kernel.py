@@ -30,6 +30,8 @@ _F1R = types.Array(types.float32, 1, "C", readonly=True)
 _D1R = types.Array(types.float64, 1, "C", readonly=True)
 _F2R = types.Array(types.float32, 2, "C", readonly=True)
 _D2R = types.Array(types.float64, 2, "C", readonly=True)
+_I1 = types.Array(types.int64, 1, "C")
+_I1R = types.Array(types.int64, 1, "C", readonly=True)
 _D = types.float64
 
 LENS_SIGNATURE = types.void(_D2R, _D2R, _D, _F1, _F1)
@@ -57,6 +59,30 @@ def lens_kernel(rays, R, az0, daz, el):  # pragma: no cover
         el[i] = math.asin(min(max(wz, np.float32(-1.0)), np.float32(1.0)))
 
 
+ROWS_SIGNATURE = types.void(_F1R, _F1R, _I1, _I1)
+
+
+@kernel("the renderer's row ranges", ROWS_SIGNATURE, boundscheck=False, nogil=True, error_model="numpy")
+def rows_kernel(map_x, map_y, lo, hi):  # pragma: no cover
+    """The panorama's rows the lens resampling reads, per column: lo[c] .. hi[c] (hi < lo: none).
+    map_x, map_y (n): each pixel's panorama coordinates; a bilinear sample reads columns and rows
+    floor(.) and floor(.) + 1, widened by one on each side for cv2.remap's rounding of coordinates
+    to 1/32 cell.  lo, hi (n_az) come in as n_el and -1."""
+    n_az = lo.shape[0]
+    for i in range(map_x.shape[0]):
+        x = map_x[i]
+        y = map_y[i]
+        if not (x > -2.0 and x < n_az + 1.0 and y > -2.0 and y < 1.0e9):
+            continue
+        c0 = int(math.floor(x))
+        r0 = int(math.floor(y))
+        for c in range(max(c0 - 1, 0), min(c0 + 3, n_az)):
+            if r0 - 1 < lo[c]:
+                lo[c] = r0 - 1
+            if r0 + 2 > hi[c]:
+                hi[c] = r0 + 2
+
+
 @njit(inline="always", error_model="numpy")
 def _clamped_bilinear(img, gx, gy):  # pragma: no cover - inlined
     """Bilinear sample of img (ny, nx >= 2) at grid coordinates (gx, gy), the coordinates clamped to
@@ -73,7 +99,7 @@ def _clamped_bilinear(img, gx, gy):  # pragma: no cover - inlined
 
 
 CAST_SIGNATURE = types.void(_F2R, _D1R, _D1R, _D1R, _D1R, _D1R, _D, _D, _D, _D, _D, _D, _D, _F2R, _F2R, _D, _D, _D,
-                            _D, types.boolean, _F2, _F2, types.Array(types.float64, 1, "C"))
+                            _D, types.boolean, _I1R, _I1R, _F2, _F2, types.Array(types.float64, 1, "C"))
 
 OUTSIDE = -1.0e4  # [m] height of the world outside the height field (below every camera)
 
@@ -81,7 +107,7 @@ OUTSIDE = -1.0e4  # [m] height of the world outside the height field (below ever
 # no fast-math, no contraction: the same float operations in the same order on every CPU
 @kernel("the renderer's ray caster", CAST_SIGNATURE, boundscheck=False, nogil=True, error_model="numpy")
 def cast_kernel(heights, ca, sa, rs, row_el, tan_el, cx, cy, cz, res, ax0, ax1, ax2, base, detail, slide_x,
-                slide_y, exposure, sky_dn, shade, pano, pdep, horizon):  # pragma: no cover
+                slide_y, exposure, sky_dn, shade, lo, hi, pano, pdep, horizon):  # pragma: no cover
     """Fill pano (n_az, n_el) [DN, before noise] and pdep (n_az, n_el) [m] (inf: no hit).
 
     heights (and the shading grids base, detail): (ny, nx) float32 grids of cell size res [m], cell (j, i)
@@ -91,7 +117,8 @@ def cast_kernel(heights, ca, sa, rs, row_el, tan_el, cx, cy, cz, res, ax0, ax1, 
     shift per metre of height; sky_dn: the sky's value.  Heights outside the grid are OUTSIDE (blended
     bilinearly with the edge cells); base and detail are clamped to the edge.  ``shade`` False: the
     bare caster (bench/bench_render.py's limit): pdep gets each hit's horizontal range, pano is not
-    written, no shading.  horizon (n_az): each column's horizon as a tangent (the running maximum of
+    written, no shading.  lo, hi (n_az): the rows each column needs (rows_kernel); the others are
+    neither shaded nor written.  horizon (n_az): each column's horizon as a tangent (the running maximum of
     height / range: at the column's last sample, or once every row has found its hit)."""
     ny, nx = heights.shape
     n_steps = rs.shape[0]
@@ -143,7 +170,9 @@ def cast_kernel(heights, ca, sa, rs, row_el, tan_el, cx, cy, cz, res, ax0, ax1, 
                         fr = g0 / (den if abs(den) > 1e-12 else 1e-12)
                         fr = min(max(fr, 0.0), 1.0)
                         rh = rs[s - 1] + fr * (rs[s] - rs[s - 1])
-                    if not shade:
+                    if r < lo[c] or r > hi[c]:
+                        pass  # a row the lens resampling does not read
+                    elif not shade:
                         pdep[c, r] = rh
                     elif rh < 0.0:
                         pano[c, r] = sky_dn if row_el[r] > -0.02 else 0.0
@@ -161,7 +190,7 @@ def cast_kernel(heights, ca, sa, rs, row_el, tan_el, cx, cy, cz, res, ax0, ax1, 
                 if r == n_el:
                     break
         horizon[c] = hz
-        for q in range(r, n_el):  # rows above the column's horizon
+        for q in range(max(r, lo[c]), min(hi[c] + 1, n_el)):  # needed rows above the column's horizon
             if shade:
                 pano[c, q] = sky_dn if row_el[q] > -0.02 else 0.0
             pdep[c, q] = np.inf
