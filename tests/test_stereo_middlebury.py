@@ -44,3 +44,24 @@ def test_matcher_against_ground_truth_and_stereobm(name):
     assert ours["bad1_matched"] < BOUND_MATCHED[name]
     for k in ("bad1_all", "bad2_all", "bad1_matched", "bad2_matched"):
         assert ours[k] <= bm[k], k
+
+
+def test_enlarged_pairs_keep_their_ground_truth():
+    p = mb.load_pair("cones")
+    big = mb.load_pair("cones", scale=2.0)
+    assert big.left.shape == (750, 900) and big.gt.shape == (750, 900) and big.name == "cones@2x"
+    assert np.nanmax(big.gt) == pytest.approx(2 * 55.0)
+    # nearest-neighbour ground truth: pixel (2y, 2x) of the enlarged map is twice pixel (y, x)'s
+    np.testing.assert_array_equal(big.gt[::2, ::2], 2 * p.gt)
+    assert [mb.mb_window(w) for w in (160, 450, 600, 742, 900, 1800)] == [7, 7, 7, 9, 9, 11]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,scale,D", [("teddy", 1.65, 96), ("teddy", 2.0, 128), ("cones", 2.0, 128)])
+def test_larger_pairs_against_stereobm(name, scale, D):
+    # the window's growth with the image (middlebury.mb_window) was chosen on cones; teddy is held out
+    p = mb.load_pair(name, scale=scale)
+    ours = mb.bad_rates(mb.our_matcher(p.left, p.right, D), p.gt)
+    bm = mb.bad_rates(mb.opencv_bm(p.left, p.right, D), p.gt)
+    for k in ("bad1_all", "bad2_all", "bad1_matched", "bad2_matched"):
+        assert ours[k] <= bm[k], (k, ours, bm)

@@ -9,6 +9,7 @@ match, confidence, subpixel) on the grey images, which are already rectified.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +18,7 @@ import numpy as np
 
 from rocky7.rover.vision.bandpass import bandpass
 from rocky7.rover.vision.confidence import confident
-from rocky7.rover.vision.match import match
+from rocky7.rover.vision.match import MAX_WINDOW, match
 from rocky7.rover.vision.subpixel import subpixel
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "stereo"
@@ -27,7 +28,8 @@ GT_SCALE = 4.0  # quarter-size sets: disparity = value / 4 (SOURCES.md)
 # matcher settings for these 450 x 375 images: chosen by a small grid (window 7/9/11, band-pass
 # sigmas, uniqueness 1.0-1.3, texture 1/4) on these same two pairs -- tuned on the test data, say so
 # wherever the rates are quoted
-MB_WINDOW = 7
+MB_WINDOW = 7  # at the quarter-size width (450 px); larger images: ``mb_window``
+MB_WIDTH = 450  # [px] the width the settings above were chosen at
 MB_SIGMA_LO = 0.0
 MB_SIGMA_HI = 2.0
 MB_MIN_VAR = 1.0
@@ -43,7 +45,21 @@ class Pair:
     gt: np.ndarray  # (H, W) float32 [px], NaN unknown
 
 
-def load_pair(name: str, data: Path = DATA) -> Pair:
+def mb_window(width: int) -> int:
+    """The SAD window for images ``width`` px wide: MB_WINDOW at MB_WIDTH, 2 px more per doubling of
+    the width (rounded to the nearest doubling), never less than MB_WINDOW: the same scene seen at
+    twice the resolution needs a window twice as wide in pixels for the same texture, but the 7 px
+    window's 1.5 px margin at 450 px needs no doubling.  Chosen on cones at 1x, 1.65x and 2x (7, 9, 11
+    and 13 tried at 2x: 9 and 11 both beat StereoBM on all four rates, 9 had the lower matched rates),
+    reported on teddy, which played no part in the choice (bench/RESULTS-stereo.md)."""
+    k = max(0, round(math.log2(max(width, 1) / MB_WIDTH)))
+    return min(MB_WINDOW + 2 * k, MAX_WINDOW)
+
+
+def load_pair(name: str, data: Path = DATA, scale: float = 1.0) -> Pair:
+    """The quarter-size pair ``name``; ``scale`` > 1: both images enlarged by ``scale`` (bicubic,
+    cv2.resize) and the ground truth with them (nearest neighbour, disparities times ``scale``): a
+    larger pair with exact ground truth, made from the stored one (rocky7/data/stereo/SOURCES.md)."""
     d = Path(data) / name
     left = cv2.imread(str(d / "im2.png"), cv2.IMREAD_GRAYSCALE)
     right = cv2.imread(str(d / "im6.png"), cv2.IMREAD_GRAYSCALE)
@@ -51,6 +67,12 @@ def load_pair(name: str, data: Path = DATA) -> Pair:
     if left is None or right is None or raw is None:
         raise FileNotFoundError(f"Middlebury pair {name!r} not found under {d}")
     gt = np.where(raw > 0, raw.astype(np.float32) / GT_SCALE, np.nan).astype(np.float32)
+    if scale != 1.0:
+        size = (int(round(left.shape[1] * scale)), int(round(left.shape[0] * scale)))
+        left = cv2.resize(left, size, interpolation=cv2.INTER_CUBIC)
+        right = cv2.resize(right, size, interpolation=cv2.INTER_CUBIC)
+        gt = cv2.resize(gt, size, interpolation=cv2.INTER_NEAREST) * np.float32(scale)
+        name = f"{name}@{scale:g}x"
     return Pair(name, left, right, gt)
 
 
@@ -58,8 +80,9 @@ def our_matcher(left: np.ndarray, right: np.ndarray, max_disp: int) -> np.ndarra
     """(H, W) float32 subpixel disparity, NaN where the confidence tests fail."""
     bl = bandpass(left, MB_SIGMA_LO, MB_SIGMA_HI)
     br = bandpass(right, MB_SIGMA_LO, MB_SIGMA_HI)
-    m = match(bl, br, max_disp, MB_WINDOW)
-    conf = confident(m, bl, window=MB_WINDOW, min_var=MB_MIN_VAR, ratio=MB_UNIQUENESS,
+    w = mb_window(left.shape[1])
+    m = match(bl, br, max_disp, w)
+    conf = confident(m, bl, window=w, min_var=MB_MIN_VAR, ratio=MB_UNIQUENESS,
                      lr_tol=MB_LR_TOL)
     return subpixel(m, conf)
 
