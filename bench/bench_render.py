@@ -122,6 +122,8 @@ def groundtruth_section() -> list[str]:
     from test_stereo_groundtruth import TERRAINS as GT_TERRAINS
     from test_stereo_groundtruth import evaluate  # the test's own evaluation
 
+    from bench_stereo import groundtruth_cells  # the stereo benchmark's table cells (bench/ is on sys.path)
+
     from rocky7.rover.vision.pipeline import StereoPipeline
 
     pipes = {e: StereoPipeline(e) for e in ("front", "rear")}
@@ -139,22 +141,9 @@ def groundtruth_section() -> list[str]:
                 rows = evaluate(name, pipes)
             finally:
                 cam.render = new_render
-            bad = [r["bad"] for r in rows]
-            el = [r["elev"] * 100 for r in rows]
-            tru = sum(r["true"] >= 0.5 for r in rows)
-            rep = sum(r["rep"] >= 0.5 for r in rows)
-            both = sum(r["true"] >= 0.5 and r["rep"] >= 0.5 for r in rows)
-            ct, cf = sum(r["cells_true"] for r in rows), sum(r["cells_found"] for r in rows)
-            cr, cc = sum(r["cells_rep"] for r in rows), sum(r["cells_right"] for r in rows)
-            cells = f"{cf / ct:.2f} / {cc / cr:.2f}" if ct and cr else f"(true {ct}, reported {cr})"
-            lines.append(f"| {name} | {label} | {np.median(bad):.3f} / {max(bad):.3f} |"
-                         f" {np.median(el):.2f} / {max(el):.2f} | {tru} / {rep} / {both} | {cells} |")
-            tp, fn_, fp = totals.get(label, (0, 0, 0))
-            for r in rows:
-                if abs(r["true"] - 0.5) >= 0.2:
-                    t_, p_ = r["true"] >= 0.5, r["rep"] >= 0.5
-                    tp, fn_, fp = tp + (t_ and p_), fn_ + (t_ and not p_), fp + (p_ and not t_)
-            totals[label] = (tp, fn_, fp)
+            cells, counts = groundtruth_cells(rows)
+            lines.append(f"| {name} | {label} | {cells} |")
+            totals[label] = tuple(a + b for a, b in zip(totals.get(label, (0, 0, 0)), counts))
     lines.append("")
     for label, (tp, fn_, fp) in totals.items():
         lines.append(f"* centre-region hazards, {label}: {tp} found, {fn_} missed, {fp} false alarms"

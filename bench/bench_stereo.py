@@ -31,6 +31,9 @@ from rocky7.world.terrain import load_terrain
 
 MEASURED: dict = {}  # figures quoted again in the goals section
 REPEATS = 7  # blocks of interleaved calls per matcher-speed row
+# (scene, scale, disparities): the quarter-size pairs and enlarged ones (middlebury.load_pair's scale;
+# ground truth max 55 px at 1x, so 128 disparities at 2x)
+PAIRS = (("cones", 1.0, 64), ("teddy", 1.0, 64), ("cones", 2.0, 128), ("teddy", 2.0, 128))
 
 
 def timeit(fn, n):
@@ -84,21 +87,23 @@ def matcher_speed_section(n):
     pipe, pl, pr = rover_pair()
     pc = pipe.config
     cases = [(f"rover pair {pl.shape[1]} x {pl.shape[0]}", pl, pr, 32, 7, (pc.sigma_lo, pc.sigma_hi, pc.min_var,
-                                                                        pc.uniqueness))]
-    for name in mb.SCENES:
-        p = mb.load_pair(name)
-        cases.append((f"{name} 450 x 375", p.left, p.right, 64, 9,
-                      (mb.MB_SIGMA_LO, mb.MB_SIGMA_HI, mb.MB_MIN_VAR, mb.MB_UNIQUENESS)))
+                                                                        pc.uniqueness), 7)]
+    for name, scale, D in PAIRS:
+        p = mb.load_pair(name, scale=scale)
+        cases.append((f"{p.name} {p.left.shape[1]} x {p.left.shape[0]}", p.left, p.right, D, 9,
+                      (mb.MB_SIGMA_LO, mb.MB_SIGMA_HI, mb.MB_MIN_VAR, mb.MB_UNIQUENESS), mb.mb_window(p.left.shape[1])))
     lines = ["## Matcher speed against cv2.StereoBM (same run, interleaved)", "",
              "Each row: StereoBM and our matcher called in turn on the same rectified 8-bit pair, medians of"
              f" {n} calls each. StereoBM with its own prefilter (defaults: normalised response, 9 px, cap 31)"
-             " and block 7 (rover) or 9 (Middlebury); ours with the band-pass included (its prefilter), window 7,"
-             " the pipeline's settings (rover) or middlebury.MB_* (Middlebury). `full`: band-pass, SAD match,"
+             " and block 7 (rover) or 9 (Middlebury); ours with the band-pass included (its prefilter), window 7"
+             " (9 on the enlarged pairs: middlebury.mb_window), the pipeline's settings (rover) or middlebury.MB_*"
+             " (Middlebury). Enlarged pairs (`@2x`): the quarter-size pair enlarged twice (bicubic), 128"
+             " disparities, fewer calls per block. `full`: band-pass, SAD match,"
              " left-right, texture and uniqueness tests, parabola subpixel; `kernel`: band-pass and the match"
              " stage only. Threads: cv2.setNumThreads(k); our matcher splits rows into k stripes on threads"
              f" (cv2.getNumThreads() by default; only for images above {MIN_STRIPE_WORK:,} cost terms, so the"
              " rover pair always runs on one). The rover pair runs at 32 disparities (StereoBM needs a multiple of"
-             " 16; the pipeline's default is 24), Middlebury at 64.", "",
+             " 16; the pipeline's default is 24), Middlebury at 64 (128 enlarged).", "",
              f"Each row is repeated in {REPEATS} blocks of {n} interleaved calls: the times are medians over"
              " all calls, the ratio is the median of the blocks' ratios, with their range (the shared machine's"
              " load drifts between blocks; within a block both matchers see the same).", "",
@@ -108,15 +113,17 @@ def matcher_speed_section(n):
     ratios = {}
     for k in (2, 1):
         cv2.setNumThreads(k)
-        for label, left, right, D, block, cfg in cases:
+        for label, left, right, D, block, cfg, win in cases:
             bm = cv2.StereoBM_create(numDisparities=D, blockSize=block)
+            nn = n if left.size < 500_000 else max(3, n // 4)  # the enlarged pairs: fewer calls per block
             blocks = [interleaved({"bm": lambda: bm.compute(left, right),
-                                   "kernel": lambda: ours_wta(left, right, D, 7, cfg),
-                                   "full": lambda: ours_full(left, right, D, 7, cfg)}, n) for _ in range(REPEATS)]
+                                   "kernel": lambda: ours_wta(left, right, D, win, cfg),
+                                   "full": lambda: ours_full(left, right, D, win, cfg)}, nn) for _ in range(REPEATS)]
             rs = [b["full"] / b["bm"] for b in blocks]
             r = statistics.median(rs)
             med = {key: statistics.median(b[key] for b in blocks) for key in ("bm", "kernel", "full")}
             ratios[(label.split()[0], k)] = r
+            MEASURED.setdefault("ranges", {})[(label.split()[0], k)] = (min(rs), max(rs))
             lines.append(f"| {label} | {k} | {med['bm'] * 1e3:.2f} | {med['kernel'] * 1e3:.2f} |"
                          f" {med['full'] * 1e3:.2f} | **{r:.2f}x** | {min(rs):.2f}-{max(rs):.2f}x |")
     cv2.setNumThreads(cv2.getNumberOfCPUs())
@@ -145,24 +152,29 @@ def numba_startup_lines():
 
 
 def middlebury_section(n):
-    lines = ["## Middlebury 2003 (quarter size), 64 disparities", "",
+    lines = ["## Middlebury 2003 (quarter size, 64 disparities; enlarged 1.65x and 2x, 96 and 128)", "",
              "Bad-pixel rates over pixels with ground truth; `all` counts pixels without a disparity as bad,"
              " `matched` is over the pixels that got one. Our matcher: the pipeline's stages (band-pass"
              f" sigma_hi {mb.MB_SIGMA_HI}, 8-bit truncated SAD {mb.MB_WINDOW}x{mb.MB_WINDOW}, left-right,"
              f" texture {mb.MB_MIN_VAR} DN^2 and uniqueness {mb.MB_UNIQUENESS} tests, parabola subpixel);"
-             " its settings were picked by a small grid on these same two pairs, so the rates are not"
-             " held-out figures. StereoBM: block 9, defaults."
+             " its settings were picked by a small grid on the two quarter-size pairs, so those rates are not"
+             " held-out figures. The enlarged pairs (bicubic, ground truth nearest and scaled) use a window"
+             " that grows with the image (middlebury.mb_window: 9 px here), chosen on cones and its"
+             " enlargements: **teddy's enlarged rows are held out** (they played no part in the choice)."
+             " StereoBM: block 9, defaults."
              " StereoSGBM: block 5, P1 = 8*25, P2 = 32*25, disp12MaxDiff 1, uniqueness 10, speckle 100/2.", "",
              "| scene | method | density | >1 px all | >2 px all | >1 px matched | >2 px matched | time [ms] |",
              "|---|---|---|---|---|---|---|---|"]
-    for name in mb.SCENES:
-        p = mb.load_pair(name)
+    for name, scale, D in PAIRS[:2] + (("cones", 1.65, 96), ("teddy", 1.65, 96)) + PAIRS[2:]:
+        p = mb.load_pair(name, scale=scale)
         for label, fn in (("rocky7 (ours)", mb.our_matcher), ("cv2.StereoBM", mb.opencv_bm),
                           ("cv2.StereoSGBM", mb.opencv_sgbm)):
-            d = fn(p.left, p.right, 64)
-            t = timeit(lambda: fn(p.left, p.right, 64), n)
+            d = fn(p.left, p.right, D)
+            t = timeit(lambda: fn(p.left, p.right, D), n if scale == 1.0 else 3)
             r = mb.bad_rates(d, p.gt)
-            lines.append(f"| {name} | {label} | {r['density']:.3f} | {r['bad1_all']:.3f} | {r['bad2_all']:.3f} |"
+            rates = {k: r[k] for k in ("bad1_all", "bad2_all", "bad1_matched", "bad2_matched")}
+            MEASURED.setdefault("rates", {})[(p.name, label)] = rates
+            lines.append(f"| {p.name} | {label} | {r['density']:.3f} | {r['bad1_all']:.3f} | {r['bad2_all']:.3f} |"
                          f" {r['bad1_matched']:.3f} | {r['bad2_matched']:.3f} | {t * 1e3:.1f} |")
     lines += ["", "(times in this table: one method after the other at the default threads, for scale; the ratios"
               " to StereoBM are measured interleaved in the speed table)"]
@@ -199,6 +211,27 @@ def step_section(n):
     return lines
 
 
+def groundtruth_cells(rows) -> tuple[str, tuple[int, int, int]]:
+    """One terrain's ground-truth figures (test_stereo_groundtruth.evaluate's rows) as table cells
+    (disparity, elevation, centre hazards, hazard cells), and its centre-region (found, missed, false)
+    over the views whose true membership is not within 0.2 of 0.5."""
+    bad = [r["bad"] for r in rows]
+    el = [r["elev"] * 100 for r in rows]
+    tru = sum(r["true"] >= 0.5 for r in rows)
+    rep = sum(r["rep"] >= 0.5 for r in rows)
+    both = sum(r["true"] >= 0.5 and r["rep"] >= 0.5 for r in rows)
+    ct, cf = sum(r["cells_true"] for r in rows), sum(r["cells_found"] for r in rows)
+    cr, cc = sum(r["cells_rep"] for r in rows), sum(r["cells_right"] for r in rows)
+    cells = f"{cf / ct:.2f} / {cc / cr:.2f}" if ct and cr else f"(true {ct}, reported {cr})"
+    tp = fn = fp = 0
+    for r in rows:
+        if abs(r["true"] - 0.5) >= 0.2:
+            t, p = r["true"] >= 0.5, r["rep"] >= 0.5
+            tp, fn, fp = tp + (t and p), fn + (t and not p), fp + (p and not t)
+    return (f"{np.median(bad):.3f} / {max(bad):.3f} | {np.median(el):.2f} / {max(el):.2f} | {tru} / {rep} / {both}"
+            f" | {cells}"), (tp, fn, fp)
+
+
 def groundtruth_section():
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
     from test_stereo_groundtruth import TERRAINS, evaluate  # the test's own evaluation
@@ -211,20 +244,9 @@ def groundtruth_section():
     tp = fn = fp = 0
     for name in TERRAINS:
         rows = evaluate(name, pipes)
-        bad = [r["bad"] for r in rows]
-        el = [r["elev"] * 100 for r in rows]
-        tru = sum(r["true"] >= 0.5 for r in rows)
-        rep = sum(r["rep"] >= 0.5 for r in rows)
-        both = sum(r["true"] >= 0.5 and r["rep"] >= 0.5 for r in rows)
-        ct, cf = sum(r["cells_true"] for r in rows), sum(r["cells_found"] for r in rows)
-        cr, cc = sum(r["cells_rep"] for r in rows), sum(r["cells_right"] for r in rows)
-        cells = f"{cf / ct:.2f} / {cc / cr:.2f}" if ct and cr else f"(true {ct}, reported {cr})"
-        lines.append(f"| {name} | {np.median(bad):.3f} / {max(bad):.3f} | {np.median(el):.2f} / {max(el):.2f} |"
-                     f" {tru} / {rep} / {both} | {cells} |")
-        for r in rows:
-            if abs(r["true"] - 0.5) >= 0.2:
-                t, p = r["true"] >= 0.5, r["rep"] >= 0.5
-                tp, fn, fp = tp + (t and p), fn + (t and not p), fp + (p and not t)
+        cells, counts = groundtruth_cells(rows)
+        lines.append(f"| {name} | {cells} |")
+        tp, fn, fp = tp + counts[0], fn + counts[1], fp + counts[2]
     lines += ["", f"Centre-region hazards over all terrains (membership >= 0.5; views whose true membership is"
               f" within 0.2 of 0.5 left out): {tp} true positives, {fn} missed, {fp} false alarms:"
               f" recall {tp / max(tp + fn, 1):.2f}, precision {tp / max(tp + fp, 1):.2f}."]
@@ -250,14 +272,20 @@ def main():
     worst = max(r.values())
 
     def at(k):
-        return ", ".join(f"{p} {r[(p, k)]:.2f}x" for p in ("rover", "cones", "teddy"))
+        return ", ".join(f"{p} {r[(p, kk)]:.2f}x" for (p, kk) in r if kk == k)
 
     met = [f"{p} on {k} thread{'s' if k > 1 else ''}" for (p, k), v in r.items() if v <= 2.0]
     missed = [f"{p} on {k} thread{'s' if k > 1 else ''}" for (p, k), v in r.items() if v > 2.0]
     cold, warm = MEASURED["numba"]
+    rates_ok = {}
+    for (scene, label), rt in MEASURED["rates"].items():
+        if label == "rocky7 (ours)":
+            bm = MEASURED["rates"][(scene, "cv2.StereoBM")]
+            rates_ok[scene] = all(rt[k] <= bm[k] for k in rt)
     out += ["", "## Against the issue's goals", "",
-            "* Bad-pixel rates equal or better than StereoBM: **met** on both pairs for all four rates (table above;"
-            " asserted by tests/test_stereo_middlebury.py).",
+            "* Bad-pixel rates equal or better than StereoBM (all four rates): "
+            + "; ".join(f"{scene}: {'**met**' if ok else '**not met**'}" for scene, ok in rates_ok.items())
+            + " (table above; asserted by tests/test_stereo_middlebury.py; teddy's enlarged pairs held out).",
             f"* Matcher time at most 2x StereoBM's (full matcher, band-pass included): "
             f"{'**met**' if worst <= 2.0 else '**partly met**' if met else '**not met**'} in this run (medians of"
             f" {REPEATS} blocks) -- 2 threads: {at(2)}; 1 thread: {at(1)}"
@@ -273,7 +301,7 @@ def main():
             " commit 5e1ab3b: render 28.8 ms + pipeline 8.4 ms = 37.2 ms median); in this run"
             f" {MEASURED['step']:.1f} ms median"
             f" ({'met' if MEASURED['step'] < 50 else 'not met: the shared machine was loaded, see the load average'})"
-            " -- the render is NumPy-bound and single-threaded.",
+            " -- the render is two compiled kernels since issue 17 (bench/RESULTS-render.md).",
             "", f"Load average when the run ended: {os.getloadavg()[0]:.1f}."]
     text = "\n".join(out) + "\n"
     Path(a.o).write_text(text)

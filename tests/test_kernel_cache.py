@@ -37,14 +37,27 @@ bad = overlapping(np.array([[1.0, 1.0], [1.4, 1.0], [2.0, 1.0], [2.5, 1.0]]), np
 # a box 0.1 x 0.1 x 0.05 m over cells of 0.02 m: the 5 x 5 cells whose centres are inside, top 0.05 m
 box = np.array([[x, y, z] for x in (0.001, 0.099) for y in (0.001, 0.099) for z in (0.0, 0.05)])
 cells, rock, top = R.rasterise_hulls([R.convex_hull(box)], 0.02, 10, 10)
+# the renderer: a camera 0.5 m above level ground looking straight down sees it 0.5 m away at its centre
+from rocky7.world import camera as cam
+class Level:
+    width = length = 2.0
+    resolution = 0.02
+    heights = np.zeros((100, 100), np.float32)
+    albedo = np.full((100, 100), 0.3, np.float32)
+lens = cam.TRUE_PAIRS["front"].left
+shot = cam.render(Level(), lens, cam.transform(cam.rot_x(np.pi), np.array([1.0, 1.0, 0.5])), rng=None)
+h.update(shot.image.tobytes())
+h.update(shot.depth.tobytes())
+centre_depth = float(shot.depth[int(round(lens.cy)), int(round(lens.cx))])
 stats = {k.title: [sum(k.dispatcher.stats.cache_hits.values()), sum(k.dispatcher.stats.cache_misses.values()),
                    k.dispatcher.stats.cache_path] for k in _KERNELS}
 print(json.dumps({"digest": h.hexdigest(), "true_disparity_share": float(np.mean(r.disparity[3:-3, 24:87] == 5)),
-                  "overlap": bad.tolist(), "cells": sorted(cells.tolist()), "top": sorted(set(np.round(top, 6).tolist())),
+                  "overlap": bad.tolist(), "centre_depth": centre_depth, "cells": sorted(cells.tolist()), "top": sorted(set(np.round(top, 6).tolist())),
                   "stats": stats, "compiled": sorted(k.title for k in kernels_compiled_here()),
                   "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR")}))
 """
-_TITLES = ["the rock placement's kernel", "the rock rasteriser's kernel", "the stereo matcher's kernel"]
+_TITLES = ["the renderer's lens kernel", "the renderer's ray caster", "the renderer's row ranges",
+           "the rock placement's kernel", "the rock rasteriser's kernel", "the stereo matcher's kernel"]
 _CELLS = sorted(j * 10 + i for j in range(5) for i in range(5))
 
 
@@ -63,6 +76,7 @@ def _correct(got: dict) -> None:
     assert got["true_disparity_share"] == 1.0
     assert got["overlap"] == [False, True, False, False]
     assert got["cells"] == _CELLS and got["top"] == [0.05]
+    assert abs(got["centre_depth"] - 0.5) < 1e-3
 
 
 @pytest.mark.slow
@@ -120,7 +134,7 @@ def test_no_writable_cache_anywhere_compiles_in_every_process(tmp_path: Path) ->
             d.chmod(stat.S_IRWXU)
     _correct(got)
     assert got["compiled"] == _TITLES
-    assert got["stderr"].count("numba cannot cache") == 3
+    assert got["stderr"].count("numba cannot cache") == len(_TITLES)
 
 
 def test_numba_cache_dir_is_the_cache_roots_unless_the_user_set_it(monkeypatch: pytest.MonkeyPatch,

@@ -36,17 +36,19 @@ of the truth has its own focal length, principal point and distortion, and the
 right camera of each pair is slightly misaligned (fractions of a degree, 0.2 mm):
 manufacturing tolerances that the calibration must find.
 
-Renderer (vectorised, no loop over pixels): a height-field "voxel-space" ray
-caster.  Rays through the camera centre that share an azimuth lie in one vertical
-plane, so for each azimuth column of a small equirectangular panorama around the
-camera the terrain profile is sampled once along range (``cv2.remap`` of the
-height grid at geometric range steps), the running maximum of its elevation angle
-is taken, and every elevation row of that column finds its first hit with one
-``numpy.searchsorted`` (exact linear intersection between the two range samples).
-The panorama of hit points is shaded (Lambert on the height-field normals times
-albedo, plus an ambient sky term; cast shadows are not modelled) and resampled
-into the camera's pixels through the true lens with ``cv2.remap``; then sensor
-noise and 8-bit quantisation.  The true depth (range along the optical axis) is
+Renderer (compiled, rocky7/world/render_kernel.py; no Python loop over pixels): a height-field
+"voxel-space" ray caster.  Rays through the camera centre that share an azimuth lie in one vertical
+plane, so for each azimuth column of a small equirectangular panorama around the camera the terrain
+profile is sampled once along range (bilinear heights at geometric range steps, until the ray leaves
+the site), the running maximum of its elevation is kept, and every elevation row of that column finds
+its first hit as the horizon rises past it (exact linear intersection between the two range samples):
+O(steps + rows) per column.  Only the panorama rows the lens resampling reads are shaded (about two
+thirds of the panorama's bounding box).  The panorama of hit points is shaded (Lambert on the
+height-field normals times albedo, plus an ambient sky term; cast shadows are not modelled) and
+resampled into the camera's pixels through the true lens with ``cv2.remap``; then sensor noise and
+8-bit quantisation.  ``render_reference`` is the same algorithm in NumPy and ``cv2.remap`` (the renderer
+before issue 17): statistically the same images (tests/test_render_kernel.py; bench/RESULTS-render.md:
+about 1 pixel in 10,000 one DN apart), 3x slower.  The true depth (range along the optical axis) is
 returned for evaluation, ``inf`` where a pixel sees sky or nothing.  Below the
 horizon with no terrain (the camera is outside the site) pixels are black.
 """
