@@ -168,9 +168,19 @@ def main() -> None:
            " in turn, so the load falls on all of them alike).", ""]
     out += speed + [""] + image_section(n_poses) + [""] + groundtruth_section()
     worst = max(m["new"] / m["lim"] for m in med.values())
+    speed_up = min(m["ref"] / m["new"] for m in med.values())
     out += ["", "## Against the issue's goal", "",
+            "* The limit, stated: the bare compiled ray caster over the height field (`camera.cast_ranges`:"
+            " every pixel's ray into the internal panorama, then each panorama column's profile, horizon and"
+            " first hits, one pass per column, nothing else), in the table's `limit` columns: "
+            + ", ".join(f"{k} {76800 / m['lim'] / 1e6:.1f} M pixel rays/s ({m['lim'] * 1e3:.1f} ms a view)"
+                        for k, m in med.items())
+            + " at this run's load, on one core (no threads: a batch runs one process per core).",
             f"* Rendering within 2x of the limit: {'**met**' if worst <= 2.0 else '**not met**'} (worst terrain"
-            f" {worst:.2f}x the bare caster's time).",
+            f" {worst:.2f}x the bare caster's time); {speed_up:.2f}x to"
+            f" {max(m['ref'] / m['new'] for m in med.values()):.2f}x faster than the NumPy renderer.",
+            "* Images: statistically the same, not bit for bit (table above); the stereo ground truth is"
+            " unchanged to the table's precision (disparity, elevation, hazards found / missed / false).",
             f"Load average when the run ended: {os.getloadavg()[0]:.1f}."]
     text = "\n".join(out) + "\n"
     Path(a.o).write_text(text)
