@@ -54,10 +54,13 @@ def speed_section(n_poses: int, rounds: int) -> tuple[list[str], dict]:
              " column march: profile, horizon, every panorama ray's first hit), nothing else; `render`: the"
              " same plus shading, the lens resampling, noise and quantisation; `NumPy`: `render_reference`.",
              "Rays per second: the image's pixels per second (76,800 per view) for the renderers; for the"
-             " limit also the panorama's rays (columns x rows of the internal panorama) per second.", "",
+             " limit also the panorama's rays (columns x rows of the internal panorama) per second. CPU time:"
+             " the calling thread's (time.thread_time; cv2.remap's second thread not counted), medians: less"
+             " moved by other processes than the wall time on a loaded machine.", "",
              "| terrain | NumPy [ms] | render [ms] | limit [ms] | render / limit | NumPy / render |"
-             " render [Mpx/s] | limit [Mpx/s] | limit [M panorama rays/s] |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             " render [Mpx/s] | limit [Mpx/s] | limit [M panorama rays/s] | CPU time NumPy / render / limit [ms]"
+             " (render / limit) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     got = {}
     for name in TERRAINS:
         t = load_terrain(name, seed=0)
@@ -67,21 +70,25 @@ def speed_section(n_poses: int, rounds: int) -> tuple[list[str], dict]:
                "lim": lambda v: cam.cast_ranges(t, v[0], v[1])}
         n_rays = [cam.cast_ranges(t, *v).size for v in views]
         ts = {k: [] for k in fns}
+        cpu = {k: [] for k in fns}
         for rnd in range(rounds + 1):
             for v in views:
                 for k, f in fns.items():
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.thread_time()
                     f(v)
-                    dt = time.perf_counter() - t0
+                    dt, dc = time.perf_counter() - t0, time.thread_time() - c0
                     if rnd:
                         ts[k].append(dt)
+                        cpu[k].append(dc)
         med = {k: statistics.median(v) for k, v in ts.items()}
+        mc = {k: statistics.median(v) for k, v in cpu.items()}
         npx = views[0][0].width * views[0][0].height
         got[name] = med
         lines.append(f"| {name} | {med['ref'] * 1e3:.2f} | {med['new'] * 1e3:.2f} | {med['lim'] * 1e3:.2f} |"
                      f" **{med['new'] / med['lim']:.2f}x** | {med['ref'] / med['new']:.2f}x |"
                      f" {npx / med['new'] / 1e6:.1f} | {npx / med['lim'] / 1e6:.1f} |"
-                     f" {statistics.median(n_rays) / med['lim'] / 1e6:.1f} |")
+                     f" {statistics.median(n_rays) / med['lim'] / 1e6:.1f} |"
+                     f" {mc['ref'] * 1e3:.2f} / {mc['new'] * 1e3:.2f} / {mc['lim'] * 1e3:.2f} ({mc['new'] / mc['lim']:.2f}x) |")
     return lines, got
 
 

@@ -6,6 +6,7 @@ still gives correct results."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import stat
@@ -37,7 +38,8 @@ bad = overlapping(np.array([[1.0, 1.0], [1.4, 1.0], [2.0, 1.0], [2.5, 1.0]]), np
 # a box 0.1 x 0.1 x 0.05 m over cells of 0.02 m: the 5 x 5 cells whose centres are inside, top 0.05 m
 box = np.array([[x, y, z] for x in (0.001, 0.099) for y in (0.001, 0.099) for z in (0.0, 0.05)])
 cells, rock, top = R.rasterise_hulls([R.convex_hull(box)], 0.02, 10, 10)
-# the renderer: a camera 0.5 m above level ground looking straight down sees it 0.5 m away at its centre
+# the renderer: a camera 0.5 m above level ground, its axis 18 deg from the vertical, sees the ground
+# 0.5 / cos(18 deg) = 0.5257 m away along its axis
 from rocky7.world import camera as cam
 class Level:
     width = length = 2.0
@@ -45,7 +47,7 @@ class Level:
     heights = np.zeros((100, 100), np.float32)
     albedo = np.full((100, 100), 0.3, np.float32)
 lens = cam.TRUE_PAIRS["front"].left
-shot = cam.render(Level(), lens, cam.transform(cam.rot_x(np.pi), np.array([1.0, 1.0, 0.5])), rng=None)
+shot = cam.render(Level(), lens, cam.transform(cam.rot_x(0.9 * np.pi), np.array([1.0, 1.0, 0.5])), rng=None)
 h.update(shot.image.tobytes())
 h.update(shot.depth.tobytes())
 centre_depth = float(shot.depth[int(round(lens.cy)), int(round(lens.cx))])
@@ -76,7 +78,7 @@ def _correct(got: dict) -> None:
     assert got["true_disparity_share"] == 1.0
     assert got["overlap"] == [False, True, False, False]
     assert got["cells"] == _CELLS and got["top"] == [0.05]
-    assert abs(got["centre_depth"] - 0.5) < 1e-3
+    assert abs(got["centre_depth"] - 0.5 / math.cos(math.radians(18.0))) < 0.003  # the panorama's cell: 0.15 %
 
 
 @pytest.mark.slow

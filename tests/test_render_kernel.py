@@ -129,3 +129,19 @@ def test_lens_kernel_against_the_numpy_formulas():
         assert np.max(np.abs(p.el - el)) < 2e-5  # float32 rays and atan2f / asinf: 1/300 of a pixel (6.5 mrad)
         ok = el > math.radians(-87.0)  # near the nadir the azimuth is meaningless
         assert np.max(np.abs(p.daz[ok] - daz[ok])) < 2e-5
+
+
+def test_a_camera_looking_near_and_at_the_nadir_sees_the_ground():
+    # the panorama's lowest rows lie below -90 deg under such a camera: they must not hide the others
+    t = _Plane()
+    for tilt in (0.9 * math.pi, math.pi):
+        wfc = cam.transform(cam.rot_x(tilt), np.array([3.0, 4.0, 0.5]))
+        a = cam.render(t, PAIR.left, wfc, rng=None)
+        b = cam.render_reference(t, PAIR.left, wfc, rng=None)
+        assert np.isfinite(a.depth).mean() > 0.9
+        assert np.array_equal(np.isfinite(a.depth), np.isfinite(b.depth))
+        assert np.mean(np.abs(a.image.astype(np.int16) - b.image)) < 0.01
+    # 18 deg from the vertical: the axis meets the ground 0.5 / cos(18 deg) away
+    shot = cam.render(t, PAIR.left, cam.transform(cam.rot_x(0.9 * math.pi), np.array([3.0, 4.0, 0.5])), rng=None)
+    centre = shot.depth[int(round(PAIR.left.cy)), int(round(PAIR.left.cx))]
+    assert centre == pytest.approx(0.5 / math.cos(math.radians(18.0)), rel=3e-3)

@@ -511,8 +511,10 @@ class _PanoramaRays:
 
     def cast_args(self, terrain: Any) -> tuple:
         """The ray caster's arguments up to the shading grids (render_kernel.cast_kernel)."""
+        # rows below the nadir (the panorama's margin under a camera looking straight down) look down as
+        # steeply as any ray can: tan(-pi/2), hit at the first range sample (as render_reference has them)
         return (np.ascontiguousarray(terrain.heights, dtype=np.float32), self.ca, self.sa, self.rs, self.row_el,
-                np.tan(self.row_el), float(self.cpos[0]), float(self.cpos[1]), float(self.cpos[2]),
+                np.tan(np.maximum(self.row_el, -math.pi / 2)), float(self.cpos[0]), float(self.cpos[1]), float(self.cpos[2]),
                 float(terrain.resolution), float(self.axis[0]), float(self.axis[1]), float(self.axis[2]))
 
 
