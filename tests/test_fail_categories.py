@@ -15,6 +15,7 @@ import pytest
 
 from rocky7 import failures as F
 from rocky7.rover import executive as X
+from rocky7.rover import motion_handlers as M  # registers the built-in handlers
 from rocky7.world.sim import FaultInjection
 from run_util import run, write_mission
 

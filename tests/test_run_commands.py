@@ -9,6 +9,7 @@ import pytest
 
 from rocky7.constants import POWER_COMPUTER, POWER_CONDITIONING, POWER_MOTORS_NOMINAL, POWER_SENSORS
 from rocky7.rover import executive as X
+from rocky7.rover import motion_handlers as M  # registers the built-in handlers
 from rocky7.world.sim import FaultInjection
 from run_util import read_events, run, trajectory, write_mission
 
@@ -34,7 +35,7 @@ def test_panel_moves_with_the_motors_and_rejects_an_impossible_tilt(tmp_path):
     m = write_mission(tmp_path, "panel tilt 30 deg\npanel track sun")
     s, ev, _ = run(tmp_path, m, "run_clear")
     assert s.status == "success"
-    assert s.energy_Wh == pytest.approx((IDLE_W * X.GYRO_CALIBRATION_TIME + 2 * MOTORS_W * X.PANEL_MOVE_TIME) / 3600)
+    assert s.energy_Wh == pytest.approx((IDLE_W * X.GYRO_CALIBRATION_TIME + 2 * MOTORS_W * M.PANEL_MOVE_TIME) / 3600)
     assert [e["data"]["tilt"] for e in ev if e["event"] == "panel"][0] == pytest.approx(math.radians(30))
     m2 = write_mission(tmp_path, "panel tilt 80 deg", name="p.r7")
     s2, _, _ = run(tmp_path, m2, "run_clear", out="p")
@@ -51,7 +52,7 @@ def test_turn_and_face(tmp_path, stmt, heading):
     if stmt.startswith("face"):  # facing the point from where the swing about the nominal axis left the centre
         heading = math.atan2(3.0 - tr[-1, 3], 2.0 - tr[-1, 2])
     err = (tr[-1, 4] - heading + math.pi) % (2 * math.pi) - math.pi
-    assert abs(err) < X.TURN_TOLERANCE + math.radians(1.5)  # true heading: the tolerance plus the sun sensor's noise
+    assert abs(err) < M.TURN_TOLERANCE + math.radians(1.5)  # true heading: the tolerance plus the sun sensor's noise
     # a rotation about the nominal axis (0.165 m behind the centre) swings the centre on that circle
     swing = 2 * 0.165 * abs(math.sin(heading / 2))
     assert math.hypot(tr[-1, 2] - 2.0, tr[-1, 3] - 2.0) == pytest.approx(swing, abs=0.02)

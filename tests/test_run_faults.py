@@ -9,6 +9,7 @@ import math
 import pytest
 
 from rocky7.rover import executive as X
+from rocky7.rover import motion_handlers as M  # registers the built-in handlers
 from rocky7.rover.executive import Behaviour, CommandBehaviour, Status, register_handler
 from rocky7.world.sim import FaultInjection, World
 from run_util import RUN_FILES, moves, read_events, run, write_mission
@@ -80,7 +81,7 @@ def test_time_budget_aborts(tmp_path):
     m = write_mission(tmp_path, "wait 2 min\nlocalize", extra="budget time 60 s")
     s, ev, d = run(tmp_path, m, "run_clear")
     assert s.status == "failed" and s.failure_reason.startswith("time budget exceeded")
-    assert s.failed_op == "wait" and 60.0 < s.sim_time_s <= 60.0 + X.WAIT_CHUNK + 5.0
+    assert s.failed_op == "wait" and 60.0 < s.sim_time_s <= 60.0 + M.WAIT_CHUNK + 5.0
     assert [e for e in ev if e["machine"] == "executive"][-1]["to"] == "aborted"
     complete(d)
 
@@ -90,7 +91,7 @@ def test_energy_budget_aborts(tmp_path):
     m = write_mission(tmp_path, "wait 5 min", extra="budget energy 0.2 Wh")
     s, _, d = run(tmp_path, m, "run_clear")
     assert s.status == "failed" and s.failure_reason.startswith("energy budget exceeded")
-    assert 0.2 < s.energy_Wh <= 0.2 + 40 * X.WAIT_CHUNK / 3600 + 1e-6
+    assert 0.2 < s.energy_Wh <= 0.2 + 40 * M.WAIT_CHUNK / 3600 + 1e-6
     complete(d)
 
 

@@ -158,7 +158,7 @@ def test_goto_a_rock_stops_at_a_standoff(tmp_path):
     missions' 60 cm tolerance the rover arrives before the rock fills its 50 cm hazard view; with 25 cm it
     searches round the rock in front of it, every motion checked against the hazard map, until it stands
     within 25 cm of the stand-off point, and never touches the rock."""
-    from rocky7.rover.executive import ROCK_STANDOFF
+    from rocky7.rover.motion_handlers import ROCK_STANDOFF
 
     tgt = "target boulder = rock near (3.3 m, 2.1 m) within 30 cm"
     m = write_mission(tmp_path, "goto boulder within 60 cm", start="(1 m, 2 m) heading 0 deg", extra=tgt)

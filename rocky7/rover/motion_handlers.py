@@ -1,0 +1,220 @@
+"""The built-in motion commands' handlers: ``goto``, ``turn``, ``localize``, ``panel``, ``wait``.
+
+Registered into the executive's registry the way :mod:`rocky7.rover.science_ops` registers the science
+commands (``@register_handler(op)``; the executive imports this module before it runs,
+:data:`rocky7.rover.executive.BUILTIN_HANDLER_MODULES`).  Each handler is a
+:class:`~rocky7.rover.executive.CommandBehaviour` and uses only its :class:`~rocky7.rover.executive.HandlerContext`
+(``ctx.move``, ``ctx.perceive``, ``ctx.localize``, ``ctx.estimate``, ...); the executive keeps the queue, the
+state machines, the fault policies and the budgets.
+"""
+
+from __future__ import annotations
+
+import math
+
+from rocky7 import failures as F
+from rocky7.commands import RockTarget
+from rocky7.constants import VEHICLE_LENGTH
+from rocky7.failures import NAV_COLLISION, NAV_HIGH_CENTRE, NAV_NO_PATH, SCIENCE_NO_TARGET, SENSOR_FAULT
+from rocky7.rover import navigation as nav
+from rocky7.rover.executive import CommandBehaviour, Status, register_handler
+from rocky7.rover.vehicle import Turn, wrap_angle
+
+# --- timing and tolerances (project choices; the paper gives none of them) ------------------------------
+PANEL_MOVE_TIME = 5.0  # [s] pointing the one-axis solar panel (motors on)
+TURN_TOLERANCE = math.radians(3.0)  # [rad] `turn` re-turns until the sun-corrected heading is this close
+TURN_MAX_STEPS = 4  # motions a `turn` command may use
+WAIT_CHUNK = 60.0  # [s] a `wait` advances the clock this much per decision (budgets are checked between)
+ROCK_STANDOFF = 0.05  # [m] gap left between the vehicle's end and a rock that a `goto` targets
+
+@register_handler("goto")
+class Goto(CommandBehaviour):
+    """``goto``: one Rocky 3 navigation episode (Fig. 6) to the target, within the command's tolerance.
+
+    The navigator's ``position_error_small`` becomes the command's tolerance (when below the medium
+    distance).  A rock target is approached to a stand-off point on the line from the rover to the
+    rock, the rock's radius + half the vehicle length + ``ROCK_STANDOFF`` short of its centre (the
+    vehicle's end 5 cm from the rock).  Rocky 3 navigation treats the rock as an obstacle when it
+    stands in the 50 cm the hazard detection checks (section 4.3), so the rover arrives only when the
+    tolerance covers that: with ``within`` >= about 50 cm (the missions use 60 cm) it stops one look
+    before the rock enters the view; with a small tolerance it searches and gives up with a fault.
+    The last approach that brings an instrument into reach is the science handlers' work.
+    Each navigator request is one update: Localize -> a fix (none: dead reckoning, with an event);
+    DetectObstacles -> one look of the pair at the end facing the travel; Move -> one motion.
+    """
+
+    def start(self) -> Status | None:
+        ctx = self.ctx
+        goal = ctx.resolve(self.params.target)
+        if goal is None:
+            t = self.params.target
+            return self.fail(f"no rock {getattr(t, 'name', '')!r} within {getattr(t, 'within', 0):g} m "
+                             f"of ({t.x:g}, {t.y:g})", SCIENCE_NO_TARGET)
+        if isinstance(self.params.target, RockTarget):
+            rock = ctx.designate(self.params.target)
+            p = ctx.estimate.pose
+            d = math.hypot(goal[0] - p.x, goal[1] - p.y)
+            off = rock[2] / 2.0 + VEHICLE_LENGTH / 2.0 + ROCK_STANDOFF
+            if d > off:
+                goal = (goal[0] - (goal[0] - p.x) / d * off, goal[1] - (goal[1] - p.y) / d * off)
+        self.goal = goal
+        params = ctx.nav_params
+        tol = float(self.params.tolerance)
+        if 0 < tol < params.position_error_medium:
+            params = params.with_overrides({"position_error_small": tol})
+        self.nav = nav.Rocky3Navigator(goal=goal, params=params)
+        self._sent = 0
+        self.start_true = ctx.world.true_xy()
+        self.start_dist = ctx.world.distance
+        if ctx.navigation.state != "idle":
+            ctx.navigation.go("idle", "reset")
+        self.req: nav.Request = self.nav.start()
+        self._forward()
+        return None
+
+    def _forward(self) -> None:
+        """The navigator's own machine drives the executive's navigation machine, event for event (all of
+        ``nav.events``, including the ones it records without calling handlers)."""
+        m = self.ctx.navigation
+        for ev in self.nav.events[self._sent:]:
+            m.go(ev.target.value, ev.reason)
+        self._sent = len(self.nav.events)
+
+    def update(self) -> Status:
+        ctx = self.ctx
+        req = self.req
+        if isinstance(req, nav.Arrived):
+            return Status.SUCCESS
+        if isinstance(req, nav.Failed):
+            return self.fail(req.reason, req.category)
+        if isinstance(req, nav.Localize):
+            why = ctx.localize()
+            if why is not None:
+                ctx.emit("navigation", "no-fix", f"no global fix ({why}): dead reckoning")
+            self.req = self.nav.feed(nav.Localized(ctx.estimate.pose))
+        elif isinstance(req, nav.DetectObstacles):
+            c = ctx.perceive(req.cameras.value)
+            if ctx.sensor_fault is not None:
+                return self.fail(ctx.sensor_fault, SENSOR_FAULT)
+            self.req = self.nav.feed(nav.Classified(c))
+        elif isinstance(req, nav.Move):
+            out = ctx.move(req.motion, req.cameras.value)
+            if out.fault is not None:
+                return self.fail(out.fault, SENSOR_FAULT)
+            self.req = self.nav.feed(nav.Moved(out.pose, out.completed, out.reason, out.refused))
+        self._forward()
+        if isinstance(self.req, nav.Arrived):
+            return Status.SUCCESS
+        if isinstance(self.req, nav.Failed):
+            return self.fail(self.req.reason, self.req.category)
+        return Status.RUNNING
+
+    def finish(self, status: Status) -> None:
+        ctx = self.ctx
+        if status is Status.SUCCESS:
+            a, b = self.start_true, ctx.world.true_xy()
+            ctx.metrics.goal_line_m += math.hypot(b[0] - a[0], b[1] - a[1])
+            ctx.metrics.goto_driven_m += ctx.world.distance - self.start_dist
+        if ctx.navigation.state not in ("idle",):
+            if ctx.navigation.state not in ("arrived", "fault"):
+                ctx.navigation.go("fault" if status is not Status.SUCCESS else "arrived", self.fault or "done")
+            ctx.navigation.go("idle", f"goto {status.value}")
+
+
+@register_handler("turn")
+class TurnCommand(CommandBehaviour):
+    """``turn``: rotate about the nominal axis to an absolute heading or to face a point; the heading is
+    checked with the sun sensor after each motion and corrected until within ``TURN_TOLERANCE``."""
+
+    def start(self) -> Status | None:
+        self.steps = 0
+        if self.params.face is not None:
+            p = self.ctx.resolve(self.params.face)
+            if p is None:
+                return self.fail("no rock to face at the designated place", SCIENCE_NO_TARGET)
+            self.face = p
+        self.ctx.navigation.go("turning", "turn command")
+        return None
+
+    def _target(self) -> float:
+        if self.params.heading is not None:
+            return float(self.params.heading)
+        p = self.ctx.estimate.pose
+        return math.atan2(self.face[1] - p.y, self.face[0] - p.x)
+
+    def update(self) -> Status:
+        e = float(wrap_angle(self._target() - self.ctx.estimate.pose.heading))
+        if abs(e) <= TURN_TOLERANCE:
+            return Status.SUCCESS
+        if self.steps >= TURN_MAX_STEPS:
+            return self.fail(f"heading still {math.degrees(e):.1f} deg off after {self.steps} turns", NAV_NO_PATH)
+        self.steps += 1
+        out = self.ctx.move(Turn(e))
+        if out.fault:
+            return self.fail(out.fault, SENSOR_FAULT)
+        if out.refused:
+            return self.fail(f"turn not made: {out.reason}", NAV_COLLISION)
+        if not out.completed:
+            r = out.reason or ""
+            return self.fail(f"turn stopped: {out.reason}", NAV_COLLISION if "collision" in r else NAV_HIGH_CENTRE)
+        return Status.RUNNING
+
+    def finish(self, status: Status) -> None:
+        if self.ctx.navigation.state == "turning":
+            self.ctx.navigation.go("idle", f"turn {status.value}")
+
+
+@register_handler("localize")
+class LocalizeCommand(CommandBehaviour):
+    """``localize``: a global fix (lander, or beacon + sun heading); no fix is a fault."""
+
+    def start(self) -> Status | None:
+        self.ctx.navigation.go("localizing", "localize command")
+        return None
+
+    def update(self) -> Status:
+        why = self.ctx.localize()
+        if why is not None:
+            return self.fail(f"no position fix: {why}", F.LOC_NO_FIX)
+        return Status.SUCCESS
+
+    def finish(self, status: Status) -> None:
+        if self.ctx.navigation.state == "localizing":
+            self.ctx.navigation.go("idle", f"localize {status.value}")
+
+
+@register_handler("panel")
+class PanelCommand(CommandBehaviour):
+    """``panel track`` (point the one-axis panel at the sun for every later command) or ``panel tilt A``."""
+
+    def update(self) -> Status:
+        w = self.ctx.world
+        if self.params.mode == "track":
+            w.set_panel(track=True)
+        else:
+            lim = w.power.panel.tilt_limit if w.power.panel is not None else math.pi / 2
+            tilt = float(self.params.tilt or 0.0)
+            if abs(tilt) > lim + 1e-9:
+                return self.fail(f"panel tilt {math.degrees(tilt):.0f} deg beyond its "
+                                 f"+-{math.degrees(lim):.0f} deg range", F.PLAN_INFEASIBLE)
+            w.set_panel(track=False, tilt=tilt)
+        w.idle(PANEL_MOVE_TIME, "panel", motors_on=True)
+        self.ctx.emit("power", "panel", f"panel {self.params.mode}", tilt=w.power.tilt)
+        return Status.SUCCESS
+
+
+@register_handler("wait")
+class WaitCommand(CommandBehaviour):
+    """``wait D``: stand still (computer and sensors on) for D seconds, in chunks of ``WAIT_CHUNK``."""
+
+    def start(self) -> Status | None:
+        self.left = float(self.params.duration)
+        return None
+
+    def update(self) -> Status:
+        if self.left <= 0:
+            return Status.SUCCESS
+        dt = min(self.left, WAIT_CHUNK)
+        self.ctx.world.idle(dt, "wait")
+        self.left -= dt
+        return Status.SUCCESS if self.left <= 1e-9 else Status.RUNNING
