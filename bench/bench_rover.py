@@ -23,11 +23,12 @@ from rocky7.rover.estimation import StateEstimator
 from rocky7.rover.navigation import (
     Arrived, Classified, DetectObstacles, Failed, Localize, Localized, Move, Moved, NavState, Rocky3Navigator,
 )
-from rocky7.rover.vehicle import Arc, Pose, Straight, Turn, Vehicle
+from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn, Vehicle
 from rocky7.world.chassis import Chassis
 from rocky7.world.contact import ContactWorld, obstacles_from_rocks
 from rocky7.world.oracle import OraclePerception
-from rocky7.world.sensors import Fix, LanderCamera, RateGyro, WheelEncoders
+from rocky7.world.readings import Fix
+from rocky7.world.sensors import LanderCamera, RateGyro, WheelEncoders
 from rocky7.world.terrain import load_terrain
 
 os.environ["ROCKY7_TERRAIN_CACHE"] = "off"  # runs generate their terrains, as the figures recorded before the cache did

@@ -67,13 +67,16 @@ def run_calibrate(args: argparse.Namespace) -> int:
     if args.views < 6:
         raise UserError(f"--views {args.views}: need at least 6 target poses per pair")
     if getattr(args, "lander", False):
-        from rocky7.world.lander_camera import LANDER_MODEL_PATH, calibrate_lander
+        from rocky7.harness.stereo_bench import calibrate_lander
+        from rocky7.world.lander_camera import LANDER_MODEL_PATH
 
         out = Path(args.output) if args.output else LANDER_MODEL_PATH
         pairs = {"lander": calibrate_lander(views=args.views, seed=args.seed, log=print)}
     else:
         out = Path(args.output) if args.output else cal.DEFAULT_MODEL_PATH
-        pairs = cal.calibrate_all(views=args.views, seed=args.seed, log=print)
+        from rocky7.harness.stereo_bench import calibrate_rover_pairs
+
+        pairs = calibrate_rover_pairs(views=args.views, seed=args.seed, log=print)
     lander = " --lander" if getattr(args, "lander", False) else ""
     cal.save_model(pairs, out, note=f"rocky7 calibrate{lander} --views {args.views} --seed {args.seed}")
     print(f"camera model written to {out}")
@@ -99,6 +102,7 @@ def run_stereo(args: argparse.Namespace) -> int:
     import numpy as np
 
     from rocky7.draw.stereo_figs import write_fig8
+    from rocky7.harness.stereo_bench import perception_step
     from rocky7.rover.vision.pipeline import StereoPipeline
     from rocky7.world import camera as cam
     from rocky7.world.terrain import load_terrain
@@ -115,7 +119,7 @@ def run_stereo(args: argparse.Namespace) -> int:
               " the cameras see no terrain", file=sys.stderr)
     wfr = cam.rover_pose_on_terrain(terrain, x, y, heading)
     rng = np.random.default_rng(args.seed)
-    capture, result = cam.perception_step(terrain, wfr, pipe, rng=rng, sun_time=args.time)
+    capture, result = perception_step(terrain, wfr, pipe, rng=rng, sun_time=args.time)
     if capture is None:  # outside the site: draw what the cameras would see, for the record
         capture = cam.capture_stereo(terrain, wfr, end=args.end, rng=rng, sun_time=args.time)
     files = write_fig8(Path(args.output), capture, result, title=f"{args.terrain} seed {args.seed}, pose ({x:g}, {y:g},"

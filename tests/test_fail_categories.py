@@ -83,7 +83,7 @@ def test_a_successful_run_has_no_category_even_with_skips(tmp_path):
 
 
 def test_impossible_panel_tilt_is_plan_infeasible(tmp_path):
-    m = write_mission(tmp_path, "panel tilt 80 deg")  # the language allows 90 deg, the panel 60 (rover/power.py)
+    m = write_mission(tmp_path, "panel tilt 80 deg")  # the language allows 90 deg, the panel 60 (hardware/power.py)
     s, _, _ = run(tmp_path, m, "run_clear")
     assert s.status == "failed" and "beyond its +-60 deg range" in s.failure_reason
     assert s.failure_category == F.PLAN_INFEASIBLE

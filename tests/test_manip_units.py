@@ -12,20 +12,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from rocky7.rover.arm import ArmJoints, PlanarPose, forward_kinematics
+from rocky7.hardware.arm import ArmJoints, PlanarPose, forward_kinematics
 from rocky7.rover.manipulation import (
-    DIG_PLAN_MARGIN,
-    Designation,
-    aim_candidates,
-    camera_sees,
-    dig_plan_margin,
-    find_laser_spot,
-    ground_plane_z,
-    into_view,
-    laser_on_rock,
-    laser_range,
+    DIG_PLAN_MARGIN, aim_candidates, camera_sees, dig_plan_margin, find_laser_spot, ground_plane_z, into_view,
+    laser_on_rock, laser_range,
 )
-from rocky7.rover.vehicle import Pose, Vehicle
+from rocky7.world.readings import Designation
+from rocky7.hardware.vehicle import Pose, Vehicle
 
 
 def test_laser_spot_found_at_its_pixel_and_not_without_it():

@@ -16,8 +16,8 @@ from rocky7.harness.summary import RunSpec
 from rocky7.rover.navigation import (
     Arrived, Classified, DetectObstacles, Failed, Localize, Localized, Moved, NavigationParameters, Rocky3Navigator,
 )
-from rocky7.rover.perception_types import ObstacleClassification, RegionReport
-from rocky7.rover.vehicle import Pose, Turn, Vehicle, wrap_angle
+from rocky7.world.readings import ObstacleClassification, RegionReport
+from rocky7.hardware.vehicle import Pose, Turn, Vehicle, wrap_angle
 
 FREE, ROCK = RegionReport(0.0, 0.0), RegionReport(1.0, 0.0)
 CLEAR = ObstacleClassification(FREE, FREE, FREE)

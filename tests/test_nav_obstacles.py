@@ -15,8 +15,8 @@ import pytest
 from rocky7.constants import GROUND_CLEARANCE, OBSTACLE_HEIGHT, STEP_CLIMB
 from rocky7.obstacles import Obstacle, inside_obstacles, is_obstacle
 from rocky7.rover.motion_check import HazardMemory
-from rocky7.rover.perception_types import LocalHazards
-from rocky7.rover.vehicle import Pose, Straight, Turn
+from rocky7.world.readings import LocalHazards
+from rocky7.hardware.vehicle import Pose, Straight, Turn
 from rocky7.rover.vision.elevation import ElevationMap, Grid
 from rocky7.rover.vision.hazards import hazard_map
 from rocky7.world.oracle import OraclePerception

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from rocky7.rover.vehicle import Arc, Straight, Turn
+from rocky7.hardware.vehicle import Arc, Straight, Turn
 from rocky7.world.chassis import Chassis, SlipModel
 
 

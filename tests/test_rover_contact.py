@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from rocky7.rover.vehicle import Pose, Straight, Turn, Vehicle
+from rocky7.hardware.vehicle import Pose, Straight, Turn, Vehicle
 from rocky7.world.chassis import Chassis, SlipModel
 from rocky7.world.contact import ContactWorld, Obstacle, obstacles_from_rocks, outline_from_vertices
 

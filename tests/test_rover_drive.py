@@ -20,11 +20,12 @@ from rocky7.rover.navigation import (
     Arrived, CameraEnd, Classified, DetectObstacles, Failed, Localize, Localized, Move, Moved, NavState,
     Rocky3Navigator,
 )
-from rocky7.rover.vehicle import Pose, Straight, Turn, Vehicle
+from rocky7.hardware.vehicle import Pose, Straight, Turn, Vehicle
 from rocky7.world.chassis import Chassis, SlipModel
 from rocky7.world.contact import ContactWorld, obstacles_from_rocks
 from rocky7.world.oracle import OraclePerception
-from rocky7.world.sensors import Fix, LanderCamera, RateGyro, SensorFaults, WheelEncoders
+from rocky7.world.readings import Fix
+from rocky7.world.sensors import LanderCamera, RateGyro, SensorFaults, WheelEncoders
 from rocky7.world.terrain import load_terrain
 
 DATA = Path(__file__).parent / "data" / "terrains"

@@ -10,12 +10,11 @@ import numpy as np
 import pytest
 
 from rocky7.rover.estimation import StateEstimator
-from rocky7.rover.vehicle import Arc, Pose, Straight, Turn
+from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn
 from rocky7.world.chassis import Chassis, SlipModel
-from rocky7.world.sensors import (
-    BeaconReading, GyroModel, LanderCamera, RadioBeacon, RateGyro, SensorFaults, SunSensor, WheelEncoders,
-)
-from rocky7.world.sun import SunModel
+from rocky7.world.readings import BeaconReading
+from rocky7.world.sensors import GyroModel, LanderCamera, RadioBeacon, RateGyro, SensorFaults, SunSensor, WheelEncoders
+from rocky7.hardware.sun import SunModel
 
 
 def flat(x, y):

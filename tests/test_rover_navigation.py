@@ -14,8 +14,8 @@ from rocky7.rover.navigation import (
     Arrived, CameraEnd, Classified, DetectObstacles, Failed, Localize, Localized, Move, Moved,
     NavigationParameters, NavState, Rocky3Navigator,
 )
-from rocky7.rover.perception_types import ObstacleClassification, RegionReport
-from rocky7.rover.vehicle import Arc, Pose, Straight, Turn, Vehicle
+from rocky7.world.readings import ObstacleClassification, RegionReport
+from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn, Vehicle
 
 FREE = RegionReport(0.0, 0.0)
 ROCK = RegionReport(1.0, 0.0)

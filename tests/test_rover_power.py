@@ -1,11 +1,11 @@
-"""Power: Table 1 loads, NiCad battery, the one-axis pointable solar panel (rocky7/rover/power.py)."""
+"""Power: Table 1 loads, NiCad battery, the one-axis pointable solar panel (rocky7/hardware/power.py)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from rocky7.rover.power import BATTERY_ENERGY, Battery, Loads, PowerSystem, SolarPanel
+from rocky7.hardware.power import BATTERY_ENERGY, Battery, Loads, PowerSystem, SolarPanel
 
 
 def test_table1_loads():

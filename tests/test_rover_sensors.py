@@ -6,10 +6,13 @@ import numpy as np
 import pytest
 
 from rocky7.world.sensors import (
-    AccelerometerModel, Accelerometers, BeaconReading, Fix, GyroModel, LanderCamera, RadioBeacon, RateGyro,
-    SensorFaults, SunSensor, Unavailable, WheelEncoders, body_to_site, heading_from_sun, tilt_from_accel,
+    AccelerometerModel, Accelerometers, GyroModel, LanderCamera, RadioBeacon, RateGyro, SensorFaults, SunSensor,
+    WheelEncoders,
 )
-from rocky7.world.sun import SunModel
+from rocky7.world.readings import BeaconReading, Fix, Unavailable
+from rocky7.hardware.vehicle import body_to_site
+from rocky7.rover.estimation import heading_from_sun, tilt_from_accel
+from rocky7.hardware.sun import SunModel
 
 
 def flat(x, y):

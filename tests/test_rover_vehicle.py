@@ -1,6 +1,6 @@
 """Rocky 7 planar kinematics against hand-computed values.
 
-Geometry (rocky7/rover/vehicle.py): wheel centres at x = +-0.24 m, bogie wheels 0.15 m apart,
+Geometry (rocky7/hardware/vehicle.py): wheel centres at x = +-0.24 m, bogie wheels 0.15 m apart,
 track 0.41 m; front steering puts the nominal axis at x = -0.165 m, the wheelbase is 0.405 m.
 """
 
@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from rocky7.rover.vehicle import Arc, Pose, Straight, Turn, Vehicle
+from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn, Vehicle
 
 FRONT = Vehicle("front")
 REAR = Vehicle("rear")

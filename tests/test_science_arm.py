@@ -9,18 +9,8 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from rocky7.rover.arm import (
-    STOWED,
-    ArmFault,
-    ArmFaultReason,
-    ArmGeometry,
-    ArmJoints,
-    PlanarPose,
-    forward_kinematics,
-    inverse_kinematics,
-    paper_inverse,
-    spectrometer_goal,
-)
+from rocky7.hardware.arm import STOWED, ArmGeometry, ArmJoints, PlanarPose, forward_kinematics
+from rocky7.rover.arm import ArmFault, ArmFaultReason, inverse_kinematics, paper_inverse, spectrometer_goal
 
 ARM = ArmGeometry()
 Q = np.array(ARM.shoulder)  # shoulder in the rover frame = site frame for a vehicle at the origin facing +x

@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from rocky7.draw.science import draw_arm_pose, draw_confusion, draw_spectrum_match
-from rocky7.rover.arm import PlanarPose, inverse_kinematics
+from rocky7.hardware.arm import PlanarPose
+from rocky7.rover.arm import inverse_kinematics
 from rocky7.science.library import load_library
 from rocky7.science.matching import Matcher, confusion_table
 

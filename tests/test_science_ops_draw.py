@@ -10,7 +10,8 @@ import pytest
 import numpy as np
 
 from rocky7.draw import science_run as D
-from rocky7.rover.arm import PlanarPose, inverse_kinematics
+from rocky7.hardware.arm import PlanarPose
+from rocky7.rover.arm import inverse_kinematics
 from rocky7.world import science as S
 from rocky7.world.terrain import load_terrain
 

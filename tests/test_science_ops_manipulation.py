@@ -12,19 +12,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rocky7.rover.arm import ArmFault, ArmFaultReason, ArmGeometry, PlanarPose, forward_kinematics
+from rocky7.rover.arm import ArmFault, ArmFaultReason
+from rocky7.hardware.arm import ArmGeometry, PlanarPose, forward_kinematics
+from rocky7.world.readings import Designation
 from rocky7.rover.manipulation import (
-    Designation,
-    MAX_POSITIONING_MOVE,
-    dig_goal,
-    dump_goal,
-    nominal_axis_heading,
-    plan_reach,
-    point_from_here,
-    settle,
+    MAX_POSITIONING_MOVE, dig_goal, dump_goal, nominal_axis_heading, plan_reach, point_from_here, settle,
     spectrometer_aim,
 )
-from rocky7.rover.vehicle import Pose, Straight, Turn, Vehicle
+from rocky7.hardware.vehicle import Pose, Straight, Turn, Vehicle
 
 V = Vehicle()
 ARM = ArmGeometry()
@@ -175,7 +170,7 @@ def test_tilt_compensation_puts_the_tilted_tool_on_the_goal():
     world does, rocky7.world.science.arm_in_world), put the tool on the real goal along the real approach."""
     from rocky7.rover.manipulation import tilt_compensated
     from rocky7.world.science import arm_in_world
-    from rocky7.world.sensors import body_to_site
+    from rocky7.hardware.vehicle import body_to_site
 
     pitch, roll = math.radians(6.0), math.radians(-4.0)
     pose = Pose(2.0, 3.0, 0.7)

@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rocky7.rover.arm import ArmJoints, PlanarPose, forward_kinematics, inverse_kinematics
-from rocky7.rover.scoops import SCOOP_CAPACITY, Holding
+from rocky7.hardware.arm import ArmJoints, PlanarPose, forward_kinematics
+from rocky7.rover.arm import inverse_kinematics
+from rocky7.hardware.scoops import SCOOP_CAPACITY, Holding
 from rocky7.science.spectrometer import disc_overlap_fraction
 from rocky7.world import science as S
 from rocky7.world.terrain import load_terrain
@@ -144,7 +145,7 @@ def test_spectrometer_view_truth_on_soil_rock_and_edge(rocks_file: Path):
     down = np.array([0.0, 0.0, -1.0])
 
     def tool_at(x, y, z):
-        from rocky7.rover.arm import ArmState
+        from rocky7.hardware.arm import ArmState
 
         return ArmState(shoulder=np.array([x, y, z + 0.2]), tool=np.array([x, y, z]), approach=down,
                         link=down, plane_normal=np.array([0.0, 1.0, 0.0]))
@@ -176,7 +177,7 @@ def test_spectrometer_view_truth_on_soil_rock_and_edge(rocks_file: Path):
 
 def test_true_pose_matrix_tilts_the_arm():
     """With the simulator's 3-D pose the arm tilts with the body: a 10 deg pitch moves the tool as a rotation."""
-    from rocky7.world.sensors import body_to_site
+    from rocky7.hardware.vehicle import body_to_site
 
     j = ArmJoints(0.0, math.radians(45.0), 0.0)
     level = forward_kinematics(PlanarPose(0.0, 0.0, 0.0, 0.0), j)

@@ -6,14 +6,8 @@ import math
 
 import pytest
 
-from rocky7.rover.scoops import (
-    APERTURE_ANGLE,
-    SCOOP_CAPACITY,
-    Holding,
-    ScoopFault,
-    ScoopMode,
-    ScoopState,
-    jaw_opening,
+from rocky7.hardware.scoops import (
+    APERTURE_ANGLE, SCOOP_CAPACITY, Holding, ScoopFault, ScoopMode, ScoopState, jaw_opening,
 )
 
 

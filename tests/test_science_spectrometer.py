@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from rocky7.rover.arm import ArmJoints, PlanarPose, forward_kinematics
-from rocky7.rover.scoops import ScoopState
+from rocky7.hardware.arm import ArmJoints, PlanarPose, forward_kinematics
+from rocky7.hardware.scoops import ScoopState
 from rocky7.science.library import load_library
 from rocky7.science.spectrometer import (
     SKY_DIFFUSE,
@@ -21,7 +21,7 @@ from rocky7.science.spectrometer import (
     instrument_response,
     spot_on_plane,
 )
-from rocky7.world.sun import SunModel
+from rocky7.hardware.sun import SunModel
 
 LIB = load_library()
 UP = np.array([0.0, 0.0, 1.0])
@@ -156,7 +156,7 @@ def test_same_seed_same_reading() -> None:
 
 
 def test_calibration_sequence_leaves_the_scoops_ready_and_needs_them_empty() -> None:
-    from rocky7.rover.scoops import ScoopFault
+    from rocky7.hardware.scoops import ScoopFault
     from rocky7.science.spectrometer import calibration_sequence
 
     sp = Spectrometer(LIB, SpectrometerConfig(snr=1e7, read_noise=0.0, dark=0.0))

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from rocky7.harness.stereo_bench import perception_step
 from rocky7.rover.vision.pipeline import StereoPipeline
 from rocky7.world import camera as cam
 from rocky7.world.terrain import load_terrain
@@ -68,13 +69,13 @@ def test_camera_facing_the_sky_from_the_attitude(pipe, terrain):
 def test_pose_outside_the_site(pipe, terrain, pose):
     x, y, h = pose
     assert not cam.in_site(terrain, x, y)
-    capture, res = cam.perception_step(terrain, cam.rover_pose(x, y, h), pipe, rng=np.random.default_rng(2))
+    capture, res = perception_step(terrain, cam.rover_pose(x, y, h), pipe, rng=np.random.default_rng(2))
     assert capture is None
     assert_unknown(res.classification, "outside the site")
 
 
 def test_perception_step_inside_the_site_runs(pipe, terrain):
-    capture, res = cam.perception_step(terrain, cam.rover_pose_on_terrain(terrain, 7.5, 5.0, 0.5), pipe,
+    capture, res = perception_step(terrain, cam.rover_pose_on_terrain(terrain, 7.5, 5.0, 0.5), pipe,
                                        rng=np.random.default_rng(2))
     assert capture is not None and res.ok and res.classification.reason is None
 
@@ -86,7 +87,7 @@ def test_rear_pipeline_rejects_bad_end():
 
 def test_same_seed_same_result(pipe, terrain):
     wfr = cam.rover_pose_on_terrain(terrain, 7.5, 5.0, 0.5)
-    a = cam.perception_step(terrain, wfr, pipe, rng=np.random.default_rng(9))[1]
-    b = cam.perception_step(terrain, wfr, pipe, rng=np.random.default_rng(9))[1]
+    a = perception_step(terrain, wfr, pipe, rng=np.random.default_rng(9))[1]
+    b = perception_step(terrain, wfr, pipe, rng=np.random.default_rng(9))[1]
     assert a.classification == b.classification
     assert np.array_equal(a.disparity, b.disparity, equal_nan=True)

@@ -158,7 +158,7 @@ class Ramp(Flat):
 
 
 def test_lambert_shading_of_slopes():
-    from rocky7.world.sun import SunModel
+    from rocky7.hardware.sun import SunModel
 
     s = SunModel().direction(cam.DEFAULT_SUN_TIME)
     pair = cam.TRUE_PAIRS["front"]

@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 import pytest
 
+from rocky7.harness.stereo_bench import ground_truth_view
 from rocky7.rover.vision.pipeline import StereoPipeline
 from rocky7.world import camera as cam
 from rocky7.world.terrain import load_terrain
@@ -57,7 +58,7 @@ def evaluate(name, pipes):
         p = pipes[end]
         c = cam.capture_stereo(t, wfr, end=end, rng=rng)
         res = p.process(c.left, c.right)
-        gt = cam.ground_truth_view(c, p)
+        gt = ground_truth_view(c, p)
         ok = np.isfinite(res.disparity) & np.isfinite(gt.disparity)
         bad = float((np.abs(res.disparity - gt.disparity)[ok] > 1).mean())
         e, g = res.elevation.height, gt.elevation.height

@@ -18,7 +18,7 @@ from rocky7 import constants as C
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
-    from rocky7.rover.arm import ArmGeometry, ArmJoints, PlanarPose
+    from rocky7.hardware.arm import ArmGeometry, ArmJoints, PlanarPose
     from rocky7.science.library import SpectralLibrary
     from rocky7.science.matching import Match
 
@@ -79,7 +79,7 @@ def draw_arm_pose(pose: PlanarPose, joints: ArmJoints, path: str | Path, *, goal
     (y-z) showing the arm plane's tilt phi.  ``goal`` / ``approach`` are in the site frame."""
     from matplotlib.patches import Circle, Rectangle
 
-    from rocky7.rover.arm import ArmGeometry, forward_kinematics
+    from rocky7.hardware.arm import ArmGeometry, forward_kinematics
 
     arm = arm or ArmGeometry()
     st = forward_kinematics(pose, joints, arm)
@@ -96,7 +96,7 @@ def draw_arm_pose(pose: PlanarPose, joints: ArmJoints, path: str | Path, *, goal
     axes = [fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)]
     ground = (surface_z - pose.z) if surface_z is not None else 0.0
     try:
-        from rocky7.rover.vehicle import Vehicle
+        from rocky7.hardware.vehicle import Vehicle
 
         wheels = Vehicle().wheel_positions
     except Exception:  # pragma: no cover - the drawing must not depend on the vehicle model

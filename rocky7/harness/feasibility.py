@@ -163,7 +163,7 @@ def _dig_issue(terrain: Any, x: float, y: float) -> str | None:
 def check_plan(queue: CommandQueue, terrain: Any, *, localization: str = "lander") -> Feasibility:
     """The issues of ``queue`` on ``terrain`` (ground truth; module docstring)."""
     from rocky7.rover.motion_handlers import ROCK_STANDOFF
-    from rocky7.rover.power import PANEL_TILT_LIMIT
+    from rocky7.hardware.power import PANEL_TILT_LIMIT
     from rocky7.world.sensors import LanderCamera, RadioBeacon
 
     s = queue.settings

@@ -142,7 +142,7 @@ def target_views(n: int, rng: np.random.Generator, setup: TargetSetup = ROVER_TA
     """``n`` board poses in the left camera's frame, spread over the field of view, 0.25-0.6 m away
     (the rover's ``setup``), tilted up to ~35 deg: what a person waving the target in front of the pair does;
     each with the square size [m] of the board shown."""
-    from rocky7.world.camera import rot_x, rot_y, rot_z, transform
+    from rocky7.hardware.frames import rot_x, rot_y, rot_z, transform
 
     nx, ny = BOARD_INNER
     poses = []
@@ -254,7 +254,7 @@ def _centred(K: np.ndarray, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarr
     centres together with the pair's rotation, which the board cannot see (its pose is free); the
     pointing of the pair is the mount's, not the calibration's.  Within 7 deg of the axis the two
     differ by under 0.1 px."""
-    from rocky7.world.camera import rot_x, rot_y
+    from rocky7.hardware.frames import rot_x, rot_y
 
     c0 = ((size[0] - 1) / 2.0, (size[1] - 1) / 2.0)
     Kc = K.copy()
@@ -263,18 +263,6 @@ def _centred(K: np.ndarray, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarr
     # y by atan((cx - c0) / fx) moves it to +x, about x by -atan((cy - c0) / fy) to +y
     R = rot_x(-math.atan((K[1, 2] - c0[1]) / K[1, 1])) @ rot_y(math.atan((K[0, 2] - c0[0]) / K[0, 0]))
     return Kc, R
-
-
-def calibrate_all(*, views: int = 40, seed: int = 0, log=None) -> dict[str, PairCalibration]:
-    from rocky7.world.camera import TRUE_PAIRS
-
-    rng = np.random.default_rng(seed)
-    out = {}
-    for end in ("front", "rear"):
-        if log:
-            log(f"{end} pair:")
-        out[end] = calibrate_pair(TRUE_PAIRS[end], views=views, rng=rng, log=log)
-    return out
 
 
 # ----------------------------------------------------------------------------- model file

@@ -24,29 +24,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rocky7.rover.vehicle import (
+from rocky7.hardware.vehicle import (
     LEFT_WHEELS, RIGHT_WHEELS, WHEEL_NAMES, Motion, Pose, Turn, Vehicle, body_to_site, wrap_angle,
 )
-from rocky7.world.sun import SunModel
+from rocky7.hardware.sun import SunModel
+from rocky7.world.readings import BeaconReading, Fix
 
 
 # --- readings the rover receives, and the maths on them ----------------------------------------
-
-@dataclass(frozen=True)
-class Fix:
-    """A global position fix of the rover centre [m] with its 1-sigma error [m] per axis."""
-
-    x: float
-    y: float
-    sigma: float
-    source: str  # "lander" or "beacon"
-
-
-@dataclass(frozen=True)
-class BeaconReading:
-    range: float  # [m]
-    bearing: float  # [rad] direction of the beacon in the rover frame, from +x CCW
-
 
 def tilt_from_accel(f: np.ndarray) -> tuple[float, float]:
     """(pitch, roll) [rad] from a (3,) (or (n, 3), averaged) body-frame specific force at rest."""

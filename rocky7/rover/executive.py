@@ -138,8 +138,8 @@ from rocky7 import failures as F
 from rocky7.rover import navigation as nav
 from rocky7.rover.estimation import StateEstimator
 from rocky7.rover.motion_check import HazardMemory
-from rocky7.rover.perception_types import ObstacleClassification
-from rocky7.rover.vehicle import Motion, Pose, Turn, Vehicle
+from rocky7.world.readings import ObstacleClassification
+from rocky7.hardware.vehicle import Motion, Pose, Turn, Vehicle
 
 BUILTIN_HANDLER_MODULES: tuple[str, ...] = ("rocky7.rover.motion_handlers",)  # goto, turn, localize, panel, wait
 HANDLER_MODULES: tuple[str, ...] = ("rocky7.rover.science_ops",)
@@ -617,7 +617,7 @@ class Executive:
         ``refused``, with the reason naming the hazard.  Every motion of every command comes here."""
         refusal = self.hazards.check(self.estimator.pose, motion)
         if refusal is not None:
-            from rocky7.rover.vehicle import describe
+            from rocky7.hardware.vehicle import describe
 
             why = refusal.text(describe(motion))
             self.emit("navigation", "refused", why, x=refusal.x, y=refusal.y)
@@ -665,14 +665,14 @@ class Executive:
             if cap is None:
                 c = ObstacleClassification.all_unknown("the cameras are outside the site")
             else:
-                from rocky7.world.sensors import body_to_site
+                from rocky7.hardware.vehicle import body_to_site
 
                 level = body_to_site(0.0, self.estimator.pitch, self.estimator.roll)
                 res = self.pipeline(end).process(cap.left, cap.right, level_from_rover=level)
                 c = res.classification
                 if res.hazards is not None and res.elevation is not None:
                     g = res.elevation.grid
-                    from rocky7.rover.perception_types import LocalHazards
+                    from rocky7.world.readings import LocalHazards
 
                     self.hazards.add_look(self.estimator.pose, end, LocalHazards(
                         g.x_min, g.y_half, g.cell, res.hazards.hazard, res.hazards.known))
@@ -825,7 +825,7 @@ class Executive:
 
 def _scaled(m: Motion, f: float) -> Motion:
     """The first fraction ``f`` of a motion."""
-    from rocky7.rover.vehicle import Arc, Straight
+    from rocky7.hardware.vehicle import Arc, Straight
 
     if isinstance(m, Straight):
         return Straight(m.distance * f)

@@ -71,18 +71,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from rocky7.rover.arm import (
-    ArmFault,
-    ArmFaultReason,
-    ArmGeometry,
-    ArmJoints,
-    ArmSolution,
-    PlanarPose,
-    forward_kinematics,
-    inverse_kinematics,
-    named_approach,
-    spectrometer_goal,
+    ArmFault, ArmFaultReason, ArmSolution, inverse_kinematics, named_approach, spectrometer_goal,
 )
-from rocky7.rover.vehicle import Motion, Pose, Straight, Turn, Vehicle, wrap_angle
+from rocky7.hardware.arm import ArmGeometry, ArmJoints, PlanarPose, forward_kinematics
+from rocky7.hardware.vehicle import Motion, Pose, Straight, Turn, Vehicle, wrap_angle
+from rocky7.world.readings import Designation
 
 SPECTROMETER_STANDOFF = 0.03  # [m] project choice: the 25 deg fibre cone's spot is then 1.4 cm across
 MAX_POSITIONING_MOVE = 1.5  # [m] project choice: arm positioning moves without hazard detection, so it is
@@ -117,19 +110,6 @@ LANDER_DUMP_RANGE = 2.0  # [m] project choice: within this (estimated) distance 
 class PositioningTooFar(ArmFault):
     """Out of reach because the positioning would move the vehicle more than ``MAX_POSITIONING_MOVE``: a
     `goto` is needed first (no other approach from here helps)."""
-
-
-@dataclass(frozen=True)
-class Designation:
-    """A target as the rover knows it (site frame).  For a rock: the operators' designation."""
-
-    name: str
-    x: float  # [m]
-    y: float  # [m]
-    kind: str = "point"  # "point" (the ground) | "rock"
-    diameter: float = 0.0  # [m] rock's designated size
-    height: float = 0.0  # [m] rock top above the ground
-    ground: float = 0.0  # [m] the ground at the target above the ground under the rover's wheels (0: unknown)
 
 
 @dataclass(frozen=True)
@@ -461,7 +441,7 @@ def tilt_compensated(goal: np.ndarray, approach: np.ndarray, estimate: Pose, pit
     is at c + R p for the rover-frame point p that the level model puts at c + Rz p; so the level model must be
     asked for c + Rz R^T (g - c), along Rz R^T a (c: the vehicle's origin on its ground).
     """
-    from rocky7.world.sensors import body_to_site
+    from rocky7.hardware.vehicle import body_to_site
 
     R = body_to_site(estimate.heading, pitch, roll)
     Rz = body_to_site(estimate.heading, 0.0, 0.0)
@@ -485,7 +465,7 @@ def ground_plane_z(estimate: Pose, pitch: float, roll: float, x: float, y: float
     What the rover knows of the ground at a hole it has not touched yet: its own tilt (accelerometers)
     continued; the scoop then finds the real surface by touch.
     """
-    from rocky7.rover.vehicle import body_to_site
+    from rocky7.hardware.vehicle import body_to_site
 
     n = body_to_site(estimate.heading, pitch, roll) @ np.array([0.0, 0.0, 1.0])
     return float(-(n[0] * (x - estimate.x) + n[1] * (y - estimate.y)) / n[2])

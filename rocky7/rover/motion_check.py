@@ -1,7 +1,7 @@
 """Every vehicle motion checked against the latest hazard map before it is made (issue 13).
 
 Onboard: the rover keeps the hazards of its recent looks (stereo, section 4.4, or
-ORACLE perception: both hand over a :class:`~rocky7.rover.perception_types.LocalHazards`
+ORACLE perception: both hand over a :class:`~rocky7.world.readings.LocalHazards`
 grid in the looking end's frame) as points in the site frame of its own pose
 estimate.  A new look is authoritative for the cells it saw: remembered
 points that fall in a cell it saw are replaced by what it saw there.  A look
@@ -31,8 +31,8 @@ import cv2
 import numpy as np
 
 from rocky7.constants import VEHICLE_LENGTH, VEHICLE_WIDTH
-from rocky7.rover.perception_types import LocalHazards
-from rocky7.rover.vehicle import Motion, Pose, Vehicle
+from rocky7.world.readings import LocalHazards
+from rocky7.hardware.vehicle import Motion, Pose, Vehicle
 
 MAX_RANGE = 1.3  # [m] ahead of the vehicle centre: hazards taken from a look (the 0.8 m the regions cover, plus
 # half a metre; stereo range error grows with the square of the range, project choice)

@@ -18,7 +18,7 @@ from rocky7.constants import VEHICLE_LENGTH
 from rocky7.failures import NAV_COLLISION, NAV_HIGH_CENTRE, NAV_NO_PATH, SCIENCE_NO_TARGET, SENSOR_FAULT
 from rocky7.rover import navigation as nav
 from rocky7.rover.executive import CommandBehaviour, Status, register_handler
-from rocky7.rover.vehicle import Turn, wrap_angle
+from rocky7.hardware.vehicle import Turn, wrap_angle
 
 # --- timing and tolerances (project choices; the paper gives none of them) ------------------------------
 PANEL_MOVE_TIME = 5.0  # [s] pointing the one-axis solar panel (motors on)

@@ -110,8 +110,8 @@ from rocky7.constants import (
 )
 from rocky7.errors import UserError
 from rocky7.failures import NAV_COLLISION, NAV_HIGH_CENTRE, NAV_NO_PATH
-from rocky7.rover.perception_types import ObstacleClassification
-from rocky7.rover.vehicle import Arc, Motion, Pose, Straight, Turn, describe, wrap_angle
+from rocky7.world.readings import ObstacleClassification
+from rocky7.hardware.vehicle import Arc, Motion, Pose, Straight, Turn, describe, wrap_angle
 
 # Table 5 gives "small" and "large" arc radii only by name (Fig. 7b).  Project choices:
 ARC_RADIUS_SMALL = 1.0  # [m] project choice: about twice the 0.53 m turning envelope; 0.25 rad per nominal step

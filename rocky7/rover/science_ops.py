@@ -78,29 +78,17 @@ from rocky7.failures import (
     SCIENCE_POINTING,
     SENSOR_FAULT,
 )
-from rocky7.rover.arm import ArmFault, ArmFaultReason, ArmJoints, PlanarPose
+from rocky7.rover.arm import ArmFault, ArmFaultReason
+from rocky7.hardware.arm import ArmJoints, PlanarPose
 from rocky7.rover.executive import CommandBehaviour, Status, register_handler
 from rocky7.rover.manipulation import (
-    MAX_ROUNDS,
-    Designation,
-    aim_candidates,
-    find_laser_spot,
-    into_view,
-    laser_on_rock,
-    laser_range,
-    dig_goal,
-    dig_plan_margin,
-    dump_goal,
-    ground_plane_z,
-    PositioningTooFar,
-    plan_reach,
-    reacquire_radius,
-    settle,
-    spectrometer_aim,
+    MAX_ROUNDS, aim_candidates, find_laser_spot, into_view, laser_on_rock, laser_range, dig_goal, dig_plan_margin,
+    dump_goal, ground_plane_z, PositioningTooFar, plan_reach, reacquire_radius, settle, spectrometer_aim,
     tilt_compensated,
 )
-from rocky7.rover.scoops import Holding, ScoopFault
-from rocky7.rover.vehicle import Straight
+from rocky7.world.readings import Designation
+from rocky7.hardware.scoops import Holding, ScoopFault
+from rocky7.hardware.vehicle import Straight
 from rocky7.science.spectrometer import Calibration, SpectrometerFault
 
 ARM_MOVE_TIME = 10.0  # [s] one arm move (unstow, point, stow) (project choice)
@@ -395,7 +383,7 @@ def _science_category(err: Any) -> str:
 
 
 def _describe(m: Any) -> str:
-    from rocky7.rover.vehicle import describe
+    from rocky7.hardware.vehicle import describe
 
     return describe(m)
 
@@ -550,7 +538,7 @@ class _Pointing(_ScienceOp):
     def reacquire(self, des: Designation) -> Generator[None, None, Designation]:
         """One stereo look at the designated rock; aim at what the rover's own cameras see there."""
         from rocky7.rover.manipulation import find_rock
-        from rocky7.world.sensors import body_to_site
+        from rocky7.hardware.vehicle import body_to_site
 
         ctx, ob = self.ctx, self.onboard
         est = ctx.estimate.pose

@@ -42,7 +42,7 @@ from enum import Enum
 
 import numpy as np
 
-from rocky7.rover.scoops import ScoopState
+from rocky7.hardware.scoops import ScoopState
 from rocky7.science.library import SpectralLibrary
 
 FIBRE_FOV_FULL = 2.0 * math.asin(0.22)  # [rad] 25.4 deg, bare fibre NA 0.22 (project choice)
@@ -275,7 +275,7 @@ def calibration_sequence(spectrometer: Spectrometer, scoops: ScoopState, sun_dir
     reference; turn both scoops through 360 deg to deploy the white target; open the aperture and take the
     white reference; turn back through -360 deg to stow the target.  Returns the scoops (aperture open,
     target stowed: ready for :meth:`Spectrometer.measure`) and the calibration.  Needs empty scoops
-    (a :class:`~rocky7.rover.scoops.ScoopFault` otherwise)."""
+    (a :class:`~rocky7.hardware.scoops.ScoopFault` otherwise)."""
     s = scoops.close_aperture()
     dark = spectrometer.dark_reference(s, rng)
     s = s.deploy_target().open_aperture()

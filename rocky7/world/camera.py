@@ -62,7 +62,8 @@ import cv2
 import numpy as np
 
 from rocky7 import constants as C
-from rocky7.world.sun import SunModel
+from rocky7.hardware.frames import invert, rot_x, rot_y, rot_z, transform
+from rocky7.hardware.sun import SunModel
 
 End = Literal["front", "rear"]
 
@@ -176,33 +177,6 @@ def nominal_focal(width: int = IMAGE_WIDTH, k: tuple[float, float, float, float]
 
 
 # ----------------------------------------------------------------------------- geometry
-
-
-def rot_x(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]], dtype=float)
-
-
-def rot_y(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]], dtype=float)
-
-
-def rot_z(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], dtype=float)
-
-
-def transform(R: np.ndarray, t: np.ndarray) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = t
-    return T
-
-
-def invert(T: np.ndarray) -> np.ndarray:
-    R, t = T[:3, :3], T[:3, 3]
-    return transform(R.T, -R.T @ t)
 
 
 def camera_mount(end: End, side: Literal["left", "right"], *, tilt: float = CAMERA_TILT) -> np.ndarray:
@@ -550,61 +524,3 @@ def depth_to_points(camera: FisheyeCamera, depth: np.ndarray) -> np.ndarray:
         P = rays / rays[..., 2:3] * depth[..., None]
     P[~np.isfinite(depth)] = np.nan
     return P.astype(np.float32)
-
-
-@dataclass(frozen=True)
-class GroundTruthView:
-    """What a perfect stereo system would report for a capture, evaluated with the pipeline's own
-    elevation, hazard and classification stages (so the comparison is like for like)."""
-
-    disparity: np.ndarray  # (h, w) float32 [px] true disparity at the pipeline's processing level
-    elevation: Any  # ElevationMap from the true depth
-    hazards: Any  # HazardMap
-    classification: Any  # ObstacleClassification
-
-
-def ground_truth_view(capture: StereoCapture, pipeline: Any, pairs: dict[str, StereoPairTruth] | None = None
-                      ) -> GroundTruthView:
-    """Truth for ``capture`` as seen by ``pipeline`` (a ``StereoPipeline``): the true 3-D points of the
-    left camera (true lens, true mount) binned into the same grid; the true disparity of every
-    rectified pixel (the point it sees, expressed in the rectified frame) at the processing level."""
-    from rocky7.rover.vision.classify import classify
-    from rocky7.rover.vision.elevation import elevation_map
-    from rocky7.rover.vision.hazards import hazard_map
-
-    pair = (pairs or TRUE_PAIRS)[capture.end]
-    P = depth_to_points(pair.left, capture.depth_left)  # true left camera frame
-    Pt = P @ (pipeline.travel_from_rover[:3, :3] @ pair.rover_from_left[:3, :3]).T \
-        + (pipeline.travel_from_rover[:3, :3] @ pair.rover_from_left[:3, 3] + pipeline.travel_from_rover[:3, 3])
-    # keep the point density comparable with the pipeline's: subsample to the processing level
-    s = 2 ** pipeline.config.level
-    elev = elevation_map(Pt[::s, ::s], pipeline.config.grid)
-    hz = hazard_map(elev)
-    cls = classify(hz, pipeline.regions, pipeline.config.grid.cell)
-    # true disparity per rectified pixel: the true point the rectified pixel looks at
-    m1, m2 = pipeline.rectifier.maps_left
-    mx, my = cv2.convertMaps(m1, m2, cv2.CV_32FC1)
-    Pr = cv2.remap(P, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=(np.nan,) * 3)
-    with np.errstate(invalid="ignore"):
-        Zr = Pr @ pipeline.rectifier.geometry.rect_from_left[2].astype(np.float32)
-        d_full = pipeline.rectifier.geometry.f * pipeline.rectifier.geometry.baseline / Zr
-    d = (d_full[::s, ::s] / s).astype(np.float32)
-    d[~np.isfinite(d) | (d <= 0)] = np.nan
-    return GroundTruthView(d, elev, hz, cls)
-
-
-def perception_step(terrain: Any, world_from_rover: np.ndarray, pipeline: Any, *, rng: np.random.Generator | None,
-                    sun_time: float = DEFAULT_SUN_TIME, level_from_rover: np.ndarray | None = None
-                    ) -> tuple[StereoCapture | None, Any]:
-    """One simulated stereo step: render the ``pipeline.end`` pair and run the onboard ``pipeline``
-    (a ``StereoPipeline``) on the images.  A rover pose outside the site is not a view of the
-    world at all: the result is all unknown with that reason (and no capture)."""
-    from rocky7.rover.perception_types import ObstacleClassification
-    from rocky7.rover.vision.pipeline import StereoResult
-
-    x, y = float(world_from_rover[0, 3]), float(world_from_rover[1, 3])
-    if not (np.all(np.isfinite(world_from_rover)) and in_site(terrain, x, y)):
-        reason = f"rover pose ({x:.2f}, {y:.2f}) m is outside the site ({terrain.width:g} x {terrain.length:g} m)"
-        return None, StereoResult(ObstacleClassification.all_unknown(reason))
-    capture = capture_stereo(terrain, world_from_rover, end=pipeline.end, rng=rng, sun_time=sun_time)
-    return capture, pipeline.process(capture.left, capture.right, level_from_rover=level_from_rover)

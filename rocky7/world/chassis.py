@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rocky7.constants import CHASSIS_LENGTH, CHASSIS_WIDTH, GROUND_CLEARANCE, STEP_CLIMB, WHEEL_DIAMETER
-from rocky7.rover.vehicle import LEFT_WHEELS, WHEEL_WIDTH, Arc, Motion, Straight, Turn, Vehicle
+from rocky7.hardware.vehicle import LEFT_WHEELS, WHEEL_WIDTH, Arc, Motion, Straight, Turn, Vehicle
 
 HeightFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 

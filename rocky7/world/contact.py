@@ -2,7 +2,7 @@
 
 The vehicle is one dynamic pymunk body (11.5 kg, Table 1) with seven box
 shapes: the 41 x 27 cm chassis (Table 1) and six 13 x 8 cm wheels at their
-positions (rocky7/rover/vehicle.py).  The rocks that stop it are the
+positions (rocky7/hardware/vehicle.py).  The rocks that stop it are the
 obstacles of the one rule in ``rocky7/obstacles.py`` (taller than
 ``OBSTACLE_HEIGHT`` = 16 cm above the soil: Table 1's clearance, below the
 step climb of about 1.5 wheel diameters of section 2), the very rocks that
@@ -33,7 +33,7 @@ import pymunk
 
 from rocky7.constants import CHASSIS_LENGTH, CHASSIS_WIDTH, MASS, WHEEL_DIAMETER
 from rocky7.obstacles import Obstacle, above_ground_outline, obstacles_from_rocks, outline_from_vertices
-from rocky7.rover.vehicle import WHEEL_WIDTH, Vehicle
+from rocky7.hardware.vehicle import WHEEL_WIDTH, Vehicle
 from rocky7.world.chassis import ChassisEvent
 
 __all__ = ["Obstacle", "above_ground_outline", "obstacles_from_rocks", "outline_from_vertices", "ContactWorld",

@@ -148,20 +148,3 @@ def capture_panorama(terrain: Any, *, rng: np.random.Generator | None, sun_time:
     drawn from ``rng`` in that order."""
     todo = panorama_pointings(terrain) if pointings is None else pointings
     return [capture(terrain, a, e, rng=rng, index=i, sun_time=sun_time) for i, (a, e) in enumerate(todo)]
-
-
-def calibrate_lander(*, views: int = 40, seed: int = 0, log=None):
-    """The lander pair's off-line calibration, as the rover's (``rocky7.rover.calibration``): a target
-    whose squares grow with its distance (1.2 cm per metre: 2.4 to 18 cm) shown 2-15 m away, within
-    4 deg of the axis (the lens sees 7.2 deg either side), tilted up to 57 deg; focal lengths only, no
-    distortion and the principal point at the centre (``TargetSetup.narrow``: a 14 deg lens shows
-    neither)."""
-    from rocky7.rover.calibration import TargetSetup, calibrate_pair
-
-    f0 = (LANDER_WIDTH / 2.0) / math.tan(LANDER_HFOV / 2.0)
-    setup = TargetSetup(square=0.06, distance=(2.0, 15.0), cone=math.radians(4.0), near_axis=math.radians(1.5),
-                        focal_guess=f0, narrow=True, square_per_metre=0.012,
-                        tilt=1.0)
-    if log:
-        log("lander pair:")
-    return calibrate_pair(TRUE_LANDER_PAIR, views=views, rng=np.random.default_rng(seed), log=log, setup=setup)

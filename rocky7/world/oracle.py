@@ -27,7 +27,7 @@ at 1.25x the threshold.  The oracle sees everything: a region is "unknown" only
 for the part of it that lies outside the site.
 
 Besides the classification, each look hands over its hazard map
-(:class:`~rocky7.rover.perception_types.LocalHazards`) on the stereo pipeline's
+(:class:`~rocky7.world.readings.LocalHazards`) on the stereo pipeline's
 grid (2 m ahead of the vehicle centre, 1.5 m to either side; 2 cm cells),
 limited to the 120 deg field of view from the vehicle's end: the executive
 checks every motion against it (``rocky7/rover/motion_check.py``).
@@ -43,7 +43,7 @@ import numpy as np
 
 from rocky7.constants import CAMERA_FOV, OBSTACLE_CENTRE_RANGE, OBSTACLE_HEIGHT, VEHICLE_LENGTH, VEHICLE_WIDTH
 from rocky7.obstacles import Obstacle, inside_obstacles
-from rocky7.rover.perception_types import LocalHazards, ObstacleClassification, RegionReport
+from rocky7.world.readings import LocalHazards, ObstacleClassification, RegionReport
 
 HeightFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 

@@ -77,8 +77,8 @@ from rocky7.obstacles import (  # noqa: F401  (the one home of the size rules; r
     measurable_rock,
     scoop_action,
 )
-from rocky7.rover.arm import ArmGeometry, ArmJoints, ArmState, PlanarPose, forward_kinematics
-from rocky7.rover.scoops import SCOOP_CAPACITY, Holding, ScoopFault, ScoopState, SEISMOMETER_WIDTH
+from rocky7.hardware.arm import ArmGeometry, ArmJoints, ArmState, PlanarPose, forward_kinematics
+from rocky7.hardware.scoops import SCOOP_CAPACITY, Holding, ScoopFault, ScoopState, SEISMOMETER_WIDTH
 from rocky7.science.library import SpectralLibrary, load_library
 from rocky7.science.spectrometer import (
     Calibration,
@@ -89,7 +89,7 @@ from rocky7.science.spectrometer import (
     Target,
     spot_on_plane,
 )
-from rocky7.world.sun import SunModel
+from rocky7.hardware.sun import SunModel
 from rocky7.world.terrain import NoSoilHere, RockInTheWay, Terrain, hull_volume
 
 HOLE_RADIUS = 0.035  # [m] project choice: the clamshell (two 4 x 3 cm cups) sweeps a 7 cm hole; fits the 5 cm seismometer
@@ -246,7 +246,7 @@ class ScienceRecord:
 def true_planar_pose(terrain: Terrain, x: float, y: float, heading: float) -> PlanarPose:
     """The arm equations' level vehicle at the TRUE pose: z = mean ground height under the six wheels
     (the rover frame's origin is on the ground; the same convention as ``camera.rover_pose_on_terrain``)."""
-    from rocky7.rover.vehicle import Vehicle
+    from rocky7.hardware.vehicle import Vehicle
 
     w = Vehicle().wheel_positions
     c, s = math.cos(heading), math.sin(heading)
@@ -743,7 +743,7 @@ def designate(terrain: Terrain, target: Any) -> Any:
     there is no measurable rock there.  A ``PointTarget`` designates the ground at its point.
     The material is never part of it."""
     from rocky7.commands import RockTarget
-    from rocky7.rover.manipulation import Designation
+    from rocky7.world.readings import Designation
 
     if not isinstance(target, RockTarget):
         return Designation(getattr(target, "name", None) or "point", float(target.x), float(target.y))

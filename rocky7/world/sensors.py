@@ -5,7 +5,7 @@ Each sensor has a documented noise model and draws only from the
 give (it names the parts only) are project choices of the order of the
 parts' data sheets, and say so.
 
-Frames: the body-to-site rotation is ``rocky7.rover.vehicle.body_to_site``,
+Frames: the body-to-site rotation is ``rocky7.hardware.vehicle.body_to_site``,
 R = Rz(heading) Ry(-pitch) Rx(roll) (z up, x forward, y left); ``pitch`` > 0 is
 nose up, ``roll`` > 0 is left side up.  The readings the rover receives
 (``Fix``, ``BeaconReading``) and the rover-side maths on them
@@ -29,27 +29,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rocky7.constants import ACCEL_RANGE, GYRO_RANGE, LANDER_FIX_RANGE, MARS_GRAVITY, WHEEL_DIAMETER
-from rocky7.rover.estimation import BeaconReading, Fix, heading_from_sun, tilt_from_accel  # noqa: F401 (readings)
-from rocky7.rover.vehicle import body_to_site
-from rocky7.world.sun import SunModel
+from rocky7.hardware.sun import SunModel
+from rocky7.hardware.vehicle import body_to_site
+from rocky7.world.readings import BeaconReading, Fix, Unavailable
 
 HeightFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 @dataclass
 class SensorFaults:
-    stalled_wheel: int | None = None  # index into rocky7.rover.vehicle.WHEEL_NAMES
+    stalled_wheel: int | None = None  # index into rocky7.hardware.vehicle.WHEEL_NAMES
     gyro_bias_jump: float = 0.0  # [rad/s] added to the bias from now on
     lander_fix_lost: bool = False
     beacon_lost: bool = False
     sun_sensor_failed: bool = False
-
-
-@dataclass(frozen=True)
-class Unavailable:
-    """A sensor could not measure; ``reason`` says why (e.g. "rover hidden by terrain")."""
-
-    reason: str
 
 
 # --- wheel encoders -------------------------------------------------------------------------------

@@ -5,7 +5,7 @@ rate - one motion, one stereo look, one fix per decision - and calls this
 object's actuator and sensor API; the world turns each call into simulated
 time, true motion, sensor readings and energy:
 
-- **motion** (``drive``): the commanded :class:`~rocky7.rover.vehicle.Motion` is
+- **motion** (``drive``): the commanded :class:`~rocky7.hardware.vehicle.Motion` is
   slipped (:class:`~rocky7.world.chassis.SlipModel`), integrated by pymunk at
   the fixed ``PHYSICS_STEP`` (10 ms, i.e. ~80 steps per nominal 25 cm move;
   :class:`~rocky7.world.contact.ContactWorld`) against the rocks the wheels
@@ -20,7 +20,7 @@ time, true motion, sensor readings and energy:
   3-D pose (``rocky7/world/camera.py``).  Every random draw of a run comes from
   the one ``numpy.random.Generator`` the world is given (derived from the run
   seed), in the order the executive asks.
-- **power** (``rocky7/rover/power.py``): every call that takes time is charged to
+- **power** (``rocky7/hardware/power.py``): every call that takes time is charged to
   the running command's label (``world.label``): 48 W with the motors, 40 W
   without (Table 1), less the solar panel's collection at the sun of that time.
 - **ORACLE perception** (``oracle_classification``): hazards from the true
@@ -48,23 +48,15 @@ from typing import Any
 import numpy as np
 
 from rocky7.commands import RockTarget, Settings
-from rocky7.rover.vehicle import Motion, Straight, Vehicle
+from rocky7.hardware.vehicle import Motion, Straight, Vehicle
 from rocky7.world.chassis import Chassis, ChassisEvent, SlipModel
 from rocky7.world.contact import PHYSICS_STEP, ContactWorld, obstacles_from_rocks
 from rocky7.world.sensors import (
-    Accelerometers,
-    BeaconReading,
-    Fix,
-    LanderCamera,
-    RadioBeacon,
-    RateGyro,
-    SensorFaults,
-    SunSensor,
-    Unavailable,
-    WheelEncoders,
-    body_to_site,
+    Accelerometers, LanderCamera, RadioBeacon, RateGyro, SensorFaults, SunSensor, WheelEncoders,
 )
-from rocky7.world.sun import SunModel
+from rocky7.world.readings import BeaconReading, Fix, Unavailable
+from rocky7.hardware.vehicle import body_to_site
+from rocky7.hardware.sun import SunModel
 
 ACCEL_SAMPLES = 10  # accelerometer samples averaged per tilt reading (project choice)
 SHADING_QUANTUM = 60.0  # [s] the camera renderer's sun is that of the current minute (project choice)
@@ -160,7 +152,7 @@ class World:
                  faults: FaultInjection | None = None, vehicle: Vehicle | None = None,
                  slip: SlipModel | None = None, physics_step: float = PHYSICS_STEP,
                  sun: SunModel | None = None) -> None:
-        from rocky7.rover.power import PowerSystem
+        from rocky7.hardware.power import PowerSystem
 
         self.terrain = terrain
         self.settings = settings

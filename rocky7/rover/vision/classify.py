@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rocky7 import constants as C
-from rocky7.rover.perception_types import ObstacleClassification, RegionReport
+from rocky7.world.readings import ObstacleClassification, RegionReport
 from rocky7.rover.vision.elevation import Grid
 from rocky7.rover.vision.hazards import HazardMap
 

@@ -18,7 +18,7 @@ from typing import Literal
 
 import numpy as np
 
-from rocky7.rover.perception_types import ObstacleClassification
+from rocky7.world.readings import ObstacleClassification
 from rocky7.rover.vision.bandpass import bandpass
 from rocky7.rover.vision.classify import Regions, classify, field_of_view, region_masks
 from rocky7.rover.vision.confidence import confident

@@ -36,8 +36,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rocky7.constants import POWER_COMPUTER, POWER_CONDITIONING, POWER_MOTORS_NOMINAL, POWER_SENSORS
-from rocky7.rover.vehicle import body_to_site
-from rocky7.world.sun import SOLAR_IRRADIANCE_MARS, SunModel
+from rocky7.hardware.vehicle import body_to_site
+from rocky7.hardware.sun import SOLAR_IRRADIANCE_MARS, SunModel
 
 CELL_VOLTAGE = 1.2  # [V] NiCad nominal
 CELL_CAPACITY = 1.2  # [Ah] P-120AS (project reading of the part number)

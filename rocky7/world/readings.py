@@ -1,6 +1,13 @@
-"""What the stereo obstacle detector hands the navigation algorithm.
+"""The readings the world hands the rover: the only world module onboard code may import.
 
-Paper section 4.4: "The final result of the processing is passed to the
+The line of DESIGN.md (the rover sees the world only through its sensors) is kept by imports: no module of
+``rocky7/world`` imports ``rocky7/rover``, and ``rocky7/rover`` imports from the world only this module
+(``tests/test_import_graph.py``).  What is here is data, not behaviour: a position fix, a beacon reading, a
+sensor that could not measure, and the hazard classification (the stereo pipeline's result, which the
+ORACLE perception -- ground truth, labelled so -- also produces).  The physics and hardware both sides share
+are in :mod:`rocky7.hardware`.
+
+The obstacle classification (paper section 4.4): "The final result of the processing is passed to the
 navigation algorithm as a fuzzy classification of the region position:
 left, right or center."  The centre region is the vehicle's width out to
 50 cm; left and right run from it to the edge of the field of view.
@@ -61,3 +68,43 @@ class LocalHazards:
     cell: float  # [m]
     hazard: Any  # (ny, nx) bool numpy array
     known: Any  # (ny, nx) bool numpy array
+
+
+# --- position fixes and sensors that could not measure -----------------------------------------
+
+@dataclass(frozen=True)
+class Fix:
+    """A global position fix of the rover centre [m] with its 1-sigma error [m] per axis."""
+
+    x: float
+    y: float
+    sigma: float
+    source: str  # "lander" or "beacon"
+
+
+@dataclass(frozen=True)
+class BeaconReading:
+    range: float  # [m]
+    bearing: float  # [rad] direction of the beacon in the rover frame, from +x CCW
+
+
+@dataclass(frozen=True)
+class Unavailable:
+    """A sensor could not measure; ``reason`` says why (e.g. "rover hidden by terrain")."""
+
+    reason: str
+
+
+# --- the operators' designations -------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Designation:
+    """A target as the rover knows it (site frame).  For a rock: the operators' designation."""
+
+    name: str
+    x: float  # [m]
+    y: float  # [m]
+    kind: str = "point"  # "point" (the ground) | "rock"
+    diameter: float = 0.0  # [m] rock's designated size
+    height: float = 0.0  # [m] rock top above the ground
+    ground: float = 0.0  # [m] the ground at the target above the ground under the rover's wheels (0: unknown)
