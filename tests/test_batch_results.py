@@ -154,11 +154,11 @@ def test_confusion_table_from_run_folders(tmp_path):
 
 
 def test_confusion_table_reads_the_science_handlers_spectra_csv(tmp_path):
-    """The science handlers write `best_match` (rocky7/rover/science_ops.py SPECTRA_COLUMNS): the report reads it."""
+    """The science handlers write `best_match` (rocky7/harness/judge.py SPECTRA_COLUMNS): the report reads it."""
     import csv
 
     from rocky7.harness.report import load_readings
-    from rocky7.rover.science_ops import SPECTRA_COLUMNS
+    from rocky7.harness.judge import SPECTRA_COLUMNS
 
     r0 = tmp_path / "runs" / "m-vl1-seed0-oracle"
     r0.mkdir(parents=True)

@@ -43,9 +43,7 @@ def _categories(art) -> list[str]:
 
 
 def _world(art):
-    from rocky7.rover.science_ops import run_science
-
-    return run_science(art.executive.ctx).world
+    return art.world.science
 
 
 def test_goto_within_30_cm_then_dig_brings_the_point_into_reach(tmp_path: Path):

@@ -42,11 +42,8 @@ def test_mission_run_summary_is_golden(mission: str, terrain: str, golden_summar
     assert s.status in ("success", "failed"), s.failure_reason  # never a simulation error
     assert s.perception == "oracle" and s.extra["perception_label"] == "oracle (ground truth)"
     # the science counters agree with the ground-truth record of the world
-    from rocky7.rover.science_ops import _RUNS
-
-    rs = _RUNS.get(art.world)
-    if rs is not None:
-        rec = rs.world.record
+    if art.world.has_science:
+        rec = art.world.science.record
         assert s.digs_ok == sum(1 for d in rec.digs if d.ok and d.purpose == "sample")
         assert s.digs_failed == sum(1 for d in rec.digs if not d.ok)
         if rec.burial is not None:
@@ -105,9 +102,7 @@ def test_science_end_to_end_on_mars_nominal(mission: str, seed: int, golden_summ
     s = run_mission(RunSpec(f"missions/{mission}.r7", terrain="mars_nominal", seed=seed, perception="oracle"), None,
                     artifacts=art)
     assert s.status == "success", s.failure_reason
-    from rocky7.rover.science_ops import _RUNS
-
-    rec = _RUNS[art.world].world.record
+    rec = art.world.science.record
     if mission == "seismometer":
         b = rec.burial
         assert s.burial_ok is True and b.ok

@@ -62,18 +62,14 @@ def test_dig_into_rock_aborts_by_default(tmp_path: Path, site: Path):
     s, art = _run(tmp_path, site, "dig (2.4 m, 2.0 m) depth 5 cm\n")
     assert s.status == "failed" and s.failed_op == "dig" and "the scoop met rock" in s.failure_reason
     assert s.digs_failed == 1
-    from rocky7.rover.science_ops import run_science
-
-    sw = run_science(art.executive.ctx).world
+    sw = art.world.science
     assert not sw.record.digs[-1].ok and sw.record.digs[-1].rock_material == "basalt"
 
 
 def test_dig_in_soil_succeeds_with_the_sample_held(tmp_path: Path, site: Path):
     s, art = _run(tmp_path, site, "dig (1.6 m, 3.0 m) depth 6 cm\n", out=True)
     assert s.status == "success" and (s.digs_ok, s.digs_failed) == (1, 0)
-    from rocky7.rover.science_ops import run_science
-
-    sw = run_science(art.executive.ctx).world
+    sw = art.world.science
     rec = sw.record.digs[-1]
     # where the scoop really dug: within the localization error of the commanded point, 6 cm deep
     assert math.hypot(rec.x - 1.6, rec.y - 3.0) < 0.05
@@ -135,13 +131,14 @@ def test_second_burial_faults(tmp_path: Path, site: Path):
     terrain = load_terrain(site, 1, lander=q.settings.lander, start=q.settings.start)
     world = World(terrain, q.settings, np.random.default_rng([1, 0x5EED]))
     ex = Executive(q, world, perception="oracle")
+    from rocky7.harness.judge import RunJudge
+
+    RunJudge.attach(ex)  # the judge's burial check (ground truth) fills the burial metrics
     result = ex.run()
     f = [e for e in ex.events if e.event == "command-fault"]
     assert len(f) == 1 and f[0].command == 2 and "no seismometer aboard" in f[0].detail
     assert result.status == "success" and result.commands_skipped == 1
     assert ex.metrics.burial_ok is True and ex.metrics.seismometer_cover_m >= 0.02
-    from rocky7.rover.science_ops import run_science
-
-    b = run_science(ex.ctx).world.record.burial
+    b = world.science.record.burial
     assert math.hypot(b.x - 1.9, b.y - 3.0) < 0.05  # the first burial's place stands
     json.dumps(ex.metrics.extra)  # the extras are plain data for the summary

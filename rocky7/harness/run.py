@@ -106,6 +106,7 @@ class RunArtifacts:
     event_log: Any = None  # the EventLog observer writing events.jsonl, when the run has a folder
     pictures: Any = None  # where the run folder's figures are drawn (rocky7.draw.pictures)
     feasibility: Any = None  # rocky7.harness.feasibility.Feasibility of the plan on this terrain
+    judge: Any = None  # rocky7.harness.judge.RunJudge: the truth beside the run (trajectory, science)
 
 
 def default_run_dir(spec: RunSpec, terrain: str, seed: int, root: Path = Path("reports/runs")) -> Path:
@@ -203,7 +204,7 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
         summary = RunSummary(**base, status=STATUS_ERROR, failure_reason=reason, failure_category=category,
                              commands_total=len(art.queue.commands) if art.queue is not None else 0)
         if ex is not None:
-            summary = _fill(summary, ex, art.world, status=STATUS_ERROR, reason=summary.failure_reason,
+            summary = _fill(summary, ex, art.judge, art.world, status=STATUS_ERROR, reason=summary.failure_reason,
                             failed=ex.current, done=_done_count(ex))
         summary = _judged(summary, art.feasibility, category, [])
         summary = replace(summary, wall_time_s=time.perf_counter() - wall0)
@@ -284,6 +285,9 @@ def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
     ex = Executive(q, world, perception=spec.perception, localization=spec.localization, nav_params=nav_params,
                    run_dir=out, pictures=art.pictures)
     art.executive = ex
+    from rocky7.harness.judge import RunJudge
+
+    art.judge = RunJudge.attach(ex)
     if out is not None:
         art.event_log = EventLog(out / "events.jsonl")
         ex.add_observer(art.event_log)
@@ -305,7 +309,8 @@ def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
     result = ex.run(progress=tick)
     status = STATUS_SUCCESS if result.status == "success" else STATUS_FAILED
     summary = RunSummary(**base, status=STATUS_SUCCESS)
-    summary = _fill(summary, ex, world, status=status, reason=result.failure_reason, failed=result.failed_command,
+    summary = _fill(summary, ex, art.judge, world, status=status, reason=result.failure_reason,
+                    failed=result.failed_command,
                     done=result.commands_done)
     summary = replace(summary, extra={**summary.extra, "commands_skipped": result.commands_skipped})
     summary = _judged(summary, art.feasibility, result.failure_category, result.skipped)
@@ -338,9 +343,9 @@ def _judged(summary: RunSummary, feasibility: Any, category: str | None, skipped
     return replace(summary, failure_category=category, plan_feasible=feasible, plan_issues=issues, extra=extra)
 
 
-def _fill(summary: RunSummary, ex: Any, world: Any, *, status: str, reason: str | None, failed: Any,
+def _fill(summary: RunSummary, ex: Any, judge: Any, world: Any, *, status: str, reason: str | None, failed: Any,
           done: int) -> RunSummary:
-    errs = [math.hypot(r.true_x - r.est_x, r.true_y - r.est_y) for r in ex.trajectory]
+    errs = [math.hypot(r.true_x - r.est_x, r.true_y - r.est_y) for r in (judge.trajectory if judge else [])]
     m = ex.metrics
     eff = (m.goal_line_m / m.goto_driven_m) if m.goto_driven_m > 1e-9 else None
     extra = dict(m.extra)
@@ -378,7 +383,7 @@ def _write_folder(out: Path, art: RunArtifacts, summary: RunSummary, *, skip_sum
         with (out / "events.jsonl").open("w", encoding="utf-8", newline="\n") as fh:
             for e in (ex.events if ex is not None else []):
                 fh.write(json.dumps(e.to_dict(), ensure_ascii=False) + "\n")
-    rows = ex.trajectory if ex is not None else []
+    rows = art.judge.trajectory if art.judge is not None else []
     (out / "trajectory.csv").write_text(_trajectory_csv(rows), encoding="utf-8")
     if world is not None:
         (out / "energy.csv").write_text(_energy_csv(world.power.records), encoding="utf-8")

@@ -86,10 +86,10 @@ What a handler may use: :class:`HandlerContext` (``self.ctx``)
   (:class:`rocky7.world.sim.World`): ``drive(motion)``, ``idle(duration, what,
   motors_on=False)`` (time passes, energy is counted), ``gyro_still(duration)``,
   ``accelerometers()``, ``sun_sensor()``, ``lander_fix()``, ``beacon()``,
-  ``stereo_capture(end)``, ``time``, ``local_solar_time``.  ``ctx.world.terrain`` is
-  GROUND TRUTH: an instrument model on the world side (what the spectrometer
-  physically measures, the soil a scoop removes through the terrain's soil API)
-  may read it; the rover's decisions must not.
+  ``stereo_capture(end)``, ``instruments`` (the science actuators: joint angles,
+  dig depth, release in; what the rover could measure or see out, the true pose used
+  inside), ``time``, ``local_solar_time``.  Its ground truth (``terrain``, ``truth()``,
+  ``science``) is the judge's (``rocky7/harness/judge.py``): no handler reads it.
 - ``ctx.estimate`` - the onboard :class:`~rocky7.rover.estimation.StateEstimator`
   (``.pose``, ``.pitch``, ``.roll``, ``.sigma_xy``): where the rover thinks it is.
 - ``ctx.move(motion, cameras="front")`` - drive one motion and dead-reckon it:
@@ -98,8 +98,9 @@ What a handler may use: :class:`HandlerContext` (``self.ctx``)
 - ``ctx.perceive(end)`` - one obstacle classification from the run's perception
   (stereo pipeline, or ORACLE ground truth when the run says so).
 - ``ctx.resolve(target)`` - site (x, y) [m] of a ``PointTarget``, or of the rock a
-  ``RockTarget`` designates (``None`` when no rock is there); ``ctx.designate(target)``
-  - the operators' designation of a rock target: (x, y, diameter) [m] or ``None``.
+  ``RockTarget`` designates (``None`` when no rock is there); ``ctx.designation(target)``
+  - the operators' :class:`~rocky7.world.readings.Designation` (or ``None``);
+  ``ctx.designate(target)`` - a rock's designated (x, y, diameter) [m] or ``None``.
 - ``ctx.localize()`` - a global fix (``None``, or why there is none);
   ``ctx.sensor_fault`` - the onboard fault the last ``perceive`` found, or ``None``.
 - ``ctx.emit(machine, event, detail="", **data)`` - record an event (an
@@ -109,15 +110,21 @@ What a handler may use: :class:`HandlerContext` (``self.ctx``)
   random draw of a run comes from it, in order, so a seed reproduces a run).
 - ``ctx.now`` - the simulated clock [s since the mission started].
 - ``ctx.metrics`` - :class:`RunMetrics`: counters the run summary reports
-  (``spectrometer_readings``, ``spectrometer_matched``, ``digs_ok``,
-  ``digs_failed``, ``burial_ok``, ``seismometer_cover_m``, ``extra``).
+  (``spectrometer_readings``, ``digs_ok``, ``digs_failed``, ``extra``; the
+  judge fills those of ground truth: ``spectrometer_matched``, ``burial_ok``,
+  ``seismometer_cover_m``, path efficiency).
+- ``ctx.memory`` - a dict kept for the run: a handler module's onboard state
+  (the science ops keep their calibration and scoop belief there).
 - ``ctx.settings`` (the mission's :class:`~rocky7.commands.Settings`),
   ``ctx.run_dir`` (a ``Path`` to write products into, or ``None``),
   ``ctx.products`` (append the paths you write), ``ctx.pictures`` (``ctx.pictures.draw(fn, *args)``
   draws a product's figure, maybe in a background process: the arguments must be picklable),
   ``ctx.nav_params``.
 
-This module imports no matplotlib and never reads the terrain itself.
+The harness attaches its judge with :meth:`Executive.add_annotator` (ground truth added to an event
+before it is stored and published) and :meth:`Executive.add_recorder` (the true pose beside the
+estimate after each decision, ``trajectory.csv``).  This module imports no matplotlib and reads no
+ground truth.
 """
 
 from __future__ import annotations
@@ -283,8 +290,8 @@ class RunMetrics:
     digs_failed: int = 0
     burial_ok: bool | None = None
     seismometer_cover_m: float | None = None
-    goal_line_m: float = 0.0  # [m] straight lines between successive goals as reached (path efficiency)
-    goto_driven_m: float = 0.0  # [m] driven by the true vehicle during goto commands
+    goal_line_m: float = 0.0  # [m] straight lines between successive goals as reached (path efficiency; the judge's)
+    goto_driven_m: float = 0.0  # [m] driven by the true vehicle during goto commands (the judge's)
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -444,6 +451,7 @@ class HandlerContext:
         self.products: list[Path] = executive.products
         self.pictures = executive.pictures  # .draw(fn, *args, **kw): a product's figure (rocky7.draw.pictures)
         self.nav_params: nav.NavigationParameters = executive.nav_params
+        self.memory: dict[str, Any] = {}  # per-run state of handler modules (the science ops' onboard state)
         self.vehicle: Vehicle = executive.vehicle
         self.perception: str = executive.perception
         self.localization: str = executive.localization
@@ -464,6 +472,10 @@ class HandlerContext:
     def resolve(self, target: Target) -> tuple[float, float] | None:
         return self._x.resolve(target)
 
+    def designation(self, target: Target) -> Any:
+        """The operators' designation of a target (:class:`~rocky7.world.readings.Designation`), or ``None``."""
+        return self.world.designation(target)
+
     def designate(self, target: RockTarget) -> tuple[float, float, float] | None:
         """The operators' designation of a rock target: site (x, y) [m] and diameter [m], or ``None``."""
         return self.world.designate_rock(target)
@@ -479,22 +491,6 @@ class HandlerContext:
 
 
 # --- the executive ----------------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class TrajectoryRecord:
-    """One row of trajectory.csv: true and estimated pose after a control decision."""
-
-    time: float
-    command: int | None
-    true_x: float
-    true_y: float
-    true_heading: float
-    true_tilt: float
-    est_x: float
-    est_y: float
-    est_heading: float
-    est_tilt: float
-
 
 @dataclass(frozen=True)
 class SkippedCommand:
@@ -550,7 +546,8 @@ class Executive:
         self.metrics = RunMetrics()
         self.observers: list[Callable[[Event], None]] = []
         self.events: list[Event] = []
-        self.trajectory: list[TrajectoryRecord] = []
+        self.annotators: list[Callable[..., tuple[str, dict[str, Any]]]] = []
+        self.recorders: list[Callable[..., None]] = []
         self.current: Command | None = None
         self.fault: str | None = None  # an onboard fault found by a sensor check during the current command
         self._blind = {"front": 0, "rear": 0}
@@ -570,6 +567,17 @@ class Executive:
     def add_observer(self, fn: Callable[[Event], None]) -> None:
         self.observers.append(fn)
 
+    def add_annotator(self, fn: Callable[..., tuple[str, dict[str, Any]]]) -> None:
+        """``fn(machine, event, command, detail, data) -> (detail, data)`` runs before an event is stored and
+        published: the harness's judge adds what really happened (``rocky7/harness/judge.py``).  The onboard
+        code never reads what it adds."""
+        self.annotators.append(fn)
+
+    def add_recorder(self, fn: Callable[..., None]) -> None:
+        """``fn(time, command_id, est_x, est_y, est_heading, est_tilt)`` after every control decision (the
+        judge puts the true pose beside the estimate: ``trajectory.csv``)."""
+        self.recorders.append(fn)
+
     def _emit_sm(self, machine: str, event: str, detail: str = "", *, source: str | None = None,
                  target: str | None = None) -> None:
         self._publish(machine, event, detail, source, target, {})
@@ -580,6 +588,8 @@ class Executive:
     def _publish(self, machine: str, event: str, detail: str, source: str | None, target: str | None,
                  data: dict[str, Any]) -> None:
         c = self.current
+        for fn in self.annotators:
+            detail, data = fn(machine, event, c, detail, data)
         ev = Event(float(self.world.time), machine, event, source, target, c.id if c else None,
                    c.op if c else None, str(c.src) if c else None, detail, data)
         self.events.append(ev)
@@ -597,11 +607,10 @@ class Executive:
         return self._pipelines[end]
 
     def _record(self) -> None:
-        t = self.world.truth()
         e = self.estimator
-        self.trajectory.append(TrajectoryRecord(
-            float(self.world.time), self.current.id if self.current else None, t.x, t.y, t.heading, t.tilt,
-            e.pose.x, e.pose.y, e.pose.heading, _tilt(e.pitch, e.roll)))
+        for fn in self.recorders:
+            fn(float(self.world.time), self.current.id if self.current else None, e.pose.x, e.pose.y, e.pose.heading,
+               _tilt(e.pitch, e.roll))
 
     def _level_attitude(self) -> None:
         self.estimator.update_tilt(self.world.accelerometers())

@@ -64,8 +64,6 @@ class Goto(CommandBehaviour):
             params = params.with_overrides({"position_error_small": tol})
         self.nav = nav.Rocky3Navigator(goal=goal, params=params)
         self._sent = 0
-        self.start_true = ctx.world.true_xy()
-        self.start_dist = ctx.world.distance
         if ctx.navigation.state != "idle":
             ctx.navigation.go("idle", "reset")
         self.req: nav.Request = self.nav.start()
@@ -111,10 +109,6 @@ class Goto(CommandBehaviour):
 
     def finish(self, status: Status) -> None:
         ctx = self.ctx
-        if status is Status.SUCCESS:
-            a, b = self.start_true, ctx.world.true_xy()
-            ctx.metrics.goal_line_m += math.hypot(b[0] - a[0], b[1] - a[1])
-            ctx.metrics.goto_driven_m += ctx.world.distance - self.start_dist
         if ctx.navigation.state not in ("idle",):
             if ctx.navigation.state not in ("arrived", "fault"):
                 ctx.navigation.go("fault" if status is not Status.SUCCESS else "arrived", self.fault or "done")

@@ -13,10 +13,12 @@ The split between rover and world (DESIGN.md):
   the operators' rock designation, its own scoop and calibration state -- through
   :mod:`rocky7.rover.manipulation` (eqs. 1-9, positioning by turns about the nominal axis and drives,
   executed with ``ctx.move``);
-* the world (:class:`rocky7.world.science.ScienceWorld`, one per run, kept beside ``ctx.world`` in
-  :func:`run_science`'s weak map -- nothing is added to the executive's or the world's objects) does
-  what physically happens with the commanded joints at the TRUE pose: the soil removed, the spot the
-  spectrometer really sees, the images.
+* the world's science hardware (``ctx.world.instruments``, :class:`rocky7.world.science.ScienceActuators`,
+  part of the :class:`~rocky7.world.sim.World`) takes the commands -- joint angles, a dig depth, a release --
+  and does what physically happens with them at the TRUE pose, which it reads itself: the soil removed, the
+  spot the spectrometer really sees, the images.  What comes back is what the rover could measure or see (a
+  calibration, a spectrum, images, :class:`~rocky7.world.readings.DigResult`, ...); the rover keeps its own
+  belief of its scoops and of the seismometer aboard (:class:`Onboard`), updated from those results.
 
 Spectrometer calibration policy (LANGUAGE.md: "calibrate if needed").  A reading needs a dark and white
 reference younger than 30 min of local time (``SpectrometerConfig.max_calibration_age``).  Without one
@@ -30,14 +32,12 @@ Pointing at a designated rock (``spectrometer``, ``laser``): a lander fix first 
 the designation is in the lander's frame), then one stereo look to re-acquire the rock
 (``manipulation.find_rock``), then positioning and the arm, with the goal corrected for the tilt the
 accelerometers measure (``manipulation.tilt_compensated``), then the laser spot checks the aim and the next
-aim point is tried while it is off the rock (``_Pointing.point``, ``laser_check``).  Each reading is judged, for the record only,
-against the designated rock's true material: a spot on the soil beside the rock is a failed
-identification (``on_target`` gives the fraction of the spot on the rock).
+aim point is tried while it is off the rock (``_Pointing.point``, ``laser_check``).  Each reading is judged by
+the harness (``rocky7/harness/judge.py``), not here: against the designated rock's true material, a spot on
+the soil beside the rock being a failed identification.
 
-Products (only when the run has a folder, ``ctx.run_dir``): ``spectra.csv`` (one row per reading: true
-material vs best match, score, confidence, spot), ``spectrum-<id>.png`` (spectrum against its best match),
-``arm-<id>.png`` (arm pose), ``laser-<id>.png`` (the imaged 680 nm spot), ``hole-<id>.png`` (the dug
-hole), ``closeup-<id>.png``, ``panorama-<id>.png``, ``stereo-<id>-left.png`` / ``-right.png``.  Drawing
+Products (only when the run has a folder, ``ctx.run_dir``): ``arm-<id>.png`` (arm pose), ``laser-<id>.png``
+(the imaged 680 nm spot), ``closeup-<id>.png``, ``panorama-<id>.png``, ``stereo-<id>-left.png`` / ``-right.png``.  Drawing
 is done by :mod:`rocky7.draw` (imported only when a product is written); the onboard decisions never
 depend on it.
 
@@ -53,13 +53,15 @@ Images.  ``image closeup [at T]``: the left camera of the pair that sees T (fron
 resolution (section 5); a T that neither pair sees is first brought into view (``manipulation.into_view``).  ``image panorama``: the left cameras of both pairs (front and rear: 2 x 120 deg
 of the horizon) without turning the rover -- a turn would change the mission's path.  ``image stereo``:
 both images of the front pair at full resolution.
+
+The judge's products (``rocky7/harness/judge.py``): ``spectra.csv`` (one row per reading: true material vs
+best match, score, confidence, spot), ``spectrum-<id>.png`` (spectrum against its best match and the true
+material), ``hole-<id>.png`` (the dug hole in the terrain).
 """
 
 from __future__ import annotations
 
-import csv
 import math
-import weakref
 from collections.abc import Generator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -86,8 +88,8 @@ from rocky7.rover.manipulation import (
     dump_goal, ground_plane_z, PositioningTooFar, plan_reach, reacquire_radius, settle, spectrometer_aim,
     tilt_compensated,
 )
-from rocky7.world.readings import Designation
 from rocky7.hardware.scoops import Holding, ScoopFault
+from rocky7.world.readings import Designation, ScienceFault, ScienceFaultReason
 from rocky7.hardware.vehicle import Straight
 from rocky7.science.spectrometer import Calibration, SpectrometerFault
 
@@ -105,10 +107,6 @@ GRASP_TIME = 10.0  # [s] close or open the tongs on the seismometer (project cho
 CALIBRATION_POSE = ArmJoints(phi=0.0, theta=math.radians(45.0), sigma=math.radians(45.0))  # scoop axis straight
 # down in front of the vehicle: the white target faces the sky (project choice)
 
-SPECTRA_COLUMNS = ("command", "src", "time_s", "local_solar_time_s", "target", "approach", "true_material",
-                   "spot_material", "spot_fraction", "on_target", "best_match", "score_rad", "confidence", "margin_rad", "dust_fraction",
-                   "matched", "second_match", "spot_x_m", "spot_y_m", "spot_z_m", "spot_distance_m",
-                   "spot_diameter_m", "emission_angle_rad", "rock_id", "materials")
 
 
 class Fault(Exception):
@@ -135,34 +133,24 @@ class _Blocked(Exception):
 
 @dataclass
 class Onboard:
-    """What the rover itself keeps between commands: its spectrometer calibration, its scoops as commanded."""
+    """What the rover itself keeps between commands: its spectrometer calibration, its scoops as it commanded them
+    and what the actuators reported (``holding``), whether its seismometer is still aboard (and where it put it)."""
 
     calibration: Calibration | None = None
     calibration_time: float | None = None  # [s] local solar time of the white reference
     matcher: Any = None
     pipelines: dict = field(default_factory=dict)  # the rover's stereo pipelines for re-acquisition
+    holding: Holding = Holding.NOTHING
+    seismometer_aboard: bool = True
+    seismometer_at: tuple[float, float] | None = None  # [m] where the rover buried it (its commanded point)
 
 
-@dataclass
-class RunScience:
-    world: Any  # rocky7.world.science.ScienceWorld (ground truth, world side)
-    onboard: Onboard
-    spectra_started: bool = False  # spectra.csv written by this run already
-
-
-_RUNS: "weakref.WeakKeyDictionary[Any, RunScience]" = weakref.WeakKeyDictionary()
-
-
-def run_science(ctx: Any) -> RunScience:
-    """The science state of this run (created on first use, attached to the run's world)."""
-    rs = _RUNS.get(ctx.world)
-    if rs is None:
-        from rocky7.world.science import ScienceWorld
-
-        sw = ScienceWorld(ctx.world.terrain, sun=ctx.world.sun, lander=tuple(ctx.settings.lander))
-        rs = RunScience(sw, Onboard())
-        _RUNS[ctx.world] = rs
-    return rs
+def onboard(ctx: Any) -> Onboard:
+    """The rover's science state of this run (created on first use, in the handler context's memory)."""
+    ob = ctx.memory.get("science")
+    if ob is None:
+        ob = ctx.memory["science"] = Onboard()
+    return ob
 
 
 # ----------------------------------------------------------------------------- the handlers' common outline
@@ -174,9 +162,8 @@ class _ScienceOp(CommandBehaviour):
     uses_arm = True
 
     def start(self) -> Status | None:
-        self.rs = run_science(self.ctx)
-        self.sw = self.rs.world
-        self.onboard = self.rs.onboard
+        self.hw = self.ctx.world.instruments  # the science actuators (commands in, observations out)
+        self.onboard = onboard(self.ctx)
         self._gen = self.steps()
         self._arm_out = False
         return None
@@ -199,7 +186,7 @@ class _ScienceOp(CommandBehaviour):
             self.ctx.world.idle(ARM_MOVE_TIME, "arm", motors_on=True)
             self._arm_out = False
         if self.uses_arm:
-            held = self.sw.scoops.holding is not Holding.NOTHING
+            held = self.onboard.holding is not Holding.NOTHING
             nxt = "holding" if held else "stowed"
             if m.state != nxt:
                 m.go(nxt, f"{self.command.op} {status.value}: arm stowed")
@@ -210,11 +197,9 @@ class _ScienceOp(CommandBehaviour):
 
     # ---- shared steps -----------------------------------------------------------------------------------
     def designation(self, target: Any) -> Designation:
-        from rocky7.world.science import designate
-
-        d = designate(self.ctx.world.terrain, target)
+        d = self.ctx.designation(target)
         if d is None:
-            from rocky7.world.science import MEASURABLE_MIN_DIAMETER, MEASURABLE_MIN_HEIGHT
+            from rocky7.obstacles import MEASURABLE_MIN_DIAMETER, MEASURABLE_MIN_HEIGHT
 
             raise Fault(f"no rock the spectrometer can measure ({MEASURABLE_MIN_DIAMETER * 100:.0f} cm across and "
                         f"{MEASURABLE_MIN_HEIGHT * 100:.0f} cm high) within {target.within:g} m of "
@@ -342,10 +327,6 @@ class _ScienceOp(CommandBehaviour):
             ob.pipelines["model"] = load_model()
         return ob.pipelines["model"]
 
-    def true_pose(self) -> np.ndarray:
-        """The simulator's true 3-D pose, for the world side only."""
-        return self.ctx.world.world_from_rover()
-
     def product(self, name: str) -> Path | None:
         d = self.ctx.run_dir
         if d is None:
@@ -374,9 +355,8 @@ def _reach_fault(err: ArmFault, what: str, dig_depth: float | None) -> str:
 
 
 def _science_category(err: Any) -> str:
-    """The failure category of a world-side :class:`~rocky7.world.science.ScienceFault`."""
-    from rocky7.world.science import ScienceFaultReason as R
-
+    """The failure category of a science actuator's :class:`~rocky7.world.readings.ScienceFault`."""
+    R = ScienceFaultReason
     return {R.DIG_INTO_ROCK: DIG_ROCK, R.DIG_OUT_OF_REACH: ARM_OUT_OF_REACH, R.DIG_TOO_DEEP: PLAN_INFEASIBLE,
             R.NO_SAMPLE: PLAN_INFEASIBLE, R.SCOOPS_BUSY: PLAN_INFEASIBLE, R.NO_SEISMOMETER: PLAN_INFEASIBLE,
             R.NOTHING_IN_VIEW: SCIENCE_POINTING, R.NO_SOIL: DIG_SOIL}[err.reason]
@@ -391,18 +371,17 @@ def _describe(m: Any) -> str:
 # ----------------------------------------------------------------------------- spectrometer
 
 
-def _calibration_valid(onboard: Onboard, sw: Any, lst: float) -> bool:
+def _calibration_valid(onboard: Onboard, hw: Any, lst: float) -> bool:
     return (onboard.calibration is not None and onboard.calibration_time is not None
-            and lst - onboard.calibration_time <= sw.instrument.config.max_calibration_age)
+            and lst - onboard.calibration_time <= hw.max_calibration_age)
 
 
 def _calibrate(op: _ScienceOp, reason: str) -> Generator[None, None, None]:
-    ctx, sw = op.ctx, op.sw
+    ctx, hw = op.ctx, op.hw
     ctx.manipulation.go("calibrating", reason)
-    tool = sw.tool(op.true_pose(), CALIBRATION_POSE)
     lst = ctx.world.local_solar_time
     try:
-        cal = sw.dark_and_white(tool, lst, ctx.rng)
+        cal = hw.calibrate(CALIBRATION_POSE, lst, ctx.rng)
     except ScoopFault as err:
         raise Fault(f"spectrometer not calibrated: the white target cannot be deployed ({err.reason}); "
                     "calibrate spectrometer before digging", PLAN_INFEASIBLE) from None
@@ -437,8 +416,6 @@ class _Pointing(_ScienceOp):
     def point(self) -> Generator[None, None, Any]:
         """Designate, re-acquire, aim, bring into reach; for a rock, check the aim with the laser spot and
         try the next aim point (``manipulation.aim_candidates``) while the spot is not on the rock."""
-        from rocky7.world.science import ScienceFault
-
         target = self.params.target
         designated = self.des = self.designation(target)
         self.designated_height = designated.height
@@ -476,9 +453,8 @@ class _Pointing(_ScienceOp):
                               on_target=False, aim=[cand.x, cand.y])
                 continue
             checked += 1
-            tool = self.sw.tool(self.true_pose(), joints)
             try:
-                view = self.sw.spectrometer_view(tool)
+                self.hw.point(joints)
             except ScienceFault as err:
                 if cand.kind != "rock" or k == len(cands) - 1:
                     raise Fault(f"{what}: {err}", SCIENCE_POINTING) from None
@@ -490,8 +466,8 @@ class _Pointing(_ScienceOp):
                 continue
             if cand.kind != "rock":
                 break
-            last_checked = (cand, joints, view)
-            on, detail = self.laser_check(view, joints, cand, kind, a)
+            last_checked = (cand, joints)
+            on, detail = self.laser_check(joints, cand, kind, a)
             self.ctx.emit("manipulation", "laser-check", f"{what}: aim {k + 1} of {len(cands)}: {detail}",
                           on_target=on, aim=[cand.x, cand.y])
             yield
@@ -501,29 +477,27 @@ class _Pointing(_ScienceOp):
             if not checked and unreached is not None:
                 raise unreached
             if not self.verify_aim:  # `laser` images the spot wherever it is: the record says where
-                self.des, self.joints, view = last_checked
+                self.des, self.joints = last_checked
                 self.aim_missed = True
-                return view
+                self.hw.point(self.joints)  # back to the last aim the laser checked
+                return
             raise Fault(f"{what}: the laser spot did not land on the rock from any of {len(cands)} aim points "
                         "(the reading would be of the ground beside it)", SCIENCE_POINTING)
         self.des = cand
         self.joints = joints
-        return view
 
-    def laser_check(self, view: Any, joints: ArmJoints, cand: Designation, kind: str,
-                    approach: np.ndarray) -> tuple[bool, str]:
+    def laser_check(self, joints: ArmJoints, cand: Designation, kind: str, approach: np.ndarray) -> tuple[bool, str]:
         """Shine the laser and image it (section 5), with a laser-off frame beside it; find the spot in the
         image and its range along the line of sight (``manipulation.laser_range``, body frame); on the rock
         when that range is within ``laser_on_target_range``."""
         ctx = self.ctx
         lst = ctx.world.local_solar_time
         ctx.vision.go("capturing", "laser spot check")
-        shot = self.sw.laser_image(self.true_pose(), view, ctx.rng, lst)
+        shot, off = self.hw.laser_images(ctx.rng, lst)  # laser on, then off: the same camera
         end = shot.camera.split()[0]
-        off = self.sw.closeup(self.true_pose(), ctx.rng, lst, at=tuple(view.spot.centre))  # the same camera
         ctx.world.idle(2 * IMAGE_TIME, "laser on / off images")
         ctx.vision.go("idle", "laser images stored")
-        self._last_shot = (view, shot)
+        self._last_shot = (joints, shot)
         cal = self._cameras()[end]
         uv = find_laser_spot(shot.image, off.image) if off.camera == shot.camera else None
         if uv is None:
@@ -576,15 +550,15 @@ class _Pointing(_ScienceOp):
         yield
         return Designation(des.name, nx, ny, "rock", des.diameter, found.height, found.ground)
 
-    def laser_shot(self, view: Any, label: str) -> dict[str, Any]:
+    def laser_shot(self, label: str) -> dict[str, Any]:
         """Image the 680 nm spot (section 5); the record of where the reading was taken."""
         ctx = self.ctx
         last = getattr(self, "_last_shot", None)
-        if last is not None and last[0] is view:
+        if last is not None and last[0] is self.joints:
             shot = last[1]  # the image of the aim's check is the record
         else:
             ctx.vision.go("capturing", "laser spot image")
-            shot = self.sw.laser_image(self.true_pose(), view, ctx.rng, ctx.world.local_solar_time)
+            shot = self.hw.laser_image(ctx.rng, ctx.world.local_solar_time)
             ctx.world.idle(IMAGE_TIME, "laser image")
             ctx.vision.go("idle", "laser image stored")
         info = {"pixel": shot.target_pixel, "visible": shot.laser_visible, "camera": shot.camera}
@@ -603,14 +577,12 @@ class Laser(_Pointing):
     verify_aim = False
 
     def steps(self) -> Generator[None, None, None]:
-        view = yield from self.point()
+        yield from self.point()
         self.ctx.manipulation.go("imaging", "laser on")
-        info = self.laser_shot(view, f"laser on {self.des.name}")
-        c = view.spot.centre
-        self.ctx.emit("vision", "laser-spot", f"680 nm spot at ({c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f}) m"
-                      + ("" if info["visible"] else " (not visible in the image)")
+        info = self.laser_shot(f"laser on {self.des.name}")
+        self.ctx.emit("vision", "laser-spot", ("" if info["visible"] else " (not visible in the image)")
                       + (" - not on the rock from any aim point" if self.aim_missed else ""),
-                      x=c[0], y=c[1], z=c[2], pixel=info["pixel"], visible=info["visible"], camera=info["camera"])
+                      pixel=info["pixel"], visible=info["visible"], camera=info["camera"])
         yield
 
 
@@ -619,92 +591,37 @@ class SpectrometerReading(_Pointing):
     """``spectrometer T [approach down|side]``: reach, point, calibrate if needed, measure, match, record."""
 
     def steps(self) -> Generator[None, None, None]:
-        ctx, sw, ob = self.ctx, self.sw, self.onboard
+        ctx, hw, ob = self.ctx, self.hw, self.onboard
         lst = ctx.world.local_solar_time
-        if not _calibration_valid(ob, sw, lst) and sw.scoops.holding is not Holding.NOTHING:
+        if not _calibration_valid(ob, hw, lst) and ob.holding is not Holding.NOTHING:
             raise Fault("spectrometer not calibrated: the white target cannot be deployed while the scoops hold "
-                        f"{sw.scoops.holding.value}; calibrate spectrometer before digging", PLAN_INFEASIBLE)
-        view = yield from self.point()
+                        f"{ob.holding.value}; calibrate spectrometer before digging", PLAN_INFEASIBLE)
+        yield from self.point()
         lst = ctx.world.local_solar_time
-        if not _calibration_valid(ob, sw, lst):
+        if not _calibration_valid(ob, hw, lst):
             why = "no calibration yet" if ob.calibration is None else "calibration older than 30 min"
             yield from _calibrate(self, f"calibrate if needed: {why}")
         ctx.manipulation.go("measuring", f"spectrum of {self.des.name}")
-        info = self.laser_shot(view, f"spectrometer on {self.des.name}")
+        info = self.laser_shot(f"spectrometer on {self.des.name}")
         lst = ctx.world.local_solar_time
         try:
-            reading = sw.measure(view, ob.calibration, lst, ctx.rng)
+            reading = hw.spectrum(ob.calibration, lst, ctx.rng)
         except SpectrometerFault as err:
             raise Fault(f"spectrometer: {err}", SENSOR_FAULT) from None
         ctx.world.idle(SPECTRUM_TIME, "spectrum", motors_on=False)
         if ob.matcher is None:
             from rocky7.science.matching import Matcher
 
-            ob.matcher = Matcher(sw.library)
+            ob.matcher = Matcher(hw.library)
         match = ob.matcher.match(reading.reflectance)
-        true, on_target = self.truth(view)
-        matched = match.name == true
         ctx.metrics.spectrometer_readings += 1
-        ctx.metrics.spectrometer_matched += int(matched)
-        c = view.spot.centre
+        # what the rover found; the judge (rocky7/harness/judge.py) adds what the spot really was on
         ctx.emit("manipulation", "spectrum",
                  f"{self.des.name}: best match {match.name} (score {math.degrees(match.score):.2f} deg, confidence "
-                 f"{match.confidence:.2f}); true {true} " + ("[match]" if matched else "[MISMATCH]")
-                 + ("" if on_target is None else f", {on_target:.0%} of the spot on the rock"),
-                 best=match.name, true=true, spot_material=view.true_material, on_target=on_target,
-                 score=match.score, confidence=match.confidence,
-                 matched=matched, spot=[c[0], c[1], c[2]], laser_pixel=info["pixel"])
-        self._write(view, match, matched, lst, true, on_target)
-        p = self.product(f"spectrum-{self.command.id}.png")
-        if p is not None:
-            from rocky7.draw.science import draw_spectrum_match
-            from rocky7.draw.science_run import spectrum_title
-
-            ctx.pictures.draw(draw_spectrum_match, reading.wavelengths, reading.reflectance, match, sw.library, p,
-                              true_material=true, title=spectrum_title(self.des.name, self.kind, lst))
+                 f"{match.confidence:.2f})", best=match.name, score=match.score, confidence=match.confidence,
+                 laser_pixel=info["pixel"], target=self.des.name, approach=self.kind, local_solar_time=lst)
         self.draw_arm(self.joints, f"spectrometer on {self.des.name} (approach {self.kind})")
         yield
-
-    def truth(self, view: Any) -> tuple[str, float | None]:
-        """(true material, fraction of the spot on the target rock) -- ground truth, for the record only.
-
-        A rock target is judged against the rock the operators designated (the nearest rock to the mission's
-        point, within its radius): a spot on the soil beside it is a failed identification.  A point target
-        is judged against what the spot is mostly on.
-        """
-        target = self.params.target
-        if isinstance(target, RockTarget):
-            from rocky7.world.science import designated_rock
-
-            rock = designated_rock(self.ctx.world.terrain, target)
-            if rock is not None:
-                return rock.material, float(view.rock_fractions.get(rock.id, 0.0))
-        return view.true_material, None
-
-    def _write(self, view: Any, match: Any, matched: bool, lst: float, true: str, on_target: float | None) -> None:
-        d = self.ctx.run_dir
-        if d is None:
-            return
-        path = Path(d) / "spectra.csv"
-        new = not self.rs.spectra_started  # the first reading of this run starts the file afresh
-        self.rs.spectra_started = True
-        c = view.spot.centre
-        row = [self.command.id, str(self.command.src), f"{self.ctx.now:.3f}", f"{lst:.3f}", self.des.name, self.kind,
-               true, view.true_material, f"{view.fractions[view.true_material]:.4f}",
-               "" if on_target is None else f"{on_target:.4f}", match.name, f"{match.score:.6f}",
-               f"{match.confidence:.6f}", f"{match.margin:.6f}",
-               "" if match.dust_fraction is None else f"{match.dust_fraction:.4f}", int(matched),
-               match.ranked[1][0] if len(match.ranked) > 1 else "", f"{c[0]:.4f}", f"{c[1]:.4f}", f"{c[2]:.4f}",
-               f"{view.spot.distance:.4f}", f"{math.sqrt(view.spot.minor_diameter * view.spot.major_diameter):.4f}",
-               f"{view.spot.emission_angle:.4f}", "" if view.rock_id is None else view.rock_id,
-               ";".join(f"{k}={v:.3f}" for k, v in sorted(view.fractions.items()))]
-        with path.open("w" if new else "a", encoding="utf-8", newline="") as fh:
-            w = csv.writer(fh, lineterminator="\n")
-            if new:
-                w.writerow(SPECTRA_COLUMNS)
-            w.writerow(row)
-        if path not in self.ctx.products:
-            self.ctx.products.append(path)
 
 
 # ----------------------------------------------------------------------------- dig, dump, burial
@@ -715,45 +632,29 @@ class Dig(_ScienceOp):
     """``dig T depth D``: reach the spot, dig in clamshell passes; the clamshell then holds the sample."""
 
     def steps(self) -> Generator[None, None, None]:
-        from rocky7.world.science import ScienceFault
-
-        ctx, sw = self.ctx, self.sw
-        if sw.scoops.holding is not Holding.NOTHING:
-            raise Fault(f"dig: the scoops already hold {sw.scoops.holding.value}; dump it first", PLAN_INFEASIBLE)
+        ctx, hw, ob = self.ctx, self.hw, self.onboard
+        if ob.holding is not Holding.NOTHING:
+            raise Fault(f"dig: the scoops already hold {ob.holding.value}; dump it first", PLAN_INFEASIBLE)
         des = self.designation(self.params.target)
         depth = float(self.params.depth)
         goal, a = dig_goal(des.x, des.y, 0.0)
         joints = yield from self.reach(goal, a, f"dig {des.name}", dig_depth=depth)
         ctx.manipulation.go("digging", f"dig {depth * 100:.1f} cm")
         try:
-            rec = sw.dig(self.true_pose(), joints, depth)
+            rec = hw.dig(joints, depth)
         except ScienceFault as err:
-            last = sw.record.digs[-1] if sw.record.digs else None
-            passes = max(last.passes, 1) if last is not None else 1
-            ctx.world.idle(DIG_PASS_TIME * passes, "dig", motors_on=True)
+            ctx.world.idle(DIG_PASS_TIME * err.passes, "dig", motors_on=True)
             ctx.metrics.digs_failed += 1
-            self._draw(last)
             raise Fault(f"dig: {err}", _science_category(err)) from None
         ctx.world.idle(DIG_PASS_TIME * rec.passes, "dig", motors_on=True)
+        ob.holding = Holding.SOIL
         ctx.metrics.digs_ok += 1
         ctx.metrics.extra["sample_m3"] = rec.sample
         ctx.emit("manipulation", "dug", f"{rec.depth * 100:.1f} cm in {rec.passes} passes; the clamshell holds "
-                 f"{rec.sample * 1e6:.0f} cm^3", x=rec.x, y=rec.y, depth=rec.depth, removed=rec.removed,
-                 sample=rec.sample, passes=rec.passes)
+                 f"{rec.sample * 1e6:.0f} cm^3", depth=rec.depth, sample=rec.sample, passes=rec.passes)
         ctx.manipulation.go("holding", "sample in the clamshell")
-        self._draw(rec)
         self.draw_arm(joints, f"dig {des.name} {depth * 100:.0f} cm")
         yield
-
-    def _draw(self, rec: Any) -> None:
-        if rec is None or self.sw.last_patch is None:
-            return
-        p = self.product(f"hole-{self.command.id}.png")
-        if p is None:
-            return
-        from rocky7.draw.science_run import draw_hole
-
-        self.ctx.pictures.draw(draw_hole, self.sw.last_patch, p, dig=rec, title=f"dig at ({rec.x:.2f}, {rec.y:.2f}) m")
 
 
 @register_handler("dump")
@@ -761,25 +662,20 @@ class Dump(_ScienceOp):
     """``dump sample``: near the lander, deliver it to the lander; elsewhere drop it in front of the rover."""
 
     def steps(self) -> Generator[None, None, None]:
-        from rocky7.world.science import ScienceFault
-
-        ctx, sw = self.ctx, self.sw
-        if sw.scoops.holding is not Holding.SOIL:
-            raise Fault(f"dump: no sample held (the scoops hold {sw.scoops.holding.value})", PLAN_INFEASIBLE)
+        ctx, hw, ob = self.ctx, self.hw, self.onboard
+        if ob.holding is not Holding.SOIL:
+            raise Fault(f"dump: no sample held (the scoops hold {ob.holding.value})", PLAN_INFEASIBLE)
         goal, a, to_lander = dump_goal(ctx.estimate.pose, tuple(ctx.settings.lander))
         joints = yield from self.reach(goal, a, "dump at the lander" if to_lander else "dump", tilt_z=False)
         ctx.manipulation.go("dumping", "opening the clamshell" + (" over the lander" if to_lander else ""))
         try:
-            rec = sw.dump(self.true_pose(), joints)
+            rec = hw.dump(joints)
         except ScienceFault as err:
             raise Fault(f"dump: {err}", _science_category(err)) from None
+        ob.holding = Holding.NOTHING
         ctx.world.idle(ARM_MOVE_TIME / 2, "dump", motors_on=True)
-        ctx.metrics.extra["sample_returned"] = bool(rec.at_lander) or bool(ctx.metrics.extra.get("sample_returned"))
-        ctx.metrics.extra["sample_returned_m3"] = (float(ctx.metrics.extra.get("sample_returned_m3", 0.0))
-                                                   + (rec.lander_soil_gain if rec.at_lander else 0.0))
-        ctx.emit("manipulation", "dumped", f"{rec.volume * 1e6:.0f} cm^3 at ({rec.x:.2f}, {rec.y:.2f}) m, "
-                 f"{rec.distance_to_lander:.2f} m from the lander" + (" - sample returned" if rec.at_lander else ""),
-                 x=rec.x, y=rec.y, volume=rec.volume, at_lander=rec.at_lander, lander_soil_gain=rec.lander_soil_gain)
+        # where it fell and whether it reached the lander: the judge's (rocky7/harness/judge.py)
+        ctx.emit("manipulation", "dumped", f"{rec.volume * 1e6:.0f} cm^3", volume=rec.volume)
         yield
 
 
@@ -788,27 +684,25 @@ class BurySeismometer(_ScienceOp):
     """``bury seismometer at P depth D``: dig the hole, grasp the 5 cm cylinder, place it, back-fill."""
 
     def steps(self) -> Generator[None, None, None]:
-        from rocky7.world.science import ScienceFault
-
-        ctx, sw = self.ctx, self.sw
-        if not sw.seismometer_aboard:
-            b = sw.record.burial
-            where = f" (it is buried at ({b.x:.2f}, {b.y:.2f}) m)" if b is not None else ""
+        ctx, hw, ob = self.ctx, self.hw, self.onboard
+        if not ob.seismometer_aboard:
+            b = ob.seismometer_at
+            where = f" (it is buried at ({b[0]:.2f}, {b[1]:.2f}) m)" if b is not None else ""
             raise Fault(f"bury seismometer: no seismometer aboard, the rover carries one{where}", PLAN_INFEASIBLE)
-        if sw.scoops.holding is not Holding.NOTHING:
-            raise Fault(f"bury seismometer: the scoops hold {sw.scoops.holding.value}; dump it first", PLAN_INFEASIBLE)
+        if ob.holding is not Holding.NOTHING:
+            raise Fault(f"bury seismometer: the scoops hold {ob.holding.value}; dump it first", PLAN_INFEASIBLE)
         p = self.params.at
         depth = float(self.params.depth)
         goal, a = dig_goal(float(p.x), float(p.y), 0.0)
         joints = yield from self.reach(goal, a, "bury seismometer", dig_depth=depth)
         ctx.manipulation.go("digging", f"hole {depth * 100:.0f} cm for the seismometer")
         try:
-            rec = sw.bury_seismometer(self.true_pose(), joints, depth)
+            rec = hw.bury_seismometer(joints, depth)
         except ScienceFault as err:
-            ctx.metrics.digs_failed += int(bool(sw.record.digs) and not sw.record.digs[-1].ok)
+            ctx.metrics.digs_failed += int(err.dig_failed)
             raise Fault(f"bury seismometer: {err}", _science_category(err)) from None
-        dig = sw.record.digs[-1]
-        ctx.world.idle(DIG_PASS_TIME * dig.passes, "dig hole", motors_on=True)
+        ob.seismometer_aboard, ob.seismometer_at = False, (float(p.x), float(p.y))
+        ctx.world.idle(DIG_PASS_TIME * rec.passes, "dig hole", motors_on=True)
         yield
         ctx.manipulation.go("grasping", "tongs on the 5 cm seismometer")
         ctx.world.idle(GRASP_TIME + ARM_MOVE_TIME, "grasp seismometer", motors_on=True)
@@ -817,22 +711,11 @@ class BurySeismometer(_ScienceOp):
         ctx.world.idle(GRASP_TIME + ARM_MOVE_TIME, "place seismometer", motors_on=True)
         yield
         ctx.manipulation.go("digging", "back-filling")
-        ctx.world.idle(DIG_PASS_TIME * dig.passes, "back-fill", motors_on=True)
-        ctx.metrics.burial_ok = bool(rec.ok)
-        ctx.metrics.seismometer_cover_m = float(rec.cover)
-        ctx.metrics.extra["seismometer_xy_m"] = [round(rec.x, 6), round(rec.y, 6)]
-        ctx.emit("manipulation", "buried", f"seismometer at ({rec.x:.2f}, {rec.y:.2f}) m, bottom "
-                 f"{rec.bottom_z * 100:.1f} cm, {rec.cover * 100:.1f} cm of soil above it"
-                 + ("" if rec.ok else f" - NOT OK: {rec.note}"), x=rec.x, y=rec.y, bottom_z=rec.bottom_z,
-                 cover=rec.cover, ok=rec.ok)
-        pth = self.product(f"hole-{self.command.id}.png")
-        if pth is not None and sw.last_patch is not None:
-            from rocky7.draw.science_run import draw_hole
-
-            ctx.pictures.draw(draw_hole, sw.last_patch, pth, dig=dig, burial=rec,
-                              title=f"seismometer burial at ({rec.x:.2f}, {rec.y:.2f}) m")
+        ctx.world.idle(DIG_PASS_TIME * rec.passes, "back-fill", motors_on=True)
+        # where it lies and how deep under the soil: the judge's burial check (rocky7/harness/judge.py)
+        ctx.emit("manipulation", "buried", "seismometer placed and back-filled")
         self.draw_arm(joints, "bury seismometer")
-        if not rec.ok:
+        if not rec.covered:  # the cameras still see it over the back-filled hole
             raise Fault(f"bury seismometer: {rec.note}", DIG_SOIL)
         yield
 
@@ -847,11 +730,10 @@ class Image(_ScienceOp):
     uses_arm = False
 
     def steps(self) -> Generator[None, None, None]:
-        ctx, sw = self.ctx, self.sw
+        ctx, hw = self.ctx, self.hw
         kind = self.params.kind
         lst = ctx.world.local_solar_time
         ctx.vision.go("capturing", f"{kind} image")
-        T = self.true_pose()
         if kind == "closeup":
             at = None
             if self.params.at is not None:
@@ -867,9 +749,8 @@ class Image(_ScienceOp):
                         raise Fault(f"image closeup at {d.name}: the target is out of the cameras' view and the "
                                     f"move to see it was stopped ({b.reason})", ARM_BLOCKED) from None
                     ctx.vision.go("capturing", f"{kind} image")
-                    T = self.true_pose()
-                at = (d.x, d.y, float(ctx.world.terrain.height_at(d.x, d.y)))
-            shot = sw.closeup(T, ctx.rng, lst, at=at)
+                at = (d.x, d.y)
+            shot = hw.closeup(ctx.rng, lst, at=at)
             ctx.world.idle(IMAGE_TIME, "image")
             ctx.emit("vision", "image", f"close-up, {shot.camera} camera, full resolution "
                      f"{shot.image.shape[1]}x{shot.image.shape[0]}"
@@ -881,19 +762,14 @@ class Image(_ScienceOp):
 
                 save_image(shot.image, p)
         elif kind == "panorama":
-            shots = [sw.closeup(T, ctx.rng, lst, at=None)]
-            from rocky7.world import camera as cam
-
-            pair = cam.TRUE_PAIRS["rear"]
-            rear = cam.render(ctx.world.terrain, pair.left, T @ pair.rover_from_left, rng=ctx.rng, sun_time=lst,
-                              sun=ctx.world.sun)
+            front, rear = hw.panorama(ctx.rng, lst)
             ctx.world.idle(2 * IMAGE_TIME, "image")
             ctx.emit("vision", "image", "panorama: front and rear left cameras, full resolution")
             p = self.product(f"panorama-{self.command.id}.png")
             if p is not None:
                 from rocky7.draw.science_run import save_panorama
 
-                save_panorama([shots[0].image, rear.image], ["front left", "rear left"], p)
+                save_panorama([front.image, rear.image], ["front left", "rear left"], p)
         else:  # stereo
             cap = ctx.world.stereo_capture("front")
             ctx.world.idle(IMAGE_TIME, "image")
@@ -914,4 +790,4 @@ class Image(_ScienceOp):
 
 
 __all__ = ["CalibrateSpectrometer", "SpectrometerReading", "Laser", "Dig", "Dump", "BurySeismometer", "Image",
-           "run_science", "Fault", "SPECTRA_COLUMNS"]
+           "onboard", "Fault"]

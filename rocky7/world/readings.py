@@ -108,3 +108,60 @@ class Designation:
     diameter: float = 0.0  # [m] rock's designated size
     height: float = 0.0  # [m] rock top above the ground
     ground: float = 0.0  # [m] the ground at the target above the ground under the rover's wheels (0: unknown)
+
+
+# --- what the science actuators return (rocky7.world.science.ScienceActuators) --------------------------------
+# The rover commands joint angles, a dig depth, a release; the world acts at the TRUE pose and returns only what
+# the rover could measure or see: how deep the scoop went and in how many passes, how much the clamshell holds,
+# whether the seismometer still shows after back-filling -- never where the hole really is, nor what the
+# spectrometer's spot really lies on (that is the judge's, rocky7/harness/judge.py).
+
+class ScienceFaultReason(str, Enum):
+    DIG_INTO_ROCK = "the scoop met rock"
+    DIG_OUT_OF_REACH = "the arm cannot reach the hole's bottom"
+    DIG_TOO_DEEP = "beyond the 10 cm digging depth"
+    NO_SAMPLE = "no sample held"
+    SCOOPS_BUSY = "the scoops are not free"
+    NO_SEISMOMETER = "no seismometer aboard"
+    NOTHING_IN_VIEW = "the spectrometer sees no surface"
+    NO_SOIL = "no soil to put it on"
+
+
+class ScienceFault(Exception):
+    """A science operation that could not be done; ``reason`` says which, ``str()`` says it with numbers.
+
+    A command fault (the executive applies the command's policy), never a user-input error.
+    """
+
+    def __init__(self, reason: ScienceFaultReason, detail: str) -> None:
+        super().__init__(f"{reason.value}: {detail}")
+        self.reason = reason
+        self.detail = detail
+        self.passes = 1  # clamshell passes made before a dig stopped (the time it took)
+        self.dig_failed = False  # a burial whose hole's dig stopped
+
+
+@dataclass(frozen=True)
+class DigResult:
+    """A dig as the rover measures it: the depth the scoop reached [m], its passes, the sample held [m^3]."""
+
+    depth: float
+    passes: int
+    sample: float
+
+
+@dataclass(frozen=True)
+class DumpResult:
+    """A dump: the volume that left the clamshell [m^3]."""
+
+    volume: float
+
+
+@dataclass(frozen=True)
+class BurialResult:
+    """A burial as the rover sees it: the hole's passes, and whether the cameras still see the seismometer
+    after back-filling (``covered`` False, with ``note`` saying how much soil is over it)."""
+
+    passes: int
+    covered: bool
+    note: str = ""

@@ -62,7 +62,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from enum import Enum
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -90,6 +90,7 @@ from rocky7.science.spectrometer import (
     spot_on_plane,
 )
 from rocky7.hardware.sun import SunModel
+from rocky7.world.readings import BurialResult, DigResult, DumpResult, ScienceFault, ScienceFaultReason
 from rocky7.world.terrain import NoSoilHere, RockInTheWay, Terrain, hull_volume
 
 HOLE_RADIUS = 0.035  # [m] project choice: the clamshell (two 4 x 3 cm cups) sweeps a 7 cm hole; fits the 5 cm seismometer
@@ -117,29 +118,6 @@ def scoop_can_take(rock: Any) -> str | None:
     arm's push ``ARM_PUSH_FORCE`` against sliding friction on Mars: pushed out of the hole), or None (the
     dig stops: ``dig.rock``)."""
     return scoop_action(rock.diameter, hull_volume(rock.vertices, rock.faces))
-
-
-class ScienceFaultReason(str, Enum):
-    DIG_INTO_ROCK = "the scoop met rock"
-    DIG_OUT_OF_REACH = "the arm cannot reach the hole's bottom"
-    DIG_TOO_DEEP = "beyond the 10 cm digging depth"
-    NO_SAMPLE = "no sample held"
-    SCOOPS_BUSY = "the scoops are not free"
-    NO_SEISMOMETER = "no seismometer aboard"
-    NOTHING_IN_VIEW = "the spectrometer sees no surface"
-    NO_SOIL = "no soil to put it on"
-
-
-class ScienceFault(Exception):
-    """A science operation that could not be done; ``reason`` says which, ``str()`` says it with numbers.
-
-    A command fault (the executive applies the command's policy), never a user-input error.
-    """
-
-    def __init__(self, reason: ScienceFaultReason, detail: str) -> None:
-        super().__init__(f"{reason.value}: {detail}")
-        self.reason = reason
-        self.detail = detail
 
 
 # ----------------------------------------------------------------------------- records (ground truth)
@@ -238,6 +216,8 @@ class ScienceRecord:
     digs: list[DigRecord] = field(default_factory=list)
     dumps: list[DumpRecord] = field(default_factory=list)
     burial: BurialRecord | None = None
+    readings: list[tuple[SpectrometerView, Reading]] = field(default_factory=list)  # each spectrum and what it
+    # really looked at
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -356,6 +336,7 @@ class ScienceWorld:
         self.seismometer_aboard = True
         self.record = ScienceRecord()
         self.last_patch: HolePatch | None = None
+        self.view: SpectrometerView | None = None  # where the spectrometer looks now (set by ScienceActuators.point)
 
     # ---- the arm in the world --------------------------------------------------------------------
     def tool(self, true_pose: PlanarPose | np.ndarray, joints: ArmJoints) -> ArmState:
@@ -702,6 +683,112 @@ class ScienceWorld:
             g = np.exp(-((xx - u) ** 2 + (yy - v) ** 2) / (2.0 * LASER_SPOT_PX ** 2))
             img = np.clip(img.astype(np.float32) + g * LASER_PEAK_DN, 0, 255).astype(np.uint8)
         return Closeup(image=img, depth=shot.depth, camera=shot.camera, target_pixel=(u, v), laser_visible=visible)
+
+
+class ScienceActuators:
+    """The arm, the scoops, the spectrometer and the science cameras as the rover commands them.
+
+    Commands in (joint angles, a dig depth, a release), observations out (a calibration, a spectrum, images,
+    a :class:`~rocky7.world.readings.DigResult`...): every call uses the TRUE pose itself (``pose()``, the
+    simulator's ``world_from_rover``), and nothing returned says where the tool really was or what it really
+    touched.  The spectrometer's current aim (:meth:`point`) is kept here, world side; the truth of each
+    reading goes to ``world.record.readings`` for the judge (``rocky7/harness/judge.py``).
+    """
+
+    def __init__(self, world: ScienceWorld, pose: Callable[[], np.ndarray]) -> None:
+        self._w = world
+        self._pose = pose
+
+    @property
+    def max_calibration_age(self) -> float:
+        """[s] the spectrometer's dark and white references are valid this long (its configuration)."""
+        return float(self._w.instrument.config.max_calibration_age)
+
+    @property
+    def library(self) -> SpectralLibrary:
+        """The spectral library the rover's matcher carries (the same USGS / RELAB data)."""
+        return self._w.library
+
+    def calibrate(self, joints: ArmJoints, local_solar_time: float, rng: np.random.Generator) -> Calibration:
+        """Dark reference, white target out, white reference with the arm at ``joints`` (ScoopFault when the
+        scoops hold something, SpectrometerFault when the instrument cannot calibrate)."""
+        return self._w.dark_and_white(self._w.tool(self._pose(), joints), local_solar_time, rng)
+
+    def point(self, joints: ArmJoints) -> None:
+        """Set the arm: the spectrometer looks along its axis from there (``ScienceFault`` NOTHING_IN_VIEW when
+        its line of sight meets no surface: no laser spot can show)."""
+        self._w.view = None
+        self._w.view = self._w.spectrometer_view(self._w.tool(self._pose(), joints))
+
+    def _aimed(self) -> SpectrometerView:
+        if self._w.view is None:
+            raise ScienceFault(ScienceFaultReason.NOTHING_IN_VIEW, "the arm is not pointed at anything")
+        return self._w.view
+
+    def laser_images(self, rng: np.random.Generator, local_solar_time: float) -> tuple[Closeup, Closeup]:
+        """The 680 nm laser on and off: two frames of the camera that sees the spot (the spot drawn in the first)."""
+        view = self._aimed()
+        shot = self._w.laser_image(self._pose(), view, rng, local_solar_time)
+        off = self._w.closeup(self._pose(), rng, local_solar_time, at=tuple(view.spot.centre))
+        return shot, off
+
+    def laser_image(self, rng: np.random.Generator, local_solar_time: float) -> Closeup:
+        """One frame with the laser on."""
+        return self._w.laser_image(self._pose(), self._aimed(), rng, local_solar_time)
+
+    def spectrum(self, calibration: Calibration | None, local_solar_time: float, rng: np.random.Generator) -> Reading:
+        """A reading of what the aperture looks at (SpectrometerFault without a valid calibration)."""
+        view = self._aimed()
+        reading = self._w.measure(view, calibration, local_solar_time, rng)
+        self._w.record.readings.append((view, reading))
+        return reading
+
+    def dig(self, joints: ArmJoints, depth: float) -> DigResult:
+        """Dig ``depth`` [m] at the tool point; ScienceFault (with ``passes``, the passes made) when it cannot."""
+        try:
+            rec = self._w.dig(self._pose(), joints, depth)
+        except ScienceFault as err:
+            err.passes = max(self._w.record.digs[-1].passes, 1) if self._w.record.digs else 1
+            raise
+        return DigResult(rec.depth, rec.passes, rec.sample)
+
+    def dump(self, joints: ArmJoints) -> DumpResult:
+        """Open the clamshell at the tool point."""
+        return DumpResult(self._w.dump(self._pose(), joints).volume)
+
+    def bury_seismometer(self, joints: ArmJoints, depth: float) -> BurialResult:
+        """Dig the hole, place the seismometer, back-fill; ScienceFault (``dig_failed`` True when the hole's
+        dig met rock) when it cannot."""
+        try:
+            rec = self._w.bury_seismometer(self._pose(), joints, depth)
+        except ScienceFault as err:
+            err.dig_failed = bool(self._w.record.digs) and not self._w.record.digs[-1].ok
+            raise
+        return BurialResult(self._w.record.digs[-1].passes, bool(rec.ok), rec.note)
+
+    def hole_image(self) -> HolePatch | None:
+        """The height field around the last hole before and after (the close-range stereo of the dig site)."""
+        return self._w.last_patch
+
+    def closeup(self, rng: np.random.Generator, local_solar_time: float,
+                at: tuple[float, float] | None = None) -> Closeup:
+        """A full-resolution frame of the left camera of the pair that sees the site point ``at`` (x, y) on the
+        ground (front when neither does, or when ``at`` is None)."""
+        p = None
+        if at is not None:
+            p = (float(at[0]), float(at[1]), float(self._w.terrain.height_at(float(at[0]), float(at[1]))))
+        return self._w.closeup(self._pose(), rng, local_solar_time, at=p)
+
+    def panorama(self, rng: np.random.Generator, local_solar_time: float) -> list[Closeup]:
+        """The left cameras of both pairs at full resolution, front then rear (2 x 120 deg of the horizon)."""
+        from rocky7.world import camera as cam
+
+        wfr = self._pose()
+        front = self._w.closeup(wfr, rng, local_solar_time, at=None)
+        pair = cam.TRUE_PAIRS["rear"]
+        rear = cam.render(self._w.terrain, pair.left, wfr @ pair.rover_from_left, rng=rng,
+                          sun_time=local_solar_time, sun=self._w.sun)
+        return [front, Closeup(image=rear.image, depth=rear.depth, camera="rear left", target_pixel=None)]
 
 
 @dataclass(frozen=True)

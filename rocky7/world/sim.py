@@ -180,6 +180,32 @@ class World:
         self.events: list[ChassisEvent] = []
         self.bounds = (0.0, 0.0, float(terrain.width), float(terrain.length))
         self._oracle = None
+        self._science: Any = None
+
+    # -- the science hardware ------------------------------------------------------------------------------
+    @property
+    def science(self) -> Any:
+        """The arm's end effector, the spectrometer and the seismometer in this world
+        (:class:`rocky7.world.science.ScienceWorld`: GROUND TRUTH, with the record the judge reads), made on
+        first use."""
+        if self._science is None:
+            from rocky7.world.science import ScienceActuators, ScienceWorld
+
+            self._science = ScienceWorld(self.terrain, sun=self.sun, lander=tuple(self.settings.lander))
+            self._instruments = ScienceActuators(self._science, self.world_from_rover)
+        return self._science
+
+    @property
+    def has_science(self) -> bool:
+        """Whether a science operation has used the science hardware yet."""
+        return self._science is not None
+
+    @property
+    def instruments(self) -> Any:
+        """What the rover commands of the science hardware (:class:`rocky7.world.science.ScienceActuators`):
+        joint angles, a dig depth, a release in; what it could measure or see out; the true pose used inside."""
+        self.science
+        return self._instruments
 
     # -- clock, power -----------------------------------------------------------------------------------
     @property
@@ -230,6 +256,14 @@ class World:
         T[:3, :3] = body_to_site(float(self.pose[2]), self._pitch, self._roll)
         T[:3, 3] = (self.pose[0], self.pose[1], self._z)
         return T
+
+    def designation(self, target: Any) -> Any:
+        """The operators' designation of a target (:class:`rocky7.world.readings.Designation`): for a
+        ``RockTarget`` the rock they pick in the lander's images, its position, size and height; None when
+        there is none (``rocky7.world.science.designate``)."""
+        from rocky7.world.science import designate
+
+        return designate(self.terrain, target)
 
     def designate_rock(self, target: RockTarget) -> tuple[float, float, float] | None:
         """(x, y, diameter) [m] of the rock a ``RockTarget`` names: the rock nearest the designated point that
