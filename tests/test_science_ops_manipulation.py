@@ -165,6 +165,32 @@ def test_find_rock_in_an_elevation_map():
     assert find_rock(None, (0.6, 0.0), 0.1) is None
 
 
+def test_find_rock_prefers_a_rock_sized_blob_to_a_speck_nearer_the_designation():
+    """A designation off by the lander stereo's error (issue 15): an 18 cm rock 20 cm from it, a one-cell speck
+    of stereo noise 12 cm from it.  Told the designated diameter, the rover takes the rock-sized blob (a quarter
+    of the disc's pi * 0.09^2 / 0.04^2 = 15.9 cells at least); without it, the nearest blob, the speck."""
+    from rocky7.rover.manipulation import find_rock
+    from rocky7.rover.vision.elevation import ElevationMap, Grid
+
+    grid = Grid()
+    gx, gy = grid.centres()
+    h = np.zeros(gx.shape, np.float32)
+    rock = np.hypot(gx - 0.80, gy - 0.20) <= 0.09
+    h[rock] = 0.08
+    speck = np.zeros(gx.shape, bool)
+    j = np.unravel_index(np.argmin(np.hypot(gx - 0.92, gy - 0.0)), gx.shape)
+    speck[j] = True
+    h[speck] = 0.05
+    em = ElevationMap(grid, h, np.ones(gx.shape, np.int32))
+    near = (float(gx[j]) - 0.12, float(gy[j]))  # the speck 12 cm away, the rock's centre about 20+ cm away
+    d_rock = float(np.hypot(gx[rock].mean() - near[0], gy[rock].mean() - near[1]))
+    assert d_rock > 0.12 and rock.sum() >= 0.25 * np.pi * 0.09 ** 2 / grid.cell ** 2
+    sized = find_rock(em, near, expected_height=0.08, search_radius=0.4, expected_diameter=0.18)
+    assert sized is not None and sized.cells == int(rock.sum())
+    plain = find_rock(em, near, expected_height=0.08, search_radius=0.4)
+    assert plain is not None and plain.cells == 1
+
+
 def test_tilt_compensation_puts_the_tilted_tool_on_the_goal():
     """Joints solved by the level arm model for the compensated goal, applied to the TILTED vehicle (as the
     world does, rocky7.world.science.arm_in_world), put the tool on the real goal along the real approach."""

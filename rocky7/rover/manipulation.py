@@ -28,8 +28,10 @@ How the rover knows a rock.  ``target NAME = rock near P within R`` names a rock
 designate at run time, as on the paper's tests ("acquisition of a set of lander images, specification by the
 operator of a series of way-points with several spectrometer pointing operations interspersed", section 6):
 the operators pick, in the lander's images, the rock nearest P within R, and uplink its position, size and
-height (``rocky7.world.science.designate``: the true rock nearest P within R).  The operators' error is in P
-itself: a mission planned in the browser (``rocky7 plan``, ``rocky7.gctl``) holds the lander stereo's
+height (``rocky7.world.sim.World.designation``: the true rock nearest P within R, its position as the
+lander's stereo measures it -- ground truth plus a range-dependent error along the lander camera's line of
+sight, ``rocky7.world.science.designation_sigma``, fitted to bench/RESULTS-designation.md: about 1 cm at
+2 m, 11 cm at 10 m).  The operators' error is also in P itself: a mission planned in the browser (``rocky7 plan``, ``rocky7.gctl``) holds the lander stereo's
 estimate of the point the operator clicked, with its range-dependent error, so a wrong P finds another
 rock, or none.  The rover then knows a
 :class:`Designation` -- where to point -- and never the rock's material: what the spectrometer really sees
@@ -90,6 +92,9 @@ REACQUIRE_RADIUS = 0.40  # [m] project choice: search around the designation, ~3
 # after a few metres (estimation's linear error growth)
 REACQUIRE_MIN_RADIUS = 0.12  # [m] project choice: the search radius right after a fix (3 grid cells)
 REACQUIRE_MIN_HEIGHT = 0.02  # [m] project choice: above the stereo elevation noise and the soil relief
+REACQUIRE_SIZE_FRACTION = 0.25  # project choice: a blob covering a quarter of the designated disc's cells is
+# rock-sized (a rock half hidden by its own shadow or the view's edge still shows that much); issue 15, tuned on
+# marsyard_tour mars_nominal seed 1 (a one-cell speck 15 cm from the designation beat the 15-cell rock at 20 cm)
 REACQUIRE_MIN_CELLS = 1  # project choice: a 5-10 cm rock covers one or two 4 cm cells (measured on 40 rocks
 # of mars_nominal with a 10 cm designation error: 33 found on the rock, 3 wrong, 4 not found; 2 cells: 27/3/10)
 SIDE_AIM_HEIGHT = 0.75  # project choice: a side look aims at the rock's axis at 3/4 of its height, so the
@@ -389,7 +394,7 @@ def reacquire_radius(sigma_xy: float) -> float:
 
 
 def find_rock(elevation, near_xy: tuple[float, float], expected_height: float,
-              search_radius: float = REACQUIRE_RADIUS) -> Reacquired | None:
+              search_radius: float = REACQUIRE_RADIUS, expected_diameter: float | None = None) -> Reacquired | None:
     """Find the designated rock in a stereo elevation map (``rocky7.rover.vision.elevation.ElevationMap``).
 
     ``near_xy`` is where the designation puts the rock in the map's frame (from the estimated pose).  The local
@@ -397,8 +402,12 @@ def find_rock(elevation, near_xy: tuple[float, float], expected_height: float,
     than max(``REACQUIRE_MIN_HEIGHT``, half the designated height) above it are grouped into 8-connected
     blobs; a blob of at least ``REACQUIRE_MIN_CELLS`` cells whose top is at most 1.5 times the designated
     height (+ 3 cm) is a candidate -- a towering blob is stereo noise or another rock -- and
-    the candidate nearest the designation wins.  Its height-weighted centroid is the rock.  None when no
-    candidate is found (a rock too low or small for stereo, or unseen).
+    the candidate nearest the designation wins.  With the designated diameter, a candidate covering at least
+    ``REACQUIRE_SIZE_FRACTION`` of the cells a disc of that diameter covers is preferred to a smaller one
+    nearer: the designation is off by the lander stereo's error (up to a few tens of cm at 10 m), so a
+    one-cell speck of stereo noise near it is likelier than the rock only when nothing of the rock's size is
+    seen.  Its height-weighted centroid is the rock.  None when no candidate is found (a rock too low or
+    small for stereo, or unseen).
     """
     from scipy import ndimage
 
@@ -417,7 +426,9 @@ def find_rock(elevation, near_xy: tuple[float, float], expected_height: float,
     if not mask.any():
         return None
     lab, n = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
-    best: tuple[float, Reacquired] | None = None
+    min_size = 0 if expected_diameter is None else REACQUIRE_SIZE_FRACTION * math.pi * (
+        0.5 * float(expected_diameter)) ** 2 / float(elevation.grid.cell) ** 2
+    best: tuple[tuple[bool, float], Reacquired] | None = None
     for k in range(1, n + 1):
         sel = lab == k
         cells = int(sel.sum())
@@ -426,9 +437,9 @@ def find_rock(elevation, near_xy: tuple[float, float], expected_height: float,
             continue
         w = rel[sel]
         cx, cy = float(np.sum(gx[sel] * w) / w.sum()), float(np.sum(gy[sel] * w) / w.sum())
-        d = math.hypot(cx - near_xy[0], cy - near_xy[1])
-        if best is None or d < best[0]:
-            best = (d, Reacquired(cx, cy, top, ground, cells))
+        key = (cells < min_size, math.hypot(cx - near_xy[0], cy - near_xy[1]))  # rock-sized first, then nearest
+        if best is None or key < best[0]:
+            best = (key, Reacquired(cx, cy, top, ground, cells))
     return best[1] if best else None
 
 

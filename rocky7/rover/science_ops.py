@@ -535,7 +535,8 @@ class _Pointing(_ScienceOp):
             level = body_to_site(0.0, ctx.estimate.pitch, ctx.estimate.roll)
             res = ob.pipelines[end].process(cap.left, cap.right, level_from_rover=level)
             radius = reacquire_radius(float(ctx.estimate.sigma_xy))
-            found = find_rock(res.elevation, (sign * xr, sign * yr), des.height, search_radius=radius)
+            found = find_rock(res.elevation, (sign * xr, sign * yr), des.height, search_radius=radius,
+                              expected_diameter=des.diameter)
         ctx.vision.go("idle", "re-acquisition done")
         if found is None:
             ctx.emit("vision", "reacquire", f"{des.name} not found in the stereo elevation map: aiming at the designation")

@@ -8,7 +8,7 @@ surface).  The evaluation reads the records kept here (:class:`ScienceRecord`).
 
 Where the arm really is.  The rover plans the arm from its *estimated* pose (``rocky7.rover.manipulation``);
 the world puts the tool where the commanded joints put it from the *true* pose
-(:func:`true_planar_pose` + :func:`~rocky7.rover.arm.forward_kinematics`).  Localization error therefore
+(:func:`true_planar_pose` + :func:`~rocky7.hardware.arm.forward_kinematics`).  Localization error therefore
 shows up as a dig in the wrong place or a spectrometer spot off the rock, as it would on Mars.
 
 Digging (``dig``).  The clamshell holds 40 cm^3 (``SCOOP_CAPACITY``), far less than a hole, so a dig is
@@ -48,7 +48,12 @@ is sampled on a polar grid and each sample looks up the terrain's per-cell rock 
 fractions of rock materials and soil make the :class:`~rocky7.science.spectrometer.Target`, with the
 terrain's ``dust_coating`` and the true surface normal.  The material the spot is mostly on is the
 largest area fraction; a reading of a designated rock is judged against that rock's material
-(``rocky7.rover.science_ops``), so a spot that misses the rock is a failed identification.
+(``rocky7/harness/judge.py``), so a spot that misses the rock is a failed identification.
+
+What the rover commands (:class:`ScienceActuators`, ``World.instruments``): joint angles, a dig depth, a
+release; each call reads the true pose itself and returns only what the rover could measure or see
+(``rocky7.world.readings``).  The operators' designation of a rock carries the lander stereo's
+range-dependent error (:func:`designation_sigma`, ``World.designation``).
 
 Images.  Close-ups are the navigation cameras at full resolution (section 5: "we have directly extended
 the navigation imaging for scientific use. Close-up, full resolution images"): the left camera of the
@@ -838,6 +843,41 @@ def designate(terrain: Terrain, target: Any) -> Any:
     if r is None:
         return None
     return Designation(target.name, float(r.x), float(r.y), "rock", float(r.diameter), float(r.height))
+
+
+# The operators' designation error (DESIGN.md, "Operators' station": designations carry the error of the lander's
+# stereo, not the truth).  bench/RESULTS-designation.md measured the lander-stereo designation of ground points
+# (issue 16: 720 clicks per range on mars_nominal and vl2): median error 1.0 / 2.3 / 11.1 / 24.4 cm at
+# 2 / 5 / 10 / 15 m, almost all of it along the line of sight (median range error 0.9 / 2.2 / 11.0 / 24.3 cm).
+# The model: a normal error along the line of sight from the lander's camera head whose median |error| is
+# DESIGNATION_K * r^2 (stereo range error grows with the square of the range), never below DESIGNATION_FLOOR.
+DESIGNATION_K = 1.09e-3  # [1/m] least-squares fit of median |error| = K r^2 to the 5, 10 and 15 m rows
+DESIGNATION_FLOOR = 0.010  # [m] the 2 m row's median error (below ~3 m the K r^2 law undershoots it)
+_MEDIAN_ABS_NORMAL = 0.6744897501960817  # median of |N(0, 1)| (scipy.stats.halfnorm.median())
+
+
+def designation_sigma(slant_range: float) -> float:
+    """[m] standard deviation of the designation's error along the line of sight at ``slant_range`` [m] from the
+    lander's camera head (the model above)."""
+    return max(DESIGNATION_FLOOR, DESIGNATION_K * slant_range ** 2) / _MEDIAN_ABS_NORMAL
+
+
+def designation_error(d: Any, lander: tuple[float, float], terrain: Terrain,
+                      rng: np.random.Generator) -> tuple[float, float]:
+    """(dx, dy) [m] site-frame error of the designated rock ``d``: one normal draw of
+    :func:`designation_sigma` along the line of sight from the lander's head (``LANDER_MAST_HEIGHT`` above the
+    ground at ``lander``) to the rock's top, projected on the ground.  The size and height are kept (the rover re-measures the height with its own stereo)."""
+    from rocky7.world.lander_camera import LANDER_MAST_HEIGHT
+
+    lx, ly = float(lander[0]), float(lander[1])
+    head = np.array([lx, ly, float(terrain.height_at(lx, ly)) + LANDER_MAST_HEIGHT])
+    top = np.array([d.x, d.y, float(terrain.height_at(d.x, d.y))])  # the height field holds the rock's top
+    ray = top - head
+    r = float(np.linalg.norm(ray))
+    if r < 1e-9:
+        return 0.0, 0.0
+    e = float(rng.normal(0.0, designation_sigma(r)))
+    return e * float(ray[0]) / r, e * float(ray[1]) / r
 
 
 def summary_counts(record: ScienceRecord) -> dict[str, Any]:

@@ -42,7 +42,7 @@ simulated time on:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -181,6 +181,10 @@ class World:
         self.bounds = (0.0, 0.0, float(terrain.width), float(terrain.length))
         self._oracle = None
         self._science: Any = None
+        # the operators' designation errors: a child stream of the run's generator (spawning draws nothing from
+        # it, so no other draw moves), one (dx, dy) [m] per rock target at its first designation
+        self.designation_rng = rng.spawn(1)[0]
+        self._designations: dict[Any, tuple[float, float]] = {}
 
     # -- the science hardware ------------------------------------------------------------------------------
     @property
@@ -259,20 +263,28 @@ class World:
 
     def designation(self, target: Any) -> Any:
         """The operators' designation of a target (:class:`rocky7.world.readings.Designation`): for a
-        ``RockTarget`` the rock they pick in the lander's images, its position, size and height; None when
-        there is none (``rocky7.world.science.designate``)."""
-        from rocky7.world.science import designate
+        ``RockTarget`` the rock they pick in the lander's images (``rocky7.world.science.designate``), its
+        position as the lander's stereo measures it -- the true centre moved along the line of sight from the
+        lander's camera by the range error of :func:`rocky7.world.science.designation_sigma`, drawn once per
+        target from this run's designation stream -- its size and height; None when there is none.  A
+        ``PointTarget`` is the mission's own point (already the lander stereo's estimate when planned in the
+        browser)."""
+        from rocky7.commands import RockTarget
+        from rocky7.world.science import designate, designation_error
 
-        return designate(self.terrain, target)
+        d = designate(self.terrain, target)
+        if d is None or not isinstance(target, RockTarget):
+            return d
+        if target not in self._designations:
+            self._designations[target] = designation_error(d, tuple(self.settings.lander), self.terrain,
+                                                           self.designation_rng)
+        dx, dy = self._designations[target]
+        return replace(d, x=d.x + dx, y=d.y + dy)
 
     def designate_rock(self, target: RockTarget) -> tuple[float, float, float] | None:
-        """(x, y, diameter) [m] of the rock a ``RockTarget`` names: the rock nearest the designated point that
-        the instrument can measure within its radius (``rocky7.world.science.designated_rock``), as the operators
-        pick it in the lander's images; None when there is none."""
-        from rocky7.world.science import designated_rock
-
-        r = designated_rock(self.terrain, target)
-        return None if r is None else (float(r.x), float(r.y), float(r.diameter))
+        """(x, y, diameter) [m] of the rock a ``RockTarget`` names, as designated (:meth:`designation`)."""
+        d = self.designation(target)
+        return None if d is None else (float(d.x), float(d.y), float(d.diameter))
 
     # -- actuators ----------------------------------------------------------------------------------------------
     def drive(self, motion: Motion) -> DriveReport:
