@@ -36,17 +36,19 @@ of the truth has its own focal length, principal point and distortion, and the
 right camera of each pair is slightly misaligned (fractions of a degree, 0.2 mm):
 manufacturing tolerances that the calibration must find.
 
-Renderer (vectorised, no loop over pixels): a height-field "voxel-space" ray
-caster.  Rays through the camera centre that share an azimuth lie in one vertical
-plane, so for each azimuth column of a small equirectangular panorama around the
-camera the terrain profile is sampled once along range (``cv2.remap`` of the
-height grid at geometric range steps), the running maximum of its elevation angle
-is taken, and every elevation row of that column finds its first hit with one
-``numpy.searchsorted`` (exact linear intersection between the two range samples).
-The panorama of hit points is shaded (Lambert on the height-field normals times
-albedo, plus an ambient sky term; cast shadows are not modelled) and resampled
-into the camera's pixels through the true lens with ``cv2.remap``; then sensor
-noise and 8-bit quantisation.  The true depth (range along the optical axis) is
+Renderer (compiled, rocky7/world/render_kernel.py; no Python loop over pixels): a height-field
+"voxel-space" ray caster.  Rays through the camera centre that share an azimuth lie in one vertical
+plane, so for each azimuth column of a small equirectangular panorama around the camera the terrain
+profile is sampled once along range (bilinear heights at geometric range steps, until the ray leaves
+the site), the running maximum of its elevation is kept, and every elevation row of that column finds
+its first hit as the horizon rises past it (exact linear intersection between the two range samples):
+O(steps + rows) per column.  Only the panorama rows the lens resampling reads are shaded (about two
+thirds of the panorama's bounding box).  The panorama of hit points is shaded (Lambert on the
+height-field normals times albedo, plus an ambient sky term; cast shadows are not modelled) and
+resampled into the camera's pixels through the true lens with ``cv2.remap``; then sensor noise and
+8-bit quantisation.  ``render_reference`` is the same algorithm in NumPy and ``cv2.remap`` (the renderer
+before issue 17): statistically the same images (tests/test_render_kernel.py; bench/RESULTS-render.md:
+about 1 pixel in 10,000 one DN apart), 3x slower.  The true depth (range along the optical axis) is
 returned for evaluation, ``inf`` where a pixel sees sky or nothing.  Below the
 horizon with no terrain (the camera is outside the site) pixels are black.
 """
@@ -62,7 +64,8 @@ import cv2
 import numpy as np
 
 from rocky7 import constants as C
-from rocky7.world.sun import SunModel
+from rocky7.hardware.frames import invert, rot_x, rot_y, rot_z, transform
+from rocky7.hardware.sun import SunModel
 
 End = Literal["front", "rear"]
 
@@ -176,33 +179,6 @@ def nominal_focal(width: int = IMAGE_WIDTH, k: tuple[float, float, float, float]
 
 
 # ----------------------------------------------------------------------------- geometry
-
-
-def rot_x(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]], dtype=float)
-
-
-def rot_y(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]], dtype=float)
-
-
-def rot_z(a: float) -> np.ndarray:
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], dtype=float)
-
-
-def transform(R: np.ndarray, t: np.ndarray) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = t
-    return T
-
-
-def invert(T: np.ndarray) -> np.ndarray:
-    R, t = T[:3, :3], T[:3, 3]
-    return transform(R.T, -R.T @ t)
 
 
 def camera_mount(end: End, side: Literal["left", "right"], *, tilt: float = CAMERA_TILT) -> np.ndarray:
@@ -389,6 +365,62 @@ def _range_steps(resolution: float, ang: float, r_max: float) -> np.ndarray:
     return out
 
 
+def _panorama_extent(daz: np.ndarray, el: np.ndarray, ang: float) -> tuple[np.ndarray, float, float, float, int]:
+    """The internal panorama around the pixels' rays (azimuth from the axis ``daz``, elevation ``el``
+    [rad], cells of ``ang``): (pixels near the nadir, el_min, el_max, az_min, number of columns)."""
+    # near the nadir azimuth is meaningless: ignore its spread below -87 deg when sizing the panorama
+    steep = el < math.radians(-87.0)
+    daz_ok = daz[~steep] if np.any(~steep) else daz
+    el_min, el_max = float(el.min()) - ang, float(el.max()) + ang
+    az_min, az_max = float(daz_ok.min()) - ang, float(daz_ok.max()) + ang
+    n_az = int(math.ceil((az_max - az_min) / ang)) + 1
+    return steep, el_min, el_max, az_min, n_az
+
+
+def _lens_maps(daz: np.ndarray, el: np.ndarray, steep: np.ndarray, az_min: float, el_min: float,
+               ang: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each pixel's coordinates in the panorama (row = elevation, column = azimuth), float32 (H, W)."""
+    map_x = (daz - np.float32(az_min)) * np.float32(1.0 / ang)
+    map_y = (el - np.float32(el_min)) * np.float32(1.0 / ang)
+    # near the nadir every azimuth is the same point: use the panorama's centre column
+    map_x[steep] = np.float32(-az_min / ang)
+    return map_x, map_y
+
+
+def _through_lens(pano: np.ndarray, pdep: np.ndarray, map_x: np.ndarray, map_y: np.ndarray, sky_dn: np.float32,
+                  rng: np.random.Generator | None) -> Rendered:
+    """The panorama (row = elevation, column = azimuth; values [DN] and depths [m]) resampled into the
+    camera's pixels (``_lens_maps``) through the true lens, then sensor noise and 8-bit quantisation."""
+    img = cv2.remap(pano, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=float(sky_dn))
+    depth = cv2.remap(pdep, map_x, map_y, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT,
+                      borderValue=float("inf"))
+    if rng is not None:
+        sigma = np.sqrt(np.float32(READ_NOISE_DN**2) + np.clip(img, 0, None) * np.float32(1.0 / ELECTRONS_PER_DN))
+        img = img + rng.standard_normal(img.shape, dtype=np.float32) * sigma
+    image = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+    return Rendered(image, depth)
+
+
+_RENDER_KERNELS = None
+
+
+def _render_kernels():
+    """(lens_kernel, cast_kernel, rows_kernel) of rocky7/world/render_kernel.py, imported with numba on the first
+    render of a process (numba's cache holds their machine code; the first process compiles them)."""
+    global _RENDER_KERNELS
+    if _RENDER_KERNELS is None:
+        from rocky7.world.render_kernel import cast_kernel, lens_kernel, rows_kernel
+
+        _RENDER_KERNELS = (lens_kernel, cast_kernel, rows_kernel)
+    return _RENDER_KERNELS
+
+
+@lru_cache(maxsize=16)
+def _flat_rays(cam: FisheyeCamera) -> np.ndarray:
+    """The pixels' unit rays as one contiguous (H * W, 3) float64 array (cached, read-only)."""
+    return np.ascontiguousarray(cam.rays().reshape(-1, 3))
+
+
 def render(
     terrain: Any,
     camera: FisheyeCamera,
@@ -406,7 +438,113 @@ def render(
     ``rng`` draws the sensor noise (``None``: noiseless, still quantised).
     ``pixel_angle`` [rad]: the internal panorama's cell, about one pixel at the image centre; default
     the rover cameras' 120 deg / width (a narrower lens, the lander's, gives its own).
+
+    The module docstring's voxel-space caster as two compiled kernels (rocky7/world/render_kernel.py):
+    the pixels' rays to panorama coordinates, then the panorama column by column (profile, horizon,
+    first hits, shading, depth) in one pass; the lens resampling, noise and quantisation as before.
+    Statistically the same images as :func:`render_reference` (tests/test_render_kernel.py).
     """
+    sun_dir = (sun or SunModel()).direction(sun_time)
+    p = _panorama_rays(terrain, camera, world_from_camera, pixel_angle)
+    base, detail = _radiance_grid(terrain, sun_dir)
+    sky_dn = np.float32(SKY_DN if sun_dir[2] > 0 else SKY_DN * 0.02)  # a night sky is dark
+    # column by column, as the kernel fills it; the cells the lens resampling does not read stay 0
+    pano = np.zeros((p.ca.size, p.row_el.size), np.float32)
+    pdep = np.zeros((p.ca.size, p.row_el.size), np.float32)
+    horizon = np.empty(p.ca.size)
+    _render_kernels()[1](*p.cast_args(terrain), base, detail, TEXTURE_SLIDE[0], TEXTURE_SLIDE[1], float(exposure),
+                         float(sky_dn), True, p.lo, p.hi, pano, pdep, horizon)
+    # rows above every column's horizon see only sky, also below the horizon's level (a camera looking
+    # off the site), as render_reference's panorama, which stops two cells above the highest horizon
+    top = max(math.atan(float(horizon.max())), p.el_min) + 2 * p.ang
+    keep = int(math.ceil((top - p.el_min) / p.ang)) + 1
+    if keep < p.row_el.size:
+        pano[:, keep:] = sky_dn
+        pdep[:, keep:] = np.inf
+    return _through_lens(np.ascontiguousarray(pano.T), np.ascontiguousarray(pdep.T), p.map_x, p.map_y, sky_dn, rng)
+
+
+@dataclass(frozen=True)
+class _PanoramaRays:
+    """The rays of :func:`render`'s internal panorama and of the pixels that look into it."""
+
+    daz: np.ndarray  # (H, W) float32 [rad] each pixel's azimuth from the optical axis's
+    el: np.ndarray  # (H, W) float32 [rad] each pixel's elevation
+    map_x: np.ndarray  # (H, W) float32 each pixel's column and row in the panorama (_lens_maps)
+    map_y: np.ndarray
+    lo: np.ndarray  # (n_az,) int64: the rows lo .. hi of each column the lens resampling reads
+    hi: np.ndarray
+    el_min: float  # [rad] the first row's elevation
+    ang: float  # [rad] the panorama's cell
+    ca: np.ndarray  # (n_az,) cos and sin of each column's azimuth
+    sa: np.ndarray
+    rs: np.ndarray  # (n_steps,) [m] range steps
+    row_el: np.ndarray  # (n_el,) [rad] each row's elevation
+    cpos: np.ndarray  # (3,) [m] camera centre
+    axis: np.ndarray  # (3,) optical axis, site frame
+
+    def cast_args(self, terrain: Any) -> tuple:
+        """The ray caster's arguments up to the shading grids (render_kernel.cast_kernel)."""
+        # rows below the nadir (the panorama's margin under a camera looking straight down) look down as
+        # steeply as any ray can: tan(-pi/2), hit at the first range sample (as render_reference has them)
+        return (np.ascontiguousarray(terrain.heights, dtype=np.float32), self.ca, self.sa, self.rs, self.row_el,
+                np.tan(np.maximum(self.row_el, -math.pi / 2)), float(self.cpos[0]), float(self.cpos[1]), float(self.cpos[2]),
+                float(terrain.resolution), float(self.axis[0]), float(self.axis[1]), float(self.axis[2]))
+
+
+def _panorama_rays(terrain: Any, camera: FisheyeCamera, world_from_camera: np.ndarray,
+                   pixel_angle: float | None) -> _PanoramaRays:
+    """The pixels' rays in panorama coordinates (the lens kernel) and the panorama around them."""
+    R = np.ascontiguousarray(world_from_camera[:3, :3], dtype=np.float64)
+    cpos = np.asarray(world_from_camera[:3, 3], dtype=np.float64)
+    axis = R[:, 2]
+    az0 = math.atan2(axis[1], axis[0]) if math.hypot(axis[0], axis[1]) > 1e-6 else math.atan2(R[1, 0], R[0, 0])
+    daz = np.empty(camera.height * camera.width, np.float32)
+    el = np.empty(camera.height * camera.width, np.float32)
+    _render_kernels()[0](_flat_rays(camera), R, az0, daz, el)
+    daz = daz.reshape(camera.height, camera.width)
+    el = el.reshape(camera.height, camera.width)
+    ang = pixel_angle or C.CAMERA_FOV / camera.width  # [rad] panorama cell: one pixel at the image centre
+    steep, el_min, el_max, az_min, n_az = _panorama_extent(daz, el, ang)
+    n_el = int(math.ceil((el_max - el_min) / ang)) + 1
+    col_az = az0 + az_min + ang * np.arange(n_az)
+    rs = _range_steps(float(terrain.resolution), ang, math.hypot(terrain.width, terrain.length) + 1.0)
+    map_x, map_y = _lens_maps(daz, el, steep, az_min, el_min, ang)
+    lo = np.full(n_az, n_el, np.int64)
+    hi = np.full(n_az, -1, np.int64)
+    _render_kernels()[2](map_x.ravel(), map_y.ravel(), lo, hi)
+    return _PanoramaRays(daz, el, map_x, map_y, lo, hi, el_min, ang, np.cos(col_az), np.sin(col_az), rs,
+                         el_min + ang * np.arange(n_el), cpos, axis)
+
+
+def cast_ranges(terrain: Any, camera: FisheyeCamera, world_from_camera: np.ndarray, *,
+                pixel_angle: float | None = None) -> np.ndarray:
+    """The bare ray caster: the horizontal range [m] of the first hit of every ray of :func:`render`'s
+    panorama, (n_az, n_el) (negative or inf: none), from the pixels' rays through the same lens kernel and
+    column march, without shading, lens resampling or noise.  The limit bench/bench_render.py measures
+    ``render`` against; not used by the simulator."""
+    p = _panorama_rays(terrain, camera, world_from_camera, pixel_angle)
+    out = np.zeros((p.ca.size, p.row_el.size), np.float32)
+    heights = np.ascontiguousarray(terrain.heights, dtype=np.float32)
+    _render_kernels()[1](*p.cast_args(terrain), heights, heights, 0.0, 0.0, 0.0, 0.0, False, p.lo, p.hi, out, out,
+                         np.empty(p.ca.size))
+    return out
+
+
+def render_reference(
+    terrain: Any,
+    camera: FisheyeCamera,
+    world_from_camera: np.ndarray,
+    *,
+    rng: np.random.Generator | None,
+    sun_time: float = DEFAULT_SUN_TIME,
+    sun: SunModel | None = None,
+    exposure: float = EXPOSURE,
+    pixel_angle: float | None = None,
+) -> Rendered:
+    """:func:`render` in NumPy and OpenCV (cv2.remap samples the heights and the shading), the
+    renderer before its compiled kernels: kept as the reference its images are compared with
+    (tests/test_render_kernel.py, bench/bench_render.py).  The same arguments and results."""
     sun_dir = (sun or SunModel()).direction(sun_time)
     R = world_from_camera[:3, :3]
     cpos = world_from_camera[:3, 3]
@@ -421,12 +559,7 @@ def render(
     np.add(daz, np.float32(2 * math.pi), out=daz, where=daz < 0)
     daz -= np.float32(math.pi)
     ang = pixel_angle or C.CAMERA_FOV / camera.width  # [rad] panorama cell: one pixel at the image centre
-    # near the nadir azimuth is meaningless: ignore its spread below -87 deg when sizing the panorama
-    steep = el < math.radians(-87.0)
-    daz_ok = daz[~steep] if np.any(~steep) else daz
-    el_min, el_max = float(el.min()) - ang, float(el.max()) + ang
-    az_min, az_max = float(daz_ok.min()) - ang, float(daz_ok.max()) + ang
-    n_az = int(math.ceil((az_max - az_min) / ang)) + 1
+    steep, el_min, el_max, az_min, n_az = _panorama_extent(daz, el, ang)
     col_az = az0 + az_min + ang * np.arange(n_az)
 
     res = float(terrain.resolution)
@@ -505,20 +638,8 @@ def render(
     ax = axis.astype(np.float32)
     pdep = rng_h * (ca32 * ax[0] + sa32 * ax[1] + tan_el * ax[2])
     pdep[~hit] = np.inf
-    # transpose to (row = elevation, col = azimuth) images, then through the lens
-    map_x = (daz - np.float32(az_min)) * np.float32(1.0 / ang)
-    map_y = (el - np.float32(el_min)) * np.float32(1.0 / ang)
-    # near the nadir every azimuth is the same point: use the panorama's centre column
-    map_x[steep] = np.float32(-az_min / ang)
-    img = cv2.remap(np.ascontiguousarray(pano.T), map_x, map_y, cv2.INTER_LINEAR,
-                    borderMode=cv2.BORDER_CONSTANT, borderValue=float(sky_dn))
-    depth = cv2.remap(np.ascontiguousarray(pdep.T), map_x, map_y, cv2.INTER_NEAREST,
-                      borderMode=cv2.BORDER_CONSTANT, borderValue=float("inf"))
-    if rng is not None:
-        sigma = np.sqrt(np.float32(READ_NOISE_DN**2) + np.clip(img, 0, None) * np.float32(1.0 / ELECTRONS_PER_DN))
-        img = img + rng.standard_normal(img.shape, dtype=np.float32) * sigma
-    image = np.clip(np.rint(img), 0, 255).astype(np.uint8)
-    return Rendered(image, depth)
+    return _through_lens(np.ascontiguousarray(pano.T), np.ascontiguousarray(pdep.T),
+                         *_lens_maps(daz, el, steep, az_min, el_min, ang), sky_dn, rng)
 
 
 def capture_stereo(
@@ -550,61 +671,3 @@ def depth_to_points(camera: FisheyeCamera, depth: np.ndarray) -> np.ndarray:
         P = rays / rays[..., 2:3] * depth[..., None]
     P[~np.isfinite(depth)] = np.nan
     return P.astype(np.float32)
-
-
-@dataclass(frozen=True)
-class GroundTruthView:
-    """What a perfect stereo system would report for a capture, evaluated with the pipeline's own
-    elevation, hazard and classification stages (so the comparison is like for like)."""
-
-    disparity: np.ndarray  # (h, w) float32 [px] true disparity at the pipeline's processing level
-    elevation: Any  # ElevationMap from the true depth
-    hazards: Any  # HazardMap
-    classification: Any  # ObstacleClassification
-
-
-def ground_truth_view(capture: StereoCapture, pipeline: Any, pairs: dict[str, StereoPairTruth] | None = None
-                      ) -> GroundTruthView:
-    """Truth for ``capture`` as seen by ``pipeline`` (a ``StereoPipeline``): the true 3-D points of the
-    left camera (true lens, true mount) binned into the same grid; the true disparity of every
-    rectified pixel (the point it sees, expressed in the rectified frame) at the processing level."""
-    from rocky7.rover.vision.classify import classify
-    from rocky7.rover.vision.elevation import elevation_map
-    from rocky7.rover.vision.hazards import hazard_map
-
-    pair = (pairs or TRUE_PAIRS)[capture.end]
-    P = depth_to_points(pair.left, capture.depth_left)  # true left camera frame
-    Pt = P @ (pipeline.travel_from_rover[:3, :3] @ pair.rover_from_left[:3, :3]).T \
-        + (pipeline.travel_from_rover[:3, :3] @ pair.rover_from_left[:3, 3] + pipeline.travel_from_rover[:3, 3])
-    # keep the point density comparable with the pipeline's: subsample to the processing level
-    s = 2 ** pipeline.config.level
-    elev = elevation_map(Pt[::s, ::s], pipeline.config.grid)
-    hz = hazard_map(elev)
-    cls = classify(hz, pipeline.regions, pipeline.config.grid.cell)
-    # true disparity per rectified pixel: the true point the rectified pixel looks at
-    m1, m2 = pipeline.rectifier.maps_left
-    mx, my = cv2.convertMaps(m1, m2, cv2.CV_32FC1)
-    Pr = cv2.remap(P, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT, borderValue=(np.nan,) * 3)
-    with np.errstate(invalid="ignore"):
-        Zr = Pr @ pipeline.rectifier.geometry.rect_from_left[2].astype(np.float32)
-        d_full = pipeline.rectifier.geometry.f * pipeline.rectifier.geometry.baseline / Zr
-    d = (d_full[::s, ::s] / s).astype(np.float32)
-    d[~np.isfinite(d) | (d <= 0)] = np.nan
-    return GroundTruthView(d, elev, hz, cls)
-
-
-def perception_step(terrain: Any, world_from_rover: np.ndarray, pipeline: Any, *, rng: np.random.Generator | None,
-                    sun_time: float = DEFAULT_SUN_TIME, level_from_rover: np.ndarray | None = None
-                    ) -> tuple[StereoCapture | None, Any]:
-    """One simulated stereo step: render the ``pipeline.end`` pair and run the onboard ``pipeline``
-    (a ``StereoPipeline``) on the images.  A rover pose outside the site is not a view of the
-    world at all: the result is all unknown with that reason (and no capture)."""
-    from rocky7.rover.perception_types import ObstacleClassification
-    from rocky7.rover.vision.pipeline import StereoResult
-
-    x, y = float(world_from_rover[0, 3]), float(world_from_rover[1, 3])
-    if not (np.all(np.isfinite(world_from_rover)) and in_site(terrain, x, y)):
-        reason = f"rover pose ({x:.2f}, {y:.2f}) m is outside the site ({terrain.width:g} x {terrain.length:g} m)"
-        return None, StereoResult(ObstacleClassification.all_unknown(reason))
-    capture = capture_stereo(terrain, world_from_rover, end=pipeline.end, rng=rng, sun_time=sun_time)
-    return capture, pipeline.process(capture.left, capture.right, level_from_rover=level_from_rover)

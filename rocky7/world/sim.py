@@ -5,7 +5,7 @@ rate - one motion, one stereo look, one fix per decision - and calls this
 object's actuator and sensor API; the world turns each call into simulated
 time, true motion, sensor readings and energy:
 
-- **motion** (``drive``): the commanded :class:`~rocky7.rover.vehicle.Motion` is
+- **motion** (``drive``): the commanded :class:`~rocky7.hardware.vehicle.Motion` is
   slipped (:class:`~rocky7.world.chassis.SlipModel`), integrated by pymunk at
   the fixed ``PHYSICS_STEP`` (10 ms, i.e. ~80 steps per nominal 25 cm move;
   :class:`~rocky7.world.contact.ContactWorld`) against the rocks the wheels
@@ -20,7 +20,7 @@ time, true motion, sensor readings and energy:
   3-D pose (``rocky7/world/camera.py``).  Every random draw of a run comes from
   the one ``numpy.random.Generator`` the world is given (derived from the run
   seed), in the order the executive asks.
-- **power** (``rocky7/rover/power.py``): every call that takes time is charged to
+- **power** (``rocky7/hardware/power.py``): every call that takes time is charged to
   the running command's label (``world.label``): 48 W with the motors, 40 W
   without (Table 1), less the solar panel's collection at the sun of that time.
 - **ORACLE perception** (``oracle_classification``): hazards from the true
@@ -42,29 +42,21 @@ simulated time on:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from rocky7.commands import RockTarget, Settings
-from rocky7.rover.vehicle import Motion, Straight, Vehicle
+from rocky7.hardware.vehicle import Motion, Straight, Vehicle
 from rocky7.world.chassis import Chassis, ChassisEvent, SlipModel
 from rocky7.world.contact import PHYSICS_STEP, ContactWorld, obstacles_from_rocks
 from rocky7.world.sensors import (
-    Accelerometers,
-    BeaconReading,
-    Fix,
-    LanderCamera,
-    RadioBeacon,
-    RateGyro,
-    SensorFaults,
-    SunSensor,
-    Unavailable,
-    WheelEncoders,
-    body_to_site,
+    Accelerometers, LanderCamera, RadioBeacon, RateGyro, SensorFaults, SunSensor, WheelEncoders,
 )
-from rocky7.world.sun import SunModel
+from rocky7.world.readings import BeaconReading, Fix, Unavailable
+from rocky7.hardware.vehicle import body_to_site
+from rocky7.hardware.sun import SunModel
 
 ACCEL_SAMPLES = 10  # accelerometer samples averaged per tilt reading (project choice)
 SHADING_QUANTUM = 60.0  # [s] the camera renderer's sun is that of the current minute (project choice)
@@ -160,7 +152,7 @@ class World:
                  faults: FaultInjection | None = None, vehicle: Vehicle | None = None,
                  slip: SlipModel | None = None, physics_step: float = PHYSICS_STEP,
                  sun: SunModel | None = None) -> None:
-        from rocky7.rover.power import PowerSystem
+        from rocky7.hardware.power import PowerSystem
 
         self.terrain = terrain
         self.settings = settings
@@ -188,6 +180,36 @@ class World:
         self.events: list[ChassisEvent] = []
         self.bounds = (0.0, 0.0, float(terrain.width), float(terrain.length))
         self._oracle = None
+        self._science: Any = None
+        # the operators' designation errors: a child stream of the run's generator (spawning draws nothing from
+        # it, so no other draw moves), one (dx, dy) [m] per rock target at its first designation
+        self.designation_rng = rng.spawn(1)[0]
+        self._designations: dict[Any, tuple[float, float]] = {}
+
+    # -- the science hardware ------------------------------------------------------------------------------
+    @property
+    def science(self) -> Any:
+        """The arm's end effector, the spectrometer and the seismometer in this world
+        (:class:`rocky7.world.science.ScienceWorld`: GROUND TRUTH, with the record the judge reads), made on
+        first use."""
+        if self._science is None:
+            from rocky7.world.science import ScienceActuators, ScienceWorld
+
+            self._science = ScienceWorld(self.terrain, sun=self.sun, lander=tuple(self.settings.lander))
+            self._instruments = ScienceActuators(self._science, self.world_from_rover)
+        return self._science
+
+    @property
+    def has_science(self) -> bool:
+        """Whether a science operation has used the science hardware yet."""
+        return self._science is not None
+
+    @property
+    def instruments(self) -> Any:
+        """What the rover commands of the science hardware (:class:`rocky7.world.science.ScienceActuators`):
+        joint angles, a dig depth, a release in; what it could measure or see out; the true pose used inside."""
+        self.science
+        return self._instruments
 
     # -- clock, power -----------------------------------------------------------------------------------
     @property
@@ -239,14 +261,30 @@ class World:
         T[:3, 3] = (self.pose[0], self.pose[1], self._z)
         return T
 
-    def designate_rock(self, target: RockTarget) -> tuple[float, float, float] | None:
-        """(x, y, diameter) [m] of the rock a ``RockTarget`` names: the rock nearest the designated point that
-        the instrument can measure within its radius (``rocky7.world.science.designated_rock``), as the operators
-        pick it in the lander's images; None when there is none."""
-        from rocky7.world.science import designated_rock
+    def designation(self, target: Any) -> Any:
+        """The operators' designation of a target (:class:`rocky7.world.readings.Designation`): for a
+        ``RockTarget`` the rock they pick in the lander's images (``rocky7.world.science.designate``), its
+        position as the lander's stereo measures it -- the true centre moved along the line of sight from the
+        lander's camera by the range error of :func:`rocky7.world.science.designation_sigma`, drawn once per
+        target from this run's designation stream -- its size and height; None when there is none.  A
+        ``PointTarget`` is the mission's own point (already the lander stereo's estimate when planned in the
+        browser)."""
+        from rocky7.commands import RockTarget
+        from rocky7.world.science import designate, designation_error
 
-        r = designated_rock(self.terrain, target)
-        return None if r is None else (float(r.x), float(r.y), float(r.diameter))
+        d = designate(self.terrain, target)
+        if d is None or not isinstance(target, RockTarget):
+            return d
+        if target not in self._designations:
+            self._designations[target] = designation_error(d, tuple(self.settings.lander), self.terrain,
+                                                           self.designation_rng)
+        dx, dy = self._designations[target]
+        return replace(d, x=d.x + dx, y=d.y + dy)
+
+    def designate_rock(self, target: RockTarget) -> tuple[float, float, float] | None:
+        """(x, y, diameter) [m] of the rock a ``RockTarget`` names, as designated (:meth:`designation`)."""
+        d = self.designation(target)
+        return None if d is None else (float(d.x), float(d.y), float(d.diameter))
 
     # -- actuators ----------------------------------------------------------------------------------------------
     def drive(self, motion: Motion) -> DriveReport:
