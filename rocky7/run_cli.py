@@ -98,14 +98,16 @@ def run(args: argparse.Namespace) -> int:
         if seed < 0:
             raise UserError(f"--seed: expected a non-negative integer, got {seed}")
     terrain = args.terrain or res.queue.settings.terrain
-    from rocky7.world.terrain_file import read_terrain_file, resolve_terrain
+    from rocky7.world.terrain import check_terrain
+    from rocky7.world.terrain_file import resolve_terrain
 
     # UserError for an unknown name, a missing file or a bad key or value in it, before anything runs
     from rocky7.safe_io import MAX_TERRAIN_FILE_BYTES, read_input
 
     terrain_path = resolve_terrain(terrain)
     read_input(terrain_path, MAX_TERRAIN_FILE_BYTES, "terrain")  # no device, FIFO or giant file
-    read_terrain_file(terrain_path)
+    s = res.queue.settings
+    check_terrain(terrain_path, seed if seed is not None else s.seed, lander=s.lander, start=s.start)
     faults = None
     if args.fault:
         from rocky7.world.sim import FaultInjection

@@ -156,3 +156,29 @@ def test_the_key_covers_every_module_that_generating_a_terrain_runs() -> None:
     hashed = set(terrain_cache.SOURCES)
     assert used - neutral <= hashed, sorted(used - neutral - hashed)
     assert "world/overlap.py" in used and "world/raster.py" in used  # (the generation did run)
+
+
+def test_a_cached_terrain_is_loaded_without_its_budget_check(cache: Path, tmp_path: Path) -> None:
+    """The budget check (its rock count needs scipy.special, about 0.3 s to import) is made when the terrain
+    is generated, not when it is read back: a fresh process that checks and loads a cached terrain never
+    imports scipy.special; a terrain over the budget is still refused whether or not the cache is on."""
+    import os
+    import subprocess
+    import sys
+
+    from rocky7.errors import UserError
+    from rocky7.world.terrain import check_terrain
+
+    load_terrain("vl1", seed=2, site=SITE)  # generated and stored
+    code = ("import sys\nfrom rocky7.world.terrain import check_terrain, load_terrain\n"
+            "check_terrain('vl1', 2)\n"
+            f"t = load_terrain('vl1', 2, site={SITE!r})\n"
+            "print(len(t.rocks), 'scipy.special' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ),
+                         check=True).stdout.split()
+    assert int(out[0]) > 0 and out[1] == "False"
+    bad = tmp_path / "dense.toml"
+    bad.write_text("[rocks]\nk = 0.9\nd_min = 0.0042\n", encoding="utf-8")  # about 190,000 rocks
+    for fn in (lambda: check_terrain(bad, 0), lambda: load_terrain(bad, 0)):
+        with pytest.raises(UserError, match="'rocks.d_min'"):
+            fn()

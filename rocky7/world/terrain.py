@@ -497,8 +497,41 @@ def load_terrain(name_or_path: str | os.PathLike, seed: int = 0, *, resolution: 
     A terrain generated once is read back from the disk cache afterwards, byte for byte the same
     (rocky7/world/terrain_cache.py; ``ROCKY7_TERRAIN_CACHE=off`` turns it off).
     """
+    p = _prepare(name_or_path, seed, resolution, lander, start, site)
+    from rocky7.world import terrain_cache
+
+    cached = terrain_cache.load(p.key, p.settings)
+    if cached is not None:  # generated before, so within the budget: not checked again (scipy.special's import)
+        return cached
+    _check_budgets(p)
+    settings, width, length, res, lander, start = p.settings, p.width, p.length, p.res, p.lander, p.start
+    nx = max(int(round(width / res)), 2)
+    ny = max(int(round(length / res)), 2)
+    terrain = _generate(settings, int(seed), width, length, res, nx, ny, lander, start)
+    terrain_cache.store(p.key, terrain)
+    return terrain
+
+
+@dataclass(frozen=True)
+class _Prepared:
+    """A terrain request read and checked (all but its budget), with its terrain-cache key."""
+
+    path: os.PathLike | str
+    settings: TerrainSettings
+    seed: int
+    width: float
+    length: float
+    res: float
+    lander: tuple[float, float]
+    start: tuple[float, float]
+    key: str
+    files_resolution: bool
+
+
+def _prepare(name_or_path: str | os.PathLike, seed: int, resolution: float | None, lander: tuple[float, float],
+             start: tuple[float, float], site: tuple[float, float] | None) -> _Prepared:
     path = resolve_terrain(name_or_path)
-    settings = read_terrain_file(path)
+    settings = read_terrain_file(path, budget=False)  # the budget: _check_budgets, when generating
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise UserError(f"seed must be a non-negative integer, got {seed!r}")
     width, length = settings.width, settings.length
@@ -524,19 +557,30 @@ def load_terrain(name_or_path: str | os.PathLike, seed: int = 0, *, resolution: 
             raise UserError(f"{path}: an explicit rock at ({rk.x:g}, {rk.y:g}) m lies outside the "
                             f"{width:g} x {length:g} m site")
     check_positions(settings, path, lander, start)
-    check_budget(settings, width, length, res, path,
-                 resolution_key="site.resolution" if resolution is None else f"site.resolution (given as {res:g} m)")
-    nx = max(int(round(width / res)), 2)
-    ny = max(int(round(length / res)), 2)
     from rocky7.world import terrain_cache
 
     key = terrain_cache.terrain_key(settings, int(seed), width, length, res, lander, start)
-    cached = terrain_cache.load(key, settings)
-    if cached is not None:
-        return cached
-    terrain = _generate(settings, int(seed), width, length, res, nx, ny, lander, start)
-    terrain_cache.store(key, terrain)
-    return terrain
+    return _Prepared(path, settings, int(seed), width, length, res, lander, start, key, resolution is None)
+
+
+def _check_budgets(p: _Prepared) -> None:
+    """The file's own budget (as read_terrain_file checks it) and the one of the site and grid asked for."""
+    st = p.settings
+    check_budget(st, st.width, st.length, st.resolution, p.path)
+    check_budget(st, p.width, p.length, p.res, p.path,
+                 resolution_key="site.resolution" if p.files_resolution else f"site.resolution (given as {p.res:g} m)")
+
+
+def check_terrain(name_or_path: str | os.PathLike, seed: int = 0, *, lander: tuple[float, float] = DEFAULT_LANDER,
+                  start: tuple[float, float] = DEFAULT_START) -> None:
+    """Every check ``load_terrain`` makes (UserError naming the file and key), without generating or reading
+    the terrain: ``rocky7 run`` calls it before anything runs.  The budget is checked only when the terrain
+    is not in the terrain cache (an entry there passed it when it was generated)."""
+    p = _prepare(name_or_path, seed, None, lander, start, None)
+    from rocky7.world import terrain_cache
+
+    if not terrain_cache.has(p.key):
+        _check_budgets(p)
 
 
 def _generate(st: TerrainSettings, seed: int, width: float, length: float, res: float, nx: int, ny: int,

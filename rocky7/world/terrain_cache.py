@@ -79,6 +79,12 @@ def terrain_key(settings: TerrainSettings, seed: int, width: float, length: floa
     return hashlib.sha256(text.encode()).hexdigest()[:40]
 
 
+def has(key: str) -> bool:
+    """Whether the cache holds an entry for ``key`` (without reading it)."""
+    d = cache_dir()
+    return d is not None and (d / f"{key}.npz").is_file()
+
+
 def load(key: str, settings: TerrainSettings) -> Terrain | None:
     """The cached terrain for ``key``, or None (no cache, no entry, or an entry that cannot be read)."""
     d = cache_dir()

@@ -288,8 +288,12 @@ ROCK_KEYS = ("x", "y", "diameter", "height", "material", "burial")
 MODELS = ("golombek_rapp", "none")
 
 
-def read_terrain_file(path: Path) -> TerrainSettings:
-    """Parse and validate one terrain file; raises UserError naming the file and key on any problem."""
+def read_terrain_file(path: Path, *, budget: bool = True) -> TerrainSettings:
+    """Parse and validate one terrain file; raises UserError naming the file and key on any problem.
+
+    ``budget=False`` leaves out :func:`check_budget` (its rock count needs scipy.special, about 0.3 s to
+    import): ``load_terrain`` checks the budget itself, and only when the terrain is not in the terrain
+    cache - an entry there was generated, so it passed."""
     from rocky7.safe_io import MAX_TERRAIN_FILE_BYTES, UnsafeFile, read_bytes_capped
 
     try:  # a regular file, read under its byte cap (never a FIFO, a device or a huge file)
@@ -417,7 +421,8 @@ def read_terrain_file(path: Path) -> TerrainSettings:
         albedo_texture=texture, albedo_texture_wavelength=texture_wl, dust_coating=dust, relief=tuple(relief),
         lander_radius=lander_radius, start_radius=start_radius, explicit_rocks=tuple(explicit),
     )
-    check_budget(settings, width, length, resolution, path)
+    if budget:
+        check_budget(settings, width, length, resolution, path)
     return settings
 
 
