@@ -171,7 +171,7 @@ def test_a_cached_terrain_is_loaded_without_its_budget_check(cache: Path, tmp_pa
 
     load_terrain("vl1", seed=2, site=SITE)  # generated and stored
     code = ("import sys\nfrom rocky7.world.terrain import check_terrain, load_terrain\n"
-            "check_terrain('vl1', 2)\n"
+            f"check_terrain('vl1', 2, site={SITE!r})\n"
             f"t = load_terrain('vl1', 2, site={SITE!r})\n"
             "print(len(t.rocks), 'scipy.special' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ),

@@ -571,12 +571,13 @@ def _check_budgets(p: _Prepared) -> None:
                  resolution_key="site.resolution" if p.files_resolution else f"site.resolution (given as {p.res:g} m)")
 
 
-def check_terrain(name_or_path: str | os.PathLike, seed: int = 0, *, lander: tuple[float, float] = DEFAULT_LANDER,
-                  start: tuple[float, float] = DEFAULT_START) -> None:
+def check_terrain(name_or_path: str | os.PathLike, seed: int = 0, *, resolution: float | None = None,
+                  lander: tuple[float, float] = DEFAULT_LANDER, start: tuple[float, float] = DEFAULT_START,
+                  site: tuple[float, float] | None = None) -> None:
     """Every check ``load_terrain`` makes (UserError naming the file and key), without generating or reading
     the terrain: ``rocky7 run`` calls it before anything runs.  The budget is checked only when the terrain
     is not in the terrain cache (an entry there passed it when it was generated)."""
-    p = _prepare(name_or_path, seed, None, lander, start, None)
+    p = _prepare(name_or_path, seed, resolution, lander, start, site)
     from rocky7.world import terrain_cache
 
     if not terrain_cache.has(p.key):
