@@ -103,6 +103,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="wall-time limit of one run in seconds (a run over it is recorded as error)")
     p.add_argument("--retry-errors", action="store_true", help="run again the runs recorded with status error")
     p.add_argument("--no-report", action="store_true", help="write the table only")
+    p.add_argument("--figures", choices=("report", "runs"), default="report",
+                   help="report (default): each run records what its pictures need and the report draws them "
+                   "(`rocky7 figures RUN_DIR` draws them into a run folder); runs: each run draws its own")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     p.set_defaults(func=run_batch_cmd)
 
@@ -112,6 +115,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        epilog=REPORT_EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     r.add_argument("results", metavar="RESULTS", help="batch folder, results.csv or results.jsonl")
     r.add_argument("-o", "--out", default=None, metavar="DIR", help="report folder (default: BATCH/report)")
+    r.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N",
+                   help="processes drawing the runs' recorded pictures (default: all cores)")
     r.set_defaults(func=run_report_cmd)
 
     c = sub.add_parser("compare", help="two batches side by side, differences beyond their 95 %% intervals marked",
@@ -157,7 +162,7 @@ def run_batch_cmd(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, on_term)  # a polite kill stops like Ctrl-C: recorded rows stay, workers end
     outcome = run_batch(plan, out, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet,
-                        report=not args.no_report, retry_errors=args.retry_errors)
+                        report=not args.no_report, retry_errors=args.retry_errors, figures=args.figures)
     c = outcome.counts
     print(f"batch: {len(outcome.table)} runs: {c.get('success', 0)} success, {c.get('failed', 0)} failed, "
           f"{c.get('error', 0)} error ({outcome.ran} run now, {outcome.skipped} from before)")
@@ -191,9 +196,11 @@ def run_report_cmd(args: argparse.Namespace) -> int:
     from rocky7.harness import results as R
     from rocky7.harness.report import write_report
 
+    from rocky7.harness.batch import default_jobs
+
     src = R.resolve_results(args.results)
     out = Path(args.out) if args.out else src.parent / "report"
-    index = write_report(src, out)
+    index = write_report(src, out, jobs=args.jobs or default_jobs())
     print(f"wrote {index}")
     return 0
 

@@ -32,6 +32,7 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "rocky7.terrain_cli",
     "rocky7.run_cli",
     "rocky7.batch_cli",
+    "rocky7.figures_cli",
     "rocky7.plan_cli",
 )
 

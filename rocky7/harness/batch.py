@@ -223,12 +223,12 @@ def _deadline(seconds: float | None) -> Iterator[None]:
         timer.cancel()
 
 
-def _default_run_fn() -> RunFn:
+def _default_run_fn(figures: str = "runs") -> RunFn:
     try:
-        from rocky7.harness.run import run_mission
+        from rocky7.harness.run import run_mission, run_mission_recorded
     except ImportError as err:
         raise UserError(f"the simulator (rocky7.harness.run) cannot be imported: {err}") from None
-    return run_mission
+    return run_mission_recorded if figures == "report" else run_mission
 
 
 def error_summary(spec: RunSpec, reason: str, run_dir: str, wall: float = 0.0) -> RunSummary:
@@ -326,16 +326,21 @@ def default_jobs() -> int:
 
 def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None = None, scheduler: str | None = None,
               run_fn: RunFn | None = None, progress: bool = True, report: bool = True,
-              retry_errors: bool = False, log: Callable[[str], None] | None = None) -> BatchOutcome:
+              retry_errors: bool = False, log: Callable[[str], None] | None = None,
+              figures: str = "report") -> BatchOutcome:
     """Run every run of ``plan`` that ``out_dir/results.jsonl`` does not hold yet; write the table and report.
 
     ``run_fn`` (default :func:`rocky7.harness.run.run_mission`) must be picklable (a module-level
     function).  ``retry_errors`` runs again the runs recorded with status ``error``.  The table and
     the report hold every run recorded in the folder (a folder can grow: more seeds, more terrains).
+    ``figures``: ``"report"`` - the simulator's runs record what their pictures need and the report draws
+    them (rocky7/draw/recorded.py); ``"runs"`` - each run draws its own.
     """
+    if figures not in ("report", "runs"):
+        raise ValueError(f"figures must be 'report' or 'runs', not {figures!r}")
     say = log or (lambda msg: print(msg, file=sys.stderr))
     out = Path(out_dir)
-    fn = run_fn if run_fn is not None else _default_run_fn()
+    fn = run_fn if run_fn is not None else _default_run_fn(figures)
     specs = plan.specs()
     names = plan.folder_names()
     with R.ResultsLog(out / R.JSONL_NAME) as rlog:
@@ -390,7 +395,8 @@ def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None =
     if report:
         from rocky7.harness.report import write_report
 
-        index = write_report(table, out / "report", batch_dir=out, source=csv)
+        index = write_report(table, out / "report", batch_dir=out, source=csv,
+                             jobs=workers if workers else default_jobs())
     return BatchOutcome(out_dir=out, table=table, results_csv=csv, report_index=index, ran=len(todo),
                         skipped=skipped, counts=counts)
 

@@ -259,10 +259,13 @@ def _publish(tmp: Path, out: Path) -> None:
 
 
 def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.PathLike, *,
-                 batch_dir: str | os.PathLike | None = None, source: str | os.PathLike | None = None) -> Path:
+                 batch_dir: str | os.PathLike | None = None, source: str | os.PathLike | None = None,
+                 jobs: int = 1) -> Path:
     """Write the report of a batch table (or of a results file / batch folder) into ``out_dir``;
     return the path of ``index.html``.  Run folders are found relative to ``batch_dir`` (default:
-    the folder of the results file)."""
+    the folder of the results file).  The pictures a batch run recorded rather than drew
+    (rocky7/draw/recorded.py) are drawn here, on ``jobs`` processes, into ``out_dir/cache/figures``
+    (kept for the next report of the same runs)."""
     import pandas as pd
 
     from rocky7.draw import report_plots as P
@@ -279,6 +282,7 @@ def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.
     out = Path(out_dir)
     folders = run_folders(table, bdir, src)  # every row's run folder checked before anything is written
     _report_folder(out, bdir)
+    drawn, draw_notes = recorded_figures(table, folders, out, jobs)
     env = _env()
     version = _version()
 
@@ -344,8 +348,8 @@ def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.
         (tmp / "runs").mkdir()
         (tmp / "index.html").write_text(index_html, encoding="utf-8")
         tmpl = env.get_template("run.html.j2")
-        for row, folder, page in zip(table.to_dict("records"), folders, pages):
-            write_run_page(tmpl, row, folder, tmp / "runs", version, page=page)
+        for row, folder, page, extra, note in zip(table.to_dict("records"), folders, pages, drawn, draw_notes):
+            write_run_page(tmpl, row, folder, tmp / "runs", version, page=page, drawn=extra, drawn_note=note)
         _publish(tmp, out)
     except OSError as err:
         raise UserError(f"{out}: cannot write the report ({err.strerror or err})") from None
@@ -354,9 +358,59 @@ def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.
     return out / "index.html"
 
 
+FIGURE_CACHE = Path("cache") / "figures"  # in the report folder: the recorded pictures drawn, one folder a recording
+
+
+def recorded_figures(table: "pd.DataFrame", folders: list[Path | None], out: Path, jobs: int = 1
+                     ) -> tuple[list[Path | None], list[str]]:
+    """Draw the pictures each run folder recorded (figures.json) into the report's figure cache, unless a
+    report drew that very recording before; each row's folder of drawn pictures (or None) and a note
+    (why its pictures could not be drawn, or "").  Runs of one terrain and seed are drawn one after the
+    other by one process, so that their rock map is drawn once."""
+    import shutil
+
+    from rocky7.draw.recorded import DONE_MARK, draw_many, has_recording, recording_digest
+
+    cache = out / FIGURE_CACHE
+    dests: list[Path | None] = [None] * len(folders)
+    notes = [""] * len(folders)
+    todo: list[tuple[tuple[str, str], Path, Path]] = []
+    terrains = table["terrain"].astype(str).tolist() if "terrain" in table.columns else [""] * len(folders)
+    seeds = table["seed"].astype(str).tolist() if "seed" in table.columns else [""] * len(folders)
+    for n, folder in enumerate(folders):
+        if folder is None or not folder.is_dir() or _own_file(folder, "figures.json") is None:
+            continue
+        try:
+            dest = cache / recording_digest(folder)
+        except UserError as err:
+            notes[n] = f"the run's recorded pictures cannot be read: {' '.join(str(err).split())}"
+            continue
+        dests[n] = dest
+        if not (dest / DONE_MARK).is_file() and has_recording(folder):
+            todo.append(((terrains[n], seeds[n]), folder, dest))
+    if todo:
+        try:
+            cache.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise UserError(f"{cache}: cannot create the figure cache ({err.strerror or err})") from None
+        todo.sort(key=lambda t: t[0])
+        unique = list(dict.fromkeys((f, d) for _, f, d in todo))
+        why = dict(zip(unique, draw_many(unique, jobs)))
+        for n, dest in enumerate(dests):
+            if dest is not None and why.get((folders[n], dest)):
+                notes[n] = f"the run's recorded pictures could not be drawn: {why[(folders[n], dest)]}"
+    if cache.is_dir():  # what no row of this report uses any more
+        used = {d.name for d in dests if d is not None}
+        for entry in os.scandir(cache):
+            if entry.name not in used and not entry.is_symlink():
+                shutil.rmtree(entry.path, ignore_errors=True)
+    return [d if d is not None and (d / DONE_MARK).is_file() else None for d in dests], notes
+
+
 def write_run_page(tmpl: Any, row: dict[str, Any], run_path: Path | None, out: Path, version: str, *,
-                   page: str | None = None) -> Path:
-    """One run's page from its row and its run folder (``run_path``, already checked by run_folders)."""
+                   page: str | None = None, drawn: Path | None = None, drawn_note: str = "") -> Path:
+    """One run's page from its row and its run folder (``run_path``, already checked by run_folders);
+    ``drawn``: the folder of the pictures the run recorded, drawn for the report (recorded_figures)."""
     import pandas as pd
 
     page = page or page_names([row])[0]
@@ -367,19 +421,24 @@ def write_run_page(tmpl: Any, row: dict[str, Any], run_path: Path | None, out: P
     events_html, events_note, folder_note = "", "", ""
     if run_path is not None and run_path.is_dir():
         total = 0
-        for p in _own_pictures(run_path):
+        pics = {p.relative_to(run_path).as_posix(): p for p in _own_pictures(run_path)}
+        if drawn is not None:  # the recorded ones, where the run folder does not hold them drawn already
+            for p in _own_pictures(drawn):
+                pics.setdefault(p.relative_to(drawn).as_posix(), p)
+        for rel in sorted(pics, key=lambda r: (Path(r).name != "trajectory.png", r)):
+            p = pics[rel]
             size = p.stat().st_size
             if size > MAX_IMAGE_BYTES or total + size > MAX_PAGE_IMAGE_BYTES or len(images) >= MAX_IMAGES:
                 continue
             total += size
-            images.append((p.relative_to(run_path).as_posix(),
-                           "data:image/png;base64," + base64.b64encode(p.read_bytes()).decode("ascii")))
+            images.append((rel, "data:image/png;base64," + base64.b64encode(p.read_bytes()).decode("ascii")))
         log = _own_file(run_path, "error.log")
         if log is not None:
             with open(log, "rb") as fh:
                 fh.seek(max(0, os.fstat(fh.fileno()).st_size - 4 * MAX_LOG_CHARS))
                 error_log = fh.read().decode("utf-8", errors="replace")[-MAX_LOG_CHARS:]
         events_html, events_note = _events(_own_file(run_path, "events.jsonl"))
+        folder_note = drawn_note
     else:
         folder_note = f"run folder not found: {row.get('run_dir')}" if not _na(row.get("run_dir")) and \
             str(row.get("run_dir")) else "no run folder recorded"

@@ -152,7 +152,7 @@ def _energy_csv(records: list[Any]) -> str:
 def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_params: Any = None,
                 progress: Callable[[float, int, int], None] | None = None,
                 artifacts: RunArtifacts | None = None, background: bool = False,
-                worker: Any = None) -> RunSummary:
+                worker: Any = None, figures: str = "draw") -> RunSummary:
     """Run ``spec`` and write the run folder into ``out_dir`` (module docstring).
 
     ``faults``: a :class:`rocky7.world.sim.FaultInjection` (tests, fault studies); ``nav_params``: a
@@ -162,13 +162,18 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
     the run goes on (``rocky7 run`` does that; a batch, whose workers fill the cores already, does not);
     ``worker``: one already started for it (``rocky7 run`` starts it first thing, so that its
     imports are done by the first figure); the run closes it.
+    ``figures``: ``"draw"`` (the run folder's pictures drawn, in this process or the worker) or ``"record"``
+    (what each picture needs written to the run folder's figures.json / figures.npz, drawn later by
+    ``rocky7 report`` or ``rocky7 figures``: rocky7/draw/recorded.py; a batch does that).
     """
+    if figures not in ("draw", "record"):
+        raise ValueError(f"figures must be 'draw' or 'record', not {figures!r}")
     wall0 = time.perf_counter()
     art = artifacts if artifacts is not None else RunArtifacts()
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        for stale in ("error.log",):
+        for stale in ("error.log", "figures.json", "figures.npz"):
             (out / stale).unlink(missing_ok=True)
     from rocky7.provenance import machine_info
 
@@ -183,7 +188,12 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
 
     if worker is None and background:
         worker = start_worker()
-    art.pictures = make_pictures("background", worker) if worker is not None else InlinePictures()
+    if figures == "record" and out is not None:
+        from rocky7.draw.recorded import RecordedPictures
+
+        art.pictures = RecordedPictures(out)
+    else:
+        art.pictures = make_pictures("background", worker) if worker is not None else InlinePictures()
     bad_input: str | None = None
     try:
         summary = _run(spec, out, faults, nav_params, progress, art, base, wall0)
@@ -219,6 +229,11 @@ def run_mission(spec: RunSpec, out_dir: Path | None, *, faults: Any = None, nav_
     if worker is not None:
         worker.close()
     return summary
+
+
+def run_mission_recorded(spec: RunSpec, out_dir: Path | None) -> RunSummary:
+    """``run_mission`` with its figures recorded, not drawn (a batch's run function)."""
+    return run_mission(spec, out_dir, figures="record")
 
 
 _MATCHER_WARM = False
