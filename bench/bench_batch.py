@@ -1,8 +1,19 @@
-"""Batch harness benchmark: speed-up of 2 workers over 1, the harness's own cost per run, runs per
-minute of the default missions.
+"""Batch harness benchmark: the 60-run batch of two source trees side by side (issue 17), and the harness's
+own figures (speed-up of 2 workers over 1, cost per run, runs per minute of the default missions).
 
-    .venv/bin/python bench/bench_batch.py            # everything (about 6 minutes on 2 cores)
+    .venv/bin/python bench/bench_batch.py --ab OLD_TREE [--new NEW_TREE] [--repeat 2] [--out bench/RESULTS-batch-ab.md]
+    .venv/bin/python bench/bench_batch.py            # the harness's figures (about 6 minutes on 2 cores)
     .venv/bin/python bench/bench_batch.py --quick    # fewer repeats, no default-missions batch
+
+A/B (``--ab``): OLD_TREE is a checkout of the commit to compare with (``git worktree add --detach
+/tmp/old 2cfbc73``); NEW_TREE defaults to this repository.  Each side runs the exact command
+``rocky7 batch missions/*.r7 --terrains mars_nominal,vl1,vl2 --seeds 0-3 --jobs 2`` (stereo; its report
+included) with this interpreter and ``PYTHONPATH=TREE`` in that tree, the sides alternating (old, new, old,
+new, ...) on warm caches (every terrain and seed generated and the kernels compiled by an untimed pass of
+each side first); runs per minute and the real-time factor per core (simulated seconds of all runs / (wall x
+2)), medians, new / old.  Then one run (``run_mission`` of missions/dig.r7, mars_nominal seed 7, in a warm
+process: a second run after a first, as in a batch worker; its figures as a batch makes them) of each side
+under cProfile, its own time grouped by area: render, match, draw, physics, executive, io, other.
 
 1. overhead: a trivial run function (returns a RunSummary at once) through ``run_batch`` on one
    worker process, against calling it directly in a loop; (batch - direct) / runs, pool start-up
@@ -100,11 +111,179 @@ def throughput() -> dict:
             "jobs": default_jobs(), "counts": o.counts, "missions": missions}
 
 
+# ----------------------------------------------------------------------------------------------- A/B
+
+AB_TERRAINS = "mars_nominal,vl1,vl2"
+AB_SEEDS = "0-3"
+AB_JOBS = 2
+
+_WARM = """
+import glob, sys
+from dsl.compiler import compile_file
+from rocky7.world.terrain import load_terrain
+from rocky7.cache_files import load_kernels
+list(load_kernels())
+seen = set()
+for m in sorted(glob.glob("missions/*.r7")):
+    s = compile_file(m).queue.settings
+    for t in "%s".split(","):
+        for seed in range(4):
+            key = (t, seed, tuple(s.lander), tuple(s.start))
+            if key not in seen:
+                seen.add(key)
+                load_terrain(t, seed, lander=s.lander, start=s.start)
+print(len(seen))
+""" % AB_TERRAINS
+
+# cProfile of one warm run_mission, its own time grouped by the file each function is in
+_PROFILE = """
+import cProfile, json, pstats, sys, tempfile
+from pathlib import Path
+import rocky7.harness.run as H
+from rocky7.harness.summary import RunSpec
+fn = getattr(H, "run_mission_recorded", H.run_mission)  # the figures as a batch makes them
+spec = RunSpec("missions/dig.r7", terrain="mars_nominal", seed=7)
+with tempfile.TemporaryDirectory() as d:
+    fn(spec, Path(d) / "first")
+    prof = cProfile.Profile()
+    prof.enable()
+    s = fn(spec, Path(d) / "second")
+    prof.disable()
+areas = {"render": ("rocky7/world/camera", "rocky7/world/raster", "rocky7/world/render"),
+         "match": ("rocky7/rover/vision/",),
+         "draw": ("matplotlib/", "rocky7/draw/", "PIL/", "kiwisolver", "fontTools"),
+         "physics": ("pymunk", "rocky7/world/sim", "rocky7/world/chassis", "rocky7/rover/chassis",
+                     "rocky7/rover/vehicle", "rocky7/hardware/"),
+         "executive": ("rocky7/rover/", "dsl/"),
+         "io": ("json/", "csv", "numpy/lib/_npyio", "zipfile", "rocky7/harness/run.py", "{built-in method io.open}",
+                "{method 'write' of", "{method 'flush' of", "{built-in method posix."),
+         }
+out = {k: 0.0 for k in (*areas, "other")}
+for (f, _, name), (cc, nc, tt, ct, callers) in pstats.Stats(prof).stats.items():
+    where = f + ":" + name if f != "~" else name
+    for k, pats in areas.items():
+        if any(p in where for p in pats):
+            out[k] += tt
+            break
+    else:
+        out["other"] += tt
+out["total"] = sum(out.values())
+out["sim_time_s"] = s.sim_time_s
+out["wall_time_s"] = s.wall_time_s
+print(json.dumps(out))
+"""
+
+
+def _side_env(tree: Path, cache: str) -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(tree), "ROCKY7_CACHE_DIR": cache, "ROCKY7_TERRAIN_CACHE": "on",
+            "OPENBLAS_NUM_THREADS": "1"}
+
+
+def _ab_batch(tree: Path, cache: str) -> dict:
+    import glob
+    import subprocess
+
+    import pandas as pd
+
+    missions = sorted(glob.glob("missions/*.r7", root_dir=tree))
+    with tempfile.TemporaryDirectory(prefix="bench-ab-") as d:
+        cmd = [sys.executable, "-m", "rocky7.cli", "batch", *missions, "--terrains", AB_TERRAINS, "--seeds", AB_SEEDS,
+               "--jobs", str(AB_JOBS), "--quiet", "--out", str(Path(d) / "b")]
+        load = os.getloadavg()[0]
+        t0 = time.perf_counter()
+        p = subprocess.run(cmd, cwd=tree, env=_side_env(tree, cache), capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        if p.returncode not in (0, 1) or not (Path(d) / "b" / "results.csv").is_file():
+            raise SystemExit(f"{tree}: {' '.join(cmd)} exited {p.returncode}:\n{p.stderr[-3000:]}")
+        table = pd.read_csv(Path(d) / "b" / "results.csv")
+    return {"wall": wall, "runs": len(table), "sim": float(table["sim_time_s"].sum()), "load": load,
+            "status": table["status"].value_counts().to_dict()}
+
+
+def _ab_profile(tree: Path, cache: str) -> dict:
+    import json
+    import subprocess
+
+    p = subprocess.run([sys.executable, "-c", _PROFILE], cwd=tree, env=_side_env(tree, cache), capture_output=True,
+                       text=True)
+    if p.returncode != 0:
+        raise SystemExit(f"{tree}: the profile failed:\n{p.stderr[-3000:]}")
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def ab(old: Path, new: Path, repeats: int) -> dict:
+    import subprocess
+
+    cache = tempfile.mkdtemp(prefix="rocky7-bench-ab-cache-")
+    for tree in (old, new):  # warm caches: terrains generated, kernels compiled (untimed)
+        subprocess.run([sys.executable, "-c", _WARM], cwd=tree, env=_side_env(tree, cache), check=True,
+                       capture_output=True)
+    sides: dict[str, list[dict]] = {"old": [], "new": []}
+    for _ in range(repeats):
+        for name, tree in (("old", old), ("new", new)):
+            r = _ab_batch(tree, cache)
+            sides[name].append(r)
+            print(f"{name}: {r['runs']} runs in {r['wall']:.1f} s (load {r['load']:.1f}) {r['status']}", flush=True)
+    prof = {name: _ab_profile(tree, cache) for name, tree in (("old", old), ("new", new))}
+    out = {"sides": sides, "profile": prof, "load_end": os.getloadavg()[0]}
+    for name, rr in sides.items():
+        wall = statistics.median(r["wall"] for r in rr)
+        out[name] = {"wall": wall, "runs_per_min": 60 * rr[0]["runs"] / wall,
+                     "rtf_per_core": statistics.median(r["sim"] / (r["wall"] * AB_JOBS) for r in rr)}
+    out["ratio"] = out["new"]["runs_per_min"] / out["old"]["runs_per_min"]
+    return out
+
+
+def ab_markdown(res: dict, old: Path, new: Path, repeats: int) -> str:
+    def commit(tree: Path) -> str:
+        import subprocess
+
+        p = subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+        return p.stdout.strip() or "?"
+
+    lines = [f"Command: `.venv/bin/python bench/bench_batch.py --ab {old} --repeat {repeats}` (OLD {commit(old)}, "
+             f"NEW {commit(new)}), measured {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; "
+             f"{os.cpu_count()} CPUs, Python {platform.python_version()}.", "",
+             f"`rocky7 batch missions/*.r7 --terrains {AB_TERRAINS} --seeds {AB_SEEDS} --jobs {AB_JOBS}` "
+             f"(stereo, report included), the sides alternating, warm caches:", "",
+             "| side | runs | wall [s] (every batch) | 1-min load before each | median wall [s] | runs / min | "
+             "real-time factor per core | outcomes |", "|---|---|---|---|---|---|---|---|"]
+    for name in ("old", "new"):
+        rr, m = res["sides"][name], res[name]
+        lines.append(f"| {name} | {rr[0]['runs']} | " + ", ".join(f"{r['wall']:.1f}" for r in rr) + " | "
+                     + ", ".join(f"{r['load']:.1f}" for r in rr) + f" | {m['wall']:.1f} | **{m['runs_per_min']:.1f}** | "
+                     f"{m['rtf_per_core']:.0f}x | {rr[0]['status']} |")
+    lines += ["", f"Throughput new / old: **{res['ratio']:.2f}x** (ratio of the medians); 1-min load at the end "
+              f"{res['load_end']:.1f}.", "",
+              "Where one run's time goes (cProfile of `run_mission` of missions/dig.r7 on mars_nominal, seed 7, the "
+              "second run of a warm process, its figures as a batch makes them: own time [s] by area):", "",
+              "| area | old | new |", "|---|---|---|"]
+    po, pn = res["profile"]["old"], res["profile"]["new"]
+    for k in ("render", "match", "draw", "physics", "executive", "io", "other", "total"):
+        lines.append(f"| {k} | {po[k]:.2f} | {pn[k]:.2f} |")
+    lines += ["", f"(Unprofiled wall time of that run: old {po['wall_time_s']:.2f} s, new {pn['wall_time_s']:.2f} s, "
+              f"for {pn['sim_time_s']:.0f} s simulated.)"]
+    return "\n".join(lines) + "\n"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--ab", metavar="OLD_TREE", default=None, help="the A/B of two source trees (module docstring)")
+    ap.add_argument("--new", metavar="NEW_TREE", default=str(ROOT))
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--out", default=None, help="write the A/B's markdown here too")
     args = ap.parse_args()
     os.chdir(ROOT)
+    if args.ab:
+        old, new = Path(args.ab).resolve(), Path(args.new).resolve()
+        print(f"load average at start: {os.getloadavg()}", flush=True)
+        res = ab(old, new, args.repeat)
+        md = ab_markdown(res, old, new, args.repeat)
+        print(md)
+        if args.out:
+            Path(args.out).write_text(md, encoding="utf-8")
+        return 0
     print(f"machine: {platform.platform()}, {os.cpu_count()} CPUs, python {platform.python_version()}")
     print(f"load average at start: {os.getloadavg()}")
     ov = overhead(200 if args.quick else 500, 3)

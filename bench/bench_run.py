@@ -43,11 +43,12 @@ BIN = ROOT / ".venv" / "bin" / "rocky7"
 MISSION = "missions/dig.r7"
 
 
-def one(args: list[str], env: dict[str, str] | None = None) -> tuple[float, dict]:
+def one(args: list[str], env: dict[str, str] | None = None, tree: Path = ROOT) -> tuple[float, dict]:
     with tempfile.TemporaryDirectory() as d:
         cmd = [str(BIN), "run", MISSION, "--no-progress", "--out", d, *args]
         t0 = time.perf_counter()
-        p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env={**os.environ, **(env or {})})
+        extra = {"PYTHONPATH": str(tree)} if tree != ROOT else {}  # the other tree's rocky7, this interpreter
+        p = subprocess.run(cmd, cwd=tree, capture_output=True, text=True, env={**os.environ, **(env or {}), **extra})
         wall = time.perf_counter() - t0
         if p.returncode not in (0, 1):
             raise SystemExit(f"{' '.join(cmd)} exited {p.returncode}:\n{p.stderr}")
@@ -81,7 +82,12 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--out", default=str(ROOT / "bench" / "RESULTS-run.md"))
+    ap.add_argument("--old", default=None, metavar="TREE",
+                    help="also time the warm variant of another source tree (a checkout of an earlier commit), "
+                    "interleaved with this one's: the A/B of a change")
     a = ap.parse_args()
+    if a.old:
+        return ab_warm(Path(a.old).resolve(), a.repeat)
     os.chdir(ROOT)
     cache = tempfile.mkdtemp(prefix="rocky7-bench-cache-")
     # one cache folder for every variant: the kernels compiled once (by the first run below), the
@@ -223,6 +229,33 @@ def main() -> int:
     lines += ["## Verdict", "", verdict, ""]
     Path(a.out).write_text("\n".join(lines) + "\n", encoding="utf-8")
     print("\n".join(lines))
+    return 0
+
+
+def ab_warm(old: Path, repeat: int) -> int:
+    """``rocky7 run missions/dig.r7`` warm, this tree against ``old``, alternating; medians and RTFs."""
+    cache = tempfile.mkdtemp(prefix="rocky7-bench-cache-")
+    warm = {"ROCKY7_TERRAIN_CACHE": "on", "ROCKY7_CACHE_DIR": cache}
+    sides = {"old": old, "new": ROOT}
+    for tree in sides.values():
+        one([], warm, tree)  # kernels compiled, terrain cached (untimed)
+    load0 = os.getloadavg()[0]
+    walls: dict[str, list[float]] = {k: [] for k in sides}
+    sim = {}
+    for _ in range(repeat):
+        for name, tree in sides.items():
+            w, summ = one([], warm, tree)
+            walls[name].append(w)
+            sim[name] = summ["sim_time_s"]
+            print(f"{name}: {w:.2f} s", flush=True)
+    load1 = os.getloadavg()[0]
+    print(f"`rocky7 run {MISSION} --no-progress` warm, {repeat} alternating rounds, 1-min load {load0:.1f} -> {load1:.1f}")
+    print("| tree | every wall [s] | median [s] | simulated [s] | real-time factor |")
+    print("|---|---|---|---|---|")
+    for name, tree in sides.items():
+        med = statistics.median(walls[name])
+        print(f"| {name} ({tree}) | " + ", ".join(f"{w:.2f}" for w in walls[name])
+              + f" | {med:.2f} | {sim[name]:.1f} | {sim[name] / med:.0f}x |")
     return 0
 
 

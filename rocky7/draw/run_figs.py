@@ -43,14 +43,11 @@ def draw_trajectory_shared(terrain: Any, rows: Sequence[Any], path: str | Path, 
 
     view = map_view(terrain)
     key = _view_key(view)
-    if key not in _MAPS:
-        if len(_MAPS) >= MAX_SHARED_MAPS:
-            import matplotlib.pyplot as plt
+    if key not in _MAPS and len(_MAPS) >= MAX_SHARED_MAPS:
+        import matplotlib.pyplot as plt
 
-            old = next(iter(_MAPS))
-            plt.close(_MAPS.pop(old)[0])
-        fig, ax = _map_figure(view)
-        _MAPS[key] = (fig, ax, ax.get_title())
+        plt.close(_MAPS.pop(next(iter(_MAPS)))[0])
+    prepare_map(view)
     fig, ax, default_title = _MAPS[key]
     added = _paths(ax, view, rows, goals=goals, collisions=collisions, title=title or default_title, zoom=zoom)
     try:
@@ -60,6 +57,18 @@ def draw_trajectory_shared(terrain: Any, rows: Sequence[Any], path: str | Path, 
             a.remove()
         if ax.get_legend() is not None:
             ax.get_legend().remove()
+
+
+def prepare_map(terrain: Any) -> None:
+    """Draw the rock map that ``draw_trajectory_shared`` will draw the run's paths over, ahead of time
+    (``rocky7 run``'s worker process does it while the run goes on)."""
+    from rocky7.draw.terrain_maps import map_view
+
+    view = map_view(terrain)
+    key = _view_key(view)
+    if key not in _MAPS:
+        fig, ax = _map_figure(view)
+        _MAPS[key] = (fig, ax, ax.get_title())
 
 
 def _view_key(view: Any) -> str:

@@ -290,6 +290,11 @@ def _run(spec: RunSpec, out: Path | None, faults: Any, nav_params: Any,
         warm_up_matcher()  # its compiled kernel (from numba's cache) before the first look
     terrain = load_terrain(terrain_name, seed, lander=s.lander, start=s.start)
     art.terrain = terrain
+    if out is not None and _shared_map(art.pictures):  # the worker draws the rock map while the run goes on
+        from rocky7.draw.run_figs import prepare_map
+        from rocky7.draw.terrain_maps import map_view
+
+        art.pictures.draw(prepare_map, map_view(terrain))
     from rocky7.harness.feasibility import check_plan
 
     art.feasibility = check_plan(q, terrain, localization=spec.localization)  # the judge's, before the run
@@ -414,5 +419,13 @@ def _write_folder(out: Path, art: RunArtifacts, summary: RunSummary, *, skip_sum
         mode = "oracle (ground truth)" if summary.perception == "oracle" else summary.perception
         title = (f"{Path(summary.mission).name} on {summary.terrain}, seed {summary.seed}: {summary.status}"
                  f" - {mode} perception")
+        if _shared_map(art.pictures):  # over the rock map the worker drew ahead (the same picture)
+            from rocky7.draw.run_figs import draw_trajectory_shared as draw_trajectory
         art.pictures.draw(draw_trajectory, map_view(terrain), rows, out / "trajectory.png", goals=goals,
                           collisions=coll, title=title)
+
+
+def _shared_map(pictures: Any) -> bool:
+    from rocky7.draw.pictures import BackgroundPictures
+
+    return isinstance(pictures, BackgroundPictures)
