@@ -123,3 +123,24 @@ def test_a_hostile_recording_is_refused_naming_the_file(tmp_path, monkeypatch, c
     assert not (tmp_path / "escape.png").exists()
     assert main(["figures", str(tmp_path)]) == 1  # no recording there
     assert "holds no recorded pictures" in capsys.readouterr().err
+
+
+def _write_marker(path: Path) -> None:
+    path.write_text("drawn")
+
+
+def test_what_cannot_be_recorded_is_drawn_at_once(tmp_path):
+    """A drawing function outside rocky7.draw, or an argument of a kind the recording cannot hold, means the
+    picture is drawn at once (as before), never lost; close() then writes only what was recorded."""
+    from rocky7.draw.recorded import RecordedPictures
+
+    pics = RecordedPictures(tmp_path)
+    pics.draw(_write_marker, tmp_path / "a.txt")  # not a rocky7.draw function
+    assert (tmp_path / "a.txt").read_text() == "drawn"
+    pics.close()
+    assert not (tmp_path / "figures.json").exists()
+    from rocky7.draw.science_run import draw_hole
+
+    pics = RecordedPictures(tmp_path)
+    with pytest.raises(AttributeError):  # an object the recording cannot hold: drawn now, and it fails now
+        pics.draw(draw_hole, object(), tmp_path / "b.png")
