@@ -211,10 +211,10 @@ def _ab_profile(tree: Path, cache: str) -> dict:
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
-def ab(old: Path, new: Path, repeats: int) -> dict:
+def ab(old: Path, new: Path, repeats: int, cache: str | None = None) -> dict:
     import subprocess
 
-    cache = tempfile.mkdtemp(prefix="rocky7-bench-ab-cache-")
+    cache = cache or tempfile.mkdtemp(prefix="rocky7-bench-ab-cache-")
     for tree in (old, new):  # warm caches: terrains generated, kernels compiled (untimed)
         subprocess.run([sys.executable, "-c", _WARM], cwd=tree, env=_side_env(tree, cache), check=True,
                        capture_output=True)
@@ -261,7 +261,7 @@ def ab_markdown(res: dict, old: Path, new: Path, repeats: int) -> str:
     po, pn = res["profile"]["old"], res["profile"]["new"]
     for k in ("render", "match", "draw", "physics", "executive", "io", "other", "total"):
         lines.append(f"| {k} | {po[k]:.2f} | {pn[k]:.2f} |")
-    lines += ["", f"(Unprofiled wall time of that run: old {po['wall_time_s']:.2f} s, new {pn['wall_time_s']:.2f} s, "
+    lines += ["", f"(Wall time of that run under cProfile: old {po['wall_time_s']:.2f} s, new {pn['wall_time_s']:.2f} s, "
               f"for {pn['sim_time_s']:.0f} s simulated.)"]
     return "\n".join(lines) + "\n"
 
@@ -273,12 +273,13 @@ def main() -> int:
     ap.add_argument("--new", metavar="NEW_TREE", default=str(ROOT))
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--out", default=None, help="write the A/B's markdown here too")
+    ap.add_argument("--cache", default=None, help="the A/B's cache folder (ROCKY7_CACHE_DIR; default a new one)")
     args = ap.parse_args()
     os.chdir(ROOT)
     if args.ab:
         old, new = Path(args.ab).resolve(), Path(args.new).resolve()
         print(f"load average at start: {os.getloadavg()}", flush=True)
-        res = ab(old, new, args.repeat)
+        res = ab(old, new, args.repeat, args.cache)
         md = ab_markdown(res, old, new, args.repeat)
         print(md)
         if args.out:
