@@ -112,7 +112,11 @@ def test_a_hostile_recording_is_refused_naming_the_file(tmp_path, monkeypatch, c
     d = tmp_path / "run"
     run_mission(RunSpec(mission=MISSIONS[1], terrain="vl1", seed=2, perception="oracle"), d, figures="record")
     doc = json.loads((d / "figures.json").read_text())
-    for bad, said in ((dict(doc["figures"][0], fn="os:system"), "not a drawing function of rocky7.draw"),
+    first = doc["figures"][0]
+    for bad, said in ((dict(first, fn="os:system"), "not a drawing function of rocky7.draw"),
+                      (dict(first, fn="rocky7.draw.run_figs:np.savetxt"), "not a drawing function of rocky7.draw"),
+                      (dict(first, args=[first["args"][0], first["args"][1], str(tmp_path / "escape.png")]),
+                       "not a path inside its folder"),
                       (dict(doc["figures"][0], args=[{"__path__": "../../escape.png"}]), "leaves its folder"),
                       (dict(doc["figures"][0], args=[{"__dataclass__": "subprocess:Popen", "fields": {}}]),
                        "outside rocky7")):

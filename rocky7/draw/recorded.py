@@ -101,11 +101,26 @@ def _resolve(name: str) -> Any:
     return obj
 
 
+_NOT_DRAWING = ("rocky7.draw.recorded", "rocky7.draw.pictures")
+
+
+def _drawing_function(mod: str, qual: str, fn: Any) -> bool:
+    """Whether ``fn`` (found as mod:qual) may be recorded and called back: a plain function defined at the
+    top of a rocky7.draw module, named draw_*, with an output ``path`` parameter (nothing reached through
+    a module's imports, such as numpy's writers)."""
+    import inspect
+
+    if not (inspect.isfunction(fn) and mod.startswith(_FN_PREFIX) and mod not in _NOT_DRAWING
+            and fn.__module__ == mod and fn.__qualname__ == qual and "." not in qual and qual.startswith("draw_")):
+        return False
+    return "path" in inspect.signature(fn).parameters
+
+
 def _fn_name(fn: Callable[..., Any]) -> str:
-    name = f"{getattr(fn, '__module__', '')}:{getattr(fn, '__qualname__', '')}"
-    if not name.startswith(_FN_PREFIX) or "<" in name or _resolve(name) is not fn:
-        raise Unrecordable(f"a drawing function that is not a module-level function of rocky7.draw: {name}")
-    return name
+    mod, qual = getattr(fn, "__module__", "") or "", getattr(fn, "__qualname__", "") or ""
+    if not _drawing_function(mod, qual, fn):
+        raise Unrecordable(f"not a drawing function of rocky7.draw: {mod}:{qual}")
+    return f"{mod}:{qual}"
 
 
 class RecordedPictures:
@@ -123,6 +138,14 @@ class RecordedPictures:
         arrays: dict[str, np.ndarray] = dict(self._arrays)
         enc = _Encoder(self.folder, arrays)
         try:
+            import inspect
+
+            try:
+                out = inspect.signature(fn).bind(*args, **kwargs).arguments.get("path")
+            except TypeError:
+                raise Unrecordable("arguments that do not fit the function") from None
+            if not isinstance(out, PurePath):  # read back, a picture's path must be a path in its folder
+                raise Unrecordable("a picture path given as text")
             entry = {"fn": _fn_name(fn), "args": [enc(a) for a in args], "kwargs": {k: enc(v) for k, v in kwargs.items()}}
         except Unrecordable:
             fn(*args, **kwargs)  # drawn now, as it would have been
@@ -244,15 +267,25 @@ def _entries(folder: Path, dest: Path) -> Iterator[tuple[Callable[..., Any], tup
                 and isinstance(e.get("kwargs"), dict)):
             raise dec.bad(f"figure {n + 1} is not an entry (fn, args, kwargs)")
         name = e["fn"]
-        if not name.startswith(_FN_PREFIX) or ":" not in name:
+        mod, _, qual = name.partition(":")
+        if not mod.startswith(_FN_PREFIX) or not qual or "." in qual:
             raise dec.bad(f"figure {n + 1}: {name[:100]!r} is not a drawing function of rocky7.draw")
         try:
             fn = _resolve(name)
         except (ImportError, AttributeError):
             raise dec.bad(f"figure {n + 1}: the code has no drawing function {name}") from None
-        if not callable(fn) or isinstance(fn, type):
-            raise dec.bad(f"figure {n + 1}: {name} is not a function")
-        yield fn, tuple(dec(a) for a in e["args"]), {str(k): dec(v) for k, v in e["kwargs"].items()}
+        if not _drawing_function(mod, qual, fn):
+            raise dec.bad(f"figure {n + 1}: {name[:100]!r} is not a drawing function of rocky7.draw")
+        args, kwargs = tuple(dec(a) for a in e["args"]), {str(k): dec(v) for k, v in e["kwargs"].items()}
+        import inspect
+
+        try:
+            out = inspect.signature(fn).bind(*args, **kwargs).arguments.get("path")
+        except TypeError as err:
+            raise dec.bad(f"figure {n + 1}: the arguments do not fit {name} ({err})") from None
+        if not isinstance(out, Path):  # a picture goes into the folder drawn into, nowhere else
+            raise dec.bad(f"figure {n + 1}: its picture's path is not a path inside its folder")
+        yield fn, args, kwargs
 
 
 def draw_recorded(folder: str | Path, dest: str | Path | None = None, *,
