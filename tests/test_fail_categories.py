@@ -15,6 +15,7 @@ import pytest
 
 from rocky7 import failures as F
 from rocky7.rover import executive as X
+from rocky7.rover import motion_handlers as M  # registers the built-in handlers
 from rocky7.world.sim import FaultInjection
 from run_util import run, write_mission
 
@@ -82,7 +83,7 @@ def test_a_successful_run_has_no_category_even_with_skips(tmp_path):
 
 
 def test_impossible_panel_tilt_is_plan_infeasible(tmp_path):
-    m = write_mission(tmp_path, "panel tilt 80 deg")  # the language allows 90 deg, the panel 60 (rover/power.py)
+    m = write_mission(tmp_path, "panel tilt 80 deg")  # the language allows 90 deg, the panel 60 (hardware/power.py)
     s, _, _ = run(tmp_path, m, "run_clear")
     assert s.status == "failed" and "beyond its +-60 deg range" in s.failure_reason
     assert s.failure_category == F.PLAN_INFEASIBLE

@@ -6,7 +6,9 @@ it takes the compiled :class:`~rocky7.commands.CommandQueue`, makes one
 *behaviour* per command from the handler registry, ticks it until it ends,
 applies the command's fault policy (``or abort`` / ``or skip`` /
 ``or retry N``) and the mission's ``budget time`` / ``budget energy``, and
-goes on with the next.  Section 4.1's explicit state machines are objects
+goes on with the next (the built-in motion commands' handlers are in
+:mod:`rocky7.rover.motion_handlers`, the science commands' in
+:mod:`rocky7.rover.science_ops`).  Section 4.1's explicit state machines are objects
 here (:class:`StateMachine`): **executive**, **navigation**, **vision** and
 **manipulation**; every transition of every machine is an :class:`Event`
 (simulated time, machine, from, to, command id and its source line) sent to
@@ -70,9 +72,11 @@ subclass of :class:`CommandBehaviour` (itself a :class:`Behaviour`)::
   ``Status.SUCCESS`` for an instantaneous command.
 - ``register_handler(op, cls=None, *, replace=False)`` is usable as a
   decorator or a call; registering an op twice without ``replace=True`` is a
-  ``ValueError``.  The executive imports every module named in
-  :data:`HANDLER_MODULES` (``rocky7.rover.science_ops``) before it runs, when
-  that module exists, so a module registers its handlers simply by existing.
+  ``ValueError``.  The executive imports the built-in handlers' module
+  (:data:`BUILTIN_HANDLER_MODULES`: ``rocky7.rover.motion_handlers``, the
+  ``goto``, ``turn``, ``localize``, ``panel`` and ``wait`` handlers) and every
+  module named in :data:`HANDLER_MODULES` (``rocky7.rover.science_ops``) that
+  exists before it runs, so a module registers its handlers simply by existing.
 - An op with no registered handler faults with the reason
   ``"not yet supported: <op> (the science issue)"``.
 
@@ -82,10 +86,10 @@ What a handler may use: :class:`HandlerContext` (``self.ctx``)
   (:class:`rocky7.world.sim.World`): ``drive(motion)``, ``idle(duration, what,
   motors_on=False)`` (time passes, energy is counted), ``gyro_still(duration)``,
   ``accelerometers()``, ``sun_sensor()``, ``lander_fix()``, ``beacon()``,
-  ``stereo_capture(end)``, ``time``, ``local_solar_time``.  ``ctx.world.terrain`` is
-  GROUND TRUTH: an instrument model on the world side (what the spectrometer
-  physically measures, the soil a scoop removes through the terrain's soil API)
-  may read it; the rover's decisions must not.
+  ``stereo_capture(end)``, ``instruments`` (the science actuators: joint angles,
+  dig depth, release in; what the rover could measure or see out, the true pose used
+  inside), ``time``, ``local_solar_time``.  Its ground truth (``terrain``, ``truth()``,
+  ``science``) is the judge's (``rocky7/harness/judge.py``): no handler reads it.
 - ``ctx.estimate`` - the onboard :class:`~rocky7.rover.estimation.StateEstimator`
   (``.pose``, ``.pitch``, ``.roll``, ``.sigma_xy``): where the rover thinks it is.
 - ``ctx.move(motion, cameras="front")`` - drive one motion and dead-reckon it:
@@ -94,7 +98,11 @@ What a handler may use: :class:`HandlerContext` (``self.ctx``)
 - ``ctx.perceive(end)`` - one obstacle classification from the run's perception
   (stereo pipeline, or ORACLE ground truth when the run says so).
 - ``ctx.resolve(target)`` - site (x, y) [m] of a ``PointTarget``, or of the rock a
-  ``RockTarget`` designates (``None`` when no rock is there).
+  ``RockTarget`` designates (``None`` when no rock is there); ``ctx.designation(target)``
+  - the operators' :class:`~rocky7.world.readings.Designation` (or ``None``);
+  ``ctx.designate(target)`` - a rock's designated (x, y, diameter) [m] or ``None``.
+- ``ctx.localize()`` - a global fix (``None``, or why there is none);
+  ``ctx.sensor_fault`` - the onboard fault the last ``perceive`` found, or ``None``.
 - ``ctx.emit(machine, event, detail="", **data)`` - record an event (an
   instrument reading, a product written); ``ctx.navigation``, ``ctx.vision``,
   ``ctx.manipulation`` - the explicit state machines (``.go(state, reason)``).
@@ -102,15 +110,21 @@ What a handler may use: :class:`HandlerContext` (``self.ctx``)
   random draw of a run comes from it, in order, so a seed reproduces a run).
 - ``ctx.now`` - the simulated clock [s since the mission started].
 - ``ctx.metrics`` - :class:`RunMetrics`: counters the run summary reports
-  (``spectrometer_readings``, ``spectrometer_matched``, ``digs_ok``,
-  ``digs_failed``, ``burial_ok``, ``seismometer_cover_m``, ``extra``).
+  (``spectrometer_readings``, ``digs_ok``, ``digs_failed``, ``extra``; the
+  judge fills those of ground truth: ``spectrometer_matched``, ``burial_ok``,
+  ``seismometer_cover_m``, path efficiency).
+- ``ctx.memory`` - a dict kept for the run: a handler module's onboard state
+  (the science ops keep their calibration and scoop belief there).
 - ``ctx.settings`` (the mission's :class:`~rocky7.commands.Settings`),
   ``ctx.run_dir`` (a ``Path`` to write products into, or ``None``),
   ``ctx.products`` (append the paths you write), ``ctx.pictures`` (``ctx.pictures.draw(fn, *args)``
   draws a product's figure, maybe in a background process: the arguments must be picklable),
   ``ctx.nav_params``.
 
-This module imports no matplotlib and never reads the terrain itself.
+The harness attaches its judge with :meth:`Executive.add_annotator` (ground truth added to an event
+before it is stored and published) and :meth:`Executive.add_recorder` (the true pose beside the
+estimate after each decision, ``trajectory.csv``).  This module imports no matplotlib and reads no
+ground truth.
 """
 
 from __future__ import annotations
@@ -128,14 +142,13 @@ import numpy as np
 
 from rocky7.commands import Command, CommandQueue, PointTarget, RockTarget, Settings, Target
 from rocky7 import failures as F
-from rocky7.constants import VEHICLE_LENGTH
-from rocky7.failures import NAV_COLLISION, NAV_HIGH_CENTRE, NAV_NO_PATH, SCIENCE_NO_TARGET, SENSOR_FAULT
 from rocky7.rover import navigation as nav
 from rocky7.rover.estimation import StateEstimator
 from rocky7.rover.motion_check import HazardMemory
-from rocky7.rover.perception_types import ObstacleClassification
-from rocky7.rover.vehicle import Motion, Pose, Turn, Vehicle, wrap_angle
+from rocky7.world.readings import ObstacleClassification
+from rocky7.hardware.vehicle import Motion, Pose, Turn, Vehicle
 
+BUILTIN_HANDLER_MODULES: tuple[str, ...] = ("rocky7.rover.motion_handlers",)  # goto, turn, localize, panel, wait
 HANDLER_MODULES: tuple[str, ...] = ("rocky7.rover.science_ops",)
 
 # --- timing and detection settings (project choices; the paper gives none of them) -------------------
@@ -146,12 +159,7 @@ GYRO_CHECK_TIME = 1.0  # [s] of gyro samples read while standing still for a ste
 GYRO_BIAS_JUMP_LIMIT = math.radians(0.25)  # [rad/s] standing-still rate beyond the calibrated bias = a fault
 # (5x the 0.05 deg/s turn-on bias sigma; the 30-min bias random walk is 0.085 deg/s)
 BLIND_FRAMES = 3  # consecutive unusable (black or saturated) images from one pair = a blind camera fault
-PANEL_MOVE_TIME = 5.0  # [s] pointing the one-axis solar panel (motors on)
-TURN_TOLERANCE = math.radians(3.0)  # [rad] `turn` re-turns until the sun-corrected heading is this close
-TURN_MAX_STEPS = 4  # motions a `turn` command may use
-WAIT_CHUNK = 60.0  # [s] a `wait` advances the clock this much per decision (budgets are checked between)
 MAX_IDLE_TICKS = 1000  # updates in a row that do not advance the clock before the command faults
-ROCK_STANDOFF = 0.05  # [m] gap left between the vehicle's end and a rock that a `goto` targets
 MAX_MISSION_TIME = 24 * 3600.0  # [s] without a time budget, a mission that runs longer is aborted
 
 
@@ -282,8 +290,8 @@ class RunMetrics:
     digs_failed: int = 0
     burial_ok: bool | None = None
     seismometer_cover_m: float | None = None
-    goal_line_m: float = 0.0  # [m] straight lines between successive goals as reached (path efficiency)
-    goto_driven_m: float = 0.0  # [m] driven by the true vehicle during goto commands
+    goal_line_m: float = 0.0  # [m] straight lines between successive goals as reached (path efficiency; the judge's)
+    goto_driven_m: float = 0.0  # [m] driven by the true vehicle during goto commands (the judge's)
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -401,7 +409,10 @@ def registered_handlers() -> dict[str, type[CommandBehaviour]]:
 
 
 def load_handler_modules() -> None:
-    """Import the handler modules that exist (a module registers its handlers on import)."""
+    """Import the built-in handler modules and those of :data:`HANDLER_MODULES` that exist (a module registers
+    its handlers on import)."""
+    for name in BUILTIN_HANDLER_MODULES:
+        importlib.import_module(name)
     for name in HANDLER_MODULES:
         if importlib.util.find_spec(name) is not None:
             importlib.import_module(name)
@@ -440,6 +451,7 @@ class HandlerContext:
         self.products: list[Path] = executive.products
         self.pictures = executive.pictures  # .draw(fn, *args, **kw): a product's figure (rocky7.draw.pictures)
         self.nav_params: nav.NavigationParameters = executive.nav_params
+        self.memory: dict[str, Any] = {}  # per-run state of handler modules (the science ops' onboard state)
         self.vehicle: Vehicle = executive.vehicle
         self.perception: str = executive.perception
         self.localization: str = executive.localization
@@ -460,223 +472,25 @@ class HandlerContext:
     def resolve(self, target: Target) -> tuple[float, float] | None:
         return self._x.resolve(target)
 
+    def designation(self, target: Target) -> Any:
+        """The operators' designation of a target (:class:`~rocky7.world.readings.Designation`), or ``None``."""
+        return self.world.designation(target)
+
+    def designate(self, target: RockTarget) -> tuple[float, float, float] | None:
+        """The operators' designation of a rock target: site (x, y) [m] and diameter [m], or ``None``."""
+        return self.world.designate_rock(target)
+
+    @property
+    def sensor_fault(self) -> str | None:
+        """An onboard fault the last :meth:`perceive` found (a gyro bias jump, blind cameras), else ``None``."""
+        return self._x.fault
+
     def localize(self) -> str | None:
         """Take a global fix (lander or beacon, as the run says); returns None or why there is none."""
         return self._x.localize()
 
 
-# --- the built-in handlers: goto, turn, localize, panel, wait ------------------------------------------------
-
-class Goto(CommandBehaviour):
-    """``goto``: one Rocky 3 navigation episode (Fig. 6) to the target, within the command's tolerance.
-
-    The navigator's ``position_error_small`` becomes the command's tolerance (when below the medium
-    distance).  A rock target is approached to a stand-off point on the line from the rover to the
-    rock, the rock's radius + half the vehicle length + ``ROCK_STANDOFF`` short of its centre (the
-    vehicle's end 5 cm from the rock).  Rocky 3 navigation treats the rock as an obstacle when it
-    stands in the 50 cm the hazard detection checks (section 4.3), so the rover arrives only when the
-    tolerance covers that: with ``within`` >= about 50 cm (the missions use 60 cm) it stops one look
-    before the rock enters the view; with a small tolerance it searches and gives up with a fault.
-    The last approach that brings an instrument into reach is the science handlers' work.
-    Each navigator request is one update: Localize -> a fix (none: dead reckoning, with an event);
-    DetectObstacles -> one look of the pair at the end facing the travel; Move -> one motion.
-    """
-
-    def start(self) -> Status | None:
-        ctx = self.ctx
-        goal = ctx.resolve(self.params.target)
-        if goal is None:
-            t = self.params.target
-            return self.fail(f"no rock {getattr(t, 'name', '')!r} within {getattr(t, 'within', 0):g} m "
-                             f"of ({t.x:g}, {t.y:g})", SCIENCE_NO_TARGET)
-        if isinstance(self.params.target, RockTarget):
-            rock = ctx._x.world.designate_rock(self.params.target)
-            p = ctx.estimate.pose
-            d = math.hypot(goal[0] - p.x, goal[1] - p.y)
-            off = rock[2] / 2.0 + VEHICLE_LENGTH / 2.0 + ROCK_STANDOFF
-            if d > off:
-                goal = (goal[0] - (goal[0] - p.x) / d * off, goal[1] - (goal[1] - p.y) / d * off)
-        self.goal = goal
-        params = ctx.nav_params
-        tol = float(self.params.tolerance)
-        if 0 < tol < params.position_error_medium:
-            params = params.with_overrides({"position_error_small": tol})
-        self.nav = nav.Rocky3Navigator(goal=goal, params=params)
-        self._sent = 0
-        self.start_true = ctx.world.true_xy()
-        self.start_dist = ctx.world.distance
-        if ctx.navigation.state != "idle":
-            ctx.navigation.go("idle", "reset")
-        self.req: nav.Request = self.nav.start()
-        self._forward()
-        return None
-
-    def _forward(self) -> None:
-        """The navigator's own machine drives the executive's navigation machine, event for event (all of
-        ``nav.events``, including the ones it records without calling handlers)."""
-        m = self.ctx.navigation
-        for ev in self.nav.events[self._sent:]:
-            m.go(ev.target.value, ev.reason)
-        self._sent = len(self.nav.events)
-
-    def update(self) -> Status:
-        ctx, x = self.ctx, self.ctx._x
-        req = self.req
-        if isinstance(req, nav.Arrived):
-            return Status.SUCCESS
-        if isinstance(req, nav.Failed):
-            return self.fail(req.reason, req.category)
-        if isinstance(req, nav.Localize):
-            why = x.localize()
-            if why is not None:
-                ctx.emit("navigation", "no-fix", f"no global fix ({why}): dead reckoning")
-            self.req = self.nav.feed(nav.Localized(ctx.estimate.pose))
-        elif isinstance(req, nav.DetectObstacles):
-            c = x.perceive(req.cameras.value)
-            if x.fault is not None:
-                return self.fail(x.fault, SENSOR_FAULT)
-            self.req = self.nav.feed(nav.Classified(c))
-        elif isinstance(req, nav.Move):
-            out = x.move(req.motion, req.cameras.value)
-            if out.fault is not None:
-                return self.fail(out.fault, SENSOR_FAULT)
-            self.req = self.nav.feed(nav.Moved(out.pose, out.completed, out.reason, out.refused))
-        self._forward()
-        if isinstance(self.req, nav.Arrived):
-            return Status.SUCCESS
-        if isinstance(self.req, nav.Failed):
-            return self.fail(self.req.reason, self.req.category)
-        return Status.RUNNING
-
-    def finish(self, status: Status) -> None:
-        ctx = self.ctx
-        if status is Status.SUCCESS:
-            a, b = self.start_true, ctx.world.true_xy()
-            ctx.metrics.goal_line_m += math.hypot(b[0] - a[0], b[1] - a[1])
-            ctx.metrics.goto_driven_m += ctx.world.distance - self.start_dist
-        if ctx.navigation.state not in ("idle",):
-            if ctx.navigation.state not in ("arrived", "fault"):
-                ctx.navigation.go("fault" if status is not Status.SUCCESS else "arrived", self.fault or "done")
-            ctx.navigation.go("idle", f"goto {status.value}")
-
-
-class TurnCommand(CommandBehaviour):
-    """``turn``: rotate about the nominal axis to an absolute heading or to face a point; the heading is
-    checked with the sun sensor after each motion and corrected until within ``TURN_TOLERANCE``."""
-
-    def start(self) -> Status | None:
-        self.steps = 0
-        if self.params.face is not None:
-            p = self.ctx.resolve(self.params.face)
-            if p is None:
-                return self.fail("no rock to face at the designated place", SCIENCE_NO_TARGET)
-            self.face = p
-        self.ctx.navigation.go("turning", "turn command")
-        return None
-
-    def _target(self) -> float:
-        if self.params.heading is not None:
-            return float(self.params.heading)
-        p = self.ctx.estimate.pose
-        return math.atan2(self.face[1] - p.y, self.face[0] - p.x)
-
-    def update(self) -> Status:
-        e = float(wrap_angle(self._target() - self.ctx.estimate.pose.heading))
-        if abs(e) <= TURN_TOLERANCE:
-            return Status.SUCCESS
-        if self.steps >= TURN_MAX_STEPS:
-            return self.fail(f"heading still {math.degrees(e):.1f} deg off after {self.steps} turns", NAV_NO_PATH)
-        self.steps += 1
-        out = self.ctx.move(Turn(e))
-        if out.fault:
-            return self.fail(out.fault, SENSOR_FAULT)
-        if out.refused:
-            return self.fail(f"turn not made: {out.reason}", NAV_COLLISION)
-        if not out.completed:
-            r = out.reason or ""
-            return self.fail(f"turn stopped: {out.reason}", NAV_COLLISION if "collision" in r else NAV_HIGH_CENTRE)
-        return Status.RUNNING
-
-    def finish(self, status: Status) -> None:
-        if self.ctx.navigation.state == "turning":
-            self.ctx.navigation.go("idle", f"turn {status.value}")
-
-
-class LocalizeCommand(CommandBehaviour):
-    """``localize``: a global fix (lander, or beacon + sun heading); no fix is a fault."""
-
-    def start(self) -> Status | None:
-        self.ctx.navigation.go("localizing", "localize command")
-        return None
-
-    def update(self) -> Status:
-        why = self.ctx.localize()
-        if why is not None:
-            return self.fail(f"no position fix: {why}", F.LOC_NO_FIX)
-        return Status.SUCCESS
-
-    def finish(self, status: Status) -> None:
-        if self.ctx.navigation.state == "localizing":
-            self.ctx.navigation.go("idle", f"localize {status.value}")
-
-
-class PanelCommand(CommandBehaviour):
-    """``panel track`` (point the one-axis panel at the sun for every later command) or ``panel tilt A``."""
-
-    def update(self) -> Status:
-        w = self.ctx.world
-        if self.params.mode == "track":
-            w.set_panel(track=True)
-        else:
-            lim = w.power.panel.tilt_limit if w.power.panel is not None else math.pi / 2
-            tilt = float(self.params.tilt or 0.0)
-            if abs(tilt) > lim + 1e-9:
-                return self.fail(f"panel tilt {math.degrees(tilt):.0f} deg beyond its "
-                                 f"+-{math.degrees(lim):.0f} deg range", F.PLAN_INFEASIBLE)
-            w.set_panel(track=False, tilt=tilt)
-        w.idle(PANEL_MOVE_TIME, "panel", motors_on=True)
-        self.ctx.emit("power", "panel", f"panel {self.params.mode}", tilt=w.power.tilt)
-        return Status.SUCCESS
-
-
-class WaitCommand(CommandBehaviour):
-    """``wait D``: stand still (computer and sensors on) for D seconds, in chunks of ``WAIT_CHUNK``."""
-
-    def start(self) -> Status | None:
-        self.left = float(self.params.duration)
-        return None
-
-    def update(self) -> Status:
-        if self.left <= 0:
-            return Status.SUCCESS
-        dt = min(self.left, WAIT_CHUNK)
-        self.ctx.world.idle(dt, "wait")
-        self.left -= dt
-        return Status.SUCCESS if self.left <= 1e-9 else Status.RUNNING
-
-
-for _op, _cls in (("goto", Goto), ("turn", TurnCommand), ("localize", LocalizeCommand), ("panel", PanelCommand),
-                  ("wait", WaitCommand)):
-    register_handler(_op, _cls)
-
-
 # --- the executive ----------------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class TrajectoryRecord:
-    """One row of trajectory.csv: true and estimated pose after a control decision."""
-
-    time: float
-    command: int | None
-    true_x: float
-    true_y: float
-    true_heading: float
-    true_tilt: float
-    est_x: float
-    est_y: float
-    est_heading: float
-    est_tilt: float
-
 
 @dataclass(frozen=True)
 class SkippedCommand:
@@ -732,7 +546,8 @@ class Executive:
         self.metrics = RunMetrics()
         self.observers: list[Callable[[Event], None]] = []
         self.events: list[Event] = []
-        self.trajectory: list[TrajectoryRecord] = []
+        self.annotators: list[Callable[..., tuple[str, dict[str, Any]]]] = []
+        self.recorders: list[Callable[..., None]] = []
         self.current: Command | None = None
         self.fault: str | None = None  # an onboard fault found by a sensor check during the current command
         self._blind = {"front": 0, "rear": 0}
@@ -752,6 +567,17 @@ class Executive:
     def add_observer(self, fn: Callable[[Event], None]) -> None:
         self.observers.append(fn)
 
+    def add_annotator(self, fn: Callable[..., tuple[str, dict[str, Any]]]) -> None:
+        """``fn(machine, event, command, detail, data) -> (detail, data)`` runs before an event is stored and
+        published: the harness's judge adds what really happened (``rocky7/harness/judge.py``).  The onboard
+        code never reads what it adds."""
+        self.annotators.append(fn)
+
+    def add_recorder(self, fn: Callable[..., None]) -> None:
+        """``fn(time, command_id, est_x, est_y, est_heading, est_tilt)`` after every control decision (the
+        judge puts the true pose beside the estimate: ``trajectory.csv``)."""
+        self.recorders.append(fn)
+
     def _emit_sm(self, machine: str, event: str, detail: str = "", *, source: str | None = None,
                  target: str | None = None) -> None:
         self._publish(machine, event, detail, source, target, {})
@@ -762,6 +588,8 @@ class Executive:
     def _publish(self, machine: str, event: str, detail: str, source: str | None, target: str | None,
                  data: dict[str, Any]) -> None:
         c = self.current
+        for fn in self.annotators:
+            detail, data = fn(machine, event, c, detail, data)
         ev = Event(float(self.world.time), machine, event, source, target, c.id if c else None,
                    c.op if c else None, str(c.src) if c else None, detail, data)
         self.events.append(ev)
@@ -779,11 +607,10 @@ class Executive:
         return self._pipelines[end]
 
     def _record(self) -> None:
-        t = self.world.truth()
         e = self.estimator
-        self.trajectory.append(TrajectoryRecord(
-            float(self.world.time), self.current.id if self.current else None, t.x, t.y, t.heading, t.tilt,
-            e.pose.x, e.pose.y, e.pose.heading, _tilt(e.pitch, e.roll)))
+        for fn in self.recorders:
+            fn(float(self.world.time), self.current.id if self.current else None, e.pose.x, e.pose.y, e.pose.heading,
+               _tilt(e.pitch, e.roll))
 
     def _level_attitude(self) -> None:
         self.estimator.update_tilt(self.world.accelerometers())
@@ -799,18 +626,16 @@ class Executive:
         ``refused``, with the reason naming the hazard.  Every motion of every command comes here.  A motion
         into ground no recent look has seen is preceded by a look with the cameras facing it
         (``HazardMemory.look_first``)."""
+        from rocky7.hardware.vehicle import describe
+
         end = self.hazards.look_first(self.estimator.pose, motion)
         if end is not None:
-            from rocky7.rover.vehicle import describe
-
             self.emit("navigation", "look-first", f"{end} cameras: the {describe(motion)} enters ground not seen yet")
             self.perceive(end)
             if self.fault:
                 return MoveOutcome(self.estimator.pose, False, self.fault, self.fault)
         refusal = self.hazards.check(self.estimator.pose, motion)
         if refusal is not None:
-            from rocky7.rover.vehicle import describe
-
             why = refusal.text(describe(motion))
             self.emit("navigation", "refused", why, x=refusal.x, y=refusal.y)
             return MoveOutcome(self.estimator.pose, False, why, None, refused=True)
@@ -857,14 +682,14 @@ class Executive:
             if cap is None:
                 c = ObstacleClassification.all_unknown("the cameras are outside the site")
             else:
-                from rocky7.world.sensors import body_to_site
+                from rocky7.hardware.vehicle import body_to_site
 
                 level = body_to_site(0.0, self.estimator.pitch, self.estimator.roll)
                 res = self.pipeline(end).process(cap.left, cap.right, level_from_rover=level)
                 c = res.classification
                 if res.hazards is not None and res.elevation is not None:
                     g = res.elevation.grid
-                    from rocky7.rover.perception_types import LocalHazards
+                    from rocky7.world.readings import LocalHazards
 
                     self.hazards.add_look(self.estimator.pose, end, LocalHazards(
                         g.x_min, g.y_half, g.cell, res.hazards.hazard, res.hazards.known))
@@ -1017,7 +842,7 @@ class Executive:
 
 def _scaled(m: Motion, f: float) -> Motion:
     """The first fraction ``f`` of a motion."""
-    from rocky7.rover.vehicle import Arc, Straight
+    from rocky7.hardware.vehicle import Arc, Straight
 
     if isinstance(m, Straight):
         return Straight(m.distance * f)

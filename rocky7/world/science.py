@@ -8,7 +8,7 @@ surface).  The evaluation reads the records kept here (:class:`ScienceRecord`).
 
 Where the arm really is.  The rover plans the arm from its *estimated* pose (``rocky7.rover.manipulation``);
 the world puts the tool where the commanded joints put it from the *true* pose
-(:func:`true_planar_pose` + :func:`~rocky7.rover.arm.forward_kinematics`).  Localization error therefore
+(:func:`true_planar_pose` + :func:`~rocky7.hardware.arm.forward_kinematics`).  Localization error therefore
 shows up as a dig in the wrong place or a spectrometer spot off the rock, as it would on Mars.
 
 Digging (``dig``).  The clamshell holds 40 cm^3 (``SCOOP_CAPACITY``), far less than a hole, so a dig is
@@ -48,7 +48,12 @@ is sampled on a polar grid and each sample looks up the terrain's per-cell rock 
 fractions of rock materials and soil make the :class:`~rocky7.science.spectrometer.Target`, with the
 terrain's ``dust_coating`` and the true surface normal.  The material the spot is mostly on is the
 largest area fraction; a reading of a designated rock is judged against that rock's material
-(``rocky7.rover.science_ops``), so a spot that misses the rock is a failed identification.
+(``rocky7/harness/judge.py``), so a spot that misses the rock is a failed identification.
+
+What the rover commands (:class:`ScienceActuators`, ``World.instruments``): joint angles, a dig depth, a
+release; each call reads the true pose itself and returns only what the rover could measure or see
+(``rocky7.world.readings``).  The operators' designation of a rock carries the lander stereo's
+range-dependent error (:func:`designation_sigma`, ``World.designation``).
 
 Images.  Close-ups are the navigation cameras at full resolution (section 5: "we have directly extended
 the navigation imaging for scientific use. Close-up, full resolution images"): the left camera of the
@@ -62,7 +67,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from enum import Enum
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -77,8 +82,8 @@ from rocky7.obstacles import (  # noqa: F401  (the one home of the size rules; r
     measurable_rock,
     scoop_action,
 )
-from rocky7.rover.arm import ArmGeometry, ArmJoints, ArmState, PlanarPose, forward_kinematics
-from rocky7.rover.scoops import SCOOP_CAPACITY, Holding, ScoopFault, ScoopState, SEISMOMETER_WIDTH
+from rocky7.hardware.arm import ArmGeometry, ArmJoints, ArmState, PlanarPose, forward_kinematics
+from rocky7.hardware.scoops import SCOOP_CAPACITY, Holding, ScoopFault, ScoopState, SEISMOMETER_WIDTH
 from rocky7.science.library import SpectralLibrary, load_library
 from rocky7.science.spectrometer import (
     Calibration,
@@ -89,7 +94,8 @@ from rocky7.science.spectrometer import (
     Target,
     spot_on_plane,
 )
-from rocky7.world.sun import SunModel
+from rocky7.hardware.sun import SunModel
+from rocky7.world.readings import BurialResult, DigResult, DumpResult, ScienceFault, ScienceFaultReason
 from rocky7.world.terrain import NoSoilHere, RockInTheWay, Terrain, hull_volume
 
 HOLE_RADIUS = 0.035  # [m] project choice: the clamshell (two 4 x 3 cm cups) sweeps a 7 cm hole; fits the 5 cm seismometer
@@ -117,29 +123,6 @@ def scoop_can_take(rock: Any) -> str | None:
     arm's push ``ARM_PUSH_FORCE`` against sliding friction on Mars: pushed out of the hole), or None (the
     dig stops: ``dig.rock``)."""
     return scoop_action(rock.diameter, hull_volume(rock.vertices, rock.faces))
-
-
-class ScienceFaultReason(str, Enum):
-    DIG_INTO_ROCK = "the scoop met rock"
-    DIG_OUT_OF_REACH = "the arm cannot reach the hole's bottom"
-    DIG_TOO_DEEP = "beyond the 10 cm digging depth"
-    NO_SAMPLE = "no sample held"
-    SCOOPS_BUSY = "the scoops are not free"
-    NO_SEISMOMETER = "no seismometer aboard"
-    NOTHING_IN_VIEW = "the spectrometer sees no surface"
-    NO_SOIL = "no soil to put it on"
-
-
-class ScienceFault(Exception):
-    """A science operation that could not be done; ``reason`` says which, ``str()`` says it with numbers.
-
-    A command fault (the executive applies the command's policy), never a user-input error.
-    """
-
-    def __init__(self, reason: ScienceFaultReason, detail: str) -> None:
-        super().__init__(f"{reason.value}: {detail}")
-        self.reason = reason
-        self.detail = detail
 
 
 # ----------------------------------------------------------------------------- records (ground truth)
@@ -238,6 +221,8 @@ class ScienceRecord:
     digs: list[DigRecord] = field(default_factory=list)
     dumps: list[DumpRecord] = field(default_factory=list)
     burial: BurialRecord | None = None
+    readings: list[tuple[SpectrometerView, Reading]] = field(default_factory=list)  # each spectrum and what it
+    # really looked at
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -246,7 +231,7 @@ class ScienceRecord:
 def true_planar_pose(terrain: Terrain, x: float, y: float, heading: float) -> PlanarPose:
     """The arm equations' level vehicle at the TRUE pose: z = mean ground height under the six wheels
     (the rover frame's origin is on the ground; the same convention as ``camera.rover_pose_on_terrain``)."""
-    from rocky7.rover.vehicle import Vehicle
+    from rocky7.hardware.vehicle import Vehicle
 
     w = Vehicle().wheel_positions
     c, s = math.cos(heading), math.sin(heading)
@@ -356,6 +341,7 @@ class ScienceWorld:
         self.seismometer_aboard = True
         self.record = ScienceRecord()
         self.last_patch: HolePatch | None = None
+        self.view: SpectrometerView | None = None  # where the spectrometer looks now (set by ScienceActuators.point)
 
     # ---- the arm in the world --------------------------------------------------------------------
     def tool(self, true_pose: PlanarPose | np.ndarray, joints: ArmJoints) -> ArmState:
@@ -704,6 +690,112 @@ class ScienceWorld:
         return Closeup(image=img, depth=shot.depth, camera=shot.camera, target_pixel=(u, v), laser_visible=visible)
 
 
+class ScienceActuators:
+    """The arm, the scoops, the spectrometer and the science cameras as the rover commands them.
+
+    Commands in (joint angles, a dig depth, a release), observations out (a calibration, a spectrum, images,
+    a :class:`~rocky7.world.readings.DigResult`...): every call uses the TRUE pose itself (``pose()``, the
+    simulator's ``world_from_rover``), and nothing returned says where the tool really was or what it really
+    touched.  The spectrometer's current aim (:meth:`point`) is kept here, world side; the truth of each
+    reading goes to ``world.record.readings`` for the judge (``rocky7/harness/judge.py``).
+    """
+
+    def __init__(self, world: ScienceWorld, pose: Callable[[], np.ndarray]) -> None:
+        self._w = world
+        self._pose = pose
+
+    @property
+    def max_calibration_age(self) -> float:
+        """[s] the spectrometer's dark and white references are valid this long (its configuration)."""
+        return float(self._w.instrument.config.max_calibration_age)
+
+    @property
+    def library(self) -> SpectralLibrary:
+        """The spectral library the rover's matcher carries (the same USGS / RELAB data)."""
+        return self._w.library
+
+    def calibrate(self, joints: ArmJoints, local_solar_time: float, rng: np.random.Generator) -> Calibration:
+        """Dark reference, white target out, white reference with the arm at ``joints`` (ScoopFault when the
+        scoops hold something, SpectrometerFault when the instrument cannot calibrate)."""
+        return self._w.dark_and_white(self._w.tool(self._pose(), joints), local_solar_time, rng)
+
+    def point(self, joints: ArmJoints) -> None:
+        """Set the arm: the spectrometer looks along its axis from there (``ScienceFault`` NOTHING_IN_VIEW when
+        its line of sight meets no surface: no laser spot can show)."""
+        self._w.view = None
+        self._w.view = self._w.spectrometer_view(self._w.tool(self._pose(), joints))
+
+    def _aimed(self) -> SpectrometerView:
+        if self._w.view is None:
+            raise ScienceFault(ScienceFaultReason.NOTHING_IN_VIEW, "the arm is not pointed at anything")
+        return self._w.view
+
+    def laser_images(self, rng: np.random.Generator, local_solar_time: float) -> tuple[Closeup, Closeup]:
+        """The 680 nm laser on and off: two frames of the camera that sees the spot (the spot drawn in the first)."""
+        view = self._aimed()
+        shot = self._w.laser_image(self._pose(), view, rng, local_solar_time)
+        off = self._w.closeup(self._pose(), rng, local_solar_time, at=tuple(view.spot.centre))
+        return shot, off
+
+    def laser_image(self, rng: np.random.Generator, local_solar_time: float) -> Closeup:
+        """One frame with the laser on."""
+        return self._w.laser_image(self._pose(), self._aimed(), rng, local_solar_time)
+
+    def spectrum(self, calibration: Calibration | None, local_solar_time: float, rng: np.random.Generator) -> Reading:
+        """A reading of what the aperture looks at (SpectrometerFault without a valid calibration)."""
+        view = self._aimed()
+        reading = self._w.measure(view, calibration, local_solar_time, rng)
+        self._w.record.readings.append((view, reading))
+        return reading
+
+    def dig(self, joints: ArmJoints, depth: float) -> DigResult:
+        """Dig ``depth`` [m] at the tool point; ScienceFault (with ``passes``, the passes made) when it cannot."""
+        try:
+            rec = self._w.dig(self._pose(), joints, depth)
+        except ScienceFault as err:
+            err.passes = max(self._w.record.digs[-1].passes, 1) if self._w.record.digs else 1
+            raise
+        return DigResult(rec.depth, rec.passes, rec.sample)
+
+    def dump(self, joints: ArmJoints) -> DumpResult:
+        """Open the clamshell at the tool point."""
+        return DumpResult(self._w.dump(self._pose(), joints).volume)
+
+    def bury_seismometer(self, joints: ArmJoints, depth: float) -> BurialResult:
+        """Dig the hole, place the seismometer, back-fill; ScienceFault (``dig_failed`` True when the hole's
+        dig met rock) when it cannot."""
+        try:
+            rec = self._w.bury_seismometer(self._pose(), joints, depth)
+        except ScienceFault as err:
+            err.dig_failed = bool(self._w.record.digs) and not self._w.record.digs[-1].ok
+            raise
+        return BurialResult(self._w.record.digs[-1].passes, bool(rec.ok), rec.note)
+
+    def hole_image(self) -> HolePatch | None:
+        """The height field around the last hole before and after (the close-range stereo of the dig site)."""
+        return self._w.last_patch
+
+    def closeup(self, rng: np.random.Generator, local_solar_time: float,
+                at: tuple[float, float] | None = None) -> Closeup:
+        """A full-resolution frame of the left camera of the pair that sees the site point ``at`` (x, y) on the
+        ground (front when neither does, or when ``at`` is None)."""
+        p = None
+        if at is not None:
+            p = (float(at[0]), float(at[1]), float(self._w.terrain.height_at(float(at[0]), float(at[1]))))
+        return self._w.closeup(self._pose(), rng, local_solar_time, at=p)
+
+    def panorama(self, rng: np.random.Generator, local_solar_time: float) -> list[Closeup]:
+        """The left cameras of both pairs at full resolution, front then rear (2 x 120 deg of the horizon)."""
+        from rocky7.world import camera as cam
+
+        wfr = self._pose()
+        front = self._w.closeup(wfr, rng, local_solar_time, at=None)
+        pair = cam.TRUE_PAIRS["rear"]
+        rear = cam.render(self._w.terrain, pair.left, wfr @ pair.rover_from_left, rng=rng,
+                          sun_time=local_solar_time, sun=self._w.sun)
+        return [front, Closeup(image=rear.image, depth=rear.depth, camera="rear left", target_pixel=None)]
+
+
 @dataclass(frozen=True)
 class Closeup:
     image: np.ndarray  # (240, 320) uint8 [DN] full resolution
@@ -743,7 +835,7 @@ def designate(terrain: Terrain, target: Any) -> Any:
     there is no measurable rock there.  A ``PointTarget`` designates the ground at its point.
     The material is never part of it."""
     from rocky7.commands import RockTarget
-    from rocky7.rover.manipulation import Designation
+    from rocky7.world.readings import Designation
 
     if not isinstance(target, RockTarget):
         return Designation(getattr(target, "name", None) or "point", float(target.x), float(target.y))
@@ -751,6 +843,41 @@ def designate(terrain: Terrain, target: Any) -> Any:
     if r is None:
         return None
     return Designation(target.name, float(r.x), float(r.y), "rock", float(r.diameter), float(r.height))
+
+
+# The operators' designation error (DESIGN.md, "Operators' station": designations carry the error of the lander's
+# stereo, not the truth).  bench/RESULTS-designation.md measured the lander-stereo designation of ground points
+# (issue 16: 720 clicks per range on mars_nominal and vl2): median error 1.0 / 2.3 / 11.1 / 24.4 cm at
+# 2 / 5 / 10 / 15 m, almost all of it along the line of sight (median range error 0.9 / 2.2 / 11.0 / 24.3 cm).
+# The model: a normal error along the line of sight from the lander's camera head whose median |error| is
+# DESIGNATION_K * r^2 (stereo range error grows with the square of the range), never below DESIGNATION_FLOOR.
+DESIGNATION_K = 1.09e-3  # [1/m] least-squares fit of median |error| = K r^2 to the 5, 10 and 15 m rows
+DESIGNATION_FLOOR = 0.010  # [m] the 2 m row's median error (below ~3 m the K r^2 law undershoots it)
+_MEDIAN_ABS_NORMAL = 0.6744897501960817  # median of |N(0, 1)| (scipy.stats.halfnorm.median())
+
+
+def designation_sigma(slant_range: float) -> float:
+    """[m] standard deviation of the designation's error along the line of sight at ``slant_range`` [m] from the
+    lander's camera head (the model above)."""
+    return max(DESIGNATION_FLOOR, DESIGNATION_K * slant_range ** 2) / _MEDIAN_ABS_NORMAL
+
+
+def designation_error(d: Any, lander: tuple[float, float], terrain: Terrain,
+                      rng: np.random.Generator) -> tuple[float, float]:
+    """(dx, dy) [m] site-frame error of the designated rock ``d``: one normal draw of
+    :func:`designation_sigma` along the line of sight from the lander's head (``LANDER_MAST_HEIGHT`` above the
+    ground at ``lander``) to the rock's top, projected on the ground.  The size and height are kept (the rover re-measures the height with its own stereo)."""
+    from rocky7.world.lander_camera import LANDER_MAST_HEIGHT
+
+    lx, ly = float(lander[0]), float(lander[1])
+    head = np.array([lx, ly, float(terrain.height_at(lx, ly)) + LANDER_MAST_HEIGHT])
+    top = np.array([d.x, d.y, float(terrain.height_at(d.x, d.y))])  # the height field holds the rock's top
+    ray = top - head
+    r = float(np.linalg.norm(ray))
+    if r < 1e-9:
+        return 0.0, 0.0
+    e = float(rng.normal(0.0, designation_sigma(r)))
+    return e * float(ray[0]) / r, e * float(ray[1]) / r
 
 
 def summary_counts(record: ScienceRecord) -> dict[str, Any]:
