@@ -180,3 +180,28 @@ def test_a_far_look_does_not_erase_a_near_hazard():
     assert len(m.points) == 9
     m.add_look(Pose(-0.5, 0.0, 0.0), "front", LocalHazards(0.0, 0.2, 0.04, clear, known))  # 0.96-1.04 m: erased
     assert len(m.points) == 0
+
+
+def test_a_motion_into_unseen_ground_asks_for_a_look_with_the_cameras_facing_it():
+    """Seen-ground memory (motion_check.look_first). Hand-worked: the grown envelope is (0.305 + 0.08) x 2 =
+    0.77 m long and (0.245 + 0.08) x 2 = 0.65 m wide, so a 25 cm straight sweeps 0.25 x 0.65 = 0.1625 m^2 of
+    new ground; on 5 cm cells that is between 0.20 x 0.65 and 0.30 x 0.75 m^2 (a cell row of quantisation at
+    each edge)."""
+    from rocky7.rover.motion_check import UNSEEN_LIMIT
+
+    m = HazardMemory()
+    here = Pose(2.0, 2.0, 0.0)
+    a = m.unseen_area(here, Straight(0.25))
+    assert 0.20 * 0.65 <= a <= 0.30 * 0.75 and a > UNSEEN_LIMIT
+    assert m.look_first(here, Straight(0.25)) == "front"
+    assert m.look_first(here, Straight(-0.25)) == "rear"  # backing: the rear pair faces it
+    # a front look that saw everything 0-2 m ahead and 1.5 m either side (4 cm cells), no hazard in it
+    known = np.ones((75, 50), bool)
+    m.add_look(here, "front", LocalHazards(0.0, 1.5, 0.04, np.zeros_like(known), known))
+    assert m.unseen_area(here, Straight(0.25)) == 0.0 and m.look_first(here, Straight(0.25)) is None
+    assert m.look_first(here, Straight(-0.25)) == "rear"  # behind the vehicle is still unseen
+    # a rear look that saw nothing (a blank view): the rover has looked from here, so it does not look again
+    m.add_look(here, "rear", LocalHazards(0.0, 1.5, 0.04, np.zeros_like(known), np.zeros_like(known)))
+    assert m.look_first(here, Straight(-0.25)) is None
+    # ... but it does from 5 cm further on (more than SAME_PLACE, 1 cm, from the last rear look)
+    assert m.look_first(Pose(2.05, 2.0, 0.0), Straight(-0.25)) == "rear"
