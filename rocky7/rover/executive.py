@@ -146,7 +146,7 @@ from rocky7.rover import navigation as nav
 from rocky7.rover.estimation import StateEstimator
 from rocky7.rover.motion_check import HazardMemory
 from rocky7.world.readings import ObstacleClassification
-from rocky7.hardware.vehicle import Motion, Pose, Turn, Vehicle
+from rocky7.hardware.vehicle import Motion, Pose, Turn, Vehicle, describe
 
 BUILTIN_HANDLER_MODULES: tuple[str, ...] = ("rocky7.rover.motion_handlers",)  # goto, turn, localize, panel, wait
 HANDLER_MODULES: tuple[str, ...] = ("rocky7.rover.science_ops",)
@@ -626,8 +626,6 @@ class Executive:
         ``refused``, with the reason naming the hazard.  Every motion of every command comes here.  A motion
         into ground no recent look has seen is preceded by a look with the cameras facing it
         (``HazardMemory.look_first``)."""
-        from rocky7.hardware.vehicle import describe
-
         end = self.hazards.look_first(self.estimator.pose, motion)
         if end is not None:
             self.emit("navigation", "look-first", f"{end} cameras: the {describe(motion)} enters ground not seen yet")

@@ -141,9 +141,9 @@ class HazardMemory:
         gu, gv = np.meshgrid(np.arange(-hl, hl + 1e-9, SEEN_CELL / 2), np.arange(-hw, hw + 1e-9, SEEN_CELL / 2))
         gu, gv = gu.ravel(), gv.ravel()
         c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-        keys = np.unique(_keys(poses[:, 0:1] + c * gu - s * gv, poses[:, 1:2] + s * gu + c * gv))
-        start = np.unique(_keys(pose.x + math.cos(pose.heading) * gu - math.sin(pose.heading) * gv,
-                                pose.y + math.sin(pose.heading) * gu + math.cos(pose.heading) * gv))
+        keys = _keys(poses[:, 0:1] + c * gu - s * gv, poses[:, 1:2] + s * gu + c * gv)  # sorted, unique
+        start = _keys(pose.x + math.cos(pose.heading) * gu - math.sin(pose.heading) * gv,
+                      pose.y + math.sin(pose.heading) * gu + math.cos(pose.heading) * gv)
         new = np.setdiff1d(keys, start, assume_unique=True)
         unseen = new[~np.isin(new, self.seen, assume_unique=True)] if len(self.seen) else new
         return float(len(unseen)) * SEEN_CELL * SEEN_CELL
