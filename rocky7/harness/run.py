@@ -410,7 +410,7 @@ def _write_folder(out: Path, art: RunArtifacts, summary: RunSummary, *, skip_sum
     if not skip_summary:
         (out / "summary.json").write_text(summary.to_json(), encoding="utf-8")
     if terrain is not None:
-        from rocky7.draw.run_figs import draw_trajectory
+        from rocky7.draw.run_figs import draw_trajectory, draw_trajectory_shared
         from rocky7.draw.terrain_maps import map_view
 
         goals = []
@@ -424,9 +424,9 @@ def _write_folder(out: Path, art: RunArtifacts, summary: RunSummary, *, skip_sum
         mode = "oracle (ground truth)" if summary.perception == "oracle" else summary.perception
         title = (f"{Path(summary.mission).name} on {summary.terrain}, seed {summary.seed}: {summary.status}"
                  f" - {mode} perception")
-        if _shared_map(art.pictures):  # over the rock map the worker drew ahead (the same picture)
-            from rocky7.draw.run_figs import draw_trajectory_shared as draw_trajectory
-        art.pictures.draw(draw_trajectory, map_view(terrain), rows, out / "trajectory.png", goals=goals,
+        # with the worker: over the rock map it drew while the run went on (the same picture)
+        draw = draw_trajectory_shared if _shared_map(art.pictures) else draw_trajectory
+        art.pictures.draw(draw, map_view(terrain), rows, out / "trajectory.png", goals=goals,
                           collisions=coll, title=title)
 
 
