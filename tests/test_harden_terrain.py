@@ -290,3 +290,11 @@ def test_read_terrain_file_refuses_special_files_and_reads_under_its_cap(tmp_pat
         with pytest.raises(UserError) as err:
             read_terrain_file(path)  # returns at once: no read that never ends
         assert str(path) in str(err.value) and words in str(err.value)
+
+
+def test_an_integer_beyond_any_float_is_one_clear_error(tmp_path):
+    """TOML integers have no size limit: 1 followed by 400 zeros (401 digits) overflows float() (found by
+    `make fuzz`: it was a traceback)."""
+    p = write(tmp_path, "[soil]\nalbedo_texture = 1" + "0" * 400 + "\n")
+    m = refusal(p)
+    assert "bad.toml" in m and "soil.albedo_texture" in m and "must be finite, got an integer of about 401 digits" in m

@@ -226,7 +226,11 @@ class _Reader:
         v = t[key]
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise self.fail(full, f"must be a number, got {v!r}")
-        v = float(v)
+        try:
+            v = float(v)
+        except OverflowError:  # an integer beyond any float (TOML integers have no size limit)
+            digits = int(v.bit_length() * math.log10(2)) + 1
+            raise self.fail(full, f"must be finite, got an integer of about {digits} digits") from None
         if not math.isfinite(v):
             raise self.fail(full, f"must be finite, got {v}")
         rng = ""
