@@ -132,7 +132,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -465,6 +465,18 @@ class HandlerContext:
 
     def move(self, motion: Motion, cameras: str = "front") -> MoveOutcome:
         return self._x.move(motion, cameras)
+
+    def check(self, motions: Sequence[Motion]) -> str | None:
+        """Would this sequence of motions, planned from the current estimate, sweep the vehicle into a hazard
+        of the latest hazard map?  None when not, else the refusal of the first motion that would (nothing is
+        moved and nothing looked at: a plan's pre-check; :meth:`move` checks each motion again when it is made)."""
+        pose = self._x.estimator.pose
+        for m in motions:
+            refusal = self._x.hazards.check(pose, m)
+            if refusal is not None:
+                return refusal.text(describe(m))
+            pose = self.vehicle.apply(pose, m)
+        return None
 
     def perceive(self, end: str = "front") -> ObstacleClassification:
         return self._x.perceive(end)

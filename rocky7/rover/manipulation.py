@@ -665,3 +665,112 @@ def into_view(target_xy: tuple[float, float], estimate: Pose, pairs: dict, vehic
     if abs(dist - CLOSEUP_RANGE) > 0.02:
         out.append(Straight(float(dist - CLOSEUP_RANGE)))
     return out
+
+
+# ---- other approaches: stances around the target, other turns into view ----------------------------------------
+
+APPROACH_DIRECTIONS = (45.0, -45.0, 90.0, -90.0, 135.0, -135.0, 180.0)  # [deg] project choice: where the rover
+# stands for another approach, about the target from the side it stands on now (section 4.5 gives the vehicle the
+# freedom to rotate about the target: eqs. 1-9 work from any heading; these are eight directions, 45 deg apart)
+POINTING_STANDOFF = 0.55  # [m] project choice: a pointing stance puts the vehicle centre this far from the target,
+# facing it (the shoulder 0.30 m from it: eqs. 1-9 then need only a short drive; CLOSEUP_RANGE for the cameras)
+VIEW_TURN_STEP = math.radians(5.0)  # [rad] project choice: the turns tried to bring a target into view
+VIEW_BACKOFF = 0.25  # [m] project choice: a back-off before the turn (one nominal translation, Table 5)
+
+
+def _forward(h: float) -> np.ndarray:
+    return np.array([math.cos(h), math.sin(h)])
+
+
+def moves_to_pose(start: Pose, goal: Pose, vehicle: Vehicle = Vehicle()) -> list[Motion]:
+    """A turn about the nominal axis, a straight drive and a turn that take the vehicle from ``start`` to
+    ``goal`` exactly (slip-free).
+
+    A turn leaves the nominal axis point A = centre + axis_x * forward where it is and a straight moves it along
+    the heading, so the drive must take A to the goal's axis point A2 along one line: heading atan2(A2 - A), or
+    that reversed (driving backwards), whichever needs less turning."""
+    ax = vehicle.axis_x
+    a0 = np.array([start.x, start.y]) + ax * _forward(start.heading)
+    a2 = np.array([goal.x, goal.y]) + ax * _forward(goal.heading)
+    d = a2 - a0
+    s = float(np.hypot(d[0], d[1]))
+    out: list[Motion] = []
+    if s < 1e-3:
+        t = float(wrap_angle(goal.heading - start.heading))
+        return [Turn(t)] if abs(t) > 1e-3 else []
+    h1 = math.atan2(d[1], d[0])
+    options = []
+    for h, dist in ((h1, s), (h1 + math.pi, -s)):
+        t1, t2 = float(wrap_angle(h - start.heading)), float(wrap_angle(goal.heading - h))
+        options.append((abs(t1) + abs(t2), t1, dist, t2))
+    _, t1, dist, t2 = min(options)
+    if abs(t1) > 1e-3:
+        out.append(Turn(t1))
+    out.append(Straight(dist))
+    if abs(t2) > 1e-3:
+        out.append(Turn(t2))
+    return out
+
+
+def stance_poses(target_xy: tuple[float, float], estimate: Pose, *, dig: bool,
+                 arm: ArmGeometry = ArmGeometry()) -> list[Pose]:
+    """Poses to approach the target from, in the order ``APPROACH_DIRECTIONS``: facing the target from each
+    direction about it, relative to the direction the rover stands in now.  A dig's stance puts the shoulder
+    over the target (the scoop then goes straight down, eq. 9's drive is nil); a pointing stance puts the vehicle
+    centre ``POINTING_STANDOFF`` from it (eqs. 1-9 then place the arm from there)."""
+    tx, ty = float(target_xy[0]), float(target_xy[1])
+    b0 = math.atan2(estimate.y - ty, estimate.x - tx)
+    out = []
+    for deg in APPROACH_DIRECTIONS:
+        beta = b0 + math.radians(deg)
+        h = float(wrap_angle(beta + math.pi))
+        f = _forward(h)
+        left = np.array([-f[1], f[0]])
+        if dig:
+            c = np.array([tx, ty]) - arm.shoulder[0] * f - arm.shoulder[1] * left
+        else:
+            c = np.array([tx, ty]) + POINTING_STANDOFF * np.array([math.cos(beta), math.sin(beta)])
+        out.append(Pose(float(c[0]), float(c[1]), h))
+    return out
+
+
+def _seen_by_any(target_xy: tuple[float, float], pose: Pose, pairs: dict) -> bool:
+    c, s = math.cos(pose.heading), math.sin(pose.heading)
+    dx, dy = target_xy[0] - pose.x, target_xy[1] - pose.y
+    p = np.array([c * dx + s * dy, -s * dx + c * dy, 0.0])
+    return any(camera_sees(p, pair.left.K, pair.left.D, pair.rover_from_left, pair.image_size) is not None
+               for pair in pairs.values())
+
+
+def view_plans(target_xy: tuple[float, float], estimate: Pose, pairs: dict, vehicle: Vehicle = Vehicle()
+               ) -> list[list[Motion]]:
+    """Ways to bring a ground point into the view of the front or the rear camera pair (the paper's four
+    cameras, Table 1 and section 4.4: there is no other camera), best first; [] when one pair sees it already.
+
+    The smallest turn left and the smallest turn right about the nominal axis after which a pair sees it (the
+    rear pair counts: a turn the other way round may bring the target into the rear cameras' view sooner), the
+    same after backing ``VIEW_BACKOFF``; first of all :func:`into_view`'s turn to face it and drive (the target
+    then in the middle of the lower half of the image), the others where that one is blocked.  Each plan is
+    checked against the hazards by the caller before it is made."""
+    if _seen_by_any(target_xy, estimate, pairs):
+        return []
+    plans: list[list[Motion]] = []
+    n = int(round(math.pi / VIEW_TURN_STEP))
+    for pre in ([], [Straight(-VIEW_BACKOFF)]):
+        start = estimate
+        for m in pre:
+            start = vehicle.apply(start, m)
+        for sign in (1.0, -1.0):
+            for k in range(0 if pre else 1, n + 1):
+                t = Turn(sign * k * VIEW_TURN_STEP)
+                if _seen_by_any(target_xy, vehicle.apply(start, t), pairs):
+                    plans.append(pre + ([t] if k else []))
+                    break
+    plans.sort(key=lambda p: (sum(abs(m.distance) for m in p if isinstance(m, Straight)),
+                              sum(abs(m.angle) for m in p if isinstance(m, Turn))))
+    face = into_view(target_xy, estimate, pairs, vehicle)
+    uniq: list[list[Motion]] = []
+    for p in [face] + plans:
+        if p and p not in uniq:
+            uniq.append(p)
+    return uniq

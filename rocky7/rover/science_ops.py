@@ -62,7 +62,7 @@ material), ``hole-<id>.png`` (the dug hole in the terrain).
 from __future__ import annotations
 
 import math
-from collections.abc import Generator
+from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -85,8 +85,8 @@ from rocky7.hardware.arm import ArmJoints, PlanarPose
 from rocky7.rover.executive import CommandBehaviour, Status, register_handler
 from rocky7.rover.manipulation import (
     MAX_ROUNDS, aim_candidates, find_laser_spot, into_view, laser_on_rock, laser_range, dig_goal, dig_plan_margin,
-    dump_goal, ground_plane_z, PositioningTooFar, plan_reach, reacquire_radius, settle, spectrometer_aim,
-    tilt_compensated,
+    dump_goal, ground_plane_z, moves_to_pose, PositioningTooFar, plan_reach, reacquire_radius, settle,
+    spectrometer_aim, stance_poses, tilt_compensated, view_plans,
 )
 from rocky7.hardware.scoops import Holding, ScoopFault
 from rocky7.world.readings import Designation, ScienceFault, ScienceFaultReason
@@ -102,7 +102,12 @@ FIX_BEFORE_POINTING = True  # project choice: a rock designated in the lander's 
 # lander fix (section 4.3 step 1), so the rover's drift since its last fix does not move the spot off the rock
 STEREO_LOOK_TIME = 2.0  # [s] one stereo look (the executive's STEREO_FRAME_TIME, 1997 CPU) (project choice)
 APPROACH_RETREATS = (Straight(-0.25),)  # project choice: where positioning is blocked or has no plan, back away
-# this far (one nominal translation, Table 5) and approach again once
+# this far (one nominal translation, Table 5) and approach again once, before trying other stances
+STANCE_BACKOFF = 0.25  # [m] project choice: a stance whose first turn would sweep a hazard is tried again after
+# backing this far (one nominal translation, Table 5: the way the rover came is clear)
+VIEW_TRIES = 3  # project choice: plans to bring a close-up target into view made before giving up
+MAX_STANCES = 3  # project choice: other stances around the target made before the approach is given up (each
+# one a turn, a drive and a turn, under a metre: ~1 min of driving)
 GRASP_TIME = 10.0  # [s] close or open the tongs on the seismometer (project choice)
 CALIBRATION_POSE = ArmJoints(phi=0.0, theta=math.radians(45.0), sigma=math.radians(45.0))  # scoop axis straight
 # down in front of the vehicle: the white target faces the sky (project choice)
@@ -118,6 +123,15 @@ class Fault(Exception):
 
         super().__init__(message)
         self.category = check_category(category)
+
+
+class _NotHere(Exception):
+    """The operation found its target out of the arm's reach from this stance (``final``: the fault to tell
+    when no other stance helps)."""
+
+    def __init__(self, reason: str, final: str) -> None:
+        super().__init__(reason)
+        self.final = final
 
 
 class _Blocked(Exception):
@@ -213,7 +227,8 @@ class _ScienceOp(CommandBehaviour):
 
     def reach(self, goal: np.ndarray, approach: np.ndarray, what: str, tilt_z: bool = True,
               dig_depth: float | None = None, des: Designation | None = None,
-              approach_kind: str | None = None) -> Generator[None, None, ArmJoints]:
+              approach_kind: str | None = None, act: Callable[[ArmJoints], Any] | None = None
+              ) -> Generator[None, None, ArmJoints]:
         """Bring ``goal`` into reach from wherever the rover stands, then set the arm (the one approach routine
         of every arm operation: section 4.5's vehicle rotation and eq. 9's drive, ``manipulation.plan_reach``).
 
@@ -221,39 +236,106 @@ class _ScienceOp(CommandBehaviour):
         given: ``goal`` is then the hole's centre on the ground) is aimed at the plane the wheels stand on
         (``ground_plane_z``), positioned ``dig_plan_margin`` deeper than its bottom so that slip and relief
         do not leave the bottom out of reach.  ``tilt_z=False`` keeps the goal's height (dumping: the
-        clamshell opens in the air, only where matters).  Every positioning move goes through ``ctx.move``;
-        when one is refused or stopped (a rock in the way) or no plan exists from here, the rover backs away
-        once and plans again from there (another approach); then the fault says why in the planner's terms.
+        clamshell opens in the air, only where matters).  ``act(joints)``, when given, is the operation itself,
+        done once the arm is set; it raises :class:`_NotHere` when the arm finds the target out of its reach
+        from this stance after all (the scoop's guarded move found the ground lower than the wheels' plane),
+        and its result is kept in ``self.acted``.
+
+        Every positioning move goes through ``ctx.move``.  When one is refused or stopped (a hazard in the
+        way), no plan exists from here, or ``act`` finds the target out of reach, the rover tries another
+        approach: backing away ``APPROACH_RETREATS`` and approaching again, then standing on another side of
+        the target (``manipulation.stance_poses``: section 4.5's vehicle rotation from another direction), each
+        stance's moves checked against the hazard map before they are made (``ctx.check``), at most
+        ``MAX_STANCES`` of them made; then the fault says why in the planner's terms.
         """
-        last: _Blocked | ArmFault | None = None
-        for attempt in range(len(APPROACH_RETREATS) + 1):
+        last: _Blocked | ArmFault | _NotHere | None = None
+        tried: list[str] = []
+        stances = None
+        made = 0
+        attempt = 0
+        while True:
             if attempt:
-                back = APPROACH_RETREATS[attempt - 1]
-                self.ctx.emit("manipulation", "re-approach",
-                              f"{what}: {'positioning blocked' if isinstance(last, _Blocked) else 'no approach'} "
-                              f"from here ({last}); backing {abs(back.distance):.2f} m to approach again")
+                why = ("positioning blocked" if isinstance(last, _Blocked) else "out of reach"
+                       if isinstance(last, _NotHere) else "no approach")
+                if attempt <= len(APPROACH_RETREATS):
+                    moves = [APPROACH_RETREATS[attempt - 1]]
+                    desc = f"backing {abs(moves[0].distance):.2f} m to approach again"
+                else:
+                    if stances is None:
+                        est = self.ctx.estimate.pose
+                        stances = stance_poses((float(goal[0]), float(goal[1])), est, dig=dig_depth is not None)
+                    moves = None
+                    while moves is None and stances and made < MAX_STANCES:
+                        pose = stances.pop(0)
+                        est = self.ctx.estimate.pose
+                        for pre in ([], [Straight(-STANCE_BACKOFF)]):  # the first turn may need room
+                            start = self.ctx.vehicle.apply(est, pre[0]) if pre else est
+                            plan = pre + moves_to_pose(start, pose, self.ctx.vehicle)
+                            refusal = self.ctx.check(plan)
+                            if refusal is None:
+                                moves = plan
+                                break
+                            tried.append(refusal)
+                    if moves is None:
+                        break
+                    made += 1
+                    desc = ("another stance, facing the target from " + _compass(pose.heading + math.pi) + ": "
+                            + ", ".join(_describe(mm) for mm in moves))
+                self.ctx.emit("manipulation", "re-approach", f"{what}: {why} from here ({last}); {desc}")
                 try:
-                    yield from self._position([back])
+                    yield from self._position(moves)
                 except _Blocked as b:
-                    raise Fault(f"{what}: the approach is blocked ({last}) and backing away too ({b.reason})",
-                                ARM_BLOCKED) from None
+                    last = b
+                    tried.append(b.reason)
+                    attempt += 1
+                    continue
+                if attempt <= len(APPROACH_RETREATS) and self.ctx.vision.state == "idle":
+                    # backed away, the target is in the cameras' view again: a fresh look at the ground around
+                    # it replaces the hazard map's older cells there (seen from farther, or not at all)
+                    self._look_at(goal)
+                    yield
+            attempt += 1
             try:
                 j = yield from self._reach_once(goal, approach, what, tilt_z, dig_depth)
-                return j
             except _Blocked as b:
                 last = b
+                tried.append(b.reason)
+                continue
             except ArmFault as err:
                 if isinstance(err, PositioningTooFar) or err.reason is ArmFaultReason.TOO_DEEP:
                     raise Fault(_reach_fault(err, what, dig_depth), ARM_OUT_OF_REACH) from None
                 last = err
+                continue
+            if act is None:
+                return j
+            try:
+                self.acted = act(j)
+                return j
+            except _NotHere as nh:
+                last = nh
+                self.ctx.emit("manipulation", "not-in-reach", f"{what}: {nh}")
+                continue
+        if isinstance(last, _NotHere):
+            raise Fault(f"{last.final}; no other stance of the {made + 1} tried brings it into reach",
+                        ARM_OUT_OF_REACH)
         if isinstance(last, _Blocked):
-            raise Fault(f"{what}: no approach for the arm: positioning stopped ({last.reason})", ARM_BLOCKED)
+            raise Fault(f"{what}: no approach for the arm: positioning stopped ({last.reason}); of the other "
+                        f"stances around the target {made} were tried and {len(APPROACH_DIRECTIONS) - made} would "
+                        "sweep the vehicle into a hazard or were not tried", ARM_BLOCKED)
         low = des is not None and des.kind == "rock" and approach_kind == "side"
         if low:
             raise Fault(f"{what}: the rock ({des.height * 100:.0f} cm high) is too low for a side approach from "
                         "where the rover can stand; try `approach down`", ARM_OUT_OF_REACH)
         raise Fault(f"{what}: no position of the vehicle brings the arm to the target along its approach",
                     ARM_OUT_OF_REACH)
+
+    def _look_at(self, target: np.ndarray) -> None:
+        """One stereo look with the camera pair facing ``target`` (its hazards go into the hazard map)."""
+        est = self.ctx.estimate.pose
+        ahead = math.cos(est.heading) * (target[0] - est.x) + math.sin(est.heading) * (target[1] - est.y)
+        self.ctx.perceive("front" if ahead >= 0.0 else "rear")
+        if self.ctx.sensor_fault:
+            raise Fault(f"{self.command.op}: {self.ctx.sensor_fault}", SENSOR_FAULT)
 
     def _position(self, motions) -> Generator[None, None, None]:
         """Make positioning moves through ``ctx.move``; a refused or stopped one raises :class:`_Blocked`."""
@@ -354,12 +436,32 @@ def _reach_fault(err: ArmFault, what: str, dig_depth: float | None) -> str:
     return f"{what}: no approach for the arm"
 
 
+def _guarded(ctx: Any, dig: Callable[[], Any], what: str) -> Any:
+    """Run a dig whose scoop is lowered by a guarded move first: when the move finds the surface too low for
+    the hole's bottom to be in the arm's reach from this stance (no soil moved yet), that is :class:`_NotHere`
+    (another stance may do); every other science fault goes to the caller."""
+    try:
+        return dig()
+    except ScienceFault as err:
+        if err.reason is not ScienceFaultReason.DIG_OUT_OF_REACH:
+            raise
+        ctx.world.idle(ARM_MOVE_TIME, "guarded move of the scoop", motors_on=True)
+        raise _NotHere(f"the scoop's guarded move found the ground lower than planned ({err.detail})",
+                       f"{what}: {err}") from None
+
+
 def _science_category(err: Any) -> str:
     """The failure category of a science actuator's :class:`~rocky7.world.readings.ScienceFault`."""
     R = ScienceFaultReason
     return {R.DIG_INTO_ROCK: DIG_ROCK, R.DIG_OUT_OF_REACH: ARM_OUT_OF_REACH, R.DIG_TOO_DEEP: PLAN_INFEASIBLE,
             R.NO_SAMPLE: PLAN_INFEASIBLE, R.SCOOPS_BUSY: PLAN_INFEASIBLE, R.NO_SEISMOMETER: PLAN_INFEASIBLE,
             R.NOTHING_IN_VIEW: SCIENCE_POINTING, R.NO_SOIL: DIG_SOIL}[err.reason]
+
+
+def _compass(direction: float) -> str:
+    """A site-frame direction [rad] as a compass point (+x east, +y north)."""
+    names = ("east", "north-east", "north", "north-west", "west", "south-west", "south", "south-east")
+    return names[int(round((direction % (2 * math.pi)) / (math.pi / 4))) % 8]
 
 
 def _describe(m: Any) -> str:
@@ -639,14 +741,18 @@ class Dig(_ScienceOp):
         des = self.designation(self.params.target)
         depth = float(self.params.depth)
         goal, a = dig_goal(des.x, des.y, 0.0)
-        joints = yield from self.reach(goal, a, f"dig {des.name}", dig_depth=depth)
-        ctx.manipulation.go("digging", f"dig {depth * 100:.1f} cm")
+
+        def act(j: ArmJoints) -> Any:
+            ctx.manipulation.go("digging", f"dig {depth * 100:.1f} cm")
+            return _guarded(ctx, lambda: hw.dig(j, depth), "dig")
+
         try:
-            rec = hw.dig(joints, depth)
+            joints = yield from self.reach(goal, a, f"dig {des.name}", dig_depth=depth, act=act)
         except ScienceFault as err:
             ctx.world.idle(DIG_PASS_TIME * err.passes, "dig", motors_on=True)
             ctx.metrics.digs_failed += 1
             raise Fault(f"dig: {err}", _science_category(err)) from None
+        rec = self.acted
         ctx.world.idle(DIG_PASS_TIME * rec.passes, "dig", motors_on=True)
         ob.holding = Holding.SOIL
         ctx.metrics.digs_ok += 1
@@ -695,13 +801,17 @@ class BurySeismometer(_ScienceOp):
         p = self.params.at
         depth = float(self.params.depth)
         goal, a = dig_goal(float(p.x), float(p.y), 0.0)
-        joints = yield from self.reach(goal, a, "bury seismometer", dig_depth=depth)
-        ctx.manipulation.go("digging", f"hole {depth * 100:.0f} cm for the seismometer")
+
+        def act(j: ArmJoints) -> Any:
+            ctx.manipulation.go("digging", f"hole {depth * 100:.0f} cm for the seismometer")
+            return _guarded(ctx, lambda: hw.bury_seismometer(j, depth), "bury seismometer")
+
         try:
-            rec = hw.bury_seismometer(joints, depth)
+            joints = yield from self.reach(goal, a, "bury seismometer", dig_depth=depth, act=act)
         except ScienceFault as err:
             ctx.metrics.digs_failed += int(err.dig_failed)
             raise Fault(f"bury seismometer: {err}", _science_category(err)) from None
+        rec = self.acted
         ob.seismometer_aboard, ob.seismometer_at = False, (float(p.x), float(p.y))
         ctx.world.idle(DIG_PASS_TIME * rec.passes, "dig hole", motors_on=True)
         yield
@@ -739,16 +849,8 @@ class Image(_ScienceOp):
             at = None
             if self.params.at is not None:
                 d = self.designation(self.params.at)
-                moves = into_view((d.x, d.y), ctx.estimate.pose, self._cameras(), ctx.vehicle)
-                if moves:
-                    ctx.vision.go("idle", "target out of view")
-                    ctx.emit("vision", "into-view", f"{d.name} is out of the cameras' view: "
-                             + ", ".join(_describe(mm) for mm in moves))
-                    try:
-                        yield from self._position(moves)
-                    except _Blocked as b:
-                        raise Fault(f"image closeup at {d.name}: the target is out of the cameras' view and the "
-                                    f"move to see it was stopped ({b.reason})", ARM_BLOCKED) from None
+                yield from self._into_view(d)
+                if ctx.vision.state != "capturing":
                     ctx.vision.go("capturing", f"{kind} image")
                 at = (d.x, d.y)
             shot = hw.closeup(ctx.rng, lst, at=at)
@@ -784,6 +886,42 @@ class Image(_ScienceOp):
                         save_image(im, p)
         ctx.vision.go("idle", "image stored")
         yield
+
+    def _into_view(self, d: Designation) -> Generator[None, None, None]:
+        """Bring the target into a camera pair's view (``manipulation.view_plans``: the smallest turn either way,
+        the front or the rear pair; a back-off then the turn; a turn to face it and a drive), the first plan whose
+        moves the hazard map allows (``ctx.check``); a plan stopped on the way is planned again from where the
+        rover then stands, ``VIEW_TRIES`` times at most."""
+        ctx = self.ctx
+        first: str | None = None
+        for _ in range(VIEW_TRIES):
+            plans = view_plans((d.x, d.y), ctx.estimate.pose, self._cameras(), ctx.vehicle)
+            if not plans:
+                return
+            if ctx.vision.state != "idle":
+                ctx.vision.go("idle", "target out of view")
+            chosen = None
+            for plan in plans:
+                refusal = ctx.check(plan)
+                if refusal is None:
+                    chosen = plan
+                    break
+                first = first or refusal
+            if chosen is None:
+                raise Fault(f"image closeup at {d.name}: the target is out of the cameras' view and each of the "
+                            f"{len(plans)} ways to bring it into view (turns either way, front or rear cameras, a "
+                            f"back-off then a turn, a drive) would sweep the vehicle into a hazard (the first: "
+                            f"{first})", ARM_BLOCKED)
+            ctx.emit("vision", "into-view", f"{d.name} is out of the cameras' view: "
+                     + ", ".join(_describe(mm) for mm in chosen))
+            try:
+                yield from self._position(chosen)
+            except _Blocked as b:
+                first = first or b.reason
+                continue
+        if view_plans((d.x, d.y), ctx.estimate.pose, self._cameras(), ctx.vehicle):
+            raise Fault(f"image closeup at {d.name}: the target is out of the cameras' view and the moves to see it "
+                        f"were stopped ({first})", ARM_BLOCKED)
 
     def finish(self, status: Status) -> None:
         if self.ctx.vision.state == "capturing":
