@@ -712,11 +712,20 @@ def moves_to_pose(start: Pose, goal: Pose, vehicle: Vehicle = Vehicle()) -> list
     return out
 
 
-def stance_poses(target_xy: tuple[float, float], estimate: Pose, *, dig: bool,
+def dig_reach_ahead(depth_below_ground: float, arm: ArmGeometry = ArmGeometry()) -> float:
+    """[m] how far ahead of the shoulder (horizontally) the scoop hub reaches a point ``depth_below_ground``
+    below the ground the wheels stand on: the link's horizontal run sqrt(L^2 - (q_z + depth)^2), 0 where the
+    drop is the whole link (a 10 cm hole: straight down)."""
+    drop = arm.shoulder[2] + max(float(depth_below_ground), 0.0)
+    return math.sqrt(max(arm.length ** 2 - drop ** 2, 0.0))
+
+
+def stance_poses(target_xy: tuple[float, float], estimate: Pose, *, dig: bool, dig_ahead: float = 0.0,
                  arm: ArmGeometry = ArmGeometry()) -> list[Pose]:
     """Poses to approach the target from, in the order ``APPROACH_DIRECTIONS``: facing the target from each
-    direction about it, relative to the direction the rover stands in now.  A dig's stance puts the shoulder
-    over the target (the scoop then goes straight down, eq. 9's drive is nil); a pointing stance puts the vehicle
+    direction about it, relative to the direction the rover stands in now.  A dig's stance puts the target
+    ``dig_ahead`` ahead of the shoulder, on its forward line (:func:`dig_reach_ahead`: where the scoop reaches
+    the hole's bottom with the vehicle standing, eq. 9's drive nil); a pointing stance puts the vehicle
     centre ``POINTING_STANDOFF`` from it (eqs. 1-9 then place the arm from there)."""
     tx, ty = float(target_xy[0]), float(target_xy[1])
     b0 = math.atan2(estimate.y - ty, estimate.x - tx)
@@ -727,7 +736,7 @@ def stance_poses(target_xy: tuple[float, float], estimate: Pose, *, dig: bool,
         f = _forward(h)
         left = np.array([-f[1], f[0]])
         if dig:
-            c = np.array([tx, ty]) - arm.shoulder[0] * f - arm.shoulder[1] * left
+            c = np.array([tx, ty]) - (arm.shoulder[0] + dig_ahead) * f - arm.shoulder[1] * left
         else:
             c = np.array([tx, ty]) + POINTING_STANDOFF * np.array([math.cos(beta), math.sin(beta)])
         out.append(Pose(float(c[0]), float(c[1]), h))

@@ -85,7 +85,7 @@ from rocky7.hardware.arm import ArmJoints, PlanarPose
 from rocky7.rover.executive import CommandBehaviour, Status, register_handler
 from rocky7.rover.manipulation import (
     MAX_ROUNDS, aim_candidates, find_laser_spot, into_view, laser_on_rock, laser_range, dig_goal, dig_plan_margin,
-    dump_goal, ground_plane_z, moves_to_pose, PositioningTooFar, plan_reach, reacquire_radius, settle,
+    dig_reach_ahead, dump_goal, ground_plane_z, moves_to_pose, PositioningTooFar, plan_reach, reacquire_radius, settle,
     spectrometer_aim, stance_poses, tilt_compensated, view_plans,
 )
 from rocky7.hardware.scoops import Holding, ScoopFault
@@ -263,7 +263,9 @@ class _ScienceOp(CommandBehaviour):
                 else:
                     if stances is None:
                         est = self.ctx.estimate.pose
-                        stances = stance_poses((float(goal[0]), float(goal[1])), est, dig=dig_depth is not None)
+                        ahead = 0.0 if dig_depth is None else dig_reach_ahead(dig_depth + dig_plan_margin(dig_depth))
+                        stances = stance_poses((float(goal[0]), float(goal[1])), est, dig=dig_depth is not None,
+                                               dig_ahead=ahead)
                     moves = None
                     while moves is None and stances and made < MAX_STANCES:
                         pose = stances.pop(0)
