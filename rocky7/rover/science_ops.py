@@ -85,7 +85,7 @@ from rocky7.hardware.arm import ArmJoints, PlanarPose
 from rocky7.rover.executive import CommandBehaviour, Status, register_handler
 from rocky7.rover.manipulation import (
     MAX_ROUNDS, aim_candidates, find_laser_spot, into_view, laser_on_rock, laser_range, dig_goal, dig_plan_margin,
-    dig_reach_ahead, dump_goal, ground_plane_z, moves_to_pose, PositioningTooFar, plan_reach, reacquire_radius, settle,
+    APPROACH_DIRECTIONS, dig_reach_ahead, dump_goal, ground_plane_z, moves_to_pose, PositioningTooFar, plan_reach, reacquire_radius, settle,
     spectrometer_aim, stance_poses, tilt_compensated, view_plans,
 )
 from rocky7.hardware.scoops import Holding, ScoopFault
