@@ -52,10 +52,13 @@ ground beside the rock (:func:`laser_on_rock`); the rover then tries the next ai
 (:func:`aim_candidates`).
 
 Where positioning is blocked (a move refused by the executive or stopped by a rock) or has no plan from where
-the rover stands, the science handlers back away once and approach again (``science_ops``); a dig is aimed at
+the rover stands, the science handlers back away once and approach again, then try other stances around the
+target (:func:`stance_poses`, reached by :func:`moves_to_pose`: the vehicle rotation of section 4.5 from another
+direction), each checked against the hazard map before it is made (``science_ops``); a dig is aimed at
 the plane under the wheels and positioned ``DIG_PLAN_MARGIN`` deeper (:func:`ground_plane_z`,
 :func:`dig_plan_margin`); a close-up target out of both camera pairs' view is brought into view by a turn and a
-drive (:func:`into_view`).
+drive (:func:`into_view`), or where that is blocked by the smallest turn either way that brings it into the front
+or the rear pair's view (:func:`view_plans`).
 
 Aim points (project choices): ``approach down`` looks straight down at the designated rock's top (a point
 target: the ground), from ``SPECTROMETER_STANDOFF`` above it; ``approach side`` looks along the mission
@@ -80,8 +83,8 @@ from rocky7.hardware.vehicle import Motion, Pose, Straight, Turn, Vehicle, wrap_
 from rocky7.world.readings import Designation
 
 SPECTROMETER_STANDOFF = 0.03  # [m] project choice: the 25 deg fibre cone's spot is then 1.4 cm across
-MAX_POSITIONING_MOVE = 1.5  # [m] project choice: arm positioning moves without hazard detection, so it is
-# kept short; a target farther than this needs a `goto` first (navigation's job) -> "out of reach"
+MAX_POSITIONING_MOVE = 1.5  # [m] project choice: arm positioning is a few short moves (each checked against the
+# hazard map), not navigation; a target farther than this needs a `goto` first (navigation's job) -> "out of reach"
 SETTLE_TURN = math.radians(1.0)  # [rad] residual heading error accepted after positioning (project choice)
 SETTLE_DRIVE = 0.01  # [m] residual tool misplacement accepted after positioning (project choice)
 MAX_ROUNDS = 3  # positioning rounds before giving up (project choice)

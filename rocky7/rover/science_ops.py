@@ -50,7 +50,8 @@ the planner's terms (which rock stopped the positioning, "too low for a side app
 down`", how big the rock in the hole was) and is recorded as a ``fault`` event with the category.
 
 Images.  ``image closeup [at T]``: the left camera of the pair that sees T (front first), at full
-resolution (section 5); a T that neither pair sees is first brought into view (``manipulation.into_view``).  ``image panorama``: the left cameras of both pairs (front and rear: 2 x 120 deg
+resolution (section 5); a T that neither pair sees is first brought into view (``manipulation.view_plans``: a turn to
+face it and a drive, else the smallest turn either way, front or rear pair, each plan checked against the hazards).  ``image panorama``: the left cameras of both pairs (front and rear: 2 x 120 deg
 of the horizon) without turning the rover -- a turn would change the mission's path.  ``image stereo``:
 both images of the front pair at full resolution.
 
@@ -84,7 +85,7 @@ from rocky7.rover.arm import ArmFault, ArmFaultReason
 from rocky7.hardware.arm import ArmJoints, PlanarPose
 from rocky7.rover.executive import CommandBehaviour, Status, register_handler
 from rocky7.rover.manipulation import (
-    MAX_ROUNDS, aim_candidates, find_laser_spot, into_view, laser_on_rock, laser_range, dig_goal, dig_plan_margin,
+    MAX_ROUNDS, aim_candidates, find_laser_spot, laser_on_rock, laser_range, dig_goal, dig_plan_margin,
     APPROACH_DIRECTIONS, dig_reach_ahead, dump_goal, ground_plane_z, moves_to_pose, PositioningTooFar, plan_reach, reacquire_radius, settle,
     spectrometer_aim, stance_poses, tilt_compensated, view_plans,
 )
