@@ -322,9 +322,12 @@ class _ScienceOp(CommandBehaviour):
             raise Fault(f"{last.final}; no other stance of the {made + 1} tried brings it into reach",
                         ARM_OUT_OF_REACH)
         if isinstance(last, _Blocked):
-            raise Fault(f"{what}: no approach for the arm: positioning stopped ({last.reason}); of the other "
-                        f"stances around the target {made} were tried and {len(APPROACH_DIRECTIONS) - made} would "
-                        "sweep the vehicle into a hazard or were not tried", ARM_BLOCKED)
+            near = self.ctx.nearest_hazard(float(goal[0]), float(goal[1]))
+            where = ("" if near is None else f"; the nearest hazard seen is {near[2] * 100:.0f} cm from the target, "
+                     f"at ({near[0]:.2f}, {near[1]:.2f})")
+            raise Fault(f"{what}: no approach for the arm: positioning stopped ({last.reason}); other stances around "
+                        f"the target: {made} made, {len(APPROACH_DIRECTIONS) - made} refused by the hazard map or not "
+                        f"tried{where}", ARM_BLOCKED)
         low = des is not None and des.kind == "rock" and approach_kind == "side"
         if low:
             raise Fault(f"{what}: the rock ({des.height * 100:.0f} cm high) is too low for a side approach from "
