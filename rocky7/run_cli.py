@@ -171,6 +171,8 @@ def run(args: argparse.Namespace) -> int:
           + (f" [{summ.failure_category}]" if summ.failure_category else ""))
     if summ.plan_feasible is False:
         print(f"plan        infeasible on this terrain and seed: {summ.plan_issues}")
+    elif summ.plan_issues:
+        print(f"plan        feasible; skippable on this terrain and seed: {summ.plan_issues}")
     if summ.failed_command is not None:
         print(f"failed at   command {summ.failed_command} ({summ.failed_op}) from {summ.failed_source}")
     print(f"commands    {summ.commands_done}/{summ.commands_total} done")

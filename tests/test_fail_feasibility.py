@@ -92,6 +92,31 @@ def test_rock_near_without_a_measurable_rock(tmp_path):
     assert len(_issues(tmp_path, body, [])) == 1  # no rock at all
 
 
+def test_an_issue_the_plan_lets_skip_leaves_the_plan_feasible(tmp_path):
+    # `or skip` on the command (or on the procedure call it came through): the plan lets it be dropped
+    pebble = [{"x": 3.0, "y": 2.1, "diameter": 0.05, "height": 0.03}]  # not measurable: 5 cm across
+    where = "no measurable rock (at least 10 cm across and 3 cm high) within 0.3 m of (3, 2) m for rock 'r'"
+
+    def judged(body: str) -> tuple[bool, list[str]]:
+        m = write_mission(tmp_path, body)
+        q = compile_file(str(m)).queue
+        t = load_terrain(str(_terrain(tmp_path, pebble)), 0, lander=q.settings.lander, start=q.settings.start)
+        f = check_plan(q, t)
+        return f.feasible, [i.text() for i in f.issues]
+
+    head = "target r = rock near (3 m, 2 m) within 30 cm\n"
+    ok, got = judged(head + "spectrometer r or skip")
+    assert ok and got == [f"{tmp_path / 'm.r7'}:7:1: spectrometer: {where} (or skip: the plan allows it)"]
+    ok, got = judged(head + "define look(t) {\n  goto t within 60 cm\n  spectrometer t\n}\nlook(r) or skip")
+    assert ok and got == [f"{tmp_path / 'm.r7'}:8:3: goto: {where} (or skip: the plan allows it)"]
+    ok, got = judged(head + "spectrometer r")  # the control: no skip
+    assert not ok and got == [f"{tmp_path / 'm.r7'}:7:1: spectrometer: {where}"]
+    # skipped first, then asked for firmly: said again, at the firm use, and the plan is infeasible
+    ok, got = judged(head + "laser r or skip\nspectrometer r")
+    assert not ok and got == [f"{tmp_path / 'm.r7'}:7:1: laser: {where} (or skip: the plan allows it)",
+                              f"{tmp_path / 'm.r7'}:8:1: spectrometer: {where}"]
+
+
 def test_a_localize_beyond_the_fix_range(tmp_path):
     # the lander 11 m east of the start (off the 4 x 4 m terrain, inside the mission's 15 x 25 m site): beyond its 10 m range
     assert LANDER_FIX_RANGE == 10.0

@@ -29,6 +29,12 @@ What is infeasible (the rules of :mod:`rocky7.obstacles`):
   tolerance, and for a rock its stand-off distance);
 * a ``panel tilt`` beyond the panel's ``PANEL_TILT_LIMIT``.
 
+An issue at a command whose fault policy is ``or skip`` does not make the plan infeasible: the planner
+asked for the command to be tried and dropped if it cannot be done (``survey(rock_a) or skip`` on a
+terrain where no rock lies near the designated point), so skipping it is the plan's own outcome.  Such an
+issue is still listed in ``plan_issues``, marked "(or skip: the plan allows it)", and the run counts among
+the feasible ones: the rover must then do the rest of the plan.
+
 One vectorised pass builds the grid (OpenCV's exact Euclidean distance transform and its
 connected-component labelling, 4-connected); each goal is then one window of the label image.
 """
@@ -56,9 +62,10 @@ class PlanIssue:
     op: str
     src: str  # "FILE:LINE:COL" of the statement
     what: str
+    skippable: bool = False  # the command's fault policy is ``or skip``: the plan allows it (module docstring)
 
     def text(self) -> str:
-        return f"{self.src}: {self.op}: {self.what}"
+        return f"{self.src}: {self.op}: {self.what}" + (" (or skip: the plan allows it)" if self.skippable else "")
 
 
 @dataclass(frozen=True)
@@ -67,7 +74,8 @@ class Feasibility:
 
     @property
     def feasible(self) -> bool:
-        return not self.issues
+        """No issue, except at commands the plan itself lets skip (module docstring)."""
+        return not any(not i.skippable for i in self.issues)
 
     def text(self) -> str | None:
         """The issues, "; "-separated (None when the plan is feasible)."""
@@ -172,7 +180,7 @@ def check_plan(queue: CommandQueue, terrain: Any, *, localization: str = "lander
     issues: list[PlanIssue] = []
     grid: ReachGrid | None = None
     pos, slack = (float(s.start[0]), float(s.start[1])), 0.0
-    judged: set[RockTarget] = set()
+    judged: dict[RockTarget, bool] = {}  # rock target -> judged at a command that may not skip
 
     def reach() -> ReachGrid:
         nonlocal grid
@@ -185,14 +193,16 @@ def check_plan(queue: CommandQueue, terrain: Any, *, localization: str = "lander
 
     for c in queue.commands:
         def issue(what: str, c: Any = c) -> None:
-            issues.append(PlanIssue(c.id, c.op, str(c.src), what))
+            issues.append(PlanIssue(c.id, c.op, str(c.src), what, skippable=c.on_fault.action == "skip"))
 
         p = c.params
         targets: list[Target] = [t for t in (getattr(p, "target", None), getattr(p, "at", None),
                                              getattr(p, "face", None)) if t is not None]
         for t in targets:
-            if isinstance(t, RockTarget) and t not in judged:  # each rock target once, at its first use
-                judged.add(t)
+            # each rock target once, at its first use; again at its first use that may not skip
+            firm = c.on_fault.action != "skip"
+            if isinstance(t, RockTarget) and (t not in judged or (firm and not judged[t])):
+                judged[t] = judged.get(t, False) or firm
                 why = _rock_issue(terrain, t)
                 if why is not None:
                     issue(why)
