@@ -91,6 +91,10 @@ MAX_ROUNDS = 3  # positioning rounds before giving up (project choice)
 BACKUP_MARGIN = 0.10  # [m] project choice: back up until eq. 1's approach point is this far ahead of the shoulder
 BACKUP_MAX = 0.6  # [m] project choice: approach points farther to the side than this are reached by turning
 FACE_TOLERANCE = math.radians(30.0)  # [rad] project choice: before backing up, face a goal farther off the heading
+FACE_MIN_DISTANCE = 0.20  # [m] project choice: ... when it is farther than this from the shoulder horizontally;
+# nearer, backing up and eqs. 1-9's rotation bring it into reach (a 10 cm hole is dug right under the shoulder:
+# its bearing from it is noise, and facing it by a turn about the nominal axis, 42 cm behind, turned the rover
+# round and backed it 0.9 m: seismometer.r7 vl1 seed 13)
 REACQUIRE_RADIUS = 0.40  # [m] project choice: search around the designation, ~3x the localization error
 # after a few metres (estimation's linear error growth)
 REACQUIRE_MIN_RADIUS = 0.12  # [m] project choice: the search radius right after a fix (3 grid cells)
@@ -192,7 +196,9 @@ def plan_reach(goal: np.ndarray, approach: np.ndarray, estimate: Pose, *, ground
             # through it) if it is off to the side, then back up straight
             q = _planar(pose, ground_z).to_site(np.array(arm.shoulder))
             bearing = math.atan2(g[1] - q[1], g[0] - q[0])
-            if abs(wrap_angle(bearing - pose.heading)) > FACE_TOLERANCE:
+            # a goal near the shoulder has no bearing worth facing: backing up straight is enough
+            if float(np.hypot(g[0] - q[0], g[1] - q[1])) > FACE_MIN_DISTANCE \
+                    and abs(wrap_angle(bearing - pose.heading)) > FACE_TOLERANCE:
                 try:
                     h = nominal_axis_heading(g[:2], pose, bearing, vehicle, arm)
                 except ArmFault:  # the goal is at the turning axis (right behind the shoulder): pull away first

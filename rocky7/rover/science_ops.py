@@ -247,7 +247,9 @@ class _ScienceOp(CommandBehaviour):
         approach: backing away ``APPROACH_RETREATS`` and approaching again, then standing on another side of
         the target (``manipulation.stance_poses``: section 4.5's vehicle rotation from another direction), each
         stance's moves checked against the hazard map before they are made (``ctx.check``), at most
-        ``MAX_STANCES`` of them made; then the fault says why in the planner's terms.
+        ``MAX_STANCES`` of them made, each followed by a lander fix (the stance's turns and drive add to the
+        dead-reckoning error, and the arm works where the rover believes it stands); then the fault says why in
+        the planner's terms.
         """
         last: _Blocked | ArmFault | _NotHere | None = None
         tried: list[str] = []
@@ -292,6 +294,13 @@ class _ScienceOp(CommandBehaviour):
                     tried.append(b.reason)
                     attempt += 1
                     continue
+                if attempt > len(APPROACH_RETREATS):
+                    # a stance is a turn, a drive and a turn: the dead-reckoned position drifts with each, and
+                    # the arm works where the rover believes it stands; a fix from the lander resets it
+                    why_not = self.ctx.localize()
+                    if why_not is not None:
+                        self.ctx.emit("manipulation", "no-fix", f"{what}: no fix at the new stance ({why_not})")
+                    yield
                 if attempt <= len(APPROACH_RETREATS) and self.ctx.vision.state == "idle":
                     # backed away, the target is in the cameras' view again: a fresh look at the ground around
                     # it replaces the hazard map's older cells there (seen from farther, or not at all)
