@@ -91,7 +91,7 @@ from rocky7.rover.manipulation import (
 )
 from rocky7.hardware.scoops import Holding, ScoopFault
 from rocky7.world.readings import Designation, ScienceFault, ScienceFaultReason
-from rocky7.hardware.vehicle import Straight
+from rocky7.hardware.vehicle import Straight, Turn
 from rocky7.science.spectrometer import Calibration, SpectrometerFault
 
 ARM_MOVE_TIME = 10.0  # [s] one arm move (unstow, point, stow) (project choice)
@@ -136,11 +136,12 @@ class _NotHere(Exception):
 
 
 class _Blocked(Exception):
-    """A positioning move that the executive refused or the world stopped (``reason`` says why)."""
+    """A positioning move that the executive refused or the world stopped (``reason`` says why, ``motion`` which)."""
 
-    def __init__(self, reason: str) -> None:
+    def __init__(self, reason: str, motion: Any = None) -> None:
         super().__init__(reason)
         self.reason = reason
+        self.motion = motion
 
 
 # ----------------------------------------------------------------------------- per-run state
@@ -360,7 +361,7 @@ class _ScienceOp(CommandBehaviour):
             if out.fault:
                 raise Fault(f"{self.command.op}: {out.fault}", SENSOR_FAULT)
             if not out.completed:
-                raise _Blocked(out.reason or "the move was refused")
+                raise _Blocked(out.reason or "the move was refused", mot)
             yield
 
     def _reach_once(self, goal: np.ndarray, approach: np.ndarray, what: str, tilt_z: bool,
@@ -471,6 +472,11 @@ def _science_category(err: Any) -> str:
     return {R.DIG_INTO_ROCK: DIG_ROCK, R.DIG_OUT_OF_REACH: ARM_OUT_OF_REACH, R.DIG_TOO_DEEP: PLAN_INFEASIBLE,
             R.NO_SAMPLE: PLAN_INFEASIBLE, R.SCOOPS_BUSY: PLAN_INFEASIBLE, R.NO_SEISMOMETER: PLAN_INFEASIBLE,
             R.NOTHING_IN_VIEW: SCIENCE_POINTING, R.NO_SOIL: DIG_SOIL}[err.reason]
+
+
+def _move_kind(m: Any) -> tuple[str, bool]:
+    """(kind, positive) of a motion: a turn left or right, a straight forward or back."""
+    return ("turn", m.angle > 0) if isinstance(m, Turn) else (type(m).__name__, getattr(m, "distance", 0.0) > 0)
 
 
 def _compass(direction: float) -> str:
@@ -909,6 +915,7 @@ class Image(_ScienceOp):
         rover then stands, ``VIEW_TRIES`` times at most."""
         ctx = self.ctx
         first: str | None = None
+        stopped: set[tuple[str, bool]] = set()  # the kinds of move a rock stopped: (turn or straight, its sign)
         for _ in range(VIEW_TRIES):
             plans = view_plans((d.x, d.y), ctx.estimate.pose, self._cameras(), ctx.vehicle)
             if not plans:
@@ -917,6 +924,8 @@ class Image(_ScienceOp):
                 ctx.vision.go("idle", "target out of view")
             chosen = None
             for plan in plans:
+                if any(_move_kind(m) in stopped for m in plan):
+                    continue  # a move that way was stopped by a rock the hazard map does not hold
                 refusal = ctx.check(plan)
                 if refusal is None:
                     chosen = plan
@@ -933,6 +942,8 @@ class Image(_ScienceOp):
                 yield from self._position(chosen)
             except _Blocked as b:
                 first = first or b.reason
+                if b.motion is not None:
+                    stopped.add(_move_kind(b.motion))
                 continue
         if view_plans((d.x, d.y), ctx.estimate.pose, self._cameras(), ctx.vehicle):
             raise Fault(f"image closeup at {d.name}: the target is out of the cameras' view and the moves to see it "
