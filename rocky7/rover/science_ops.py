@@ -253,6 +253,7 @@ class _ScienceOp(CommandBehaviour):
         the planner's terms.
         """
         last: _Blocked | ArmFault | _NotHere | None = None
+        retreat_fail: tuple[str, str] | None = None  # (why the approach from here failed, why backing away did)
         tried: list[str] = []
         stances = None
         made = 0
@@ -291,6 +292,8 @@ class _ScienceOp(CommandBehaviour):
                 try:
                     yield from self._position(moves)
                 except _Blocked as b:
+                    if attempt <= len(APPROACH_RETREATS):
+                        retreat_fail = (str(last), b.reason)
                     last = b
                     tried.append(b.reason)
                     attempt += 1
@@ -335,7 +338,9 @@ class _ScienceOp(CommandBehaviour):
             near = self.ctx.nearest_hazard(float(goal[0]), float(goal[1]))
             where = ("" if near is None else f"; the nearest hazard seen is {near[2] * 100:.0f} cm from the target, "
                      f"at ({near[0]:.2f}, {near[1]:.2f})")
-            raise Fault(f"{what}: no approach for the arm: positioning stopped ({last.reason}); other stances around "
+            stopped = (f"the approach is blocked ({retreat_fail[0]}) and backing away too ({retreat_fail[1]})"
+                       if retreat_fail is not None else f"positioning stopped ({last.reason})")
+            raise Fault(f"{what}: no approach for the arm: {stopped}; other stances around "
                         f"the target: {made} made, {len(APPROACH_DIRECTIONS) - made} refused by the hazard map or not "
                         f"tried{where}", ARM_BLOCKED)
         low = des is not None and des.kind == "rock" and approach_kind == "side"
