@@ -646,6 +646,8 @@ class Executive:
         self._sun_heading()
         for ev in r.events:
             self.emit("world", ev.kind, ev.detail, x=ev.x, y=ev.y)
+        if not r.completed:  # the wheels stopped short: remember where the vehicle met something (motion_check)
+            self.hazards.add_stop(self.estimator.pose, motion)
         self._record()
         if fault:
             self.emit("navigation", "fault", fault)

@@ -33,6 +33,19 @@ cameras from where it stands: so a ``dig`` or a ``turn`` at the start of a
 mission, or an arm-positioning drive after a turn, does not drive blind into a
 rock (issue 13: `dig` two rock-widths past a 30 cm rock hit it).  The navigator
 looks before each of its moves anyway (Fig. 6, step 1), so it is not slowed.
+
+A motion the world stopped short (the motor controllers know the wheels stopped: a collision, a step,
+high-centring) is a sensor reading too: something the looks missed stands where the vehicle's outline was
+going.  ``add_stop`` remembers *contact* points there - the part of the vehicle's outline (61 x 49 cm) that
+the stopped motion, continued by ``STOP_REACH``, would carry outside the outline where it stopped (the
+leading face of a straight or an arc; for a turn in place, the leading parts of the front half: about the
+nominal axis 16.5 cm behind the centre the front corners swing on 0.53 m, the rear ones on 0.28 m, so it is
+nearly always a front corner that meets a rock, and the rear is left free to back away), every
+``STOP_SPACING``.  Contact points
+are checked like hazard points, but no later look erases them (the looks missed that obstacle once: the
+stereo hazard map is not trusted over the wheels); they are forgotten beyond ``MEMORY_RADIUS`` like the rest.
+So after backing off, the navigator's next move towards the same place is refused and it turns its search
+way (Fig. 6 step 5 for a refused move) instead of stopping against the same rock again.
 """
 
 from __future__ import annotations
@@ -44,7 +57,7 @@ import cv2
 import numpy as np
 
 from rocky7.constants import VEHICLE_LENGTH, VEHICLE_WIDTH
-from rocky7.hardware.vehicle import Arc, Motion, Pose, Straight, Vehicle, wrap_angle
+from rocky7.hardware.vehicle import Arc, Motion, Pose, Straight, Turn, Vehicle, wrap_angle
 from rocky7.world.readings import LocalHazards
 
 MAX_RANGE = 1.3  # [m] ahead of the vehicle centre: hazards taken from a look (the 0.8 m the regions cover, plus
@@ -63,6 +76,9 @@ SEEN_CELL = 0.05  # [m] cells of the seen-ground memory (project choice: about t
 UNSEEN_LIMIT = 0.02  # [m^2] unseen ground a motion may sweep without a look first (eight 5 cm cells; project
 # choice: a rock the vehicle cannot cross covers more than that at 16 cm across)
 SAME_PLACE = 0.01  # [m] and SAME_PLACE rad: a look from within this of the pose counts as "from here"
+STOP_REACH = 0.03  # [m] project choice: a stopped motion's contact lies this far beyond the outline where it stopped
+# (the contact model stops a motion at the touch; 3 cm, under MARGIN, so that backing away is never refused)
+STOP_SPACING = 0.02  # [m] contact points along the outline (half a stereo cell: no gap a rock slips through)
 
 
 @dataclass(frozen=True)
@@ -90,6 +106,40 @@ class HazardMemory:
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     seen: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # sorted keys of seen SEEN_CELLs
     looked_from: dict[str, Pose] = field(default_factory=dict)  # the latest look's pose per camera pair
+    contacts: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # where stopped motions met something
+
+    def add_stop(self, pose: Pose, motion: Motion) -> None:
+        """Remember contact points for ``motion``, which the world stopped with the vehicle at estimated
+        ``pose`` (module docstring)."""
+        if isinstance(motion, Turn):
+            if motion.angle == 0.0:
+                return
+            on: Motion = Turn(math.copysign(STOP_REACH / self.vehicle.turning_envelope, motion.angle))
+        elif motion.distance == 0.0:
+            return
+        elif isinstance(motion, Straight):
+            on = Straight(math.copysign(STOP_REACH, motion.distance))
+        else:
+            on = Arc(motion.radius, math.copysign(STOP_REACH, motion.distance))
+        hl, hw = VEHICLE_LENGTH / 2.0, VEHICLE_WIDTH / 2.0
+        nu, nv = int(math.ceil(2 * hl / STOP_SPACING)) + 1, int(math.ceil(2 * hw / STOP_SPACING)) + 1
+        su, sv = np.linspace(-hl, hl, nu), np.linspace(-hw, hw, nv)
+        sv = sv[1:-1]  # the corners once, on the sides
+        ou = np.concatenate([su, su, np.full(nv - 2, hl), np.full(nv - 2, -hl)])  # the outline, body frame
+        ov = np.concatenate([np.full(nu, hw), np.full(nu, -hw), sv, sv])
+        end = self.vehicle.sample(pose, on, 2)[-1]
+        c, s = math.cos(end[2]), math.sin(end[2])
+        x, y = end[0] + c * ou - s * ov, end[1] + s * ou + c * ov
+        c0, s0 = math.cos(pose.heading), math.sin(pose.heading)
+        dx, dy = x - pose.x, y - pose.y
+        u, v = c0 * dx + s0 * dy, -s0 * dx + c0 * dy
+        out = (np.abs(u) > hl + 1e-3) | (np.abs(v) > hw + 1e-3)  # carried outside the outline where it stopped
+        if isinstance(motion, Turn):
+            out &= u > 0.0  # the front half only (module docstring)
+        self.contacts = np.vstack([self.contacts, np.column_stack([x[out], y[out]])])
+
+    def _all_points(self) -> np.ndarray:
+        return np.vstack([self.points, self.contacts]) if len(self.contacts) else self.points
 
     def add_look(self, pose: Pose, end: str, hz: LocalHazards | None) -> None:
         """Merge one look's hazard map, taken from estimated ``pose`` with the ``end`` cameras."""
@@ -120,6 +170,9 @@ class HazardMemory:
             seen[inmap] = hz.known[j[inmap], i[inmap]] & (i[inmap] < imax)  # the cells a look adds from
             keep = ~seen & (np.hypot(dx, dy) <= self.radius)
             self.points = self.points[keep]
+        if len(self.contacts):
+            self.contacts = self.contacts[np.hypot(self.contacts[:, 0] - pose.x,
+                                                   self.contacts[:, 1] - pose.y) <= self.radius]
         ok = np.asarray(hz.hazard & hz.known, np.uint8)
         ok[:, imax:] = 0
         n, lab, stats, _ = cv2.connectedComponentsWithStats(ok, connectivity=8)
@@ -160,13 +213,13 @@ class HazardMemory:
 
     def check(self, pose: Pose, motion: Motion) -> Refusal | None:
         """None when the motion's swept envelope from ``pose`` meets no remembered hazard, else why not."""
-        if not len(self.points):
+        p = self._all_points()
+        if not len(p):
             return None
         n = self.vehicle.samples_for(motion, SAMPLE_SPACING)
         poses = self.vehicle.sample(pose, motion, n)
         hl, hw = VEHICLE_LENGTH / 2.0 + self.margin, VEHICLE_WIDTH / 2.0 + self.margin
         reach = math.hypot(hl, hw)
-        p = self.points
         d0 = np.hypot(p[:, 0] - pose.x, p[:, 1] - pose.y)
         span = float(np.max(np.hypot(poses[:, 0] - pose.x, poses[:, 1] - pose.y)))
         near = d0 <= span + reach

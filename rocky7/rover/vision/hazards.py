@@ -51,18 +51,18 @@ def _odd_cells(length: float, cell: float) -> int:
     return n + 1 if n % 2 == 0 else n
 
 
-def hazard_map(elev: ElevationMap, *, step_climb: float = C.OBSTACLE_HEIGHT,
-               clearance: float = C.OBSTACLE_HEIGHT) -> HazardMap:
+def relief(elev: ElevationMap) -> tuple[np.ndarray, np.ndarray]:
+    """The two heights the thresholds apply to, per cell [m] (NaN where not defined): the step (the cell's
+    height over the lowest known height within one wheel diameter) and the height above the belly's base
+    (the cell over the mean ground of the two wheels beside it, module docstring)."""
     h = elev.height
     known = np.isfinite(h)
     cell = elev.grid.cell
-    hi = np.where(known, h, -np.inf).astype(np.float32)
     lo = np.where(known, h, np.inf).astype(np.float32)
     k_step = np.ones((_odd_cells(C.WHEEL_DIAMETER, cell),) * 2, np.uint8)
-    local_max = cv2.dilate(hi, k_step, borderType=cv2.BORDER_CONSTANT, borderValue=-np.inf)
     local_min = cv2.erode(lo, k_step, borderType=cv2.BORDER_CONSTANT, borderValue=np.inf)
-    # a cell is a step if it is the high side of a jump bigger than step_climb
-    step = known & (h - local_min > step_climb) & (local_max - local_min > step_climb)
+    with np.errstate(invalid="ignore"):
+        step = np.where(known, h - local_min, np.nan)  # local_min <= h wherever h is known
     ground = cv2.erode(lo, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=np.inf)
     k = int(round(WHEEL_TRACK / 2 / cell))
     ny = h.shape[0]
@@ -75,9 +75,21 @@ def hazard_map(elev: ElevationMap, *, step_climb: float = C.OBSTACLE_HEIGHT,
     both = np.where(fl & fr, 0.5 * (np.where(fl, g_left, 0) + np.where(fr, g_right, 0)),
                     np.where(fl, g_left, np.where(fr, g_right, np.nan)))
     with np.errstate(invalid="ignore"):
-        high = known & np.isfinite(both) & (h - both > clearance)
+        belly = np.where(known & np.isfinite(both), h - both, np.nan)
+    return step.astype(np.float32), belly.astype(np.float32)
+
+
+def hazard_map(elev: ElevationMap, *, step_climb: float = C.OBSTACLE_HEIGHT,
+               clearance: float = C.OBSTACLE_HEIGHT) -> HazardMap:
+    """Threshold :func:`relief`: a step above ``step_climb`` or a height above ``clearance`` [m] (both the one
+    obstacle rule by default: the truth's analysis; the rover's pipeline lowers them by its measured height
+    error, ``STEREO_HEIGHT_ALLOWANCE``), isolated cells dropped."""
+    step_q, belly_q = relief(elev)
+    with np.errstate(invalid="ignore"):
+        step = step_q > step_climb
+        high = belly_q > clearance
     step, high = _drop_isolated(step), _drop_isolated(high)
-    return HazardMap(step, high, known)
+    return HazardMap(step, high, np.isfinite(elev.height))
 
 
 def _drop_isolated(m: np.ndarray) -> np.ndarray:

@@ -1,0 +1,88 @@
+"""A motion the world stopped is a sensor reading: contact points where the vehicle met something
+(rocky7/rover/motion_check.py, ``HazardMemory.add_stop``).
+
+Hand-worked geometry: the vehicle outline is 61 x 49 cm (Table 1), grown by the 8 cm margin for the check
+(|x| <= 0.385, |y| <= 0.325); the nominal rotation axis 16.5 cm behind the centre, the front corners on
+hypot(0.47, 0.245) = 0.530 m about it.  STOP_REACH = 3 cm, STOP_SPACING = 2 cm.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rocky7.hardware.vehicle import Pose, Straight, Turn
+from rocky7.rover.motion_check import HazardMemory
+from rocky7.world.readings import LocalHazards
+
+
+def test_a_stopped_straight_remembers_the_front_face_and_no_look_erases_it():
+    m = HazardMemory()
+    m.add_stop(Pose(0.0, 0.0, 0.0), Straight(0.5))
+    c = m.contacts
+    face = c[np.isclose(c[:, 0], 0.305 + 0.03)]
+    # the front face 3 cm ahead: 26 points 0.49 / 25 = 1.96 cm apart, from y = -0.245 to +0.245
+    assert len(face) == 26 and face[:, 1].min() == pytest.approx(-0.245) and face[:, 1].max() == pytest.approx(0.245)
+    # and the sides' last 3 cm: one more side point on each side beyond x = 0.305 - 0.03 (0.2853 + 3 cm; the side
+    # points 0.61 / 31 = 1.97 cm apart)
+    assert len(c) == 28 and c[:, 0].min() > 0.305 and c[:, 0].max() == pytest.approx(0.335)
+    stop = Pose(0.0, 0.0, 0.0)
+    r = m.check(stop, Straight(0.2))
+    assert r is not None and r.side == "ahead"
+    assert m.check(stop, Straight(-0.25)) is None  # backing away is free
+    # backed off 25 cm: the grown front (-0.25 + 0.385 = 0.135) reaches the nearest point, the side point at
+    # x = 0.3153, after 0.1803 m: at the next pose sampled every centimetre, 0.19 m of 0.25 (76 %)
+    back = Pose(-0.25, 0.0, 0.0)
+    r = m.check(back, Straight(0.25))
+    assert r is not None and r.fraction == pytest.approx(0.76)
+    assert m.check(back, Straight(0.1)) is None  # the grown front reaches only x = 0.235
+    # a look that sees that ground clear (the stereo look that missed the rock) does not erase the contact
+    ny, nx = 20, 20  # 4 cm cells, 0.8 m ahead x 0.8 m across
+    m.add_look(back, "front", LocalHazards(0.0, 0.4, 0.04, np.zeros((ny, nx), bool), np.ones((ny, nx), bool)))
+    assert len(m.contacts) == 28 and m.check(back, Straight(0.25)) is not None
+    # forgotten beyond the memory's radius, like every hazard
+    m.add_look(Pose(5.0, 0.0, 0.0), "front", None)
+    m.add_look(Pose(5.0, 0.0, 0.0), "front", LocalHazards(0.0, 0.4, 0.04, np.zeros((ny, nx), bool),
+                                                          np.zeros((ny, nx), bool)))
+    assert len(m.contacts) == 0
+
+
+def test_a_stopped_backward_straight_remembers_the_rear_face():
+    m = HazardMemory()
+    m.add_stop(Pose(1.0, 2.0, math.pi / 2), Straight(-0.3))  # facing north, backing south
+    c = m.contacts
+    assert len(c) == 28 and np.allclose(c[:, 1].min(), 2.0 - 0.335) and c[:, 1].max() < 2.0 - 0.305
+    assert m.check(Pose(1.0, 2.0, math.pi / 2), Straight(0.25)) is None
+    assert m.check(Pose(1.0, 2.0, math.pi / 2), Straight(-0.1)) is not None
+
+
+def test_a_stopped_turn_remembers_the_leading_front_parts():
+    """A left turn stopped: continued by 3 cm at the front corners (0.0566 rad about the axis), the front face's
+    right part (y < -0.031 m: 0.47 cos d - y sin d > 0.47 + 0.001) and the left side's front half leave the
+    outline; nothing behind the centre is remembered."""
+    m = HazardMemory()
+    stop = Pose(0.0, 0.0, 0.0)
+    m.add_stop(stop, Turn(0.8))
+    c = m.contacts
+    assert len(c) and (c[:, 0] > 0).all()
+    front = c[c[:, 0] > 0.306]
+    # (the face points with y < -0.031 m before the 3 cm, carried 0.47 sin d = 2.66 cm to the left: y < -0.45 cm)
+    assert len(front) and front[:, 1].max() < -0.0045
+    left = c[c[:, 1] > 0.246]
+    assert len(left) and left[:, 0].min() > 0.0
+    assert m.check(stop, Turn(0.3)) is not None  # the same way again: into it
+    assert m.check(stop, Straight(-0.25)) is None  # backing away
+    # backed off 25 cm, the front-face points are 0.72 m and more from the axis: beyond the grown corners'
+    # 0.639 m, no turn reaches them; the left side's points still lie beside the vehicle
+    back = Pose(-0.25, 0.0, 0.0)
+    r = m.check(back, Turn(-0.8))
+    assert r is None or r.y > 0.245
+
+
+def test_only_a_stop_adds_contacts():
+    m = HazardMemory()
+    m.add_stop(Pose(0, 0, 0), Straight(0.0))
+    m.add_stop(Pose(0, 0, 0), Turn(0.0))
+    assert len(m.contacts) == 0 and m.check(Pose(0, 0, 0), Straight(1.0)) is None
