@@ -92,22 +92,27 @@ def measure(terrains: list[str], seeds: list[int], views_per_seed: int) -> list[
                     d = cv2.distanceTransform((~(est & near)).astype(np.uint8), cv2.DIST_L2, 5)
                     pos = d[th] * p.config.grid.cell
                 rows.append(dict(terrain=name, seed=seed, rock=r.id, height=r.height, dist=dist,
-                                 q_true=q_true, q_est=q_est, err=q_est - q_true, pos=pos))
+                                 q_true=q_true, q_est=q_est, err=q_est - q_true, err_rock=q_est - r.height, err_truth=q_true - r.height, pos=pos))
     return rows
 
 
 def report(rows: list[dict]) -> str:
-    out = ["| rock centre ahead [m] | views | relief error median [cm] | 10th pct | 5th pct | worst | "
+    out = ["| rock centre ahead [m] | views | stereo relief - true map's: median [cm] | 10th pct | 5th pct | worst | "
+           "stereo relief - rock height: median [cm] | 10th pct | 5th pct | true map's relief - rock height: median |"
+           " "
            "true hazard cells | distance to a stereo hazard cell: median [cm] | 90th pct [cm] |",
-           "|---|---|---|---|---|---|---|---|---|"]
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for a, b in BINS + ((0.30, 1.35),):
         sel = [r for r in rows if a <= r["dist"] < b and np.isfinite(r["err"]) and np.isfinite(r["q_true"])]
         if not sel:
             continue
         e = np.array([r["err"] for r in sel]) * 100
+        er = np.array([r["err_rock"] for r in sel]) * 100
+        et = np.array([r["err_truth"] for r in sel]) * 100
         pos = np.concatenate([r["pos"] for r in sel] + [np.zeros(0)]) * 100
         out.append(f"| {a:.2f}-{b:.2f} | {len(sel)} | {np.median(e):+.1f} | {np.percentile(e, 10):+.1f} | "
-                   f"{np.percentile(e, 5):+.1f} | {e.min():+.1f} | {pos.size} | "
+                   f"{np.percentile(e, 5):+.1f} | {e.min():+.1f} | {np.median(er):+.1f} | {np.percentile(er, 10):+.1f} | "
+                   f"{np.percentile(er, 5):+.1f} | {np.median(et):+.1f} | {pos.size} | "
                    f"{np.median(pos) if pos.size else math.nan:.1f} | "
                    f"{np.percentile(pos, 90) if pos.size else math.nan:.1f} |")
     return "\n".join(out)

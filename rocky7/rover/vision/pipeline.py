@@ -23,7 +23,8 @@ from rocky7.rover.vision.bandpass import bandpass
 from rocky7.rover.vision.classify import Regions, classify, field_of_view, region_masks
 from rocky7.rover.vision.confidence import confident
 from rocky7.rover.vision.elevation import ElevationMap, Grid, elevation_map
-from rocky7.rover.vision.hazards import HazardMap, hazard_map
+from rocky7 import constants as C
+from rocky7.rover.vision.hazards import STEREO_HEIGHT_ALLOWANCE, STEREO_POSITION_ALLOWANCE, HazardMap, hazard_map
 from rocky7.rover.vision.match import match
 from rocky7.rover.vision.pyramid import pyramid, reduce_mask
 from rocky7.rover.vision.rectify import RectifiedGeometry, Rectifier
@@ -47,6 +48,8 @@ class PipelineConfig:
     min_confident: float = 0.02  # fraction of valid pixels; below it the view is unknown
     dark_dn: float = 12.0  # [DN] an image whose 99th percentile is below this is black
     saturated_fraction: float = 0.3  # fraction of pixels at 255 that makes an image saturated
+    height_allowance: float = STEREO_HEIGHT_ALLOWANCE  # [m] measured height error (vision/hazards.py)
+    position_allowance: float = STEREO_POSITION_ALLOWANCE  # [m] measured position error (vision/hazards.py)
 
 
 @dataclass(frozen=True)
@@ -162,7 +165,8 @@ class StereoPipeline:
         elev = elevation_map(pts, cfg.grid)
         t["elevation"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        hz = hazard_map(elev)
+        rule = C.OBSTACLE_HEIGHT - cfg.height_allowance  # the one rule less the measured error (vision/hazards.py)
+        hz = hazard_map(elev, step_climb=rule, clearance=rule)
         n_valid = max(int(self.valid_left.sum()), 1)
         frac = float(conf.sum()) / n_valid
         if frac < cfg.min_confident:

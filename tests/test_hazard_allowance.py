@@ -1,0 +1,90 @@
+"""The stereo pipeline applies the one obstacle rule less its own measured error (rocky7/rover/vision/hazards.py,
+issue 13 "One definition of an obstacle"); the truth's analysis, ORACLE and the contact model keep the exact rule.
+
+Hand-worked: OBSTACLE_HEIGHT = 16 cm (Table 1 clearance, section 2 step climb); STEREO_HEIGHT_ALLOWANCE = 2 cm
+(measured, bench/RESULTS-stereo.md), so the rover's stereo threshold is 14 cm; STEREO_POSITION_ALLOWANCE = 4 cm,
+one cell of the 4 cm elevation grid.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rocky7.constants import OBSTACLE_HEIGHT, VEHICLE_LENGTH
+from rocky7.hardware.vehicle import Pose
+from rocky7.obstacles import is_obstacle
+from rocky7.rover.motion_check import HazardMemory
+from rocky7.rover.vision.elevation import ElevationMap, Grid
+from rocky7.rover.vision.hazards import STEREO_HEIGHT_ALLOWANCE, STEREO_POSITION_ALLOWANCE, hazard_map, relief
+from rocky7.rover.vision.pipeline import PipelineConfig
+from rocky7.world.readings import LocalHazards
+
+
+def _block(h: float) -> ElevationMap:
+    g = Grid(0.0, 2.0, 1.5, 0.04)
+    z = np.zeros(g.shape, np.float32)
+    z[30:45, 20:30] = h  # 0.6 x 0.4 m block on flat ground
+    return ElevationMap(g, z, np.ones(g.shape, np.int32))
+
+
+def test_the_allowances_are_the_measured_errors():
+    assert STEREO_HEIGHT_ALLOWANCE == pytest.approx(0.02) and STEREO_POSITION_ALLOWANCE == pytest.approx(0.04)
+    cfg = PipelineConfig()
+    assert cfg.height_allowance == STEREO_HEIGHT_ALLOWANCE and cfg.position_allowance == STEREO_POSITION_ALLOWANCE
+
+
+def test_a_block_within_the_stereo_error_below_the_rule_is_a_stereo_hazard_only():
+    """A 15 cm block: no obstacle by the rule (the truth's map, ORACLE, the contact model), a hazard at the
+    pipeline's 14 cm; a 13 cm block is neither; a 17 cm block is both."""
+    rule = OBSTACLE_HEIGHT - STEREO_HEIGHT_ALLOWANCE
+    for h, truth, stereo in ((0.13, False, False), (0.15, False, True), (0.17, True, True)):
+        e = _block(h)
+        assert bool(hazard_map(e).hazard.any()) is truth and bool(is_obstacle(h)) is truth
+        assert bool(hazard_map(e, step_climb=rule, clearance=rule).hazard.any()) is stereo
+    # the relief a threshold applies to is the block's height over the ground beside it, on both tests
+    step, belly = relief(_block(0.15))
+    assert np.nanmax(step) == pytest.approx(0.15) and np.nanmax(belly) == pytest.approx(0.15)
+
+
+def test_the_memory_grows_a_stereo_look_by_its_spread():
+    """A 3 x 3 hazard blob (4 cm cells) grown by 4 cm = one cell: every cell within 4 cm of it (the 3 x 3
+    elliptic kernel is a cross), 9 + 4 x 3 = 21 cells; ORACLE (spread 0) stays 9."""
+    ny, nx = 20, 30
+    known = np.ones((ny, nx), bool)
+    hazard = np.zeros((ny, nx), bool)
+    hazard[9:12, 10:13] = True  # cells centred x 0.42-0.50 m, y -0.02..0.06 m (y_half 0.4)
+    exact, grown = HazardMemory(), HazardMemory()
+    exact.add_look(Pose(0, 0, 0), "front", LocalHazards(0.0, 0.4, 0.04, hazard, known))
+    grown.add_look(Pose(0, 0, 0), "front", LocalHazards(0.0, 0.4, 0.04, hazard, known, STEREO_POSITION_ALLOWANCE))
+    assert len(exact.points) == 9 and len(grown.points) == 21
+    assert grown.points[:, 0].min() == pytest.approx(0.38) and grown.points[:, 0].max() == pytest.approx(0.54)
+    assert grown.points[:, 1].min() == pytest.approx(-0.06) and grown.points[:, 1].max() == pytest.approx(0.10)
+
+
+@pytest.mark.slow
+def test_vl2_seed_211_rock_93_just_over_the_rule_is_seen():
+    """bench_nav vl2 seed 211 (stereo, session 5): rock 93 stands 16.4 cm, 4 mm over the rule; the looks called
+    the centre clear and the rover's front stopped against it.  Rendered from five directions with the
+    vehicle's front 5, 15 and 25 cm from the rock's edge: with the exact rule the pipeline blocks the centre
+    (membership >= 0.5) in none of the 15 views (measured 0/15, the cells' mean heights fall below 16 cm); with the
+    measured allowance in most (measured 12/15)."""
+    from rocky7.world import camera as cam
+    from rocky7.world.terrain import load_terrain
+    from rocky7.rover.vision.pipeline import StereoPipeline
+
+    t = load_terrain("vl2", 211, lander=(7.5, 1.5), start=(7.5, 2.5))  # bench_nav's lander and start
+    r = t.rocks[93]
+    assert r.height == pytest.approx(0.164, abs=5e-4) and is_obstacle(r.height)
+    rover, exact = StereoPipeline("front"), StereoPipeline("front", config=PipelineConfig(height_allowance=0.0))
+    seen = seen_exact = 0
+    for travel in (0.0, math.pi / 2, math.pi, -math.pi / 2, 0.7):
+        for gap in (0.05, 0.15, 0.25):
+            d = VEHICLE_LENGTH / 2 + r.diameter / 2 + gap
+            w = cam.rover_pose_on_terrain(t, r.x - math.cos(travel) * d, r.y - math.sin(travel) * d, travel)
+            c = cam.capture_stereo(t, w, end="front", rng=np.random.default_rng(3))
+            seen += rover.process(c.left, c.right).classification.centre.obstacle >= 0.5
+            seen_exact += exact.process(c.left, c.right).classification.centre.obstacle >= 0.5
+    assert seen >= 10 and seen_exact <= 3, (seen, seen_exact)
