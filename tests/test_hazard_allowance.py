@@ -2,8 +2,7 @@
 issue 13 "One definition of an obstacle"); the truth's analysis, ORACLE and the contact model keep the exact rule.
 
 Hand-worked: OBSTACLE_HEIGHT = 16 cm (Table 1 clearance, section 2 step climb); STEREO_HEIGHT_ALLOWANCE = 2 cm
-(measured, bench/RESULTS-stereo.md), so the rover's stereo threshold is 14 cm; STEREO_POSITION_ALLOWANCE = 4 cm,
-one cell of the 4 cm elevation grid.
+(measured, bench/RESULTS-stereo.md), so the rover's stereo threshold is 14 cm.
 """
 
 from __future__ import annotations
@@ -14,13 +13,10 @@ import numpy as np
 import pytest
 
 from rocky7.constants import OBSTACLE_HEIGHT, VEHICLE_LENGTH
-from rocky7.hardware.vehicle import Pose
 from rocky7.obstacles import is_obstacle
-from rocky7.rover.motion_check import HazardMemory
 from rocky7.rover.vision.elevation import ElevationMap, Grid
-from rocky7.rover.vision.hazards import STEREO_HEIGHT_ALLOWANCE, STEREO_POSITION_ALLOWANCE, hazard_map, relief
+from rocky7.rover.vision.hazards import STEREO_HEIGHT_ALLOWANCE, hazard_map, relief
 from rocky7.rover.vision.pipeline import PipelineConfig
-from rocky7.world.readings import LocalHazards
 
 
 def _block(h: float) -> ElevationMap:
@@ -31,9 +27,8 @@ def _block(h: float) -> ElevationMap:
 
 
 def test_the_allowances_are_the_measured_errors():
-    assert STEREO_HEIGHT_ALLOWANCE == pytest.approx(0.02) and STEREO_POSITION_ALLOWANCE == pytest.approx(0.04)
-    cfg = PipelineConfig()
-    assert cfg.height_allowance == STEREO_HEIGHT_ALLOWANCE and cfg.position_allowance == STEREO_POSITION_ALLOWANCE
+    assert STEREO_HEIGHT_ALLOWANCE == pytest.approx(0.02)
+    assert PipelineConfig().height_allowance == STEREO_HEIGHT_ALLOWANCE
 
 
 def test_a_block_within_the_stereo_error_below_the_rule_is_a_stereo_hazard_only():
@@ -47,21 +42,6 @@ def test_a_block_within_the_stereo_error_below_the_rule_is_a_stereo_hazard_only(
     # the relief a threshold applies to is the block's height over the ground beside it, on both tests
     step, belly = relief(_block(0.15))
     assert np.nanmax(step) == pytest.approx(0.15) and np.nanmax(belly) == pytest.approx(0.15)
-
-
-def test_the_memory_grows_a_stereo_look_by_its_spread():
-    """A 3 x 3 hazard blob (4 cm cells) grown by 4 cm = one cell: every cell within 4 cm of it (the 3 x 3
-    elliptic kernel is a cross), 9 + 4 x 3 = 21 cells; ORACLE (spread 0) stays 9."""
-    ny, nx = 20, 30
-    known = np.ones((ny, nx), bool)
-    hazard = np.zeros((ny, nx), bool)
-    hazard[9:12, 10:13] = True  # cells centred x 0.42-0.50 m, y -0.02..0.06 m (y_half 0.4)
-    exact, grown = HazardMemory(), HazardMemory()
-    exact.add_look(Pose(0, 0, 0), "front", LocalHazards(0.0, 0.4, 0.04, hazard, known))
-    grown.add_look(Pose(0, 0, 0), "front", LocalHazards(0.0, 0.4, 0.04, hazard, known, STEREO_POSITION_ALLOWANCE))
-    assert len(exact.points) == 9 and len(grown.points) == 21
-    assert grown.points[:, 0].min() == pytest.approx(0.38) and grown.points[:, 0].max() == pytest.approx(0.54)
-    assert grown.points[:, 1].min() == pytest.approx(-0.06) and grown.points[:, 1].max() == pytest.approx(0.10)
 
 
 @pytest.mark.slow

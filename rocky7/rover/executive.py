@@ -692,8 +692,7 @@ class Executive:
                     from rocky7.world.readings import LocalHazards
 
                     self.hazards.add_look(self.estimator.pose, end, LocalHazards(
-                        g.x_min, g.y_half, g.cell, res.hazards.hazard, res.hazards.known,
-                        self.pipeline(end).config.position_allowance))
+                        g.x_min, g.y_half, g.cell, res.hazards.hazard, res.hazards.known))
             self.world.idle(max(STEREO_FRAME_TIME - GYRO_CHECK_TIME, 0.0), "stereo")
         bad = c.reason is not None and any(w in c.reason for w in ("black", "saturated", "not a"))
         self._blind[end] = self._blind[end] + 1 if bad else 0

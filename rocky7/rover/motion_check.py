@@ -8,8 +8,7 @@ remembered points that fall in such a cell are replaced by what it saw there
 (farther cells neither add nor erase: a hazard seen near stays remembered when
 a later look sees it only from afar).  A look
 contributes the hazards within ``MAX_RANGE`` ahead of the vehicle centre that
-cover at least ``MIN_BLOB`` (stereo mismatches are small and far), each grown by the look's ``spread``
-(the stereo pipeline's measured position error, ``vision.hazards.STEREO_POSITION_ALLOWANCE``; 0 for ORACLE).  Points
+cover at least ``MIN_BLOB`` (stereo mismatches are small and far).  Points
 farther than ``MEMORY_RADIUS`` from the rover are forgotten (dead reckoning
 drifts; project choice).
 
@@ -179,12 +178,7 @@ class HazardMemory:
         n, lab, stats, _ = cv2.connectedComponentsWithStats(ok, connectivity=8)
         big = stats[:, cv2.CC_STAT_AREA] * hz.cell * hz.cell >= MIN_BLOB
         big[0] = False  # the background
-        keep = big[lab]
-        grow = int(round(hz.spread / hz.cell))
-        if grow > 0 and keep.any():  # the look's hazards may lie this far off the outline: cover it
-            k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * grow + 1, 2 * grow + 1))
-            keep = cv2.dilate(keep.astype(np.uint8), k) > 0
-        jj, ii = np.nonzero(keep)
+        jj, ii = np.nonzero(big[lab])
         if len(ii):
             u = hz.x_min + (ii + 0.5) * hz.cell
             v = -hz.y_half + (jj + 0.5) * hz.cell

@@ -61,16 +61,13 @@ class LocalHazards:
     """One look's hazard map on a grid in the frame of the looking end (x ahead from the vehicle centre
     along the cameras' direction, y to their left): cell (row j, column i) is centred at
     x = x_min + (i + 0.5) cell, y = -y_half + (j + 0.5) cell.  ``known`` the cells seen, ``hazard`` the
-    cells holding an obstacle (rocky7/obstacles.py).  ``spread`` [m]: how far off the true outline the hazard
-    cells may lie (0 for ORACLE; the stereo pipeline's measured position error): the memory that keeps them
-    (rocky7/rover/motion_check.py) grows them by it."""
+    cells holding an obstacle (rocky7/obstacles.py)."""
 
     x_min: float  # [m]
     y_half: float  # [m]
     cell: float  # [m]
     hazard: Any  # (ny, nx) bool numpy array
     known: Any  # (ny, nx) bool numpy array
-    spread: float = 0.0  # [m]
 
 
 # --- position fixes and sensors that could not measure -----------------------------------------

@@ -20,8 +20,11 @@ The one rule is the truth's; the rover's pipeline sees heights with an error, so
 own measured error (issue 13, "One definition of an obstacle": ORACLE and the contact model keep the exact rule,
 stereo adds only its measured error): both thresholds are lowered by ``STEREO_HEIGHT_ALLOWANCE`` (2 cm, the 5th
 percentile of the stereo relief error against ground truth), so that a rock within the stereo error above the
-rule is a hazard, not a coin toss; and the hazard cells it hands the motion check are grown by
-``STEREO_POSITION_ALLOWANCE`` (one cell: the measured position error), so that they cover the rock's outline.
+rule is a hazard, not a coin toss.  Positions need no allowance of their own: a true hazard cell of a rock the
+pipeline sees lies within one 4 cm cell of a stereo hazard cell in 90 % of cases (median 0), inside the motion
+check's 8 cm margin (``motion_check.MARGIN``: 3 cm for a rock's rim beyond a cell centre, 5 cm of drift);
+growing every hazard by a further cell was measured to cost more (refused motions in vl2's rock fields) than
+it saved.
 
 Unknown cells are neither hazard nor clear; they are counted separately by the
 classification.  Isolated single hazard cells (one bad match) are removed by a
@@ -42,8 +45,7 @@ from rocky7.rover.vision.elevation import ElevationMap
 WHEEL_TRACK = C.VEHICLE_WIDTH - C.WHEEL_DIAMETER / 2  # [m] project choice, see module docstring
 STEREO_HEIGHT_ALLOWANCE = 0.02  # [m] measured: stereo puts a rock's relief this much below the truth or less in 95 %
 # of views (5th percentile -1.9 cm, 0.3-1.35 m ahead, bench/bench_stereo_hazards.py, bench/RESULTS-stereo.md)
-STEREO_POSITION_ALLOWANCE = 0.04  # [m] measured: one 4 cm cell; a true hazard cell lies a median 2 cm from the
-# nearest stereo hazard cell, 90 % within 8 cm (the memory's MARGIN covers the rest; same page)
+
 
 
 @dataclass(frozen=True)

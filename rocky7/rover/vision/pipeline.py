@@ -24,7 +24,7 @@ from rocky7.rover.vision.classify import Regions, classify, field_of_view, regio
 from rocky7.rover.vision.confidence import confident
 from rocky7.rover.vision.elevation import ElevationMap, Grid, elevation_map
 from rocky7 import constants as C
-from rocky7.rover.vision.hazards import STEREO_HEIGHT_ALLOWANCE, STEREO_POSITION_ALLOWANCE, HazardMap, hazard_map
+from rocky7.rover.vision.hazards import STEREO_HEIGHT_ALLOWANCE, HazardMap, hazard_map
 from rocky7.rover.vision.match import match
 from rocky7.rover.vision.pyramid import pyramid, reduce_mask
 from rocky7.rover.vision.rectify import RectifiedGeometry, Rectifier
@@ -49,7 +49,6 @@ class PipelineConfig:
     dark_dn: float = 12.0  # [DN] an image whose 99th percentile is below this is black
     saturated_fraction: float = 0.3  # fraction of pixels at 255 that makes an image saturated
     height_allowance: float = STEREO_HEIGHT_ALLOWANCE  # [m] measured height error (vision/hazards.py)
-    position_allowance: float = STEREO_POSITION_ALLOWANCE  # [m] measured position error (vision/hazards.py)
 
 
 @dataclass(frozen=True)
