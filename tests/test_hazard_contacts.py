@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from rocky7.hardware.vehicle import Pose, Straight, Turn
+from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn
 from rocky7.rover.motion_check import HazardMemory
 from rocky7.world.readings import LocalHazards
 
@@ -86,3 +86,63 @@ def test_only_a_stop_adds_contacts():
     m.add_stop(Pose(0, 0, 0), Straight(0.0))
     m.add_stop(Pose(0, 0, 0), Turn(0.0))
     assert len(m.contacts) == 0 and m.check(Pose(0, 0, 0), Straight(1.0)) is None
+
+
+def test_the_executive_remembers_a_stop_and_refuses_the_same_motion(tmp_path):
+    """run_one_rock.toml: a 30 cm rock of 20 cm radius at (3.3, 2.0) m; the rover at (2.55, 2) m facing it (its
+    front 0.245 m from the rock's edge).  With a memory that believes the ground seen and clear (as a look that
+    missed the rock leaves it), a 0.5 m drive is made and the world stops it against the rock; the executive
+    remembers contact points just ahead of the front, so the same drive again is refused without touching the
+    rock, and backing away is made."""
+    from test_nav_obstacles import _executive
+
+    ex, world = _executive(tmp_path, "(2.55 m, 2 m) heading 0 deg")
+    ex.initialize()
+    ny, nx = 75, 50
+    ex.hazards.add_look(ex.estimator.pose, "front", LocalHazards(0.0, 1.5, 0.04, np.zeros((ny, nx), bool),
+                                                                 np.ones((ny, nx), bool)))
+    first = ex.ctx.move(Straight(0.5))
+    assert not first.completed and not first.refused and "collision" in first.reason and world.collisions == 1
+    c = ex.hazards.contacts
+    stop = ex.estimator.pose
+    assert 3.1 < stop.x + 0.305 < 3.3  # the front stopped at the rock (its outline above the soil starts there)
+    assert len(c) == 28 and c[:, 0].max() == pytest.approx(stop.x + 0.335, abs=0.01)  # 3 cm beyond the front
+    again = ex.ctx.move(Straight(0.5))
+    assert again.refused and "hazard seen ahead" in again.reason and world.collisions == 1
+    back = ex.ctx.move(Straight(-0.25))
+    assert back.completed and world.collisions == 1
+
+
+def test_contacts_hold_for_the_motions_that_meet_them_the_same_way():
+    """A forward straight's contacts (the whole front face; the rock may touch only part of it) refuse forward
+    translations, not turns nor backing; a left turn's (its leading corners) refuse left turns and translations
+    into them, not right turns."""
+    m = HazardMemory()
+    stop = Pose(0.0, 0.0, 0.0)
+    m.add_stop(stop, Straight(0.5))
+    assert m.check(stop, Straight(0.1)) is not None
+    assert m.check(stop, Arc(1.0, 0.25)) is not None  # a forward arc meets the front face too
+    assert m.check(stop, Turn(0.5)) is None and m.check(stop, Turn(-0.5)) is None
+    assert m.check(stop, Straight(-0.25)) is None
+    t = HazardMemory()
+    t.add_stop(stop, Turn(0.8))
+    assert t.check(stop, Turn(0.3)) is not None
+    assert t.check(stop, Straight(0.25)) is not None  # its points just ahead of the front face's right part
+    assert t.check(stop, Turn(-0.3)) is None
+
+
+@pytest.mark.slow
+def test_vl2_seed_224_goes_round_the_rock_it_stopped_against(tmp_path):
+    """bench_nav vl2 seed 224 (tuning set), stereo: session 5's code failed it with "4 motions stopped without
+    progress (collision: chassis hit rock N)" (bench/RESULTS-nav.md); with the stopped motions remembered as
+    contact points the navigator's next moves toward the same place are refused, it turns its search way, and
+    the goal is reached (oracle perception reaches the same goal untouched)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    import bench_nav
+
+    case = bench_nav.make_case("vl2", 224)
+    r = bench_nav.run_case((case, "stereo", str(tmp_path)))
+    assert r["status"] == "success", r["reason"]

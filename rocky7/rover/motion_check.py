@@ -42,7 +42,10 @@ leading face of a straight or an arc; for a turn in place, the leading parts of 
 nominal axis 16.5 cm behind the centre the front corners swing on 0.53 m, the rear ones on 0.28 m, so it is
 nearly always a front corner that meets a rock, and the rear is left free to back away), every
 ``STOP_SPACING``.  Contact points
-are checked like hazard points, but no later look erases them (the looks missed that obstacle once: the
+are checked like hazard points against the motions that could meet the same thing the same way - a straight's or
+an arc's against translations in its direction (the whole face is remembered, though the rock may touch only
+part of it: refusing turns on that would box the vehicle in among rocks), a turn's against turns the same way
+and translations - but no later look erases them (the looks missed that obstacle once: the
 stereo hazard map is not trusted over the wheels); they are forgotten beyond ``MEMORY_RADIUS`` like the rest.
 So after backing off, the navigator's next move towards the same place is refused and it turns its search
 way (Fig. 6 step 5 for a refused move) instead of stopping against the same rock again.
@@ -107,6 +110,7 @@ class HazardMemory:
     seen: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # sorted keys of seen SEEN_CELLs
     looked_from: dict[str, Pose] = field(default_factory=dict)  # the latest look's pose per camera pair
     contacts: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # where stopped motions met something
+    contact_kind: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))  # per contact: _kind of its motion
 
     def add_stop(self, pose: Pose, motion: Motion) -> None:
         """Remember contact points for ``motion``, which the world stopped with the vehicle at estimated
@@ -137,9 +141,17 @@ class HazardMemory:
         if isinstance(motion, Turn):
             out &= u > 0.0  # the front half only (module docstring)
         self.contacts = np.vstack([self.contacts, np.column_stack([x[out], y[out]])])
+        self.contact_kind = np.concatenate([self.contact_kind, np.full(int(out.sum()), _kind(motion), np.int8)])
 
-    def _all_points(self) -> np.ndarray:
-        return np.vstack([self.points, self.contacts]) if len(self.contacts) else self.points
+    def _all_points(self, motion: Motion) -> np.ndarray:
+        """The hazard points and the contact points that apply to ``motion`` (module docstring)."""
+        if not len(self.contacts):
+            return self.points
+        k = _kind(motion)
+        use = self.contact_kind == k
+        if k in (1, -1):
+            use |= np.abs(self.contact_kind) == 2  # a turn's contacts are a corner's: they hold for translations too
+        return np.vstack([self.points, self.contacts[use]])
 
     def add_look(self, pose: Pose, end: str, hz: LocalHazards | None) -> None:
         """Merge one look's hazard map, taken from estimated ``pose`` with the ``end`` cameras."""
@@ -171,8 +183,8 @@ class HazardMemory:
             keep = ~seen & (np.hypot(dx, dy) <= self.radius)
             self.points = self.points[keep]
         if len(self.contacts):
-            self.contacts = self.contacts[np.hypot(self.contacts[:, 0] - pose.x,
-                                                   self.contacts[:, 1] - pose.y) <= self.radius]
+            near = np.hypot(self.contacts[:, 0] - pose.x, self.contacts[:, 1] - pose.y) <= self.radius
+            self.contacts, self.contact_kind = self.contacts[near], self.contact_kind[near]
         ok = np.asarray(hz.hazard & hz.known, np.uint8)
         ok[:, imax:] = 0
         n, lab, stats, _ = cv2.connectedComponentsWithStats(ok, connectivity=8)
@@ -213,7 +225,7 @@ class HazardMemory:
 
     def check(self, pose: Pose, motion: Motion) -> Refusal | None:
         """None when the motion's swept envelope from ``pose`` meets no remembered hazard, else why not."""
-        p = self._all_points()
+        p = self._all_points(motion)
         if not len(p):
             return None
         n = self.vehicle.samples_for(motion, SAMPLE_SPACING)
@@ -244,6 +256,13 @@ class HazardMemory:
         u0, v0 = float(u[0, hit][k]), float(v[0, hit][k])
         side = ("ahead" if u0 > 0 else "behind") if abs(u0) - hl >= abs(v0) - hw else ("left" if v0 > 0 else "right")
         return Refusal(float(q[0]), float(q[1]), float(first[k]) / (n - 1), side, int(hit.sum()))
+
+
+def _kind(motion: Motion) -> int:
+    """+1 / -1 a forward / backward straight or arc, +2 / -2 a left / right turn in place."""
+    if isinstance(motion, Turn):
+        return 2 if motion.angle > 0 else -2
+    return 1 if motion.distance > 0 else -1
 
 
 def look_end(motion: Motion) -> str:

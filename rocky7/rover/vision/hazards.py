@@ -16,15 +16,19 @@ cross, which is also what ORACLE perception reports and what the contact model s
   wheel diameter (0.425 m): project choice, the wheels' centre lines inside the 49 cm
   envelope, taking a wheel's width as about half its diameter.
 
-The one rule is the truth's; the rover's pipeline sees heights with an error, so it applies the rule less its
-own measured error (issue 13, "One definition of an obstacle": ORACLE and the contact model keep the exact rule,
-stereo adds only its measured error): both thresholds are lowered by ``STEREO_HEIGHT_ALLOWANCE`` (2 cm, the 5th
-percentile of the stereo relief error against ground truth), so that a rock within the stereo error above the
-rule is a hazard, not a coin toss.  Positions need no allowance of their own: a true hazard cell of a rock the
-pipeline sees lies within one 4 cm cell of a stereo hazard cell in 90 % of cases (median 0), inside the motion
-check's 8 cm margin (``motion_check.MARGIN``: 3 cm for a rock's rim beyond a cell centre, 5 cm of drift);
-growing every hazard by a further cell was measured to cost more (refused motions in vl2's rock fields) than
-it saved.
+The one rule is the truth's, and by default the rover's pipeline applies it as it is.  ``hazard_map`` takes
+lowered thresholds, and ``PipelineConfig.height_allowance`` (``STEREO_HEIGHT_ALLOWANCE``) lowers both by an
+allowance for the stereo height error (issue 13, "One definition of an obstacle": ORACLE and the contact model
+keep the exact rule, stereo may add only its measured error).  Measured (bench/RESULTS-stereo.md, tuning seeds):
+the stereo relief is unbiased against the truth through the same grid, its 5th percentile 0.8 cm low at
+0.3-0.55 m and 2.4 cm low beyond 1 m; an allowance of 2 cm makes a rock 16.4 cm high a hazard in most views
+(0 of 15 without).  But on VL2's rock fields 2 cm and 1 cm both block corridors with rocks of 14-16 cm that the
+vehicle crosses (bench/RESULTS-nav.md: no better success on the tuning seeds, more nav.no_path), so the default
+is no allowance; the rover copes with a rock it missed by remembering where a motion stopped against it
+(``rocky7/rover/motion_check.py``, contact points).  Positions need no allowance: a true hazard cell of a rock
+the pipeline sees lies within one 4 cm cell of a stereo hazard cell in 90 % of cases (median 0), inside the
+motion check's 8 cm margin (``motion_check.MARGIN``); growing every hazard by a further cell cost vl2 runs in
+refused motions.
 
 Unknown cells are neither hazard nor clear; they are counted separately by the
 classification.  Isolated single hazard cells (one bad match) are removed by a
@@ -43,8 +47,8 @@ from rocky7.rover.vision.elevation import ElevationMap
 
 
 WHEEL_TRACK = C.VEHICLE_WIDTH - C.WHEEL_DIAMETER / 2  # [m] project choice, see module docstring
-STEREO_HEIGHT_ALLOWANCE = 0.02  # [m] measured: stereo puts a rock's relief this much below the truth or less in 95 %
-# of views (5th percentile -1.9 cm, 0.3-1.35 m ahead, bench/bench_stereo_hazards.py, bench/RESULTS-stereo.md)
+STEREO_HEIGHT_ALLOWANCE = 0.0  # [m] project choice from measurement (module docstring): the stereo thresholds
+# are the rule itself; 2 cm (the 5th percentile of the height error) and 1 cm were measured to cost VL2 corridors
 
 
 
@@ -95,8 +99,8 @@ def relief(elev: ElevationMap) -> tuple[np.ndarray, np.ndarray]:
 def hazard_map(elev: ElevationMap, *, step_climb: float = C.OBSTACLE_HEIGHT,
                clearance: float = C.OBSTACLE_HEIGHT) -> HazardMap:
     """Threshold :func:`relief`: a step above ``step_climb`` or a height above ``clearance`` [m] (both the one
-    obstacle rule by default: the truth's analysis; the rover's pipeline lowers them by its measured height
-    error, ``STEREO_HEIGHT_ALLOWANCE``), isolated cells dropped."""
+    obstacle rule by default; the pipeline lowers them by ``PipelineConfig.height_allowance``), isolated cells
+    dropped."""
     step_q, belly_q = relief(elev)
     with np.errstate(invalid="ignore"):
         step = step_q > step_climb

@@ -48,7 +48,7 @@ class PipelineConfig:
     min_confident: float = 0.02  # fraction of valid pixels; below it the view is unknown
     dark_dn: float = 12.0  # [DN] an image whose 99th percentile is below this is black
     saturated_fraction: float = 0.3  # fraction of pixels at 255 that makes an image saturated
-    height_allowance: float = STEREO_HEIGHT_ALLOWANCE  # [m] measured height error (vision/hazards.py)
+    height_allowance: float = STEREO_HEIGHT_ALLOWANCE  # [m] lowers the obstacle rule's thresholds (vision/hazards.py)
 
 
 @dataclass(frozen=True)
@@ -164,7 +164,7 @@ class StereoPipeline:
         elev = elevation_map(pts, cfg.grid)
         t["elevation"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        rule = C.OBSTACLE_HEIGHT - cfg.height_allowance  # the one rule less the measured error (vision/hazards.py)
+        rule = C.OBSTACLE_HEIGHT - cfg.height_allowance  # the one rule (less an allowance: vision/hazards.py)
         hz = hazard_map(elev, step_climb=rule, clearance=rule)
         n_valid = max(int(self.valid_left.sum()), 1)
         frac = float(conf.sum()) / n_valid
