@@ -227,3 +227,30 @@ def test_thread_between_obstacles_left_and_right_vl2_seed113(tmp_path):
     assert fixed.status == "success" and fixed.collisions == 0
     assert any("thread the needle" in e["detail"] for e in ev if e["machine"] == "navigation")
     assert fixed.distance_m <= 1.3 * case.grid_path
+
+
+def test_refused_turns_do_not_count_toward_the_give_up_bound_vl2_seed227(tmp_path):
+    """bench/bench_nav.py, vl2 seed 227 (oracle): 1.3 m from the goal (2.62, 7.98) with a rock cluster between,
+    step 7's "large orientation error within the medium distance: face the goal" asks for turns of 71-119 deg
+    that the hazard check refuses (a rock beside the vehicle, at (2.98, 7.25)).  Counted toward the 6 pi bound,
+    those turns that were never made (8.8 rad in that log) spent the bound while the vehicle turned 11 rad, and
+    the rover gave up (nav.no_path, "turned 19.99 rad without progress").  Counting only the turns made, it
+    goes round the cluster and arrives, touching nothing."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    import bench_nav
+
+    case = bench_nav.make_case("vl2", 227)
+    assert case is not None and case.goal == (2.62, 7.98)
+    m = tmp_path / "nav.r7"
+    m.write_text(bench_nav.mission_text(case), encoding="utf-8")
+    lit, ev = _run(tmp_path, m, "literal", turn_bound_counts_made_turns=False)
+    assert lit.status == "failed" and lit.failure_category == "nav.no_path" and "without progress" in lit.failure_reason
+    refused = [e for e in ev if e["machine"] == "navigation" and e.get("from") == "turn-to-goal"
+               and e["detail"].startswith("refused: the turn")]
+    assert len(refused) >= 3  # the face-the-goal turns refused beside the rock
+    fixed, _ = _run(tmp_path, m, "fixed")
+    assert fixed.status == "success" and fixed.collisions == 0
+    end = (tmp_path / "fixed" / "trajectory.csv").read_text(encoding="utf-8").splitlines()[-1].split(",")
+    assert math.hypot(float(end[2]) - case.goal[0], float(end[3]) - case.goal[1]) <= 0.25 + 0.10

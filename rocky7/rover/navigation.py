@@ -91,7 +91,8 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
 
 Give-up bounds (a fault, never an endless loop), all settings:
 ``max_turn_without_progress`` (default 6 pi: three full searches around) of
-turning - turn-in-place and arc heading change alike - without the distance
+turning made - turn-in-place and arc heading change alike; a turn the hazard check refused is not
+counted (``turn_bound_counts_made_turns``) - without the distance
 to the goal improving by ``progress_distance``; ``max_motions`` motions per
 way-point; ``max_interrupted_moves`` stopped motions without progress;
 ``max_refused_moves`` motions the hazard check refused without progress; a dead-end
@@ -175,6 +176,7 @@ class NavigationParameters:
     thread_between_both_sides: bool = True  # CORRECTION Fig. 6: left and right blocked, centre clear: thread the needle
     no_turn_back_to_refusal: bool = True  # CORRECTION Fig. 6: back off rather than turn back toward a refused turn
     position_test_every_look: bool = True  # CORRECTION Fig. 6: step 3's position test after every motion, not only on a clear view
+    turn_bound_counts_made_turns: bool = True  # CORRECTION Fig. 6: a refused turn does not count toward the give-up bound
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -346,6 +348,7 @@ class Rocky3Navigator:
         if isinstance(response, Moved) and self._awaiting == "move":
             self._awaiting = None
             self.pose = response.pose
+            self._count_turning(response.refused)
             self._account_progress()
             if response.refused:
                 self.refused += 1
@@ -406,11 +409,21 @@ class Rocky3Navigator:
         self._cameras = cameras
         self._awaiting = "move"
         self._after_move = then
-        if isinstance(motion, Turn):
-            self.turned_without_progress += abs(motion.angle)
-        elif isinstance(motion, Arc):
-            self.turned_without_progress += abs(motion.distance / motion.radius)
         return Move(motion, cameras)
+
+    def _count_turning(self, refused: bool) -> None:
+        """Add the last motion's heading change to the give-up bound's account."""
+        if refused and self.params.turn_bound_counts_made_turns:
+            # CORRECTION Fig. 6 (the give-up bound, a project addition): a turn the hazard check refused was not
+            # turned.  Counted, the refused face-the-goal turns of step 3 (often 1-2 rad each, next to the rock
+            # that refuses them) spent half the 6 pi bound while the rover turned 11 rad, and it gave up 1.5 m
+            # from its goal (bench/bench_nav.py, vl2 seed 227, oracle).  Refusals have their own bound.
+            return
+        m = self._last_motion
+        if isinstance(m, Turn):
+            self.turned_without_progress += abs(m.angle)
+        elif isinstance(m, Arc):
+            self.turned_without_progress += abs(m.distance / m.radius)
 
     def _account_progress(self) -> None:
         d = self._distance()
