@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from rocky7.constants import POWER_COMPUTER, POWER_CONDITIONING, POWER_MOTORS_NOMINAL, POWER_SENSORS
@@ -57,6 +58,25 @@ def test_turn_and_face(tmp_path, stmt, heading):
     swing = 2 * 0.165 * abs(math.sin(heading / 2))
     assert math.hypot(tr[-1, 2] - 2.0, tr[-1, 3] - 2.0) == pytest.approx(swing, abs=0.02)
 
+
+
+def test_face_a_point_half_a_metre_away_in_one_turn(tmp_path):
+    """missions/seismometer.r7 on mars_nominal seed 2: `face quiet_spot` 0.47 m from the spot failed with
+    "heading still 3.8 deg off after 4 turns": aimed from the vehicle centre, each turn about the nominal axis
+    swung the centre and moved the bearing again.  Hand-worked: from (2, 2) heading 0 the axis point is
+    (1.835, 2); the bearing of (2, 2.5) from it is atan2(0.5, 0.165) = 71.74 deg; after that turn the centre
+    stands at (1.835 + 0.165 cos 71.74 deg, 2 + 0.165 sin 71.74 deg) = (1.887, 2.157) and faces the point."""
+    m = write_mission(tmp_path, "face (2 m, 2.5 m)", start="(2 m, 2 m) heading 0 deg")
+    s, _, d = run(tmp_path, m, "run_clear")
+    assert s.status == "success", s.failure_reason
+    tr = trajectory(d)
+    want = math.atan2(0.5, 0.165)
+    assert want == pytest.approx(math.radians(71.74), abs=1e-4)
+    err = (tr[-1, 4] - want + math.pi) % (2 * math.pi) - math.pi
+    assert abs(err) < M.TURN_TOLERANCE + math.radians(1.5)
+    assert tr[-1, 2] == pytest.approx(1.887, abs=0.02) and tr[-1, 3] == pytest.approx(2.157, abs=0.02)
+    turns = np.count_nonzero(np.abs(np.diff(tr[:, 4])) > 1e-6)
+    assert 1 <= turns <= 2  # the turn, at most one correction within the sun sensor's noise
 
 def test_beacon_localization(tmp_path):
     m = write_mission(tmp_path, "localize\ngoto (4.4 m, 2 m) within 25 cm", start="(1 m, 2 m) heading 0 deg")

@@ -117,8 +117,9 @@ class Goto(CommandBehaviour):
 
 @register_handler("turn")
 class TurnCommand(CommandBehaviour):
-    """``turn``: rotate about the nominal axis to an absolute heading or to face a point; the heading is
-    checked with the sun sensor after each motion and corrected until within ``TURN_TOLERANCE``."""
+    """``turn``: rotate about the nominal axis to an absolute heading or to face a point (the heading at which
+    the vehicle centre faces it once the turn about the axis is made: the bearing from the axis point); the
+    heading is checked with the sun sensor after each motion and corrected until within ``TURN_TOLERANCE``."""
 
     def start(self) -> Status | None:
         self.steps = 0
@@ -133,8 +134,16 @@ class TurnCommand(CommandBehaviour):
     def _target(self) -> float:
         if self.params.heading is not None:
             return float(self.params.heading)
+        # The bearing of the face point from the nominal rotation axis, not from the vehicle centre: a turn in
+        # place rotates about that axis (0.165 m behind the centre), which stays put, while the centre swings.
+        # Facing the point from the axis point is facing it from wherever the centre ends (the centre, the
+        # axis point and the point then lie on one line).  Aimed from the centre, every turn moved the bearing
+        # again: 0.47 m from the point the four turns converged to 3.8 deg only and the command failed
+        # (missions/seismometer.r7 on mars_nominal seed 2, `face quiet_spot` after a `goto ... within 30 cm`).
         p = self.ctx.estimate.pose
-        return math.atan2(self.face[1] - p.y, self.face[0] - p.x)
+        ax = self.ctx.vehicle.axis_x
+        x, y = p.x + ax * math.cos(p.heading), p.y + ax * math.sin(p.heading)
+        return math.atan2(self.face[1] - y, self.face[0] - x)
 
     def update(self) -> Status:
         e = float(wrap_angle(self._target() - self.ctx.estimate.pose.heading))
