@@ -10,6 +10,8 @@ import json
 import math
 from pathlib import Path
 
+import pytest
+
 
 from rocky7.harness.run import run_mission
 from rocky7.harness.summary import RunSpec
@@ -158,7 +160,9 @@ def test_batch_short_arrival_beside_a_rock(tmp_path):
     goal = (7.5, 3.5)
     for terrain, seed in (("mars_nominal", 0), ("vl2", 2)):
         spec = RunSpec(str(m), terrain=terrain, seed=seed, perception="oracle")
-        lit = run_mission(spec, None, nav_params=NavigationParameters(position_test_every_look=False))
+        # (on vl2 seed 2 either later correction alone also gets the rover there: both are switched off too)
+        lit = run_mission(spec, None, nav_params=NavigationParameters(
+            position_test_every_look=False, stop_at_goal=False, turn_bound_counts_made_turns=False))
         assert lit.status == "failed" and "without progress" in lit.failure_reason, (terrain, seed)
         out = tmp_path / f"{terrain}-{seed}"
         fixed = run_mission(spec, out)
@@ -254,3 +258,59 @@ def test_refused_turns_do_not_count_toward_the_give_up_bound_vl2_seed227(tmp_pat
     assert fixed.status == "success" and fixed.collisions == 0
     end = (tmp_path / "fixed" / "trajectory.csv").read_text(encoding="utf-8").splitlines()[-1].split(",")
     assert math.hypot(float(end[2]) - case.goal[0], float(end[3]) - case.goal[1]) <= 0.25 + 0.10
+
+
+def test_goal_half_a_metre_inside_two_edges_of_a_level_site(tmp_path):
+    """The edge-of-site bug: a level 4 x 4 m site without rocks, start (2, 1) heading 0, `goto (3.5 m, 3.5 m)
+    within 10 cm`, oracle.  The goal lies 0.5 m inside the east and north edges; the side regions reach 0.87 m
+    either side (0.5 m x tan 60 deg) and 0.74 m ahead of the vehicle centre, so within about 0.8 m of the goal
+    the views run beyond the site (unknown, so blocked).  Read literally, the rover searches (step 5) 0.34 m
+    from the goal, threads the "needle" (step 6) with 25 cm moves - passing 11 cm from the goal, 1 cm beyond the
+    tolerance, and on to 18 cm beyond it - finds the site's edge ahead (a dead end), backs out and turns round
+    its goal until the 6 pi bound.  With the corrections the threading straight stops at the point of its line
+    nearest the goal (7.5 cm from it: within the tolerance) and step 6 tests the position: arrived."""
+    from run_util import level_site_toml, write_mission
+
+    terrain = tmp_path / "level4.toml"
+    terrain.write_text(level_site_toml("level4", "level 4 x 4 m, no rocks", []), encoding="utf-8")
+    m = write_mission(tmp_path, "goto (3.5 m, 3.5 m) within 10 cm", start="(2 m, 1 m) heading 0 deg",
+                      lander="(2 m, 2 m)")
+    spec = RunSpec(str(m), terrain=str(terrain), perception="oracle")
+    lit = run_mission(spec, None, nav_params=NavigationParameters(stop_at_goal=False, position_test_every_look=False))
+    assert lit.status == "failed" and lit.failure_category == "nav.no_path" and "without progress" in lit.failure_reason
+    out = tmp_path / "fixed"
+    fixed = run_mission(spec, out)
+    assert fixed.status == "success" and fixed.collisions == 0, fixed.failure_reason
+    ev = [json.loads(line) for line in (out / "events.jsonl").read_text(encoding="utf-8").splitlines()]
+    nav = [e for e in ev if e["machine"] == "navigation" and e.get("to")]
+    arrive = next(i for i, e in enumerate(nav) if e["to"] == "arrived")
+    assert nav[arrive - 1]["from"] == "thread-the-needle"  # the arrival found in step 6
+    end = (out / "trajectory.csv").read_text(encoding="utf-8").splitlines()[-1].split(",")
+    est = math.hypot(float(end[6]) - 3.5, float(end[7]) - 3.5)
+    assert est <= 0.10  # the navigator's own test, on the estimate
+    true = math.hypot(float(end[2]) - 3.5, float(end[3]) - 3.5)
+    assert true <= 0.10 + fixed.final_localization_error_m + 0.005
+
+
+def test_a_straight_that_passes_the_goal_stops_beside_it():
+    """``stop_at_goal``, hand-worked: at (0, 0) heading 0 with the goal at (0.14, 0.02) (bearing 0.142 rad: a
+    small orientation error, so step 7 moves straight) and a 10 cm tolerance, the line of the straight passes
+    2 cm from the goal 14 cm ahead: the straight is 0.14 m, not the nominal 0.25 m (which ends
+    hypot(0.11, 0.02) = 11.2 cm from the goal, outside the tolerance).  With a 1 cm tolerance (the line
+    passes outside it) and with the goal 30 cm ahead the straight stays nominal."""
+    from rocky7.hardware.vehicle import Straight
+
+    def first_straight(goal, tol=0.10, **kw):
+        nav = Rocky3Navigator(goal=goal, params=NavigationParameters(position_error_small=tol, **kw))
+        nav.start()
+        req = nav.feed(Localized(Pose(0.0, 0.0, 0.0)))
+        assert isinstance(req.motion, Turn)  # step 3 turns to face the goal ...
+        req = nav.feed(Moved(Pose(0.0, 0.0, 0.0)))  # ... scripted to leave the heading at 0
+        req = nav.feed(Classified(CLEAR))
+        assert isinstance(req.motion, Straight)
+        return req.motion.distance
+
+    assert first_straight((0.14, 0.02)) == pytest.approx(0.14)
+    assert first_straight((0.14, 0.02), stop_at_goal=False) == pytest.approx(0.25)
+    assert first_straight((0.14, 0.02), tol=0.01) == pytest.approx(0.25)
+    assert first_straight((0.30, 0.04)) == pytest.approx(0.25)

@@ -74,9 +74,11 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
   translation along it before looping to the goal (``advance_after_search``;
   section 4.3: "after clearing an obstacle, the rover does not turn to face
   the goal"), as step 6 does when the needle is threaded.
-- Step 3's position test is made after every motion (at step 5, before a blocked view is acted on;
-  a clear view goes to step 7, which makes it), not only on a clear view (``position_test_every_look``): a search or threading move that ends within the
+- Step 3's position test is made after every motion (at step 5 and in step 6's alley, before a blocked
+  view is acted on; a clear view goes to step 7, which makes it), not only on a clear view (``position_test_every_look``): a search or threading move that ends within the
   tolerance beside a rock that blocks the view is an arrival.
+- A forward straight (the nominal translation) whose line passes the goal within the tolerance ends at the
+  line's point nearest the goal instead of overshooting it (``stop_at_goal``).
 - Obstacles left and right with the centre clear are Fig. 7a's needle seen in one look: the rover
   threads it (step 6) instead of turning away as from a centre obstacle
   (``thread_between_both_sides``).
@@ -176,6 +178,7 @@ class NavigationParameters:
     thread_between_both_sides: bool = True  # CORRECTION Fig. 6: left and right blocked, centre clear: thread the needle
     no_turn_back_to_refusal: bool = True  # CORRECTION Fig. 6: back off rather than turn back toward a refused turn
     position_test_every_look: bool = True  # CORRECTION Fig. 6: step 3's position test after every motion, not only on a clear view
+    stop_at_goal: bool = True  # CORRECTION Fig. 6: a straight passing the goal within the tolerance stops beside it
     turn_bound_counts_made_turns: bool = True  # CORRECTION Fig. 6: a refused turn does not count toward the give-up bound
 
     def __post_init__(self) -> None:
@@ -468,6 +471,24 @@ class Rocky3Navigator:
                 return True
         return False
 
+    def _forward(self, t: float) -> Straight:
+        """A forward straight of ``t`` [m], or, when it would pass the goal within the tolerance, of the
+        distance to the point of the line nearest the goal."""
+        if self.params.stop_at_goal:
+            # CORRECTION Fig. 6: the figure moves the nominal translation (25 cm); with a tolerance below half of
+            # it (`goto ... within 10 cm`) a straight can pass the goal within 11 cm, end 18 cm beyond it and never
+            # stop there.  Near the site's edge (the view beyond unknown, so blocked) the overshoot turns into a
+            # dead end and the rover searches round its goal until the give-up bound (tests/test_nav_corrections.py:
+            # a goal 0.5 m inside two edges of a level 4 x 4 m site).  A straight whose line passes within the
+            # tolerance stops at the line's point nearest the goal.
+            assert self.pose is not None
+            dx, dy = self.goal[0] - self.pose.x, self.goal[1] - self.pose.y
+            c, s = math.cos(self.pose.heading), math.sin(self.pose.heading)
+            along, across = c * dx + s * dy, -s * dx + c * dy
+            if 0.0 < along < t and abs(across) <= self.params.position_error_small:
+                return Straight(along)
+        return Straight(t)
+
     def _turn_then_detect(self, angle: float, reason: str) -> Request:
         if self.params.no_turn_back_to_refusal and self._refused_turn != 0.0 and math.copysign(1.0, angle) == self._refused_turn:
             # CORRECTION Fig. 6: a turn the hazard map refused was made the other way; when the view there asks
@@ -558,7 +579,7 @@ class Rocky3Navigator:
             # searches again, for ever (missions/dig.r7, mars_nominal seed 3, oracle perception).  The search has
             # just found a clear heading: move the nominal translation along it first, as step 6 does when the
             # needle is threaded, then loop to the goal.
-            return self._move(Straight(self.params.nominal_translation), lambda: self._go(
+            return self._move(self._forward(self.params.nominal_translation), lambda: self._go(
                 NavState.OBSTACLE_DETECT, "moved along the heading the search found clear", self._do_detect))
         return self._go(NavState.LOOP_TO_GOAL, "clear", self._do_loop)
 
@@ -570,6 +591,15 @@ class Rocky3Navigator:
     def _do_thread(self, c: ObstacleClassification) -> Request:
         left, centre, right = self._blocked(c)
         t = self.params.nominal_translation
+        if (left or centre or right) and self.params.position_test_every_look and \
+                self._distance() <= self.params.position_error_small:
+            # CORRECTION Fig. 6 (``position_test_every_look``, in step 6 too): a threading move that ends within the
+            # goal's tolerance is an arrival.  Step 6 loops on its own looks, so the test at step 5 never saw it:
+            # a goal 0.5 m inside two edges of a level site (the view beyond the site unknown, so blocked left and
+            # right) was threaded past, the site's edge ahead made it a dead end, and the rover searched round its
+            # goal until the give-up bound (tests/test_nav_corrections.py, the corner of a 4 x 4 m level site).
+            d = self._distance()
+            return self._go(NavState.TURN_TO_GOAL, f"position error {d:.3f} m is small", self._do_turn_to_goal)
         if centre:
             assert self.pose is not None
             back = self.alley_length
@@ -591,11 +621,11 @@ class Rocky3Navigator:
         if left or right:
             self.alley_length += t
             side = "left and right" if (left and right) else ("left" if left else "right")
-            return self._move(Straight(t), lambda: self._go(
+            return self._move(self._forward(t), lambda: self._go(
                 NavState.THREAD_THE_NEEDLE, f"in the alley (obstacle {side}), alley length {self.alley_length:.2f} m",
                 self._do_thread_detect))
         self.alley_length = 0.0
-        return self._move(Straight(t), lambda: self._go(NavState.OBSTACLE_DETECT, "needle threaded", self._do_detect))
+        return self._move(self._forward(t), lambda: self._go(NavState.OBSTACLE_DETECT, "needle threaded", self._do_detect))
 
     def _do_retreat(self, rear: ObstacleClassification) -> Request:
         _, centre, _ = self._blocked(rear)
@@ -697,7 +727,7 @@ class Rocky3Navigator:
         e = self._heading_error()
         back = lambda: self._go(NavState.OBSTACLE_DETECT, "loop move done", self._do_detect)  # noqa: E731
         if abs(e) <= p.orientation_error_small:
-            return self._move(Straight(p.nominal_translation), back)
+            return self._move(self._forward(p.nominal_translation), back)
         if abs(e) <= p.orientation_error_medium:
             return self._move(Arc(math.copysign(p.arc_radius_large, e), p.nominal_translation), back)
         if d <= p.position_error_medium:
