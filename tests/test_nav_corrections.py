@@ -171,7 +171,7 @@ def test_batch_short_arrival_beside_a_rock(tmp_path):
         # the arrival came after a blocked view (the corrected test), not from a clear one
         nav = [e for e in ev if e["machine"] == "navigation" and e.get("to")]
         arrive = next(i for i, e in enumerate(nav) if e["to"] == "arrived")
-        assert nav[arrive - 1]["from"] == "turn-in-place" and nav[arrive - 1]["to"] == "turn-to-goal"
+        assert nav[arrive - 1]["from"] in ("turn-in-place", "thread-the-needle") and nav[arrive - 1]["to"] == "turn-to-goal"
         last_view = [e["detail"] for e in nav[:arrive] if e["from"] == "obstacle-detect"][-1]
         assert "blocked" in last_view
         # the true vehicle stands within the tolerance of the goal (plus the estimate's few centimetres)
@@ -276,7 +276,8 @@ def test_goal_half_a_metre_inside_two_edges_of_a_level_site(tmp_path):
     m = write_mission(tmp_path, "goto (3.5 m, 3.5 m) within 10 cm", start="(2 m, 1 m) heading 0 deg",
                       lander="(2 m, 2 m)")
     spec = RunSpec(str(m), terrain=str(terrain), perception="oracle")
-    lit = run_mission(spec, None, nav_params=NavigationParameters(stop_at_goal=False, position_test_every_look=False))
+    lit = run_mission(spec, None, nav_params=NavigationParameters(stop_at_goal=False, position_test_every_look=False,
+                                                                  judge_up_to_goal=False))
     assert lit.status == "failed" and lit.failure_category == "nav.no_path" and "without progress" in lit.failure_reason
     out = tmp_path / "fixed"
     fixed = run_mission(spec, out)
@@ -284,7 +285,8 @@ def test_goal_half_a_metre_inside_two_edges_of_a_level_site(tmp_path):
     ev = [json.loads(line) for line in (out / "events.jsonl").read_text(encoding="utf-8").splitlines()]
     nav = [e for e in ev if e["machine"] == "navigation" and e.get("to")]
     arrive = next(i for i, e in enumerate(nav) if e["to"] == "arrived")
-    assert nav[arrive - 1]["from"] == "thread-the-needle"  # the arrival found in step 6
+    # the arrival found by the position test after a blocked view (step 5 or step 6), not on a clear one
+    assert nav[arrive - 1]["from"] in ("turn-in-place", "thread-the-needle")
     end = (out / "trajectory.csv").read_text(encoding="utf-8").splitlines()[-1].split(",")
     est = math.hypot(float(end[6]) - 3.5, float(end[7]) - 3.5)
     assert est <= 0.10  # the navigator's own test, on the estimate
@@ -314,3 +316,74 @@ def test_a_straight_that_passes_the_goal_stops_beside_it():
     assert first_straight((0.14, 0.02), stop_at_goal=False) == pytest.approx(0.25)
     assert first_straight((0.14, 0.02), tol=0.01) == pytest.approx(0.25)
     assert first_straight((0.30, 0.04)) == pytest.approx(0.25)
+
+
+def test_regions_judged_only_up_to_the_goal_hand_worked():
+    """``judge_up_to_goal``: the regions cut at a depth beyond the vehicle's end, in the ORACLE and in the stereo
+    pipeline's classification.  A 30 cm wall (a block 4 m wide) across the whole view from 35 cm beyond the vehicle's front end
+    (x >= 0.305 + 0.35 m, the vehicle, 61 cm long, at the origin facing +x): Fig. 6's 50 cm regions see it in all three; cut at
+    30 cm none does; cut at 10 cm the side regions (which begin where the 120 deg wedge passes the vehicle's half
+    width, 0.245 / tan 60 deg = 14 cm beyond the end) are empty, so not in the way: clear."""
+    import numpy as np
+
+    from rocky7.rover.vision.classify import FRONT, classify_within, region_masks
+    from rocky7.rover.vision.elevation import Grid
+    from rocky7.rover.vision.hazards import HazardMap
+    from rocky7.world.oracle import OraclePerception
+
+    from rocky7.constants import VEHICLE_LENGTH
+
+    wall = VEHICLE_LENGTH / 2.0 + 0.35
+    from rocky7.obstacles import Obstacle
+
+    block = Obstacle(np.array([[wall, -2.0], [wall + 1.0, -2.0], [wall + 1.0, 2.0], [wall, 2.0]]), 0.30, 1)
+    o = OraclePerception(lambda x, y: np.zeros(np.shape(x)), obstacles=[block])
+    full = o.classify(0.0, 0.0, 0.0)
+    assert (full.left.obstacle, full.centre.obstacle, full.right.obstacle) == (1.0, 1.0, 1.0)
+    cut = o.classify(0.0, 0.0, 0.0, depth=0.30)
+    assert (cut.left.obstacle, cut.centre.obstacle, cut.right.obstacle) == (0.0, 0.0, 0.0)
+    assert (cut.left.unknown, cut.centre.unknown, cut.right.unknown) == (0.0, 0.0, 0.0)
+    near = o.classify(0.0, 0.0, 0.0, depth=0.10)
+    assert near.left == near.right == RegionReport(0.0, 0.0) and near.centre.obstacle == 0.0
+
+    # the stereo pipeline's classification on its grid: every cell known, hazards from the same wall
+    g = Grid()
+    x, _ = g.centres()
+    hz = HazardMap(step=x >= FRONT + 0.35, high_centre=np.zeros(x.shape, bool), known=np.ones(x.shape, bool))
+    regions = region_masks(g, np.abs(g.centres()[1]) <= np.maximum(x - FRONT, 0.0) * math.tan(math.radians(60)))
+    full = classify_within(hz, regions, g, None)
+    assert full.centre.obstacle == 1.0 and full.left.obstacle > 0.0 and full.right.obstacle > 0.0
+    cut = classify_within(hz, regions, g, 0.30)
+    assert (cut.left.obstacle, cut.centre.obstacle, cut.right.obstacle) == (0.0, 0.0, 0.0)
+    near = classify_within(hz, regions, g, 0.10)
+    assert near.left == near.right == RegionReport(0.0, 0.0) and near.centre == RegionReport(0.0, 0.0)
+
+
+def test_navigator_cuts_the_view_near_its_goal():
+    """The depth the navigator asks for: the goal's distance less the tolerance, at least ``min_view_depth``,
+    None (Fig. 6's 50 cm) from 0.5 m + the tolerance on: facing a goal 0.60 m away (25 cm tolerance) the look
+    is judged to 0.35 m; 0.30 m away, to 0.10 m; 0.80 m away, in full."""
+    for dist, want in ((0.60, 0.35), (0.30, 0.10), (0.80, None)):
+        nav = Rocky3Navigator(goal=(dist, 0.0))
+        nav.start()
+        req = nav.feed(Localized(Pose(0.0, 0.0, 0.0)))
+        assert isinstance(req, DetectObstacles)
+        assert req.depth == (pytest.approx(want) if want is not None else None)
+        off = Rocky3Navigator(goal=(dist, 0.0), params=NavigationParameters(judge_up_to_goal=False))
+        off.start()
+        assert off.feed(Localized(Pose(0.0, 0.0, 0.0))).depth is None
+
+
+def test_goal_beside_a_rock_sample_return_vl1_seed4(tmp_path):
+    """missions/sample_return.r7 on vl1 seed 4, oracle: the return path's last way-point (8.2, 3.6) lies 26 cm from
+    rock 40 (34 cm across, 24 cm high) and 45 cm from rock 66 (17 cm high).  With Fig. 6's 50 cm regions those
+    rocks, beyond the goal, block every view from about 0.75 m and the rover turns round the way-point until the
+    6 pi bound (nav.no_path).  Judging the regions only up to where the vehicle's end will be on arrival, the
+    mission succeeds, touching nothing."""
+    m = ROOT / "missions" / "sample_return.r7"
+    spec = RunSpec(str(m), terrain="vl1", seed=4, perception="oracle")
+    lit = run_mission(spec, None, nav_params=NavigationParameters(judge_up_to_goal=False))
+    assert lit.status == "failed" and lit.failure_category == "nav.no_path" and "without progress" in lit.failure_reason
+    assert lit.failed_command == 14
+    fixed = run_mission(spec, tmp_path / "fixed")
+    assert fixed.status == "success" and fixed.collisions == 0, fixed.failure_reason

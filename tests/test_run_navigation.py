@@ -105,8 +105,8 @@ def test_dead_end_alley_backs_out_and_resumes_turning(tmp_path):
     m = write_mission(tmp_path, "goto (6.5 m, 3 m) within 25 cm", start="(2 m, 3 m) heading 0 deg")
     s, ev, d = run(tmp_path, m, "run_dead_end")
     r = moves(ev)
-    alley = [x for x in r if x.startswith("in the alley")]
     backed = [x for x in r if x.startswith("backed out of a dead-end alley")]
+    alley = [x for x in r[:r.index(backed[0])] if x.startswith("in the alley")] if backed else []
     assert len(backed) == 1 and len(alley) >= 3
     # the retreat is the whole remembered alley length: the last "alley length" before it
     last_len = float(alley[-1].rsplit("alley length ", 1)[1].split(" m")[0])

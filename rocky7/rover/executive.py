@@ -466,8 +466,8 @@ class HandlerContext:
     def move(self, motion: Motion, cameras: str = "front") -> MoveOutcome:
         return self._x.move(motion, cameras)
 
-    def perceive(self, end: str = "front") -> ObstacleClassification:
-        return self._x.perceive(end)
+    def perceive(self, end: str = "front", depth: float | None = None) -> ObstacleClassification:
+        return self._x.perceive(end, depth)
 
     def resolve(self, target: Target) -> tuple[float, float] | None:
         return self._x.resolve(target)
@@ -651,10 +651,11 @@ class Executive:
             self.emit("navigation", "fault", fault)
         return MoveOutcome(self.estimator.pose, r.completed, r.reason, fault)
 
-    def perceive(self, end: str = "front") -> ObstacleClassification:
+    def perceive(self, end: str = "front", depth: float | None = None) -> ObstacleClassification:
         """One look of the ``end`` pair: the vision machine idle -> capturing -> processing -> idle; the gyro
         is read while standing still (a bias jump is a fault); ``BLIND_FRAMES`` unusable views in a row from
-        one pair are a fault (the machine goes to ``blind``)."""
+        one pair are a fault (the machine goes to ``blind``).  ``depth`` [m]: the regions are judged only
+        this far beyond the vehicle's end (None: Fig. 6's 50 cm; the hazard map is the whole look's)."""
         self.fault = None
         v = self.vision
         if v.state == "blind":
@@ -670,7 +671,7 @@ class Executive:
             return ObstacleClassification.all_unknown(self.fault)
         if self.perception == "oracle":
             v.go("processing", "ORACLE ground-truth hazards")
-            c = self.world.oracle_classification(end)
+            c = self.world.oracle_classification(end, depth)
             self.hazards.add_look(self.estimator.pose, end, c.hazards)
             self.world.idle(max(STEREO_FRAME_TIME - GYRO_CHECK_TIME, 0.0), "oracle perception")
         else:
@@ -683,7 +684,7 @@ class Executive:
                 from rocky7.hardware.vehicle import body_to_site
 
                 level = body_to_site(0.0, self.estimator.pitch, self.estimator.roll)
-                res = self.pipeline(end).process(cap.left, cap.right, level_from_rover=level)
+                res = self.pipeline(end).process(cap.left, cap.right, level_from_rover=level, depth=depth)
                 c = res.classification
                 if res.hazards is not None and res.elevation is not None:
                     g = res.elevation.grid

@@ -91,7 +91,7 @@ class Goto(CommandBehaviour):
                 ctx.emit("navigation", "no-fix", f"no global fix ({why}): dead reckoning")
             self.req = self.nav.feed(nav.Localized(ctx.estimate.pose))
         elif isinstance(req, nav.DetectObstacles):
-            c = ctx.perceive(req.cameras.value)
+            c = ctx.perceive(req.cameras.value, req.depth)
             if ctx.sensor_fault is not None:
                 return self.fail(ctx.sensor_fault, SENSOR_FAULT)
             self.req = self.nav.feed(nav.Classified(c))

@@ -77,8 +77,11 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
 - Step 3's position test is made after every motion (at step 5 and in step 6's alley, before a blocked
   view is acted on; a clear view goes to step 7, which makes it), not only on a clear view (``position_test_every_look``): a search or threading move that ends within the
   tolerance beside a rock that blocks the view is an arrival.
+- Within 0.5 m plus the tolerance of the goal, the regions are judged only up to where the vehicle's end
+  will be when its centre is within the tolerance (``judge_up_to_goal``): a rock or the site's edge just
+  beyond the goal is not in the way.
 - A forward straight (the nominal translation) whose line passes the goal within the tolerance ends at the
-  line's point nearest the goal instead of overshooting it (``stop_at_goal``).
+  line's point nearest the goal instead of overshooting it out of the tolerance (``stop_at_goal``).
 - Obstacles left and right with the centre clear are Fig. 7a's needle seen in one look: the rover
   threads it (step 6) instead of turning away as from a centre obstacle
   (``thread_between_both_sides``).
@@ -114,6 +117,7 @@ from typing import Any, Union
 
 from rocky7.constants import (
     NOMINAL_ROTATION,
+    OBSTACLE_CENTRE_RANGE,
     NOMINAL_TRANSLATION,
     ORIENTATION_ERROR_MEDIUM,
     ORIENTATION_ERROR_SMALL,
@@ -178,6 +182,8 @@ class NavigationParameters:
     thread_between_both_sides: bool = True  # CORRECTION Fig. 6: left and right blocked, centre clear: thread the needle
     no_turn_back_to_refusal: bool = True  # CORRECTION Fig. 6: back off rather than turn back toward a refused turn
     position_test_every_look: bool = True  # CORRECTION Fig. 6: step 3's position test after every motion, not only on a clear view
+    judge_up_to_goal: bool = True  # CORRECTION Fig. 6: near the goal, the regions are judged only up to it
+    min_view_depth: float = 0.10  # [m] the shortest depth the regions are cut to near the goal (project choice)
     stop_at_goal: bool = True  # CORRECTION Fig. 6: a straight passing the goal within the tolerance stops beside it
     turn_bound_counts_made_turns: bool = True  # CORRECTION Fig. 6: a refused turn does not count toward the give-up bound
 
@@ -220,9 +226,11 @@ class Localize:
 
 @dataclass(frozen=True)
 class DetectObstacles:
-    """Step 4: classify the terrain seen by the ``cameras`` pair; answer with :class:`Classified`."""
+    """Step 4: classify the terrain seen by the ``cameras`` pair; answer with :class:`Classified`.  ``depth``
+    [m]: judge the regions only this far beyond the vehicle's end (None: Fig. 6's 50 cm)."""
 
     cameras: CameraEnd = CameraEnd.FRONT
+    depth: float | None = None
 
 
 @dataclass(frozen=True)
@@ -455,7 +463,23 @@ class Rocky3Navigator:
     def _do_detect(self) -> Request:
         self._awaiting = "detect"
         self._cameras = CameraEnd.FRONT
-        return DetectObstacles(CameraEnd.FRONT)
+        return DetectObstacles(CameraEnd.FRONT, self._view_depth())
+
+    def _view_depth(self) -> float | None:
+        """How far beyond the vehicle's end the front view is judged (None: Fig. 6's 50 cm)."""
+        if not self.params.judge_up_to_goal:
+            return None
+        # CORRECTION Fig. 6: the regions reach 50 cm beyond the vehicle's end whatever the goal's distance, so a
+        # goal within the tolerance of a rock (or of the site's edge, beyond which the view is unknown) is never
+        # approached: the rock beyond the goal blocks every view from 0.75 m and the rover searches round its
+        # goal until the give-up bound (missions/sample_return.r7, vl1 seed 9: the first way-point 4 cm from a
+        # 23 cm rock).  The rover only has to bring its centre within the tolerance: ground farther than the
+        # vehicle's end will then be is not in its way, and the regions are judged up to there (at least
+        # ``min_view_depth``).  Every motion is still checked against the whole look's hazards.
+        ahead = self._distance() - self.params.position_error_small
+        if ahead >= OBSTACLE_CENTRE_RANGE:
+            return None
+        return max(ahead, self.params.min_view_depth)
 
     def _blocked(self, c: ObstacleClassification) -> tuple[bool, bool, bool]:
         p = self.params
@@ -472,8 +496,8 @@ class Rocky3Navigator:
         return False
 
     def _forward(self, t: float) -> Straight:
-        """A forward straight of ``t`` [m], or, when it would pass the goal within the tolerance, of the
-        distance to the point of the line nearest the goal."""
+        """A forward straight of ``t`` [m], or, when it would pass the goal within the tolerance and end outside
+        it, of the distance to the point of the line nearest the goal."""
         if self.params.stop_at_goal:
             # CORRECTION Fig. 6: the figure moves the nominal translation (25 cm); with a tolerance below half of
             # it (`goto ... within 10 cm`) a straight can pass the goal within 11 cm, end 18 cm beyond it and never
@@ -485,7 +509,8 @@ class Rocky3Navigator:
             dx, dy = self.goal[0] - self.pose.x, self.goal[1] - self.pose.y
             c, s = math.cos(self.pose.heading), math.sin(self.pose.heading)
             along, across = c * dx + s * dy, -s * dx + c * dy
-            if 0.0 < along < t and abs(across) <= self.params.position_error_small:
+            tol = self.params.position_error_small
+            if 0.0 < along < t and abs(across) <= tol and math.hypot(t - along, across) > tol:
                 return Straight(along)
         return Straight(t)
 
@@ -586,7 +611,7 @@ class Rocky3Navigator:
     def _do_thread_detect(self) -> Request:
         self._awaiting = "thread"
         self._cameras = CameraEnd.FRONT
-        return DetectObstacles(CameraEnd.FRONT)
+        return DetectObstacles(CameraEnd.FRONT, self._view_depth())
 
     def _do_thread(self, c: ObstacleClassification) -> Request:
         left, centre, right = self._blocked(c)

@@ -79,13 +79,15 @@ class OraclePerception:
         region = np.where((region == 1) | (np.abs(vv) <= uu * math.tan(self.fov / 2.0)), region, -1)
         return uu.ravel(), vv.ravel(), region.ravel()
 
-    def classify(self, x: float, y: float, heading: float, cameras: str = "front") -> ObstacleClassification:
+    def classify(self, x: float, y: float, heading: float, cameras: str = "front",
+                 depth: float | None = None) -> ObstacleClassification:
         """Classify the regions ahead of the ``cameras`` end ("front" or "rear") of a rover at true pose
-        (x, y, heading).  For the rear pair, "left" is the rear cameras' left (the rover's right)."""
+        (x, y, heading).  For the rear pair, "left" is the rear cameras' left (the rover's right).
+        ``depth`` [m]: the regions are judged only this far beyond the vehicle's end (None: all 50 cm)."""
         if cameras not in ("front", "rear"):
             raise ValueError(f"cameras must be 'front' or 'rear', not {cameras!r}")
         uu, vv, region = self._grid()
-        keep = region >= 0
+        keep = (region >= 0) & (uu <= depth if depth is not None else True)
         uu, vv, region = uu[keep], vv[keep], region[keep]
         look = heading if cameras == "front" else heading + math.pi
         end = VEHICLE_LENGTH / 2.0
@@ -108,6 +110,9 @@ class OraclePerception:
         for r in (0, 1, 2):
             m = region == r
             n = int(m.sum())
+            if n == 0 and depth is not None:  # the depth cut left nothing of the region: not in the way
+                reports.append(RegionReport(obstacle=0.0, unknown=0.0))
+                continue
             seen = m & inside
             unknown = 1.0 - (float(seen.sum()) / n if n else 0.0)
             reports.append(RegionReport(obstacle=member_of(seen), unknown=unknown))

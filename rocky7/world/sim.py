@@ -365,14 +365,14 @@ class World:
         return capture_stereo(self.terrain, T, end=end, rng=self.rng, sun_time=sun_time,  # type: ignore[arg-type]
                               sun=self.sun)
 
-    def oracle_classification(self, end: str):
+    def oracle_classification(self, end: str, depth: float | None = None):
         """ORACLE: the hazard classification from the true terrain (``rocky7/world/oracle.py``)."""
         from rocky7.world.oracle import OraclePerception
 
         if self._oracle is None:
             self._oracle = OraclePerception(self.terrain.height_at, bounds=self.bounds,
                                            obstacles=self.contact.obstacles)
-        return self._oracle.classify(float(self.pose[0]), float(self.pose[1]), float(self.pose[2]), end)
+        return self._oracle.classify(float(self.pose[0]), float(self.pose[1]), float(self.pose[2]), end, depth)
 
 
 __all__ = ["World", "FaultInjection", "TrueState", "DriveReport", "Straight"]

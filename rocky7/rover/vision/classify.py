@@ -76,6 +76,17 @@ def region_report(mask: np.ndarray, hz: HazardMap, cell: float) -> RegionReport:
     return RegionReport(obstacle=float(min(1.0, hazard_area / HAZARD_AREA_FULL)), unknown=1.0 - known / n)
 
 
+def classify_within(hz: HazardMap, regions: Regions, grid: Grid, depth: float | None) -> ObstacleClassification:
+    """:func:`classify` with the regions cut at ``depth`` [m] beyond the vehicle's end (None: Fig. 6's 50 cm;
+    rocky7/rover/navigation.py, ``judge_up_to_goal``); a region the cut leaves empty is not in the way: clear."""
+    if depth is None or depth >= REGION_DEPTH:
+        return classify(hz, regions, grid.cell)
+    near = grid.centres()[0] <= FRONT + depth
+    reports = [region_report(m & near, hz, grid.cell) if (m & near).any() else RegionReport(0.0, 0.0)
+               for m in (regions.left, regions.centre, regions.right)]
+    return ObstacleClassification(*reports)
+
+
 def classify(hz: HazardMap, regions: Regions, cell: float, reason: str | None = None) -> ObstacleClassification:
     return ObstacleClassification(region_report(regions.left, hz, cell), region_report(regions.centre, hz, cell),
                                   region_report(regions.right, hz, cell), reason)

@@ -20,7 +20,7 @@ import numpy as np
 
 from rocky7.world.readings import ObstacleClassification
 from rocky7.rover.vision.bandpass import bandpass
-from rocky7.rover.vision.classify import Regions, classify, field_of_view, region_masks
+from rocky7.rover.vision.classify import Regions, classify_within, field_of_view, region_masks
 from rocky7.rover.vision.confidence import confident
 from rocky7.rover.vision.elevation import ElevationMap, Grid, elevation_map
 from rocky7.rover.vision.hazards import HazardMap, hazard_map
@@ -108,11 +108,13 @@ class StereoPipeline:
             return f"{name} image is saturated ({np.mean(img == 255):.0%} of pixels at 255)"
         return None
 
-    def process(self, left: np.ndarray, right: np.ndarray, level_from_rover: np.ndarray | None = None) -> StereoResult:
+    def process(self, left: np.ndarray, right: np.ndarray, level_from_rover: np.ndarray | None = None,
+                depth: float | None = None) -> StereoResult:
         """Run every stage on one pair of raw (distorted) 8-bit images.
 
         ``level_from_rover`` (3, 3): the rover's attitude from the accelerometers (rotation from
         the rover frame to a gravity-levelled frame with the same heading); None = level.
+        ``depth`` [m]: the regions are judged only this far beyond the vehicle's end (None: 50 cm).
         """
         for img, name in ((left, "left"), (right, "right")):
             reason = self._check(img, name)
@@ -169,6 +171,6 @@ class StereoPipeline:
             cls = ObstacleClassification.all_unknown(
                 f"too few confident stereo matches ({frac:.1%} of pixels): no ground texture in view (sky?)")
         else:
-            cls = classify(hz, self.regions, cfg.grid.cell)
+            cls = classify_within(hz, self.regions, cfg.grid, depth)
         t["classify"] = time.perf_counter() - t0
         return StereoResult(cls, pl, pr, disp, m.disparity, elev, hz, self.regions, t)
