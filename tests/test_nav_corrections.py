@@ -40,6 +40,20 @@ def _run(tmp_path: Path, mission: Path, name: str, seed: int | None = None, **na
     return s, ev
 
 
+def _bench_case(tmp_path: Path, terrain: str, seed: int):
+    """bench/bench_nav.py's goal on this terrain and seed, and its one-goto mission file."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    import bench_nav
+
+    case = bench_nav.make_case(terrain, seed)
+    assert case is not None
+    m = tmp_path / "nav.r7"
+    m.write_text(bench_nav.mission_text(case), encoding="utf-8")
+    return case, m
+
+
 def _views(ev: list[dict]) -> list[str]:
     return [e["detail"] for e in ev if e["machine"] == "navigation" and e.get("from") == "obstacle-detect"]
 
@@ -216,15 +230,8 @@ def test_thread_between_obstacles_left_and_right_vl2_seed113(tmp_path):
     right blocked" in every gap.  Read literally (step 5 turns away as from a centre obstacle) the rover turns
     round every gap and gives up (nav.no_path, 6 pi without progress); threading the needle on such a view it
     arrives, with a path no longer than 1.3 times the grid's, and touches nothing."""
-    import sys
-
-    sys.path.insert(0, str(ROOT / "bench"))
-    import bench_nav
-
-    case = bench_nav.make_case("vl2", 113)
-    assert case is not None and case.goal == (3.53, 4.98)
-    m = tmp_path / "nav.r7"
-    m.write_text(bench_nav.mission_text(case), encoding="utf-8")
+    case, m = _bench_case(tmp_path, "vl2", 113)
+    assert case.goal == (3.53, 4.98)
     lit, _ = _run(tmp_path, m, "literal", thread_between_both_sides=False)
     assert lit.status == "failed" and lit.failure_category == "nav.no_path" and "without progress" in lit.failure_reason
     fixed, ev = _run(tmp_path, m, "fixed")
@@ -240,15 +247,8 @@ def test_refused_turns_do_not_count_toward_the_give_up_bound_vl2_seed227(tmp_pat
     those turns that were never made (8.8 rad in that log) spent the bound while the vehicle turned 11 rad, and
     the rover gave up (nav.no_path, "turned 19.99 rad without progress").  Counting only the turns made, it
     goes round the cluster and arrives, touching nothing."""
-    import sys
-
-    sys.path.insert(0, str(ROOT / "bench"))
-    import bench_nav
-
-    case = bench_nav.make_case("vl2", 227)
-    assert case is not None and case.goal == (2.62, 7.98)
-    m = tmp_path / "nav.r7"
-    m.write_text(bench_nav.mission_text(case), encoding="utf-8")
+    case, m = _bench_case(tmp_path, "vl2", 227)
+    assert case.goal == (2.62, 7.98)
     lit, ev = _run(tmp_path, m, "literal", turn_bound_counts_made_turns=False)
     assert lit.status == "failed" and lit.failure_category == "nav.no_path" and "without progress" in lit.failure_reason
     refused = [e for e in ev if e["machine"] == "navigation" and e.get("from") == "turn-to-goal"
