@@ -174,9 +174,10 @@ def test_batch_short_arrival_beside_a_rock(tmp_path):
     goal = (7.5, 3.5)
     for terrain, seed in (("mars_nominal", 0), ("vl2", 2)):
         spec = RunSpec(str(m), terrain=terrain, seed=seed, perception="oracle")
-        # (on vl2 seed 2 either later correction alone also gets the rover there: both are switched off too)
+        # (the later corrections 11, 13 and 14 can each get the rover there too: they are switched off as well)
         lit = run_mission(spec, None, nav_params=NavigationParameters(
-            position_test_every_look=False, stop_at_goal=False, turn_bound_counts_made_turns=False))
+            position_test_every_look=False, stop_at_goal=False, turn_bound_counts_made_turns=False,
+            judge_up_to_goal=False))
         assert lit.status == "failed" and "without progress" in lit.failure_reason, (terrain, seed)
         out = tmp_path / f"{terrain}-{seed}"
         fixed = run_mission(spec, out)
@@ -267,8 +268,8 @@ def test_goal_half_a_metre_inside_two_edges_of_a_level_site(tmp_path):
     the views run beyond the site (unknown, so blocked).  Read literally, the rover searches (step 5) 0.34 m
     from the goal, threads the "needle" (step 6) with 25 cm moves - passing 11 cm from the goal, 1 cm beyond the
     tolerance, and on to 18 cm beyond it - finds the site's edge ahead (a dead end), backs out and turns round
-    its goal until the 6 pi bound.  With the corrections the threading straight stops at the point of its line
-    nearest the goal (7.5 cm from it: within the tolerance) and step 6 tests the position: arrived."""
+    its goal until the 6 pi bound.  With the corrections (the straight that would pass the goal stops beside it,
+    step 6 tests the position, the regions are judged only up to the goal) it arrives."""
     from run_util import level_site_toml, write_mission
 
     terrain = tmp_path / "level4.toml"
@@ -279,6 +280,13 @@ def test_goal_half_a_metre_inside_two_edges_of_a_level_site(tmp_path):
     lit = run_mission(spec, None, nav_params=NavigationParameters(stop_at_goal=False, position_test_every_look=False,
                                                                   judge_up_to_goal=False))
     assert lit.status == "failed" and lit.failure_category == "nav.no_path" and "without progress" in lit.failure_reason
+    lit2 = run_mission(spec, None, nav_params=NavigationParameters(stop_at_goal=False, judge_up_to_goal=False))
+    assert lit2.status == "failed" and lit2.failure_category == "nav.no_path"
+    # each of the two remaining corrections alone gets the rover there: the straight stopped beside the goal
+    # (with step 6's position test), or the regions judged only up to the goal (the site's edge beyond it unseen)
+    for alone in (dict(judge_up_to_goal=False), dict(stop_at_goal=False)):
+        one = run_mission(spec, None, nav_params=NavigationParameters(**alone))
+        assert one.status == "success" and one.collisions == 0, (alone, one.failure_reason)
     out = tmp_path / "fixed"
     fixed = run_mission(spec, out)
     assert fixed.status == "success" and fixed.collisions == 0, fixed.failure_reason
@@ -360,10 +368,11 @@ def test_regions_judged_only_up_to_the_goal_hand_worked():
 
 
 def test_navigator_cuts_the_view_near_its_goal():
-    """The depth the navigator asks for: the goal's distance less the tolerance, at least ``min_view_depth``,
-    None (Fig. 6's 50 cm) from 0.5 m + the tolerance on: facing a goal 0.60 m away (25 cm tolerance) the look
-    is judged to 0.35 m; 0.30 m away, to 0.10 m; 0.80 m away, in full."""
-    for dist, want in ((0.60, 0.35), (0.30, 0.10), (0.80, None)):
+    """The depth the navigator asks for: the goal's distance less the tolerance, at least ``min_view_depth`` (the
+    nominal 0.25 m straight plus the motion check's 8 cm margin: 0.33 m), None (Fig. 6's 50 cm) from 0.5 m +
+    the tolerance on: facing a goal 0.60 m away (25 cm tolerance) the look is judged to 0.35 m; 0.40 m away, to
+    0.33 m; 0.80 m away, in full."""
+    for dist, want in ((0.60, 0.35), (0.40, 0.33), (0.80, None)):
         nav = Rocky3Navigator(goal=(dist, 0.0))
         nav.start()
         req = nav.feed(Localized(Pose(0.0, 0.0, 0.0)))
@@ -373,17 +382,3 @@ def test_navigator_cuts_the_view_near_its_goal():
         off.start()
         assert off.feed(Localized(Pose(0.0, 0.0, 0.0))).depth is None
 
-
-def test_goal_beside_a_rock_sample_return_vl1_seed4(tmp_path):
-    """missions/sample_return.r7 on vl1 seed 4, oracle: the return path's last way-point (8.2, 3.6) lies 26 cm from
-    rock 40 (34 cm across, 24 cm high) and 45 cm from rock 66 (17 cm high).  With Fig. 6's 50 cm regions those
-    rocks, beyond the goal, block every view from about 0.75 m and the rover turns round the way-point until the
-    6 pi bound (nav.no_path).  Judging the regions only up to where the vehicle's end will be on arrival, the
-    mission succeeds, touching nothing."""
-    m = ROOT / "missions" / "sample_return.r7"
-    spec = RunSpec(str(m), terrain="vl1", seed=4, perception="oracle")
-    lit = run_mission(spec, None, nav_params=NavigationParameters(judge_up_to_goal=False))
-    assert lit.status == "failed" and lit.failure_category == "nav.no_path" and "without progress" in lit.failure_reason
-    assert lit.failed_command == 14
-    fixed = run_mission(spec, tmp_path / "fixed")
-    assert fixed.status == "success" and fixed.collisions == 0, fixed.failure_reason

@@ -125,6 +125,7 @@ from rocky7.constants import (
     POSITION_ERROR_SMALL,
 )
 from rocky7.errors import UserError
+from rocky7.rover.motion_check import MARGIN as MOTION_MARGIN
 from rocky7.failures import NAV_COLLISION, NAV_HIGH_CENTRE, NAV_NO_PATH
 from rocky7.world.readings import ObstacleClassification
 from rocky7.hardware.vehicle import Arc, Motion, Pose, Straight, Turn, describe, wrap_angle
@@ -183,7 +184,8 @@ class NavigationParameters:
     no_turn_back_to_refusal: bool = True  # CORRECTION Fig. 6: back off rather than turn back toward a refused turn
     position_test_every_look: bool = True  # CORRECTION Fig. 6: step 3's position test after every motion, not only on a clear view
     judge_up_to_goal: bool = True  # CORRECTION Fig. 6: near the goal, the regions are judged only up to it
-    min_view_depth: float = 0.10  # [m] the shortest depth the regions are cut to near the goal (project choice)
+    min_view_depth: float = NOMINAL_TRANSLATION + MOTION_MARGIN  # [m] the regions are never cut shorter than the
+    # next nominal straight sweeps plus the motion check's margin (0.33 m): a view judged clear is a straight allowed
     stop_at_goal: bool = True  # CORRECTION Fig. 6: a straight passing the goal within the tolerance stops beside it
     turn_bound_counts_made_turns: bool = True  # CORRECTION Fig. 6: a refused turn does not count toward the give-up bound
 
@@ -474,8 +476,10 @@ class Rocky3Navigator:
         # approached: the rock beyond the goal blocks every view from 0.75 m and the rover searches round its
         # goal until the give-up bound (missions/sample_return.r7, vl1 seed 9: the first way-point 4 cm from a
         # 23 cm rock).  The rover only has to bring its centre within the tolerance: ground farther than the
-        # vehicle's end will then be is not in its way, and the regions are judged up to there (at least
-        # ``min_view_depth``).  Every motion is still checked against the whole look's hazards.
+        # vehicle's end will then be is not in its way, and the regions are judged up to there - but never shorter
+        # than the next nominal straight sweeps, plus the motion check's margin (``min_view_depth``): else a view
+        # judged clear asks for a straight that the hazard check refuses (tests/data/missions/batch_short.r7,
+        # mars_nominal seed 0).  Every motion is still checked against the whole look's hazards.
         ahead = self._distance() - self.params.position_error_small
         if ahead >= OBSTACLE_CENTRE_RANGE:
             return None
