@@ -10,6 +10,8 @@ import json
 import math
 from pathlib import Path
 
+import pytest
+
 
 from rocky7.harness.run import run_mission
 from rocky7.harness.summary import RunSpec
@@ -36,6 +38,20 @@ def _run(tmp_path: Path, mission: Path, name: str, seed: int | None = None, **na
                     nav_params=NavigationParameters(**nav) if nav else None)
     ev = [json.loads(line) for line in (out / "events.jsonl").read_text(encoding="utf-8").splitlines()]
     return s, ev
+
+
+def _bench_case(tmp_path: Path, terrain: str, seed: int):
+    """bench/bench_nav.py's goal on this terrain and seed, and its one-goto mission file."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    import bench_nav
+
+    case = bench_nav.make_case(terrain, seed)
+    assert case is not None
+    m = tmp_path / "nav.r7"
+    m.write_text(bench_nav.mission_text(case), encoding="utf-8")
+    return case, m
 
 
 def _views(ev: list[dict]) -> list[str]:
@@ -158,7 +174,10 @@ def test_batch_short_arrival_beside_a_rock(tmp_path):
     goal = (7.5, 3.5)
     for terrain, seed in (("mars_nominal", 0), ("vl2", 2)):
         spec = RunSpec(str(m), terrain=terrain, seed=seed, perception="oracle")
-        lit = run_mission(spec, None, nav_params=NavigationParameters(position_test_every_look=False))
+        # (the later corrections 11, 13 and 14 can each get the rover there too: they are switched off as well)
+        lit = run_mission(spec, None, nav_params=NavigationParameters(
+            position_test_every_look=False, stop_at_goal=False, turn_bound_counts_made_turns=False,
+            judge_up_to_goal=False))
         assert lit.status == "failed" and "without progress" in lit.failure_reason, (terrain, seed)
         out = tmp_path / f"{terrain}-{seed}"
         fixed = run_mission(spec, out)
@@ -167,7 +186,7 @@ def test_batch_short_arrival_beside_a_rock(tmp_path):
         # the arrival came after a blocked view (the corrected test), not from a clear one
         nav = [e for e in ev if e["machine"] == "navigation" and e.get("to")]
         arrive = next(i for i, e in enumerate(nav) if e["to"] == "arrived")
-        assert nav[arrive - 1]["from"] == "turn-in-place" and nav[arrive - 1]["to"] == "turn-to-goal"
+        assert nav[arrive - 1]["from"] in ("turn-in-place", "thread-the-needle") and nav[arrive - 1]["to"] == "turn-to-goal"
         last_view = [e["detail"] for e in nav[:arrive] if e["from"] == "obstacle-detect"][-1]
         assert "blocked" in last_view
         # the true vehicle stands within the tolerance of the goal (plus the estimate's few centimetres)
@@ -212,18 +231,154 @@ def test_thread_between_obstacles_left_and_right_vl2_seed113(tmp_path):
     right blocked" in every gap.  Read literally (step 5 turns away as from a centre obstacle) the rover turns
     round every gap and gives up (nav.no_path, 6 pi without progress); threading the needle on such a view it
     arrives, with a path no longer than 1.3 times the grid's, and touches nothing."""
-    import sys
-
-    sys.path.insert(0, str(ROOT / "bench"))
-    import bench_nav
-
-    case = bench_nav.make_case("vl2", 113)
-    assert case is not None and case.goal == (3.53, 4.98)
-    m = tmp_path / "nav.r7"
-    m.write_text(bench_nav.mission_text(case), encoding="utf-8")
+    case, m = _bench_case(tmp_path, "vl2", 113)
+    assert case.goal == (3.53, 4.98)
     lit, _ = _run(tmp_path, m, "literal", thread_between_both_sides=False)
     assert lit.status == "failed" and lit.failure_category == "nav.no_path" and "without progress" in lit.failure_reason
     fixed, ev = _run(tmp_path, m, "fixed")
     assert fixed.status == "success" and fixed.collisions == 0
     assert any("thread the needle" in e["detail"] for e in ev if e["machine"] == "navigation")
     assert fixed.distance_m <= 1.3 * case.grid_path
+
+
+def test_refused_turns_do_not_count_toward_the_give_up_bound_vl2_seed227(tmp_path):
+    """bench/bench_nav.py, vl2 seed 227 (oracle): 1.3 m from the goal (2.62, 7.98) with a rock cluster between,
+    step 7's "large orientation error within the medium distance: face the goal" asks for turns of 71-119 deg
+    that the hazard check refuses (a rock beside the vehicle, at (2.98, 7.25)).  Counted toward the 6 pi bound,
+    those turns that were never made (8.8 rad in that log) spent the bound while the vehicle turned 11 rad, and
+    the rover gave up (nav.no_path, "turned 19.99 rad without progress").  Counting only the turns made, it
+    goes round the cluster and arrives, touching nothing."""
+    case, m = _bench_case(tmp_path, "vl2", 227)
+    assert case.goal == (2.62, 7.98)
+    lit, ev = _run(tmp_path, m, "literal", turn_bound_counts_made_turns=False)
+    assert lit.status == "failed" and lit.failure_category == "nav.no_path" and "without progress" in lit.failure_reason
+    refused = [e for e in ev if e["machine"] == "navigation" and e.get("from") == "turn-to-goal"
+               and e["detail"].startswith("refused: the turn")]
+    assert len(refused) >= 3  # the face-the-goal turns refused beside the rock
+    fixed, _ = _run(tmp_path, m, "fixed")
+    assert fixed.status == "success" and fixed.collisions == 0
+    end = (tmp_path / "fixed" / "trajectory.csv").read_text(encoding="utf-8").splitlines()[-1].split(",")
+    assert math.hypot(float(end[2]) - case.goal[0], float(end[3]) - case.goal[1]) <= 0.25 + 0.10
+
+
+def test_goal_half_a_metre_inside_two_edges_of_a_level_site(tmp_path):
+    """The edge-of-site bug: a level 4 x 4 m site without rocks, start (2, 1) heading 0, `goto (3.5 m, 3.5 m)
+    within 10 cm`, oracle.  The goal lies 0.5 m inside the east and north edges; the side regions reach 0.87 m
+    either side (0.5 m x tan 60 deg) and 0.74 m ahead of the vehicle centre, so within about 0.8 m of the goal
+    the views run beyond the site (unknown, so blocked).  Read literally, the rover searches (step 5) 0.34 m
+    from the goal, threads the "needle" (step 6) with 25 cm moves - passing 11 cm from the goal, 1 cm beyond the
+    tolerance, and on to 18 cm beyond it - finds the site's edge ahead (a dead end), backs out and turns round
+    its goal until the 6 pi bound.  With the corrections (the straight that would pass the goal stops beside it,
+    step 6 tests the position, the regions are judged only up to the goal) it arrives."""
+    from run_util import level_site_toml, write_mission
+
+    terrain = tmp_path / "level4.toml"
+    terrain.write_text(level_site_toml("level4", "level 4 x 4 m, no rocks", []), encoding="utf-8")
+    m = write_mission(tmp_path, "goto (3.5 m, 3.5 m) within 10 cm", start="(2 m, 1 m) heading 0 deg",
+                      lander="(2 m, 2 m)")
+    spec = RunSpec(str(m), terrain=str(terrain), perception="oracle")
+    lit = run_mission(spec, None, nav_params=NavigationParameters(stop_at_goal=False, position_test_every_look=False,
+                                                                  judge_up_to_goal=False))
+    assert lit.status == "failed" and lit.failure_category == "nav.no_path" and "without progress" in lit.failure_reason
+    lit2 = run_mission(spec, None, nav_params=NavigationParameters(stop_at_goal=False, judge_up_to_goal=False))
+    assert lit2.status == "failed" and lit2.failure_category == "nav.no_path"
+    # each of the two remaining corrections alone gets the rover there: the straight stopped beside the goal
+    # (with step 6's position test), or the regions judged only up to the goal (the site's edge beyond it unseen)
+    for alone in (dict(judge_up_to_goal=False), dict(stop_at_goal=False)):
+        one = run_mission(spec, None, nav_params=NavigationParameters(**alone))
+        assert one.status == "success" and one.collisions == 0, (alone, one.failure_reason)
+    out = tmp_path / "fixed"
+    fixed = run_mission(spec, out)
+    assert fixed.status == "success" and fixed.collisions == 0, fixed.failure_reason
+    ev = [json.loads(line) for line in (out / "events.jsonl").read_text(encoding="utf-8").splitlines()]
+    nav = [e for e in ev if e["machine"] == "navigation" and e.get("to")]
+    arrive = next(i for i, e in enumerate(nav) if e["to"] == "arrived")
+    # the arrival found by the position test after a blocked view (step 5 or step 6), not on a clear one
+    assert nav[arrive - 1]["from"] in ("turn-in-place", "thread-the-needle")
+    end = (out / "trajectory.csv").read_text(encoding="utf-8").splitlines()[-1].split(",")
+    est = math.hypot(float(end[6]) - 3.5, float(end[7]) - 3.5)
+    assert est <= 0.10  # the navigator's own test, on the estimate
+    true = math.hypot(float(end[2]) - 3.5, float(end[3]) - 3.5)
+    assert true <= 0.10 + fixed.final_localization_error_m + 0.005
+
+
+def test_a_straight_that_passes_the_goal_stops_beside_it():
+    """``stop_at_goal``, hand-worked: at (0, 0) heading 0 with the goal at (0.14, 0.02) (bearing 0.142 rad: a
+    small orientation error, so step 7 moves straight) and a 10 cm tolerance, the line of the straight passes
+    2 cm from the goal 14 cm ahead: the straight is 0.14 m, not the nominal 0.25 m (which ends
+    hypot(0.11, 0.02) = 11.2 cm from the goal, outside the tolerance).  With a 1 cm tolerance (the line
+    passes outside it) and with the goal 30 cm ahead the straight stays nominal."""
+    from rocky7.hardware.vehicle import Straight
+
+    def first_straight(goal, tol=0.10, **kw):
+        nav = Rocky3Navigator(goal=goal, params=NavigationParameters(position_error_small=tol, **kw))
+        nav.start()
+        req = nav.feed(Localized(Pose(0.0, 0.0, 0.0)))
+        assert isinstance(req.motion, Turn)  # step 3 turns to face the goal ...
+        req = nav.feed(Moved(Pose(0.0, 0.0, 0.0)))  # ... scripted to leave the heading at 0
+        req = nav.feed(Classified(CLEAR))
+        assert isinstance(req.motion, Straight)
+        return req.motion.distance
+
+    assert first_straight((0.14, 0.02)) == pytest.approx(0.14)
+    assert first_straight((0.14, 0.02), stop_at_goal=False) == pytest.approx(0.25)
+    assert first_straight((0.14, 0.02), tol=0.01) == pytest.approx(0.25)
+    assert first_straight((0.30, 0.04)) == pytest.approx(0.25)
+
+
+def test_regions_judged_only_up_to_the_goal_hand_worked():
+    """``judge_up_to_goal``: the regions cut at a depth beyond the vehicle's end, in the ORACLE and in the stereo
+    pipeline's classification.  A 30 cm wall (a block 4 m wide) across the whole view from 35 cm beyond the vehicle's front end
+    (x >= 0.305 + 0.35 m, the vehicle, 61 cm long, at the origin facing +x): Fig. 6's 50 cm regions see it in all three; cut at
+    30 cm none does; cut at 10 cm the side regions (which begin where the 120 deg wedge passes the vehicle's half
+    width, 0.245 / tan 60 deg = 14 cm beyond the end) are empty, so not in the way: clear."""
+    import numpy as np
+
+    from rocky7.rover.vision.classify import FRONT, classify_within, region_masks
+    from rocky7.rover.vision.elevation import Grid
+    from rocky7.rover.vision.hazards import HazardMap
+    from rocky7.world.oracle import OraclePerception
+
+    from rocky7.constants import VEHICLE_LENGTH
+
+    wall = VEHICLE_LENGTH / 2.0 + 0.35
+    from rocky7.obstacles import Obstacle
+
+    block = Obstacle(np.array([[wall, -2.0], [wall + 1.0, -2.0], [wall + 1.0, 2.0], [wall, 2.0]]), 0.30, 1)
+    o = OraclePerception(lambda x, y: np.zeros(np.shape(x)), obstacles=[block])
+    full = o.classify(0.0, 0.0, 0.0)
+    assert (full.left.obstacle, full.centre.obstacle, full.right.obstacle) == (1.0, 1.0, 1.0)
+    cut = o.classify(0.0, 0.0, 0.0, depth=0.30)
+    assert (cut.left.obstacle, cut.centre.obstacle, cut.right.obstacle) == (0.0, 0.0, 0.0)
+    assert (cut.left.unknown, cut.centre.unknown, cut.right.unknown) == (0.0, 0.0, 0.0)
+    near = o.classify(0.0, 0.0, 0.0, depth=0.10)
+    assert near.left == near.right == RegionReport(0.0, 0.0) and near.centre.obstacle == 0.0
+
+    # the stereo pipeline's classification on its grid: every cell known, hazards from the same wall
+    g = Grid()
+    x, _ = g.centres()
+    hz = HazardMap(step=x >= FRONT + 0.35, high_centre=np.zeros(x.shape, bool), known=np.ones(x.shape, bool))
+    regions = region_masks(g, np.abs(g.centres()[1]) <= np.maximum(x - FRONT, 0.0) * math.tan(math.radians(60)))
+    full = classify_within(hz, regions, g, None)
+    assert full.centre.obstacle == 1.0 and full.left.obstacle > 0.0 and full.right.obstacle > 0.0
+    cut = classify_within(hz, regions, g, 0.30)
+    assert (cut.left.obstacle, cut.centre.obstacle, cut.right.obstacle) == (0.0, 0.0, 0.0)
+    near = classify_within(hz, regions, g, 0.10)
+    assert near.left == near.right == RegionReport(0.0, 0.0) and near.centre == RegionReport(0.0, 0.0)
+
+
+def test_navigator_cuts_the_view_near_its_goal():
+    """The depth the navigator asks for: the goal's distance less the tolerance, at least ``min_view_depth`` (the
+    nominal 0.25 m straight plus the motion check's 8 cm margin: 0.33 m), None (Fig. 6's 50 cm) from 0.5 m +
+    the tolerance on: facing a goal 0.60 m away (25 cm tolerance) the look is judged to 0.35 m; 0.40 m away, to
+    0.33 m; 0.80 m away, in full."""
+    for dist, want in ((0.60, 0.35), (0.40, 0.33), (0.80, None)):
+        nav = Rocky3Navigator(goal=(dist, 0.0))
+        nav.start()
+        req = nav.feed(Localized(Pose(0.0, 0.0, 0.0)))
+        assert isinstance(req, DetectObstacles)
+        assert req.depth == (pytest.approx(want) if want is not None else None)
+        off = Rocky3Navigator(goal=(dist, 0.0), params=NavigationParameters(judge_up_to_goal=False))
+        off.start()
+        assert off.feed(Localized(Pose(0.0, 0.0, 0.0))).depth is None
+

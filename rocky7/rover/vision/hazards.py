@@ -16,6 +16,20 @@ cross, which is also what ORACLE perception reports and what the contact model s
   wheel diameter (0.425 m): project choice, the wheels' centre lines inside the 49 cm
   envelope, taking a wheel's width as about half its diameter.
 
+The one rule is the truth's, and by default the rover's pipeline applies it as it is.  ``hazard_map`` takes
+lowered thresholds, and ``PipelineConfig.height_allowance`` (``STEREO_HEIGHT_ALLOWANCE``) lowers both by an
+allowance for the stereo height error (issue 13, "One definition of an obstacle": ORACLE and the contact model
+keep the exact rule, stereo may add only its measured error).  Measured (bench/RESULTS-stereo.md, tuning seeds):
+the stereo relief is unbiased against the truth through the same grid, its 5th percentile 0.8 cm low at
+0.3-0.55 m and 2.4 cm low beyond 1 m; an allowance of 2 cm makes a rock 16.4 cm high a hazard in most views
+(0 of 15 without).  But on VL2's rock fields 2 cm and 1 cm both block corridors with rocks of 14-16 cm that the
+vehicle crosses (bench/RESULTS-nav.md: no better success on the tuning seeds, more nav.no_path), so the default
+is no allowance; the rover copes with a rock it missed by remembering where a motion stopped against it
+(``rocky7/rover/motion_check.py``, contact points).  Positions need no allowance: a true hazard cell of a rock
+the pipeline sees lies within one 4 cm cell of a stereo hazard cell in 90 % of cases (median 0), inside the
+motion check's 8 cm margin (``motion_check.MARGIN``); growing every hazard by a further cell cost vl2 runs in
+refused motions.
+
 Unknown cells are neither hazard nor clear; they are counted separately by the
 classification.  Isolated single hazard cells (one bad match) are removed by a
 3 x 3 opening-like rule: a hazard cell needs at least one hazard neighbour.
@@ -33,6 +47,9 @@ from rocky7.rover.vision.elevation import ElevationMap
 
 
 WHEEL_TRACK = C.VEHICLE_WIDTH - C.WHEEL_DIAMETER / 2  # [m] project choice, see module docstring
+STEREO_HEIGHT_ALLOWANCE = 0.0  # [m] project choice from measurement (module docstring): the stereo thresholds
+# are the rule itself; 2 cm (the 5th percentile of the height error) and 1 cm were measured to cost VL2 corridors
+
 
 
 @dataclass(frozen=True)
@@ -51,18 +68,18 @@ def _odd_cells(length: float, cell: float) -> int:
     return n + 1 if n % 2 == 0 else n
 
 
-def hazard_map(elev: ElevationMap, *, step_climb: float = C.OBSTACLE_HEIGHT,
-               clearance: float = C.OBSTACLE_HEIGHT) -> HazardMap:
+def relief(elev: ElevationMap) -> tuple[np.ndarray, np.ndarray]:
+    """The two heights the thresholds apply to, per cell [m] (NaN where not defined): the step (the cell's
+    height over the lowest known height within one wheel diameter) and the height above the belly's base
+    (the cell over the mean ground of the two wheels beside it, module docstring)."""
     h = elev.height
     known = np.isfinite(h)
     cell = elev.grid.cell
-    hi = np.where(known, h, -np.inf).astype(np.float32)
     lo = np.where(known, h, np.inf).astype(np.float32)
     k_step = np.ones((_odd_cells(C.WHEEL_DIAMETER, cell),) * 2, np.uint8)
-    local_max = cv2.dilate(hi, k_step, borderType=cv2.BORDER_CONSTANT, borderValue=-np.inf)
     local_min = cv2.erode(lo, k_step, borderType=cv2.BORDER_CONSTANT, borderValue=np.inf)
-    # a cell is a step if it is the high side of a jump bigger than step_climb
-    step = known & (h - local_min > step_climb) & (local_max - local_min > step_climb)
+    with np.errstate(invalid="ignore"):
+        step = np.where(known, h - local_min, np.nan)  # local_min <= h wherever h is known
     ground = cv2.erode(lo, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=np.inf)
     k = int(round(WHEEL_TRACK / 2 / cell))
     ny = h.shape[0]
@@ -75,9 +92,21 @@ def hazard_map(elev: ElevationMap, *, step_climb: float = C.OBSTACLE_HEIGHT,
     both = np.where(fl & fr, 0.5 * (np.where(fl, g_left, 0) + np.where(fr, g_right, 0)),
                     np.where(fl, g_left, np.where(fr, g_right, np.nan)))
     with np.errstate(invalid="ignore"):
-        high = known & np.isfinite(both) & (h - both > clearance)
+        belly = np.where(known & np.isfinite(both), h - both, np.nan)
+    return step.astype(np.float32), belly.astype(np.float32)
+
+
+def hazard_map(elev: ElevationMap, *, step_climb: float = C.OBSTACLE_HEIGHT,
+               clearance: float = C.OBSTACLE_HEIGHT) -> HazardMap:
+    """Threshold :func:`relief`: a step above ``step_climb`` or a height above ``clearance`` [m] (both the one
+    obstacle rule by default; the pipeline lowers them by ``PipelineConfig.height_allowance``), isolated cells
+    dropped."""
+    step_q, belly_q = relief(elev)
+    with np.errstate(invalid="ignore"):
+        step = step_q > step_climb
+        high = belly_q > clearance
     step, high = _drop_isolated(step), _drop_isolated(high)
-    return HazardMap(step, high, known)
+    return HazardMap(step, high, np.isfinite(elev.height))
 
 
 def _drop_isolated(m: np.ndarray) -> np.ndarray:
