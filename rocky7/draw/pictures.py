@@ -17,6 +17,7 @@ drawn here, so none is lost.
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, Protocol
 
 
@@ -50,6 +51,30 @@ def warm_up() -> None:
     import rocky7.draw.science  # noqa: F401
     import rocky7.draw.science_run  # noqa: F401
     import rocky7.draw.terrain_maps  # noqa: F401
+
+
+def save_tight(fig: Any, path: Any, **kwargs: Any) -> None:
+    """``fig.savefig(path, bbox_inches="tight", **kwargs)`` with one layout pass instead of two.
+
+    matplotlib's "tight" save draws the whole figure once (rendering switched off) to find its tight
+    bounding box, then draws it again into the file; the first pass is most of a picture's cost (text
+    layout, ticks, titles).  Here the box comes from ``Figure.get_tightbbox`` on the figure's own Agg
+    renderer, which lays out just what it measures, padded by ``savefig.pad_inches`` as matplotlib pads
+    it, and the save draws once: the same pixels (tests/test_figures.py).  A figure with a layout engine
+    (which needs the full first pass), another dpi than the figure's or another format than PNG is
+    saved the usual way."""
+    import matplotlib as mpl
+
+    dpi = kwargs.get("dpi", mpl.rcParams["savefig.dpi"])
+    get_renderer = getattr(fig.canvas, "get_renderer", None)
+    png = str(kwargs.get("format") or Path(path).suffix.lstrip(".")).lower() == "png"
+    if (fig.get_layout_engine() is not None or get_renderer is None or not png
+            or (dpi != "figure" and dpi != fig.dpi)):
+        fig.savefig(path, bbox_inches="tight", **kwargs)
+        return
+    bbox = fig.get_tightbbox(get_renderer())
+    pad = mpl.rcParams["savefig.pad_inches"]
+    fig.savefig(path, bbox_inches=bbox.padded(pad, pad), **kwargs)
 
 
 class BackgroundPictures:
@@ -102,4 +127,4 @@ def make_pictures(where: str, worker: Any = None) -> Pictures:
         return InlinePictures()
 
 
-__all__ = ["Pictures", "InlinePictures", "BackgroundPictures", "make_pictures", "warm_up"]
+__all__ = ["Pictures", "InlinePictures", "BackgroundPictures", "make_pictures", "save_tight", "warm_up"]

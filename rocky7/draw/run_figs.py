@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from rocky7.draw.pictures import save_tight
+
 
 def draw_trajectory(terrain: Any, rows: Sequence[Any], path: str | Path, *, goals: Sequence[tuple[float, float]] = (),
                     collisions: Sequence[tuple[float, float]] = (), title: str | None = None,
@@ -24,7 +26,7 @@ def draw_trajectory(terrain: Any, rows: Sequence[Any], path: str | Path, *, goal
 
     fig, ax = _map_figure(terrain)
     _paths(ax, terrain, rows, goals=goals, collisions=collisions, title=title, zoom=zoom)
-    fig.savefig(path, bbox_inches="tight")
+    save_tight(fig, path)
     plt.close(fig)
 
 
@@ -51,7 +53,7 @@ def draw_trajectory_shared(terrain: Any, rows: Sequence[Any], path: str | Path, 
     fig, ax, default_title = _MAPS[key]
     added = _paths(ax, view, rows, goals=goals, collisions=collisions, title=title or default_title, zoom=zoom)
     try:
-        fig.savefig(path, bbox_inches="tight")
+        save_tight(fig, path)
     finally:
         for a in added:
             a.remove()

@@ -15,6 +15,8 @@ import numpy as np
 
 from rocky7 import constants as C
 
+from rocky7.draw.pictures import save_tight
+
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
 
@@ -35,7 +37,7 @@ def _figure(w: float, h: float):
 def _save(fig, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, bbox_inches="tight")
+    save_tight(fig, path)
     return path
 
 

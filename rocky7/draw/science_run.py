@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from rocky7.draw.pictures import save_tight
+
 if TYPE_CHECKING:  # pragma: no cover
     from rocky7.world.science import BurialRecord, DigRecord, HolePatch
 
@@ -114,7 +116,7 @@ def draw_hole(patch: HolePatch, path: str | Path, *, dig: DigRecord | None = Non
                f"sample {dig.sample * 1e6:.0f} cm^3" + ("" if dig.ok else f", STOPPED by rock ({dig.rock_material})"))
     fig.suptitle((title or "dug hole") + ("\n" + sub if sub else ""), fontsize=9)
     p = _mk(path)
-    fig.savefig(p, bbox_inches="tight")
+    save_tight(fig, p)
     return p
 
 

@@ -13,9 +13,11 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
+from rocky7.draw.pictures import save_tight
+
 
 def _save(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=110, bbox_inches="tight")
+    save_tight(fig, path, dpi=110)
     plt.close(fig)
     return path
 

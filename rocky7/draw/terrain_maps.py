@@ -15,6 +15,8 @@ import numpy as np
 
 from rocky7 import constants as C
 
+from rocky7.draw.pictures import save_tight
+
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.axes import Axes
 
@@ -146,7 +148,7 @@ def draw_rock_map(terrain: "Terrain | RockMapView", path: str | Path | None = No
                  fontsize=10)
     if own and path is not None:
         fig = ax.figure
-        fig.savefig(path, bbox_inches="tight")
+        save_tight(fig, path)
         plt.close(fig)
     return ax
 
@@ -197,5 +199,5 @@ def draw_relief(terrain: Terrain, path: str | Path, *, max_pixels: int = 2_000_0
     sm = cm.ScalarMappable(norm=norm, cmap=cmap)
     cb = fig.colorbar(sm, ax=ax, fraction=0.05, pad=0.03, extend="max" if float(h.max()) > hi else "neither")
     cb.set_label("height [cm]")
-    fig.savefig(path, bbox_inches="tight")
+    save_tight(fig, path)
     plt.close(fig)
