@@ -57,6 +57,27 @@ def test_a_tetrahedron() -> None:
     assert _check_solid(h, cloud).volume == pytest.approx(1 / 6, rel=1e-12)
 
 
+def test_many_hulls_at_once_are_each_clouds_own() -> None:
+    # convex_hulls (one call for a terrain's rocks): clouds of different sizes end to end, each hull in its
+    # own cloud's numbering - a tetrahedron (volume 1/6), a cube with points inside (its eight corners,
+    # volume 3) and a rock between them
+    rng = np.random.default_rng(2)
+    tetra = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    corners = np.array([[x, y, z] for x in (0.0, 2.0) for y in (0.0, 3.0) for z in (0.0, 0.5)])
+    cube = np.vstack([rng.uniform([0.1, 0.1, 0.1], [1.9, 2.9, 0.4], (40, 3)), corners])
+    rock = _rock_clouds(1, 24, seed=3)[0]
+    hs = R.convex_hulls([tetra, rock, cube, tetra + 5.0])
+    assert len(hs) == 4
+    assert np.array_equal(hs[0].vertices, tetra) and len(hs[0].faces) == 4
+    assert _check_solid(hs[0], tetra).volume == pytest.approx(1 / 6, rel=1e-12)
+    assert _check_solid(hs[1], rock).is_convex
+    assert np.array_equal(hs[2].vertices, corners) and len(hs[2].faces) == 12
+    assert _check_solid(hs[2], cube).volume == pytest.approx(3.0, rel=1e-12)
+    assert np.array_equal(hs[3].vertices, tetra + 5.0)
+    assert _check_solid(hs[3], tetra + 5.0).volume == pytest.approx(1 / 6, rel=1e-12)
+    assert R.convex_hulls([]) == []
+
+
 def test_the_rocks_hulls_are_closed_outward_solids() -> None:
     # rock clouds of 24 points, and of 200 (a rock's buried base and ground points fall on 7 depth
     # levels each, so its bottom is a flat polygon of ~30 coplanar points)

@@ -290,23 +290,42 @@ def convex_hull(points: np.ndarray) -> Hull:
     the points' order, its triangulated facets wound outward (so trimesh sees a watertight,
     positive-volume mesh) and their unit outward planes (Qhull's equations: the triangles of a merged
     coplanar facet share its plane)."""
+    return convex_hulls([points])[0]
+
+
+def convex_hulls(clouds: list[np.ndarray]) -> list[Hull]:
+    """``convex_hull`` of every cloud: one Qhull call a cloud, the facets' winding and the vertices'
+    renumbering for all of them at once (the same arithmetic, element by element: the same hulls, bit for
+    bit; a terrain's ~1,700 rocks no longer pay a dozen small NumPy calls each)."""
     from scipy.spatial import ConvexHull
 
-    h = ConvexHull(points)
-    s = h.simplices.copy()
-    v = points
+    if not clouds:
+        return []
+    qh = [ConvexHull(p) for p in clouds]
+    sizes = np.array([p.shape[0] for p in clouds], dtype=np.int64)
+    offs = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    n_faces = np.array([h.simplices.shape[0] for h in qh], dtype=np.int64)
+    v = np.concatenate(clouds)
+    s = np.concatenate([h.simplices for h in qh]).astype(np.int64)
+    s += np.repeat(offs, n_faces)[:, None]  # indices into v, all clouds end to end
     a, b, c = v[s[:, 0]], v[s[:, 1]], v[s[:, 2]]
     e1, e2 = b - a, c - a
     nrm_x = e1[:, 1] * e2[:, 2] - e1[:, 2] * e2[:, 1]
     nrm_y = e1[:, 2] * e2[:, 0] - e1[:, 0] * e2[:, 2]
     nrm_z = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
-    eq = h.equations
+    eq = np.concatenate([h.equations for h in qh])
     flip = nrm_x * eq[:, 0] + nrm_y * eq[:, 1] + nrm_z * eq[:, 2] < 0
     s[flip] = s[flip][:, ::-1]
-    used = h.vertices  # sorted indices of the hull's vertices
+    used = [h.vertices.astype(np.int64) + o for h, o in zip(qh, offs)]  # each hull's vertices, sorted
+    n_used = np.array([u.size for u in used], dtype=np.int64)
+    used_all = np.concatenate(used)
     remap = np.empty(v.shape[0], dtype=np.int64)
-    remap[used] = np.arange(used.size)
-    return Hull(vertices=v[used], faces=remap[s], planes=eq.copy())
+    remap[used_all] = np.arange(used_all.size) - np.repeat(np.cumsum(n_used) - n_used, n_used)
+    verts = v[used_all]
+    faces = remap[s]
+    v_cut, f_cut = np.cumsum(n_used)[:-1], np.cumsum(n_faces)[:-1]
+    return [Hull(vertices=hv, faces=hf, planes=hp) for hv, hf, hp in
+            zip(np.split(verts, v_cut), np.split(faces, f_cut), np.split(eq, f_cut))]
 
 
 _EPS_NZ = 1e-6  # facets with |n_z| below this (within 0.0001 deg of vertical) count as vertical walls

@@ -650,7 +650,7 @@ def _generate(st: TerrainSettings, seed: int, width: float, length: float, res: 
     clouds = R.shape_rocks(unit, all_d, all_h, burial) if n_all else []
     for k, p in enumerate(clouds):  # into the site frame, on the soil at each rock's centre
         p += (all_x[k], all_y[k], base[k])
-    hulls = [R.convex_hull(p) for p in clouds]  # Qhull, one call a rock
+    hulls = R.convex_hulls(clouds)  # Qhull, one call a rock; the rest for all rocks at once
     cells, rid, top = R.rasterise_hulls(hulls, res, nx, ny)
     heights = soil.copy()
     rock_id = np.full((ny, nx), -1, dtype=np.int32)
