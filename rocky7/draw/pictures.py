@@ -60,7 +60,8 @@ def save_tight(fig: Any, path: Any, **kwargs: Any) -> None:
     bounding box, then draws it again into the file; the first pass is most of a picture's cost (text
     layout, ticks, titles).  Here the box comes from ``Figure.get_tightbbox`` on the figure's own Agg
     renderer, which lays out just what it measures, padded by ``savefig.pad_inches`` as matplotlib pads
-    it, and the save draws once: the same pixels (tests/test_figures.py).  A figure with a layout engine
+    it, and the save draws once: the same pixels (tests/test_save_tight.py; every picture of a 60-run report
+    byte for byte, bench/RESULTS-batch.md).  A figure with a layout engine
     (which needs the full first pass), another dpi than the figure's or another format than PNG is
     saved the usual way."""
     import matplotlib as mpl

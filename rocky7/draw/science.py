@@ -14,7 +14,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rocky7 import constants as C
-
 from rocky7.draw.pictures import save_tight
 
 if TYPE_CHECKING:  # pragma: no cover

@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from rocky7.draw.pictures import save_tight
+from rocky7.draw.pictures import save_tight  # noqa: E402
 
 
 def _save(fig, path: Path) -> Path:
