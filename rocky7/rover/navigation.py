@@ -74,9 +74,14 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
   translation along it before looping to the goal (``advance_after_search``;
   section 4.3: "after clearing an obstacle, the rover does not turn to face
   the goal"), as step 6 does when the needle is threaded.
-- Step 3's position test is made after every motion (at step 5, before a blocked view is acted on;
-  a clear view goes to step 7, which makes it), not only on a clear view (``position_test_every_look``): a search or threading move that ends within the
+- Step 3's position test is made after every motion (at step 5 and in step 6's alley, before a blocked
+  view is acted on; a clear view goes to step 7, which makes it), not only on a clear view (``position_test_every_look``): a search or threading move that ends within the
   tolerance beside a rock that blocks the view is an arrival.
+- Within 0.5 m plus the tolerance of the goal, the regions are judged only up to where the vehicle's end
+  will be when its centre is within the tolerance (``judge_up_to_goal``): a rock or the site's edge just
+  beyond the goal is not in the way.
+- A forward straight (the nominal translation) whose line passes the goal within the tolerance ends at the
+  line's point nearest the goal instead of overshooting it out of the tolerance (``stop_at_goal``).
 - Obstacles left and right with the centre clear are Fig. 7a's needle seen in one look: the rover
   threads it (step 6) instead of turning away as from a centre obstacle
   (``thread_between_both_sides``).
@@ -91,7 +96,8 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
 
 Give-up bounds (a fault, never an endless loop), all settings:
 ``max_turn_without_progress`` (default 6 pi: three full searches around) of
-turning - turn-in-place and arc heading change alike - without the distance
+turning made - turn-in-place and arc heading change alike; a turn the hazard check refused is not
+counted (``turn_bound_counts_made_turns``) - without the distance
 to the goal improving by ``progress_distance``; ``max_motions`` motions per
 way-point; ``max_interrupted_moves`` stopped motions without progress;
 ``max_refused_moves`` motions the hazard check refused without progress; a dead-end
@@ -111,6 +117,7 @@ from typing import Any, Union
 
 from rocky7.constants import (
     NOMINAL_ROTATION,
+    OBSTACLE_CENTRE_RANGE,
     NOMINAL_TRANSLATION,
     ORIENTATION_ERROR_MEDIUM,
     ORIENTATION_ERROR_SMALL,
@@ -118,6 +125,7 @@ from rocky7.constants import (
     POSITION_ERROR_SMALL,
 )
 from rocky7.errors import UserError
+from rocky7.rover.motion_check import MARGIN as MOTION_MARGIN
 from rocky7.failures import NAV_COLLISION, NAV_HIGH_CENTRE, NAV_NO_PATH
 from rocky7.world.readings import ObstacleClassification
 from rocky7.hardware.vehicle import Arc, Motion, Pose, Straight, Turn, describe, wrap_angle
@@ -175,6 +183,11 @@ class NavigationParameters:
     thread_between_both_sides: bool = True  # CORRECTION Fig. 6: left and right blocked, centre clear: thread the needle
     no_turn_back_to_refusal: bool = True  # CORRECTION Fig. 6: back off rather than turn back toward a refused turn
     position_test_every_look: bool = True  # CORRECTION Fig. 6: step 3's position test after every motion, not only on a clear view
+    judge_up_to_goal: bool = True  # CORRECTION Fig. 6: near the goal, the regions are judged only up to it
+    min_view_depth: float = NOMINAL_TRANSLATION + MOTION_MARGIN  # [m] the regions are never cut shorter than the
+    # next nominal straight sweeps plus the motion check's margin (0.33 m): a view judged clear is a straight allowed
+    stop_at_goal: bool = True  # CORRECTION Fig. 6: a straight passing the goal within the tolerance stops beside it
+    turn_bound_counts_made_turns: bool = True  # CORRECTION Fig. 6: a refused turn does not count toward the give-up bound
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -215,9 +228,11 @@ class Localize:
 
 @dataclass(frozen=True)
 class DetectObstacles:
-    """Step 4: classify the terrain seen by the ``cameras`` pair; answer with :class:`Classified`."""
+    """Step 4: classify the terrain seen by the ``cameras`` pair; answer with :class:`Classified`.  ``depth``
+    [m]: judge the regions only this far beyond the vehicle's end (None: Fig. 6's 50 cm)."""
 
     cameras: CameraEnd = CameraEnd.FRONT
+    depth: float | None = None
 
 
 @dataclass(frozen=True)
@@ -346,6 +361,7 @@ class Rocky3Navigator:
         if isinstance(response, Moved) and self._awaiting == "move":
             self._awaiting = None
             self.pose = response.pose
+            self._count_turning(response.refused)
             self._account_progress()
             if response.refused:
                 self.refused += 1
@@ -406,11 +422,21 @@ class Rocky3Navigator:
         self._cameras = cameras
         self._awaiting = "move"
         self._after_move = then
-        if isinstance(motion, Turn):
-            self.turned_without_progress += abs(motion.angle)
-        elif isinstance(motion, Arc):
-            self.turned_without_progress += abs(motion.distance / motion.radius)
         return Move(motion, cameras)
+
+    def _count_turning(self, refused: bool) -> None:
+        """Add the last motion's heading change to the give-up bound's account."""
+        if refused and self.params.turn_bound_counts_made_turns:
+            # CORRECTION Fig. 6 (the give-up bound, a project addition): a turn the hazard check refused was not
+            # turned.  Counted, the refused face-the-goal turns of step 3 (often 1-2 rad each, next to the rock
+            # that refuses them) spent half the 6 pi bound while the rover turned 11 rad, and it gave up 1.5 m
+            # from its goal (bench/bench_nav.py, vl2 seed 227, oracle).  Refusals have their own bound.
+            return
+        m = self._last_motion
+        if isinstance(m, Turn):
+            self.turned_without_progress += abs(m.angle)
+        elif isinstance(m, Arc):
+            self.turned_without_progress += abs(m.distance / m.radius)
 
     def _account_progress(self) -> None:
         d = self._distance()
@@ -439,7 +465,25 @@ class Rocky3Navigator:
     def _do_detect(self) -> Request:
         self._awaiting = "detect"
         self._cameras = CameraEnd.FRONT
-        return DetectObstacles(CameraEnd.FRONT)
+        return DetectObstacles(CameraEnd.FRONT, self._view_depth())
+
+    def _view_depth(self) -> float | None:
+        """How far beyond the vehicle's end the front view is judged (None: Fig. 6's 50 cm)."""
+        if not self.params.judge_up_to_goal:
+            return None
+        # CORRECTION Fig. 6: the regions reach 50 cm beyond the vehicle's end whatever the goal's distance, so a
+        # goal within the tolerance of a rock (or of the site's edge, beyond which the view is unknown) is never
+        # approached: the rock beyond the goal blocks every view from 0.75 m and the rover searches round its
+        # goal until the give-up bound (missions/sample_return.r7, vl1 seed 9: the first way-point 4 cm from a
+        # 23 cm rock).  The rover only has to bring its centre within the tolerance: ground farther than the
+        # vehicle's end will then be is not in its way, and the regions are judged up to there - but never shorter
+        # than the next nominal straight sweeps, plus the motion check's margin (``min_view_depth``): else a view
+        # judged clear asks for a straight that the hazard check refuses (tests/data/missions/batch_short.r7,
+        # mars_nominal seed 0).  Every motion is still checked against the whole look's hazards.
+        ahead = self._distance() - self.params.position_error_small
+        if ahead >= OBSTACLE_CENTRE_RANGE:
+            return None
+        return max(ahead, self.params.min_view_depth)
 
     def _blocked(self, c: ObstacleClassification) -> tuple[bool, bool, bool]:
         p = self.params
@@ -454,6 +498,25 @@ class Rocky3Navigator:
             if near and abs(wrap_angle(self.pose.heading - d.heading)) < self.params.nominal_rotation / 2.0:
                 return True
         return False
+
+    def _forward(self, t: float) -> Straight:
+        """A forward straight of ``t`` [m], or, when it would pass the goal within the tolerance and end outside
+        it, of the distance to the point of the line nearest the goal."""
+        if self.params.stop_at_goal:
+            # CORRECTION Fig. 6: the figure moves the nominal translation (25 cm); with a tolerance below half of
+            # it (`goto ... within 10 cm`) a straight can pass the goal within 11 cm, end 18 cm beyond it and never
+            # stop there.  Near the site's edge (the view beyond unknown, so blocked) the overshoot turns into a
+            # dead end and the rover searches round its goal until the give-up bound (tests/test_nav_corrections.py:
+            # a goal 0.5 m inside two edges of a level 4 x 4 m site).  A straight whose line passes within the
+            # tolerance stops at the line's point nearest the goal.
+            assert self.pose is not None
+            dx, dy = self.goal[0] - self.pose.x, self.goal[1] - self.pose.y
+            c, s = math.cos(self.pose.heading), math.sin(self.pose.heading)
+            along, across = c * dx + s * dy, -s * dx + c * dy
+            tol = self.params.position_error_small
+            if 0.0 < along < t and abs(across) <= tol and math.hypot(t - along, across) > tol:
+                return Straight(along)
+        return Straight(t)
 
     def _turn_then_detect(self, angle: float, reason: str) -> Request:
         if self.params.no_turn_back_to_refusal and self._refused_turn != 0.0 and math.copysign(1.0, angle) == self._refused_turn:
@@ -545,18 +608,27 @@ class Rocky3Navigator:
             # searches again, for ever (missions/dig.r7, mars_nominal seed 3, oracle perception).  The search has
             # just found a clear heading: move the nominal translation along it first, as step 6 does when the
             # needle is threaded, then loop to the goal.
-            return self._move(Straight(self.params.nominal_translation), lambda: self._go(
+            return self._move(self._forward(self.params.nominal_translation), lambda: self._go(
                 NavState.OBSTACLE_DETECT, "moved along the heading the search found clear", self._do_detect))
         return self._go(NavState.LOOP_TO_GOAL, "clear", self._do_loop)
 
     def _do_thread_detect(self) -> Request:
         self._awaiting = "thread"
         self._cameras = CameraEnd.FRONT
-        return DetectObstacles(CameraEnd.FRONT)
+        return DetectObstacles(CameraEnd.FRONT, self._view_depth())
 
     def _do_thread(self, c: ObstacleClassification) -> Request:
         left, centre, right = self._blocked(c)
         t = self.params.nominal_translation
+        if (left or centre or right) and self.params.position_test_every_look and \
+                self._distance() <= self.params.position_error_small:
+            # CORRECTION Fig. 6 (``position_test_every_look``, in step 6 too): a threading move that ends within the
+            # goal's tolerance is an arrival.  Step 6 loops on its own looks, so the test at step 5 never saw it:
+            # a goal 0.5 m inside two edges of a level site (the view beyond the site unknown, so blocked left and
+            # right) was threaded past, the site's edge ahead made it a dead end, and the rover searched round its
+            # goal until the give-up bound (tests/test_nav_corrections.py, the corner of a 4 x 4 m level site).
+            d = self._distance()
+            return self._go(NavState.TURN_TO_GOAL, f"position error {d:.3f} m is small", self._do_turn_to_goal)
         if centre:
             assert self.pose is not None
             back = self.alley_length
@@ -578,11 +650,11 @@ class Rocky3Navigator:
         if left or right:
             self.alley_length += t
             side = "left and right" if (left and right) else ("left" if left else "right")
-            return self._move(Straight(t), lambda: self._go(
+            return self._move(self._forward(t), lambda: self._go(
                 NavState.THREAD_THE_NEEDLE, f"in the alley (obstacle {side}), alley length {self.alley_length:.2f} m",
                 self._do_thread_detect))
         self.alley_length = 0.0
-        return self._move(Straight(t), lambda: self._go(NavState.OBSTACLE_DETECT, "needle threaded", self._do_detect))
+        return self._move(self._forward(t), lambda: self._go(NavState.OBSTACLE_DETECT, "needle threaded", self._do_detect))
 
     def _do_retreat(self, rear: ObstacleClassification) -> Request:
         _, centre, _ = self._blocked(rear)
@@ -684,7 +756,7 @@ class Rocky3Navigator:
         e = self._heading_error()
         back = lambda: self._go(NavState.OBSTACLE_DETECT, "loop move done", self._do_detect)  # noqa: E731
         if abs(e) <= p.orientation_error_small:
-            return self._move(Straight(p.nominal_translation), back)
+            return self._move(self._forward(p.nominal_translation), back)
         if abs(e) <= p.orientation_error_medium:
             return self._move(Arc(math.copysign(p.arc_radius_large, e), p.nominal_translation), back)
         if d <= p.position_error_medium:
