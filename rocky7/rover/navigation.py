@@ -467,6 +467,16 @@ class Rocky3Navigator:
         self._cameras = CameraEnd.FRONT
         return DetectObstacles(CameraEnd.FRONT, self._view_depth())
 
+    def _arrived_while_blocked(self, blocked: bool) -> Request | None:
+        """Step 3's position test on a blocked view (``position_test_every_look``): the turn to the goal's
+        heading when the vehicle is already within the tolerance, else None."""
+        if not (blocked and self.params.position_test_every_look):
+            return None
+        d = self._distance()
+        if d > self.params.position_error_small:
+            return None
+        return self._go(NavState.TURN_TO_GOAL, f"position error {d:.3f} m is small", self._do_turn_to_goal)
+
     def _view_depth(self) -> float | None:
         """How far beyond the vehicle's end the front view is judged (None: Fig. 6's 50 cm)."""
         if not self.params.judge_up_to_goal:
@@ -537,14 +547,14 @@ class Rocky3Navigator:
         nom = self.params.nominal_rotation
         left, centre, right = self._blocked(c)
         blocked = left or centre or right
-        if blocked and self.params.position_test_every_look and self._distance() <= self.params.position_error_small:
-            # CORRECTION Fig. 6: the position test of step 3 is made only on the way to step 7 (a clear view), so
-            # a motion of the search or of threading that ends within the goal's tolerance, with a rock beside the
-            # goal blocking the view, goes unnoticed and the rover searches round its goal until the give-up bound
-            # (tests/data/missions/batch_short.r7, mars_nominal seed 0 and vl2 seed 2).  The test is made after
-            # every motion: at step 5, before a blocked view is acted on (a clear view goes to step 7, which tests).
-            d = self._distance()
-            return self._go(NavState.TURN_TO_GOAL, f"position error {d:.3f} m is small", self._do_turn_to_goal)
+        # CORRECTION Fig. 6: the position test of step 3 is made only on the way to step 7 (a clear view), so
+        # a motion of the search or of threading that ends within the goal's tolerance, with a rock beside the
+        # goal blocking the view, goes unnoticed and the rover searches round its goal until the give-up bound
+        # (tests/data/missions/batch_short.r7, mars_nominal seed 0 and vl2 seed 2).  The test is made after
+        # every motion: at step 5, before a blocked view is acted on (a clear view goes to step 7, which tests).
+        arrived = self._arrived_while_blocked(blocked)
+        if arrived is not None:
+            return arrived
         if self._resume_after_retreat:
             self._resume_after_retreat = False
             self.previous_obstacle = None
@@ -620,15 +630,14 @@ class Rocky3Navigator:
     def _do_thread(self, c: ObstacleClassification) -> Request:
         left, centre, right = self._blocked(c)
         t = self.params.nominal_translation
-        if (left or centre or right) and self.params.position_test_every_look and \
-                self._distance() <= self.params.position_error_small:
-            # CORRECTION Fig. 6 (``position_test_every_look``, in step 6 too): a threading move that ends within the
-            # goal's tolerance is an arrival.  Step 6 loops on its own looks, so the test at step 5 never saw it:
-            # a goal 0.5 m inside two edges of a level site (the view beyond the site unknown, so blocked left and
-            # right) was threaded past, the site's edge ahead made it a dead end, and the rover searched round its
-            # goal until the give-up bound (tests/test_nav_corrections.py, the corner of a 4 x 4 m level site).
-            d = self._distance()
-            return self._go(NavState.TURN_TO_GOAL, f"position error {d:.3f} m is small", self._do_turn_to_goal)
+        # CORRECTION Fig. 6 (``position_test_every_look``, in step 6 too): a threading move that ends within the
+        # goal's tolerance is an arrival.  Step 6 loops on its own looks, so the test at step 5 never saw it:
+        # a goal 0.5 m inside two edges of a level site (the view beyond the site unknown, so blocked left and
+        # right) was threaded past, the site's edge ahead made it a dead end, and the rover searched round its
+        # goal until the give-up bound (tests/test_nav_corrections.py, the corner of a 4 x 4 m level site).
+        arrived = self._arrived_while_blocked(left or centre or right)
+        if arrived is not None:
+            return arrived
         if centre:
             assert self.pose is not None
             back = self.alley_length

@@ -91,7 +91,7 @@ from rocky7.rover.manipulation import (
 )
 from rocky7.hardware.scoops import Holding, ScoopFault
 from rocky7.world.readings import Designation, ScienceFault, ScienceFaultReason
-from rocky7.hardware.vehicle import Straight, Turn
+from rocky7.hardware.vehicle import Straight, Turn, describe
 from rocky7.science.spectrometer import Calibration, SpectrometerFault
 
 ARM_MOVE_TIME = 10.0  # [s] one arm move (unstow, point, stow) (project choice)
@@ -287,7 +287,7 @@ class _ScienceOp(CommandBehaviour):
                         break
                     made += 1
                     desc = ("another stance, facing the target from " + _compass(pose.heading + math.pi) + ": "
-                            + ", ".join(_describe(mm) for mm in moves))
+                            + ", ".join(describe(mm) for mm in moves))
                 self.ctx.emit("manipulation", "re-approach", f"{what}: {why} from here ({last}); {desc}")
                 try:
                     yield from self._position(moves)
@@ -403,7 +403,7 @@ class _ScienceOp(CommandBehaviour):
                 ctx.emit("manipulation", "reach-plan",
                          f"eqs. 1-9: alpha {math.degrees(plan.paper.alpha):+.1f} deg about the shoulder, "
                          f"drive {plan.paper.drive:+.3f} m; as Rocky 7 moves: "
-                         + (", ".join(_describe(mm) for mm in plan.motions) or "no move"),
+                         + (", ".join(describe(mm) for mm in plan.motions) or "no move"),
                          alpha=plan.paper.alpha, drive=plan.paper.drive,
                          phi=plan.final.joints.phi, theta=plan.final.joints.theta, sigma=plan.final.joints.sigma)
             if m.state != "moving":
@@ -488,12 +488,6 @@ def _compass(direction: float) -> str:
     """A site-frame direction [rad] as a compass point (+x east, +y north)."""
     names = ("east", "north-east", "north", "north-west", "west", "south-west", "south", "south-east")
     return names[int(round((direction % (2 * math.pi)) / (math.pi / 4))) % 8]
-
-
-def _describe(m: Any) -> str:
-    from rocky7.hardware.vehicle import describe
-
-    return describe(m)
 
 
 # ----------------------------------------------------------------------------- spectrometer
@@ -942,7 +936,7 @@ class Image(_ScienceOp):
                             f"back-off then a turn, a drive) would sweep the vehicle into a hazard (the first: "
                             f"{first})", ARM_BLOCKED)
             ctx.emit("vision", "into-view", f"{d.name} is out of the cameras' view: "
-                     + ", ".join(_describe(mm) for mm in chosen))
+                     + ", ".join(describe(mm) for mm in chosen))
             try:
                 yield from self._position(chosen)
             except _Blocked as b:

@@ -82,9 +82,9 @@ def classify_within(hz: HazardMap, regions: Regions, grid: Grid, depth: float | 
     if depth is None or depth >= REGION_DEPTH:
         return classify(hz, regions, grid.cell)
     near = grid.centres()[0] <= FRONT + depth
-    reports = [region_report(m & near, hz, grid.cell) if (m & near).any() else RegionReport(0.0, 0.0)
-               for m in (regions.left, regions.centre, regions.right)]
-    return ObstacleClassification(*reports)
+    cut = [m & near for m in (regions.left, regions.centre, regions.right)]
+    return ObstacleClassification(*(region_report(m, hz, grid.cell) if m.any() else RegionReport(0.0, 0.0)
+                                    for m in cut))
 
 
 def classify(hz: HazardMap, regions: Regions, cell: float, reason: str | None = None) -> ObstacleClassification:
