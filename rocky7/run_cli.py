@@ -139,6 +139,14 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix_str(f"commands {done}/{n}", refresh=False)
             bar.refresh()
 
+    # One run per process: what is loaded before the run (numba's typing registries alone are hundreds
+    # of thousands of objects) stays for the process's life.  The collector is off while it loads (each
+    # of its collections would walk all of it: about 0.15 s of numba's import and kernel load, measured)
+    # and is then frozen out of the collector's walks, in the run's collections and at exit (0.3 s of a
+    # 3 s `rocky7 run`); the run itself collects as usual.
+    import gc
+
+    gc.disable()
     worker = None
     if not args.no_worker:  # started first, so that matplotlib's import there overlaps the matcher's warm-up
         from rocky7.draw.pictures import warm_up
@@ -150,12 +158,8 @@ def run(args: argparse.Namespace) -> int:
 
         warm_up_matcher()
         _kernel_notes()
-    # One run per process: what is loaded by now (numba's typing registries alone are hundreds of
-    # thousands of objects) stays for the process's life, so the garbage collector need not walk it
-    # again, in the run's collections or at exit - measured 0.3 s of a 3 s `rocky7 run`.
-    import gc
-
     gc.freeze()
+    gc.enable()
     try:
         summ = run_mission(spec, out, faults=faults, progress=progress, background=not args.no_worker,
                            worker=worker)
