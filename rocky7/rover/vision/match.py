@@ -9,25 +9,31 @@ means x_right = x_left - d.
 One fused, jitted loop (numba, ``_sad_kernel``) does all the work of this stage and
 what the confidence and subpixel stages need from the costs, without ever holding
 the (H, D, W) cost volume.  Going down a stripe of rows it quantises the rows it
-reads, keeps the column sums col[d, x] of |L(x) - R(x - d)| over the window's rows
-(add the entering row, subtract the leaving one), sums them across the window's
-columns (sums of 2, 4, 8, ... neighbours: a 7-wide window is 4 additions), and from
-each row's costs S[d, x] takes
+reads and keeps the column sums col[x, d] of |L(x) - R(x - d)| over the window's
+rows (add the entering row, subtract the leaving one); going along a row it keeps
+the window sums S[d] of the current column as a running sum over x (add the
+entering column's col, subtract the leaving one's): O(1) per pixel and disparity
+whatever the window, like cv2.StereoBM.  Costs are laid out with d contiguous
+(the loops run over d), so each pixel's D costs are at hand at once, and from them
 
 * the left image's winner (ties to the smaller d) as the minimum of packed keys
-  S * 128 + d (exact in float32: costs are integers below 2**17);
-* the right image's winner for every right pixel x_r, min over d of the key at
-  x_r + d, in the same pass;
-* the best cost outside d +- 1 (uniqueness) and the costs at d - 1 and d + 1
-  (subpixel parabola) in a second pass over the row.
+  S * 128 + d (int32, exact: costs are integers below 2**17);
+* the right image's winners: the key of (x, d) is a candidate of the right pixel
+  x - d (a running minimum over a reversed row, again a forward loop over d);
+* the best cost outside d +- 1 (uniqueness), the costs at d - 1 and d + 1 and the
+  subpixel parabola's vertex.
 
-Every loop runs over x (contiguous flat arrays, unsigned offsets: vectorised by
-LLVM, at 512 bits on AVX-512 hosts) with float32 arithmetic (numba widens
-int16/int32 arithmetic to int64, which halves the SIMD width).  A cost whose
-window leaves the image is never a candidate; ``valid_left`` / ``valid_right``
-masks then remove winners whose window, or whose match's window, touches an
-invalid pixel.  Large images are split into row stripes matched on threads (the
-kernel releases the GIL); the result does not depend on the split.
+Every inner loop runs over d (contiguous flat arrays, unsigned offsets: vectorised
+by LLVM) with float32 arithmetic for the sums (numba widens int16/int32 arithmetic
+to int64, which halves the SIMD width) and int32 for the keys (an integer min
+reduction vectorises, a float one does not).  All sums are of integers below 2**24,
+so the order of the additions cannot change a bit.  A cost whose window leaves the
+image is never a candidate; ``valid_left`` / ``valid_right`` masks then remove
+winners whose window, or whose match's window, touches an invalid pixel.  Large
+images are split into row stripes matched on threads (the kernel releases the GIL);
+the result does not depend on the split.  The outputs of a call are views of one
+block of memory, which the next call of the same thread reuses once nothing holds
+them any more (``_outputs``: fresh memory's page faults cost a quarter of a match).
 
 The kernel is rocky7/rover/vision/match_kernel.py (numba's ``njit(cache=True)``,
 exact arithmetic: no fast-math reassociation, no contraction); numba is imported only
@@ -39,6 +45,7 @@ compiles it (a few seconds); later ones load it from there.
 from __future__ import annotations
 
 import os
+import sys
 import threading
 from dataclasses import dataclass
 
@@ -47,7 +54,7 @@ import numpy as np
 
 DISP_BITS = 7  # low bits of a packed key hold d: up to 128 disparities
 MAX_DISP = 1 << DISP_BITS
-MAX_WINDOW = 21  # 255 * 21 * 21 < 2**17: keys cost * 128 + d stay exact in float32
+MAX_WINDOW = 21  # 255 * 21 * 21 < 2**17: window sums exact in float32, keys cost * 128 + d below 2**24 in int32
 INVALID_COST = float(1 << 30)  # [cost units] "no such cost": above any window sum, exact in float32
 # project choice: a stripe of rows handed to another thread must hold at least this many cost terms
 # (H * W * D), else the hand-off costs more than it saves (measured: the rover's 160 x 120 x 32 pair
@@ -92,35 +99,6 @@ def quantise(left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return out[0], out[1]
 
 
-def window_plan(window: int) -> tuple[np.ndarray, np.ndarray, int]:
-    """How the kernel sums ``window`` neighbouring column sums: up to 4 blocks, each a sum of
-    2**k neighbours.  Returns (log2 size of each block, 5 = unused; offset of each block; the
-    largest k needed).  The largest block is the largest power of two <= (window - 1) / 2 (so
-    that few block images are made), doubled while more than 4 blocks would be needed:
-    7 = 2 + 2 + 2 + 1 (one image of pair sums), 9 = 4 + 4 + 1, 15 = 8 + 4 + 2 + 1."""
-    big = 1
-    while big * 2 <= max(1, (window - 1) // 2):
-        big *= 2
-    while True:
-        sizes, rest, size = [], window, big
-        while rest > 0:
-            while size > rest:
-                size //= 2
-            sizes.append(size)
-            rest -= size
-        if len(sizes) <= 4:
-            break
-        big *= 2
-    log2 = np.full(4, 5, np.int64)
-    offset = np.zeros(4, np.int64)
-    at = 0
-    for j, size in enumerate(sizes):
-        log2[j] = size.bit_length() - 1
-        offset[j] = at
-        at += size
-    return log2, offset, big.bit_length() - 1
-
-
 _POOL = None  # threads for the row stripes (the kernel releases the GIL)
 _KERNEL = None
 
@@ -139,30 +117,70 @@ def _kernel():
 _WORK = threading.local()
 
 
-def _work(n: int) -> np.ndarray:
-    """This thread's work space of at least n float32, kept between calls: a fresh one of the rover's
-    size (200 kB) is new memory each time, and its page faults cost a quarter of a small match."""
+def _work(n: int, ni: int) -> tuple[np.ndarray, np.ndarray]:
+    """This thread's work spaces of at least n float32 and ni int32, kept between calls: a fresh one of
+    the rover's size (200 kB) is new memory each time, and its page faults cost a quarter of a small
+    match."""
     buf = getattr(_WORK, "buf", None)
     if buf is None or buf.size < n:
         buf = _WORK.buf = np.empty(n, np.float32)
-    return buf
-
-
-_PLANS: dict[int, tuple[np.ndarray, np.ndarray, int]] = {}
-
-
-def _plan(window: int) -> tuple[np.ndarray, np.ndarray, int]:
-    """``window_plan``, once per window size."""
-    got = _PLANS.get(window)
-    if got is None:
-        got = _PLANS[window] = window_plan(window)
-    return got
+    ibuf = getattr(_WORK, "ibuf", None)
+    if ibuf is None or ibuf.size < ni:
+        ibuf = _WORK.ibuf = np.empty(ni, np.int32)
+    return buf, ibuf
 
 
 def work_size(r0: int, r1: int, W: int, D: int, w: int) -> int:
-    """float32 elements of work space the kernel needs for rows r0 .. r1 - 1 (an upper bound)."""
+    """float32 elements of work space the kernel needs for rows r0 .. r1 - 1 (an upper bound): the
+    quantised rows of both images (and a zero row), the column sums col[x, d] and one column's S[d]."""
     nr = r1 - r0 + 2 * (w // 2)
-    return 2 * (nr + 1) * W + (2 * D + 6) * W + 4 * W
+    return 2 * (nr + 1) * W + W * D + D
+
+
+def int_work_size(W: int, D: int) -> int:
+    """int32 elements of work space the kernel needs: one column's keys, the disparities 0 .. D - 1,
+    a row's right-image keys."""
+    return 2 * D + W
+
+
+_OUT = threading.local()
+_OUT_KEEP = 4  # project choice: blocks kept per thread (a caller may hold the last results a while)
+# the outputs in one block: five float32 images, then two int16 ones (every view 4-byte aligned)
+
+
+def _refs_of_a_listed_object() -> int:
+    """What ``sys.getrefcount(blocks[i])`` says of an object only a list refers to (2 on CPython 3.11;
+    later versions may borrow the argument's reference): measured, not assumed."""
+    probe = [np.empty(0, np.uint8)]
+    return sys.getrefcount(probe[0])
+
+
+_IDLE_REFS = _refs_of_a_listed_object()
+
+
+def _outputs(H: int, W: int) -> list[np.ndarray]:
+    """The kernel's seven (H, W) outputs (disparity, best, second, cost_minus, cost_plus,
+    disparity_right, vertex) as views of one block of memory.  A block of this thread's earlier calls
+    is reused when nothing else refers to it any more (no array of its result is alive:
+    ``sys.getrefcount`` counts only this list's reference, ``_IDLE_REFS``), else a fresh one is
+    made; the kernel writes every element, so a reused block gives the same result as a fresh one."""
+    blocks = getattr(_OUT, "blocks", None)
+    if blocks is None:
+        blocks = _OUT.blocks = []
+    n = H * W
+    block = None
+    for i in range(len(blocks)):
+        if blocks[i].size == 24 * n and sys.getrefcount(blocks[i]) == _IDLE_REFS:
+            block = blocks[i]
+            break
+    if block is None:
+        block = np.empty(24 * n, np.uint8)
+        blocks.append(block)
+        del blocks[:-_OUT_KEEP]
+    f = block[: 20 * n].view(np.float32).reshape(5, H, W)
+    i16 = block[20 * n :].view(np.int16).reshape(2, H, W)
+    best, second, cm, cp, vertex = f[0], f[1], f[2], f[3], f[4]
+    return [i16[0], best, second, cm, cp, i16[1], vertex]
 
 
 def _forget_pool() -> None:  # a forked child has none of the parent's threads: make a new pool there
@@ -235,14 +253,12 @@ def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
         Lq, Rq = np.ascontiguousarray(left, np.float32), np.ascontiguousarray(right, np.float32)
         scale = quantise_scale(Lq)
     H, W = Lq.shape
-    tsz, toff, nlev = _plan(w)
-    out = [np.empty((H, W), dt) for dt in (np.int16, np.float32, np.float32, np.float32, np.float32, np.int16,
-                                            np.float32)]
+    out = _outputs(H, W)
     kern = _kernel()
     big = np.float32(INVALID_COST)
 
     def stripe(r0: int, r1: int) -> None:  # the kernel releases the GIL (nogil)
-        kern(Lq, Rq, scale, D, w, r0, r1, tsz, toff, nlev, big, *out, _work(work_size(r0, r1, W, D, w)))
+        kern(Lq, Rq, scale, D, w, r0, r1, big, *out, *_work(work_size(r0, r1, W, D, w), int_work_size(W, D)))
 
     in_stripes(stripe, row_stripes(H, H * W * D, threads))
     disp, best, second, cm, cp, dright, vertex = out
