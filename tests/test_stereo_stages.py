@@ -157,10 +157,8 @@ def test_regions_geometry():
 BIG = np.inf
 
 
-def brute_force(L, R, D, w, valid_left=None, valid_right=None):
-    """The slow obvious way: every window sum of every disparity as a (D, H, W) volume."""
-    from numpy.lib.stride_tricks import sliding_window_view as windows
-
+def cost_volume_by_pixel(L, R, D, w):
+    """(D, H, W) float: every window's SAD, one pixel and disparity at a time (inf: the window leaves)."""
     Li, Ri = L.astype(np.int64), R.astype(np.int64)
     H, W = L.shape
     h = w // 2
@@ -170,6 +168,31 @@ def brute_force(L, R, D, w, valid_left=None, valid_right=None):
             for x in range(d + h, W - h):
                 vol[d, y, x] = np.abs(Li[y - h:y + h + 1, x - h:x + h + 1]
                                       - Ri[y - h:y + h + 1, x - d - h:x - d + h + 1]).sum()
+    return vol
+
+
+def cost_volume(L, R, D, w):
+    """The same volume, one disparity at a time: |L(x) - R(x - d)| summed over every w x w window."""
+    from numpy.lib.stride_tricks import sliding_window_view as windows
+
+    Li, Ri = L.astype(np.int64), R.astype(np.int64)
+    H, W = L.shape
+    h = w // 2
+    vol = np.full((D, H, W), BIG)
+    for d in range(min(D, W - 2 * h)):
+        if H >= w:
+            diff = np.abs(Li[:, d:] - Ri[:, : W - d])  # column j: x = j + d
+            vol[d, h : H - h, d + h : W - h] = windows(diff, (w, w)).sum(axis=(-1, -2))
+    return vol
+
+
+def brute_force(L, R, D, w, valid_left=None, valid_right=None, vectorised=False):
+    """The slow obvious way: every window sum of every disparity as a (D, H, W) volume."""
+    from numpy.lib.stride_tricks import sliding_window_view as windows
+
+    H, W = L.shape
+    h = w // 2
+    vol = cost_volume(L, R, D, w) if vectorised else cost_volume_by_pixel(L, R, D, w)
     finite = np.isfinite(vol).any(axis=0)
     disp = np.where(finite, np.argmin(vol, axis=0), -1)  # argmin: the first (smallest) d on ties
     best = np.where(finite, vol.min(axis=0), BIG)
@@ -196,9 +219,13 @@ def brute_force(L, R, D, w, valid_left=None, valid_right=None):
     return disp, best, second, cm, cp, dright
 
 
-def assert_same_as_brute_force(L, R, D, w, **masks):
+def assert_same_as_brute_force(L, R, D, w, vectorised=False, **masks):
     m = match(L, R, D, w, **masks)
-    disp, best, second, cm, cp, dright = brute_force(L, R, D, w, **masks)
+    if L.dtype != np.uint8:  # float images: the matcher quantises them (match.quantise, tested below)
+        from rocky7.rover.vision.match import quantise
+
+        L, R = quantise(L, R)
+    disp, best, second, cm, cp, dright = brute_force(L, R, D, w, vectorised=vectorised, **masks)
     np.testing.assert_array_equal(m.disparity, disp)
     np.testing.assert_array_equal(m.disparity_right, dright)
     ok = disp >= 0
@@ -223,6 +250,37 @@ def test_matcher_equals_brute_force_on_random_images(w, D):
     Ls = rng.integers(0, 3, (15, 33)).astype(np.uint8)
     Rs = rng.integers(0, 3, (15, 33)).astype(np.uint8)
     assert_same_as_brute_force(Ls, Rs, D, w)
+
+
+def test_the_two_reference_volumes_agree():
+    rng = np.random.default_rng(17)
+    for H, W, D, w in ((13, 27, 9, 5), (7, 12, 20, 7), (5, 9, 3, 3), (9, 9, 4, 9)):
+        L, R = (rng.integers(0, 256, (H, W)).astype(np.uint8) for _ in range(2))
+        np.testing.assert_array_equal(cost_volume(L, R, D, w), cost_volume_by_pixel(L, R, D, w))
+
+
+@pytest.mark.parametrize("H, W, D, w", [(17, 29, 1, 1), (17, 29, 7, 1), (23, 41, 40, 3), (25, 31, 13, 21),
+                                        (21, 21, 3, 21), (22, 23, 50, 21), (19, 139, 128, 5), (31, 57, 33, 11),
+                                        (11, 160, 24, 7), (8, 9, 2, 7)])
+def test_matcher_equals_the_reference_on_odd_sizes_and_edge_windows(H, W, D, w):
+    """The whole optimised kernel (running sums over rows and columns, packed int32 keys, row stripes)
+    against the volume of NumPy window sums: every output, exactly, on random texture of odd sizes, the
+    smallest and largest windows, one disparity, all 128, more disparities than the row has."""
+    rng = np.random.default_rng(H * 10000 + W * 100 + D + w)
+    L = cv2.GaussianBlur(rng.integers(0, 256, (H, W)).astype(np.uint8), (0, 0), 0.8)
+    R = np.roll(L, -5, axis=1) // 2 + rng.integers(0, 128, (H, W)).astype(np.uint8)
+    m = assert_same_as_brute_force(L, R, D, w, vectorised=True)
+    from rocky7.rover.vision.subpixel import parabola_vertex
+
+    ok = m.disparity >= 0
+    want = parabola_vertex(m.disparity, m.best, m.cost_minus, m.cost_plus)
+    assert want[ok].view(np.uint32).tolist() == m.vertex[ok].view(np.uint32).tolist()
+    # float images (band-passed texture), quantised by the kernel, and masks of invalid pixels
+    Lf = rng.normal(0, 5, (H, W)).astype(np.float32)
+    Rf = np.roll(Lf, -3, axis=1) + rng.normal(0, 1, (H, W)).astype(np.float32)
+    assert_same_as_brute_force(Lf, Rf, D, w, vectorised=True)
+    vl, vr = rng.random((H, W)) > 0.03, rng.random((H, W)) > 0.03
+    assert_same_as_brute_force(L, R, D, w, vectorised=True, valid_left=vl, valid_right=vr)
 
 
 def test_matcher_equals_brute_force_with_invalid_pixels():

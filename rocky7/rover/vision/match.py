@@ -32,8 +32,8 @@ image is never a candidate; ``valid_left`` / ``valid_right`` masks then remove
 winners whose window, or whose match's window, touches an invalid pixel.  Large
 images are split into row stripes matched on threads (the kernel releases the GIL);
 the result does not depend on the split.  The outputs of a call are views of one
-block of memory, which the next call of the same thread reuses once nothing holds
-them any more (``_outputs``: fresh memory's page faults cost a quarter of a match).
+block of memory, which a later call of the same thread reuses once nothing holds
+them any more (``buffers.recycled``: fresh memory's page faults cost a sixth of a match).
 
 The kernel is rocky7/rover/vision/match_kernel.py (numba's ``njit(cache=True)``,
 exact arithmetic: no fast-math reassociation, no contraction); numba is imported only
@@ -45,12 +45,13 @@ compiles it (a few seconds); later ones load it from there.
 from __future__ import annotations
 
 import os
-import sys
 import threading
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
+
+from rocky7.rover.vision.buffers import recycled
 
 DISP_BITS = 7  # low bits of a packed key hold d: up to 128 disparities
 MAX_DISP = 1 << DISP_BITS
@@ -143,44 +144,16 @@ def int_work_size(W: int, D: int) -> int:
     return 2 * D + W
 
 
-_OUT = threading.local()
-_OUT_KEEP = 4  # project choice: blocks kept per thread (a caller may hold the last results a while)
-# the outputs in one block: five float32 images, then two int16 ones (every view 4-byte aligned)
-
-
-def _refs_of_a_listed_object() -> int:
-    """What ``sys.getrefcount(blocks[i])`` says of an object only a list refers to (2 on CPython 3.11;
-    later versions may borrow the argument's reference): measured, not assumed."""
-    probe = [np.empty(0, np.uint8)]
-    return sys.getrefcount(probe[0])
-
-
-_IDLE_REFS = _refs_of_a_listed_object()
-
-
 def _outputs(H: int, W: int) -> list[np.ndarray]:
     """The kernel's seven (H, W) outputs (disparity, best, second, cost_minus, cost_plus,
-    disparity_right, vertex) as views of one block of memory.  A block of this thread's earlier calls
-    is reused when nothing else refers to it any more (no array of its result is alive:
-    ``sys.getrefcount`` counts only this list's reference, ``_IDLE_REFS``), else a fresh one is
-    made; the kernel writes every element, so a reused block gives the same result as a fresh one."""
-    blocks = getattr(_OUT, "blocks", None)
-    if blocks is None:
-        blocks = _OUT.blocks = []
+    disparity_right, vertex) as views of one block of memory (``buffers.recycled``: a block of an earlier
+    call once nothing holds any of its results; the kernel writes every element).  Five float32
+    images first, then two int16 ones: every view 4-byte aligned."""
     n = H * W
-    block = None
-    for i in range(len(blocks)):
-        if blocks[i].size == 24 * n and sys.getrefcount(blocks[i]) == _IDLE_REFS:
-            block = blocks[i]
-            break
-    if block is None:
-        block = np.empty(24 * n, np.uint8)
-        blocks.append(block)
-        del blocks[:-_OUT_KEEP]
+    block = recycled("match", (24 * n,), np.uint8)
     f = block[: 20 * n].view(np.float32).reshape(5, H, W)
     i16 = block[20 * n :].view(np.int16).reshape(2, H, W)
-    best, second, cm, cp, vertex = f[0], f[1], f[2], f[3], f[4]
-    return [i16[0], best, second, cm, cp, i16[1], vertex]
+    return [i16[0], f[0], f[1], f[2], f[3], i16[1], f[4]]
 
 
 def _forget_pool() -> None:  # a forked child has none of the parent's threads: make a new pool there
