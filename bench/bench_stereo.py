@@ -61,16 +61,21 @@ def ours_wta(left, right, D, window, cfg):
 
 def interleaved(fns: dict, n: int) -> dict:
     """Median [s] of each function, the functions called in turn n times (one warm-up call each),
-    so that the shared machine's load falls on all of them alike."""
+    so that the shared machine's load falls on all of them alike: {name: (wall, cpu)}, cpu the
+    process's CPU time (time.process_time: every thread of this process, so OpenCV's and our
+    stripes' threads count; another process's load does not)."""
     for f in fns.values():
         f()
     ts = {k: [] for k in fns}
+    cs = {k: [] for k in fns}
     for _ in range(n):
         for k, f in fns.items():
+            c0 = time.process_time()
             t0 = time.perf_counter()
             f()
             ts[k].append(time.perf_counter() - t0)
-    return {k: statistics.median(v) for k, v in ts.items()}
+            cs[k].append(time.process_time() - c0)
+    return {k: (statistics.median(ts[k]), statistics.median(cs[k])) for k in fns}
 
 
 def rover_pair():
@@ -107,9 +112,12 @@ def matcher_speed_section(n):
              f"Each row is repeated in {REPEATS} blocks of {n} interleaved calls: the times are medians over"
              " all calls, the ratio is the median of the blocks' ratios, with their range (the shared machine's"
              " load drifts between blocks; within a block both matchers see the same).", "",
+             "CPU columns: the process's CPU time per call (all its threads; medians over all calls), the"
+             " ratio the median of the blocks' CPU ratios: what each matcher costs whatever the other processes"
+             " on the machine do.", "",
              "| pair | threads | StereoBM [ms] | ours kernel [ms] | ours full [ms] | full / StereoBM (median) |"
-             " range over blocks |",
-             "|---|---|---|---|---|---|---|"]
+             " range over blocks | StereoBM CPU [ms] | ours full CPU [ms] | CPU ratio |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     ratios = {}
     for k in (2, 1):
         cv2.setNumThreads(k)
@@ -119,13 +127,17 @@ def matcher_speed_section(n):
             blocks = [interleaved({"bm": lambda: bm.compute(left, right),
                                    "kernel": lambda: ours_wta(left, right, D, win, cfg),
                                    "full": lambda: ours_full(left, right, D, win, cfg)}, nn) for _ in range(REPEATS)]
-            rs = [b["full"] / b["bm"] for b in blocks]
+            rs = [b["full"][0] / b["bm"][0] for b in blocks]
+            rc = [b["full"][1] / b["bm"][1] for b in blocks]
             r = statistics.median(rs)
-            med = {key: statistics.median(b[key] for b in blocks) for key in ("bm", "kernel", "full")}
+            med = {key: statistics.median(b[key][0] for b in blocks) for key in ("bm", "kernel", "full")}
+            cpu = {key: statistics.median(b[key][1] for b in blocks) for key in ("bm", "full")}
             ratios[(label.split()[0], k)] = r
             MEASURED.setdefault("ranges", {})[(label.split()[0], k)] = (min(rs), max(rs))
+            MEASURED.setdefault("cpu_ratios", {})[(label.split()[0], k)] = statistics.median(rc)
             lines.append(f"| {label} | {k} | {med['bm'] * 1e3:.2f} | {med['kernel'] * 1e3:.2f} |"
-                         f" {med['full'] * 1e3:.2f} | **{r:.2f}x** | {min(rs):.2f}-{max(rs):.2f}x |")
+                         f" {med['full'] * 1e3:.2f} | **{r:.2f}x** | {min(rs):.2f}-{max(rs):.2f}x |"
+                         f" {cpu['bm'] * 1e3:.2f} | {cpu['full'] * 1e3:.2f} | {statistics.median(rc):.2f}x |")
     cv2.setNumThreads(cv2.getNumberOfCPUs())
     MEASURED.update(ratios=ratios)
     lines += ["", "Compile and load (fresh processes, the first `match` call on a tiny pair):", ""] + numba_startup_lines()
@@ -269,12 +281,13 @@ def main():
     speed = matcher_speed_section(n)  # first, before the other sections have churned the memory
     out += speed + [""] + middlebury_section(n) + [""] + step_section(n) + [""] + groundtruth_section()
     r = MEASURED["ratios"]
-    worst = max(r.values())
 
-    def at(k):
-        return ", ".join(f"{p} {r[(p, kk)]:.2f}x" for (p, kk) in r if kk == k)
+    def at(k, which="ratios"):
+        rr = MEASURED[which]
+        return ", ".join(f"{p} {rr[(p, kk)]:.2f}x" for (p, kk) in rr if kk == k)
 
-    met = [f"{p} on {k} thread{'s' if k > 1 else ''}" for (p, k), v in r.items() if v <= 2.0]
+    issue = {key: v for key, v in r.items() if key[0] != "rover"}  # the issue's pairs: cones, teddy, enlarged
+    issue_worst = max(issue.values())
     missed = [f"{p} on {k} thread{'s' if k > 1 else ''}" for (p, k), v in r.items() if v > 2.0]
     cold, warm = MEASURED["numba"]
     rates_ok = {}
@@ -286,14 +299,20 @@ def main():
             "* Bad-pixel rates equal or better than StereoBM (all four rates): "
             + "; ".join(f"{scene}: {'**met**' if ok else '**not met**'}" for scene, ok in rates_ok.items())
             + " (table above; asserted by tests/test_stereo_middlebury.py; teddy's enlarged pairs held out).",
-            f"* Matcher time at most 2x StereoBM's (full matcher, band-pass included): "
-            f"{'**met**' if worst <= 2.0 else '**partly met**' if met else '**not met**'} in this run (medians of"
-            f" {REPEATS} blocks) -- 2 threads: {at(2)}; 1 thread: {at(1)}"
+            f"* Matcher time at most 2x StereoBM's (full matcher, band-pass included) on cones, teddy and the"
+            f" enlarged pairs: {'**met**' if issue_worst <= 2.0 else '**not met**'} in this run (wall time,"
+            f" medians of {REPEATS} blocks; worst {issue_worst:.2f}x) -- 2 threads: {at(2)}; 1 thread: {at(1)}"
             + (f" (over 2x: {', '.join(missed)})" if missed else "") + "."
+            f" By CPU time (the same calls): 2 threads: {at(2, 'cpu_ratios')}; 1 thread: {at(1, 'cpu_ratios')}."
+            " The rover's own 160 x 120 pair is listed too: at that size both matchers take about a millisecond"
+            " and our fixed costs per pixel (three short loops over d per pixel, the Python calls of the stages)"
+            " weigh more."
             " Whole runs of this benchmark on this shared machine scatter by about 15 %: read the ratios with"
             " the blocks' ranges and the load average."
-            " One fused numba kernel (rocky7/rover/vision/match.py) does the SAD, both images' winners, the"
-            " uniqueness runner-up and the subpixel neighbours in one pass per row; the stages after it compare"
+            " One fused numba kernel (rocky7/rover/vision/match.py) does the SAD (running sums over the rows and"
+            " along the row: O(1) per pixel and disparity whatever the window), both images' winners, the"
+            " uniqueness runner-up, the subpixel neighbours and the parabola's vertex in one pass per row; the"
+            " stages after it compare"
             f" arrays. numba's cost: the first call on a machine compiles the kernel ({cold:.1f} s, once); its"
             " machine code is kept in numba's cache (njit(cache=True), rocky7/cache_files.py) and every later"
             f" process loads it from there: {warm * 1e3:.0f} ms on its first match, numba's import included.",

@@ -139,9 +139,9 @@ def work_size(r0: int, r1: int, W: int, D: int, w: int) -> int:
 
 
 def int_work_size(W: int, D: int) -> int:
-    """int32 elements of work space the kernel needs: one column's keys, the disparities 0 .. D - 1,
-    a row's right-image keys."""
-    return 2 * D + W
+    """int32 elements of work space the kernel needs: the disparities 0 .. D - 1, a row's right-image
+    keys."""
+    return D + W
 
 
 def _outputs(H: int, W: int) -> list[np.ndarray]:

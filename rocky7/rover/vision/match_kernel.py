@@ -104,11 +104,10 @@ def sad_kernel(L, R, scale, D, w, r0, r1, big, disp, best, second, cm, cp, drigh
     S = work[at + W * D : at + W * D + D]
     for i in range(W * D):
         col[i] = np.float32(0.0)
-    # int32: K[d] this column's packed keys S * 128 + d (exact: S < 2**17), DI[d] = d, RK[W - 1 - x_r] the
-    # right pixel x_r's least key over the left pixels x_r + d that matched it
-    K = iwork[0:D]
-    DI = iwork[D : 2 * D]
-    RK = iwork[2 * D : 2 * D + W]
+    # int32: DI[d] = d; RK[W - 1 - x_r] the right pixel x_r's least packed key S * 128 + d (exact: S < 2**17)
+    # over the left pixels x_r + d that matched it
+    DI = iwork[0:D]
+    RK = iwork[D : D + W]
     KBIG = np.int32(1 << 30)  # above every key
     for d in range(D):
         DI[d] = np.int32(d)
@@ -164,7 +163,6 @@ def sad_kernel(L, R, scale, D, w, r0, r1, big, disp, best, second, cm, cp, drigh
             kmin = KBIG
             for d in range(np.uint64(nc)):  # the left winner (ties to the smaller d) and the right ones
                 k = np.int32(np.int32(S[d]) * np.int32(128) + DI[d])
-                K[d] = k
                 kmin = min(kmin, k)
                 RK[rb + d] = min(RK[rb + d], k)
             b = int(kmin & np.int32(127))
@@ -173,16 +171,12 @@ def sad_kernel(L, R, scale, D, w, r0, r1, big, disp, best, second, cm, cp, drigh
             by[xc] = q
             m1 = S[b - 1] if b > 0 else BIG
             p1 = S[b + 1] if b + 1 < nc else BIG
-            # the best cost outside b +- 1: those three keys set above all (K is rewritten at the next x)
-            if b > 0:
-                K[b - 1] = KBIG
-            K[b] = KBIG
-            if b + 1 < nc:
-                K[b + 1] = KBIG
-            sk = KBIG
-            for d in range(np.uint64(nc)):
-                sk = min(sk, K[d])
-            sy[xc] = np.float32(sk >> np.int32(7)) if sk < KBIG else BIG
+            sk = KBIG  # the best cost outside b +- 1 (int32: an integer min vectorises)
+            for d in range(np.uint64(max(b - 1, 0))):
+                sk = min(sk, np.int32(S[d]))
+            for d in range(np.uint64(b + 2), np.uint64(nc)):
+                sk = min(sk, np.int32(S[d]))
+            sy[xc] = np.float32(sk) if sk < KBIG else BIG
             cmy[xc] = m1
             cpy[xc] = p1
             delta = np.float32(0.0)
