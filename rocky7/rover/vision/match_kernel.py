@@ -171,11 +171,11 @@ def sad_kernel(L, R, scale, D, w, r0, r1, big, disp, best, second, cm, cp, drigh
             by[xc] = q
             m1 = S[b - 1] if b > 0 else BIG
             p1 = S[b + 1] if b + 1 < nc else BIG
-            sk = KBIG  # the best cost outside b +- 1 (int32: an integer min vectorises)
-            for d in range(np.uint64(max(b - 1, 0))):
-                sk = min(sk, np.int32(S[d]))
-            for d in range(np.uint64(b + 2), np.uint64(nc)):
-                sk = min(sk, np.int32(S[d]))
+            sk = KBIG  # the best cost outside b +- 1 (int32: an integer min vectorises; d - (b - 1) unsigned > 2)
+            bm1 = np.int32(b - 1)
+            for d in range(np.uint64(nc)):
+                v = np.int32(S[d])
+                sk = min(sk, v if np.uint32(DI[d] - bm1) > np.uint32(2) else KBIG)
             sy[xc] = np.float32(sk) if sk < KBIG else BIG
             cmy[xc] = m1
             cpy[xc] = p1
