@@ -52,6 +52,13 @@ def test_match_results_kept_by_the_caller_do_not_change():
     for f, v in want.items():
         np.testing.assert_array_equal(getattr(first, f), v)
     assert (later[2].disparity[5:-5, 20:-5] == 5).all() and (later[-1].disparity[5:-5, 20:-5] == 1).all()
+    # a left-right mask kept by the caller is not overwritten by the next one
+    from rocky7.rover.vision.confidence import left_right_check
+
+    ok = left_right_check(first.disparity, first.disparity_right, 1)
+    ok0 = ok.copy()
+    other = left_right_check(later[0].disparity, later[2].disparity_right, 0)
+    assert not np.shares_memory(ok, other) and (ok == ok0).all() and ok.mean() > 0.5 and other.mean() < 0.5
     # a band-passed image kept by the caller is not overwritten by the next one
     a = bandpass(L, 0.0, 2.0)
     a0 = a.copy()

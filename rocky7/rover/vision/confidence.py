@@ -21,6 +21,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from rocky7.rover.vision.buffers import recycled, scratch
 from rocky7.rover.vision.match import MatchResult, on_pool, row_stripes
 
 # project choice: weight of one pixel of these stages against one cost term of the matcher's kernel
@@ -37,16 +38,22 @@ def _flat_index(H: int, W: int) -> np.ndarray:
 
 
 def left_right_check(disp_left: np.ndarray, disp_right: np.ndarray, tol: int = 1) -> np.ndarray:
-    """(H, W) bool: |d_L(x) - d_R(x - d_L(x))| <= tol (both (H, W) int16, -1 = none)."""
+    """(H, W) bool: |d_L(x) - d_R(x - d_L(x))| <= tol (both (H, W) int16, -1 = none).  The temporaries
+    are this thread's scratch and the result a recycled array (buffers.py: fresh ones cost ~300 page
+    faults a call on a 450 x 375 image, more than the test itself)."""
     H, W = disp_left.shape
     dl = np.asarray(disp_left, np.int16)
     # d_R at (y, x - d_L): a flat gather; where x - d_L < 0 the index is wrong but the pixel fails anyway
-    back = np.take(np.asarray(disp_right, np.int16).ravel(), _flat_index(H, W) - dl, mode="clip")
-    ok = (dl >= 0) & (dl <= np.arange(W, dtype=np.int16))
-    ok &= back >= 0
-    diff = back - dl
+    idx = np.subtract(_flat_index(H, W), dl, out=scratch("lr.index", (H, W), np.int32))
+    back = np.take(np.asarray(disp_right, np.int16).ravel(), idx, mode="clip",
+                   out=scratch("lr.back", (H, W), np.int16))
+    ok = np.greater_equal(dl, 0, out=recycled("lr.ok", (H, W), np.bool_))
+    t = scratch("lr.test", (H, W), np.bool_)
+    ok &= np.less_equal(dl, np.arange(W, dtype=np.int16), out=t)
+    ok &= np.greater_equal(back, 0, out=t)
+    diff = np.subtract(back, dl, out=back)
     np.abs(diff, out=diff)
-    ok &= diff <= tol
+    ok &= np.less_equal(diff, tol, out=t)
     return ok
 
 
