@@ -265,6 +265,28 @@ def groundtruth_section():
     return lines
 
 
+# sections of the page this script does not write, kept where they are when it rewrites the page: the issue-13
+# hazard table (bench/bench_stereo_hazards.py prints it) before the speed table, the sessions' notes at the end
+KEPT_BEFORE = ("## Height and position error near the obstacle rule",)
+KEPT_AFTER = ("## Session ",)
+
+
+def kept_sections(path: Path) -> tuple[list[str], list[str]]:
+    """The kept sections of the page at ``path`` (each a list of lines, title first): (before, after)."""
+    if not path.exists():
+        return [], []
+    sections, cur = [], None
+    for line in path.read_text().splitlines():
+        if line.startswith("## "):
+            cur = [line]
+            sections.append(cur)
+        elif cur is not None:
+            cur.append(line)
+    before = [ln for sec in sections if sec[0].startswith(KEPT_BEFORE) for ln in sec]
+    after = [ln for sec in sections if sec[0].startswith(KEPT_AFTER) for ln in sec]
+    return before, after
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
@@ -278,8 +300,9 @@ def main():
            f" Medians of {n} runs. Command: `.venv/bin/python bench/bench_stereo.py`",
            f"Load average when the run started: {os.getloadavg()[0]:.1f} (the machine is shared; timings taken"
            " under load are slower, ratios measured in the same run less affected).", ""]
+    keep_before, keep_after = kept_sections(Path(a.o))
     speed = matcher_speed_section(n)  # first, before the other sections have churned the memory
-    out += speed + [""] + middlebury_section(n) + [""] + step_section(n) + [""] + groundtruth_section()
+    out += keep_before + speed + [""] + middlebury_section(n) + [""] + step_section(n) + [""] + groundtruth_section()
     r = MEASURED["ratios"]
 
     def at(k, which="ratios"):
@@ -321,8 +344,8 @@ def main():
             f" {MEASURED['step']:.1f} ms median"
             f" ({'met' if MEASURED['step'] < 50 else 'not met: the shared machine was loaded, see the load average'})"
             " -- the render is two compiled kernels since issue 17 (bench/RESULTS-render.md).",
-            "", f"Load average when the run ended: {os.getloadavg()[0]:.1f}."]
-    text = "\n".join(out) + "\n"
+            "", f"Load average when the run ended: {os.getloadavg()[0]:.1f}.", ""] + keep_after
+    text = "\n".join(out).rstrip("\n") + "\n"
     Path(a.o).write_text(text)
     print(text)
 
