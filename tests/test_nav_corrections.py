@@ -261,6 +261,63 @@ def test_refused_turns_do_not_count_toward_the_give_up_bound_vl2_seed227(tmp_pat
     assert math.hypot(float(end[2]) - case.goal[0], float(end[3]) - case.goal[1]) <= 0.25 + 0.10
 
 
+def test_a_refused_translation_keeps_the_refused_turn():
+    """bench/bench_nav.py, vl2 seed 326 (stereo): beside a rock it had touched, at (5.20, 9.11), the rover
+    alternated between two headings a nominal rotation apart until 12 refusals: at each the straight ahead was
+    refused (the contact points) and the turn on the outer side too (right at 56 deg, left at 84 deg), so each
+    refused turn was made the other way, back to the other heading; the refused straight in between made the
+    navigator forget the refused turn, so "the other way too" never came.  Scripted from that log: at the spot,
+    views clear, every forward motion refused, the right turn refused facing h0 and the left one facing h0 plus
+    the nominal rotation; the goal 4 m ahead.  Keeping the refused turn over the refused straight, the second
+    refused turn is "both ways refused": the rover backs off, goes round and arrives."""
+    h0, h1 = 0.0, NavigationParameters().nominal_rotation
+
+    def near(h: float, a: float) -> bool:
+        return abs(float(wrap_angle(h - a))) < 0.1
+
+    def refuse(p: Pose, motion) -> bool:
+        if math.hypot(p.x, p.y) >= 0.10:  # the spot (a turn about the nominal axis moves the centre 8 cm)
+            return False
+        if isinstance(motion, Turn):
+            return (motion.angle < 0 and near(p.heading, h0)) or (motion.angle > 0 and near(p.heading, h1))
+        return motion.distance > 0
+
+    goal = (4.0, 0.0)
+    lit = NavigationParameters(keep_refused_turn=False)
+    req, turns, _, refusals = _scripted(Rocky3Navigator(goal=goal, params=lit), Pose(0, 0, h0), lambda p: CLEAR,
+                                        600, refuse)
+    assert isinstance(req, Failed) and "12 motions refused without progress" in req.reason and refusals == 12
+    assert turns == pytest.approx([h1, -h1, h1, -h1, h1])  # the two headings, never a back-off
+    req, _, pose, refusals = _scripted(Rocky3Navigator(goal=goal), Pose(0, 0, h0), lambda p: CLEAR, 600, refuse)
+    assert isinstance(req, Arrived) and math.hypot(pose.x - goal[0], pose.y - goal[1]) <= 0.25
+    assert refusals == 4  # the straight and the right turn at h0, the straight and the left turn at h1
+
+
+def test_where_both_turns_were_refused_is_not_driven_back_into_vl2_seed303(tmp_path):
+    """bench/bench_nav.py, vl2 seed 303 (oracle): walked round the rocks east of the lander to the site's south
+    edge, the rover enters a pocket between three rocks (about (9.15, 0.83), heading -48 deg) where both turns are
+    refused.  It backs off and makes the search's turn, but the search, turning on round the rocks beside it,
+    comes back to the heading it backed out along, finds that view clear and moves the nominal translation
+    straight back into the pocket: the log repeats "both turns refused -> back off -> ... -> moved along the
+    heading the search found clear" until 12 refusals (nav.no_path).  Remembering the way in as a dead end
+    (its mouth where the back-off ends), the search turns on past it and the rover gets out and arrives,
+    touching nothing."""
+    case, m = _bench_case(tmp_path, "vl2", 303)
+    assert case.goal == (11.78, 5.53)
+    lit, ev = _run(tmp_path, m, "literal", remember_turn_trap=False)
+    assert lit.status == "failed" and lit.failure_category == "nav.no_path"
+    assert "12 motions refused without progress" in lit.failure_reason
+    both = [e for e in ev if e["machine"] == "navigation" and e["detail"].endswith("; the other way too")]
+    assert len(both) >= 2  # the pocket entered again after backing out of it
+    fixed, ev = _run(tmp_path, m, "fixed")
+    assert fixed.status == "success" and fixed.collisions == 0
+    assert any(e["detail"] == "remembered dead-end alley ahead" for e in ev if e["machine"] == "navigation")
+    end = (tmp_path / "fixed" / "trajectory.csv").read_text(encoding="utf-8").splitlines()[-1].split(",")
+    assert math.hypot(float(end[6]) - case.goal[0], float(end[7]) - case.goal[1]) <= 0.25  # the estimate: arrived
+    # the true vehicle: within the tolerance plus the dead reckoning's drift over a 15 m drive (about 1 %)
+    assert math.hypot(float(end[2]) - case.goal[0], float(end[3]) - case.goal[1]) <= 0.25 + 0.20
+
+
 def test_goal_half_a_metre_inside_two_edges_of_a_level_site(tmp_path):
     """The edge-of-site bug: a level 4 x 4 m site without rocks, start (2, 1) heading 0, `goto (3.5 m, 3.5 m)
     within 10 cm`, oracle.  The goal lies 0.5 m inside the east and north edges; the side regions reach 0.87 m

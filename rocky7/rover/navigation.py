@@ -93,6 +93,10 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
   (a turn in place sweeps the front corners 0.53 m about the nominal axis,
   outside the regions the cameras check); both ways refused: back off the
   nominal translation; a refused forward motion counts as a centre obstacle.
+- A translation the hazard check refused does not forget the turn refused before it (the vehicle has not
+  moved): a second turn refused the other way is "both ways refused" (``keep_refused_turn``).
+- Where both turns were refused, the way in is remembered as a dead end (its mouth where the back-off ends):
+  the search that turns on round the rocks beside it does not drive straight back in (``remember_turn_trap``).
 
 Give-up bounds (a fault, never an endless loop), all settings:
 ``max_turn_without_progress`` (default 6 pi: three full searches around) of
@@ -188,6 +192,8 @@ class NavigationParameters:
     # next nominal straight sweeps plus the motion check's margin (0.33 m): a view judged clear is a straight allowed
     stop_at_goal: bool = True  # CORRECTION Fig. 6: a straight passing the goal within the tolerance stops beside it
     turn_bound_counts_made_turns: bool = True  # CORRECTION Fig. 6: a refused turn does not count toward the give-up bound
+    keep_refused_turn: bool = True  # CORRECTION Fig. 6: a refused translation does not forget the turn refused before it
+    remember_turn_trap: bool = True  # CORRECTION Fig. 6: where both turns were refused is a dead end: not driven back into
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -729,6 +735,7 @@ class Rocky3Navigator:
                 # from there; a clear view right after the back-off would move the search's nominal translation
                 # straight back into the place that refused both turns
                 turn = self.search_direction * nom if self.params.no_turn_back_to_refusal else None
+                self._remember_turn_trap()
                 return self._go(NavState.RECOVER, f"{reason}; the other way too",
                                 lambda: self._back_off_straight(turn))
             # CORRECTION Fig. 6: a turn in place swings the front corners 0.53 m about the nominal axis, outside
@@ -739,7 +746,13 @@ class Rocky3Navigator:
             self.previous_obstacle = None
             return self._go(NavState.TURN_IN_PLACE, reason, lambda: self._turn_then_detect(
                 -way * nom, f"turn refused: turned nominal rotation {'left' if way < 0 else 'right'} instead"))
-        self._refused_turn = 0.0
+        if not self.params.keep_refused_turn:
+            self._refused_turn = 0.0
+        # CORRECTION Fig. 6 (with ``no_turn_back_to_refusal``): a refused translation did not move the vehicle, so
+        # the turn refused before it still holds.  Forgotten here, the rover alternated between two headings, at
+        # each the straight refused and the turn on the outer side refused, made the other way back (stereo,
+        # bench/bench_nav.py vl2 seed 326: beside a rock it had touched, until 12 refusals); remembered, the second
+        # refused turn is "the other way too" and the rover backs off.  A made translation still forgets it.
         if isinstance(m, Straight) and m.distance < 0:
             return self._go(NavState.OBSTACLE_DETECT, f"{reason}: look again", self._do_detect)
         # a forward motion into a remembered hazard: as a centre obstacle (step 5), in the search's direction
@@ -748,6 +761,22 @@ class Rocky3Navigator:
         way = "right" if self.search_direction < 0 else "left"
         return self._go(NavState.TURN_IN_PLACE, reason, lambda: self._turn_then_detect(
             self.search_direction * nom, f"motion refused: turned nominal rotation {way}"))
+
+    def _remember_turn_trap(self) -> None:
+        """Both turns refused here: remember the way in as a dead end, its mouth where the back-off ends."""
+        if not self.params.remember_turn_trap:
+            return
+        # CORRECTION Fig. 6: where both turns are refused the rover backs off and makes the search's turn, but
+        # the search, turning on round the rocks beside it, comes back to the heading it backed out along, sees
+        # that view clear and moves the nominal translation straight back into the place that refused both
+        # turns - and the cycle repeats until 12 refusals (bench/bench_nav.py, vl2 seed 303, oracle: a pocket
+        # between three rocks at the site's edge).  The way in is a dead-end alley as step 6 remembers one (its
+        # mouth where the back-off ends, the same heading): a view along it from near the mouth counts as
+        # blocked, and the search turns on.
+        assert self.pose is not None
+        t = self.params.nominal_translation
+        self.dead_ends.append(_DeadEnd(self.pose.x - t * math.cos(self.pose.heading),
+                                       self.pose.y - t * math.sin(self.pose.heading), self.pose.heading))
 
     def _back_off_straight(self, turn: float | None = None) -> Request:
         """Back off the nominal translation; then look (``turn`` None) or turn ``turn`` [rad] first and look."""
