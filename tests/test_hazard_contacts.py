@@ -146,3 +146,54 @@ def test_vl2_seed_224_goes_round_the_rock_it_stopped_against(tmp_path):
     case = bench_nav.make_case("vl2", 224)
     r = bench_nav.run_case((case, "stereo", str(tmp_path)))
     assert r["status"] == "success", r["reason"]
+
+
+def _blob(*corners: tuple[int, int]) -> LocalHazards:
+    """A look's map of 4 cm cells, 0.8 m ahead x 0.8 m across, all seen, hazard in the 2 x 2 cells from each
+    (i0, j0)."""
+    hz = np.zeros((20, 20), bool)
+    for i0, j0 in corners:
+        hz[j0:j0 + 2, i0:i0 + 2] = True
+    return LocalHazards(0.0, 0.4, 0.04, hz, np.ones((20, 20), bool))
+
+
+def test_the_ground_the_vehicle_drove_over_holds_no_hazard():
+    """``HazardMemory.add_drive``: hand-worked.  A look from the origin facing +x sees two 2 x 2 blobs of 4 cm cells
+    (area 64 cm^2, above MIN_BLOB): one on the centre line, u 0.60-0.68 m, v -0.04..0.04 m; one to the left,
+    v 0.20-0.28 m.  The vehicle then drives 0.5 m straight ahead: its outline inset by 5 cm (|u| <= 0.255,
+    |v| <= 0.195 about the centre) covers x 0-0.755 m, |y| <= 0.195 m, so the 5 cm cells holding the first blob's
+    points (centres x 0.625 / 0.675, y -0.025 / 0.025) are driven over and the blob is forgotten; the second
+    blob's cells (centres y 0.225 / 0.275) are not, and it stays.  A later look reporting the first blob again
+    adds nothing; a contact point on the driven ground is kept."""
+    m = HazardMemory()
+    here = Pose(0.0, 0.0, 0.0)
+    m.add_look(here, "front", _blob((15, 9), (15, 15)))
+    assert len(m.points) == 8
+    m.add_stop(Pose(0.3, 0.0, 0.0), Straight(0.3))  # contact points on the face 3 cm ahead, x = 0.635
+    contacts = len(m.contacts)
+    m.add_drive(here, Straight(0.5))
+    assert len(m.points) == 4 and np.all(m.points[:, 1] > 0.2)  # only the blob to the left is remembered
+    assert len(m.contacts) == contacts  # the wheels' stop is not erased by the track
+    # from x = 0.5 the first blob again (u 0.08-0.16: on the track, not added) and one beyond the track's end
+    # (u 0.32-0.40: x 0.82-0.90, remembered); the blob to the left lies in cells this look saw clear: replaced
+    m.add_look(Pose(0.5, 0.0, 0.0), "front", _blob((2, 9), (8, 9)))
+    assert len(m.points) == 4 and np.all(m.points[:, 0] > 0.8)
+
+
+def test_vl2_seed_303_stereo_a_hazard_seen_where_the_vehicle_stood(tmp_path, monkeypatch):
+    """bench_nav vl2 seed 303 (tuning set), stereo: after touching rock 35 at (8.32, 3.11) the rear cameras' look
+    reported a hazard at (8.18, 2.79), where the vehicle's centre had stood 10 s before; with it the back-off and
+    both turns were refused, the straight ahead met the contact points, and the rover gave up ("12 motions
+    refused without progress").  Remembering the ground it drove over as free, it backs off and arrives."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
+    import bench_nav
+
+    case = bench_nav.make_case("vl2", 303)
+    r = bench_nav.run_case((case, "stereo", str(tmp_path)))
+    assert r["status"] == "success", r["reason"]
+    monkeypatch.setattr(HazardMemory, "add_drive", lambda self, pose, motion: None)
+    r = bench_nav.run_case((case, "stereo", str(tmp_path / "no-track")))
+    assert r["status"] == "failed" and "12 motions refused without progress" in r["reason"]

@@ -658,10 +658,12 @@ class Executive:
             why = refusal.text(describe(motion))
             self.emit("navigation", "refused", why, x=refusal.x, y=refusal.y)
             return MoveOutcome(self.estimator.pose, False, why, None, refused=True)
+        start = self.estimator.pose
         r = self.world.drive(motion)
         # the motor controllers know when they stopped: the wheels were commanded only that part of the motion
         full = self.vehicle.duration(motion)
         done = motion if r.completed or full <= 0 else _scaled(motion, min(1.0, r.duration / full))
+        self.hazards.add_drive(start, done)  # the ground the vehicle covered holds no obstacle (motion_check)
         fault = self.estimator.propagate(done, r.counts, r.gyro_rates, self.world.time)
         self._level_attitude()
         self._sun_heading()

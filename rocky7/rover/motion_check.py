@@ -24,6 +24,14 @@ navigator handles).  ``Executive.move`` applies the check, so every motion - the
 navigator's, a ``turn`` command's, recovery moves, the science handlers'
 positioning moves - goes through it.
 
+The vehicle's own track is a sensor reading as well: ground its outline covered along a motion it made
+(inset by ``DRIVEN_INSET`` for the estimate's drift) holds nothing it cannot cross - it stood there.  The
+memory keeps those *driven* cells (``add_drive``, called by ``Executive.move`` for every motion made, the part
+made of a stopped one); hazard points on them are forgotten and a later look adds none there (issue 13: on
+vl2 seed 303 with stereo, the rear cameras' look after a stop reported a hazard where the vehicle's centre had
+stood 10 s before, and with it the back-off and both turns were refused until 12 refusals).  Contact points
+are never erased by the track (the wheels stopped against something there).
+
 A hazard map is only as good as the ground it covers: the memory also keeps the
 cells its looks *saw* (known, hazard or not) on a ``SEEN_CELL`` grid.  A motion
 whose swept envelope enters more than ``UNSEEN_LIMIT`` of ground no look has seen
@@ -82,6 +90,8 @@ SAME_PLACE = 0.01  # [m] and SAME_PLACE rad: a look from within this of the pose
 STOP_REACH = 0.03  # [m] project choice: a stopped motion's contact lies this far beyond the outline where it stopped
 # (the contact model stops a motion at the touch; 3 cm, under MARGIN, so that backing away is never refused)
 STOP_SPACING = 0.02  # [m] contact points along the outline (half a stereo cell: no gap a rock slips through)
+DRIVEN_INSET = 0.05  # [m] project choice: ground counts as driven over where it lay this far inside the vehicle's
+# outline (61 x 49 cm) along a motion it made - the estimate's drift between a look and the motion (MARGIN's 5 cm)
 
 
 @dataclass(frozen=True)
@@ -111,6 +121,39 @@ class HazardMemory:
     looked_from: dict[str, Pose] = field(default_factory=dict)  # the latest look's pose per camera pair
     contacts: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # where stopped motions met something
     contact_kind: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))  # per contact: _kind of its motion
+    driven: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # sorted keys of SEEN_CELLs driven over
+
+    def add_drive(self, pose: Pose, motion: Motion) -> None:
+        """Remember the ground the vehicle's outline (inset by ``DRIVEN_INSET``) covered along ``motion``, made
+        from estimated ``pose`` (the part made, for a stopped one), and forget the hazard points on it (module
+        docstring)."""
+        n = max(2, int(math.ceil(self.vehicle.samples_for(motion, SAMPLE_SPACING) * SAMPLE_SPACING / SEEN_CELL)) + 1)
+        poses = self.vehicle.sample(pose, motion, n)
+        hl, hw = VEHICLE_LENGTH / 2.0 - DRIVEN_INSET, VEHICLE_WIDTH / 2.0 - DRIVEN_INSET
+        reach = math.hypot(hl, hw)
+        x0, x1 = float(np.min(poses[:, 0])) - reach, float(np.max(poses[:, 0])) + reach
+        y0, y1 = float(np.min(poses[:, 1])) - reach, float(np.max(poses[:, 1])) + reach
+        ci = np.arange(math.floor(x0 / SEEN_CELL), math.floor(x1 / SEEN_CELL) + 1)
+        cj = np.arange(math.floor(y0 / SEEN_CELL), math.floor(y1 / SEEN_CELL) + 1)
+        gi, gj = np.meshgrid(ci, cj)
+        cx, cy = (gi.ravel() + 0.5) * SEEN_CELL, (gj.ravel() + 0.5) * SEEN_CELL  # candidate cells' centres
+        dx, dy = cx[None, :] - poses[:, 0:1], cy[None, :] - poses[:, 1:2]
+        c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+        under = ((np.abs(c * dx + s * dy) <= hl) & (np.abs(-s * dx + c * dy) <= hw)).any(axis=0)
+        keys = _keys(cx[under], cy[under])
+        old = self.driven
+        if len(old):
+            ox, oy = _centres(old)
+            old = old[np.hypot(ox - pose.x, oy - pose.y) <= self.radius]
+        self.driven = np.union1d(old, keys)
+        if len(self.points):
+            self.points = self.points[~self._on_driven(self.points)]
+
+    def _on_driven(self, pts: np.ndarray) -> np.ndarray:
+        """Per point: True when it lies on ground the vehicle has driven over."""
+        if not len(self.driven) or not len(pts):
+            return np.zeros(len(pts), bool)
+        return np.isin(_point_keys(pts[:, 0], pts[:, 1]), self.driven)
 
     def add_stop(self, pose: Pose, motion: Motion) -> None:
         """Remember contact points for ``motion``, which the world stopped with the vehicle at estimated
@@ -195,7 +238,7 @@ class HazardMemory:
             u = hz.x_min + (ii + 0.5) * hz.cell
             v = -hz.y_half + (jj + 0.5) * hz.cell
             new = np.column_stack([pose.x + c * u - s * v, pose.y + s * u + c * v])
-            self.points = np.vstack([self.points, new])
+            self.points = np.vstack([self.points, new[~self._on_driven(new)]])
 
     def unseen_area(self, pose: Pose, motion: Motion) -> float:
         """[m^2] ground that the motion's swept envelope from ``pose`` enters and no remembered look has seen
@@ -278,6 +321,13 @@ def _keys(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     i = np.floor(np.asarray(x) / SEEN_CELL).astype(np.int64).ravel()
     j = np.floor(np.asarray(y) / SEEN_CELL).astype(np.int64).ravel()
     return np.unique((i << 32) + (j + _J0))
+
+
+def _point_keys(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Per point, the int64 key of the SEEN_CELL holding it (as ``_keys``, neither sorted nor unique)."""
+    i = np.floor(np.asarray(x) / SEEN_CELL).astype(np.int64).ravel()
+    j = np.floor(np.asarray(y) / SEEN_CELL).astype(np.int64).ravel()
+    return (i << 32) + (j + _J0)
 
 
 def _centres(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -298,6 +298,7 @@ class _DeadEnd:
     x: float
     y: float
     heading: float
+    trap: bool = False  # where both turns were refused (``remember_turn_trap``), not an alley step 6 found
 
 
 # --- the navigator ------------------------------------------------------------------------------------
@@ -508,12 +509,17 @@ class Rocky3Navigator:
 
     def _at_dead_end(self, reach: float = 1.0) -> bool:
         """Facing along a remembered dead end from within ``reach`` x ``dead_end_radius`` of its mouth."""
+        return self._dead_end_ahead(reach) is not None
+
+    def _dead_end_ahead(self, reach: float = 1.0) -> _DeadEnd | None:
+        """The remembered dead end the vehicle faces along from within ``reach`` x ``dead_end_radius`` of its
+        mouth, or None."""
         assert self.pose is not None
         for d in self.dead_ends:
             near = math.hypot(self.pose.x - d.x, self.pose.y - d.y) <= reach * self.params.dead_end_radius
             if near and abs(wrap_angle(self.pose.heading - d.heading)) < self.params.nominal_rotation / 2.0:
-                return True
-        return False
+                return d
+        return None
 
     def _forward(self, t: float) -> Straight:
         """A forward straight of ``t`` [m], or, when it would pass the goal within the tolerance and end outside
@@ -565,8 +571,14 @@ class Rocky3Navigator:
             self._resume_after_retreat = False
             self.previous_obstacle = None
             return self._turn_then_detect(self.search_direction * nom, "resuming the turn-in-place search")
-        if self._at_dead_end():
-            self.previous_obstacle = None
+        dead_end = self._dead_end_ahead()
+        if dead_end is not None:
+            if not dead_end.trap:
+                self.previous_obstacle = None
+            # (with ``remember_turn_trap``) the place that refused both turns lies between the headings the search
+            # is turning over: the obstacle side seen before it is kept, so that an obstacle on the other side after
+            # it is Fig. 7a's "obstacles on both sides in turn" - the half turn back and threading - instead of the
+            # search turning away from each side in turn across the trap's heading for ever (vl2 seed 224, stereo)
             return self._turn_then_detect(self.search_direction * nom, "remembered dead-end alley ahead")
         if left and right and not centre and self.params.thread_between_both_sides and not self._at_dead_end(2.0):
             # CORRECTION Fig. 6: obstacles left and right with the centre clear is Fig. 7a's needle seen in one look
@@ -776,7 +788,7 @@ class Rocky3Navigator:
         assert self.pose is not None
         t = self.params.nominal_translation
         self.dead_ends.append(_DeadEnd(self.pose.x - t * math.cos(self.pose.heading),
-                                       self.pose.y - t * math.sin(self.pose.heading), self.pose.heading))
+                                       self.pose.y - t * math.sin(self.pose.heading), self.pose.heading, trap=True))
 
     def _back_off_straight(self, turn: float | None = None) -> Request:
         """Back off the nominal translation; then look (``turn`` None) or turn ``turn`` [rad] first and look."""
