@@ -174,13 +174,18 @@ def test_batch_short_arrival_beside_a_rock(tmp_path):
     goal = (7.5, 3.5)
     for terrain, seed in (("mars_nominal", 0), ("vl2", 2)):
         spec = RunSpec(str(m), terrain=terrain, seed=seed, perception="oracle")
-        # (the later corrections 11, 13 and 14 can each get the rover there too: they are switched off as well)
+        # (the later corrections 11, 13 and 14 and the final approach can each get the rover there too: they are
+        # switched off as well)
         lit = run_mission(spec, None, nav_params=NavigationParameters(
             position_test_every_look=False, stop_at_goal=False, turn_bound_counts_made_turns=False,
-            judge_up_to_goal=False))
+            judge_up_to_goal=False, final_approach=False))
         assert lit.status == "failed" and "without progress" in lit.failure_reason, (terrain, seed)
+        # with every correction (the final approach drives to a stance from the first blocked view near the goal)
+        full = run_mission(spec, None)
+        assert full.status == "success" and full.collisions == 0, (terrain, seed, full.failure_reason)
+        # this correction's own way there: the final approach (a later correction) switched off
         out = tmp_path / f"{terrain}-{seed}"
-        fixed = run_mission(spec, out)
+        fixed = run_mission(spec, out, nav_params=NavigationParameters(final_approach=False))
         assert fixed.status == "success" and fixed.collisions == 0, (terrain, seed, fixed.failure_reason)
         ev = [json.loads(line) for line in (out / "events.jsonl").read_text(encoding="utf-8").splitlines()]
         # the arrival came after a blocked view (the corrected test), not from a clear one
@@ -277,18 +282,22 @@ def test_goal_half_a_metre_inside_two_edges_of_a_level_site(tmp_path):
     m = write_mission(tmp_path, "goto (3.5 m, 3.5 m) within 10 cm", start="(2 m, 1 m) heading 0 deg",
                       lander="(2 m, 2 m)")
     spec = RunSpec(str(m), terrain=str(terrain), perception="oracle")
+    # (the final approach, a later correction, switched off in all but the last run: it gets the rover there too)
     lit = run_mission(spec, None, nav_params=NavigationParameters(stop_at_goal=False, position_test_every_look=False,
-                                                                  judge_up_to_goal=False))
+                                                                  judge_up_to_goal=False, final_approach=False))
     assert lit.status == "failed" and lit.failure_category == "nav.no_path" and "without progress" in lit.failure_reason
-    lit2 = run_mission(spec, None, nav_params=NavigationParameters(stop_at_goal=False, judge_up_to_goal=False))
+    lit2 = run_mission(spec, None, nav_params=NavigationParameters(stop_at_goal=False, judge_up_to_goal=False,
+                                                                   final_approach=False))
     assert lit2.status == "failed" and lit2.failure_category == "nav.no_path"
     # each of the two remaining corrections alone gets the rover there: the straight stopped beside the goal
     # (with step 6's position test), or the regions judged only up to the goal (the site's edge beyond it unseen)
     for alone in (dict(judge_up_to_goal=False), dict(stop_at_goal=False)):
-        one = run_mission(spec, None, nav_params=NavigationParameters(**alone))
+        one = run_mission(spec, None, nav_params=NavigationParameters(final_approach=False, **alone))
         assert one.status == "success" and one.collisions == 0, (alone, one.failure_reason)
+    full = run_mission(spec, None)
+    assert full.status == "success" and full.collisions == 0, full.failure_reason
     out = tmp_path / "fixed"
-    fixed = run_mission(spec, out)
+    fixed = run_mission(spec, out, nav_params=NavigationParameters(final_approach=False))
     assert fixed.status == "success" and fixed.collisions == 0, fixed.failure_reason
     ev = [json.loads(line) for line in (out / "events.jsonl").read_text(encoding="utf-8").splitlines()]
     nav = [e for e in ev if e["machine"] == "navigation" and e.get("to")]

@@ -481,6 +481,12 @@ class HandlerContext:
     def perceive(self, end: str = "front", depth: float | None = None) -> ObstacleClassification:
         return self._x.perceive(end, depth)
 
+    @property
+    def hazard_memory(self) -> HazardMemory:
+        """The rover's hazard map (the latest looks and the contact points of stopped motions), read to plan
+        motions that :meth:`move` then checks against it (the goto's final approach)."""
+        return self._x.hazards
+
     def nearest_hazard(self, x: float, y: float) -> tuple[float, float, float] | None:
         """The hazard map's point nearest (x, y): its (x, y) and distance [m]; None when the map is empty."""
         p = self._x.hazards.points

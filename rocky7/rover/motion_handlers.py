@@ -17,6 +17,7 @@ from rocky7.commands import RockTarget
 from rocky7.constants import VEHICLE_LENGTH
 from rocky7.failures import NAV_COLLISION, NAV_HIGH_CENTRE, NAV_NO_PATH, SCIENCE_NO_TARGET, SENSOR_FAULT
 from rocky7.rover import navigation as nav
+from rocky7.rover.final_approach import FinalApproach
 from rocky7.rover.executive import CommandBehaviour, Status, register_handler
 from rocky7.hardware.vehicle import Turn, wrap_angle
 
@@ -62,7 +63,7 @@ class Goto(CommandBehaviour):
         tol = float(self.params.tolerance)
         if 0 < tol < params.position_error_medium:
             params = params.with_overrides({"position_error_small": tol})
-        self.nav = nav.Rocky3Navigator(goal=goal, params=params)
+        self.nav = nav.Rocky3Navigator(goal=goal, params=params, approach=FinalApproach(ctx.hazard_memory))
         self._sent = 0
         if ctx.navigation.state != "idle":
             ctx.navigation.go("idle", "reset")

@@ -88,6 +88,10 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
 - A turn the hazard check refused is not turned back into: when the view asks for a turn the refused
   way, the rover backs off the nominal translation and makes the turn from there; after both ways were
   refused, it backs off and makes the search's turn (``no_turn_back_to_refusal``).
+- Within a vehicle length beyond the tolerance of the goal, when the view is blocked or a motion refused, the
+  rover drives a short turn + straight (+ turn + straight) to a stance within the tolerance that its own hazard
+  map allows - side-on to a rock beside the goal, where facing it the front would reach the rock first
+  (``final_approach``; the candidates and the check: ``rocky7/rover/final_approach.py``).
 - Every motion is checked against the latest hazard map before it is made
   (``rocky7/rover/motion_check.py``); a refused turn is made the other way
   (a turn in place sweeps the front corners 0.53 m about the nominal axis,
@@ -116,6 +120,7 @@ from enum import Enum
 from typing import Any, Union
 
 from rocky7.constants import (
+    VEHICLE_LENGTH,
     NOMINAL_ROTATION,
     OBSTACLE_CENTRE_RANGE,
     NOMINAL_TRANSLATION,
@@ -145,6 +150,7 @@ class NavState(str, Enum):
     TURN_IN_PLACE = "turn-in-place"  # step 5
     THREAD_THE_NEEDLE = "thread-the-needle"  # step 6
     LOOP_TO_GOAL = "loop-to-goal"  # step 7
+    FINAL_APPROACH = "final-approach"  # CORRECTION Fig. 6: a stance within the tolerance beside a rock (final_approach.py)
     ARRIVED = "arrived"
     FAULT = "fault"
 
@@ -188,6 +194,8 @@ class NavigationParameters:
     # next nominal straight sweeps plus the motion check's margin (0.33 m): a view judged clear is a straight allowed
     stop_at_goal: bool = True  # CORRECTION Fig. 6: a straight passing the goal within the tolerance stops beside it
     turn_bound_counts_made_turns: bool = True  # CORRECTION Fig. 6: a refused turn does not count toward the give-up bound
+    final_approach: bool = True  # CORRECTION Fig. 6: near the goal, blocked or refused: drive to a stance the map allows
+    final_approach_reach: float = VEHICLE_LENGTH  # [m] beyond the tolerance, where the final approach is tried
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -303,6 +311,10 @@ class Rocky3Navigator:
     goal: tuple[float, float]
     params: NavigationParameters = field(default_factory=NavigationParameters)
     handlers: list[Callable[[NavEvent], None]] = field(default_factory=list)
+    # the final approach's planner (rocky7/rover/final_approach.py, on the rover's hazard map): (pose, goal,
+    # tolerance) -> the motions to a stance within the tolerance, [] when it found none, None when it did not
+    # search (from the same place on the same map again); None here: no final approach
+    approach: Callable[[Pose, tuple[float, float], float], list[Motion] | None] | None = None
 
     def __post_init__(self) -> None:
         self.state = NavState.IDLE
@@ -324,6 +336,7 @@ class Rocky3Navigator:
         self._awaiting: str | None = None  # what the last request expects
         self._after_move: Callable[[], Request] | None = None
         self._cameras = CameraEnd.FRONT
+        self._approach_plan: list[Motion] = []  # the final approach's motions still to make
 
     # -- public ---------------------------------------------------------------------------------
     @property
@@ -347,10 +360,12 @@ class Rocky3Navigator:
             self._go(NavState.WAY_POINT, f"fix at ({self.pose.x:.2f}, {self.pose.y:.2f})", lambda: None)
             return self._go(NavState.TURN_TO_GOAL, f"goal ({self.goal[0]:.2f}, {self.goal[1]:.2f})",
                             self._do_turn_to_goal)
-        if isinstance(response, Classified) and self._awaiting in ("detect", "thread", "rear", "recover"):
+        if isinstance(response, Classified) and self._awaiting in ("detect", "thread", "rear", "recover", "approach"):
             which = self._awaiting
             self._awaiting = None
             c = response.classification
+            if which == "approach":  # the look before a straight of the final approach: the check judges it
+                return self._approach_moves(self._approach_plan, looked=True)
             if which == "detect":
                 return self._go(NavState.TURN_IN_PLACE, _describe_view(c, self.params), lambda: self._do_turn_in_place(c))
             if which == "thread":
@@ -369,7 +384,7 @@ class Rocky3Navigator:
                     return self._fail(f"no way to the goal found: {self.refused} motions refused without progress "
                                       f"({response.reason})")
                 self._after_move = None
-                return self._do_refused(response.reason or "refused")
+                return self._final_approach() or self._do_refused(response.reason or "refused")
             if not isinstance(self._last_motion, Turn):
                 self._refused_turn = 0.0  # a translation moved the vehicle: the refused turns are history
                 self._fresh_search = True
@@ -477,6 +492,50 @@ class Rocky3Navigator:
             return None
         return self._go(NavState.TURN_TO_GOAL, f"position error {d:.3f} m is small", self._do_turn_to_goal)
 
+    def _final_approach(self) -> Request | None:
+        """The motions to a stance within the tolerance that the hazard map allows (``final_approach``), when
+        the goal is near; None: not near, no planner, or no such stance."""
+        # CORRECTION Fig. 6: facing a goal a few tens of centimetres from a rock the vehicle cannot cross, the
+        # front end (plus the motion check's margin) reaches the rock before the centre is within the tolerance
+        # (the vehicle is 61 cm long, Table 1): the straight toward the goal is refused or its view blocked, and
+        # steps 5-7 turn round the goal until "12 motions refused" or the 6 pi bound, though a stance side-on to
+        # the rock reaches it (missions/spectro_survey.r7, vl1 seed 11: the way-point (5.7, 3) m beside a rock).
+        # The paper's intent is to reach the way-point within its tolerance: near it, when the view is blocked
+        # or a motion refused, the rover drives a short turn + straight to a stance within the tolerance that
+        # its own hazard map allows (rocky7/rover/final_approach.py), every motion checked as always.
+        p = self.params
+        if self.approach is None or not p.final_approach or self._distance() > p.position_error_small + p.final_approach_reach:
+            return None
+        assert self.pose is not None
+        plan = self.approach(self.pose, self.goal, p.position_error_small)
+        if not plan:
+            if plan is not None:  # searched: say so in the log (None: not searched again from here)
+                self.events.append(NavEvent(len(self.events), self.state, self.state,
+                                            "final approach: no stance within the tolerance that the hazard map allows"))
+            return None
+        self.previous_obstacle = None
+        self.alley_length = 0.0
+        return self._go(NavState.FINAL_APPROACH, f"final approach: {'; '.join(describe(m) for m in plan)}",
+                        lambda: self._approach_moves(list(plan)))
+
+    def _approach_moves(self, plan: list[Motion], looked: bool = False) -> Request:
+        """The final approach's next motion; before a straight, a look with the cameras facing it (the plan was
+        made on the map of earlier looks; Fig. 6 looks before each of its moves), whose hazards the motion check
+        then applies."""
+        back = isinstance(plan[0], Straight) and plan[0].distance < 0
+        cameras = CameraEnd.REAR if back else CameraEnd.FRONT
+        if isinstance(plan[0], Straight) and not looked:
+            self._approach_plan = plan
+            self._awaiting = "approach"
+            self._cameras = cameras
+            return DetectObstacles(cameras)
+        m = plan.pop(0)
+        if plan:
+            then = lambda: self._approach_moves(plan)  # noqa: E731
+        else:
+            then = lambda: self._go(NavState.TURN_TO_GOAL, "final approach made", self._do_turn_to_goal)  # noqa: E731
+        return self._move(m, then, cameras=cameras)
+
     def _view_depth(self) -> float | None:
         """How far beyond the vehicle's end the front view is judged (None: Fig. 6's 50 cm)."""
         if not self.params.judge_up_to_goal:
@@ -552,7 +611,7 @@ class Rocky3Navigator:
         # goal blocking the view, goes unnoticed and the rover searches round its goal until the give-up bound
         # (tests/data/missions/batch_short.r7, mars_nominal seed 0 and vl2 seed 2).  The test is made after
         # every motion: at step 5, before a blocked view is acted on (a clear view goes to step 7, which tests).
-        arrived = self._arrived_while_blocked(blocked)
+        arrived = self._arrived_while_blocked(blocked) or (self._final_approach() if blocked else None)
         if arrived is not None:
             return arrived
         if self._resume_after_retreat:
@@ -635,7 +694,8 @@ class Rocky3Navigator:
         # a goal 0.5 m inside two edges of a level site (the view beyond the site unknown, so blocked left and
         # right) was threaded past, the site's edge ahead made it a dead end, and the rover searched round its
         # goal until the give-up bound (tests/test_nav_corrections.py, the corner of a 4 x 4 m level site).
-        arrived = self._arrived_while_blocked(left or centre or right)
+        arrived = self._arrived_while_blocked(left or centre or right) or (
+            self._final_approach() if left or centre or right else None)
         if arrived is not None:
             return arrived
         if centre:

@@ -1,0 +1,227 @@
+"""The final approach to a way-point beside a rock: a stance within the tolerance that the hazard map allows.
+
+Why (issue 13; ``# CORRECTION Fig. 6`` in ``rocky7/rover/navigation.py``): Fig. 6 reaches a way-point by facing it
+and driving on (steps 3 and 7).  The vehicle is 61 cm long and 49 cm wide (Table 1); facing a goal that lies
+a few tens of centimetres from a rock it cannot cross, its front end (plus the motion check's 8 cm margin,
+``motion_check.MARGIN``) reaches the rock before its centre is within the tolerance, every straight toward
+the goal is refused or its view is blocked, and the search turns round the goal until a give-up bound
+(``max_refused_moves`` or the 6 pi turn bound) - though a stance side-on to the rock, or one reached at a
+slant, has its centre within the tolerance and clear of the rock.  The paper's intent is that the rover
+reaches its way-point (section 4.3: "navigate to a way-point ... within a tolerance"), so near the goal,
+when the straight approach is refused or blocked, the rover searches a handful of short motion sequences
+for such a stance and drives it.  It stays reactive (Rocky 3): a local search over candidate motions from
+where the vehicle stands, judged on its own hazard map (:class:`~rocky7.rover.motion_check.HazardMemory`:
+the latest looks and the contact points of stopped motions), never on ground truth, and not a path planner.
+
+The candidates, each at most four motions from the vehicle's own repertoire (section 2): a turn in place about
+the nominal axis, a first straight (forward at most ``FIRST_STRAIGHT``, to come beside the rock, or back at most
+``MAX_BACKWARD``, to have room to turn), a turn to one of ``HEADINGS`` headings (every 10 deg round the circle),
+and a last straight along it (forward at most ``MAX_STRAIGHT``, back at most ``MAX_BACKWARD``).  They are of two kinds:
+
+* no first straight: the turn, then the straight to the point of the new line nearest the goal, or to its
+  first point within the aim radius (shorter, and farther from whatever lies beyond the goal);
+* to a stance exactly: its centre at the goal, at ``RIM_POINTS`` points on the aim circle or at half as many
+  on the circle of half its radius, in each of the headings; for each first turn (the same headings) the first
+  straight that puts the centre, after the second turn, on the stance's line follows in closed form, and the
+  last straight runs along it to the stance (side-on to a rock, a stance on the rim away from the rock is the
+  one that fits).
+
+The aim radius is the tolerance less ``AIM_SLACK`` (the estimate's drift and the wheels' slip over a motion
+of a metre), but never below half the tolerance.  A candidate is taken when its final stance's envelope
+(61 x 49 cm grown by the motion check's margin) holds no remembered hazard or contact point and every one
+of its motions passes :meth:`HazardMemory.check` from the pose the previous one ends in.  Among those, the
+quickest (``Vehicle.duration``, backward straights ``BACKWARD_COST`` times over, plus ``MOTION_COST`` per motion)
+is driven.  The navigator looks with the cameras facing each straight before it makes it (the plan was made on
+earlier looks; Fig. 6 looks before each move), and each motion is checked again when it is made
+(``Executive.move``): a refusal there sends the navigator on as after any refused motion, and the next attempt
+plans on the new look.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rocky7.constants import VEHICLE_LENGTH, VEHICLE_WIDTH
+from rocky7.hardware.vehicle import Motion, Pose, Straight, Turn, Vehicle, wrap_angle
+from rocky7.rover.motion_check import HazardMemory
+
+HEADINGS = 36  # candidate headings round the circle (project choice: every 10 deg; a 61 cm vehicle turned 10 deg
+# moves its end 3 cm sideways, under the 8 cm margin)
+FIRST_STRAIGHT = 1.0  # [m] the longest first straight forward (project choice: a vehicle length and a half; the goal
+# is within a vehicle length beyond the tolerance when the final approach is tried)
+MAX_CANDIDATES = 2000  # the quickest candidates kept (project choice)
+RIM_POINTS = 24  # candidate stance centres on the aim circle (every 15 deg), half as many on half its radius
+MAX_STRAIGHT = 1.2  # [m] longest straight of a candidate (project choice: a vehicle length plus the 60 cm tolerance)
+MAX_BACKWARD = 0.5  # [m] longest backward straight (project choice: two nominal translations, Table 5; the rear
+# cameras look before it, but a drive forward, looking ahead, is preferred)
+BACKWARD_COST = 2.0  # project choice: a backward straight's time counts this many times
+AIM_SLACK = 0.02  # [m] project choice: the estimate ends where the motions were planned to end, up to the gyro's
+# noise over a turn and the wheels' slip (1-2 cm over a metre)
+MIN_MOTION = 0.005  # [m] and rad: shorter motions are left out of a candidate
+MOTION_COST = 2.0  # [s] project choice: added per motion (a stop, perhaps a 2 s look first)
+MAX_CHECKED = 80  # candidates whose motions are swept, at most, per attempt (project choice: about 0.2 s)
+MAX_ATTEMPTS = 6  # attempts per way-point (project choice: a fresh look may refuse a plan; then it plans again)
+POINTS_RADIUS = 2.0  # [m] hazard points farther than this from the goal play no part in a stance
+
+
+@dataclass(frozen=True)
+class Stance:
+    """A candidate final approach: its motions, the estimated pose they end in, and their cost."""
+
+    motions: tuple[Motion, ...]
+    end: Pose
+    cost: float  # [s]
+
+
+def _straight_time(d: np.ndarray, v: float) -> np.ndarray:
+    """[s] the cost of straights ``d`` [m] at speed ``v``: their time, ``BACKWARD_COST`` times over backward."""
+    return np.abs(d) / v * np.where(d < 0, BACKWARD_COST, 1.0)
+
+
+def _stance_centres(goal: tuple[float, float], aim: float) -> np.ndarray:
+    """(n, 2) the candidate stances' centres: the goal, ``RIM_POINTS`` on the aim circle and half of them on the
+    circle of half its radius."""
+    rim = np.arange(RIM_POINTS) * (2.0 * math.pi / RIM_POINTS)
+    mid = rim[::2] + math.pi / RIM_POINTS
+    r = np.concatenate([[0.0], np.full(len(rim), aim), np.full(len(mid), aim / 2.0)])
+    a = np.concatenate([[0.0], rim, mid])
+    return np.column_stack([goal[0] + r * np.cos(a), goal[1] + r * np.sin(a)])
+
+
+def _clear(ex: np.ndarray, ey: np.ndarray, eh: np.ndarray, points: np.ndarray, start: Pose, margin: float) -> np.ndarray:
+    """Bool array like ``ex``: the stances (centre ex, ey, heading eh) whose envelope (the vehicle grown by
+    ``margin``) holds none of ``points`` [(k, 2) site, m] - leaving out points already inside the grown envelope at
+    ``start`` (the motion check lets the vehicle move away from those, motion_check.DEEPER)."""
+    hl, hw = VEHICLE_LENGTH / 2.0 + margin, VEHICLE_WIDTH / 2.0 + margin
+    if len(points):
+        c0, s0 = math.cos(start.heading), math.sin(start.heading)
+        dx, dy = points[:, 0] - start.x, points[:, 1] - start.y
+        points = points[~((np.abs(c0 * dx + s0 * dy) <= hl) & (np.abs(-s0 * dx + c0 * dy) <= hw))]
+    if not len(points) or not ex.size:
+        return np.ones(ex.shape, bool)
+    x, y, h = ex.ravel()[:, None], ey.ravel()[:, None], eh.ravel()[:, None]
+    dx, dy = points[None, :, 0] - x, points[None, :, 1] - y
+    c, s = np.cos(h), np.sin(h)
+    hit = (np.abs(c * dx + s * dy) <= hl) & (np.abs(-s * dx + c * dy) <= hw)
+    return ~hit.any(axis=1).reshape(ex.shape)
+
+
+def candidates(vehicle: Vehicle, pose: Pose, goal: tuple[float, float], aim: float,
+               points: np.ndarray, margin: float) -> list[Stance]:
+    """The candidate motion sequences (module docstring) from ``pose`` that end within ``aim`` [m] of ``goal`` in
+    a stance clear of ``points`` (grown by ``margin``), quickest first; their motions are not checked here."""
+    ax = vehicle.axis_x  # [m] the nominal rotation axis, on the vehicle's x axis (behind the centre)
+    v = vehicle.max_speed
+    k_turn = vehicle.duration(Turn(1.0))  # [s/rad]
+    c0, s0 = math.cos(pose.heading), math.sin(pose.heading)
+    h = pose.heading + (np.arange(HEADINGS) - HEADINGS // 2) * (2.0 * math.pi / HEADINGS)  # (nh,)
+    ch, sh = np.cos(h), np.sin(h)
+    a0x, a0y = pose.x + ax * c0, pose.y + ax * s0  # the axis point, which a turn in place leaves where it is
+    turn = np.asarray(wrap_angle(h - pose.heading))  # (nh,) the turn from the present heading to each heading
+    # (1) Turn to h, then straight along h to the line's point nearest the goal, or to its first point within
+    # the aim radius.  After the turn the centre is q = A0 - ax dh.
+    qx, qy = a0x - ax * ch, a0y - ax * sh
+    dx, dy = goal[0] - qx, goal[1] - qy
+    along, across = ch * dx + sh * dy, -sh * dx + ch * dy
+    half = np.sqrt(np.maximum(aim * aim - across * across, 0.0))
+    entry = np.where(along > half, along - half, np.where(along < -half, along + half, 0.0))
+    t1 = np.concatenate([along, entry])
+    k1 = np.concatenate([np.arange(HEADINGS)] * 2)
+    ok = (np.abs(np.concatenate([across] * 2)) <= aim) & (t1 <= MAX_STRAIGHT) & (t1 >= -MAX_BACKWARD)
+    t1, k1 = t1[ok], k1[ok]
+    e1x, e1y = qx[k1] + t1 * ch[k1], qy[k1] + t1 * sh[k1]
+    good = _clear(e1x, e1y, h[k1], points, pose, margin)
+    t1, k1, e1x, e1y = t1[good], k1[good], e1x[good], e1y[good]
+    cost1 = np.abs(turn[k1]) * k_turn + _straight_time(t1, v) + MOTION_COST * (2 - (np.abs(t1) < MIN_MOTION))
+    # (2) To a stance (centre p, heading h) exactly: turn to h1, straight b, turn to h, straight t.  After the
+    # first three the centre is A0 + b d1 - ax dh (each turn leaves its axis point in place); it lies on the
+    # stance's line when cross(dh, A0 - p) + b cross(dh, d1) = 0, and then t = dh . (p - A0 - b d1) + ax.
+    p = _stance_centres(goal, aim)  # (np, 2)
+    P, H = np.meshgrid(np.arange(len(p)), np.arange(HEADINGS), indexing="ij")  # the stances (np, nh)
+    px, py, hh = p[P, 0], p[P, 1], h[H]
+    good = _clear(px, py, hh, points, pose, margin)
+    px, py, hs = px[good], py[good], H[good]
+    wx, wy = a0x - px, a0y - py  # (ns,)
+    cs, ss = ch[hs][:, None], sh[hs][:, None]  # the stance's heading (ns, 1)
+    c1, s1 = ch[None, :], sh[None, :]  # the first turn's heading (1, nh)
+    den = cs * s1 - ss * c1  # cross(dh, d1)
+    par = np.abs(den) < 0.05  # nearly parallel: the first straight would be long or undefined
+    b = -(cs * wy[:, None] - ss * wx[:, None]) / np.where(par, 1.0, den)
+    t = -(cs * (wx[:, None] + b * c1) + ss * (wy[:, None] + b * s1)) + ax
+    ok = ~par & (b <= FIRST_STRAIGHT) & (b >= -MAX_BACKWARD) & (np.abs(b) >= MIN_MOTION) & (t <= MAX_STRAIGHT) & \
+        (t >= -MAX_BACKWARD)
+    i, k = np.nonzero(ok)
+    b, t = b[i, k], t[i, k]
+    a1, a2 = turn[k], np.asarray(wrap_angle(h[hs[i]] - h[k]))
+    cost2 = (np.abs(a1) + np.abs(a2)) * k_turn + _straight_time(b, v) + _straight_time(t, v) + \
+        MOTION_COST * (2 + (np.abs(a1) >= MIN_MOTION) + (np.abs(t) >= MIN_MOTION))
+    # both kinds, quickest first
+    cost = np.concatenate([cost1, cost2])
+    order = np.argsort(cost, kind="stable")[:MAX_CANDIDATES]
+    n1 = len(cost1)
+    out: list[Stance] = []
+    for j in order.tolist():
+        if j < n1:
+            seq = ((Turn(float(turn[k1[j]])), float(turn[k1[j]])), (Straight(float(t1[j])), float(t1[j])))
+            end = Pose(float(e1x[j]), float(e1y[j]), float(h[k1[j]]))
+        else:
+            m = j - n1
+            seq = ((Turn(float(a1[m])), float(a1[m])), (Straight(float(b[m])), float(b[m])),
+                   (Turn(float(a2[m])), float(a2[m])), (Straight(float(t[m])), float(t[m])))
+            end = Pose(float(px[i[m]]), float(py[i[m]]), float(h[hs[i[m]]]))
+        ms = tuple(mo for mo, size in seq if abs(size) >= MIN_MOTION)
+        if ms:
+            out.append(Stance(ms, end, float(cost[j])))
+    return out
+
+
+def find_stance(memory: HazardMemory, pose: Pose, goal: tuple[float, float], tolerance: float) -> Stance | None:
+    """The quickest candidate (module docstring) from ``pose`` that ends within the aim radius of ``goal`` in a
+    stance clear of the remembered hazards, every motion of it allowed by the motion check; None if there is
+    none among the first ``MAX_CHECKED`` clear stances."""
+    aim = max(tolerance - AIM_SLACK, tolerance / 2.0)
+    pts = memory.points if not len(memory.contacts) else np.vstack([memory.points, memory.contacts])
+    if len(pts):
+        pts = pts[np.hypot(pts[:, 0] - goal[0], pts[:, 1] - goal[1]) <= POINTS_RADIUS]
+    refused: set[tuple[Motion, ...]] = set()  # motion prefixes the check refused (a first turn is shared by many)
+    allowed: set[tuple[Motion, ...]] = set()
+    for st in candidates(memory.vehicle, pose, goal, aim, pts, memory.margin)[:MAX_CHECKED]:
+        p = pose
+        for n, m in enumerate(st.motions):
+            prefix = st.motions[:n + 1]
+            if prefix in refused:
+                break
+            if prefix not in allowed:
+                if memory.check(p, m) is not None:
+                    refused.add(prefix)
+                    break
+                allowed.add(prefix)
+            p = memory.vehicle.apply(p, m)
+        else:
+            return st
+    return None
+
+
+@dataclass
+class FinalApproach:
+    """The navigator's final-approach planner for one way-point (``Rocky3Navigator.approach``): called with
+    the estimated pose, the goal and the tolerance, it answers the motions of a stance (:func:`find_stance`),
+    [] when there is none, or None when it does not search.  It does not plan twice from the same pose on the same hazard map, nor more than ``MAX_ATTEMPTS``
+    times."""
+
+    memory: HazardMemory
+    attempts: int = 0
+    _last: tuple[float, float, float, int, int] | None = field(default=None, repr=False)
+
+    def __call__(self, pose: Pose, goal: tuple[float, float], tolerance: float) -> list[Motion] | None:
+        key = (round(pose.x, 3), round(pose.y, 3), round(pose.heading, 3),
+               len(self.memory.points), len(self.memory.contacts))
+        if self.attempts >= MAX_ATTEMPTS or key == self._last:
+            return None
+        self._last = key
+        self.attempts += 1
+        st = find_stance(self.memory, pose, goal, tolerance)
+        return [] if st is None else list(st.motions)
