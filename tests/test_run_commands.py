@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -94,3 +95,31 @@ def test_beacon_localization(tmp_path):
     lost = run_mission(RunSpec(str(m), terrain="tests/data/terrains/run_clear.toml", perception="oracle",
                                localization="beacon"), tmp_path / "bl", faults=FaultInjection(beacon_lost=True))
     assert lost.status == "failed" and lost.failure_reason == "no position fix: radio beacon lost"
+
+
+@pytest.mark.slow
+def test_face_beside_a_rock_backs_off_when_the_turn_is_refused(tmp_path):
+    """missions/seismometer.r7 on vl1 seed 15 (a tuning seed of the product's batch; stereo, as there): after
+    `goto quiet_spot + (0 m, -40 cm) within 30 cm` the rover stands beside a rock and the turn of `face quiet_spot`
+    (+15.9 deg) is refused: its front-left corner would sweep into the rock.  That refusal was the command's fault
+    ("turn not made", nav.collision).  Now the turn goes the other way round if the hazard map allows, else the
+    rover backs off the nominal translation (checked too) and turns from there: the command succeeds and the
+    vehicle faces the spot, as the sun sensor sees it, within the command's 3 deg."""
+    from rocky7.harness.run import run_mission
+    from rocky7.harness.summary import RunSpec
+
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "run"
+    s = run_mission(RunSpec(str(root / "missions" / "seismometer.r7"), terrain="vl1", seed=15), out)
+    ev = read_events(out)
+    face = [e for e in ev if e.get("op") == "turn"]
+    assert any(e["event"] == "refused" for e in face)
+    assert not any(e["event"] == "command-fault" for e in face)
+    assert s.status == "success", s.failure_reason
+    # the heading after the face command: toward (9.3, 4.0) from the nominal axis, 0.165 m behind the centre
+    t = trajectory(out)
+    done = max(e["t"] for e in face)
+    row = t[np.searchsorted(t[:, 0], done, side="right") - 1]
+    ax = (row[2] - 0.165 * math.cos(row[4]), row[3] - 0.165 * math.sin(row[4]))
+    want = math.atan2(4.0 - ax[1], 9.3 - ax[0])
+    assert abs(math.remainder(row[4] - want, 2 * math.pi)) <= math.radians(3.0) + 0.02  # + the estimate's drift

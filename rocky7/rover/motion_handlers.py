@@ -19,12 +19,12 @@ from rocky7.failures import NAV_COLLISION, NAV_HIGH_CENTRE, NAV_NO_PATH, SCIENCE
 from rocky7.rover import navigation as nav
 from rocky7.rover.final_approach import FinalApproach
 from rocky7.rover.executive import CommandBehaviour, Status, register_handler
-from rocky7.hardware.vehicle import Turn, wrap_angle
+from rocky7.hardware.vehicle import Straight, Turn, wrap_angle
 
 # --- timing and tolerances (project choices; the paper gives none of them) ------------------------------
 PANEL_MOVE_TIME = 5.0  # [s] pointing the one-axis solar panel (motors on)
 TURN_TOLERANCE = math.radians(3.0)  # [rad] `turn` re-turns until the sun-corrected heading is this close
-TURN_MAX_STEPS = 4  # motions a `turn` command may use
+TURN_MAX_STEPS = 6  # motions a `turn` command may use (the turn, corrections, and a way round a hazard)
 WAIT_CHUNK = 60.0  # [s] a `wait` advances the clock this much per decision (budgets are checked between)
 ROCK_STANDOFF = 0.05  # [m] gap left between the vehicle's end and a rock that a `goto` targets
 
@@ -120,10 +120,14 @@ class Goto(CommandBehaviour):
 class TurnCommand(CommandBehaviour):
     """``turn``: rotate about the nominal axis to an absolute heading or to face a point (the heading at which
     the vehicle centre faces it once the turn about the axis is made: the bearing from the axis point); the
-    heading is checked with the sun sensor after each motion and corrected until within ``TURN_TOLERANCE``."""
+    heading is checked with the sun sensor after each motion and corrected until within ``TURN_TOLERANCE``.  A turn
+    the hazard check refuses (or a rock stops) is made the other way round if the map allows it, else after backing
+    off the nominal translation once (``update``)."""
 
     def start(self) -> Status | None:
         self.steps = 0
+        self.refused_way = 0.0  # the sign of the last turn the hazard check refused or a rock stopped (0: none)
+        self.backed_off = False
         if self.params.face is not None:
             p = self.ctx.resolve(self.params.face)
             if p is None:
@@ -153,14 +157,37 @@ class TurnCommand(CommandBehaviour):
         if self.steps >= TURN_MAX_STEPS:
             return self.fail(f"heading still {math.degrees(e):.1f} deg off after {self.steps} turns", NAV_NO_PATH)
         self.steps += 1
-        out = self.ctx.move(Turn(e))
+        turn = Turn(e)
+        if self.refused_way and math.copysign(1.0, e) == self.refused_way:
+            # A turn in place sweeps the front corners 0.53 m about the nominal axis: beside a rock (a `goto ...
+            # within L` ends where it may) one way can be refused or stopped where the other way round is free
+            # (missions/seismometer.r7 on vl1 seeds 15, 16, 19: `face quiet_spot` after the goto beside a rock).
+            # Project choice: the other way round when the hazard map allows it, else back off the nominal
+            # translation (checked like every motion) once, and turn from there.
+            other = Turn(e - math.copysign(2.0 * math.pi, e))
+            if self.ctx.check([other]) is None:
+                turn = other
+            elif not self.backed_off:
+                self.backed_off = True
+                self.refused_way = 0.0
+                out = self.ctx.move(Straight(-nav.NavigationParameters().nominal_translation), "rear")
+                if out.fault:
+                    return self.fail(out.fault, SENSOR_FAULT)
+                if out.refused or not out.completed:
+                    return self.fail(f"turn not made, and no room to back off: {out.reason}", NAV_COLLISION)
+                return Status.RUNNING
+        out = self.ctx.move(turn)
         if out.fault:
             return self.fail(out.fault, SENSOR_FAULT)
-        if out.refused:
-            return self.fail(f"turn not made: {out.reason}", NAV_COLLISION)
-        if not out.completed:
+        if out.refused or not out.completed:
             r = out.reason or ""
+            if self.steps < TURN_MAX_STEPS and (out.refused or "collision" in r):
+                self.refused_way = math.copysign(1.0, turn.angle)  # the next step goes round the other way
+                return Status.RUNNING
+            if out.refused:
+                return self.fail(f"turn not made: {out.reason}", NAV_COLLISION)
             return self.fail(f"turn stopped: {out.reason}", NAV_COLLISION if "collision" in r else NAV_HIGH_CENTRE)
+        self.refused_way = 0.0
         return Status.RUNNING
 
     def finish(self, status: Status) -> None:
