@@ -98,6 +98,23 @@ def test_no_stance_when_the_goal_is_too_near_the_rock_hand_worked():
     assert fa.find_stance(_memory(_square(1.0, 1.2, -0.8, 0.8)), Pose(0.0, 0.0, 0.0), (0.95, 0.0), 0.25) is None
 
 
+def test_the_near_margin_when_the_standard_one_leaves_no_stance_hand_worked():
+    """The goal 8 cm from the wall's face, the vehicle coming along the wall as above.  With the 8 cm margin the
+    side-on stance needs x_c < 1.0 - 0.325 = 0.675, 24.5 cm from the goal, beyond the 23 cm aim radius: none.  With
+    NEAR_MARGIN (4 cm) x_c < 1.0 - 0.285 = 0.715, 20.5 cm from the goal: the planner answers that stance and its
+    margin (which the navigator's moves then carry to the check: the box test below)."""
+    wall = _square(1.0, 1.2, -0.8, 0.8)
+    start, goal = Pose(0.5, -1.0, math.pi / 2), (0.92, 0.0)
+    assert fa.NEAR_MARGIN == pytest.approx(0.04)
+    assert fa.find_stance(_memory(wall), start, goal, 0.25) is None
+    plan = fa.FinalApproach(_memory(wall))(start, goal, 0.25)
+    assert plan is not None and plan.motions and plan.margin == fa.NEAR_MARGIN
+    p = start
+    for m in plan.motions:
+        p = VEH.apply(p, m)
+    assert math.hypot(p.x - goal[0], p.y - goal[1]) <= 0.23 + 1e-9 and 0.69 - 1e-9 <= p.x < 0.715
+
+
 def test_on_open_ground_the_quickest_stance_is_the_straight_into_the_aim_circle():
     """No hazard: the goal 0.5 m straight ahead; the quickest candidate is the straight to the first point within
     the aim radius (25 - 2 cm), 0.5 - 0.23 = 0.27 m."""
@@ -116,9 +133,9 @@ def test_a_stance_needs_a_motion_the_check_allows():
 def test_the_planner_does_not_plan_twice_from_the_same_place_on_the_same_map():
     m = _memory(ROCK)
     planner = fa.FinalApproach(m)
-    assert planner(Pose(0.0, 0.0, 0.0), (0.88, 0.0), 0.25)
+    assert planner(Pose(0.0, 0.0, 0.0), (0.88, 0.0), 0.25).motions
     assert planner(Pose(0.0, 0.0, 0.0), (0.88, 0.0), 0.25) is None  # same pose, same map
-    assert planner(Pose(0.01, 0.0, 0.0), (0.88, 0.0), 0.25)  # moved
+    assert planner(Pose(0.01, 0.0, 0.0), (0.88, 0.0), 0.25).motions  # moved
     assert planner.attempts == 2
 
 
@@ -146,7 +163,7 @@ def _drive(params: NavigationParameters, goal: tuple[float, float], start: Pose,
             mem.add_look(pose, req.cameras.value, c.hazards)
             req = nav.feed(Classified(c))
         else:
-            if mem.check(pose, req.motion) is not None:
+            if mem.check(pose, req.motion, req.margin) is not None:
                 req = nav.feed(Moved(pose, False, "refused: hazard", refused=True))
                 continue
             poses = VEH.sample(pose, req.motion, VEH.samples_for(req.motion, 0.01))
@@ -158,20 +175,24 @@ def _drive(params: NavigationParameters, goal: tuple[float, float], start: Pose,
     return req, pose, touched, nav
 
 
-def test_navigator_reaches_a_goal_beside_a_rock_with_the_final_approach():
+@pytest.mark.parametrize("gap", [0.12, 0.08])
+def test_navigator_reaches_a_goal_beside_a_rock_with_the_final_approach(gap):
     """A 40 x 40 cm box 30 cm high (an obstacle: above 16 cm) with its face at x = 1.0 m, the goal 12 cm in front of
     it, the rover 2.5 m away facing it, tolerance 25 cm.  Facing the box the grown front must stay short of it:
     the centre at most 1.0 - 0.385 = 0.615 m, 0.265 m from the goal, out of the tolerance: Fig. 6 without the final
     approach turns round the goal until a give-up bound.  Side-on the centre may come to x < 1.0 - 0.325 = 0.675,
-    0.205 m from the goal: with the final approach the rover arrives within the tolerance, never touching the box."""
-    goal, start = (0.88, 0.0), Pose(-1.62, 0.0, 0.0)
+    0.205 m from the goal: with the final approach the rover arrives within the tolerance, never touching the box.
+    With the goal 8 cm from the face, facing leaves it 30.5 cm away; the approach then needs the near margin
+    (4 cm), and every move of it is checked with that margin."""
+    goal, start = (1.0 - gap, 0.0), Pose(-1.5 - gap, 0.0, 0.0)
     off = NavigationParameters(final_approach=False)
     req, _, _, _ = _drive(off, goal, start, with_planner=True)
     assert isinstance(req, Failed) and req.category == "nav.no_path"
     req, pose, touched, nav = _drive(NavigationParameters(), goal, start, with_planner=True)
     assert isinstance(req, Arrived), req
     assert math.hypot(pose.x - goal[0], pose.y - goal[1]) <= 0.25 and not touched
-    assert any(e.target is NavState.FINAL_APPROACH for e in nav.events)
+    approach = [e.reason for e in nav.events if e.target is NavState.FINAL_APPROACH]
+    assert approach and (("check margin 4 cm" in approach[-1]) == (gap < 0.1))
     # without a planner (the navigator's unit tests) nothing changes: the same failure
     req, _, _, _ = _drive(NavigationParameters(), goal, start, with_planner=False)
     assert isinstance(req, Failed)

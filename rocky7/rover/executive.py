@@ -463,8 +463,8 @@ class HandlerContext:
     def emit(self, machine: str, event: str, detail: str = "", **data: Any) -> None:
         self._x.emit(machine, event, detail, **data)
 
-    def move(self, motion: Motion, cameras: str = "front") -> MoveOutcome:
-        return self._x.move(motion, cameras)
+    def move(self, motion: Motion, cameras: str = "front", margin: float | None = None) -> MoveOutcome:
+        return self._x.move(motion, cameras, margin)
 
     def check(self, motions: Sequence[Motion]) -> str | None:
         """Would this sequence of motions, planned from the current estimate, sweep the vehicle into a hazard
@@ -647,19 +647,20 @@ class Executive:
         if isinstance(s, np.ndarray):
             self.estimator.update_sun(s, self.world.local_solar_time, self.world.time)
 
-    def move(self, motion: Motion, cameras: str = "front") -> MoveOutcome:
+    def move(self, motion: Motion, cameras: str = "front", margin: float | None = None) -> MoveOutcome:
         """Make one motion, after checking it against the latest hazard map (``rocky7/rover/motion_check.py``):
         a motion that would sweep the vehicle into a known hazard is not made and comes back not completed,
         ``refused``, with the reason naming the hazard.  Every motion of every command comes here.  A motion
         into ground no recent look has seen is preceded by a look with the cameras facing it
-        (``HazardMemory.look_first``)."""
+        (``HazardMemory.look_first``).  ``margin`` [m]: the check's margin (None: ``motion_check.MARGIN``; the
+        goto's final approach, right after a look, uses ``final_approach.NEAR_MARGIN`` when nothing else fits)."""
         end = self.hazards.look_first(self.estimator.pose, motion)
         if end is not None:
             self.emit("navigation", "look-first", f"{end} cameras: the {describe(motion)} enters ground not seen yet")
             self.perceive(end)
             if self.fault:
                 return MoveOutcome(self.estimator.pose, False, self.fault, self.fault)
-        refusal = self.hazards.check(self.estimator.pose, motion)
+        refusal = self.hazards.check(self.estimator.pose, motion, margin)
         if refusal is not None:
             why = refusal.text(describe(motion))
             self.emit("navigation", "refused", why, x=refusal.x, y=refusal.y)

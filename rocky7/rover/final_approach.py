@@ -31,7 +31,9 @@ of a metre), but never below half the tolerance.  A candidate is taken when its 
 (61 x 49 cm grown by the motion check's margin) holds no remembered hazard or contact point and every one
 of its motions passes :meth:`HazardMemory.check` from the pose the previous one ends in.  Among those, the
 quickest (``Vehicle.duration``, backward straights ``BACKWARD_COST`` times over, plus ``MOTION_COST`` per motion)
-is driven.  The navigator looks with the cameras facing each straight before it makes it (the plan was made on
+is driven.  When no candidate fits with the standard margin (8 cm, ``motion_check.MARGIN``), the search is made
+again with ``NEAR_MARGIN`` (4 cm), and the motions are then checked with it when they are made: a goal 10-15 cm
+from a rock has no side-on stance with the standard margin within a 25 cm tolerance.  The navigator looks with the cameras facing each straight before it makes it (the plan was made on
 earlier looks; Fig. 6 looks before each move), and each motion is checked again when it is made
 (``Executive.move``): a refusal there sends the navigator on as after any refused motion, and the next attempt
 plans on the new look.
@@ -47,6 +49,7 @@ import numpy as np
 from rocky7.constants import VEHICLE_LENGTH, VEHICLE_WIDTH
 from rocky7.hardware.vehicle import Motion, Pose, Straight, Turn, Vehicle, wrap_angle
 from rocky7.rover.motion_check import HazardMemory
+from rocky7.rover.navigation import ApproachPlan
 
 HEADINGS = 36  # candidate headings round the circle (project choice: every 10 deg; a 61 cm vehicle turned 10 deg
 # moves its end 3 cm sideways, under the 8 cm margin)
@@ -65,6 +68,10 @@ MOTION_COST = 2.0  # [s] project choice: added per motion (a stop, perhaps a 2 s
 MAX_CHECKED = 80  # candidates whose motions are swept, at most, per attempt (project choice: about 0.2 s)
 MAX_ATTEMPTS = 6  # attempts per way-point (project choice: a fresh look may refuse a plan; then it plans again)
 POINTS_RADIUS = 2.0  # [m] hazard points farther than this from the goal play no part in a stance
+NEAR_MARGIN = 0.04  # [m] project choice: the motion check's margin for a final approach when none fits with the
+# standard 8 cm (motion_check.MARGIN: 3 cm for a rock's rim beyond a hazard cell's centre + 5 cm of the estimate's
+# drift between a look and the motion that passes the hazard); the approach is planned on the look just made and
+# each straight follows a fresh look, so the drift allowance is cut to 1 cm
 
 
 @dataclass(frozen=True)
@@ -178,24 +185,26 @@ def candidates(vehicle: Vehicle, pose: Pose, goal: tuple[float, float], aim: flo
     return out
 
 
-def find_stance(memory: HazardMemory, pose: Pose, goal: tuple[float, float], tolerance: float) -> Stance | None:
+def find_stance(memory: HazardMemory, pose: Pose, goal: tuple[float, float], tolerance: float,
+                margin: float | None = None) -> Stance | None:
     """The quickest candidate (module docstring) from ``pose`` that ends within the aim radius of ``goal`` in a
-    stance clear of the remembered hazards, every motion of it allowed by the motion check; None if there is
-    none among the first ``MAX_CHECKED`` clear stances."""
+    stance clear of the remembered hazards, every motion of it allowed by the motion check with ``margin``
+    (None: the memory's); None if there is none among the first ``MAX_CHECKED`` clear stances."""
+    grow = memory.margin if margin is None else margin
     aim = max(tolerance - AIM_SLACK, tolerance / 2.0)
     pts = memory.points if not len(memory.contacts) else np.vstack([memory.points, memory.contacts])
     if len(pts):
         pts = pts[np.hypot(pts[:, 0] - goal[0], pts[:, 1] - goal[1]) <= POINTS_RADIUS]
     refused: set[tuple[Motion, ...]] = set()  # motion prefixes the check refused (a first turn is shared by many)
     allowed: set[tuple[Motion, ...]] = set()
-    for st in candidates(memory.vehicle, pose, goal, aim, pts, memory.margin)[:MAX_CHECKED]:
+    for st in candidates(memory.vehicle, pose, goal, aim, pts, grow)[:MAX_CHECKED]:
         p = pose
         for n, m in enumerate(st.motions):
             prefix = st.motions[:n + 1]
             if prefix in refused:
                 break
             if prefix not in allowed:
-                if memory.check(p, m) is not None:
+                if memory.check(p, m, margin) is not None:
                     refused.add(prefix)
                     break
                 allowed.add(prefix)
@@ -208,15 +217,16 @@ def find_stance(memory: HazardMemory, pose: Pose, goal: tuple[float, float], tol
 @dataclass
 class FinalApproach:
     """The navigator's final-approach planner for one way-point (``Rocky3Navigator.approach``): called with
-    the estimated pose, the goal and the tolerance, it answers the motions of a stance (:func:`find_stance`),
-    [] when there is none, or None when it does not search.  It does not plan twice from the same pose on the same hazard map, nor more than ``MAX_ATTEMPTS``
+    the estimated pose, the goal and the tolerance, it answers the motions of a stance (:func:`find_stance`) with
+    the motion check's standard margin, or else with ``NEAR_MARGIN``; no motions when there is none either way;
+    None when it does not search.  It does not plan twice from the same pose on the same hazard map, nor more than ``MAX_ATTEMPTS``
     times."""
 
     memory: HazardMemory
     attempts: int = 0
     _last: tuple[float, float, float, int, int] | None = field(default=None, repr=False)
 
-    def __call__(self, pose: Pose, goal: tuple[float, float], tolerance: float) -> list[Motion] | None:
+    def __call__(self, pose: Pose, goal: tuple[float, float], tolerance: float) -> ApproachPlan | None:
         key = (round(pose.x, 3), round(pose.y, 3), round(pose.heading, 3),
                len(self.memory.points), len(self.memory.contacts))
         if self.attempts >= MAX_ATTEMPTS or key == self._last:
@@ -224,4 +234,7 @@ class FinalApproach:
         self._last = key
         self.attempts += 1
         st = find_stance(self.memory, pose, goal, tolerance)
-        return [] if st is None else list(st.motions)
+        if st is not None:
+            return ApproachPlan(st.motions)
+        st = find_stance(self.memory, pose, goal, tolerance, NEAR_MARGIN)
+        return ApproachPlan(()) if st is None else ApproachPlan(st.motions, NEAR_MARGIN)

@@ -223,14 +223,16 @@ class HazardMemory:
             return None
         return end if self.unseen_area(pose, motion) > UNSEEN_LIMIT else None
 
-    def check(self, pose: Pose, motion: Motion) -> Refusal | None:
-        """None when the motion's swept envelope from ``pose`` meets no remembered hazard, else why not."""
+    def check(self, pose: Pose, motion: Motion, margin: float | None = None) -> Refusal | None:
+        """None when the motion's swept envelope from ``pose`` (grown by ``margin``, None: the memory's ``margin``)
+        meets no remembered hazard, else why not."""
         p = self._all_points(motion)
         if not len(p):
             return None
         n = self.vehicle.samples_for(motion, SAMPLE_SPACING)
         poses = self.vehicle.sample(pose, motion, n)
-        hl, hw = VEHICLE_LENGTH / 2.0 + self.margin, VEHICLE_WIDTH / 2.0 + self.margin
+        grow = self.margin if margin is None else margin
+        hl, hw = VEHICLE_LENGTH / 2.0 + grow, VEHICLE_WIDTH / 2.0 + grow
         reach = math.hypot(hl, hw)
         d0 = np.hypot(p[:, 0] - pose.x, p[:, 1] - pose.y)
         span = float(np.max(np.hypot(poses[:, 0] - pose.x, poses[:, 1] - pose.y)))

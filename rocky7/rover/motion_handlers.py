@@ -97,7 +97,7 @@ class Goto(CommandBehaviour):
                 return self.fail(ctx.sensor_fault, SENSOR_FAULT)
             self.req = self.nav.feed(nav.Classified(c))
         elif isinstance(req, nav.Move):
-            out = ctx.move(req.motion, req.cameras.value)
+            out = ctx.move(req.motion, req.cameras.value, req.margin)
             if out.fault is not None:
                 return self.fail(out.fault, SENSOR_FAULT)
             self.req = self.nav.feed(nav.Moved(out.pose, out.completed, out.reason, out.refused))

@@ -249,6 +249,16 @@ class Move:
 
     motion: Motion
     cameras: CameraEnd = CameraEnd.FRONT
+    margin: float | None = None  # [m] the hazard check's margin (None: motion_check.MARGIN)
+
+
+@dataclass(frozen=True)
+class ApproachPlan:
+    """The final approach's planner's answer (``Rocky3Navigator.approach``): the motions to a stance within the
+    tolerance (none: no stance found) and the hazard check's margin they were planned with (None: the standard)."""
+
+    motions: tuple[Motion, ...]
+    margin: float | None = None
 
 
 @dataclass(frozen=True)
@@ -312,9 +322,9 @@ class Rocky3Navigator:
     params: NavigationParameters = field(default_factory=NavigationParameters)
     handlers: list[Callable[[NavEvent], None]] = field(default_factory=list)
     # the final approach's planner (rocky7/rover/final_approach.py, on the rover's hazard map): (pose, goal,
-    # tolerance) -> the motions to a stance within the tolerance, [] when it found none, None when it did not
-    # search (from the same place on the same map again); None here: no final approach
-    approach: Callable[[Pose, tuple[float, float], float], list[Motion] | None] | None = None
+    # tolerance) -> the plan to a stance within the tolerance (no motions when it found none), None when it did
+    # not search (from the same place on the same map again); None here: no final approach
+    approach: Callable[[Pose, tuple[float, float], float], ApproachPlan | None] | None = None
 
     def __post_init__(self) -> None:
         self.state = NavState.IDLE
@@ -337,6 +347,7 @@ class Rocky3Navigator:
         self._after_move: Callable[[], Request] | None = None
         self._cameras = CameraEnd.FRONT
         self._approach_plan: list[Motion] = []  # the final approach's motions still to make
+        self._approach_margin: float | None = None  # and the check's margin they were planned with
 
     # -- public ---------------------------------------------------------------------------------
     @property
@@ -431,13 +442,14 @@ class Rocky3Navigator:
         bearing = math.atan2(self.goal[1] - self.pose.y, self.goal[0] - self.pose.x)
         return float(wrap_angle(bearing - self.pose.heading))
 
-    def _move(self, motion: Motion, then: Callable[[], Request], cameras: CameraEnd = CameraEnd.FRONT) -> Move:
+    def _move(self, motion: Motion, then: Callable[[], Request], cameras: CameraEnd = CameraEnd.FRONT,
+              margin: float | None = None) -> Move:
         self.motions += 1
         self._last_motion = motion
         self._cameras = cameras
         self._awaiting = "move"
         self._after_move = then
-        return Move(motion, cameras)
+        return Move(motion, cameras, margin)
 
     def _count_turning(self, refused: bool) -> None:
         """Add the last motion's heading change to the give-up bound's account."""
@@ -508,15 +520,17 @@ class Rocky3Navigator:
             return None
         assert self.pose is not None
         plan = self.approach(self.pose, self.goal, p.position_error_small)
-        if not plan:
+        if plan is None or not plan.motions:
             if plan is not None:  # searched: say so in the log (None: not searched again from here)
                 self.events.append(NavEvent(len(self.events), self.state, self.state,
                                             "final approach: no stance within the tolerance that the hazard map allows"))
             return None
         self.previous_obstacle = None
         self.alley_length = 0.0
-        return self._go(NavState.FINAL_APPROACH, f"final approach: {'; '.join(describe(m) for m in plan)}",
-                        lambda: self._approach_moves(list(plan)))
+        self._approach_margin = plan.margin
+        near = "" if plan.margin is None else f" (check margin {plan.margin * 100:.0f} cm)"
+        return self._go(NavState.FINAL_APPROACH, f"final approach{near}: {'; '.join(describe(m) for m in plan.motions)}",
+                        lambda: self._approach_moves(list(plan.motions)))
 
     def _approach_moves(self, plan: list[Motion], looked: bool = False) -> Request:
         """The final approach's next motion; before a straight, a look with the cameras facing it (the plan was
@@ -534,7 +548,7 @@ class Rocky3Navigator:
             then = lambda: self._approach_moves(plan)  # noqa: E731
         else:
             then = lambda: self._go(NavState.TURN_TO_GOAL, "final approach made", self._do_turn_to_goal)  # noqa: E731
-        return self._move(m, then, cameras=cameras)
+        return self._move(m, then, cameras=cameras, margin=self._approach_margin)
 
     def _view_depth(self) -> float | None:
         """How far beyond the vehicle's end the front view is judged (None: Fig. 6's 50 cm)."""
