@@ -223,3 +223,22 @@ def test_sample_return_second_way_point_vl1_seed17(tmp_path):
     assert nav[arrive - 1]["from"] == "final-approach"  # the arrival is the final approach's
     end = (out / "trajectory.csv").read_text(encoding="utf-8").splitlines()[-1].split(",")
     assert math.hypot(float(end[6]) - 4.9, float(end[7]) - 7.2) <= 0.25  # the navigator's test, on the estimate
+
+
+def test_turn_plan_backs_off_until_the_corner_clears_a_rock_hand_worked():
+    """`turn to 90 deg` from the origin heading 0 with a hazard point at (0.10, 0.50) m, beside the front-left
+    corner.  The nominal axis is at (-0.165, 0); the grown envelope's corners (0.47 + 0.08, 0.245 + 0.08) from it
+    swing on hypot(0.55, 0.325) = 0.639 m, and the point is 0.566 m from the axis: the left turn sweeps it.  The
+    turn the other way round ends at the same pose, 90 deg, where the point is inside the grown envelope (0.335 m
+    ahead of the centre (-0.165, 0.165), 0.265 m to its right: under 0.385 and 0.325).  Backing off b moves the
+    axis to (-0.165 + b, 0): the point leaves every swept envelope when hypot(0.265 - b, 0.5) > 0.639, b < -0.133 m;
+    the 5 cm steps give -0.15 m, then the quarter turn left - quicker than any turn the long way round."""
+    from rocky7.rover.final_approach import turn_plan
+
+    m = _memory(np.array([[0.10, 0.50]]))
+    plan = turn_plan(m, Pose(0.0, 0.0, 0.0), lambda p: math.pi / 2)
+    assert plan is not None and len(plan) == 2
+    assert isinstance(plan[0], Straight) and plan[0].distance == pytest.approx(-0.15)
+    assert isinstance(plan[1], Turn) and plan[1].angle == pytest.approx(math.pi / 2)
+    # nothing in the way: the turn alone
+    assert turn_plan(_memory(np.zeros((0, 2))), Pose(0.0, 0.0, 0.0), lambda p: math.pi / 2) == [Turn(math.pi / 2)]

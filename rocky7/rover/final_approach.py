@@ -42,6 +42,7 @@ plans on the new look.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -212,6 +213,37 @@ def find_stance(memory: HazardMemory, pose: Pose, goal: tuple[float, float], tol
         else:
             return st
     return None
+
+
+TURN_STRAIGHTS = tuple(sorted((round(0.05 * k, 2) for k in range(-10, 11)), key=lambda b: (abs(b), b)))
+# [m] the straights tried before a turn that the hazard check refused: none, then back or on by 5 cm steps, up to
+# two nominal translations (Table 5); project choice
+
+
+def turn_plan(memory: HazardMemory, pose: Pose, heading_at: Callable[[Pose], float]) -> list[Motion] | None:
+    """A straight (``TURN_STRAIGHTS``, shortest first) and a turn in place to the heading ``heading_at`` gives for
+    the pose after the straight, the turn either way round, that the motion check allows from ``pose``; the
+    quickest such pair, or None.  For a ``turn`` or ``face`` command whose turn beside a rock was refused or
+    stopped: the front corners swing on 0.53 m about the nominal axis, and a few centimetres back or on, or the
+    turn the other way round, often clears the rock."""
+    v = memory.vehicle
+    best: tuple[float, list[Motion]] | None = None
+    k_turn = v.duration(Turn(1.0))
+    for b in TURN_STRAIGHTS:
+        if best is not None and abs(b) / v.max_speed >= best[0]:
+            break  # longer straights cannot be quicker
+        first = [Straight(b)] if b else []
+        if first and memory.check(pose, first[0]) is not None:
+            continue
+        p1 = v.apply(pose, first[0]) if first else pose
+        e = float(wrap_angle(heading_at(p1) - p1.heading))
+        for a in sorted((e, e - math.copysign(2.0 * math.pi, e)), key=abs):
+            cost = abs(b) / v.max_speed + abs(a) * k_turn
+            if best is not None and cost >= best[0]:
+                continue
+            if abs(a) < MIN_MOTION or memory.check(p1, Turn(a)) is None:
+                best = (cost, first + ([Turn(a)] if abs(a) >= MIN_MOTION else []))
+    return None if best is None or not best[1] else best[1]
 
 
 @dataclass

@@ -17,9 +17,9 @@ from rocky7.commands import RockTarget
 from rocky7.constants import VEHICLE_LENGTH
 from rocky7.failures import NAV_COLLISION, NAV_HIGH_CENTRE, NAV_NO_PATH, SCIENCE_NO_TARGET, SENSOR_FAULT
 from rocky7.rover import navigation as nav
-from rocky7.rover.final_approach import FinalApproach
+from rocky7.rover.final_approach import FinalApproach, turn_plan
 from rocky7.rover.executive import CommandBehaviour, Status, register_handler
-from rocky7.hardware.vehicle import Straight, Turn, wrap_angle
+from rocky7.hardware.vehicle import Motion, Pose, Straight, Turn, wrap_angle
 
 # --- timing and tolerances (project choices; the paper gives none of them) ------------------------------
 PANEL_MOVE_TIME = 5.0  # [s] pointing the one-axis solar panel (motors on)
@@ -121,13 +121,13 @@ class TurnCommand(CommandBehaviour):
     """``turn``: rotate about the nominal axis to an absolute heading or to face a point (the heading at which
     the vehicle centre faces it once the turn about the axis is made: the bearing from the axis point); the
     heading is checked with the sun sensor after each motion and corrected until within ``TURN_TOLERANCE``.  A turn
-    the hazard check refuses (or a rock stops) is made the other way round if the map allows it, else after backing
-    off the nominal translation once (``update``)."""
+    the hazard check refuses (or a rock stops) is made the other way round, or after a short straight back or on,
+    whichever the hazard map allows (``final_approach.turn_plan``)."""
 
     def start(self) -> Status | None:
         self.steps = 0
-        self.refused_way = 0.0  # the sign of the last turn the hazard check refused or a rock stopped (0: none)
-        self.backed_off = False
+        self.detour: list[Motion] = []  # the motions of a way round a refused turn still to make
+        self.last_refusal: str | None = None
         if self.params.face is not None:
             p = self.ctx.resolve(self.params.face)
             if p is None:
@@ -136,7 +136,8 @@ class TurnCommand(CommandBehaviour):
         self.ctx.navigation.go("turning", "turn command")
         return None
 
-    def _target(self) -> float:
+    def _target(self, pose: Pose | None = None) -> float:
+        """The heading to turn to, from the estimated pose (or ``pose``)."""
         if self.params.heading is not None:
             return float(self.params.heading)
         # The bearing of the face point from the nominal rotation axis, not from the vehicle centre: a turn in
@@ -145,49 +146,38 @@ class TurnCommand(CommandBehaviour):
         # axis point and the point then lie on one line).  Aimed from the centre, every turn moved the bearing
         # again: 0.47 m from the point the four turns converged to 3.8 deg only and the command failed
         # (missions/seismometer.r7 on mars_nominal seed 2, `face quiet_spot` after a `goto ... within 30 cm`).
-        p = self.ctx.estimate.pose
+        p = self.ctx.estimate.pose if pose is None else pose
         ax = self.ctx.vehicle.axis_x
         x, y = p.x + ax * math.cos(p.heading), p.y + ax * math.sin(p.heading)
         return math.atan2(self.face[1] - y, self.face[0] - x)
 
     def update(self) -> Status:
         e = float(wrap_angle(self._target() - self.ctx.estimate.pose.heading))
-        if abs(e) <= TURN_TOLERANCE:
+        if abs(e) <= TURN_TOLERANCE and not self.detour:
             return Status.SUCCESS
         if self.steps >= TURN_MAX_STEPS:
+            if self.last_refusal is not None:
+                return self.fail(f"turn not made: {self.last_refusal}", NAV_COLLISION)
             return self.fail(f"heading still {math.degrees(e):.1f} deg off after {self.steps} turns", NAV_NO_PATH)
         self.steps += 1
-        turn = Turn(e)
-        if self.refused_way and math.copysign(1.0, e) == self.refused_way:
-            # A turn in place sweeps the front corners 0.53 m about the nominal axis: beside a rock (a `goto ...
-            # within L` ends where it may) one way can be refused or stopped where the other way round is free
-            # (missions/seismometer.r7 on vl1 seeds 15, 16, 19: `face quiet_spot` after the goto beside a rock).
-            # Project choice: the other way round when the hazard map allows it, else back off the nominal
-            # translation (checked like every motion) once, and turn from there.
-            other = Turn(e - math.copysign(2.0 * math.pi, e))
-            if self.ctx.check([other]) is None:
-                turn = other
-            elif not self.backed_off:
-                self.backed_off = True
-                self.refused_way = 0.0
-                out = self.ctx.move(Straight(-nav.NavigationParameters().nominal_translation), "rear")
-                if out.fault:
-                    return self.fail(out.fault, SENSOR_FAULT)
-                if out.refused or not out.completed:
-                    return self.fail(f"turn not made, and no room to back off: {out.reason}", NAV_COLLISION)
-                return Status.RUNNING
-        out = self.ctx.move(turn)
+        m: Motion = self.detour.pop(0) if self.detour else Turn(e)
+        out = self.ctx.move(m, "rear" if isinstance(m, Straight) and m.distance < 0 else "front")
         if out.fault:
             return self.fail(out.fault, SENSOR_FAULT)
         if out.refused or not out.completed:
             r = out.reason or ""
-            if self.steps < TURN_MAX_STEPS and (out.refused or "collision" in r):
-                self.refused_way = math.copysign(1.0, turn.angle)  # the next step goes round the other way
-                return Status.RUNNING
-            if out.refused:
-                return self.fail(f"turn not made: {out.reason}", NAV_COLLISION)
-            return self.fail(f"turn stopped: {out.reason}", NAV_COLLISION if "collision" in r else NAV_HIGH_CENTRE)
-        self.refused_way = 0.0
+            if not out.refused and "collision" not in r:
+                return self.fail(f"turn stopped: {out.reason}", NAV_HIGH_CENTRE)
+            # A turn in place sweeps the front corners 0.53 m about the nominal axis: beside a rock (where a `goto
+            # ... within L` may end) it can be refused or stopped where the turn the other way round, or the turn
+            # after a few centimetres back or on, is free (missions/seismometer.r7 on vl1 seed 15: `face
+            # quiet_spot` after the goto beside a rock).  Project choice: the quickest such way round that the
+            # hazard map (with what the refusal or the stop added) allows, each motion checked again when made.
+            self.last_refusal = r
+            self.detour = turn_plan(self.ctx.hazard_memory, self.ctx.estimate.pose, self._target) or []
+            if not self.detour:
+                return self.fail(f"turn not made: {out.reason}" if out.refused else f"turn stopped: {out.reason}",
+                                 NAV_COLLISION)
         return Status.RUNNING
 
     def finish(self, status: Status) -> None:
