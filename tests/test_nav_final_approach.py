@@ -53,13 +53,13 @@ ROCK = _square(1.0, 1.2, -0.1, 0.1)
 def test_stance_before_a_wall_is_side_on_and_clear_hand_worked():
     """A wall of hazard points 1.6 m wide (x in [1.0, 1.2] m, |y| <= 0.8 m), the goal 12 cm in front of its face,
     tolerance 25 cm.  Facing the wall (heading 0) the grown front x_c + 0.385 must stay below 1.0: x_c <= 0.615,
-    26.5 cm from the goal - out of the tolerance, so Fig. 6's straight approach cannot arrive.  At heading h the grown envelope reaches x_c + 0.385 |cos h| + 0.325 |sin h| (the wall spans
-    every y the envelope can reach from within the aim circle: |y| <= 0.23 + 0.385); side-on (+-90 deg) that is
-    x_c < 0.675, and the aim radius (25 - 2 cm) asks x_c >= 0.88 - 0.23 = 0.65; at 90 - d deg the reach is
-    0.385 sin d + 0.325 cos d, above 0.35 for d >= 4 deg: the stance found is side-on within 4 deg, and every pose
-    of its motions (swept every centimetre) keeps the wall out of the grown envelope.  Near the wall only a small
-    turn is free (the front corners swing on 0.53 m about the axis, 0.34 m from the face): the vehicle comes along
-    the wall, from (0.5, -1.0) m heading 90 deg."""
+    26.5 cm from the goal - out of the tolerance, so Fig. 6's straight approach cannot arrive.  At heading h the
+    grown envelope reaches x_c + 0.385 |cos h| + 0.325 |sin h| (the wall spans every y the envelope can reach from
+    within the aim circle: |y| <= 0.23 + 0.385); side-on (+-90 deg) that is x_c < 0.675, and the aim radius (25 - 2
+    cm) asks x_c >= 0.88 - 0.23 = 0.65; at 90 - d deg the reach is 0.385 sin d + 0.325 cos d, above 0.35 for d >= 4
+    deg: the stance found is side-on within 4 deg, and every pose of its motions (swept every centimetre) keeps the
+    wall out of the grown envelope.  Near the wall only a small turn is free (the front corners swing on 0.53 m
+    about the axis, 0.34 m from the face): the vehicle comes along the wall, from (0.5, -1.0) m heading 90 deg."""
     wall = _square(1.0, 1.2, -0.8, 0.8)
     goal = (0.88, 0.0)
     start = Pose(0.5, -1.0, math.pi / 2)

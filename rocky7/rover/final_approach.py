@@ -26,16 +26,16 @@ and a last straight along it (forward at most ``MAX_STRAIGHT``, back at most ``M
   last straight runs along it to the stance (side-on to a rock, a stance on the rim away from the rock is the
   one that fits).
 
-The aim radius is the tolerance less ``AIM_SLACK`` (the estimate's drift and the wheels' slip over a motion
-of a metre), but never below half the tolerance.  A candidate is taken when its final stance's envelope
-(61 x 49 cm grown by the motion check's margin) holds no remembered hazard or contact point and every one
-of its motions passes :meth:`HazardMemory.check` from the pose the previous one ends in.  Among those, the
-quickest (``Vehicle.duration``, backward straights ``BACKWARD_COST`` times over, plus ``MOTION_COST`` per motion)
-is driven.  When no candidate fits with the standard margin (8 cm, ``motion_check.MARGIN``), the search is made
-again with ``NEAR_MARGIN`` (4 cm), and the motions are then checked with it when they are made: a goal 10-15 cm
-from a rock has no side-on stance with the standard margin within a 25 cm tolerance.  The navigator looks with the cameras facing each straight before it makes it (the plan was made on
-earlier looks; Fig. 6 looks before each move), and each motion is checked again when it is made
-(``Executive.move``): a refusal there sends the navigator on as after any refused motion, and the next attempt
+The aim radius is the tolerance less ``AIM_SLACK`` (the estimate's drift and the wheels' slip over a motion of a
+metre), but never below half the tolerance.  A candidate is taken when its final stance's envelope (61 x 49 cm grown
+by the motion check's margin) holds no remembered hazard or contact point and every one of its motions passes
+:meth:`HazardMemory.check` from the pose the previous one ends in.  Among those, the quickest (``Vehicle.duration``,
+backward straights ``BACKWARD_COST`` times over, plus ``MOTION_COST`` per motion) is driven.  When no candidate fits
+with the standard margin (8 cm, ``motion_check.MARGIN``), the search is made again with ``NEAR_MARGIN`` (4 cm), and
+the motions are then checked with it when they are made: a goal 10-15 cm from a rock has no side-on stance with the
+standard margin within a 25 cm tolerance.  The navigator looks with the cameras facing each straight before it makes
+it (the plan was made on earlier looks; Fig. 6 looks before each move), and each motion is checked again when it is
+made (``Executive.move``): a refusal there sends the navigator on as after any refused motion, and the next attempt
 plans on the new look.
 """
 
@@ -251,8 +251,8 @@ class FinalApproach:
     """The navigator's final-approach planner for one way-point (``Rocky3Navigator.approach``): called with
     the estimated pose, the goal and the tolerance, it answers the motions of a stance (:func:`find_stance`) with
     the motion check's standard margin, or else with ``NEAR_MARGIN``; no motions when there is none either way;
-    None when it does not search.  It does not plan twice from the same pose on the same hazard map, nor more than ``MAX_ATTEMPTS``
-    times."""
+    None when it does not search.  It does not plan twice from the same pose on the same hazard map, nor more
+    than ``MAX_ATTEMPTS`` times."""
 
     memory: HazardMemory
     attempts: int = 0

@@ -511,12 +511,14 @@ class Rocky3Navigator:
         # front end (plus the motion check's margin) reaches the rock before the centre is within the tolerance
         # (the vehicle is 61 cm long, Table 1): the straight toward the goal is refused or its view blocked, and
         # steps 5-7 turn round the goal until "12 motions refused" or the 6 pi bound, though a stance side-on to
-        # the rock reaches it (missions/spectro_survey.r7, vl1 seed 11: the way-point (5.7, 3) m beside a rock).
+        # the rock reaches it (missions/sample_return.r7's way-point (4.9, 7.2) m on vl1 seed 17, oracle perception:
+        # tests/test_nav_final_approach.py).
         # The paper's intent is to reach the way-point within its tolerance: near it, when the view is blocked
         # or a motion refused, the rover drives a short turn + straight to a stance within the tolerance that
         # its own hazard map allows (rocky7/rover/final_approach.py), every motion checked as always.
         p = self.params
-        if self.approach is None or not p.final_approach or self._distance() > p.position_error_small + p.final_approach_reach:
+        near = self._distance() <= p.position_error_small + p.final_approach_reach
+        if self.approach is None or not p.final_approach or not near:
             return None
         assert self.pose is not None
         plan = self.approach(self.pose, self.goal, p.position_error_small)
@@ -528,8 +530,8 @@ class Rocky3Navigator:
         self.previous_obstacle = None
         self.alley_length = 0.0
         self._approach_margin = plan.margin
-        near = "" if plan.margin is None else f" (check margin {plan.margin * 100:.0f} cm)"
-        return self._go(NavState.FINAL_APPROACH, f"final approach{near}: {'; '.join(describe(m) for m in plan.motions)}",
+        how = "" if plan.margin is None else f" (check margin {plan.margin * 100:.0f} cm)"
+        return self._go(NavState.FINAL_APPROACH, f"final approach{how}: {'; '.join(describe(m) for m in plan.motions)}",
                         lambda: self._approach_moves(list(plan.motions)))
 
     def _approach_moves(self, plan: list[Motion], looked: bool = False) -> Request:
