@@ -448,3 +448,28 @@ def test_navigator_cuts_the_view_near_its_goal():
         off.start()
         assert off.feed(Localized(Pose(0.0, 0.0, 0.0))).depth is None
 
+
+
+@pytest.mark.slow
+def test_a_side_obstacle_after_a_dead_end_turn_does_not_turn_back_into_it_vl2_seed427(tmp_path):
+    """bench/bench_nav.py, vl2 seed 427 (oracle): the rover, searching round rocks east of the start, walks south
+    into a pocket between rocks and the site's south edge (about (7.97, 0.75) m), threads it, finds it a dead end
+    and backs out.  Then, read literally, three headings alternate for ever: the view toward the pocket is a
+    remembered dead end (turn the search's way), the next shows an obstacle on the side turned toward (turn away:
+    back toward the dead end), the next is the dead end again - the log repeats "remembered dead-end alley ahead"
+    between "turned nominal rotation left/right" until the 6 pi bound, 6 m driven.  Turning on the way it turned
+    from the dead end, the search comes round to open ground and the rover arrives, touching nothing."""
+    case, m = _bench_case(tmp_path, "vl2", 427)
+    assert case.goal == (14.08, 4.83)
+    lit, ev = _run(tmp_path, m, "literal", no_turn_back_into_dead_end=False)
+    assert lit.status == "failed" and lit.failure_category == "nav.no_path"
+    assert "rad without progress" in lit.failure_reason
+    assert sum(e["detail"] == "remembered dead-end alley ahead" for e in ev if e["machine"] == "navigation") >= 5
+    fixed, ev = _run(tmp_path, m, "fixed")
+    assert fixed.status == "success" and fixed.collisions == 0
+    assert any(e["detail"].endswith("away from the dead end behind") for e in ev if e["machine"] == "navigation")
+    end = (tmp_path / "fixed" / "trajectory.csv").read_text(encoding="utf-8").splitlines()[-1].split(",")
+    assert math.hypot(float(end[6]) - case.goal[0], float(end[7]) - case.goal[1]) <= 0.25  # the estimate: arrived
+    # the true vehicle: within the tolerance plus the dead reckoning's drift over the drive (17.6 m here, about
+    # twice the grid's path: the pocket and back; 2 % of the distance, the odometry's and gyro's drift over it)
+    assert math.hypot(float(end[2]) - case.goal[0], float(end[3]) - case.goal[1]) <= 0.25 + 0.02 * fixed.distance_m

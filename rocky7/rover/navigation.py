@@ -101,6 +101,8 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
   moved): a second turn refused the other way is "both ways refused" (``keep_refused_turn``).
 - Where both turns were refused, the way in is remembered as a dead end (its mouth where the back-off ends):
   the search that turns on round the rocks beside it does not drive straight back in (``remember_turn_trap``).
+- A side obstacle seen right after a turn away from a remembered dead end does not turn the vehicle back
+  toward that dead end: the search turns on the way it turned from it (``no_turn_back_into_dead_end``).
 
 Give-up bounds (a fault, never an endless loop), all settings:
 ``max_turn_without_progress`` (default 6 pi: three full searches around) of
@@ -200,6 +202,7 @@ class NavigationParameters:
     turn_bound_counts_made_turns: bool = True  # CORRECTION Fig. 6: a refused turn does not count toward the give-up bound
     keep_refused_turn: bool = True  # CORRECTION Fig. 6: a refused translation does not forget the turn refused before it
     remember_turn_trap: bool = True  # CORRECTION Fig. 6: where both turns were refused is a dead end: not driven back into
+    no_turn_back_into_dead_end: bool = True  # CORRECTION Fig. 6: a side obstacle after a dead-end turn keeps the turn on
     final_approach: bool = True  # CORRECTION Fig. 6: near the goal, blocked or refused: drive to a stance the map allows
     final_approach_reach: float = VEHICLE_LENGTH  # [m] beyond the tolerance, where the final approach is tried
 
@@ -350,6 +353,7 @@ class Rocky3Navigator:
         self._resume_after_retreat = False
         self._searched = False  # a turn-in-place search turned since the last clear view
         self._fresh_search = True  # no search turn since the rover last translated
+        self._dead_end_turn = 0.0  # direction of the last turn away from a remembered dead end (0: none since a translation)
         self._awaiting: str | None = None  # what the last request expects
         self._after_move: Callable[[], Request] | None = None
         self._cameras = CameraEnd.FRONT
@@ -406,6 +410,7 @@ class Rocky3Navigator:
             if not isinstance(self._last_motion, Turn):
                 self._refused_turn = 0.0  # a translation moved the vehicle: the refused turns are history
                 self._fresh_search = True
+                self._dead_end_turn = 0.0
             if not response.completed:
                 self.interrupted += 1
                 if self.interrupted >= self.params.max_interrupted_moves:
@@ -654,6 +659,7 @@ class Rocky3Navigator:
             # is turning over: the obstacle side seen before it is kept, so that an obstacle on the other side after
             # it is Fig. 7a's "obstacles on both sides in turn" - the half turn back and threading - instead of the
             # search turning away from each side in turn across the trap's heading for ever (vl2 seed 224, stereo)
+            self._dead_end_turn = self.search_direction
             return self._turn_then_detect(self.search_direction * nom, "remembered dead-end alley ahead")
         if left and right and not centre and self.params.thread_between_both_sides and not self._at_dead_end(2.0):
             # CORRECTION Fig. 6: obstacles left and right with the centre clear is Fig. 7a's needle seen in one look
@@ -700,6 +706,17 @@ class Rocky3Navigator:
                 return self._move(Turn(half), lambda: self._go(
                     NavState.THREAD_THE_NEEDLE, f"obstacle {side} after obstacle {other}: half turn {other}",
                     self._do_thread_detect))
+            if self.params.no_turn_back_into_dead_end and self._dead_end_turn == -away:
+                # CORRECTION Fig. 6: turning away from a side obstacle would turn the vehicle back toward the
+                # remembered dead end it has just turned from (step 5's "turn away" and the dead-end memory pull
+                # opposite ways).  Read literally, the rover alternated over three headings beside the dead end -
+                # side obstacle, turn back, dead end ahead, turn again - until the give-up bound, in a pocket between
+                # the site's edge and rocks (bench/bench_nav.py, vl2 seed 427, oracle).  The search keeps turning
+                # the way it turned from the dead end, past the side obstacle, as a circular search does.
+                self.previous_obstacle = side
+                way = "right" if self._dead_end_turn < 0 else "left"
+                return self._turn_then_detect(self._dead_end_turn * nom,
+                                              f"turned nominal rotation {way} on, away from the dead end behind")
             self.previous_obstacle = side
             self.search_direction = away
             return self._turn_then_detect(away * nom, f"turned nominal rotation {other}")
