@@ -5,7 +5,7 @@
   sizes, the content within a tolerance of the pictures today's code drew (tests/golden/report_pictures/,
   made with main's code at c7104dc, re-made on the nav2 branch (issue 13: batch_short now reaches its goal on
   this seed, dig drives another way; and on the nav3 branch: dig drives a shorter way, its close-up and hole
-  from there), from the batch below: ``rocky7 batch missions/dig.r7
+  from there; session 7: batch_short's path straighter with the final approach, same outcome), from the batch below: ``rocky7 batch missions/dig.r7
   tests/data/missions/batch_short.r7 --terrains mars_nominal --seeds 0 --perception oracle``).
 * A run drawn later from its folder (``rocky7 figures``) gives the trajectory picture drawn during the run,
   byte for byte.
