@@ -339,12 +339,14 @@ def test_goal_half_a_metre_inside_two_edges_of_a_level_site(tmp_path):
     m = write_mission(tmp_path, "goto (3.5 m, 3.5 m) within 10 cm", start="(2 m, 1 m) heading 0 deg",
                       lander="(2 m, 2 m)")
     spec = RunSpec(str(m), terrain=str(terrain), perception="oracle")
-    # (the final approach, a later correction, switched off in all but the last run: it gets the rover there too)
+    # (the final approach and correction 18, later corrections, switched off in the runs of the literal rules: they
+    # get the rover there too - the second run's search, beside the dead end at the site's edge, is correction 18's case)
     lit = run_mission(spec, None, nav_params=NavigationParameters(stop_at_goal=False, position_test_every_look=False,
-                                                                  judge_up_to_goal=False, final_approach=False))
+                                                                  judge_up_to_goal=False, final_approach=False,
+                                                                  no_turn_back_into_dead_end=False))
     assert lit.status == "failed" and lit.failure_category == "nav.no_path" and "without progress" in lit.failure_reason
     lit2 = run_mission(spec, None, nav_params=NavigationParameters(stop_at_goal=False, judge_up_to_goal=False,
-                                                                   final_approach=False))
+                                                                   final_approach=False, no_turn_back_into_dead_end=False))
     assert lit2.status == "failed" and lit2.failure_category == "nav.no_path"
     # each of the two remaining corrections alone gets the rover there: the straight stopped beside the goal
     # (with step 6's position test), or the regions judged only up to the goal (the site's edge beyond it unseen)
