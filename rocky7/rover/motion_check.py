@@ -140,12 +140,7 @@ class HazardMemory:
         dx, dy = cx[None, :] - poses[:, 0:1], cy[None, :] - poses[:, 1:2]
         c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
         under = ((np.abs(c * dx + s * dy) <= hl) & (np.abs(-s * dx + c * dy) <= hw)).any(axis=0)
-        keys = _keys(cx[under], cy[under])
-        old = self.driven
-        if len(old):
-            ox, oy = _centres(old)
-            old = old[np.hypot(ox - pose.x, oy - pose.y) <= self.radius]
-        self.driven = np.union1d(old, keys)
+        self.driven = _merged(self.driven, _keys(cx[under], cy[under]), pose, self.radius)
         if len(self.points):
             self.points = self.points[~self._on_driven(self.points)]
 
@@ -209,12 +204,7 @@ class HazardMemory:
         if len(ki):
             u = hz.x_min + (ki + 0.5) * hz.cell
             v = -hz.y_half + (kj + 0.5) * hz.cell
-            keys = _keys(pose.x + c * u - s * v, pose.y + s * u + c * v)
-            old = self.seen
-            if len(old):
-                cx, cy = _centres(old)
-                old = old[np.hypot(cx - pose.x, cy - pose.y) <= self.radius]
-            self.seen = np.union1d(old, keys)
+            self.seen = _merged(self.seen, _keys(pose.x + c * u - s * v, pose.y + s * u + c * v), pose, self.radius)
         if len(self.points):
             dx, dy = self.points[:, 0] - pose.x, self.points[:, 1] - pose.y
             u, v = c * dx + s * dy, -s * dx + c * dy  # into the look's frame
@@ -330,6 +320,14 @@ def _point_keys(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     i = np.floor(np.asarray(x) / SEEN_CELL).astype(np.int64).ravel()
     j = np.floor(np.asarray(y) / SEEN_CELL).astype(np.int64).ravel()
     return (i << 32) + (j + _J0)
+
+
+def _merged(old: np.ndarray, keys: np.ndarray, pose: Pose, radius: float) -> np.ndarray:
+    """The cell keys ``old`` within ``radius`` [m] of the pose, with ``keys`` added (sorted, unique)."""
+    if len(old):
+        cx, cy = _centres(old)
+        old = old[np.hypot(cx - pose.x, cy - pose.y) <= radius]
+    return np.union1d(old, keys)
 
 
 def _centres(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
