@@ -150,3 +150,17 @@ def test_numba_cache_dir_is_the_cache_roots_unless_the_user_set_it(monkeypatch: 
     monkeypatch.setenv("NUMBA_CACHE_DIR", "/somewhere/of/the/users")
     use_numba_cache_dir()
     assert os.environ["NUMBA_CACHE_DIR"] == "/somewhere/of/the/users"
+
+
+def test_no_kernel_is_compiled_with_fast_math() -> None:
+    """Issue 15's exactness contract: every kernel (and the matcher's inlined helper) compiles with
+    numba's default, no fast-math flag (no contraction, no reassociation); the matcher's outputs are then
+    the same bits on every CPU (tests/test_stereo_stages.py checks them against a NumPy reference)."""
+    from rocky7.cache_files import load_kernels, _KERNELS
+    from rocky7.rover.vision import match_kernel
+
+    load_kernels()
+    assert sorted(k.title for k in _KERNELS) == _TITLES
+    for k in _KERNELS:
+        assert not k.dispatcher.targetoptions.get("fastmath"), (k.title, k.dispatcher.targetoptions)
+    assert not match_kernel._q8.targetoptions.get("fastmath")

@@ -3,12 +3,13 @@ module imports numba, so match.py imports it only when the first pair is matched
 
 ``sad_kernel`` is a ``numba.njit(signature, cache=True)`` function (rocky7/cache_files.kernel): numba
 compiles it once per machine (a few seconds) and keeps the machine code in its cache
-(``NUMBA_CACHE_DIR``); later processes load it from there.  The arithmetic is exact: fast-math only as
-'nnan', 'ninf' and 'nsz' (they let min() vectorise), never 'contract' (a fused t * s + 128 would round
-differently from match.quantise), 'arcp', 'reassoc' or 'afn': every float here is an exact integer or
-rounds as NumPy's does, so the results are the same bits whatever the CPU's vector width.  The packed
-keys are int32 (LLVM vectorises an integer min over d, not a float one: numba's float min is not
-recognised as a reduction).
+(``NUMBA_CACHE_DIR``); later processes load it from there.  The arithmetic is exact: no fast-math flag
+at all (numba's default), so no contraction (a fused t * s + 128 would round differently from
+match.quantise) and no reordering: every float here is an exact integer or rounds as NumPy's does, so the
+results are the same bits whatever the CPU's vector width.  The packed keys are int32 (LLVM vectorises an
+integer min over d, not a float one: numba's float min is not recognised as a reduction).  The fast-math
+flags 'nnan', 'ninf', 'nsz' the kernel once had were dropped with no change in speed or in any output bit
+(session 8, in-process A/B on the rover pair, cones, teddy and their 2x enlargements, 1 and 2 threads).
 """
 
 from __future__ import annotations
@@ -19,8 +20,6 @@ from numba import types
 
 from rocky7.cache_files import kernel
 
-FLAGS = {"nnan", "ninf", "nsz"}
-
 _F2 = types.Array(types.float32, 2, "C")
 _F2R = types.Array(types.float32, 2, "C", readonly=True)  # a writable array is accepted too
 _I2 = types.Array(types.int16, 2, "C")
@@ -29,7 +28,7 @@ SIGNATURE = types.void(_F2R, _F2R, types.float32, _I, _I, _I, _I, types.float32,
                        types.Array(types.float32, 1, "C"), types.Array(types.int32, 1, "C"))
 
 
-@numba.njit(inline="always", fastmath=FLAGS)
+@numba.njit(inline="always")
 def _q8(t):  # pragma: no cover - inlined into the kernel
     """One band-passed value times the scale to 0..255, as ``quantise``: 0 below -4 std, else
     cv2.convertScaleAbs(t + 128): round half to even, saturate at 255."""
@@ -38,12 +37,12 @@ def _q8(t):  # pragma: no cover - inlined into the kernel
     return min(np.float32(np.rint(t + np.float32(128.0))), np.float32(255.0))
 
 
-@kernel("the stereo matcher's kernel", SIGNATURE, boundscheck=False, fastmath=FLAGS, nogil=True)
+@kernel("the stereo matcher's kernel", SIGNATURE, boundscheck=False, nogil=True)
 def sad_kernel(L, R, scale, D, w, r0, r1, big, disp, best, second, cm, cp, dright, vx, work, iwork):  # pragma: no cover
     """The fused matcher (rocky7/rover/vision/match.py's module docstring): fills rows r0 .. r1 - 1 of the (H, W) outputs
     disparity, best, second, cost at d - 1, cost at d + 1, right disparity and the parabola's vertex
     (see ``MatchResult``; the vertex as ``subpixel.parabola_vertex``, the same float32 operations in the
-    same order, and the kernel's fastmath flags allow no reordering).
+    same order: with no fast-math flag nothing is reordered).
     L, R: (H, W) float32, band-passed images quantised here with ``scale`` (> 0), or 8-bit values
     used as they are (``scale`` 0).  ``work`` / ``iwork``: float32 / int32 work space of at least
     ``match.work_size`` / ``match.int_work_size`` elements.  Calls on disjoint row ranges may run at
