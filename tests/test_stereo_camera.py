@@ -200,3 +200,32 @@ def test_shading_follows_changes_of_the_terrain():
     fresh = Flat()
     fresh.heights = t.heights.copy()
     assert np.array_equal(after.image, cam.render(fresh, pair.left, wfc, rng=None).image)
+
+
+def test_a_stereo_pair_is_the_same_bits_on_one_thread_or_two():
+    """capture_stereo casts the right camera on a second thread when OpenCV allows more than one; the noise
+    is drawn left first either way, so the images and depths must be equal bit for bit to one thread's,
+    and to two separate renders drawing from one generator in that order."""
+    import cv2
+
+    from rocky7.world.terrain import load_terrain
+
+    t = load_terrain("vl2", seed=0)
+    wfr = cam.rover_pose_on_terrain(t, 7.5, 12.0, 1.2)
+    before = cv2.getNumThreads()
+    got = {}
+    try:
+        for n in (1, 2):
+            cv2.setNumThreads(n)
+            assert cv2.getNumThreads() == n
+            got[n] = cam.capture_stereo(t, wfr, rng=np.random.default_rng(5))
+    finally:
+        cv2.setNumThreads(before)
+    rng = np.random.default_rng(5)
+    pair = cam.TRUE_PAIRS["front"]
+    left = cam.render(t, pair.left, cam.camera_pose(wfr, "front", "left"), rng=rng)
+    right = cam.render(t, pair.right, cam.camera_pose(wfr, "front", "right"), rng=rng)
+    for c in (got[1], got[2]):
+        assert np.array_equal(c.left, left.image) and np.array_equal(c.right, right.image)
+        assert np.array_equal(c.depth_left, left.depth) and np.array_equal(c.depth_right, right.depth)
+    assert not np.array_equal(got[2].left, got[2].right)  # two cameras, two images

@@ -51,6 +51,10 @@ def warm_up() -> None:
     import rocky7.draw.science  # noqa: F401
     import rocky7.draw.science_run  # noqa: F401
     import rocky7.draw.terrain_maps  # noqa: F401
+    # the modules of the types the jobs carry (a dig's record, the trajectory's), which unpickling a job
+    # would import: 0.1 s, otherwise paid at the end of a run, when the main process waits for the pictures
+    import rocky7.harness.judge  # noqa: F401
+    import rocky7.world.science  # noqa: F401
 
 
 def save_tight(fig: Any, path: Any, **kwargs: Any) -> None:

@@ -293,9 +293,14 @@ def _write_summary(path: Path, summary: RunSummary) -> None:
         (path / "summary.json").write_text(summary.to_json(), encoding="utf-8")
 
 
-def _worker_init() -> None:
+def _worker_init(threads: int = 1) -> None:
     # Ctrl-C goes to the whole process group: the parent decides what to do, the workers ignore it.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # The workers fill the cores between them: each gets its share of threads (OpenCV's, which the
+    # stereo matcher's stripes and the renderer's second camera follow; results do not depend on it)
+    import cv2
+
+    cv2.setNumThreads(max(1, threads))
     # What the worker has loaded by now (the harness, numba and the kernels from the fork server: _pool)
     # stays for its life: out of the garbage collector's walks, as `rocky7 run` does (rocky7/run_cli.py)
     import gc
@@ -448,7 +453,8 @@ def _pool(workers: int, fn: RunFn | None = None) -> Any:
 
             mods.extend(KERNEL_MODULES)
         ctx.set_forkserver_preload(mods)
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                               initargs=(default_jobs() // max(1, workers),))
 
 
 def _kill_pool(pool: Any) -> None:

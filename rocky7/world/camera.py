@@ -444,6 +444,14 @@ def render(
     first hits, shading, depth) in one pass; the lens resampling, noise and quantisation as before.
     Statistically the same images as :func:`render_reference` (tests/test_render_kernel.py).
     """
+    return _through_lens(*_scene(terrain, camera, world_from_camera, sun_time, sun, exposure, pixel_angle), rng)
+
+
+def _scene(terrain: Any, camera: FisheyeCamera, world_from_camera: np.ndarray, sun_time: float,
+           sun: SunModel | None, exposure: float, pixel_angle: float | None) -> tuple:
+    """:func:`render` up to the lens resampling (deterministic: no noise drawn here): the panorama's
+    radiance and depth (rows = elevation) and the pixels' coordinates in it, ``_through_lens``'s
+    arguments before the generator.  Its kernels release the GIL, so two of these may run at once."""
     sun_dir = (sun or SunModel()).direction(sun_time)
     p = _panorama_rays(terrain, camera, world_from_camera, pixel_angle)
     base, detail = _radiance_grid(terrain, sun_dir)
@@ -461,7 +469,7 @@ def render(
     if keep < p.row_el.size:
         pano[:, keep:] = sky_dn
         pdep[:, keep:] = np.inf
-    return _through_lens(np.ascontiguousarray(pano.T), np.ascontiguousarray(pdep.T), p.map_x, p.map_y, sky_dn, rng)
+    return np.ascontiguousarray(pano.T), np.ascontiguousarray(pdep.T), p.map_x, p.map_y, sky_dn
 
 
 @dataclass(frozen=True)
@@ -653,12 +661,38 @@ def capture_stereo(
     exposure: float = EXPOSURE,
     pairs: dict[str, StereoPairTruth] | None = None,
 ) -> StereoCapture:
-    """Render both cameras of the ``end`` pair (true lenses and mounts) from ``world_from_rover`` (4, 4)."""
+    """Render both cameras of the ``end`` pair (true lenses and mounts) from ``world_from_rover`` (4, 4).
+
+    With more than one thread allowed (``cv2.getNumThreads()``, OpenCV's own setting; a batch's workers
+    set 1) the right camera's scene is cast on a second thread while this one casts the left's; the noise
+    is then drawn left first, as in one thread, so the images are the same bits either way."""
     pair = (pairs or TRUE_PAIRS)[end]
-    kw = dict(rng=rng, sun_time=sun_time, sun=sun, exposure=exposure)
-    left = render(terrain, pair.left, camera_pose(world_from_rover, end, "left", pairs), **kw)
-    right = render(terrain, pair.right, camera_pose(world_from_rover, end, "right", pairs), **kw)
+    args = (sun_time, sun, exposure, None)
+    lpose = camera_pose(world_from_rover, end, "left", pairs)
+    rpose = camera_pose(world_from_rover, end, "right", pairs)
+    if cv2.getNumThreads() > 1:
+        _render_kernels()  # loaded, and the shading cached, before the second thread starts
+        _radiance_grid(terrain, (sun or SunModel()).direction(sun_time))
+        job = _render_pool().submit(_scene, terrain, pair.right, rpose, *args)
+        left = _through_lens(*_scene(terrain, pair.left, lpose, *args), rng)
+        right = _through_lens(*job.result(), rng)
+    else:
+        left = _through_lens(*_scene(terrain, pair.left, lpose, *args), rng)
+        right = _through_lens(*_scene(terrain, pair.right, rpose, *args), rng)
     return StereoCapture(end, left.image, right.image, left.depth, right.depth, world_from_rover)
+
+
+_POOL: Any = None
+
+
+def _render_pool() -> Any:
+    """One thread for the second camera of a stereo pair (capture_stereo)."""
+    global _POOL
+    if _POOL is None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rocky7-render")
+    return _POOL
 
 
 # ----------------------------------------------------------------------------- ground truth (evaluation only)
