@@ -60,7 +60,7 @@ def groups(stats: pstats.Stats) -> dict[str, float]:
     """Cumulative seconds of the main parts (the executive loop holds rendering, the pipeline, physics
     and the science commands; the terrain and the run folder come before and after it)."""
     want = {
-        "rendering (world/camera.py render)": ("camera.py", "capture_stereo"),
+        "rendering (world/camera.py capture_stereo)": ("camera.py", "capture_stereo"),
         "stereo pipeline (rover/vision process)": ("pipeline.py", "process"),
         "terrain generation (load_terrain)": ("terrain.py", "load_terrain"),
         "physics: chassis + pymunk (World.drive)": ("sim.py", "drive"),
@@ -181,12 +181,13 @@ def main() -> int:
 
     n_cap = sum(v[1] for (f, _, fn), v in st.stats.items()  # type: ignore[attr-defined]
                 if f.endswith("sim.py") and fn == "stereo_capture")
-    n_render = sum(v[1] for (f, _, fn), v in st.stats.items()  # type: ignore[attr-defined]
-                   if f.endswith("camera.py") and fn == "render")
-    t_render = g["rendering (world/camera.py render)"]
+    # every camera image: two a stereo look (capture_stereo casts both itself), and the science images
+    n_render = 2 * n_cap + sum(v[1] for (f, _, fn), v in st.stats.items()  # type: ignore[attr-defined]
+                               if f.endswith("camera.py") and fn == "render")
+    t_render = g["rendering (world/camera.py capture_stereo)"]
     n_proc = sum(v[1] for (f, _, fn), v in st.stats.items()  # type: ignore[attr-defined]
                  if f.endswith("pipeline.py") and fn == "process")
-    per_look = 2 * t_render / max(n_render, 1) + g["stereo pipeline (rover/vision process)"] / max(n_proc, 1)
+    per_look = t_render / max(n_cap, 1) + g["stereo pipeline (rover/vision process)"] / max(n_proc, 1)
     sim_look = X.STEREO_FRAME_TIME + 0.25 / 0.30
     cold, warm_, serial, orc = (res[k] for k in ("stereo, cold", "stereo, warm", "stereo, cold, --no-worker",
                                                  "oracle, cold"))
