@@ -475,3 +475,32 @@ def test_a_side_obstacle_after_a_dead_end_turn_does_not_turn_back_into_it_vl2_se
     # the true vehicle: within the tolerance plus the dead reckoning's drift over the drive (17.6 m here, about
     # twice the grid's path: the pocket and back; 2 % of the distance, the odometry's and gyro's drift over it)
     assert math.hypot(float(end[2]) - case.goal[0], float(end[3]) - case.goal[1]) <= 0.25 + 0.02 * fixed.distance_m
+
+
+@pytest.mark.slow
+def test_boxed_in_behind_the_search_turns_on_the_other_way_vl2_seed500(tmp_path):
+    """bench/bench_nav.py, vl2 seed 500 (oracle): at about (4.3, 7.2) m, among rocks, with a rock behind the
+    left rear, the search turns left until the hazard check refuses the next left turn, turns right instead
+    (correction 8's refused side: left) until the view shows an obstacle on the right and step 5 asks to turn
+    away from it - back left, toward the refused turn; correction 8 backs off first, but the back-off too is
+    refused (the same rock, behind).  "Look again" from the same pose repeats the same views and requests: the
+    log cycles "back toward a refused turn" -> refused back-off -> three turns left -> refused -> three right ...
+    until the 6 pi bound, without moving.  Boxed in on that side, the search turns on the other way, past the
+    side obstacle, and the rover gets out and arrives, touching nothing."""
+    case, m = _bench_case(tmp_path, "vl2", 500)
+    assert case.goal == (2.12, 8.93)
+    lit, ev = _run(tmp_path, m, "literal", turn_on_when_boxed=False)
+    assert lit.status == "failed" and lit.failure_category == "nav.no_path"
+    assert "rad without progress" in lit.failure_reason
+    nav = [e for e in ev if e["machine"] == "navigation"]
+    cycles = [i for i, e in enumerate(nav) if e["detail"].endswith("back toward a refused turn")]
+    assert len(cycles) >= 3
+    # each back-off it asked for was refused (a hazard behind), and the rover looked again from the same pose
+    assert all(nav[i + 1]["event"] == "refused" and "straight -0.250 m" in nav[i + 1]["detail"] for i in cycles)
+    fixed, ev = _run(tmp_path, m, "fixed")
+    assert fixed.status == "success" and fixed.collisions == 0
+    assert any("boxed in, the search turns on the other way" in e["detail"] for e in ev if e["machine"] == "navigation")
+    end = (tmp_path / "fixed" / "trajectory.csv").read_text(encoding="utf-8").splitlines()[-1].split(",")
+    assert math.hypot(float(end[6]) - case.goal[0], float(end[7]) - case.goal[1]) <= 0.25  # the estimate: arrived
+    # the true vehicle: within the tolerance plus the dead reckoning's drift (2 % of the distance driven)
+    assert math.hypot(float(end[2]) - case.goal[0], float(end[3]) - case.goal[1]) <= 0.25 + 0.02 * fixed.distance_m

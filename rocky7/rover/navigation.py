@@ -203,6 +203,7 @@ class NavigationParameters:
     keep_refused_turn: bool = True  # CORRECTION Fig. 6: a refused translation does not forget the turn refused before it
     remember_turn_trap: bool = True  # CORRECTION Fig. 6: where both turns were refused is a dead end: not driven back into
     no_turn_back_into_dead_end: bool = True  # CORRECTION Fig. 6: a side obstacle after a dead-end turn keeps the turn on
+    turn_on_when_boxed: bool = True  # CORRECTION Fig. 6: back-off before a turn back toward a refusal refused: turn on
     final_approach: bool = True  # CORRECTION Fig. 6: near the goal, blocked or refused: drive to a stance the map allows
     final_approach_reach: float = VEHICLE_LENGTH  # [m] beyond the tolerance, where the final approach is tried
 
@@ -353,6 +354,7 @@ class Rocky3Navigator:
         self._resume_after_retreat = False
         self._searched = False  # a turn-in-place search turned since the last clear view
         self._fresh_search = True  # no search turn since the rover last translated
+        self._boxed_turn = 0.0  # the turn back toward a refused turn whose back-off is under way (0: none)
         self._dead_end_turn = 0.0  # direction of the last turn away from a remembered dead end (0: none since a translation)
         self._awaiting: str | None = None  # what the last request expects
         self._after_move: Callable[[], Request] | None = None
@@ -406,9 +408,11 @@ class Rocky3Navigator:
                     return self._fail(f"no way to the goal found: {self.refused} motions refused without progress "
                                       f"({response.reason})")
                 self._after_move = None
-                return self._final_approach() or self._do_refused(response.reason or "refused")
+                boxed, self._boxed_turn = self._boxed_turn, 0.0
+                return self._final_approach() or self._do_refused(response.reason or "refused", boxed)
             if not isinstance(self._last_motion, Turn):
                 self._refused_turn = 0.0  # a translation moved the vehicle: the refused turns are history
+                self._boxed_turn = 0.0
                 self._fresh_search = True
                 self._dead_end_turn = 0.0
             if not response.completed:
@@ -629,6 +633,7 @@ class Rocky3Navigator:
             # backs off the nominal translation first (the back-off checked too), then looks again.
             self._refused_turn = 0.0
             self.previous_obstacle = None
+            self._boxed_turn = angle
             return self._go(NavState.RECOVER, f"{reason}: back toward a refused turn",
                             lambda: self._back_off_straight(angle))
         self._searched = True
@@ -828,7 +833,9 @@ class Rocky3Navigator:
         return self._move(Straight(-self.params.nominal_translation), then, cameras=CameraEnd.REAR)
 
     # -- a motion the hazard check refused (motion_check.py) ----------------------------------------------
-    def _do_refused(self, reason: str) -> Request:
+    def _do_refused(self, reason: str, boxed: float = 0.0) -> Request:
+        """A motion the hazard check refused; ``boxed`` [rad]: the turn back toward a refused turn that this
+        motion, a back-off (``no_turn_back_to_refusal``), was to be followed by (0: it was not such a back-off)."""
         m = self._last_motion
         nom = self.params.nominal_rotation
         if isinstance(m, Turn) and m.angle != 0.0:
@@ -859,6 +866,23 @@ class Rocky3Navigator:
         # bench/bench_nav.py vl2 seed 326: beside a rock it had touched, until 12 refusals); remembered, the second
         # refused turn is "the other way too" and the rover backs off.  A made translation still forgets it.
         if isinstance(m, Straight) and m.distance < 0:
+            if boxed != 0.0 and self.params.turn_on_when_boxed:
+                # CORRECTION Fig. 6 (with ``no_turn_back_to_refusal``): the view asked for a turn back toward a
+                # turn the hazard map refused, and the back-off that was to come first is refused too (a hazard
+                # behind).  "Look again" from the same pose gave the same view and the same requests: the rover
+                # swung over one sector - the search's turns up to the refused one, the other way back to the
+                # side obstacle, the refused back-off - until the give-up bound, without moving (bench/bench_nav.py,
+                # vl2 seed 500, oracle: at (4.3, 7.2) m, a rock behind the left rear).  Boxed in on that side, the
+                # search turns on the other way, past the side obstacle (the turn checked as always), as a
+                # circular search does; the refused side stays refused, so a later call to turn back that way
+                # backs off again (correction 8) rather than swinging back.
+                way = math.copysign(1.0, boxed)
+                self._refused_turn = way
+                self.search_direction = -way
+                self.previous_obstacle = None
+                return self._go(NavState.TURN_IN_PLACE, f"{reason}: boxed in, the search turns on the other way",
+                                lambda: self._turn_then_detect(-way * nom, "turned nominal rotation "
+                                                               f"{'right' if way > 0 else 'left'}, away from the refused side"))
             return self._go(NavState.OBSTACLE_DETECT, f"{reason}: look again", self._do_detect)
         # a forward motion into a remembered hazard: as a centre obstacle (step 5), in the search's direction
         self.alley_length = 0.0
