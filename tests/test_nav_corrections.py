@@ -504,3 +504,46 @@ def test_boxed_in_behind_the_search_turns_on_the_other_way_vl2_seed500(tmp_path)
     assert math.hypot(float(end[6]) - case.goal[0], float(end[7]) - case.goal[1]) <= 0.25  # the estimate: arrived
     # the true vehicle: within the tolerance plus the dead reckoning's drift (2 % of the distance driven)
     assert math.hypot(float(end[2]) - case.goal[0], float(end[3]) - case.goal[1]) <= 0.25 + 0.02 * fixed.distance_m
+
+
+def test_boxed_in_behind_the_search_turns_on_the_other_way_scripted():
+    """Scripted from the vl2 seed 500 log (oracle; the run itself: the slow test above), headings relative to the
+    one where the view shows an obstacle on the right (0): at +0.5 and +1.0 rad the centre is blocked, at +1.5
+    the right again, and the left turn from +1.5 is refused (a rock beside the left rear); a backward straight is
+    refused at the spot (the same rock, behind).  Read literally the rover swings between 0 and +1.5 rad - at 0
+    correction 8 asks to back off before turning back left, the back-off is refused, it looks again and turns
+    left - until a give-up bound.  With the correction it turns on right from 0 (at -0.5 the centre is blocked,
+    -1.0 is clear), leaves the spot and arrives at a goal 6 m away along +1.0 rad."""
+    spot = (0.0, 0.0)
+
+    def at_spot(p: Pose) -> bool:
+        return math.hypot(p.x - spot[0], p.y - spot[1]) < 0.30  # a turn moves the centre (nominal axis)
+
+    def near(p: Pose, h: float) -> bool:
+        return abs(float(wrap_angle(p.heading - h))) < 0.1
+
+    def view(p: Pose):
+        if not at_spot(p):
+            return CLEAR
+        if near(p, 0.0) or near(p, 1.5):
+            return RIGHT
+        if near(p, 0.5) or near(p, 1.0) or near(p, -0.5):
+            return CENTRE
+        return CLEAR
+
+    def refuse(p: Pose, motion) -> bool:
+        if not at_spot(p):
+            return False
+        if isinstance(motion, Turn):
+            return motion.angle > 0 and near(p, 1.5)
+        return motion.distance < 0  # a back-off: the rock behind
+
+    goal = (6.0 * math.cos(1.0), 6.0 * math.sin(1.0))
+    start = Pose(spot[0], spot[1], 1.0)
+    lit = NavigationParameters(turn_on_when_boxed=False)
+    req, turns, _, refusals = _scripted(Rocky3Navigator(goal=goal, params=lit), start, view, 600, refuse)
+    assert isinstance(req, Failed) and "without progress" in req.reason
+    assert refusals >= 6 and len(turns) >= 12  # the same sector swept again and again
+    req, turns, pose, refusals = _scripted(Rocky3Navigator(goal=goal), start, view, 600, refuse)
+    assert isinstance(req, Arrived) and math.hypot(pose.x - goal[0], pose.y - goal[1]) <= 0.25
+    assert refusals == 2  # the left turn from +1.5 rad and one back-off, then the search turned on right

@@ -103,6 +103,9 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
   the search that turns on round the rocks beside it does not drive straight back in (``remember_turn_trap``).
 - A side obstacle seen right after a turn away from a remembered dead end does not turn the vehicle back
   toward that dead end: the search turns on the way it turned from it (``no_turn_back_into_dead_end``).
+- When the back-off before a turn back toward a refused turn is refused too (a hazard behind), the rover is
+  boxed in on that side: the search turns on the other way, past the side obstacle, instead of looking again
+  from the same pose and repeating the same requests (``turn_on_when_boxed``).
 
 Give-up bounds (a fault, never an endless loop), all settings:
 ``max_turn_without_progress`` (default 6 pi: three full searches around) of
@@ -880,9 +883,9 @@ class Rocky3Navigator:
                 self._refused_turn = way
                 self.search_direction = -way
                 self.previous_obstacle = None
+                on = f"turned nominal rotation {'right' if way > 0 else 'left'}, away from the refused side"
                 return self._go(NavState.TURN_IN_PLACE, f"{reason}: boxed in, the search turns on the other way",
-                                lambda: self._turn_then_detect(-way * nom, "turned nominal rotation "
-                                                               f"{'right' if way > 0 else 'left'}, away from the refused side"))
+                                lambda: self._turn_then_detect(-way * nom, on))
             return self._go(NavState.OBSTACLE_DETECT, f"{reason}: look again", self._do_detect)
         # a forward motion into a remembered hazard: as a centre obstacle (step 5), in the search's direction
         self.alley_length = 0.0
