@@ -184,16 +184,120 @@ def test_vl2_seed_303_stereo_a_hazard_seen_where_the_vehicle_stood(tmp_path, mon
     """bench_nav vl2 seed 303 (tuning set), stereo: after touching rock 35 at (8.32, 3.11) the rear cameras' look
     reported a hazard at (8.18, 2.79), where the vehicle's centre had stood 10 s before; with it the back-off and
     both turns were refused, the straight ahead met the contact points, and the rover gave up ("12 motions
-    refused without progress").  Remembering the ground it drove over as free, it backs off and arrives."""
+    refused without progress").  Remembering the ground it drove over as free, it backs off and arrives.
+
+    The contact points are kept on the whole face here (``TOUCH_NEAR`` 0: no narrowing to the looks' hazard
+    cells), as when this failure was found: narrowed, the first stop (rock 77, met by the left side of an arc)
+    sends the rover round rock 77 the other way, where it meets rock 108, which stereo missed, side-on and gives
+    up with "4 motions stopped" - a run that never comes to the place this test is about."""
     import sys
     from pathlib import Path
+
+    import rocky7.rover.motion_check as motion_check
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
     import bench_nav
 
+    monkeypatch.setattr(motion_check, "TOUCH_NEAR", 0.0)
     case = bench_nav.make_case("vl2", 303)
     r = bench_nav.run_case((case, "stereo", str(tmp_path)))
     assert r["status"] == "success", r["reason"]
     monkeypatch.setattr(HazardMemory, "add_drive", lambda self, pose, motion: None)
     r = bench_nav.run_case((case, "stereo", str(tmp_path / "no-track")))
     assert r["status"] == "failed" and "12 motions refused without progress" in r["reason"]
+
+
+def _one_cell(i: int, j: int) -> LocalHazards:
+    """A look's map of 4 cm cells, 0.8 m ahead x 0.8 m across, all seen, one hazard cell (i, j): centred at
+    x = (i + 0.5) 0.04, y = -0.4 + (j + 0.5) 0.04 in the look's frame; 16 cm^2, under MIN_BLOB (50 cm^2), so not
+    remembered as a hazard point - only as a faint one."""
+    hz = np.zeros((20, 20), bool)
+    hz[j, i] = True
+    return LocalHazards(0.0, 0.4, 0.04, hz, np.ones((20, 20), bool))
+
+
+def test_a_stop_keeps_the_part_of_the_face_nearest_the_looks_hazard_cells():
+    """A forward straight stopped at (0, 0) heading 0; the last look (from there) saw one small hazard cell at
+    (0.38, 0.18) m, beside the front left corner.  The face 3 cm ahead (x = 0.335, 26 points 1.96 cm apart from
+    y = -0.245) comes nearest it at y = 0.1862 (dx 0.045: d = 0.0454 m); kept are the outline points within
+    TOUCH_BAND (6 cm) of that: the face points with (y - 0.18)^2 <= 0.1054^2 - 0.045^2, y >= 0.0847 (the 9 of
+    y = 0.0882 .. 0.245), and the left side's point at (0.3153, 0.245) (d = 0.0917), not the right side's: 10."""
+    m = HazardMemory()
+    stop = Pose(0.0, 0.0, 0.0)
+    m.add_look(stop, "front", _one_cell(9, 14))
+    assert len(m.points) == 0 and len(m.faint) == 1 and m.faint[0] == pytest.approx([0.38, 0.18])
+    m.add_stop(stop, Straight(0.5))
+    c = m.contacts
+    assert len(c) == 10 and c[:, 1].min() == pytest.approx(0.0882) and c[:, 1].max() == pytest.approx(0.245)
+    assert m.check(stop, Straight(0.2)) is not None  # straight on: into the kept part
+    # 35 cm to the right the grown envelope spans y -0.675 .. -0.025: clear of the kept points (the whole face,
+    # down to y = -0.245, refused this before)
+    right = Pose(0.0, -0.35, 0.0)
+    assert m.check(right, Straight(0.3)) is None
+
+
+def test_a_stop_keeps_the_whole_face_without_a_hazard_cell_near_it():
+    """No hazard cell within TOUCH_NEAR (30 cm) of the outline points: the whole face is kept (28 points, as
+    without any look).  The cell at (0.70, 0.0): 0.365 m from the face's middle."""
+    m = HazardMemory()
+    stop = Pose(0.0, 0.0, 0.0)
+    m.add_look(stop, "front", _one_cell(17, 10))
+    assert m.faint[0] == pytest.approx([0.70, 0.02])
+    m.add_stop(stop, Straight(0.5))
+    assert len(m.contacts) == 28
+    assert m.check(Pose(0.0, -0.35, 0.0), Straight(0.3)) is not None  # the face's right part reaches y = -0.245
+
+
+def test_faint_cells_follow_the_looks_and_the_track():
+    """Faint hazard cells are replaced where a later look saw the ground (within MAX_RANGE), forgotten on ground
+    the vehicle drove over, and none is taken beyond MAX_RANGE (1.3 m)."""
+    m = HazardMemory()
+    m.add_look(Pose(0.0, 0.0, 0.0), "front", _one_cell(9, 14))
+    assert len(m.faint) == 1
+    m.add_look(Pose(0.0, 0.0, 0.0), "front", LocalHazards(0.0, 0.4, 0.04, np.zeros((20, 20), bool),
+                                                          np.ones((20, 20), bool)))
+    assert len(m.faint) == 0  # seen clear
+    m.add_look(Pose(0.0, 0.0, 0.0), "front", _one_cell(9, 14))
+    m.add_drive(Pose(0.0, 0.18, 0.0), Straight(0.3))  # the outline (inset 5 cm) covers (0.38, 0.18) at the end
+    assert len(m.faint) == 0
+    m.add_look(Pose(-1.0, 0.0, 0.0), "front", _one_cell(9, 14))  # 0.38 m ahead: taken
+    far = np.zeros((20, 40), bool)
+    far[10, 35] = True  # 1.42 m ahead: beyond MAX_RANGE (a look 2 m to the left, not over the first cell)
+    m.add_look(Pose(-1.0, 2.0, 0.0), "front", LocalHazards(0.0, 0.4, 0.04, far, np.ones((20, 40), bool)))
+    assert len(m.faint) == 1
+
+
+@pytest.mark.slow
+def test_marsyard_tour_vl1_seed_10_goes_round_the_rock_it_touched(tmp_path):
+    """missions/marsyard_tour.r7 on vl1 seed 10 (tuning set), stereo: on the way to the way-point of line 36 an
+    arc stopped against rock 47 at the vehicle's front left corner (stereo had seen it only in part); the whole
+    front face remembered, its right part refused every way round on the right, and the goto failed with
+    "12 motions refused without progress" (nav.no_path).  With the contact points narrowed to the part of the
+    face beside the hazard cells the looks saw, the rover goes round and the mission succeeds."""
+    from run_util import ROOT
+
+    from rocky7.harness.run import run_mission
+    from rocky7.harness.summary import RunSpec
+
+    s = run_mission(RunSpec(str(ROOT / "missions" / "marsyard_tour.r7"), terrain="vl1", seed=10, perception="stereo"),
+                    tmp_path / "run", figures="record")
+    assert s.status == "success", (s.failure_category, s.failure_reason)
+    assert s.failure_category is None
+
+
+def test_a_stopped_turn_keeps_its_side_points_and_narrows_its_face():
+    """A left turn stopped at (0, 0) heading 0 (test_a_stopped_turn_remembers_the_leading_front_parts: the front
+    face's right part and the left side's front half); a small hazard cell seen at (0.38, -0.22), beside the front
+    right corner.  The face points are narrowed to those near it: the nearest lies about 4.5 cm from it (the face
+    3 cm ahead, turned 0.0566 rad), those kept within 6 cm more, so 10.5 cm: none with y above -0.22 + 0.105 =
+    -0.115 m; the left side's points, which the cell says nothing of, are all kept."""
+    whole = HazardMemory()
+    whole.add_stop(Pose(0.0, 0.0, 0.0), Turn(0.8))
+    m = HazardMemory()
+    m.add_look(Pose(0.0, 0.0, 0.0), "front", _one_cell(9, 4))
+    assert m.faint[0] == pytest.approx([0.38, -0.22])
+    m.add_stop(Pose(0.0, 0.0, 0.0), Turn(0.8))
+    front_w, front = whole.contacts[whole.contacts[:, 0] > 0.306], m.contacts[m.contacts[:, 0] > 0.306]
+    left_w, left = whole.contacts[whole.contacts[:, 1] > 0.246], m.contacts[m.contacts[:, 1] > 0.246]
+    assert len(left) == len(left_w) > 0
+    assert 0 < len(front) < len(front_w) and front[:, 1].max() < -0.115

@@ -49,10 +49,12 @@ the stopped motion, continued by ``STOP_REACH``, would carry outside the outline
 leading face of a straight or an arc; for a turn in place, the leading parts of the front half: about the
 nominal axis 16.5 cm behind the centre the front corners swing on 0.53 m, the rear ones on 0.28 m, so it is
 nearly always a front corner that meets a rock, and the rear is left free to back away), every
-``STOP_SPACING``.  Contact points
+``STOP_SPACING``, narrowed to the part of it nearest the hazard cells the looks saw there, when there are any
+(``faint``: every hazard cell within ``MAX_RANGE``, however small; ``TOUCH_NEAR``, ``TOUCH_BAND``): the wheels do
+not say which corner met the rock, but a rock stereo missed as an obstacle is most often seen in part.  Contact points
 are checked like hazard points against the motions that could meet the same thing the same way - a straight's or
-an arc's against translations in its direction (the whole face is remembered, though the rock may touch only
-part of it: refusing turns on that would box the vehicle in among rocks), a turn's against turns the same way
+an arc's against translations in its direction (without a hazard cell near it the whole face is remembered, though
+the rock may touch only part of it: refusing turns on that would box the vehicle in among rocks), a turn's against turns the same way
 and translations - but no later look erases them (the looks missed that obstacle once: the
 stereo hazard map is not trusted over the wheels); they are forgotten beyond ``MEMORY_RADIUS`` like the rest.
 So after backing off, the navigator's next move towards the same place is refused and it turns its search
@@ -92,6 +94,11 @@ STOP_REACH = 0.03  # [m] project choice: a stopped motion's contact lies this fa
 STOP_SPACING = 0.02  # [m] contact points along the outline (half a stereo cell: no gap a rock slips through)
 DRIVEN_INSET = 0.05  # [m] project choice: ground counts as driven over where it lay this far inside the vehicle's
 # outline (61 x 49 cm) along a motion it made - the estimate's drift between a look and the motion (MARGIN's 5 cm)
+TOUCH_NEAR = 0.30  # [m] project choice: a stop's contact points are narrowed to the part of the face nearest the
+# looks' hazard cells only when some face point lies this near one (a rock the vehicle cannot cross is 16 cm and
+# more across, and stereo places it a few cm off - 6-10 cm of the estimate's drift between the look and the stop)
+TOUCH_BAND = 0.06  # [m] project choice: the face points kept are those within this of the nearest one's distance
+# to a hazard cell (a 4 cm stereo cell and a rock's rim 2 cm beyond its centre)
 
 
 @dataclass(frozen=True)
@@ -122,6 +129,8 @@ class HazardMemory:
     contacts: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # where stopped motions met something
     contact_kind: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))  # per contact: _kind of its motion
     driven: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # sorted keys of SEEN_CELLs driven over
+    faint: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # every hazard cell of the looks within
+    # MAX_RANGE, of any size (refusing no motion: evidence of where a stop's contact was, ``add_stop``)
 
     def add_drive(self, pose: Pose, motion: Motion) -> None:
         """Remember the ground the vehicle's outline (inset by ``DRIVEN_INSET``) covered along ``motion``, made
@@ -143,6 +152,8 @@ class HazardMemory:
         self.driven = _merged(self.driven, _keys(cx[under], cy[under]), pose, self.radius)
         if len(self.points):
             self.points = self.points[~self._on_driven(self.points)]
+        if len(self.faint):
+            self.faint = self.faint[~self._on_driven(self.faint)]
 
     def _on_driven(self, pts: np.ndarray) -> np.ndarray:
         """Per point: True when it lies on ground the vehicle has driven over."""
@@ -178,8 +189,39 @@ class HazardMemory:
         out = (np.abs(u) > hl + 1e-3) | (np.abs(v) > hw + 1e-3)  # carried outside the outline where it stopped
         if isinstance(motion, Turn):
             out &= u > 0.0  # the front half only (module docstring)
+        out = self._touched(x, y, pose, out, np.abs(u) > hl + 1e-3)
         self.contacts = np.vstack([self.contacts, np.column_stack([x[out], y[out]])])
         self.contact_kind = np.concatenate([self.contact_kind, np.full(int(out.sum()), _kind(motion), np.int8)])
+
+    def _touched(self, x: np.ndarray, y: np.ndarray, pose: Pose, out: np.ndarray, face: np.ndarray) -> np.ndarray:
+        """``out`` (the outline points x, y of a stop at ``pose`` that the stopped motion carried outside the
+        outline) narrowed to where the rock it met may be (module docstring).
+
+        CORRECTION Fig. 6 (the stopped-motion memory, a project addition): the wheels say only that the vehicle
+        met something, not which part of its face did, and the whole face remembered refused every way past
+        the rock (issue 13: "12 motions refused without progress" en route, stereo; marsyard_tour.r7 vl1 seed
+        10, the arc stopped by a rock at its front left corner, the points at its front right refused the way
+        round on the right).  A rock stereo missed as an obstacle is most often seen in part - a hazard blob
+        too small or too far to be remembered, or a remembered one placed a few cm off - so the face points
+        nearest the looks' hazard cells (``faint``: every hazard cell within ``MAX_RANGE`` of any size, and
+        the remembered points) are kept: those within ``TOUCH_BAND`` of the nearest one's distance, when that is
+        within ``TOUCH_NEAR``.  Only the points ahead of or behind the outline (``face``: the leading face and the
+        sides' last centimetres) are narrowed; the sides' points a turn or an arc carried outward are all kept
+        (an arc's side meets rocks alongside, which its face's hazard cells say nothing of).  With no hazard
+        cell that near, the whole face is kept, as before."""
+        if not out.any():
+            return out
+        ev = self.faint if not len(self.points) else np.vstack([self.faint, self.points])
+        reach = math.hypot(VEHICLE_LENGTH / 2.0, VEHICLE_WIDTH / 2.0) + STOP_REACH + TOUCH_NEAR
+        ev = ev[np.hypot(ev[:, 0] - pose.x, ev[:, 1] - pose.y) <= reach] if len(ev) else ev
+        if not len(ev):
+            return out
+        d = np.min(np.hypot(x[out, None] - ev[None, :, 0], y[out, None] - ev[None, :, 1]), axis=1)
+        if float(d.min()) > TOUCH_NEAR:
+            return out
+        keep = out.copy()
+        keep[out] = (d <= float(d.min()) + TOUCH_BAND) | ~face[out]
+        return keep
 
     def _all_points(self, motion: Motion) -> np.ndarray:
         """The hazard points and the contact points that apply to ``motion`` (module docstring)."""
@@ -205,16 +247,26 @@ class HazardMemory:
             u = hz.x_min + (ki + 0.5) * hz.cell
             v = -hz.y_half + (kj + 0.5) * hz.cell
             self.seen = _merged(self.seen, _keys(pose.x + c * u - s * v, pose.y + s * u + c * v), pose, self.radius)
-        if len(self.points):
-            dx, dy = self.points[:, 0] - pose.x, self.points[:, 1] - pose.y
+        def unseen(pts: np.ndarray) -> np.ndarray:  # per point: not in a cell this look saw within MAX_RANGE, near
+            dx, dy = pts[:, 0] - pose.x, pts[:, 1] - pose.y
             u, v = c * dx + s * dy, -s * dx + c * dy  # into the look's frame
             i = np.floor((u - hz.x_min) / hz.cell).astype(np.int64)
             j = np.floor((v + hz.y_half) / hz.cell).astype(np.int64)
             inmap = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
-            seen = np.zeros(len(self.points), bool)
+            seen = np.zeros(len(pts), bool)
             seen[inmap] = hz.known[j[inmap], i[inmap]] & (i[inmap] < imax)  # the cells a look adds from
-            keep = ~seen & (np.hypot(dx, dy) <= self.radius)
-            self.points = self.points[keep]
+            return ~seen & (np.hypot(dx, dy) <= self.radius)
+
+        if len(self.points):
+            self.points = self.points[unseen(self.points)]
+        if len(self.faint):
+            self.faint = self.faint[unseen(self.faint)]
+        fj, fi = np.nonzero((hz.hazard & hz.known)[:, :imax])
+        if len(fi):  # every hazard cell within MAX_RANGE, any size: where a stop's contact may be (``add_stop``)
+            u = hz.x_min + (fi + 0.5) * hz.cell
+            v = -hz.y_half + (fj + 0.5) * hz.cell
+            faint = np.column_stack([pose.x + c * u - s * v, pose.y + s * u + c * v])
+            self.faint = np.vstack([self.faint, faint[~self._on_driven(faint)]])
         if len(self.contacts):
             near = np.hypot(self.contacts[:, 0] - pose.x, self.contacts[:, 1] - pose.y) <= self.radius
             self.contacts, self.contact_kind = self.contacts[near], self.contact_kind[near]
