@@ -242,11 +242,17 @@ class HazardMemory:
         ny, nx = hz.known.shape
         imax = int(math.ceil((MAX_RANGE - hz.x_min) / hz.cell))  # the columns within MAX_RANGE
         self.looked_from[end] = pose
+
+        def site(jj: np.ndarray, ii: np.ndarray) -> np.ndarray:  # (n, 2) site points [m] of the map's cells (jj, ii)
+            u = hz.x_min + (ii + 0.5) * hz.cell
+            v = -hz.y_half + (jj + 0.5) * hz.cell
+            return np.column_stack([pose.x + c * u - s * v, pose.y + s * u + c * v])
+
         kj, ki = np.nonzero(hz.known)
         if len(ki):
-            u = hz.x_min + (ki + 0.5) * hz.cell
-            v = -hz.y_half + (kj + 0.5) * hz.cell
-            self.seen = _merged(self.seen, _keys(pose.x + c * u - s * v, pose.y + s * u + c * v), pose, self.radius)
+            p = site(kj, ki)
+            self.seen = _merged(self.seen, _keys(p[:, 0], p[:, 1]), pose, self.radius)
+
         def unseen(pts: np.ndarray) -> np.ndarray:  # per point: not in a cell this look saw within MAX_RANGE, near
             dx, dy = pts[:, 0] - pose.x, pts[:, 1] - pose.y
             u, v = c * dx + s * dy, -s * dx + c * dy  # into the look's frame
@@ -261,25 +267,21 @@ class HazardMemory:
             self.points = self.points[unseen(self.points)]
         if len(self.faint):
             self.faint = self.faint[unseen(self.faint)]
-        fj, fi = np.nonzero((hz.hazard & hz.known)[:, :imax])
-        if len(fi):  # every hazard cell within MAX_RANGE, any size: where a stop's contact may be (``add_stop``)
-            u = hz.x_min + (fi + 0.5) * hz.cell
-            v = -hz.y_half + (fj + 0.5) * hz.cell
-            faint = np.column_stack([pose.x + c * u - s * v, pose.y + s * u + c * v])
+        ok = np.asarray(hz.hazard & hz.known, np.uint8)
+        ok[:, imax:] = 0  # the hazard cells within MAX_RANGE
+        fj, fi = np.nonzero(ok)
+        if len(fi):  # every one, any size: where a stop's contact may be (``add_stop``)
+            faint = site(fj, fi)
             self.faint = np.vstack([self.faint, faint[~self._on_driven(faint)]])
         if len(self.contacts):
             near = np.hypot(self.contacts[:, 0] - pose.x, self.contacts[:, 1] - pose.y) <= self.radius
             self.contacts, self.contact_kind = self.contacts[near], self.contact_kind[near]
-        ok = np.asarray(hz.hazard & hz.known, np.uint8)
-        ok[:, imax:] = 0
         n, lab, stats, _ = cv2.connectedComponentsWithStats(ok, connectivity=8)
         big = stats[:, cv2.CC_STAT_AREA] * hz.cell * hz.cell >= MIN_BLOB
         big[0] = False  # the background
         jj, ii = np.nonzero(big[lab])
         if len(ii):
-            u = hz.x_min + (ii + 0.5) * hz.cell
-            v = -hz.y_half + (jj + 0.5) * hz.cell
-            new = np.column_stack([pose.x + c * u - s * v, pose.y + s * u + c * v])
+            new = site(jj, ii)
             self.points = np.vstack([self.points, new[~self._on_driven(new)]])
 
     def unseen_area(self, pose: Pose, motion: Motion) -> float:

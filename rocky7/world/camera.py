@@ -670,15 +670,13 @@ def capture_stereo(
     args = (sun_time, sun, exposure, None)
     lpose = camera_pose(world_from_rover, end, "left", pairs)
     rpose = camera_pose(world_from_rover, end, "right", pairs)
+    job = None
     if cv2.getNumThreads() > 1:
         _render_kernels()  # loaded, and the shading cached, before the second thread starts
         _radiance_grid(terrain, (sun or SunModel()).direction(sun_time))
         job = _render_pool().submit(_scene, terrain, pair.right, rpose, *args)
-        left = _through_lens(*_scene(terrain, pair.left, lpose, *args), rng)
-        right = _through_lens(*job.result(), rng)
-    else:
-        left = _through_lens(*_scene(terrain, pair.left, lpose, *args), rng)
-        right = _through_lens(*_scene(terrain, pair.right, rpose, *args), rng)
+    left = _through_lens(*_scene(terrain, pair.left, lpose, *args), rng)
+    right = _through_lens(*(job.result() if job is not None else _scene(terrain, pair.right, rpose, *args)), rng)
     return StereoCapture(end, left.image, right.image, left.depth, right.depth, world_from_rover)
 
 
