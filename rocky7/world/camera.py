@@ -66,6 +66,7 @@ import numpy as np
 from rocky7 import constants as C
 from rocky7.hardware.frames import invert, rot_x, rot_y, rot_z, transform
 from rocky7.hardware.sun import SunModel
+from rocky7.threads import pool
 
 End = Literal["front", "rear"]
 
@@ -674,23 +675,10 @@ def capture_stereo(
     if cv2.getNumThreads() > 1:
         _render_kernels()  # loaded, and the shading cached, before the second thread starts
         _radiance_grid(terrain, (sun or SunModel()).direction(sun_time))
-        job = _render_pool().submit(_scene, terrain, pair.right, rpose, *args)
+        job = pool("render").submit(_scene, terrain, pair.right, rpose, *args)
     left = _through_lens(*_scene(terrain, pair.left, lpose, *args), rng)
     right = _through_lens(*(job.result() if job is not None else _scene(terrain, pair.right, rpose, *args)), rng)
     return StereoCapture(end, left.image, right.image, left.depth, right.depth, world_from_rover)
-
-
-_POOL: Any = None
-
-
-def _render_pool() -> Any:
-    """One thread for the second camera of a stereo pair (capture_stereo)."""
-    global _POOL
-    if _POOL is None:
-        from concurrent.futures import ThreadPoolExecutor
-
-        _POOL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rocky7-render")
-    return _POOL
 
 
 # ----------------------------------------------------------------------------- ground truth (evaluation only)

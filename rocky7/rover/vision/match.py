@@ -44,7 +44,6 @@ compiles it (a few seconds); later ones load it from there.
 
 from __future__ import annotations
 
-import os
 import threading
 from dataclasses import dataclass
 
@@ -52,6 +51,7 @@ import cv2
 import numpy as np
 
 from rocky7.rover.vision.buffers import recycled
+from rocky7.threads import pool
 
 DISP_BITS = 7  # low bits of a packed key hold d: up to 128 disparities
 MAX_DISP = 1 << DISP_BITS
@@ -100,7 +100,6 @@ def quantise(left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return out[0], out[1]
 
 
-_POOL = None  # threads for the row stripes (the kernel releases the GIL)
 _KERNEL = None
 
 
@@ -156,23 +155,6 @@ def _outputs(H: int, W: int) -> list[np.ndarray]:
     return [i16[0], f[0], f[1], f[2], f[3], i16[1], f[4]]
 
 
-def _forget_pool() -> None:  # a forked child has none of the parent's threads: make a new pool there
-    global _POOL
-    _POOL = None
-
-
-os.register_at_fork(after_in_child=_forget_pool)
-
-
-def _pool(n: int):
-    global _POOL
-    if _POOL is None or _POOL._max_workers < n:
-        from concurrent.futures import ThreadPoolExecutor
-
-        _POOL = ThreadPoolExecutor(max_workers=n, thread_name_prefix="rocky7-stereo")
-    return _POOL
-
-
 def row_stripes(H: int, work: int, threads: int | None = None) -> list[int]:
     """Row boundaries [0, ..., H] of the stripes to process at once: ``threads`` (default
     cv2.getNumThreads()) stripes when ``work`` >= MIN_STRIPE_WORK per stripe, else one."""
@@ -187,7 +169,7 @@ def in_stripes(fn, cuts: list[int]) -> None:
     if len(cuts) <= 2:
         fn(cuts[0], cuts[-1])
         return
-    jobs = [_pool(len(cuts) - 2).submit(fn, cuts[i], cuts[i + 1]) for i in range(1, len(cuts) - 1)]
+    jobs = [pool("stereo", len(cuts) - 2).submit(fn, cuts[i], cuts[i + 1]) for i in range(1, len(cuts) - 1)]
     fn(cuts[0], cuts[1])
     for j in jobs:
         j.result()
@@ -195,7 +177,7 @@ def in_stripes(fn, cuts: list[int]) -> None:
 
 def on_pool(fn, *args):
     """A future of fn(*args) on the matcher's thread pool."""
-    return _pool(1).submit(fn, *args)
+    return pool("stereo").submit(fn, *args)
 
 
 def match(left: np.ndarray, right: np.ndarray, max_disp: int, window: int = 7,
