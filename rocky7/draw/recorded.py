@@ -351,12 +351,18 @@ def _draw_group(pairs: list[tuple[str, str]]) -> list[str | None]:
     return [draw_into_cache(f, d) for f, d in pairs]
 
 
+def in_processes(n: int, jobs: int) -> bool:
+    """Whether :func:`draw_many` draws ``n`` recordings on other processes (else in this one, which then
+    must not draw anything else at the same time: matplotlib's settings are global)."""
+    return jobs > 1 and n >= 4
+
+
 def draw_many(pairs: list[tuple[Path, Path]], jobs: int = 1) -> list[str | None]:
     """``draw_into_cache`` for each (run folder, cache folder), on ``jobs`` processes when there are
     enough to share; the pairs go in the order given (a report sorts them by terrain and seed, so that one
     process draws the runs of a rock map one after the other)."""
     todo = [(str(f), str(d)) for f, d in pairs]
-    if jobs <= 1 or len(todo) < 4:
+    if not in_processes(len(todo), jobs):
         return _draw_group(todo)
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor

@@ -3,8 +3,8 @@
 Self-contained: CSS inline, plots as inline SVG, each run's pictures (every PNG its run folder
 holds: trajectory, stereo, science images) embedded as base64 data URIs; no script, no external
 asset.  Pages are rendered with Jinja2 from ``rocky7/harness/templates/*.html.j2`` with autoescape,
-and every table goes through :func:`_table` (templates/table.html.j2): each value written into a page
-is escaped, never markup (issue 14).  A row's run folder must lie inside the batch folder
+and every table goes through :func:`_table`: each value written into a page is escaped, never
+markup (issue 14).  A row's run folder must lie inside the batch folder
 (:func:`run_folders`), and its page shows only that folder's own regular files, under caps.  The report
 is written into a temporary folder and moved into place, so a failure leaves the previous one whole.
 
@@ -22,6 +22,8 @@ keys) in ``summary.json``'s ``extra``.
 from __future__ import annotations
 
 import base64
+import concurrent.futures
+import dataclasses
 import functools
 import json
 import math
@@ -36,6 +38,7 @@ from rocky7.harness import stats as S
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
+    from markupsafe import Markup
 
 MAX_EVENTS = 2000  # rows of a run's events table shown on its page
 MAX_IMAGE_BYTES = 8 * 1024 * 1024  # a larger PNG is linked by name, not embedded
@@ -59,23 +62,44 @@ def _fmt(x: Any) -> str:
 
 
 def _table(df: "pd.DataFrame", *, index: bool = False, classes: str = "data",
-           links: dict[str, list[str]] | None = None, cell_classes: dict[str, list[str]] | None = None) -> str:
-    """Every table of every page, through one path: the cells are text, escaped by the template
-    (templates/table.html.j2); numbers right-aligned.  ``links``: column -> the href of each row's cell
-    (relative page names); ``cell_classes``: column -> the CSS class of each row's cell."""
+           links: dict[str, list[str]] | None = None, cell_classes: dict[str, list[str]] | None = None) -> "Markup":
+    """Every table of every page, through one path: the cells are text, each escaped here with
+    ``markupsafe.escape`` (the escaping of Jinja2's autoescape), never markup; numbers right-aligned.
+    ``links``: column -> the href of each row's cell (relative page names); ``cell_classes``: column ->
+    the CSS class of each row's cell.
+
+    The HTML is built as text, column by column, rather than through a Jinja2 macro: a run page's
+    events table has up to 20,000 cells, and the macro's attribute lookups made the tables most of a
+    report's own time (4.6 s of a 60-run report's; now about a tenth).  The bytes are the macro's
+    (tests/test_report_table.py renders the same tables with it)."""
+    from markupsafe import Markup, escape
+
     if df is None or df.empty:
-        return ""
+        return Markup("")
     links, cell_classes = links or {}, cell_classes or {}
     header = ([str(df.index.name or df.columns.name or "")] if index else []) + [str(c) for c in df.columns]
-    rows = []
-    for n, (label, values) in enumerate(zip(df.index, df.itertuples(index=False, name=None))):
-        cells = [{"head": True, "text": _fmt(label), "cls": "", "href": ""}] if index else []
-        for col, v in zip(df.columns, values):
-            text = "" if _na(v) else _fmt(v)
-            cls = cell_classes[col][n] if col in cell_classes else ("num" if _NUMBER.fullmatch(text) else "")
-            cells.append({"head": False, "text": text, "cls": cls, "href": links[col][n] if col in links else ""})
-        rows.append(cells)
-    return _env().get_template("table.html.j2").module.table(header, rows, classes)
+    number = _NUMBER.fullmatch
+    columns: list[list[str]] = []
+    if index:
+        columns.append([f"<th>{escape(_fmt(label))}</th>" for label in df.index])
+    for j, col in enumerate(df.columns):
+        texts = [_cell_text(v) for v in df.iloc[:, j].tolist()]
+        classes_of = cell_classes.get(col)
+        hrefs = links.get(col)
+        cells = []
+        for n, text in enumerate(texts):
+            cls = classes_of[n] if classes_of is not None else ("num" if number(text) else "")
+            body = escape(text) if hrefs is None or not hrefs[n] else f'<a href="{escape(hrefs[n])}">{escape(text)}</a>'
+            cells.append(f'<td class="{escape(cls)}">{body}</td>' if cls else f"<td>{body}</td>")
+        columns.append(cells)
+    head = "".join(f"<th>{escape(h)}</th>" for h in header)
+    body = "".join(f"<tr>{''.join(row)}</tr>\n" for row in zip(*columns))
+    return Markup(f'<table class="{escape(classes)}">\n<thead><tr>{head}</tr></thead>\n<tbody>\n{body}</tbody>\n</table>')
+
+
+def _cell_text(v: Any) -> str:
+    """A table cell's text: empty for a missing value (None, NA, NaN), else :func:`_fmt`."""
+    return "" if _na(v) else _fmt(v)
 
 
 _NUMBER = re.compile(r"-?(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?")
@@ -268,8 +292,6 @@ def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.
     (kept for the next report of the same runs)."""
     import pandas as pd
 
-    from rocky7.draw import report_plots as P
-
     if isinstance(results, pd.DataFrame):
         table = results
         src = Path(source) if source is not None else None
@@ -282,7 +304,47 @@ def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.
     out = Path(out_dir)
     folders = run_folders(table, bdir, src)  # every row's run folder checked before anything is written
     _report_folder(out, bdir)
-    drawn, draw_notes = recorded_figures(table, folders, out, jobs)
+    plan = _FigurePlan.of(table, folders, out)
+    # the runs' pictures drawn by other processes while this one makes the overview (matplotlib too: the
+    # drawing here only waits); drawn in this process, they come after it
+    with concurrent.futures.ThreadPoolExecutor(1) as side:
+        drawing = side.submit(plan.draw, jobs) if plan.in_processes(jobs) else None
+        index_html, pages = _overview(table, src, bdir, out, folders)
+        why_not = drawing.result() if drawing is not None else plan.draw(jobs)
+    drawn, draw_notes = plan.finish(why_not)
+    env = _env()
+    version = _version()
+    # ---- written into a temporary folder beside the report, then moved in: a report that fails half
+    # way (a full disk) leaves the previous one as it was
+    import shutil
+    import tempfile
+
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    except OSError as err:
+        raise UserError(f"{out}: cannot create the report folder ({err.strerror or err})") from None
+    try:
+        (tmp / "runs").mkdir()
+        (tmp / "index.html").write_text(index_html, encoding="utf-8")
+        tmpl = env.get_template("run.html.j2")
+        for row, folder, page, extra, note in zip(table.to_dict("records"), folders, pages, drawn, draw_notes):
+            write_run_page(tmpl, row, folder, tmp / "runs", version, page=page, drawn=extra, drawn_note=note)
+        _publish(tmp, out)
+    except OSError as err:
+        raise UserError(f"{out}: cannot write the report ({err.strerror or err})") from None
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out / "index.html"
+
+
+def _overview(table: "pd.DataFrame", src: Path | None, bdir: Path | None, out: Path,
+              folders: list[Path | None]) -> tuple[str, list[str]]:
+    """``index.html``'s text and each row's run page name."""
+    import pandas as pd
+
+    from rocky7.draw import report_plots as P
+
     env = _env()
     version = _version()
 
@@ -334,28 +396,7 @@ def write_report(results: "pd.DataFrame | str | os.PathLike", out_dir: str | os.
         success_html=_table(succ_show), failures_html=_table(fails), metrics_html=_table(dist),
         metric_svgs=metric_svgs, constant_metrics=constant, confusion_html=_table(conf, index=True) if not conf.empty else "",
         n_readings=len(readings), runs_html=runs_html, version=version)
-    # ---- written into a temporary folder beside the report, then moved in: a report that fails half
-    # way (a full disk) leaves the previous one as it was
-    import shutil
-    import tempfile
-
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    except OSError as err:
-        raise UserError(f"{out}: cannot create the report folder ({err.strerror or err})") from None
-    try:
-        (tmp / "runs").mkdir()
-        (tmp / "index.html").write_text(index_html, encoding="utf-8")
-        tmpl = env.get_template("run.html.j2")
-        for row, folder, page, extra, note in zip(table.to_dict("records"), folders, pages, drawn, draw_notes):
-            write_run_page(tmpl, row, folder, tmp / "runs", version, page=page, drawn=extra, drawn_note=note)
-        _publish(tmp, out)
-    except OSError as err:
-        raise UserError(f"{out}: cannot write the report ({err.strerror or err})") from None
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return out / "index.html"
+    return index_html, pages
 
 
 FIGURE_CACHE = Path("cache") / "figures"  # in the report folder: the recorded pictures drawn, one folder a recording
@@ -367,44 +408,77 @@ def recorded_figures(table: "pd.DataFrame", folders: list[Path | None], out: Pat
     report drew that very recording before; each row's folder of drawn pictures (or None) and a note
     (why its pictures could not be drawn, or "").  Runs of one terrain and seed are drawn one after the
     other by one process, so that their rock map is drawn once."""
-    import shutil
+    plan = _FigurePlan.of(table, folders, out)
+    return plan.finish(plan.draw(jobs))
 
-    from rocky7.draw.recorded import DONE_MARK, draw_many, has_recording, recording_digest
 
-    cache = out / FIGURE_CACHE
-    dests: list[Path | None] = [None] * len(folders)
-    notes = [""] * len(folders)
-    todo: list[tuple[tuple[str, str], Path, Path]] = []
-    terrains = table["terrain"].astype(str).tolist() if "terrain" in table.columns else [""] * len(folders)
-    seeds = table["seed"].astype(str).tolist() if "seed" in table.columns else [""] * len(folders)
-    for n, folder in enumerate(folders):
-        if folder is None or not folder.is_dir() or _own_file(folder, "figures.json") is None:
-            continue
-        try:
-            dest = cache / recording_digest(folder)
-        except UserError as err:
-            notes[n] = f"the run's recorded pictures cannot be read: {' '.join(str(err).split())}"
-            continue
-        dests[n] = dest
-        if not (dest / DONE_MARK).is_file() and has_recording(folder):
-            todo.append(((terrains[n], seeds[n]), folder, dest))
-    if todo:
-        try:
-            cache.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            raise UserError(f"{cache}: cannot create the figure cache ({err.strerror or err})") from None
+@dataclasses.dataclass
+class _FigurePlan:
+    """:func:`recorded_figures` in two halves, so that the report's own pages are made while other
+    processes draw the runs' pictures (:func:`write_report`)."""
+
+    cache: Path
+    folders: list[Path | None]
+    dests: list[Path | None]
+    notes: list[str]
+    unique: list[tuple[Path, Path]]  # (run folder, cache folder) still to draw, by terrain and seed
+
+    @classmethod
+    def of(cls, table: "pd.DataFrame", folders: list[Path | None], out: Path) -> "_FigurePlan":
+        from rocky7.draw.recorded import DONE_MARK, has_recording, recording_digest
+
+        cache = out / FIGURE_CACHE
+        dests: list[Path | None] = [None] * len(folders)
+        notes = [""] * len(folders)
+        todo: list[tuple[tuple[str, str], Path, Path]] = []
+        terrains = table["terrain"].astype(str).tolist() if "terrain" in table.columns else [""] * len(folders)
+        seeds = table["seed"].astype(str).tolist() if "seed" in table.columns else [""] * len(folders)
+        for n, folder in enumerate(folders):
+            if folder is None or not folder.is_dir() or _own_file(folder, "figures.json") is None:
+                continue
+            try:
+                dest = cache / recording_digest(folder)
+            except UserError as err:
+                notes[n] = f"the run's recorded pictures cannot be read: {' '.join(str(err).split())}"
+                continue
+            dests[n] = dest
+            if not (dest / DONE_MARK).is_file() and has_recording(folder):
+                todo.append(((terrains[n], seeds[n]), folder, dest))
+        if todo:
+            try:
+                cache.mkdir(parents=True, exist_ok=True)
+            except OSError as err:
+                raise UserError(f"{cache}: cannot create the figure cache ({err.strerror or err})") from None
         todo.sort(key=lambda t: t[0])
-        unique = list(dict.fromkeys((f, d) for _, f, d in todo))
-        why = dict(zip(unique, draw_many(unique, jobs)))
-        for n, dest in enumerate(dests):
-            if dest is not None and why.get((folders[n], dest)):
-                notes[n] = f"the run's recorded pictures could not be drawn: {why[(folders[n], dest)]}"
-    if cache.is_dir():  # what no row of this report uses any more
-        used = {d.name for d in dests if d is not None}
-        for entry in os.scandir(cache):
-            if entry.name not in used and not entry.is_symlink():
-                shutil.rmtree(entry.path, ignore_errors=True)
-    return [d if d is not None and (d / DONE_MARK).is_file() else None for d in dests], notes
+        return cls(cache, folders, dests, notes, list(dict.fromkeys((f, d) for _, f, d in todo)))
+
+    def in_processes(self, jobs: int) -> bool:
+        from rocky7.draw.recorded import in_processes
+
+        return in_processes(len(self.unique), jobs)
+
+    def draw(self, jobs: int) -> list[str | None]:
+        """Each recording of ``unique`` drawn (rocky7.draw.recorded.draw_many): None or why not."""
+        from rocky7.draw.recorded import draw_many
+
+        return draw_many(self.unique, jobs) if self.unique else []
+
+    def finish(self, why_not: list[str | None]) -> tuple[list[Path | None], list[str]]:
+        import shutil
+
+        from rocky7.draw.recorded import DONE_MARK
+
+        why = dict(zip(self.unique, why_not))
+        notes = list(self.notes)
+        for n, dest in enumerate(self.dests):
+            if dest is not None and why.get((self.folders[n], dest)):
+                notes[n] = f"the run's recorded pictures could not be drawn: {why[(self.folders[n], dest)]}"
+        if self.cache.is_dir():  # what no row of this report uses any more
+            used = {d.name for d in self.dests if d is not None}
+            for entry in os.scandir(self.cache):
+                if entry.name not in used and not entry.is_symlink():
+                    shutil.rmtree(entry.path, ignore_errors=True)
+        return [d if d is not None and (d / DONE_MARK).is_file() else None for d in self.dests], notes
 
 
 def write_run_page(tmpl: Any, row: dict[str, Any], run_path: Path | None, out: Path, version: str, *,
@@ -458,9 +532,14 @@ def write_run_page(tmpl: Any, row: dict[str, Any], run_path: Path | None, out: P
 
 
 def _na(v: Any) -> bool:
+    return v is None or v is _pd_na() or (isinstance(v, float) and math.isnan(v))
+
+
+@functools.lru_cache(maxsize=1)
+def _pd_na() -> Any:
     import pandas as pd
 
-    return v is None or v is pd.NA or (isinstance(v, float) and math.isnan(v))
+    return pd.NA
 
 
 def _events(path: Path | None) -> tuple[str, str]:
