@@ -150,3 +150,18 @@ def test_what_cannot_be_recorded_is_drawn_at_once(tmp_path):
     pics = RecordedPictures(tmp_path)
     with pytest.raises(AttributeError):  # an object the recording cannot hold: drawn now, and it fails now
         pics.draw(draw_hole, object(), tmp_path / "b.png")
+
+
+def test_draw_many_hands_out_groups_and_returns_each_pairs_outcome_in_order(tmp_path):
+    """Six recordings in three groups (a report's terrain-and-seed keys) on two processes: every pair's
+    outcome comes back at its own place (here each folder's own reason: none holds a recording)."""
+    from rocky7.draw.recorded import draw_many
+
+    pairs = [(tmp_path / f"run{n}", tmp_path / "cache" / f"d{n}") for n in range(6)]
+    for folder, _ in pairs:
+        folder.mkdir()
+    why = draw_many(pairs, jobs=2, groups=["a", "a", "b", "c", "c", "c"])
+    assert len(why) == 6
+    for n, reason in enumerate(why):
+        assert reason is not None and f"run{n}" in reason and all(f"run{m}" not in reason for m in range(6) if m != n)
+    assert why == draw_many(pairs, jobs=1)

@@ -357,25 +357,32 @@ def in_processes(n: int, jobs: int) -> bool:
     return jobs > 1 and n >= 4
 
 
-def draw_many(pairs: list[tuple[Path, Path]], jobs: int = 1) -> list[str | None]:
+def draw_many(pairs: list[tuple[Path, Path]], jobs: int = 1, groups: list[Any] | None = None) -> list[str | None]:
     """``draw_into_cache`` for each (run folder, cache folder), on ``jobs`` processes when there are
-    enough to share; the pairs go in the order given (a report sorts them by terrain and seed, so that one
-    process draws the runs of a rock map one after the other)."""
+    enough to share.  ``groups``: a key per pair (a report gives the terrain and seed); the pairs of one key
+    are drawn one after the other by one process, so that their rock map is drawn once, and the groups
+    are handed out as processes come free, the largest first (without keys, one group a pair)."""
     todo = [(str(f), str(d)) for f, d in pairs]
     if not in_processes(len(todo), jobs):
         return _draw_group(todo)
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    n = min(jobs, len(todo))
-    size = math.ceil(len(todo) / n)
-    chunks = [todo[i:i + size] for i in range(0, len(todo), size)]
+    keys = groups if groups is not None else list(range(len(todo)))
+    members: dict[Any, list[int]] = {}
+    for n, key in enumerate(keys):
+        members.setdefault(key, []).append(n)
+    order = sorted(members.values(), key=len, reverse=True)
     method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
     ctx = mp.get_context(method)
     if method == "forkserver":
         ctx.set_forkserver_preload(["rocky7.draw.pictures"])
-    with ProcessPoolExecutor(max_workers=len(chunks), mp_context=ctx, initializer=_init_drawer) as pool:
-        return [r for part in pool.map(_draw_group, chunks) for r in part]
+    out: list[str | None] = [None] * len(todo)
+    with ProcessPoolExecutor(max_workers=min(jobs, len(order)), mp_context=ctx, initializer=_init_drawer) as pool:
+        for idx, part in zip(order, pool.map(_draw_group, [[todo[n] for n in idx] for idx in order])):
+            for n, why in zip(idx, part):
+                out[n] = why
+    return out
 
 
 def _init_drawer() -> None:

@@ -422,6 +422,7 @@ class _FigurePlan:
     dests: list[Path | None]
     notes: list[str]
     unique: list[tuple[Path, Path]]  # (run folder, cache folder) still to draw, by terrain and seed
+    keys: list[tuple[str, str]]  # the terrain and seed of each
 
     @classmethod
     def of(cls, table: "pd.DataFrame", folders: list[Path | None], out: Path) -> "_FigurePlan":
@@ -450,7 +451,9 @@ class _FigurePlan:
             except OSError as err:
                 raise UserError(f"{cache}: cannot create the figure cache ({err.strerror or err})") from None
         todo.sort(key=lambda t: t[0])
-        return cls(cache, folders, dests, notes, list(dict.fromkeys((f, d) for _, f, d in todo)))
+        first = {(f, d): key for key, f, d in reversed(todo)}
+        unique = list(dict.fromkeys((f, d) for _, f, d in todo))
+        return cls(cache, folders, dests, notes, unique, [first[u] for u in unique])
 
     def in_processes(self, jobs: int) -> bool:
         from rocky7.draw.recorded import in_processes
@@ -461,7 +464,7 @@ class _FigurePlan:
         """Each recording of ``unique`` drawn (rocky7.draw.recorded.draw_many): None or why not."""
         from rocky7.draw.recorded import draw_many
 
-        return draw_many(self.unique, jobs) if self.unique else []
+        return draw_many(self.unique, jobs, self.keys) if self.unique else []
 
     def finish(self, why_not: list[str | None]) -> tuple[list[Path | None], list[str]]:
         import shutil
