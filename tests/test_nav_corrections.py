@@ -547,3 +547,66 @@ def test_boxed_in_behind_the_search_turns_on_the_other_way_scripted():
     req, turns, pose, refusals = _scripted(Rocky3Navigator(goal=goal), start, view, 600, refuse)
     assert isinstance(req, Arrived) and math.hypot(pose.x - goal[0], pose.y - goal[1]) <= 0.25
     assert refusals == 2  # the left turn from +1.5 rad and one back-off, then the search turned on right
+
+
+@pytest.mark.slow
+def test_a_turn_away_back_over_searched_headings_threads_instead_vl2_seed614(tmp_path):
+    """bench/bench_nav.py, vl2 seed 614 (oracle): at about (7.2, 4.6) m the view shows a rock on the right (centre
+    clear) at 95, 122 and 150 deg, the search turns left (step 5: away), the centre is blocked from 178 round to
+    -99 deg, and at -71 deg a rock on the left (centre clear): step 5 turns away, back right over the same blocked
+    headings to 150 deg, where the rock on the right turns it left again.  The same views every sweep, without a
+    translation, until the 6 pi bound.  With the correction, the turn away at -71 deg would go back over a heading
+    seen blocked from here, toward the rock seen on the right from here: Fig. 7a's obstacles on both sides in turn.
+    The rover threads along -71 deg instead, gets out and arrives, touching nothing."""
+    case, m = _bench_case(tmp_path, "vl2", 614)
+    assert case.goal == (8.53, 9.22)
+    lit, ev = _run(tmp_path, m, "literal", thread_before_search_repeats=False)
+    assert lit.status == "failed" and lit.failure_category == "nav.no_path"
+    assert "rad without progress" in lit.failure_reason
+    views = _views(ev)
+    sweep = [v for v in views if v.startswith("left blocked, centre clear, right clear")]
+    assert len(sweep) >= 4  # the sector's left end, reached again and again
+    fixed, ev = _run(tmp_path, m, "fixed")
+    assert fixed.status == "success" and fixed.collisions == 0
+    assert any("goes back over headings searched from here: thread the needle" in e["detail"]
+               for e in ev if e["machine"] == "navigation")
+    end = (tmp_path / "fixed" / "trajectory.csv").read_text(encoding="utf-8").splitlines()[-1].split(",")
+    assert math.hypot(float(end[6]) - case.goal[0], float(end[7]) - case.goal[1]) <= 0.25  # the estimate: arrived
+    # the true vehicle: within the tolerance plus the dead reckoning's drift (2 % of the distance driven)
+    assert math.hypot(float(end[2]) - case.goal[0], float(end[3]) - case.goal[1]) <= 0.25 + 0.02 * fixed.distance_m
+
+
+def test_a_turn_away_back_over_searched_headings_threads_instead_scripted():
+    """Scripted from the vl2 seed 614 log (oracle; the run itself: the slow test above), headings relative to the
+    first one with a rock on the right: from about -1.0 to 1.25 rad the view shows an obstacle on the right only,
+    from 3.25 to 3.75 rad one on the left only (centre clear both), every other heading at the spot the centre is
+    blocked.  Read literally the search sweeps from one end of the blocked sector to the other and back, turning
+    away at each end, until the give-up bound without a translation.  With the correction the rover threads along
+    the sector's far end (its first turn away that would go back over a heading seen blocked from there, with the
+    obstacle on the right seen from there too), leaves the spot and arrives at a goal 6 m away along -0.37 rad."""
+    axis_offset = 0.165  # [m] the nominal axis behind the centre (rocky7/hardware/vehicle.py)
+
+    def at_spot(p: Pose) -> bool:  # the nominal axis, which a turn in place does not move, at the origin
+        return math.hypot(p.x - axis_offset * math.cos(p.heading), p.y - axis_offset * math.sin(p.heading)) < 0.05
+
+    def view(p: Pose):
+        if not at_spot(p):
+            return CLEAR
+        r = float(p.heading) % (2.0 * math.pi)
+        if r < 1.25 or r >= 2.0 * math.pi - 1.0:
+            return RIGHT
+        if 3.25 <= r < 3.75:
+            return LEFT
+        return CENTRE
+
+    h0 = -0.37
+    start = Pose(axis_offset * math.cos(h0), axis_offset * math.sin(h0), h0)
+    goal = (start.x + 6.0 * math.cos(h0), start.y + 6.0 * math.sin(h0))
+    lit = NavigationParameters(thread_before_search_repeats=False)
+    req, turns, pose, _ = _scripted(Rocky3Navigator(goal=goal, params=lit), start, view, 600)
+    assert isinstance(req, Failed) and "without progress" in req.reason
+    assert at_spot(pose) and len(turns) >= 30  # swept the sector back and forth, never left the spot
+    assert sum(1 for a, b in zip(turns, turns[1:]) if a * b < 0) >= 4  # reversed at each end, again and again
+    req, turns, pose, _ = _scripted(Rocky3Navigator(goal=goal), start, view, 600)
+    assert isinstance(req, Arrived) and math.hypot(pose.x - goal[0], pose.y - goal[1]) <= 0.25
+    assert turns[:8] == [0.5] * 8  # one sweep left, to the sector's far end, then threading out

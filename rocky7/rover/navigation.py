@@ -106,6 +106,11 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
 - When the back-off before a turn back toward a refused turn is refused too (a hazard behind), the rover is
   boxed in on that side: the search turns on the other way, past the side obstacle, instead of looking again
   from the same pose and repeating the same requests (``turn_on_when_boxed``).
+- A side obstacle (centre clear) whose turn away would bring the vehicle back to a heading its search has already
+  seen blocked since the rover last translated, with a one-sided obstacle on the other side seen from there too,
+  is threaded along (step 6), as Fig. 7a's "obstacles on both sides in turn": a search in a sector closed by
+  one-sided obstacles at both ends swung from end to end over the same views until the give-up bound
+  (``thread_before_search_repeats``).
 
 Give-up bounds (a fault, never an endless loop), all settings:
 ``max_turn_without_progress`` (default 6 pi: three full searches around) of
@@ -207,6 +212,7 @@ class NavigationParameters:
     remember_turn_trap: bool = True  # CORRECTION Fig. 6: where both turns were refused is a dead end: not driven back into
     no_turn_back_into_dead_end: bool = True  # CORRECTION Fig. 6: a side obstacle after a dead-end turn keeps the turn on
     turn_on_when_boxed: bool = True  # CORRECTION Fig. 6: back-off before a turn back toward a refusal refused: turn on
+    thread_before_search_repeats: bool = True  # CORRECTION Fig. 6: a turn away back over a heading searched from here: thread
     final_approach: bool = True  # CORRECTION Fig. 6: near the goal, blocked or refused: drive to a stance the map allows
     final_approach_reach: float = VEHICLE_LENGTH  # [m] beyond the tolerance, where the final approach is tried
 
@@ -359,6 +365,9 @@ class Rocky3Navigator:
         self._fresh_search = True  # no search turn since the rover last translated
         self._boxed_turn = 0.0  # the turn back toward a refused turn whose back-off is under way (0: none)
         self._dead_end_turn = 0.0  # direction of the last turn away from a remembered dead end (0: none since a translation)
+        # the step-5 looks since the rover last translated: (heading [rad], "left" / "right" a one-sided obstacle
+        # with the centre clear, "blocked" the centre or both sides, "clear")
+        self._stance_looks: list[tuple[float, str]] = []
         self._awaiting: str | None = None  # what the last request expects
         self._after_move: Callable[[], Request] | None = None
         self._cameras = CameraEnd.FRONT
@@ -418,6 +427,7 @@ class Rocky3Navigator:
                 self._boxed_turn = 0.0
                 self._fresh_search = True
                 self._dead_end_turn = 0.0
+                self._stance_looks = []
             if not response.completed:
                 self.interrupted += 1
                 if self.interrupted >= self.params.max_interrupted_moves:
@@ -608,6 +618,15 @@ class Rocky3Navigator:
                 return d
         return None
 
+    def _sector_swept(self, angle: float, other: str, looks: list[tuple[float, str]]) -> bool:
+        """Of ``looks`` (this stance's, ``_stance_looks``): a turn of ``angle`` [rad] ends within a quarter of the
+        nominal rotation of a heading seen blocked, and a one-sided obstacle on the ``other`` side was seen."""
+        assert self.pose is not None
+        to = self.pose.heading + angle
+        back = any(k == "blocked" and abs(float(wrap_angle(to - h))) < self.params.nominal_rotation / 4.0
+                   for h, k in looks)
+        return back and any(k == other for _, k in looks)
+
     def _forward(self, t: float) -> Straight:
         """A forward straight of ``t`` [m], or, when it would pass the goal within the tolerance and end outside
         it, of the distance to the point of the line nearest the goal."""
@@ -655,6 +674,10 @@ class Rocky3Navigator:
         arrived = self._arrived_while_blocked(blocked) or (self._final_approach() if blocked else None)
         if arrived is not None:
             return arrived
+        assert self.pose is not None
+        searched_here = list(self._stance_looks)  # the looks from here before this one
+        kind = "blocked" if centre or (left and right) else "left" if left else "right" if right else "clear"
+        self._stance_looks.append((self.pose.heading, kind))
         if self._resume_after_retreat:
             self._resume_after_retreat = False
             self.previous_obstacle = None
@@ -725,6 +748,23 @@ class Rocky3Navigator:
                 way = "right" if self._dead_end_turn < 0 else "left"
                 return self._turn_then_detect(self._dead_end_turn * nom,
                                               f"turned nominal rotation {way} on, away from the dead end behind")
+            if self.params.thread_before_search_repeats and self._sector_swept(away * nom, other, searched_here):
+                # CORRECTION Fig. 6: turning away from a side obstacle turns the vehicle back over the blocked
+                # headings its search has already looked along from here, without a translation since, toward a
+                # one-sided obstacle on the other side it has seen from here too.  Read literally, a search in a
+                # sector closed at both ends by one-sided obstacles (centre clear) and blocked between them swings
+                # from end to end - at each end "turn away", back over the same blocked headings - the same views
+                # every time, until the give-up bound without moving (bench/bench_nav.py, vl2 seed 614, oracle: at
+                # (7.2, 4.6) m, five sweeps between 150 and -71 deg).  The step-5 rule "previous obstacle on the
+                # other side" holds across the blocked headings: Fig. 7a's "obstacles on both sides in turn", which
+                # the figure meets by threading the needle; the centre here is clear, so the rover threads along
+                # this heading (step 6; each move checked as always) instead of repeating the search.
+                self.previous_obstacle = None
+                self.alley_length = 0.0
+                self._searched = False
+                return self._go(NavState.THREAD_THE_NEEDLE,
+                                f"obstacle {side}, centre clear, the turn away goes back over headings searched from "
+                                f"here: thread the needle", lambda: self._do_thread(c))
             self.previous_obstacle = side
             self.search_direction = away
             return self._turn_then_detect(away * nom, f"turned nominal rotation {other}")
