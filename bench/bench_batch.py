@@ -15,6 +15,11 @@ each side first); runs per minute and the real-time factor per core (simulated s
 process: a second run after a first, as in a batch worker; its figures as a batch makes them) of each side
 under cProfile, its own time grouped by area: render, match, draw, physics, executive, io, other.
 
+Report A/B (``--report-ab OLD_TREE``): the 60-run batch run once by NEW_TREE without its report, then
+``rocky7 report`` of it by each tree in turn (its pictures drawn anew each time: a fresh report folder),
+alternating; medians of the wall time and the report folders compared file by file (a report of the same
+runs must be the same bytes).
+
 1. overhead: a trivial run function (returns a RunSummary at once) through ``run_batch`` on one
    worker process, against calling it directly in a loop; (batch - direct) / runs, pool start-up
    included, and the steady state (first row to last row) apart.
@@ -234,6 +239,60 @@ def ab(old: Path, new: Path, repeats: int, cache: str | None = None) -> dict:
     return out
 
 
+def report_ab(old: Path, new: Path, repeats: int, cache: str | None = None) -> dict:
+    """The report of one batch by each tree in turn (module docstring); walls, loads, and whether every
+    pair of reports is the same bytes."""
+    import filecmp
+    import glob
+    import shutil
+    import subprocess
+
+    cache = cache or tempfile.mkdtemp(prefix="rocky7-bench-ab-cache-")
+    work = Path(tempfile.mkdtemp(prefix="bench-report-ab-"))
+    missions = sorted(glob.glob("missions/*.r7", root_dir=new))
+    subprocess.run([sys.executable, "-m", "rocky7.cli", "batch", *missions, "--terrains", AB_TERRAINS, "--seeds",
+                    AB_SEEDS, "--jobs", str(AB_JOBS), "--quiet", "--no-report", "--out", str(work / "b")], cwd=new,
+                   env=_side_env(new, cache), capture_output=True, text=True)
+    if not (work / "b" / "results.csv").is_file():
+        raise SystemExit(f"{new}: the batch for the report A/B wrote no results.csv")
+    sides: dict[str, list[dict]] = {"old": [], "new": []}
+    same = True
+    try:
+        for _ in range(repeats):
+            for name, tree in (("old", old), ("new", new)):
+                dest = work / f"report-{name}"
+                shutil.rmtree(dest, ignore_errors=True)
+                load = os.getloadavg()[0]
+                t0 = time.perf_counter()
+                p = subprocess.run([sys.executable, "-m", "rocky7.cli", "report", str(work / "b"), "--out", str(dest),
+                                    "--jobs", str(AB_JOBS)], cwd=tree, env=_side_env(tree, cache), capture_output=True,
+                                   text=True)
+                wall = time.perf_counter() - t0
+                if p.returncode != 0:
+                    raise SystemExit(f"{tree}: rocky7 report exited {p.returncode}:\n{p.stderr[-3000:]}")
+                sides[name].append({"wall": wall, "load": load})
+                print(f"report {name}: {wall:.1f} s (load {load:.1f})", flush=True)
+            cmp = filecmp.dircmp(work / "report-old", work / "report-new")
+            same = same and _same_tree(cmp)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    out: dict = {"sides": sides, "same_bytes": same}
+    for name, rr in sides.items():
+        out[name] = statistics.median(r["wall"] for r in rr)
+    out["ratio"] = out["old"] / out["new"]
+    return out
+
+
+def _same_tree(cmp) -> bool:
+    """Whether two report folders hold the same files with the same bytes (filecmp, shallow=False)."""
+    import filecmp
+
+    if cmp.left_only or cmp.right_only or cmp.funny_files:
+        return False
+    _, mismatch, errors = filecmp.cmpfiles(cmp.left, cmp.right, cmp.common_files, shallow=False)
+    return not mismatch and not errors and all(_same_tree(sub) for sub in cmp.subdirs.values())
+
+
 def ab_markdown(res: dict, old: Path, new: Path, repeats: int) -> str:
     def commit(tree: Path) -> str:
         import subprocess
@@ -270,12 +329,22 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--ab", metavar="OLD_TREE", default=None, help="the A/B of two source trees (module docstring)")
+    ap.add_argument("--report-ab", metavar="OLD_TREE", default=None,
+                    help="the report of one batch by two source trees (module docstring)")
     ap.add_argument("--new", metavar="NEW_TREE", default=str(ROOT))
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--out", default=None, help="write the A/B's markdown here too")
     ap.add_argument("--cache", default=None, help="the A/B's cache folder (ROCKY7_CACHE_DIR; default a new one)")
     args = ap.parse_args()
     os.chdir(ROOT)
+    if args.report_ab:
+        old, new = Path(args.report_ab).resolve(), Path(args.new).resolve()
+        print(f"load average at start: {os.getloadavg()}", flush=True)
+        res = report_ab(old, new, args.repeat, args.cache)
+        walls = {k: ", ".join(f"{r['wall']:.1f}" for r in res["sides"][k]) for k in ("old", "new")}
+        print(f"rocky7 report of the 60-run batch: old {walls['old']} s (median {res['old']:.1f}), new {walls['new']} s "
+              f"(median {res['new']:.1f}); old / new {res['ratio']:.2f}x; the same bytes: {res['same_bytes']}")
+        return 0
     if args.ab:
         old, new = Path(args.ab).resolve(), Path(args.new).resolve()
         print(f"load average at start: {os.getloadavg()}", flush=True)
