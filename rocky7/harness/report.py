@@ -402,20 +402,12 @@ def _overview(table: "pd.DataFrame", src: Path | None, bdir: Path | None, out: P
 FIGURE_CACHE = Path("cache") / "figures"  # in the report folder: the recorded pictures drawn, one folder a recording
 
 
-def recorded_figures(table: "pd.DataFrame", folders: list[Path | None], out: Path, jobs: int = 1
-                     ) -> tuple[list[Path | None], list[str]]:
-    """Draw the pictures each run folder recorded (figures.json) into the report's figure cache, unless a
-    report drew that very recording before; each row's folder of drawn pictures (or None) and a note
-    (why its pictures could not be drawn, or "").  Runs of one terrain and seed are drawn one after the
-    other by one process, so that their rock map is drawn once."""
-    plan = _FigurePlan.of(table, folders, out)
-    return plan.finish(plan.draw(jobs))
-
-
 @dataclasses.dataclass
 class _FigurePlan:
-    """:func:`recorded_figures` in two halves, so that the report's own pages are made while other
-    processes draw the runs' pictures (:func:`write_report`)."""
+    """The pictures each run folder recorded (figures.json), to be drawn into the report's figure cache
+    unless a report drew that very recording before, in two halves (:meth:`draw`, :meth:`finish`), so that
+    the report's own pages are made while other processes draw (:func:`write_report`).  Runs of one
+    terrain and seed are drawn one after the other by one process, so that their rock map is drawn once."""
 
     cache: Path
     folders: list[Path | None]
@@ -467,6 +459,8 @@ class _FigurePlan:
         return draw_many(self.unique, jobs, self.keys) if self.unique else []
 
     def finish(self, why_not: list[str | None]) -> tuple[list[Path | None], list[str]]:
+        """Each row's folder of drawn pictures (or None) and a note (why its pictures could not be drawn, or
+        ""); the cache's folders that no row uses any more removed."""
         import shutil
 
         from rocky7.draw.recorded import DONE_MARK
@@ -487,7 +481,7 @@ class _FigurePlan:
 def write_run_page(tmpl: Any, row: dict[str, Any], run_path: Path | None, out: Path, version: str, *,
                    page: str | None = None, drawn: Path | None = None, drawn_note: str = "") -> Path:
     """One run's page from its row and its run folder (``run_path``, already checked by run_folders);
-    ``drawn``: the folder of the pictures the run recorded, drawn for the report (recorded_figures)."""
+    ``drawn``: the folder of the pictures the run recorded, drawn for the report (_FigurePlan)."""
     import pandas as pd
 
     page = page or page_names([row])[0]
