@@ -30,6 +30,8 @@ VEH = Vehicle()
 
 ROOT = Path(__file__).resolve().parents[1]
 LITERAL = dict(keep_search_direction=False, search_toward_goal=False, advance_after_search=False)
+BOUND_6PI = math.radians(1080.0)  # [rad] the give-up bound until session 10 (now 10 pi), when some of the literal
+# failures below were recorded: with the longer search the literal rules too get there on some of these seeds
 
 
 def _run(tmp_path: Path, mission: Path, name: str, seed: int | None = None, **nav) -> tuple:
@@ -178,7 +180,7 @@ def test_batch_short_arrival_beside_a_rock(tmp_path):
         # switched off as well)
         lit = run_mission(spec, None, nav_params=NavigationParameters(
             position_test_every_look=False, stop_at_goal=False, turn_bound_counts_made_turns=False,
-            judge_up_to_goal=False, final_approach=False))
+            judge_up_to_goal=False, final_approach=False, max_turn_without_progress=BOUND_6PI))
         assert lit.status == "failed" and "without progress" in lit.failure_reason, (terrain, seed)
         # with every correction (the final approach drives to a stance from the first blocked view near the goal)
         full = run_mission(spec, None)
@@ -255,7 +257,7 @@ def test_refused_turns_do_not_count_toward_the_give_up_bound_vl2_seed227(tmp_pat
     goes round the cluster and arrives, touching nothing."""
     case, m = _bench_case(tmp_path, "vl2", 227)
     assert case.goal == (2.62, 7.98)
-    lit, ev = _run(tmp_path, m, "literal", turn_bound_counts_made_turns=False)
+    lit, ev = _run(tmp_path, m, "literal", turn_bound_counts_made_turns=False, max_turn_without_progress=BOUND_6PI)
     assert lit.status == "failed" and lit.failure_category == "nav.no_path" and "without progress" in lit.failure_reason
     refused = [e for e in ev if e["machine"] == "navigation" and e.get("from") == "turn-to-goal"
                and e["detail"].startswith("refused: the turn")]
@@ -330,7 +332,7 @@ def test_goal_half_a_metre_inside_two_edges_of_a_level_site(tmp_path):
     the views run beyond the site (unknown, so blocked).  Read literally, the rover searches (step 5) 0.34 m
     from the goal, threads the "needle" (step 6) with 25 cm moves - passing 11 cm from the goal, 1 cm beyond the
     tolerance, and on to 18 cm beyond it - finds the site's edge ahead (a dead end), backs out and turns round
-    its goal until the 6 pi bound.  With the corrections (the straight that would pass the goal stops beside it,
+    its goal until the give-up bound.  With the corrections (the straight that would pass the goal stops beside it,
     step 6 tests the position, the regions are judged only up to the goal) it arrives."""
     from run_util import level_site_toml, write_mission
 
@@ -459,7 +461,7 @@ def test_a_side_obstacle_after_a_dead_end_turn_does_not_turn_back_into_it_vl2_se
     and backs out.  Then, read literally, three headings alternate for ever: the view toward the pocket is a
     remembered dead end (turn the search's way), the next shows an obstacle on the side turned toward (turn away:
     back toward the dead end), the next is the dead end again - the log repeats "remembered dead-end alley ahead"
-    between "turned nominal rotation left/right" until the 6 pi bound, 6 m driven.  Turning on the way it turned
+    between "turned nominal rotation left/right" until the give-up bound, 6 m driven.  Turning on the way it turned
     from the dead end, the search comes round to open ground and the rover arrives, touching nothing."""
     case, m = _bench_case(tmp_path, "vl2", 427)
     assert case.goal == (14.08, 4.83)
@@ -489,7 +491,7 @@ def test_boxed_in_behind_the_search_turns_on_the_other_way_vl2_seed500(tmp_path)
     side obstacle, and the rover gets out and arrives, touching nothing."""
     case, m = _bench_case(tmp_path, "vl2", 500)
     assert case.goal == (2.12, 8.93)
-    lit, ev = _run(tmp_path, m, "literal", turn_on_when_boxed=False)
+    lit, ev = _run(tmp_path, m, "literal", turn_on_when_boxed=False, max_turn_without_progress=BOUND_6PI)
     assert lit.status == "failed" and lit.failure_category == "nav.no_path"
     assert "rad without progress" in lit.failure_reason
     nav = [e for e in ev if e["machine"] == "navigation"]
@@ -555,7 +557,7 @@ def test_a_turn_away_back_over_searched_headings_threads_instead_vl2_seed614(tmp
     clear) at 95, 122 and 150 deg, the search turns left (step 5: away), the centre is blocked from 178 round to
     -99 deg, and at -71 deg a rock on the left (centre clear): step 5 turns away, back right over the same blocked
     headings to 150 deg, where the rock on the right turns it left again.  The same views every sweep, without a
-    translation, until the 6 pi bound.  With the correction, the turn away at -71 deg would go back over a heading
+    translation, until the give-up bound.  With the correction, the turn away at -71 deg would go back over a heading
     seen blocked from here, toward the rock seen on the right from here: Fig. 7a's obstacles on both sides in turn.
     The rover threads along -71 deg instead, gets out and arrives, touching nothing."""
     case, m = _bench_case(tmp_path, "vl2", 614)

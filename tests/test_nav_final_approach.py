@@ -203,7 +203,7 @@ def test_sample_return_second_way_point_vl1_seed17(tmp_path):
     """missions/sample_return.r7's second way-point (4.9, 7.2) m, as a one-goto mission from the first (8.2, 3.6) m
     heading to it, on vl1 seed 17 (a tuning seed of the product's batch, where the stereo run failed there),
     oracle perception.  Without the final approach the rover comes near the goal, every view near it blocked by a
-    rock beside it, and turns round it until the 6 pi bound (nav.no_path); with it, it drives to a stance within the
+    rock beside it, and turns round it until the give-up bound (nav.no_path); with it, it drives to a stance within the
     tolerance after a blocked view and arrives, without a collision."""
     from rocky7.harness.run import run_mission
     from rocky7.harness.summary import RunSpec

@@ -185,25 +185,26 @@ def test_orbit_prevention_turns_to_face_goal():
 
 def test_without_orbit_prevention_it_orbits_and_gives_up():
     # the same case with the medium distance shrunk to 0.3 m: a 2 m arc circles the goal (which
-    # lies inside it) for ever; the give-up bound (6 pi turned without progress) ends it with a fault
+    # lies inside it) for ever; the give-up bound (10 pi turned without progress) ends it with a fault
     params = NavigationParameters(arc_radius_small=2.0, position_error_medium=0.3)
     nav = Rocky3Navigator(goal=(0.0, 1.2), params=params)
     req, motions, states, _, _ = drive(nav, Pose(0, 0, math.pi / 2), [CENTRE, CENTRE, CENTRE])
     assert isinstance(req, Failed) and "without progress" in req.reason
     arcs = [m for m, _ in motions if isinstance(m, Arc)]
     assert arcs and all(a.radius == 2.0 for a in arcs)
-    # the three 0.5 rad turns plus arcs of 0.25 / 2 = 0.125 rad pass 6 pi at the
-    # ceil((6 pi - 1.5) / 0.125) = 139th arc (the goal distance never improves by 0.1 m on the orbit; the
+    # the three 0.5 rad turns plus arcs of 0.25 / 2 = 0.125 rad pass 10 pi (31.42 rad) at the
+    # ceil((10 pi - 1.5) / 0.125) = 240th arc (the goal distance never improves by 0.1 m on the orbit; the
     # straight move along the cleared heading turns nothing)
-    assert len(arcs) == 139
+    assert params.max_turn_without_progress == pytest.approx(10 * math.pi)
+    assert len(arcs) == 240
 
 
 def test_endless_obstacles_give_up():
     nav = Rocky3Navigator(goal=(3.0, 0.0))
     req, motions, _, _, _ = drive(nav, Pose(0, 0, 0), [], default=CENTRE)
     assert isinstance(req, Failed)
-    # 0.5 rad per turn: the bound of 6 pi (18.85 rad) is passed at the 38th turn (19 rad)
-    assert len(motions) == 38
+    # 0.5 rad per turn: the bound of 10 pi (31.42 rad) is passed at the 63rd turn (31.5 rad)
+    assert len(motions) == 63
 
 
 def test_unknown_counts_as_blocked():

@@ -5,7 +5,7 @@ and driving on (steps 3 and 7).  The vehicle is 61 cm long and 49 cm wide (Table
 a few tens of centimetres from a rock it cannot cross, its front end (plus the motion check's 8 cm margin,
 ``motion_check.MARGIN``) reaches the rock before its centre is within the tolerance, every straight toward
 the goal is refused or its view is blocked, and the search turns round the goal until a give-up bound
-(``max_refused_moves`` or the 6 pi turn bound) - though a stance side-on to the rock, or one reached at a
+(``max_refused_moves`` or the turn bound) - though a stance side-on to the rock, or one reached at a
 slant, has its centre within the tolerance and clear of the rock.  The paper's intent is that the rover
 reaches its way-point (section 4.3: "navigate to a way-point ... within a tolerance"), so near the goal,
 when the straight approach is refused or blocked, the rover searches a handful of short motion sequences

@@ -113,7 +113,7 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
   (``thread_before_search_repeats``).
 
 Give-up bounds (a fault, never an endless loop), all settings:
-``max_turn_without_progress`` (default 6 pi: three full searches around) of
+``max_turn_without_progress`` (default 10 pi: five full searches around) of
 turning made - turn-in-place and arc heading change alike; a turn the hazard check refused is not
 counted (``turn_bound_counts_made_turns``) - without the distance
 to the goal improving by ``progress_distance``; ``max_motions`` motions per
@@ -190,7 +190,10 @@ class NavigationParameters:
     arc_radius_large: float = ARC_RADIUS_LARGE  # [m] project choice (see above)
     obstacle_threshold: float = 0.5  # fuzzy membership at which a region is an obstacle (project choice)
     unknown_threshold: float = 0.5  # unseen fraction at which a region counts as blocked (project choice)
-    max_turn_without_progress: float = 6.0 * math.pi  # [rad] give-up bound (project choice: three searches around)
+    max_turn_without_progress: float = 10.0 * math.pi  # [rad] give-up bound (project choice: five searches around;
+    # 6 pi until session 10: on VL2 rock rows the rover orbits a while before a way opens - bench_nav tuning set, vl2
+    # oracle, 95.3 -> 97.4 %, the runs that gave up at 6 pi arriving on 22-46 m paths, none colliding; stereo runs
+    # that reach 6 pi end the same with either bound, bench/RESULTS-nav.md "Session 10")
     progress_distance: float = 0.10  # [m] improvement of the goal distance that counts as progress
     max_motions: int = 400  # give-up bound per way-point (project choice: 100 m of nominal moves)
     max_interrupted_moves: int = 4  # stopped motions without progress before giving up (project choice)
@@ -539,7 +542,7 @@ class Rocky3Navigator:
         # CORRECTION Fig. 6: facing a goal a few tens of centimetres from a rock the vehicle cannot cross, the
         # front end (plus the motion check's margin) reaches the rock before the centre is within the tolerance
         # (the vehicle is 61 cm long, Table 1): the straight toward the goal is refused or its view blocked, and
-        # steps 5-7 turn round the goal until "12 motions refused" or the 6 pi bound, though a stance side-on to
+        # steps 5-7 turn round the goal until "12 motions refused" or the turn bound, though a stance side-on to
         # the rock reaches it (missions/sample_return.r7's way-point (4.9, 7.2) m on vl1 seed 17, oracle perception:
         # tests/test_nav_final_approach.py).
         # The paper's intent is to reach the way-point within its tolerance: near it, when the view is blocked
