@@ -167,8 +167,13 @@ def run_case(args: tuple[Case, str, str]) -> dict:
 
 
 def parse_seeds(text: str) -> list[int]:
-    a, _, b = text.partition("-")
-    return list(range(int(a), int(b or a) + 1))
+    """``--seeds`` as ``rocky7 batch`` reads it (N, A-B or a comma list); a clear message when malformed."""
+    from rocky7.harness.batch import parse_seeds as batch_seeds
+
+    try:
+        return batch_seeds(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"{err}; write seeds as N, A-B or a comma list such as 0-9,20") from None
 
 
 def wilson(k: int, n: int) -> tuple[float, float]:
@@ -201,7 +206,7 @@ def table(rows: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--terrains", default="mars_nominal,vl1,vl2")
-    ap.add_argument("--seeds", default="100-129")
+    ap.add_argument("--seeds", type=parse_seeds, default="100-129", help="N, A-B or a comma list")
     ap.add_argument("--perception", default="oracle,stereo")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--failures", action="store_true", help="list every failed run with its reason")
@@ -211,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     cases = []
     skipped = []
     for t in a.terrains.split(","):
-        for s in parse_seeds(a.seeds):
+        for s in a.seeds:
             c = make_case(t, s)
             (cases.append(c) if c is not None else skipped.append((t, s)))
     jobs = [(c, p) for p in a.perception.split(",") for c in cases]

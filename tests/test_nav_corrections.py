@@ -612,3 +612,20 @@ def test_a_turn_away_back_over_searched_headings_threads_instead_scripted():
     req, turns, pose, _ = _scripted(Rocky3Navigator(goal=goal), start, view, 600)
     assert isinstance(req, Arrived) and math.hypot(pose.x - goal[0], pose.y - goal[1]) <= 0.25
     assert turns[:8] == [0.5] * 8  # one sweep left, to the sector's far end, then threading out
+
+
+@pytest.mark.slow
+def test_the_longer_give_up_bound_gets_out_of_a_rock_row_vl2_seed515(tmp_path):
+    """bench/bench_nav.py, vl2 seed 515 (oracle, a tuning seed): the goal (10.98, 7.12) m, 6.0 m along the grid's
+    path, behind rows of rocks.  With the give-up bound of 6 pi (until session 10) the rover searches along the rows
+    and gives up (nav.no_path, "rad without progress"); with 10 pi it finds the way round and arrives, 22 m driven
+    (bench/RESULTS-nav.md, "The give-up bound"), touching nothing."""
+    case, m = _bench_case(tmp_path, "vl2", 515)
+    assert case.goal == (10.98, 7.12)
+    short, _ = _run(tmp_path, m, "six_pi", max_turn_without_progress=BOUND_6PI)
+    assert short.status == "failed" and short.failure_category == "nav.no_path"
+    assert "rad without progress" in short.failure_reason and "bound 18.85 rad" in short.failure_reason
+    assert NavigationParameters().max_turn_without_progress == pytest.approx(10 * math.pi)
+    full, _ = _run(tmp_path, m, "ten_pi")
+    assert full.status == "success" and full.collisions == 0
+    assert full.distance_m > 2 * case.grid_path  # the way round: a long search, not a corridor the rover missed
