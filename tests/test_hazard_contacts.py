@@ -301,3 +301,28 @@ def test_a_stopped_turn_keeps_its_side_points_and_narrows_its_face():
     left_w, left = whole.contacts[whole.contacts[:, 1] > 0.246], m.contacts[m.contacts[:, 1] > 0.246]
     assert len(left) == len(left_w) > 0
     assert 0 < len(front) < len(front_w) and front[:, 1].max() < -0.115
+
+
+def test_a_turn_stopped_by_a_rear_wheel_remembers_that_wheel_not_the_front():
+    """Each wheel has its own motor controller (an LM629 per wheel, Table 3): the one whose wheel met the rock stalls
+    first (``DriveReport.stalled``).  A left turn about the nominal axis (16.5 cm behind the centre) moves the right
+    rear wheel (centre (-0.24, -0.205), box x -0.305..-0.175, y -0.245..-0.165) forward and outward to the right, so a
+    rock stopping it stands at the right side's rear stretch: the points go there (the box grown by 4 cm: x -0.345..
+    -0.135), 3 cm of the turn on (0.03 / 0.53 rad), not on the front half.  Turning on left is refused; the
+    straights ahead and back and the turn right are not (the front half's points refused the straight ahead)."""
+    stop = Pose(0.0, 0.0, 0.0)
+    m = HazardMemory()
+    m.add_stop(stop, Turn(0.5), ("right_end",))
+    c = m.contacts
+    assert len(c) >= 4
+    assert c[:, 0].min() > -0.345 and c[:, 0].max() < -0.135 and np.all(np.abs(c[:, 1] + 0.25) < 0.01)
+    assert m.check(stop, Turn(0.3)) is not None and m.check(stop, Turn(0.3)).side == "right"
+    assert m.check(stop, Straight(0.3)) is None and m.check(stop, Straight(-0.3)) is None
+    assert m.check(stop, Turn(-0.3)) is None
+    front = HazardMemory()
+    front.add_stop(stop, Turn(0.5))  # the wheels not known: the front half
+    assert front.contacts[:, 0].min() > 0.0 and front.check(stop, Straight(0.3)) is not None
+    # a front wheel stalled: the front half as before
+    steer = HazardMemory()
+    steer.add_stop(stop, Turn(0.5), ("right_steer",))
+    assert np.array_equal(steer.contacts, front.contacts)

@@ -109,3 +109,21 @@ def test_outline_of_a_partly_buried_rock_is_its_section_above_the_soil():
     assert r.max() == pytest.approx(math.sqrt(0.2 ** 2 - 0.1 ** 2), abs=0.003)
     # the whole projection would be 0.2 m across
     assert np.hypot(*outline_from_vertices(mesh.vertices).T).max() == pytest.approx(0.2, abs=1e-6)
+
+
+def test_a_contact_names_the_part_of_the_vehicle_that_met_the_rock():
+    """The wheels' motor controllers (one LM629 per wheel, Table 3) tell which wheel stalled against a rock;
+    the contact event names it.  Hand-worked: the left front wheel's box spans x 0.175-0.305, y 0.165-0.245 m
+    (13 x 8 cm about (0.24, 0.205)); the chassis's front is at x = 0.205, between the front wheels' inner edges
+    at y = +-0.165."""
+    # a 10 cm block ahead of the left front wheel only (y 0.16-0.26 m, clear of the chassis' y <= 0.135)
+    r = run(ContactWorld([Obstacle(square(1.0, 0.21, 0.05), 0.3, 1)]), [0, 0, 0], Straight(1.0))
+    assert r.events[0].touching == ("left_steer",)
+    assert r.poses[-1][0] == pytest.approx(0.95 - 0.305, abs=0.005)  # the wheel's front met the block's face
+    # a 10 cm block between the front wheels (|y| <= 0.05 m): the chassis's front meets it, 10 cm further on
+    r = run(ContactWorld([Obstacle(square(1.0, 0.0, 0.05), 0.3, 2)]), [0, 0, 0], Straight(1.0))
+    assert r.events[0].touching == ("chassis",)
+    assert r.poses[-1][0] == pytest.approx(0.95 - 0.205, abs=0.005)
+    # backing into a block behind the right rear wheel (0.24 m behind the centre, y = -0.205)
+    r = run(ContactWorld([Obstacle(square(-1.0, -0.21, 0.05), 0.3, 3)]), [0, 0, 0], Straight(-1.0))
+    assert r.events[0].touching == ("right_end",)

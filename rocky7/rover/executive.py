@@ -677,7 +677,7 @@ class Executive:
         for ev in r.events:
             self.emit("world", ev.kind, ev.detail, x=ev.x, y=ev.y)
         if not r.completed:  # the wheels stopped short: remember where the vehicle met something (motion_check)
-            self.hazards.add_stop(self.estimator.pose, motion)
+            self.hazards.add_stop(self.estimator.pose, motion, r.stalled)
         self._record()
         if fault:
             self.emit("navigation", "fault", fault)

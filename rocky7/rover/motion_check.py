@@ -48,7 +48,10 @@ going.  ``add_stop`` remembers *contact* points there - the part of the vehicle'
 the stopped motion, continued by ``STOP_REACH``, would carry outside the outline where it stopped (the
 leading face of a straight or an arc; for a turn in place, the leading parts of the front half: about the
 nominal axis 16.5 cm behind the centre the front corners swing on 0.53 m, the rear ones on 0.28 m, so it is
-nearly always a front corner that meets a rock, and the rear is left free to back away), every
+nearly always a front corner that meets a rock, and the rear is left free to back away - unless the motor controllers
+say otherwise: each wheel has its own (an LM629 per wheel, Table 3), and the one whose wheel met the rock stalls first
+(``DriveReport.stalled``); a turn stopped by a middle or rear wheel leaves its points on that wheel's stretch of the
+outline instead, its box grown by ``PART_GROW``: on the tuning seeds of the product's batch, 10-29, +1 run and none lost), every
 ``STOP_SPACING``, narrowed to the part of it nearest the hazard cells the looks saw there, when there are any
 (``faint``: every hazard cell within ``MAX_RANGE``, however small; ``TOUCH_NEAR``, ``TOUCH_BAND``): the wheels do
 not say which corner met the rock, but a rock stereo missed as an obstacle is most often seen in part.  Contact points
@@ -69,8 +72,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from rocky7.constants import VEHICLE_LENGTH, VEHICLE_WIDTH
-from rocky7.hardware.vehicle import Arc, Motion, Pose, Straight, Turn, Vehicle, wrap_angle
+from rocky7.constants import VEHICLE_LENGTH, VEHICLE_WIDTH, WHEEL_DIAMETER
+from rocky7.hardware.vehicle import WHEEL_NAMES, WHEEL_WIDTH, Arc, Motion, Pose, Straight, Turn, Vehicle, wrap_angle
 from rocky7.world.readings import LocalHazards
 
 MAX_RANGE = 1.3  # [m] ahead of the vehicle centre: hazards taken from a look (the 0.8 m the regions cover, plus
@@ -97,6 +100,8 @@ DRIVEN_INSET = 0.05  # [m] project choice: ground counts as driven over where it
 TOUCH_NEAR = 0.30  # [m] project choice: a stop's contact points are narrowed to the part of the face nearest the
 # looks' hazard cells only when some face point lies this near one (a rock the vehicle cannot cross is 16 cm and
 # more across, and stereo places it a few cm off - 6-10 cm of the estimate's drift between the look and the stop)
+PART_GROW = 0.04  # [m] project choice: a stalled wheel's contact points reach this far along the outline beyond the
+# wheel's box (a rock's rim pressed against the wheel's corner, plus half a stereo cell)
 TOUCH_BAND = 0.06  # [m] project choice: the face points kept are those within this of the nearest one's distance
 # to a hazard cell (a 4 cm stereo cell and a rock's rim 2 cm beyond its centre)
 
@@ -161,9 +166,10 @@ class HazardMemory:
             return np.zeros(len(pts), bool)
         return np.isin(_point_keys(pts[:, 0], pts[:, 1]), self.driven)
 
-    def add_stop(self, pose: Pose, motion: Motion) -> None:
+    def add_stop(self, pose: Pose, motion: Motion, stalled: tuple[str, ...] = ()) -> None:
         """Remember contact points for ``motion``, which the world stopped with the vehicle at estimated
-        ``pose`` (module docstring)."""
+        ``pose``; ``stalled``: the parts whose motor controllers stopped first (``DriveReport.stalled``: wheel
+        names, "chassis"; empty when not known), module docstring."""
         if isinstance(motion, Turn):
             if motion.angle == 0.0:
                 return
@@ -187,9 +193,14 @@ class HazardMemory:
         dx, dy = x - pose.x, y - pose.y
         u, v = c0 * dx + s0 * dy, -s0 * dx + c0 * dy
         out = (np.abs(u) > hl + 1e-3) | (np.abs(v) > hw + 1e-3)  # carried outside the outline where it stopped
-        if isinstance(motion, Turn):
-            out &= u > 0.0  # the front half only (module docstring)
-        out = self._touched(x, y, pose, out, np.abs(u) > hl + 1e-3)
+        behind = [n for n in stalled if n in WHEEL_NAMES and self.vehicle.wheel_positions[WHEEL_NAMES.index(n), 0] < 0]
+        at = _wheel_stretch(ou, ov, behind, self.vehicle) if isinstance(motion, Turn) and behind else None
+        if at is not None and (out & at).any():
+            out &= at  # a turn stopped by a wheel behind the centre: that wheel's stretch (module docstring)
+        else:
+            if isinstance(motion, Turn):
+                out &= u > 0.0  # the front half only (module docstring)
+            out = self._touched(x, y, pose, out, np.abs(u) > hl + 1e-3)
         self.contacts = np.vstack([self.contacts, np.column_stack([x[out], y[out]])])
         self.contact_kind = np.concatenate([self.contact_kind, np.full(int(out.sum()), _kind(motion), np.int8)])
 
@@ -345,6 +356,15 @@ class HazardMemory:
         u0, v0 = float(u[0, hit][k]), float(v[0, hit][k])
         side = ("ahead" if u0 > 0 else "behind") if abs(u0) - hl >= abs(v0) - hw else ("left" if v0 > 0 else "right")
         return Refusal(float(q[0]), float(q[1]), float(first[k]) / (n - 1), side, int(hit.sum()))
+
+
+def _wheel_stretch(ou: np.ndarray, ov: np.ndarray, wheels: list[str], vehicle: Vehicle) -> np.ndarray:
+    """Per outline point (body frame ``ou``, ``ov`` [m]): on the stretch of the outline at one of ``wheels``
+    (names of ``WHEEL_NAMES``): where the wheel's box (13 x 8 cm) meets the outline, grown by ``PART_GROW``."""
+    w = vehicle.wheel_positions[[WHEEL_NAMES.index(n) for n in wheels]]
+    du = np.abs(ou[:, None] - w[None, :, 0]) - WHEEL_DIAMETER / 2.0  # (points, wheels) [m] beyond each box along x
+    dv = np.abs(ov[:, None] - w[None, :, 1]) - WHEEL_WIDTH / 2.0
+    return (np.maximum(du, dv) <= PART_GROW).any(axis=1)
 
 
 def _kind(motion: Motion) -> int:

@@ -68,6 +68,8 @@ class ChassisEvent:
     x: float  # [m] where (site frame)
     y: float
     detail: str
+    touching: tuple[str, ...] = ()  # a collision's parts of the vehicle against the rock: wheel names
+    # (rocky7.hardware.vehicle.WHEEL_NAMES) and/or "chassis" (rocky7/world/contact.py)
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,7 @@ import pymunk
 
 from rocky7.constants import CHASSIS_LENGTH, CHASSIS_WIDTH, MASS, WHEEL_DIAMETER
 from rocky7.obstacles import Obstacle, above_ground_outline, obstacles_from_rocks, outline_from_vertices
-from rocky7.hardware.vehicle import WHEEL_WIDTH, Vehicle
+from rocky7.hardware.vehicle import WHEEL_NAMES, WHEEL_WIDTH, Vehicle
 from rocky7.world.chassis import ChassisEvent
 
 __all__ = ["Obstacle", "above_ground_outline", "obstacles_from_rocks", "outline_from_vertices", "ContactWorld",
@@ -75,17 +75,18 @@ class ContactWorld:
         boxes = [(0.0, 0.0, CHASSIS_LENGTH, CHASSIS_WIDTH)]
         boxes += [(float(wx), float(wy), WHEEL_DIAMETER, WHEEL_WIDTH) for wx, wy in self.vehicle.wheel_positions]
         total_area = sum(lx * ly for _, _, lx, ly in boxes)
-        for cx, cy, lx, ly in boxes:
+        for part, (cx, cy, lx, ly) in zip(("chassis",) + WHEEL_NAMES, boxes):
             verts = [(cx - lx / 2, cy - ly / 2), (cx + lx / 2, cy - ly / 2), (cx + lx / 2, cy + ly / 2),
                      (cx - lx / 2, cy + ly / 2)]
             s = pymunk.Poly(self.body, verts)
             s.mass = MASS * (lx * ly) / total_area  # Table 1: 11.5 kg
             s.collision_type = ROVER_TYPE
+            s.part = part  # type: ignore[attr-defined]
             s.friction = 0.6
             s.elasticity = 0.0
             self.space.add(s)
         self.body.center_of_gravity = (0.0, 0.0)  # the pose is of the vehicle centre; twists act there
-        self._hits: list[tuple[pymunk.Vec2d, pymunk.Vec2d, int]] = []
+        self._hits: list[tuple[pymunk.Vec2d, pymunk.Vec2d, int, str]] = []
         self.space.on_collision(ROVER_TYPE, ROCK_TYPE, pre_solve=self._touch)
 
     def _touch(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
@@ -93,7 +94,9 @@ class ContactWorld:
         cps = arbiter.contact_point_set
         p = cps.points[0].point_b if cps.points else arbiter.shapes[0].body.position
         rock = next((getattr(s, "rock_id", -1) for s in arbiter.shapes if s.collision_type == ROCK_TYPE), -1)
-        self._hits.append((pymunk.Vec2d(p.x, p.y), cps.normal, rock))
+        part = next((getattr(s, "part", "chassis") for s in arbiter.shapes if s.collision_type == ROVER_TYPE),
+                    "chassis")
+        self._hits.append((pymunk.Vec2d(p.x, p.y), cps.normal, rock, part))
 
     def drive(self, start: np.ndarray, twist: tuple[float, float, float], duration: float,
               creep: np.ndarray | None = None, yaw_rate: float = 0.0, stop_on_contact: bool = True) -> ContactResult:
@@ -137,16 +140,20 @@ class ContactWorld:
             # rover to the rock); resting against a rock while moving away from it is not one
             hit = None
             pushing = []
-            for p, nrm, r in self._hits:
+            parts: list[str] = []  # the vehicle's parts pushing into a rock in this step
+            for p, nrm, r, part in self._hits:
                 rx, ry = p.x - b.position.x, p.y - b.position.y
                 vpx, vpy = cmd[0] - w * ry, cmd[1] + w * rx
                 if vpx * nrm.x + vpy * nrm.y > 1e-4:
                     pushing.append(nrm)
+                    if part not in parts:
+                        parts.append(part)
                     if hit is None:
                         hit = (p, r)
             if hit is not None and not events or (hit is not None and stop_on_contact):
                 p, r = hit
-                events.append(ChassisEvent("collision", t, float(p.x), float(p.y), f"chassis hit rock {r}"))
+                events.append(ChassisEvent("collision", t, float(p.x), float(p.y), f"chassis hit rock {r}",
+                                           tuple(parts)))
                 if stop_on_contact:
                     break
         b.velocity = (0.0, 0.0)

@@ -143,6 +143,8 @@ class DriveReport:
     reason: str | None
     events: list[ChassisEvent]
     duration: float
+    stalled: tuple[str, ...] = ()  # a contact's parts whose motor controllers stalled first: the wheels (WHEEL_NAMES)
+    # against the rock (each wheel has its own LM629 controller, Table 3), "chassis" when the body met it
 
 
 class World:
@@ -312,7 +314,10 @@ class World:
         if not r.completed and r.events:
             e = r.events[-1]
             reason = f"{e.kind}: {e.detail}"
-        return DriveReport(self.encoders.counts(), rates, r.completed, reason, list(r.events), r.duration)
+        stalled: tuple[str, ...] = ()
+        if not r.completed and r.events and r.events[-1].kind == "collision":
+            stalled = r.events[-1].touching
+        return DriveReport(self.encoders.counts(), rates, r.completed, reason, list(r.events), r.duration, stalled)
 
     # -- sensors ---------------------------------------------------------------------------------------------------
     @property
