@@ -17,7 +17,11 @@ is set from the commanded body-frame twist.  The first contact with a rock
 is recorded as a collision event (pymunk 7 ``Space.on_collision``; its
 ``pre_solve`` callback sees every touching pair at every step, and a contact
 counts when the commanded motion pushes into the rock, so resting against a
-rock and backing away from it is not a collision) and stops the motors.
+rock and backing away from it is not a collision) and stops the motors.  The
+event names the vehicle's parts that pushed into the rock (``touching``: the
+wheels of ``WHEEL_NAMES``, "chassis"): each wheel has its own motor controller
+(an LM629 per wheel, Table 3), and the one whose wheel is held stalls first -
+what the rover is told (``rocky7/world/sim.py`` ``DriveReport.stalled``).
 With ``stop_on_contact=False`` the vehicle is deflected instead: the
 component of its velocity into the rock's face is removed, so it slides
 along an oblique face and stalls against a square one.
