@@ -48,13 +48,15 @@ going.  ``add_stop`` remembers *contact* points there - the part of the vehicle'
 the stopped motion, continued by ``STOP_REACH``, would carry outside the outline where it stopped (the
 leading face of a straight or an arc; for a turn in place, the leading parts of the front half: about the
 nominal axis 16.5 cm behind the centre the front corners swing on 0.53 m, the rear ones on 0.28 m, so it is
-nearly always a front corner that meets a rock, and the rear is left free to back away - unless the motor controllers
-say otherwise: each wheel has its own (an LM629 per wheel, Table 3), and the one whose wheel met the rock stalls first
-(``DriveReport.stalled``); a turn stopped by a middle or rear wheel leaves its points on that wheel's stretch of the
-outline instead, its box grown by ``PART_GROW``: on the tuning seeds of the product's batch, 10-29, +1 run and none lost), every
-``STOP_SPACING``, narrowed to the part of it nearest the hazard cells the looks saw there, when there are any
-(``faint``: every hazard cell within ``MAX_RANGE``, however small; ``TOUCH_NEAR``, ``TOUCH_BAND``): the wheels do
-not say which corner met the rock, but a rock stereo missed as an obstacle is most often seen in part.  Contact points
+nearly always a front corner that meets a rock, and the rear is left free to back away - unless the motor
+controllers say otherwise: each wheel has its own (an LM629 per wheel, Table 3), and the one whose wheel met the
+rock stalls first (``DriveReport.stalled``); a turn stopped by a middle or rear wheel leaves its points on that
+wheel's stretch of the outline instead, its box grown by ``PART_GROW`` - on the product batch's tuning seeds 10-29,
++1 run and none lost), every ``STOP_SPACING``, narrowed to the part of it nearest the hazard cells the looks saw
+there, when there are any (``faint``: every hazard cell within ``MAX_RANGE``, however small; ``TOUCH_NEAR``,
+``TOUCH_BAND``).  For a straight or an arc the stalled wheel is not used (cut to that wheel's stretch, the points
+let the next motion meet the same rock: bench/RESULTS-nav.md, session 10), but a rock stereo missed as an obstacle
+is most often seen in part.  Contact points
 are checked like hazard points against the motions that could meet the same thing the same way - a straight's or
 an arc's against translations in its direction (without a hazard cell near it the whole face is remembered, though
 the rock may touch only part of it: refusing turns on that would box the vehicle in among rocks), a turn's against turns the same way
