@@ -184,16 +184,22 @@ def _side_env(tree: Path, cache: str) -> dict[str, str]:
             "OPENBLAS_NUM_THREADS": "1"}
 
 
-def _ab_batch(tree: Path, cache: str) -> dict:
+def _batch_cmd(tree: Path, out: Path, *extra: str) -> list[str]:
+    """The A/B's 60-run batch (every mission of ``tree``) as a command writing to ``out``."""
     import glob
+
+    missions = sorted(glob.glob("missions/*.r7", root_dir=tree))
+    return [sys.executable, "-m", "rocky7.cli", "batch", *missions, "--terrains", AB_TERRAINS, "--seeds", AB_SEEDS,
+            "--jobs", str(AB_JOBS), "--quiet", *extra, "--out", str(out)]
+
+
+def _ab_batch(tree: Path, cache: str) -> dict:
     import subprocess
 
     import pandas as pd
 
-    missions = sorted(glob.glob("missions/*.r7", root_dir=tree))
     with tempfile.TemporaryDirectory(prefix="bench-ab-") as d:
-        cmd = [sys.executable, "-m", "rocky7.cli", "batch", *missions, "--terrains", AB_TERRAINS, "--seeds", AB_SEEDS,
-               "--jobs", str(AB_JOBS), "--quiet", "--out", str(Path(d) / "b")]
+        cmd = _batch_cmd(tree, Path(d) / "b")
         load = os.getloadavg()[0]
         t0 = time.perf_counter()
         p = subprocess.run(cmd, cwd=tree, env=_side_env(tree, cache), capture_output=True, text=True)
@@ -243,16 +249,13 @@ def report_ab(old: Path, new: Path, repeats: int, cache: str | None = None) -> d
     """The report of one batch by each tree in turn (module docstring); walls, loads, and whether every
     pair of reports is the same bytes."""
     import filecmp
-    import glob
     import shutil
     import subprocess
 
     cache = cache or tempfile.mkdtemp(prefix="rocky7-bench-ab-cache-")
     work = Path(tempfile.mkdtemp(prefix="bench-report-ab-"))
-    missions = sorted(glob.glob("missions/*.r7", root_dir=new))
-    subprocess.run([sys.executable, "-m", "rocky7.cli", "batch", *missions, "--terrains", AB_TERRAINS, "--seeds",
-                    AB_SEEDS, "--jobs", str(AB_JOBS), "--quiet", "--no-report", "--out", str(work / "b")], cwd=new,
-                   env=_side_env(new, cache), capture_output=True, text=True)
+    subprocess.run(_batch_cmd(new, work / "b", "--no-report"), cwd=new, env=_side_env(new, cache),
+                   capture_output=True, text=True)
     if not (work / "b" / "results.csv").is_file():
         raise SystemExit(f"{new}: the batch for the report A/B wrote no results.csv")
     sides: dict[str, list[dict]] = {"old": [], "new": []}

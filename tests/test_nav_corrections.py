@@ -30,7 +30,7 @@ VEH = Vehicle()
 
 ROOT = Path(__file__).resolve().parents[1]
 LITERAL = dict(keep_search_direction=False, search_toward_goal=False, advance_after_search=False)
-BOUND_6PI = math.radians(1080.0)  # [rad] the give-up bound until session 10 (now 10 pi), when some of the literal
+BOUND_6PI = 6.0 * math.pi  # [rad] the give-up bound until session 10 (now 10 pi), when some of the literal
 # failures below were recorded: with the longer search the literal rules too get there on some of these seeds
 
 
