@@ -151,7 +151,9 @@ def test_dig_seed3_no_face_the_goal_cycle(tmp_path):
     navigation reaches it within 40 cm: with the corrections the rover moves on along every cleared
     heading (no turn back to face the goal right after a search) and ends with nav.no_path."""
     m = ROOT / "missions" / "dig.r7"
-    lit, ev = _run(tmp_path, m, "literal", seed=3, **LITERAL)
+    # (the literal run without the retrace from a box too, a later correction: with it, the literal rules also
+    # drive on after 12 refusals, and the distances below no longer tell the cycle from the corrections)
+    lit, ev = _run(tmp_path, m, "literal", seed=3, retrace_when_boxed=False, **LITERAL)
     assert lit.status == "failed" and "without progress" in lit.failure_reason
     states = [(e.get("from"), e.get("to")) for e in ev if e["machine"] == "navigation" and e.get("to")]
     faced_after_search = sum(1 for a, b in zip(states, states[1:])
@@ -311,7 +313,9 @@ def test_where_both_turns_were_refused_is_not_driven_back_into_vl2_seed303(tmp_p
     touching nothing."""
     case, m = _bench_case(tmp_path, "vl2", 303)
     assert case.goal == (11.78, 5.53)
-    lit, ev = _run(tmp_path, m, "literal", remember_turn_trap=False)
+    # (the literal run without the retrace from a box, a later correction that gets out of that pocket too:
+    # tests/test_retrace.py)
+    lit, ev = _run(tmp_path, m, "literal", remember_turn_trap=False, retrace_when_boxed=False)
     assert lit.status == "failed" and lit.failure_category == "nav.no_path"
     assert "12 motions refused without progress" in lit.failure_reason
     both = [e for e in ev if e["machine"] == "navigation" and e["detail"].endswith("; the other way too")]

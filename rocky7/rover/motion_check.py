@@ -64,6 +64,11 @@ and translations - but no later look erases them (the looks missed that obstacle
 stereo hazard map is not trusted over the wheels); they are forgotten beyond ``MEMORY_RADIUS`` like the rest.
 So after backing off, the navigator's next move towards the same place is refused and it turns its search
 way (Fig. 6 step 5 for a refused move) instead of stopping against the same rock again.
+
+The memory also keeps the vehicle's *track*: the motions made, as made (``add_drive``), reduced - turns in a row
+merged into one, a straight or an arc continued or reversed by the next merged into it - up to ``TRACK_LENGTH`` of
+translation.  It is the way the vehicle came, which the navigator retraces when every motion from a stance is
+refused (``navigation.NavigationParameters.retrace_when_boxed``), each motion of it checked with ``TRACK_MARGIN``.
 """
 
 from __future__ import annotations
@@ -102,6 +107,9 @@ DRIVEN_INSET = 0.05  # [m] project choice: ground counts as driven over where it
 TOUCH_NEAR = 0.30  # [m] project choice: a stop's contact points are narrowed to the part of the face nearest the
 # looks' hazard cells only when some face point lies this near one (a rock the vehicle cannot cross is 16 cm and
 # more across, and stereo places it a few cm off - 6-10 cm of the estimate's drift between the look and the stop)
+TRACK_MARGIN = 0.04  # [m] project choice: the check's margin for a motion that undoes one of the track's (the
+# vehicle's outline swept that ground: 3 cm for a rock's rim beyond a hazard cell's centre + 1 cm of drift since)
+TRACK_LENGTH = 3.0  # [m] of translation kept in the track (MEMORY_RADIUS: the hazards remembered along it)
 PART_GROW = 0.04  # [m] project choice: a stalled wheel's contact points reach this far along the outline beyond the
 # wheel's box (a rock's rim pressed against the wheel's corner, plus half a stereo cell)
 TOUCH_BAND = 0.06  # [m] project choice: the face points kept are those within this of the nearest one's distance
@@ -138,6 +146,8 @@ class HazardMemory:
     driven: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # sorted keys of SEEN_CELLs driven over
     faint: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # every hazard cell of the looks within
     # MAX_RANGE, of any size (refusing no motion: evidence of where a stop's contact was, ``add_stop``)
+    track: list[Motion] = field(default_factory=list)  # the motions made, as made, reduced (``add_drive``): the
+    # way the vehicle came, oldest first, up to TRACK_LENGTH of translation
 
     def add_drive(self, pose: Pose, motion: Motion) -> None:
         """Remember the ground the vehicle's outline (inset by ``DRIVEN_INSET``) covered along ``motion``, made
@@ -161,6 +171,7 @@ class HazardMemory:
             self.points = self.points[~self._on_driven(self.points)]
         if len(self.faint):
             self.faint = self.faint[~self._on_driven(self.faint)]
+        self.track = _reduced(self.track, motion)
 
     def _on_driven(self, pts: np.ndarray) -> np.ndarray:
         """Per point: True when it lies on ground the vehicle has driven over."""
@@ -358,6 +369,42 @@ class HazardMemory:
         u0, v0 = float(u[0, hit][k]), float(v[0, hit][k])
         side = ("ahead" if u0 > 0 else "behind") if abs(u0) - hl >= abs(v0) - hw else ("left" if v0 > 0 else "right")
         return Refusal(float(q[0]), float(q[1]), float(first[k]) / (n - 1), side, int(hit.sum()))
+
+
+def _reduced(track: list[Motion], made: Motion) -> list[Motion]:
+    """``track`` with the motion ``made`` added, reduced: turns in a row merged into one net turn, a straight or
+    an arc that continues or reverses the one before (the same kind and radius) merged into it (a back-off
+    after a stop undoes part of the motion stopped); a motion that comes to nothing dropped; cut to the last
+    ``TRACK_LENGTH`` of translation."""
+    out = list(track)
+    if isinstance(made, Turn):
+        if made.angle == 0.0:
+            return out
+        if out and isinstance(out[-1], Turn):
+            net = float(wrap_angle(out[-1].angle + made.angle))
+            out[-1:] = [Turn(net)] if abs(net) > 1e-6 else []
+        else:
+            out.append(made)
+        return out
+    if made.distance == 0.0:
+        return out
+    last = out[-1] if out else None
+    same = (isinstance(made, Straight) and isinstance(last, Straight)) or (
+        isinstance(made, Arc) and isinstance(last, Arc) and abs(last.radius - made.radius) < 1e-9)
+    if same:
+        assert last is not None
+        d = last.distance + made.distance
+        out[-1:] = [] if abs(d) < 1e-6 else [Straight(d) if isinstance(made, Straight) else Arc(made.radius, d)]
+    else:
+        out.append(made)
+    total = 0.0
+    for k in range(len(out) - 1, -1, -1):
+        m = out[k]
+        if not isinstance(m, Turn):
+            total += abs(m.distance)
+            if total >= TRACK_LENGTH:
+                return out[k:]
+    return out
 
 
 def _wheel_stretch(ou: np.ndarray, ov: np.ndarray, wheels: list[str], vehicle: Vehicle) -> np.ndarray:

@@ -63,7 +63,8 @@ class Goto(CommandBehaviour):
         tol = float(self.params.tolerance)
         if 0 < tol < params.position_error_medium:
             params = params.with_overrides({"position_error_small": tol})
-        self.nav = nav.Rocky3Navigator(goal=goal, params=params, approach=FinalApproach(ctx.hazard_memory))
+        self.nav = nav.Rocky3Navigator(goal=goal, params=params, approach=FinalApproach(ctx.hazard_memory),
+                                       trail=lambda: ctx.hazard_memory.track)
         self._sent = 0
         if ctx.navigation.state != "idle":
             ctx.navigation.go("idle", "reset")

@@ -111,14 +111,19 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
   is threaded along (step 6), as Fig. 7a's "obstacles on both sides in turn": a search in a sector closed by
   one-sided obstacles at both ends swung from end to end over the same views until the give-up bound
   (``thread_before_search_repeats``).
+- When ``max_refused_moves`` motions in a row were refused without progress (every way from a stance refused by
+  the hazard map's points and the stopped motions' contact points), the rover backs along the way it came (its
+  motions as made, undone newest first, up to ``retrace_distance``, each checked), remembers the stance it left
+  as a dead end and searches on from there, at most ``max_retraces`` times without progress
+  (``retrace_when_boxed``).
 
 Give-up bounds (a fault, never an endless loop), all settings:
-``max_turn_without_progress`` (default 10 pi: five full searches around) of
+``max_turn_without_progress`` (default 10 pi: five full searches around; started again after a retrace) of
 turning made - turn-in-place and arc heading change alike; a turn the hazard check refused is not
 counted (``turn_bound_counts_made_turns``) - without the distance
 to the goal improving by ``progress_distance``; ``max_motions`` motions per
 way-point; ``max_interrupted_moves`` stopped motions without progress;
-``max_refused_moves`` motions the hazard check refused without progress; a dead-end
+``max_refused_moves`` motions the hazard check refused without progress (after the retraces above); a dead-end
 alley whose way back is blocked.  Each fault carries its category
 (``rocky7/failures.py``): ``nav.no_path``, or ``nav.collision`` /
 ``nav.high_centre`` for stopped motions.
@@ -128,7 +133,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any, Union
@@ -144,7 +149,7 @@ from rocky7.constants import (
     POSITION_ERROR_SMALL,
 )
 from rocky7.errors import UserError
-from rocky7.rover.motion_check import MARGIN as MOTION_MARGIN
+from rocky7.rover.motion_check import MARGIN as MOTION_MARGIN, TRACK_MARGIN
 from rocky7.failures import NAV_COLLISION, NAV_HIGH_CENTRE, NAV_NO_PATH
 from rocky7.world.readings import ObstacleClassification
 from rocky7.hardware.vehicle import Arc, Motion, Pose, Straight, Turn, describe, wrap_angle
@@ -164,6 +169,7 @@ class NavState(str, Enum):
     TURN_IN_PLACE = "turn-in-place"  # step 5
     THREAD_THE_NEEDLE = "thread-the-needle"  # step 6
     LOOP_TO_GOAL = "loop-to-goal"  # step 7
+    RETRACE = "retrace"  # CORRECTION Fig. 6: refused all round, back along the way the vehicle came
     FINAL_APPROACH = "final-approach"  # CORRECTION Fig. 6: a stance within the tolerance beside a rock (final_approach.py)
     ARRIVED = "arrived"
     FAULT = "fault"
@@ -217,6 +223,9 @@ class NavigationParameters:
     turn_on_when_boxed: bool = True  # CORRECTION Fig. 6: back-off before a turn back toward a refusal refused: turn on
     thread_before_search_repeats: bool = True  # CORRECTION Fig. 6: a turn away back over a heading searched from here: thread
     final_approach: bool = True  # CORRECTION Fig. 6: near the goal, blocked or refused: drive to a stance the map allows
+    retrace_when_boxed: bool = True  # CORRECTION Fig. 6: refused all round: back along the way the vehicle came
+    retrace_distance: float = 4 * NOMINAL_TRANSLATION  # [m] how far a retrace goes back (project choice)
+    max_retraces: int = 2  # retraces without progress before the refusals' bound gives up (project choice)
     final_approach_reach: float = VEHICLE_LENGTH  # [m] beyond the tolerance, where the final approach is tried
 
     def __post_init__(self) -> None:
@@ -348,6 +357,9 @@ class Rocky3Navigator:
     # tolerance) -> the plan to a stance within the tolerance (no motions when it found none), None when it did
     # not search (from the same place on the same map again); None here: no final approach
     approach: Callable[[Pose, tuple[float, float], float], ApproachPlan | None] | None = None
+    # the way the vehicle came: its motions as made, oldest first (``motion_check.HazardMemory.track``); None:
+    # no retrace (``retrace_when_boxed``)
+    trail: Callable[[], Sequence[Motion]] | None = None
 
     def __post_init__(self) -> None:
         self.state = NavState.IDLE
@@ -376,6 +388,11 @@ class Rocky3Navigator:
         self._cameras = CameraEnd.FRONT
         self._approach_plan: list[Motion] = []  # the final approach's motions still to make
         self._approach_margin: float | None = None  # and the check's margin they were planned with
+        self._retrace: list[Motion] = []  # the retrace's motions still to make
+        self._retraced = 0  # retraces since the last progress
+        self._boxed_at: Pose | None = None  # where the retrace under way started
+        self._boxed_why = ""  # and the refusals' fault it stands in for
+        self._retrace_made = 0  # motions of the retrace under way made
 
     # -- public ---------------------------------------------------------------------------------
     @property
@@ -415,13 +432,25 @@ class Rocky3Navigator:
         if isinstance(response, Moved) and self._awaiting == "move":
             self._awaiting = None
             self.pose = response.pose
-            self._count_turning(response.refused)
+            retracing = self.state == NavState.RETRACE
+            if not retracing:
+                self._count_turning(response.refused)
             self._account_progress()
+            if retracing and not response.refused:
+                self._retrace_made += 1
+            if retracing and response.refused and not self._retrace_made:
+                return self._fail(self._boxed_why)  # the way in is refused too: boxed in indeed
+            if retracing and response.completed and self._retrace:
+                return self._retrace_step()
+            if retracing and (response.completed or response.refused):
+                return self._end_retrace(response)
+            if retracing:  # stopped: recovered from as any stopped motion, the retrace given up
+                self._retrace, self._boxed_at = [], None
             if response.refused:
                 self.refused += 1
                 if self.refused >= self.params.max_refused_moves:
-                    return self._fail(f"no way to the goal found: {self.refused} motions refused without progress "
-                                      f"({response.reason})")
+                    why = f"no way to the goal found: {self.refused} motions refused without progress ({response.reason})"
+                    return self._start_retrace(why) or self._fail(why)
                 self._after_move = None
                 boxed, self._boxed_turn = self._boxed_turn, 0.0
                 return self._final_approach() or self._do_refused(response.reason or "refused", boxed)
@@ -504,6 +533,7 @@ class Rocky3Navigator:
             self.turned_without_progress = 0.0
             self.interrupted = 0
             self.refused = 0
+            self._retraced = 0
 
     # -- steps -------------------------------------------------------------------------------------
     def _do_localize(self) -> Request:
@@ -937,6 +967,62 @@ class Rocky3Navigator:
         return self._go(NavState.TURN_IN_PLACE, reason, lambda: self._turn_then_detect(
             self.search_direction * nom, f"motion refused: turned nominal rotation {way}"))
 
+    # -- boxed in: back along the way the vehicle came (``retrace_when_boxed``) --------------------------
+    def _start_retrace(self, why: str) -> Request | None:
+        """Refused ``max_refused_moves`` times without progress: the retrace's first motion, or None (no retrace:
+        give up).
+
+        CORRECTION Fig. 6 (the refusals' give-up bound, a project addition): among rocks the vehicle cannot cross
+        that stereo reads a few cm low, the hazard map's points and the stopped motions' contact points can
+        refuse every turn and translation from a stance - the search's turns both ways, the back-off, the turn
+        to the goal - and the rover gave up there with "12 motions refused without progress" (issue 13: the
+        commonest failure of the product's batch, 14 of its 28 feasible failures on seeds 0-9; spectro_survey.r7
+        vl2 seed 11: a stance the spectrometer's positioning moves left between rocks 15-21 cm high).  The way
+        the vehicle came is ground it drove over: the rover backs along it - the last motions it made (any
+        command's, ``HazardMemory.track``), undone newest first up to ``retrace_distance`` of translation, each
+        checked against the hazard map like any other motion - remembers the stance it left as a dead end (its
+        mouth where the retrace ends, facing the stance) and searches on from there, with the turning bound's
+        account started again (a search from another place).  The retrace's motions are checked with
+        ``motion_check.TRACK_MARGIN``: the vehicle's own outline swept that ground.  When its first motion is refused
+        too, or after ``max_retraces`` retraces without progress, the bound gives up as before."""
+        if not self.params.retrace_when_boxed or self.trail is None or self._retraced >= self.params.max_retraces:
+            return None
+        plan = retrace_plan(self.trail(), self.params.retrace_distance)
+        if not plan:
+            return None
+        self._retraced += 1
+        self._retrace = plan
+        self._boxed_at, self._boxed_why, self._retrace_made = self.pose, why, 0
+        self._refused_turn = 0.0
+        self._boxed_turn = 0.0
+        back = sum(abs(m.distance) for m in plan if not isinstance(m, Turn))
+        return self._go(NavState.RETRACE, f"{why}: boxed in, back along the way in ({back:.2f} m)", self._retrace_step)
+
+    def _retrace_step(self) -> Request:
+        m = self._retrace.pop(0)
+        back = not isinstance(m, Turn) and m.distance < 0
+        return self._move(m, lambda: self._retrace_step(), cameras=CameraEnd.REAR if back else CameraEnd.FRONT,
+                          margin=TRACK_MARGIN)
+
+    def _end_retrace(self, response: Moved) -> Request:
+        """The retrace is done or its next motion was refused: remember the stance left as a dead end, search on."""
+        assert self.pose is not None and self._boxed_at is not None
+        box, self._boxed_at = self._boxed_at, None
+        self._retrace = []
+        self._stance_looks = []
+        self._fresh_search = True
+        self._dead_end_turn = 0.0
+        self.previous_obstacle = None
+        self.alley_length = 0.0
+        self.refused = 0
+        self.turned_without_progress = 0.0  # a search from a new place (``max_retraces`` bounds the whole)
+        gone = math.hypot(box.x - self.pose.x, box.y - self.pose.y)
+        if gone > self.params.progress_distance:
+            self.dead_ends.append(_DeadEnd(self.pose.x, self.pose.y,
+                                           math.atan2(box.y - self.pose.y, box.x - self.pose.x), trap=True))
+        what = f"retraced: {gone:.2f} m from where it was boxed in" + (f" ({response.reason})" if response.refused else "")
+        return self._go(NavState.OBSTACLE_DETECT, what, self._do_detect)
+
     def _remember_turn_trap(self) -> None:
         """Both turns refused here: remember the way in as a dead end, its mouth where the back-off ends."""
         if not self.params.remember_turn_trap:
@@ -977,6 +1063,25 @@ class Rocky3Navigator:
                             f"large orientation error {e:.2f} rad within medium distance {d:.2f} m: face the goal",
                             self._do_turn_to_goal)
         return self._move(Arc(math.copysign(p.arc_radius_small, e), p.nominal_translation), back)
+
+
+def retrace_plan(trail: Sequence[Motion], distance: float) -> list[Motion]:
+    """The motions that undo the end of ``trail`` (motions as made, oldest first) up to ``distance`` [m] of
+    translation: newest first, each reversed (a turn the other way, a straight or an arc driven back)."""
+    plan: list[Motion] = []
+    left = distance
+    for m in reversed(trail):
+        if left <= 1e-6:
+            break
+        if isinstance(m, Turn):
+            plan.append(Turn(-m.angle))
+            continue
+        d = math.copysign(min(abs(m.distance), left), m.distance)
+        plan.append(Straight(-d) if isinstance(m, Straight) else Arc(m.radius, -d))
+        left -= abs(d)
+    while plan and isinstance(plan[-1], Turn):
+        plan.pop()  # the turn made before the first translation undone is not undone
+    return plan
 
 
 def _describe_view(c: ObstacleClassification, p: NavigationParameters) -> str:
