@@ -12,21 +12,20 @@ from pathlib import Path
 
 import pytest
 
-
+from nav_util import scripted
 from rocky7.harness.run import run_mission
 from rocky7.harness.summary import RunSpec
 from rocky7.rover.navigation import (
-    Arrived, Classified, DetectObstacles, Failed, Localize, Localized, Moved, NavigationParameters, Rocky3Navigator,
+    Arrived, Classified, DetectObstacles, Failed, Localized, Moved, NavigationParameters, Rocky3Navigator,
 )
 from rocky7.world.readings import ObstacleClassification, RegionReport
-from rocky7.hardware.vehicle import Pose, Turn, Vehicle, wrap_angle
+from rocky7.hardware.vehicle import Pose, Turn, wrap_angle
 
 FREE, ROCK = RegionReport(0.0, 0.0), RegionReport(1.0, 0.0)
 CLEAR = ObstacleClassification(FREE, FREE, FREE)
 LEFT = ObstacleClassification(ROCK, FREE, FREE)
 RIGHT = ObstacleClassification(FREE, FREE, ROCK)
 CENTRE = ObstacleClassification(FREE, ROCK, FREE)
-VEH = Vehicle()
 
 ROOT = Path(__file__).resolve().parents[1]
 LITERAL = dict(keep_search_direction=False, search_toward_goal=False, advance_after_search=False)
@@ -65,27 +64,11 @@ def _turns(ev: list[dict]) -> list[str]:
 
 
 def _scripted(nav: Rocky3Navigator, pose: Pose, view, limit: int = 400, refuse=None):
-    """Drive the navigator with exact kinematics; ``view(pose)`` gives the classification at a pose; ``refuse``
-    (optional), a hazard check: ``refuse(pose, motion)`` True -> the motion is not made.  Returns the final
-    request, the turns made, the final pose and the number of refusals."""
-    req = nav.start()
-    turns = []
-    refusals = 0
-    for _ in range(limit):
-        if isinstance(req, (Arrived, Failed)):
-            break
-        if isinstance(req, Localize):
-            req = nav.feed(Localized(pose))
-        elif isinstance(req, DetectObstacles):
-            req = nav.feed(Classified(view(pose)))
-        elif refuse is not None and refuse(pose, req.motion):
-            refusals += 1
-            req = nav.feed(Moved(pose, False, "refused: hazard", refused=True))
-        else:
-            if isinstance(req.motion, Turn):
-                turns.append(req.motion.angle)
-            pose = VEH.apply(pose, req.motion)
-            req = nav.feed(Moved(pose))
+    """Drive the navigator with exact kinematics (``nav_util.scripted``); ``refuse`` (optional), a hazard check:
+    ``refuse(pose, motion)`` True -> the motion is not made.  Returns the final request, the turns made, the final
+    pose and the number of refusals."""
+    check = None if refuse is None else (lambda p, move: "refused: hazard" if refuse(p, move.motion) else None)
+    req, turns, pose, refusals, _ = scripted(nav, pose, lambda p, _req: view(p), limit, check)
     return req, turns, pose, refusals
 
 

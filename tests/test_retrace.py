@@ -13,16 +13,11 @@ import math
 import numpy as np
 import pytest
 
-from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn, Vehicle
+from nav_util import VEH, scripted
+from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn
 from rocky7.rover.motion_check import TRACK_LENGTH, HazardMemory, _reduced
-from rocky7.rover.navigation import (
-    Arrived, Classified, DetectObstacles, Failed, Localize, Localized, Move, Moved, NavigationParameters, NavState,
-    Rocky3Navigator, retrace_plan,
-)
+from rocky7.rover.navigation import Arrived, Failed, Move, NavigationParameters, NavState, Rocky3Navigator, retrace_plan
 from rocky7.world.readings import ObstacleClassification, RegionReport
-
-VEH = Vehicle()
-
 
 def _track(*motions):
     t: list = []
@@ -88,30 +83,15 @@ def _view(m: HazardMemory, p: Pose) -> ObstacleClassification:
 
 
 def _drive(nav: Rocky3Navigator, m: HazardMemory, pose: Pose, limit: int = 600):
-    """The executive's part: every motion checked against the memory (with the margin the request asks), made with
-    exact kinematics and added to the track.  Returns the final request, the final pose, the refusals and the
-    poses the vehicle stood at."""
-    req = nav.start()
-    refusals = 0
-    stood = [pose]
-    for _ in range(limit):
-        if isinstance(req, (Arrived, Failed)):
-            break
-        if isinstance(req, Localize):
-            req = nav.feed(Localized(pose))
-        elif isinstance(req, DetectObstacles):
-            req = nav.feed(Classified(_view(m, pose)))
-        else:
-            assert isinstance(req, Move)
-            r = m.check(pose, req.motion, req.margin)
-            if r is not None:
-                refusals += 1
-                req = nav.feed(Moved(pose, False, r.text("motion"), refused=True))
-                continue
-            m.add_drive(pose, req.motion)
-            pose = VEH.apply(pose, req.motion)
-            stood.append(pose)
-            req = nav.feed(Moved(pose))
+    """The executive's part (``nav_util.scripted``): every motion checked against the memory with the margin the
+    request asks, made with exact kinematics and added to the track.  Returns the final request, the final pose,
+    the refusals and the poses the vehicle stood at."""
+    def refuse(p: Pose, move: Move) -> str | None:
+        r = m.check(p, move.motion, move.margin)
+        return None if r is None else r.text("motion")
+
+    req, _, pose, refusals, stood = scripted(nav, pose, lambda p, _req: _view(m, p), limit, refuse,
+                                             lambda p, move: m.add_drive(p, move.motion))
     return req, pose, refusals, stood
 
 

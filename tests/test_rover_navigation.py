@@ -9,13 +9,14 @@ import math
 
 import pytest
 
+from nav_util import VEH, scripted
 from rocky7.errors import UserError
 from rocky7.rover.navigation import (
-    Arrived, CameraEnd, Classified, DetectObstacles, Failed, Localize, Localized, Move, Moved,
+    Arrived, CameraEnd, Classified, DetectObstacles, Failed, Localized, Move, Moved,
     NavigationParameters, NavState, Rocky3Navigator,
 )
 from rocky7.world.readings import ObstacleClassification, RegionReport
-from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn, Vehicle
+from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn
 
 FREE = RegionReport(0.0, 0.0)
 ROCK = RegionReport(1.0, 0.0)
@@ -24,29 +25,21 @@ LEFT = ObstacleClassification(ROCK, FREE, FREE)
 RIGHT = ObstacleClassification(FREE, FREE, ROCK)
 CENTRE = ObstacleClassification(FREE, ROCK, FREE)
 BOTH = ObstacleClassification(ROCK, FREE, ROCK)
-VEH = Vehicle()
 
 
 def drive(nav, start, views, default=CLEAR, rear_views=(), limit=2000):
-    """Run the navigator; returns (final request, motions, visited states, requested cameras)."""
-    pose = start
+    """Run the navigator (``nav_util.scripted``); returns (final request, motions, visited states, requested
+    cameras, final pose)."""
     views = list(views)
     rear_views = list(rear_views)
     motions, cams = [], []
-    req = nav.start()
-    for _ in range(limit):
-        if isinstance(req, (Arrived, Failed)):
-            break
-        if isinstance(req, Localize):
-            req = nav.feed(Localized(pose))
-        elif isinstance(req, DetectObstacles):
-            cams.append(req.cameras)
-            src = rear_views if req.cameras is CameraEnd.REAR else views
-            req = nav.feed(Classified(src.pop(0) if src else default))
-        elif isinstance(req, Move):
-            motions.append((req.motion, req.cameras))
-            pose = VEH.apply(pose, req.motion)
-            req = nav.feed(Moved(pose))
+
+    def view(_pose, req):
+        cams.append(req.cameras)
+        src = rear_views if req.cameras is CameraEnd.REAR else views
+        return src.pop(0) if src else default
+
+    req, _, pose, _, _ = scripted(nav, start, view, limit, made=lambda _p, move: motions.append((move.motion, move.cameras)))
     states = [e.target for e in nav.events]
     return req, motions, states, cams, pose
 
