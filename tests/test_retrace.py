@@ -16,8 +16,14 @@ import pytest
 from nav_util import VEH, scripted
 from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn
 from rocky7.rover.motion_check import TRACK_LENGTH, HazardMemory, _reduced
-from rocky7.rover.navigation import Arrived, Failed, Move, NavigationParameters, NavState, Rocky3Navigator, retrace_plan
+from rocky7.rover.navigation import (
+    Arrived, Classified, DetectObstacles, Failed, Localize, Localized, Move, Moved, NavigationParameters, NavState,
+    Rocky3Navigator, retrace_plan,
+)
 from rocky7.world.readings import ObstacleClassification, RegionReport
+
+CLEAR = ObstacleClassification(RegionReport(0.0, 0.0), RegionReport(0.0, 0.0), RegionReport(0.0, 0.0))
+
 
 def _track(*motions):
     t: list = []
@@ -155,3 +161,41 @@ def test_marsyard_tour_vl2_seed13_backs_out_of_the_pocket_it_was_boxed_in(tmp_pa
     ev = [json.loads(line) for line in (out / "events.jsonl").read_text(encoding="utf-8").splitlines()]
     boxed = [e for e in ev if e["machine"] == "navigation" and e.get("to") == "retrace"]
     assert len(boxed) == 1 and "12 motions refused without progress" in boxed[0]["detail"]
+
+
+def test_stopped_again_and_again_the_rover_backs_out_too():
+    """After ``max_interrupted_moves`` (4) motions stopped without progress (rocks stereo missed, met round one
+    stance) the navigator retraces too, and the fault it gives up with at last keeps its category (nav.collision).
+    Scripted: every motion is stopped where it starts, but the retrace's (the way in, 1 m east along y = 0)."""
+    trail = [Straight(1.0)]
+
+    def run(params: NavigationParameters):
+        nav = Rocky3Navigator(goal=(4.0, 0.0), params=params, trail=lambda: trail)
+        pose, req, moves = Pose(1.0, 0.0, 0.0), nav.start(), []
+        for _ in range(200):
+            if isinstance(req, (Arrived, Failed)):
+                break
+            if isinstance(req, Localize):
+                req = nav.feed(Localized(pose))
+            elif isinstance(req, DetectObstacles):
+                req = nav.feed(Classified(CLEAR))
+            else:
+                moves.append((nav.state, req))
+                if nav.state == NavState.RETRACE:
+                    pose = VEH.apply(pose, req.motion)
+                    req = nav.feed(Moved(pose))
+                else:
+                    req = nav.feed(Moved(pose, False, "collision: chassis hit rock 1"))
+        return req, moves, nav
+
+    req, moves, _ = run(NavigationParameters(retrace_when_boxed=False))
+    assert isinstance(req, Failed) and req.category == "nav.collision" and len(moves) == 4
+    req, moves, nav = run(NavigationParameters())
+    back = [m for state, m in moves if state == NavState.RETRACE]
+    # two retraces (max_retraces), each the way in undone with the track's margin, then the fault
+    assert [m.motion for m in back] == [Straight(-1.0), Straight(-1.0)]
+    assert all(m.margin == pytest.approx(0.04) for m in back)
+    assert isinstance(req, Failed) and req.category == "nav.collision" and "4 motions stopped" in req.reason
+    assert len(moves) == 4 + 1 + 4 + 1 + 4
+    ends = [e.reason for e in nav.events if e.source == NavState.RETRACE]
+    assert ends == ["retraced: 1.00 m from where it was boxed in"] * 2

@@ -115,15 +115,15 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
   the hazard map's points and the stopped motions' contact points), the rover backs along the way it came (its
   motions as made, undone newest first, up to ``retrace_distance``, each checked), remembers the stance it left
   as a dead end and searches on from there, at most ``max_retraces`` times without progress
-  (``retrace_when_boxed``).
+  (``retrace_when_boxed``); likewise after ``max_interrupted_moves`` motions stopped without progress.
 
 Give-up bounds (a fault, never an endless loop), all settings:
 ``max_turn_without_progress`` (default 10 pi: five full searches around; started again after a retrace) of
 turning made - turn-in-place and arc heading change alike; a turn the hazard check refused is not
 counted (``turn_bound_counts_made_turns``) - without the distance
 to the goal improving by ``progress_distance``; ``max_motions`` motions per
-way-point; ``max_interrupted_moves`` stopped motions without progress;
-``max_refused_moves`` motions the hazard check refused without progress (after the retraces above); a dead-end
+way-point; ``max_interrupted_moves`` stopped motions without progress and
+``max_refused_moves`` motions the hazard check refused without progress (each after the retraces above); a dead-end
 alley whose way back is blocked.  Each fault carries its category
 (``rocky7/failures.py``): ``nav.no_path``, or ``nav.collision`` /
 ``nav.high_centre`` for stopped motions.
@@ -393,6 +393,7 @@ class Rocky3Navigator:
         self._boxed_at: Pose | None = None  # where the retrace under way started
         self._boxed_why = ""  # and the refusals' fault it stands in for
         self._retrace_made = 0  # motions of the retrace under way made
+        self._boxed_category = NAV_NO_PATH  # the category of that fault
 
     # -- public ---------------------------------------------------------------------------------
     @property
@@ -439,7 +440,7 @@ class Rocky3Navigator:
             if retracing and not response.refused:
                 self._retrace_made += 1
             if retracing and response.refused and not self._retrace_made:
-                return self._fail(self._boxed_why)  # the way in is refused too: boxed in indeed
+                return self._fail(self._boxed_why, self._boxed_category)  # the way in is refused too: boxed in indeed
             if retracing and response.completed and self._retrace:
                 return self._retrace_step()
             if retracing and (response.completed or response.refused):
@@ -465,7 +466,8 @@ class Rocky3Navigator:
                 if self.interrupted >= self.params.max_interrupted_moves:
                     r = response.reason or ""
                     cat = NAV_COLLISION if "collision" in r else NAV_HIGH_CENTRE if r else NAV_NO_PATH
-                    return self._fail(f"{self.interrupted} motions stopped without progress ({response.reason})", cat)
+                    why = f"{self.interrupted} motions stopped without progress ({response.reason})"
+                    return self._start_retrace(why, cat) or self._fail(why, cat)
                 self._after_move = None
                 self.alley_length = 0.0
                 self.previous_obstacle = None
@@ -968,7 +970,7 @@ class Rocky3Navigator:
             self.search_direction * nom, f"motion refused: turned nominal rotation {way}"))
 
     # -- boxed in: back along the way the vehicle came (``retrace_when_boxed``) --------------------------
-    def _start_retrace(self, why: str) -> Request | None:
+    def _start_retrace(self, why: str, category: str = NAV_NO_PATH) -> Request | None:
         """Refused ``max_refused_moves`` times without progress: the retrace's first motion, or None (no retrace:
         give up).
 
@@ -984,7 +986,12 @@ class Rocky3Navigator:
         mouth where the retrace ends, facing the stance) and searches on from there, with the turning bound's
         account started again (a search from another place).  The retrace's motions are checked with
         ``motion_check.TRACK_MARGIN``: the vehicle's own outline swept that ground.  When its first motion is refused
-        too, or after ``max_retraces`` retraces without progress, the bound gives up as before."""
+        too, or after ``max_retraces`` retraces without progress, the bound gives up as before.
+
+        The same when ``max_interrupted_moves`` motions were stopped without progress (``category``: the fault's,
+        nav.collision for a rock met): the rocks stereo missed, met again and again round one stance, leave contact
+        points there that the retrace backs away from (product batch, tuning seeds 10-19: dig.r7 vl2 seed 13 and
+        sample_return.r7 mars_nominal seed 11 arrive; nothing lost on seeds 10-29)."""
         if not self.params.retrace_when_boxed or self.trail is None or self._retraced >= self.params.max_retraces:
             return None
         plan = retrace_plan(self.trail(), self.params.retrace_distance)
@@ -993,6 +1000,7 @@ class Rocky3Navigator:
         self._retraced += 1
         self._retrace = plan
         self._boxed_at, self._boxed_why, self._retrace_made = self.pose, why, 0
+        self._boxed_category = category
         self._refused_turn = 0.0
         self._boxed_turn = 0.0
         back = sum(abs(m.distance) for m in plan if not isinstance(m, Turn))
@@ -1015,6 +1023,7 @@ class Rocky3Navigator:
         self.previous_obstacle = None
         self.alley_length = 0.0
         self.refused = 0
+        self.interrupted = 0
         self.turned_without_progress = 0.0  # a search from a new place (``max_retraces`` bounds the whole)
         gone = math.hypot(box.x - self.pose.x, box.y - self.pose.y)
         if gone > self.params.progress_distance:
