@@ -115,7 +115,7 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
   the hazard map's points and the stopped motions' contact points), the rover backs along the way it came (its
   motions as made, undone newest first, up to ``retrace_distance``, each checked), remembers the stance it left
   as a dead end and searches on from there, at most ``max_retraces`` times without progress
-  (``retrace_when_boxed``); likewise after ``max_interrupted_moves`` motions stopped without progress.
+  (``retrace_when_boxed``); likewise after ``max_interrupted_moves`` motions stopped by rocks without progress.
 
 Give-up bounds (a fault, never an endless loop), all settings:
 ``max_turn_without_progress`` (default 10 pi: five full searches around; started again after a retrace) of
@@ -225,7 +225,7 @@ class NavigationParameters:
     final_approach: bool = True  # CORRECTION Fig. 6: near the goal, blocked or refused: drive to a stance the map allows
     retrace_when_boxed: bool = True  # CORRECTION Fig. 6: refused all round: back along the way the vehicle came
     retrace_distance: float = 4 * NOMINAL_TRANSLATION  # [m] how far a retrace goes back (project choice)
-    max_retraces: int = 2  # retraces without progress before the refusals' bound gives up (project choice)
+    max_retraces: int = 2  # retraces without progress before the refusals' or the stops' bound gives up (project choice)
     final_approach_reach: float = VEHICLE_LENGTH  # [m] beyond the tolerance, where the final approach is tried
 
     def __post_init__(self) -> None:
@@ -391,7 +391,7 @@ class Rocky3Navigator:
         self._retrace: list[Motion] = []  # the retrace's motions still to make
         self._retraced = 0  # retraces since the last progress
         self._boxed_at: Pose | None = None  # where the retrace under way started
-        self._boxed_why = ""  # and the refusals' fault it stands in for
+        self._boxed_why = ""  # and the fault it stands in for
         self._retrace_made = 0  # motions of the retrace under way made
         self._boxed_category = NAV_NO_PATH  # the category of that fault
 
@@ -467,7 +467,8 @@ class Rocky3Navigator:
                     r = response.reason or ""
                     cat = NAV_COLLISION if "collision" in r else NAV_HIGH_CENTRE if r else NAV_NO_PATH
                     why = f"{self.interrupted} motions stopped without progress ({response.reason})"
-                    return self._start_retrace(why, cat) or self._fail(why, cat)
+                    back = self._start_retrace(why, cat) if cat == NAV_COLLISION else None  # rocks met: retrace
+                    return back or self._fail(why, cat)
                 self._after_move = None
                 self.alley_length = 0.0
                 self.previous_obstacle = None
@@ -971,8 +972,8 @@ class Rocky3Navigator:
 
     # -- boxed in: back along the way the vehicle came (``retrace_when_boxed``) --------------------------
     def _start_retrace(self, why: str, category: str = NAV_NO_PATH) -> Request | None:
-        """Refused ``max_refused_moves`` times without progress: the retrace's first motion, or None (no retrace:
-        give up).
+        """Refused ``max_refused_moves`` times (or stopped ``max_interrupted_moves`` times) without progress: the
+        retrace's first motion, or None (no retrace: give up with ``why``).
 
         CORRECTION Fig. 6 (the refusals' give-up bound, a project addition): among rocks the vehicle cannot cross
         that stereo reads a few cm low, the hazard map's points and the stopped motions' contact points can
@@ -988,10 +989,12 @@ class Rocky3Navigator:
         ``motion_check.TRACK_MARGIN``: the vehicle's own outline swept that ground.  When its first motion is refused
         too, or after ``max_retraces`` retraces without progress, the bound gives up as before.
 
-        The same when ``max_interrupted_moves`` motions were stopped without progress (``category``: the fault's,
-        nav.collision for a rock met): the rocks stereo missed, met again and again round one stance, leave contact
-        points there that the retrace backs away from (product batch, tuning seeds 10-19: dig.r7 vl2 seed 13 and
-        sample_return.r7 mars_nominal seed 11 arrive; nothing lost on seeds 10-29)."""
+        The same when ``max_interrupted_moves`` motions were stopped without progress by rocks (``category``
+        nav.collision, which the fault keeps): the rocks stereo missed, met again and again round one stance, leave
+        contact points there that the retrace backs away from (product batch, tuning seeds 10-19: dig.r7 vl2 seed 13
+        and sample_return.r7 mars_nominal seed 11 arrive; nothing lost on seeds 10-29; every retrace after stops in
+        those batches followed collisions).  Soil that stops the wheels (a step, the belly: nav.high_centre) is not
+        retraced from: the fault says what stopped the rover."""
         if not self.params.retrace_when_boxed or self.trail is None or self._retraced >= self.params.max_retraces:
             return None
         plan = retrace_plan(self.trail(), self.params.retrace_distance)
@@ -1009,7 +1012,7 @@ class Rocky3Navigator:
     def _retrace_step(self) -> Request:
         m = self._retrace.pop(0)
         back = not isinstance(m, Turn) and m.distance < 0
-        return self._move(m, lambda: self._retrace_step(), cameras=CameraEnd.REAR if back else CameraEnd.FRONT,
+        return self._move(m, self._retrace_step, cameras=CameraEnd.REAR if back else CameraEnd.FRONT,
                           margin=TRACK_MARGIN)
 
     def _end_retrace(self, response: Moved) -> Request:
