@@ -16,11 +16,13 @@ VEH = Vehicle()
 def scripted(nav: Rocky3Navigator, pose: Pose, view: Callable[[Pose, DetectObstacles], ObstacleClassification],
              limit: int = 400,
              refuse: Callable[[Pose, Move], str | None] | None = None,
-             made: Callable[[Pose, Move], None] | None = None) -> tuple[Request, list[float], Pose, int, list[Pose]]:
+             made: Callable[[Pose, Move], None] | None = None,
+             stop: Callable[[Pose, Move], str | None] | None = None) -> tuple[Request, list[float], Pose, int, list[Pose]]:
     """Drive ``nav`` from ``pose``: ``view(pose, request)`` is the classification the requested look gives there; ``refuse(pose, move)``
     (optional), the hazard check: the reason the motion is not made, or None; ``made(pose, move)`` (optional) is
-    told of each motion made, from the pose it started at.  Returns the final request, the turns made [rad], the
-    final pose, the number of refusals and the poses the vehicle stood at."""
+    told of each motion made, from the pose it started at; ``stop(pose, move)`` (optional), the world: why the
+    wheels stop where the motion starts (the motion not made, reported stopped), or None.  Returns the final
+    request, the turns made [rad], the final pose, the number of refusals and the poses the vehicle stood at."""
     req = nav.start()
     turns: list[float] = []
     refusals = 0
@@ -38,6 +40,10 @@ def scripted(nav: Rocky3Navigator, pose: Pose, view: Callable[[Pose, DetectObsta
             if why is not None:
                 refusals += 1
                 req = nav.feed(Moved(pose, False, why, refused=True))
+                continue
+            stopped = stop(pose, req) if stop is not None else None
+            if stopped is not None:
+                req = nav.feed(Moved(pose, False, stopped))
                 continue
             if made is not None:
                 made(pose, req)

@@ -16,10 +16,7 @@ import pytest
 from nav_util import VEH, scripted
 from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn
 from rocky7.rover.motion_check import TRACK_LENGTH, HazardMemory, _reduced
-from rocky7.rover.navigation import (
-    Arrived, Classified, DetectObstacles, Failed, Localize, Localized, Move, Moved, NavigationParameters, NavState,
-    Rocky3Navigator, retrace_plan,
-)
+from rocky7.rover.navigation import Arrived, Failed, Move, NavigationParameters, NavState, Rocky3Navigator, retrace_plan
 from rocky7.world.readings import ObstacleClassification, RegionReport
 
 CLEAR = ObstacleClassification(RegionReport(0.0, 0.0), RegionReport(0.0, 0.0), RegionReport(0.0, 0.0))
@@ -171,21 +168,13 @@ def test_stopped_again_and_again_the_rover_backs_out_too():
 
     def run(params: NavigationParameters):
         nav = Rocky3Navigator(goal=(4.0, 0.0), params=params, trail=lambda: trail)
-        pose, req, moves = Pose(1.0, 0.0, 0.0), nav.start(), []
-        for _ in range(200):
-            if isinstance(req, (Arrived, Failed)):
-                break
-            if isinstance(req, Localize):
-                req = nav.feed(Localized(pose))
-            elif isinstance(req, DetectObstacles):
-                req = nav.feed(Classified(CLEAR))
-            else:
-                moves.append((nav.state, req))
-                if nav.state == NavState.RETRACE:
-                    pose = VEH.apply(pose, req.motion)
-                    req = nav.feed(Moved(pose))
-                else:
-                    req = nav.feed(Moved(pose, False, "collision: chassis hit rock 1"))
+        moves = []
+
+        def stop(_pose: Pose, move: Move) -> str | None:
+            moves.append((nav.state, move))
+            return None if nav.state == NavState.RETRACE else "collision: chassis hit rock 1"
+
+        req, *_ = scripted(nav, Pose(1.0, 0.0, 0.0), lambda p, _req: CLEAR, 200, stop=stop)
         return req, moves, nav
 
     req, moves, _ = run(NavigationParameters(retrace_when_boxed=False))
