@@ -1,5 +1,6 @@
-"""Boxed in by refusals, the rover backs along the way it came (``NavigationParameters.retrace_when_boxed``,
-``rocky7/rover/navigation.py``; the track: ``HazardMemory.track``, ``rocky7/rover/motion_check.py``).
+"""Boxed in by refusals, or stopped by rocks again and again round one stance, the rover backs along the way it came
+(``NavigationParameters.retrace_when_boxed``, ``rocky7/rover/navigation.py``; the track: ``HazardMemory.track``,
+``rocky7/rover/motion_check.py``).
 
 Hand-worked geometry: the vehicle outline is 61 x 49 cm (Table 1); the check grows it by 8 cm (``MARGIN``: half
 width 0.325 m), a retrace's motions by 4 cm (``TRACK_MARGIN``: 0.285 m); the nominal rotation axis is 16.5 cm
