@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from nav_util import VEH, scripted
-from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn
+from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn, scaled
 from rocky7.rover.motion_check import TRACK_LENGTH, HazardMemory, _reduced
 from rocky7.rover.navigation import Arrived, Failed, Move, NavigationParameters, NavState, Rocky3Navigator, retrace_plan
 from rocky7.world.readings import ObstacleClassification, RegionReport
@@ -49,6 +49,9 @@ def test_the_track_merges_turns_and_a_straight_continued_or_reversed():
 
 
 def test_the_retrace_plan_undoes_the_track_newest_first():
+    # a motion times a negative fraction undoes that part of it
+    assert scaled(Arc(1.0, 0.5), -0.5) == Arc(1.0, -0.25) and scaled(Turn(0.5), -1.0) == Turn(-0.5)
+    assert scaled(Straight(0.25), 0.5) == Straight(0.125)
     plan = retrace_plan([Straight(0.5), Turn(0.3), Arc(1.0, 0.25)], 0.6)
     assert plan[0] == Arc(1.0, -0.25) and plan[1] == Turn(-0.3)
     assert isinstance(plan[2], Straight) and plan[2].distance == pytest.approx(-0.35) and len(plan) == 3

@@ -110,6 +110,16 @@ def describe(m: Motion) -> str:
     return f"turn {math.degrees(m.angle):+.1f} deg about the nominal axis"
 
 
+def scaled(m: Motion, f: float) -> Motion:
+    """The motion ``m`` times ``f``: its first fraction ``f`` (0 < f <= 1); a negative ``f`` undoes that part of it
+    (a straight or an arc driven back, a turn the other way)."""
+    if isinstance(m, Straight):
+        return Straight(m.distance * f)
+    if isinstance(m, Arc):
+        return Arc(m.radius, m.distance * f)
+    return Turn(m.angle * f)
+
+
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     """Angle(s) wrapped to [-pi, pi)."""
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi if isinstance(a, np.ndarray) else \

@@ -146,7 +146,7 @@ from rocky7.rover import navigation as nav
 from rocky7.rover.estimation import StateEstimator
 from rocky7.rover.motion_check import HazardMemory
 from rocky7.world.readings import ObstacleClassification
-from rocky7.hardware.vehicle import Motion, Pose, Turn, Vehicle, describe
+from rocky7.hardware.vehicle import Motion, Pose, Vehicle, describe, scaled
 
 BUILTIN_HANDLER_MODULES: tuple[str, ...] = ("rocky7.rover.motion_handlers",)  # goto, turn, localize, panel, wait
 HANDLER_MODULES: tuple[str, ...] = ("rocky7.rover.science_ops",)
@@ -669,7 +669,7 @@ class Executive:
         r = self.world.drive(motion)
         # the motor controllers know when they stopped: the wheels were commanded only that part of the motion
         full = self.vehicle.duration(motion)
-        done = motion if r.completed or full <= 0 else _scaled(motion, min(1.0, r.duration / full))
+        done = motion if r.completed or full <= 0 else scaled(motion, min(1.0, r.duration / full))
         self.hazards.add_drive(start, done)  # the ground the vehicle covered holds no obstacle (motion_check)
         fault = self.estimator.propagate(done, r.counts, r.gyro_rates, self.world.time)
         self._level_attitude()
@@ -869,17 +869,6 @@ class Executive:
         self.current = None
         return ExecutiveResult("failed", reason, cmd, done, len(skipped), len(self.queue.commands), category,
                                list(skipped))
-
-
-def _scaled(m: Motion, f: float) -> Motion:
-    """The first fraction ``f`` of a motion."""
-    from rocky7.hardware.vehicle import Arc, Straight
-
-    if isinstance(m, Straight):
-        return Straight(m.distance * f)
-    if isinstance(m, Arc):
-        return Arc(m.radius, m.distance * f)
-    return Turn(m.angle * f)
 
 
 def _tilt(pitch: float, roll: float) -> float:

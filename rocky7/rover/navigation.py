@@ -152,7 +152,7 @@ from rocky7.errors import UserError
 from rocky7.rover.motion_check import MARGIN as MOTION_MARGIN, TRACK_MARGIN
 from rocky7.failures import NAV_COLLISION, NAV_HIGH_CENTRE, NAV_NO_PATH
 from rocky7.world.readings import ObstacleClassification
-from rocky7.hardware.vehicle import Arc, Motion, Pose, Straight, Turn, describe, wrap_angle
+from rocky7.hardware.vehicle import Arc, Motion, Pose, Straight, Turn, describe, scaled, wrap_angle
 
 # Table 5 gives "small" and "large" arc radii only by name (Fig. 7b).  Project choices:
 ARC_RADIUS_SMALL = 1.0  # [m] project choice: about twice the 0.53 m turning envelope; 0.25 rad per nominal step
@@ -437,16 +437,10 @@ class Rocky3Navigator:
             if not retracing:
                 self._count_turning(response.refused)
             self._account_progress()
-            if retracing and not response.refused:
-                self._retrace_made += 1
-            if retracing and response.refused and not self._retrace_made:
-                return self._fail(self._boxed_why, self._boxed_category)  # the way in is refused too: boxed in indeed
-            if retracing and response.completed and self._retrace:
-                return self._retrace_step()
-            if retracing and (response.completed or response.refused):
-                return self._end_retrace(response)
-            if retracing:  # stopped: recovered from as any stopped motion, the retrace given up
-                self._retrace, self._boxed_at = [], None
+            if retracing:
+                nxt = self._retrace_moved(response)
+                if nxt is not None:
+                    return nxt
             if response.refused:
                 self.refused += 1
                 if self.refused >= self.params.max_refused_moves:
@@ -1015,6 +1009,20 @@ class Rocky3Navigator:
         return self._move(m, self._retrace_step, cameras=CameraEnd.REAR if back else CameraEnd.FRONT,
                           margin=TRACK_MARGIN)
 
+    def _retrace_moved(self, response: Moved) -> Request | None:
+        """A retrace's motion answered: its next motion, the retrace's end (done, or refused after some of it was
+        made), the fault (its first motion refused: boxed in indeed); None when it was stopped (recovered from as any
+        stopped motion, the retrace given up)."""
+        if response.refused:
+            if not self._retrace_made:
+                return self._fail(self._boxed_why, self._boxed_category)
+            return self._end_retrace(response)
+        self._retrace_made += 1
+        if response.completed:
+            return self._retrace_step() if self._retrace else self._end_retrace(response)
+        self._retrace, self._boxed_at = [], None
+        return None
+
     def _end_retrace(self, response: Moved) -> Request:
         """The retrace is done or its next motion was refused: remember the stance left as a dead end, search on."""
         assert self.pose is not None and self._boxed_at is not None
@@ -1086,11 +1094,11 @@ def retrace_plan(trail: Sequence[Motion], distance: float) -> list[Motion]:
         if left <= 1e-6:
             break
         if isinstance(m, Turn):
-            plan.append(Turn(-m.angle))
+            plan.append(scaled(m, -1.0))
             continue
-        d = math.copysign(min(abs(m.distance), left), m.distance)
-        plan.append(Straight(-d) if isinstance(m, Straight) else Arc(m.radius, -d))
-        left -= abs(d)
+        part = min(1.0, left / abs(m.distance))
+        plan.append(scaled(m, -part))
+        left -= part * abs(m.distance)
     while plan and isinstance(plan[-1], Turn):
         plan.pop()  # the turn made before the first translation undone is not undone
     return plan
