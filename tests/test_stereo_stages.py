@@ -95,20 +95,63 @@ def test_triangulation_is_f_b_over_d():
     assert np.isnan(P[0, 0]).all()
 
 
-def test_elevation_map_bins_mean_height():
+def test_elevation_map_bins_median_height():
     g = Grid(x_min=0.0, x_max=1.0, y_half=0.5, cell=0.1)
     pts = np.array([[0.05, -0.45, 0.1], [0.06, -0.44, 0.3], [0.95, 0.45, -0.2], [5.0, 0.0, 1.0],
-                    [np.nan, 0.0, 0.0]])
+                    [np.nan, 0.0, 0.0],
+                    # cell (5, 5): three good points and one mismatch 40 cm below: the median is the middle
+                    [0.55, 0.05, 0.02], [0.52, 0.01, 0.03], [0.58, 0.08, 0.01], [0.51, 0.02, -0.40]])
     e = elevation_map(pts, g)
     assert e.height.shape == (10, 10)
-    assert e.height[0, 0] == pytest.approx(0.2)
+    assert e.height[0, 0] == pytest.approx(0.2)  # two points: the mean of the two middle values
     assert e.height[9, 9] == pytest.approx(-0.2)
-    assert np.isnan(e.height).sum() == 98
+    assert e.height[5, 5] == pytest.approx(0.015)  # sorted -0.40, 0.01, 0.02, 0.03: (0.01 + 0.02) / 2
+    assert e.count[5, 5] == 4 and e.count[0, 0] == 2
+    assert np.isnan(e.height).sum() == 97
+    assert np.isnan(elevation_map(np.full((3, 3), np.nan), g).height).all()
 
 
 def make_elev(h):
     g = Grid(x_min=0.0, x_max=2.0, y_half=1.0, cell=0.04)
     return ElevationMap(g, h.astype(np.float32), np.ones(h.shape, np.int32))
+
+
+def test_unsupported_cells_are_dropped_and_a_rock_is_kept():
+    from rocky7.rover.vision.elevation import drop_unsupported
+
+    g = Grid(x_min=0.0, x_max=2.0, y_half=1.0, cell=0.04)
+    x, y = g.centres()
+    ground = 0.005 * np.sin(7 * x) * np.cos(5 * y)  # soil relief: neighbours agree within a few mm
+    h = ground.copy()
+    h[20, 10] = -0.30  # one mismatched cell 30 cm below the soil
+    h[30, 20] = h[30, 21] = 0.25  # a streak of two cells 25 cm up: each confirmed by the other only
+    rock = (np.abs(x - 1.2) <= 0.10) & (np.abs(y) <= 0.10)  # a 20 cm square rock, 22 cm high, its top sloping
+    h[rock] = 0.22 - 0.3 * np.abs(x[rock] - 1.2)
+    h[0, 0] = 0.5  # a corner cell with known neighbours, none agreeing: dropped
+    h[8:13, 39:44] = np.nan  # a cell 40 cm up whose only known neighbour disagrees: too few to judge, kept
+    h[10, 41], h[10, 42] = 0.4, 0.0
+    # a rock seen in one row of cells at the edge of the view (the rows beyond unknown), its face below it
+    h[41:, 30:40] = np.nan
+    h[40, 32:37] = 0.22
+    h[39, 32:37] = 0.11
+    e = make_elev(h)
+    out = drop_unsupported(e, tolerance=0.08, needed=2, reach=2).height
+    dropped = np.isfinite(h) & ~np.isfinite(out)
+    expect = np.zeros(h.shape, bool)
+    expect[20, 10] = expect[30, 20] = expect[30, 21] = expect[0, 0] = True
+    assert (dropped == expect).all(), np.argwhere(dropped != expect)
+    assert out[rock] == pytest.approx(h[rock])  # every cell of the rock kept: its heights agree cell to cell
+    assert out[10, 41] == pytest.approx(0.4)
+    assert np.isfinite(out[40, 32:37]).all()
+    # within one cell (3 x 3) the row's end cells have one confirming neighbour only: dropped
+    narrow = drop_unsupported(e, tolerance=0.08, needed=2, reach=1).height
+    assert np.isnan(narrow[40, 32]) and np.isnan(narrow[40, 36]) and np.isfinite(narrow[40, 33:36]).all()
+    # nothing to drop: the same map back
+    assert np.array_equal(drop_unsupported(make_elev(ground)).height, make_elev(ground).height)
+    # the hazards of the mismatches are gone, the rock's stay
+    hz_before, hz_after = hazard_map(e), hazard_map(drop_unsupported(e))
+    assert hz_before.hazard[18:23, 8:13].any() and not hz_after.hazard[18:23, 8:13].any()
+    assert hz_after.hazard[rock].any()
 
 
 def test_step_and_high_centre_hazards():

@@ -334,6 +334,18 @@ class HazardMemory:
             return None
         return end if self.unseen_area(pose, motion) > UNSEEN_LIMIT else None
 
+    def clear_at(self, pose: Pose, margin: float | None = None) -> bool:
+        """True when no remembered hazard point or contact point (of any motion) lies inside the vehicle's
+        envelope at ``pose``, grown by ``margin`` (None: the memory's ``margin``): somewhere it could stand."""
+        p = self.points if not len(self.contacts) else np.vstack([self.points, self.contacts])
+        if not len(p):
+            return True
+        grow = self.margin if margin is None else margin
+        c, s = math.cos(pose.heading), math.sin(pose.heading)
+        dx, dy = p[:, 0] - pose.x, p[:, 1] - pose.y
+        u, v = c * dx + s * dy, -s * dx + c * dy
+        return not bool(((np.abs(u) <= VEHICLE_LENGTH / 2.0 + grow) & (np.abs(v) <= VEHICLE_WIDTH / 2.0 + grow)).any())
+
     def check(self, pose: Pose, motion: Motion, margin: float | None = None) -> Refusal | None:
         """None when the motion's swept envelope from ``pose`` (grown by ``margin``, None: the memory's ``margin``)
         meets no remembered hazard, else why not."""

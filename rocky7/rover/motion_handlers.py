@@ -28,6 +28,69 @@ TURN_MAX_STEPS = 6  # motions a `turn` command may use (the turn, corrections, a
 WAIT_CHUNK = 60.0  # [s] a `wait` advances the clock this much per decision (budgets are checked between)
 ROCK_STANDOFF = 0.05  # [m] gap left between the vehicle's end and a rock that a `goto` targets
 
+class Episode:
+    """One Rocky 3 navigation episode (Fig. 6) to ``goal`` driven through a handler's context: the goto's
+    loop, also used by the science handlers to reach a stance the hazard map gives no straight way to.
+
+    ``tolerance`` [m] becomes the navigator's ``position_error_small`` when it is below the medium distance.
+    Each :meth:`step` is one update: Localize -> a fix (none: dead reckoning, with an event); DetectObstacles ->
+    one look of the pair at the end facing the travel; Move -> one motion through ``ctx.move`` (checked against
+    the hazard map).  It returns None while the episode runs, then its :class:`~rocky7.rover.navigation.Arrived`
+    or :class:`~rocky7.rover.navigation.Failed` (a sensor fault is a ``Failed`` of category ``sensor.fault``).
+    The navigator's own machine drives the executive's navigation machine, event for event."""
+
+    def __init__(self, ctx, goal: tuple[float, float], tolerance: float = 0.0) -> None:
+        self.ctx = ctx
+        params = ctx.nav_params
+        if 0 < tolerance < params.position_error_medium:
+            params = params.with_overrides({"position_error_small": tolerance})
+        self.nav = nav.Rocky3Navigator(goal=goal, params=params, approach=FinalApproach(ctx.hazard_memory),
+                                       trail=lambda: ctx.hazard_memory.track)
+        self._sent = 0
+        if ctx.navigation.state != "idle":
+            ctx.navigation.go("idle", "reset")
+        self.req: nav.Request = self.nav.start()
+        self._forward()
+
+    def _forward(self) -> None:
+        """Forward all of ``nav.events`` (including the ones it records without calling handlers)."""
+        m = self.ctx.navigation
+        for ev in self.nav.events[self._sent:]:
+            m.go(ev.target.value, ev.reason)
+        self._sent = len(self.nav.events)
+
+    def step(self) -> nav.Arrived | nav.Failed | None:
+        ctx = self.ctx
+        req = self.req
+        if isinstance(req, (nav.Arrived, nav.Failed)):
+            return req
+        if isinstance(req, nav.Localize):
+            why = ctx.localize()
+            if why is not None:
+                ctx.emit("navigation", "no-fix", f"no global fix ({why}): dead reckoning")
+            self.req = self.nav.feed(nav.Localized(ctx.estimate.pose))
+        elif isinstance(req, nav.DetectObstacles):
+            c = ctx.perceive(req.cameras.value, req.depth)
+            if ctx.sensor_fault is not None:
+                return nav.Failed(ctx.sensor_fault, SENSOR_FAULT)
+            self.req = self.nav.feed(nav.Classified(c))
+        elif isinstance(req, nav.Move):
+            out = ctx.move(req.motion, req.cameras.value, req.margin)
+            if out.fault is not None:
+                return nav.Failed(out.fault, SENSOR_FAULT)
+            self.req = self.nav.feed(nav.Moved(out.pose, out.completed, out.reason, out.refused))
+        self._forward()
+        return self.req if isinstance(self.req, (nav.Arrived, nav.Failed)) else None
+
+    def close(self, arrived: bool, why: str, done: str) -> None:
+        """Bring the navigation machine back to idle (through arrived or fault) once the episode is over."""
+        m = self.ctx.navigation
+        if m.state != "idle":
+            if m.state not in ("arrived", "fault"):
+                m.go("arrived" if arrived else "fault", why)
+            m.go("idle", done)
+
+
 @register_handler("goto")
 class Goto(CommandBehaviour):
     """``goto``: one Rocky 3 navigation episode (Fig. 6) to the target, within the command's tolerance.
@@ -59,62 +122,20 @@ class Goto(CommandBehaviour):
             if d > off:
                 goal = (goal[0] - (goal[0] - p.x) / d * off, goal[1] - (goal[1] - p.y) / d * off)
         self.goal = goal
-        params = ctx.nav_params
-        tol = float(self.params.tolerance)
-        if 0 < tol < params.position_error_medium:
-            params = params.with_overrides({"position_error_small": tol})
-        self.nav = nav.Rocky3Navigator(goal=goal, params=params, approach=FinalApproach(ctx.hazard_memory),
-                                       trail=lambda: ctx.hazard_memory.track)
-        self._sent = 0
-        if ctx.navigation.state != "idle":
-            ctx.navigation.go("idle", "reset")
-        self.req: nav.Request = self.nav.start()
-        self._forward()
+        self.episode = Episode(ctx, goal, float(self.params.tolerance))
         return None
 
-    def _forward(self) -> None:
-        """The navigator's own machine drives the executive's navigation machine, event for event (all of
-        ``nav.events``, including the ones it records without calling handlers)."""
-        m = self.ctx.navigation
-        for ev in self.nav.events[self._sent:]:
-            m.go(ev.target.value, ev.reason)
-        self._sent = len(self.nav.events)
-
     def update(self) -> Status:
-        ctx = self.ctx
-        req = self.req
-        if isinstance(req, nav.Arrived):
+        r = self.episode.step()
+        if isinstance(r, nav.Arrived):
             return Status.SUCCESS
-        if isinstance(req, nav.Failed):
-            return self.fail(req.reason, req.category)
-        if isinstance(req, nav.Localize):
-            why = ctx.localize()
-            if why is not None:
-                ctx.emit("navigation", "no-fix", f"no global fix ({why}): dead reckoning")
-            self.req = self.nav.feed(nav.Localized(ctx.estimate.pose))
-        elif isinstance(req, nav.DetectObstacles):
-            c = ctx.perceive(req.cameras.value, req.depth)
-            if ctx.sensor_fault is not None:
-                return self.fail(ctx.sensor_fault, SENSOR_FAULT)
-            self.req = self.nav.feed(nav.Classified(c))
-        elif isinstance(req, nav.Move):
-            out = ctx.move(req.motion, req.cameras.value, req.margin)
-            if out.fault is not None:
-                return self.fail(out.fault, SENSOR_FAULT)
-            self.req = self.nav.feed(nav.Moved(out.pose, out.completed, out.reason, out.refused))
-        self._forward()
-        if isinstance(self.req, nav.Arrived):
-            return Status.SUCCESS
-        if isinstance(self.req, nav.Failed):
-            return self.fail(self.req.reason, self.req.category)
+        if isinstance(r, nav.Failed):
+            return self.fail(r.reason, r.category)
         return Status.RUNNING
 
     def finish(self, status: Status) -> None:
-        ctx = self.ctx
-        if ctx.navigation.state not in ("idle",):
-            if ctx.navigation.state not in ("arrived", "fault"):
-                ctx.navigation.go("fault" if status is not Status.SUCCESS else "arrived", self.fault or "done")
-            ctx.navigation.go("idle", f"goto {status.value}")
+        if hasattr(self, "episode"):
+            self.episode.close(status is Status.SUCCESS, self.fault or "done", f"goto {status.value}")
 
 
 @register_handler("turn")

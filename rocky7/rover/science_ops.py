@@ -109,6 +109,16 @@ STANCE_BACKOFF = 0.25  # [m] project choice: a stance whose first turn would swe
 VIEW_TRIES = 3  # project choice: plans to bring a close-up target into view made before giving up
 MAX_STANCES = 3  # project choice: other stances around the target made before the approach is given up (each
 # one a turn, a drive and a turn, under a metre: ~1 min of driving)
+MAX_STANCE_DRIVES = 2  # project choice: of those, a dig's (or a burial's) stances reached by a navigation episode
+# (Fig. 6) when the hazard map refuses the straight way to every one (each about 1-2 min of driving and looking).
+# Not for pointing: a spectrometer's or a laser's stance stands next to the rock it measures, and reached that way
+# on the tuning seeds its positioning touched the rocks about it (spectro_survey.r7: 4 -> 24 touches on vl2 seed 14)
+STANCE_CLEARANCE = 0.04  # [m] project choice: a stance reached by navigation must have no remembered hazard
+# within this of the vehicle's envelope (motion_check.TRACK_MARGIN: the outline's own width of drift)
+STANCE_LEAD = 0.80  # [m] project choice: a navigation episode to a stance ends this far behind it, on its line
+# (a turn in place beside the target sweeps the front corners 0.53 m about the nominal axis)
+STANCE_TOLERANCE = 0.15  # [m] project choice: how near the stance the navigation episode must bring the vehicle
+# centre (eqs. 1-9's rotation and drive then place the arm from wherever it stands)
 GRASP_TIME = 10.0  # [s] close or open the tongs on the seismometer (project choice)
 CALIBRATION_POSE = ArmJoints(phi=0.0, theta=math.radians(45.0), sigma=math.radians(45.0))  # scoop axis straight
 # down in front of the vehicle: the white target faces the sky (project choice)
@@ -250,18 +260,26 @@ class _ScienceOp(CommandBehaviour):
         stance's moves checked against the hazard map before they are made (``ctx.check``), at most
         ``MAX_STANCES`` of them made, each followed by a lander fix (the stance's turns and drive add to the
         dead-reckoning error, and the arm works where the rover believes it stands); then the fault says why in
-        the planner's terms.
+        the planner's terms.  When the hazard map refuses the straight way to every stance left (hazards between
+        the rover and the target's other sides), up to ``MAX_STANCE_DRIVES`` of a dig's are reached by a navigation
+        episode instead (:meth:`_drive_to`; a stance the vehicle can stand at: ``clear_at`` with
+        ``STANCE_CLEARANCE``), and the arm's positioning there is checked with that margin too (the hazards about
+        the target are those the stance was chosen clear of; issue 13: missions/seismometer.r7 on vl2 seed 19 with
+        ORACLE perception, hazards between the rover and every other side of the quiet spot).
         """
         last: _Blocked | ArmFault | _NotHere | None = None
         retreat_fail: tuple[str, str] | None = None  # (why the approach from here failed, why backing away did)
         tried: list[str] = []
         stances = None
-        made = 0
+        refused_stances: list = []  # stances whose straight way the hazard map refused: reached by navigation
+        made = drives = 0
         attempt = 0
+        drove = False  # the last stance was reached by navigation: its positioning keeps STANCE_CLEARANCE
         while True:
             if attempt:
                 why = ("positioning blocked" if isinstance(last, _Blocked) else "out of reach"
                        if isinstance(last, _NotHere) else "no approach")
+                drive_to = None
                 if attempt <= len(APPROACH_RETREATS):
                     moves = [APPROACH_RETREATS[attempt - 1]]
                     desc = f"backing {abs(moves[0].distance):.2f} m to approach again"
@@ -283,14 +301,32 @@ class _ScienceOp(CommandBehaviour):
                                 moves = plan
                                 break
                             tried.append(refusal)
-                    if moves is None:
+                        if moves is None:
+                            refused_stances.append(pose)
+                    if moves is None and dig_depth is not None and made < MAX_STANCES and drives < MAX_STANCE_DRIVES:
+                        # no straight way to any stance: drive to one where the vehicle can stand by a navigation
+                        # episode (Fig. 6: looks, turns and arcs round what is in the way, every motion checked)
+                        free = self.ctx.hazard_memory.clear_at
+                        drive_to = next((p for p in refused_stances if free(p, STANCE_CLEARANCE)), None)
+                        if drive_to is not None:
+                            refused_stances.remove(drive_to)
+                    if moves is None and drive_to is None:
                         break
                     made += 1
-                    desc = ("another stance, facing the target from " + _compass(pose.heading + math.pi) + ": "
-                            + ", ".join(describe(mm) for mm in moves))
+                    if drive_to is not None:
+                        drives += 1
+                        desc = (f"another stance, facing the target from {_compass(drive_to.heading + math.pi)}, "
+                                f"its straight way refused: navigation to ({drive_to.x:.2f}, {drive_to.y:.2f}) m")
+                    else:
+                        desc = ("another stance, facing the target from " + _compass(pose.heading + math.pi) + ": "
+                                + ", ".join(describe(mm) for mm in moves))
                 self.ctx.emit("manipulation", "re-approach", f"{what}: {why} from here ({last}); {desc}")
+                drove = drive_to is not None
                 try:
-                    yield from self._position(moves)
+                    if drive_to is not None:
+                        yield from self._drive_to(drive_to)
+                    else:
+                        yield from self._position(moves)
                 except _Blocked as b:
                     if attempt <= len(APPROACH_RETREATS):
                         retreat_fail = (str(last), b.reason)
@@ -312,7 +348,8 @@ class _ScienceOp(CommandBehaviour):
                     yield
             attempt += 1
             try:
-                j = yield from self._reach_once(goal, approach, what, tilt_z, dig_depth)
+                j = yield from self._reach_once(goal, approach, what, tilt_z, dig_depth,
+                                                STANCE_CLEARANCE if drove else None)
             except _Blocked as b:
                 last = b
                 tried.append(b.reason)
@@ -358,11 +395,43 @@ class _ScienceOp(CommandBehaviour):
         if self.ctx.sensor_fault:
             raise Fault(f"{self.command.op}: {self.ctx.sensor_fault}", SENSOR_FAULT)
 
-    def _position(self, motions) -> Generator[None, None, None]:
-        """Make positioning moves through ``ctx.move``; a refused or stopped one raises :class:`_Blocked`."""
+    def _drive_to(self, pose) -> Generator[None, None, None]:
+        """Reach the stance ``pose`` by a navigation episode (``motion_handlers.Episode``: the goto's Fig. 6
+        loop) to its lead point, ``STANCE_LEAD`` behind it along its heading (the turn onto the stance's line
+        is made there, clear of what stands about the target), then the turn, drive and turn onto it
+        (``moves_to_pose``) when the hazard map allows them.  Failing to arrive raises :class:`_Blocked` with
+        the navigator's reason; from the lead point, the arm's own positioning (eqs. 1-9) does the rest."""
+        from rocky7.rover.motion_handlers import Episode
+        from rocky7.rover.navigation import Arrived
+
+        f = (math.cos(pose.heading), math.sin(pose.heading))
+        lead = (pose.x - STANCE_LEAD * f[0], pose.y - STANCE_LEAD * f[1])
+        ep = Episode(self.ctx, lead, STANCE_TOLERANCE)
+        r = None
+        try:
+            while (r := ep.step()) is None:
+                yield
+        finally:
+            ep.close(isinstance(r, Arrived), "stance drive" if r is None else getattr(r, "reason", "arrived"),
+                     f"{self.command.op}: stance drive over")
+        if not isinstance(r, Arrived):
+            if r.category == SENSOR_FAULT:
+                raise Fault(f"{self.command.op}: {r.reason}", SENSOR_FAULT)
+            raise _Blocked(f"no way to the stance: {r.reason}", None)
+        # onto the stance, checked with the margin it was chosen with (STANCE_CLEARANCE: the hazards about the
+        # target are those it was chosen clear of)
+        try:
+            yield from self._position(moves_to_pose(self.ctx.estimate.pose, pose, self.ctx.vehicle), STANCE_CLEARANCE)
+        except _Blocked as b:
+            self.ctx.emit("manipulation", "stance", f"{self.command.op}: onto the stance: {b.reason}; the arm's "
+                          "positioning from here")
+
+    def _position(self, motions, margin: float | None = None) -> Generator[None, None, None]:
+        """Make positioning moves through ``ctx.move`` (checked with ``margin``, None: the hazard check's own);
+        a refused or stopped one raises :class:`_Blocked`."""
         ctx = self.ctx
         for mot in motions:
-            out = ctx.move(mot)
+            out = ctx.move(mot, margin=margin)
             if out.fault:
                 raise Fault(f"{self.command.op}: {out.fault}", SENSOR_FAULT)
             if not out.completed:
@@ -370,7 +439,7 @@ class _ScienceOp(CommandBehaviour):
             yield
 
     def _reach_once(self, goal: np.ndarray, approach: np.ndarray, what: str, tilt_z: bool,
-                    dig_depth: float | None) -> Generator[None, None, ArmJoints]:
+                    dig_depth: float | None, margin: float | None = None) -> Generator[None, None, ArmJoints]:
         ctx = self.ctx
         m = ctx.manipulation
         st = None
@@ -408,7 +477,7 @@ class _ScienceOp(CommandBehaviour):
                          phi=plan.final.joints.phi, theta=plan.final.joints.theta, sigma=plan.final.joints.sigma)
             if m.state != "moving":
                 m.go("moving", f"positioning the vehicle for the arm ({what})")
-            yield from self._position(plan.motions)
+            yield from self._position(plan.motions, margin)
         assert st is not None and st.joints is not None
         self.planned_pose = PlanarPose(est.x, est.y, 0.0, est.heading)
         self.goal, self.approach_vec = goal, approach

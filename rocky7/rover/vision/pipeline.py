@@ -22,7 +22,8 @@ from rocky7.world.readings import ObstacleClassification
 from rocky7.rover.vision.bandpass import bandpass
 from rocky7.rover.vision.classify import Regions, classify_within, field_of_view, region_masks
 from rocky7.rover.vision.confidence import confident
-from rocky7.rover.vision.elevation import ElevationMap, Grid, elevation_map
+from rocky7.rover.vision.elevation import (SUPPORT_NEEDED, SUPPORT_REACH, SUPPORT_TOLERANCE, ElevationMap, Grid, drop_unsupported,
+                                          elevation_map)
 from rocky7 import constants as C
 from rocky7.rover.vision.hazards import STEREO_HEIGHT_ALLOWANCE, HazardMap, hazard_map
 from rocky7.rover.vision.match import match
@@ -42,12 +43,17 @@ class PipelineConfig:
     sigma_lo: float = 0.6  # [px] band-pass inner Gaussian
     sigma_hi: float = 3.0  # [px] band-pass outer Gaussian
     min_var: float = 2.0  # [DN^2] texture test on the band-passed image
-    uniqueness: float = 1.1  # best * ratio < second best
+    uniqueness: float = 1.2  # best * ratio < second best (1.1 until issue 13's look at false hazards: 1.2 halves
+    # the stereo hazard cells far from any obstacle on the recorded tuning looks, with the median and the support
+    # test below, and finds as many obstacles; bench/RESULTS-stereo.md)
     lr_tol: int = 1  # [px] left-right consistency
     grid: Grid = field(default_factory=Grid)
     min_confident: float = 0.02  # fraction of valid pixels; below it the view is unknown
     dark_dn: float = 12.0  # [DN] an image whose 99th percentile is below this is black
     saturated_fraction: float = 0.3  # fraction of pixels at 255 that makes an image saturated
+    support_tolerance: float = SUPPORT_TOLERANCE  # [m] elevation.drop_unsupported: a neighbour this close confirms
+    support_needed: int = SUPPORT_NEEDED  # confirming neighbours a cell needs (0: the test is off)
+    support_reach: int = SUPPORT_REACH  # [cells] the neighbourhood: (2 reach + 1)^2 cells about the cell
     height_allowance: float = STEREO_HEIGHT_ALLOWANCE  # [m] lowers the obstacle rule's thresholds (vision/hazards.py)
 
 
@@ -164,6 +170,8 @@ class StereoPipeline:
         t["triangulate"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         elev = elevation_map(pts, cfg.grid)
+        if cfg.support_needed:
+            elev = drop_unsupported(elev, cfg.support_tolerance, cfg.support_needed, cfg.support_reach)
         t["elevation"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         rule = C.OBSTACLE_HEIGHT - cfg.height_allowance  # the one rule (less an allowance: vision/hazards.py)
