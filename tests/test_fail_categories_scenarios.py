@@ -83,19 +83,29 @@ def test_a_target_beyond_positioning_range_is_arm_out_of_reach(tmp_path):
     assert "goto it first" in s.failure_reason and not col
 
 
-def test_a_dig_behind_a_rock_with_a_rock_behind_the_rover_is_arm_blocked_without_a_collision(tmp_path):
+def test_a_dig_behind_a_rock_with_a_rock_behind_the_rover_goes_round_it_or_is_arm_blocked_without_a_collision(tmp_path, monkeypatch):
     # the dig point (2.15, 2) lies 20 cm beyond a 30 cm high rock (1.55-1.95 m), and the rover, at x = 1 m
     # facing it, has a second such rock 55 cm behind its centre (0.05-0.45 m): the drive that would bring the
     # point within the arm's 33 cm reach crosses the first rock, backing away to approach again meets the
     # second. Nothing was seen yet when the dig starts: the rover looks before each move into unseen ground
     # (motion_check.look_first), so both moves are refused, none is driven into a rock
+    from rocky7.rover import science_ops
+
     site = level_site_toml("blocked", "rocks ahead and behind", [_rock(1.75, 2.0, 0.40, 0.30),
                                                                   _rock(0.25, 2.0, 0.40, 0.30)])
-    s, f, col = _run(tmp_path, site, "dig (2.15 m, 2.0 m) depth 5 cm\n")
+    for d in ("straight", "round"):
+        (tmp_path / d).mkdir()
+    with monkeypatch.context() as m:
+        m.setattr(science_ops, "MAX_STANCE_DRIVES", 0)  # the straight ways only: every one refused
+        s, f, col = _run(tmp_path / "straight", site, "dig (2.15 m, 2.0 m) depth 5 cm\n")
     assert s.status == "failed" and s.failure_category == F.ARM_BLOCKED, s.failure_reason
     assert "refused" in s.failure_reason and "backing away" in s.failure_reason
     assert not col
     assert s.distance_m < 0.05  # refused before moving, both ways
+    # with a stance reached by navigation the rover goes round the rock and digs from the far side
+    s, f, col = _run(tmp_path / "round", site, "dig (2.15 m, 2.0 m) depth 5 cm\n")
+    assert s.status == "success" and not col, s.failure_reason
+    assert s.distance_m > 1.0
 
 
 def test_dumping_onto_rock_is_dig_soil(tmp_path):

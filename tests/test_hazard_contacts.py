@@ -186,6 +186,8 @@ def test_vl2_seed_303_stereo_a_hazard_seen_where_the_vehicle_stood(tmp_path, mon
     both turns were refused, the straight ahead met the contact points, and the rover gave up ("12 motions
     refused without progress").  Remembering the ground it drove over as free, it backs off and arrives.
 
+    The stereo pipeline is the one of the time (the mean height per cell, no support test, uniqueness 1.1): with
+    session 12's the false hazard is not reported at all, and the rover arrives with or without the track.
     The contact points are kept on the whole face here (``TOUCH_NEAR`` 0: no narrowing to the looks' hazard
     cells), as when this failure was found: narrowed, the first stop (rock 77, met by the left side of an arc)
     sends the rover round rock 77 the other way, where it meets rock 108, which stereo missed, side-on and gives
@@ -199,12 +201,39 @@ def test_vl2_seed_303_stereo_a_hazard_seen_where_the_vehicle_stood(tmp_path, mon
     import bench_nav
 
     monkeypatch.setattr(motion_check, "TOUCH_NEAR", 0.0)
+    _stereo_before_session_12(monkeypatch)
     case = bench_nav.make_case("vl2", 303)
     r = bench_nav.run_case((case, "stereo", str(tmp_path)))
     assert r["status"] == "success", r["reason"]
     monkeypatch.setattr(HazardMemory, "add_drive", lambda self, pose, motion: None)
     r = bench_nav.run_case((case, "stereo", str(tmp_path / "no-track")))
     assert r["status"] == "failed" and "12 motions refused without progress" in r["reason"]
+
+
+def _stereo_before_session_12(monkeypatch) -> None:
+    """The onboard stereo pipeline as it was before session 12: the mean height of a cell's points, no support
+    test (``drop_unsupported``), uniqueness ratio 1.1."""
+    import functools
+
+    from rocky7.rover.vision import pipeline
+    from rocky7.rover.vision.elevation import ElevationMap
+
+    def mean_map(points, grid, min_points=1):
+        p = points.reshape(-1, 3)
+        p = p[np.isfinite(p).all(axis=1)]
+        ny, nx = grid.shape
+        i = np.floor((p[:, 0] - grid.x_min) / grid.cell).astype(np.int64)
+        j = np.floor((p[:, 1] + grid.y_half) / grid.cell).astype(np.int64)
+        ok = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
+        cnt = np.bincount(j[ok] * nx + i[ok], minlength=nx * ny)
+        tot = np.bincount(j[ok] * nx + i[ok], weights=p[ok, 2], minlength=nx * ny)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            h = np.where(cnt >= min_points, tot / np.maximum(cnt, 1), np.nan)
+        return ElevationMap(grid, h.reshape(ny, nx).astype(np.float32), cnt.reshape(ny, nx).astype(np.int32))
+
+    monkeypatch.setattr(pipeline, "PipelineConfig", functools.partial(pipeline.PipelineConfig, uniqueness=1.1,
+                                                                     support_needed=0))
+    monkeypatch.setattr(pipeline, "elevation_map", mean_map)
 
 
 def _one_cell(i: int, j: int) -> LocalHazards:
