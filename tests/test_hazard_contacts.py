@@ -355,3 +355,47 @@ def test_a_turn_stopped_by_a_rear_wheel_remembers_that_wheel_not_the_front():
     steer = HazardMemory()
     steer.add_stop(stop, Turn(0.5), ("right_steer",))
     assert np.array_equal(steer.contacts, front.contacts)
+
+
+def test_a_backward_drive_stopped_by_a_front_wheel_leaves_its_points_at_that_wheel():
+    """A backward straight stopped with the left front (steering) wheel's controller stalled: the vehicle slid
+    against a rock beside its front left, and the rear face met nothing (on the product batch's tuning runs the
+    rear-face points of such stops lay a median 0.49 m from where the wheel met the rock).  The points go on that
+    wheel's stretch of the outline, 3 cm outside it: the wheel's box (centre (0.24, 0.205) m, 13 x 8 cm) grown by
+    4 cm reaches x 0.135-0.345 and y 0.125-0.285 - the left side (y 0.245 + 0.03) from x 0.135 to the corner and the
+    front face (x 0.305 + 0.03) from y 0.125 to it.  They refuse the forward drive that would push the wheel into the
+    rock, not the backward one."""
+    m = HazardMemory()
+    m.add_stop(Pose(0.0, 0.0, 0.0), Straight(-0.25), ("left_steer",))
+    c = m.contacts
+    assert len(c) > 5 and (m.contact_kind == 1).all()
+    side = np.isclose(c[:, 1], 0.275)
+    face = np.isclose(c[:, 0], 0.335)
+    assert (side | face).all()
+    assert (c[side, 0] >= 0.135 - 1e-9).all() and (c[side, 0] <= 0.335 + 1e-9).all()
+    assert (c[face, 1] >= 0.125 - 1e-9).all() and (c[face, 1] <= 0.275 + 1e-9).all()
+    assert m.check(Pose(0.0, 0.0, 0.0), Straight(-0.10)) is None
+    assert m.check(Pose(0.0, 0.0, 0.0), Straight(0.10)) is not None
+    # a forward drive stopped by the same wheel met the rock with its leading face: points ahead of the outline
+    # (x 0.305-0.335: the face and the sides' last 3 cm), as before
+    f = HazardMemory()
+    f.add_stop(Pose(0.0, 0.0, 0.0), Straight(0.25), ("left_steer",))
+    assert len(f.contacts) and (f.contacts[:, 0] > 0.305).all() and (f.contact_kind == 1).all()
+
+
+@pytest.mark.slow
+def test_sample_return_vl1_seed14_backs_away_from_a_rock_beside_its_front():
+    """missions/sample_return.r7 on vl1 seed 14 with stereo: at (5.7, 7.6) a turn, then a backward straight were
+    stopped against rock 44 (21 cm high, beside the front right), the backward one by a front wheel, and its
+    points on the rear face - 0.65 m from any rock - refused every way back: "12 motions refused without
+    progress".  With the points at the stalled wheel the rover gets away and the mission succeeds."""
+    from rocky7.harness.run import run_mission
+    from rocky7.harness.summary import RunSpec
+
+    spec = RunSpec("missions/sample_return.r7", terrain="vl1", seed=14, perception="stereo")
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(HazardMemory, "_trailing", lambda self, motion, stalled: [])
+        lit = run_mission(spec, None)
+    assert lit.status == "failed" and "12 motions refused without progress" in lit.failure_reason
+    fixed = run_mission(spec, None)
+    assert fixed.status == "success", fixed.failure_reason

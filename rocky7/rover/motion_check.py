@@ -56,7 +56,10 @@ wheel's stretch of the outline instead, its box grown by ``PART_GROW`` - on the 
 there, when there are any (``faint``: every hazard cell within ``MAX_RANGE``, however small; ``TOUCH_NEAR``,
 ``TOUCH_BAND``).  For a straight or an arc the stalled wheel is not used (cut to that wheel's stretch, the points
 let the next motion meet the same rock: bench/RESULTS-nav.md, session 10), but a rock stereo missed as an obstacle
-is most often seen in part.  Contact points
+is most often seen in part - unless every stalled wheel is on the half of the vehicle behind its travel (a backward
+drive stopped by a front wheel: the vehicle slid against a rock beside it; its rear face met nothing, and the points
+left there lay a median 0.49 m from the rock on the product batch's tuning runs, issue 13): then the points go on
+those wheels' stretch of the outline, ``STOP_REACH`` outside it, and hold for the translations that lead with them.  Contact points
 are checked like hazard points against the motions that could meet the same thing the same way - a straight's or
 an arc's against translations in its direction (without a hazard cell near it the whole face is remembered, though
 the rock may touch only part of it: refusing turns on that would box the vehicle in among rocks), a turn's against turns the same way
@@ -208,14 +211,37 @@ class HazardMemory:
         out = (np.abs(u) > hl + 1e-3) | (np.abs(v) > hw + 1e-3)  # carried outside the outline where it stopped
         behind = [n for n in stalled if n in WHEEL_NAMES and self.vehicle.wheel_positions[WHEEL_NAMES.index(n), 0] < 0]
         at = _wheel_stretch(ou, ov, behind, self.vehicle) if isinstance(motion, Turn) and behind else None
-        if at is not None and (out & at).any():
+        trailing = self._trailing(motion, stalled)
+        kind = _kind(motion)
+        if trailing:
+            # CORRECTION Fig. 6 (the stopped-motion memory): a translation stopped by a wheel at its trailing end
+            # met the rock with that wheel, not with its leading face (module docstring; issue 13: "12 motions
+            # refused without progress", sample_return.r7 vl1 seed 14 with stereo, the rear-face points of a
+            # backward drive stopped by the front wheel 0.65 m from any rock refused every way back)
+            out = _wheel_stretch(ou, ov, trailing, self.vehicle)
+            pu = ou + np.where(np.abs(ou) >= hl - 1e-9, np.sign(ou) * STOP_REACH, 0.0)  # STOP_REACH outside
+            pv = ov + np.where(np.abs(ov) >= hw - 1e-9, np.sign(ov) * STOP_REACH, 0.0)
+            x, y = pose.x + c0 * pu - s0 * pv, pose.y + s0 * pu + c0 * pv
+            kind = -kind  # the translation that leads with that wheel pushes into the rock
+        elif at is not None and (out & at).any():
             out &= at  # a turn stopped by a wheel behind the centre: that wheel's stretch (module docstring)
         else:
             if isinstance(motion, Turn):
                 out &= u > 0.0  # the front half only (module docstring)
             out = self._touched(x, y, pose, out, np.abs(u) > hl + 1e-3)
         self.contacts = np.vstack([self.contacts, np.column_stack([x[out], y[out]])])
-        self.contact_kind = np.concatenate([self.contact_kind, np.full(int(out.sum()), _kind(motion), np.int8)])
+        self.contact_kind = np.concatenate([self.contact_kind, np.full(int(out.sum()), kind, np.int8)])
+
+    def _trailing(self, motion: Motion, stalled: tuple[str, ...]) -> list[str]:
+        """The stalled wheels of a stopped straight or arc when every one of them is on the half of the vehicle
+        behind its travel (a backward drive stopped by a front wheel: it slid against a rock beside it), else []."""
+        if isinstance(motion, Turn):
+            return []
+        wheels = [n for n in stalled if n in WHEEL_NAMES]
+        if not wheels or len(wheels) != len(stalled):
+            return []
+        ahead = np.sign(motion.distance) * self.vehicle.wheel_positions[[WHEEL_NAMES.index(n) for n in wheels], 0]
+        return wheels if bool((ahead < 0).all()) else []
 
     def _touched(self, x: np.ndarray, y: np.ndarray, pose: Pose, out: np.ndarray, face: np.ndarray) -> np.ndarray:
         """``out`` (the outline points x, y of a stop at ``pose`` that the stopped motion carried outside the
