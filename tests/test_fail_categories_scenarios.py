@@ -153,4 +153,5 @@ def test_a_turn_against_a_rock_the_rover_starts_touching_is_nav_collision(tmp_pa
         .replace("[rocks]", "[keep_clear]\nstart_radius = 0.0\n\n[rocks]")
     s, f, col = _run(tmp_path, site, "turn to 90 deg\n")
     assert s.status == "failed" and s.failure_category == F.NAV_COLLISION, s.failure_reason
-    assert s.failure_reason.startswith("turn stopped: collision") and s.collisions >= 1
+    # stopped, or (its ways round stopped too, their contact points then refusing the rest) not made
+    assert s.failure_reason.startswith(("turn stopped: collision", "turn not made: collision")) and s.collisions >= 1

@@ -187,7 +187,8 @@ def test_vl2_seed_303_stereo_a_hazard_seen_where_the_vehicle_stood(tmp_path, mon
     refused without progress").  Remembering the ground it drove over as free, it backs off and arrives.
 
     The stereo pipeline is the one of the time (the mean height per cell, no support test, uniqueness 1.1): with
-    session 12's the false hazard is not reported at all, and the rover arrives with or without the track.
+    session 12's the false hazard is not reported at all, and the rover arrives with or without the track; so are
+    a stop's contact points (a trailing wheel's stop leaves them on the leading face, as then).
     The contact points are kept on the whole face here (``TOUCH_NEAR`` 0: no narrowing to the looks' hazard
     cells), as when this failure was found: narrowed, the first stop (rock 77, met by the left side of an arc)
     sends the rover round rock 77 the other way, where it meets rock 108, which stereo missed, side-on and gives
@@ -201,6 +202,7 @@ def test_vl2_seed_303_stereo_a_hazard_seen_where_the_vehicle_stood(tmp_path, mon
     import bench_nav
 
     monkeypatch.setattr(motion_check, "TOUCH_NEAR", 0.0)
+    monkeypatch.setattr(HazardMemory, "_trailing", lambda self, motion, stalled: [])  # no trailing-wheel contacts
     _stereo_before_session_12(monkeypatch)
     case = bench_nav.make_case("vl2", 303)
     r = bench_nav.run_case((case, "stereo", str(tmp_path)))
