@@ -59,6 +59,24 @@ def dom(page: Path, profile: Path) -> Dom:
 @pytest.mark.slow
 @pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (Debian package `chromium`): "
                     "the report is not opened in a real browser")
+def _by_seed(spec, out_dir):
+    """The synthetic runner with its outcome fixed by the seed (odd seeds fail): ``synthetic_run`` draws it from a
+    hash of the mission's path, here under pytest's numbered tmp_path, so all 8 runs came out alike about once in
+    60 suites."""
+    import dataclasses
+
+    s = synthetic_run(spec, out_dir)
+    if (int(spec.seed or 0) % 2 == 1) == (s.status == "success"):
+        ok = s.status != "success"
+        s = dataclasses.replace(s, status="success" if ok else "failed",
+                                failure_reason=None if ok else "no path found after 24 turns",
+                                failed_command=None if ok else 3, failed_op=None if ok else "goto",
+                                failed_source=None if ok else f"{spec.mission}:12:1")
+        if out_dir is not None:
+            (out_dir / "summary.json").write_text(s.to_json(), encoding="utf-8")
+    return s
+
+
 def test_markup_in_mission_and_terrain_names_never_runs_in_the_browser(tmp_path):
     # control: the same markup written raw into a page runs, and the check sees it
     control = tmp_path / "control.html"
@@ -78,7 +96,7 @@ def test_markup_in_mission_and_terrain_names_never_runs_in_the_browser(tmp_path)
     assert SCRIPT in str(terrain)
     out = tmp_path / "batch"
     plan = BatchPlan(missions=(str(mission),), terrains=(str(terrain), "flat"), seeds=(0, 1, 2, 3), perception="oracle")
-    outcome = run_batch(plan, out, jobs=1, run_fn=synthetic_run, progress=False, report=False)
+    outcome = run_batch(plan, out, jobs=1, run_fn=_by_seed, progress=False, report=False)
     assert len(outcome.table) == 8 and set(outcome.table["status"]) == {"success", "failed"}
     run_dir = out / outcome.table.iloc[0]["run_dir"]
     (run_dir / "error.log").write_text(f"crash in {SCRIPT} {IMG}\n")
