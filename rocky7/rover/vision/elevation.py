@@ -80,16 +80,17 @@ def elevation_map(points: np.ndarray, grid: Grid, min_points: int = 1) -> Elevat
 
 SUPPORT_TOLERANCE = 0.08  # [m] project choice: a neighbour within this height confirms a cell (two 4 cm cells
 # of a rock's flank at 45 deg differ by 4 cm; a 16 cm rock 20 cm across rises 8 cm a cell at most)
-SUPPORT_NEEDED = 2  # project choice: a cell needs this many confirming neighbours of its eight (a streak of two
-# mismatched cells confirms each other once; a rock's cells, even a corner's, have two or more)
+SUPPORT_NEEDED = 2  # project choice: a cell needs this many confirming neighbours (a streak of two mismatched
+# cells confirms each other once; a rock's cells, even a corner's, have two or more)
 SUPPORT_REACH = 2  # [cells] project choice: the neighbours are those within two cells (a 5 x 5 block, 20 cm): a
 # rock seen in a single row of cells at the edge of the view has its confirming neighbours along that row
 
 
 def drop_unsupported(elev: ElevationMap, tolerance: float = SUPPORT_TOLERANCE,
                      needed: int = SUPPORT_NEEDED, reach: int = SUPPORT_REACH) -> ElevationMap:
-    """``elev`` with the cells unknown (NaN) that fewer than ``needed`` of their eight neighbours confirm (a
-    known neighbour within ``tolerance`` [m] of the cell's height), among the cells with at least ``needed``
+    """``elev`` with the cells unknown (NaN) that fewer than ``needed`` of their neighbours - the cells within
+    ``reach`` cells of it, (2 reach + 1)^2 - 1 of them - confirm (a known neighbour within ``tolerance`` [m] of the
+    cell's height), among the cells with at least ``needed``
     known neighbours (a cell at the edge of what was seen, with fewer, is kept: nothing contradicts it).
     Chosen on recorded looks of the product batch's tuning seeds (issue 13; bench/RESULTS-stereo.md, "False
     hazards where the rover keeps them"): with the median per cell and the pipeline's uniqueness ratio 1.2 the
