@@ -120,6 +120,18 @@ def test_far_target_is_out_of_reach_and_too_deep_is_refused():
     assert ei.value.reason is ArmFaultReason.TOO_DEEP
 
 
+def test_no_approach_is_said_in_the_planners_terms_not_the_solvers():
+    # a side approach pointing away from the rover, to a point behind it: eqs. 1-9 would need the arm plane rolled
+    # past its limits.  The fault names where the target is (hand-worked from the shoulder at (0.255, 0.085) m of
+    # the centre, heading 0): 1.4708 m from it, atan2(0.215, -1.455) = 171.6 deg, to the left.
+    with pytest.raises(ArmFault) as ei:
+        plan_reach(np.array([-1.2, 0.3, 0.1]), np.array([1.0, 0.0, 0.0]), Pose(0.0, 0.0, 0.0))
+    text = str(ei.value)
+    assert ei.value.reason is ArmFaultReason.APPROACH_IMPOSSIBLE
+    assert "1.47 m from the shoulder, 172 deg to the left of the heading" in text
+    assert not any(w in text for w in ("phi", "theta", "converge", "deg, outside"))
+
+
 def test_settle_accepts_a_hole_right_under_the_shoulder():
     """A 10 cm hole right under the shoulder: theta = 90 deg, eq. 3's alpha is ill-defined; the arm points
     straight down from where the rover stands and misses by | |g - q| - L |."""

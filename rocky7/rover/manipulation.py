@@ -214,10 +214,18 @@ def plan_reach(goal: np.ndarray, approach: np.ndarray, estimate: Pose, *, ground
                 m0 = Straight(ahead - BACKUP_MARGIN)
                 motions.append(m0)
                 pose = vehicle.apply(pose, m0)
-    paper = inverse_kinematics(g, a, _planar(pose, ground_z), surface_z=sz, arm=arm)
+    def solve(pz: Pose) -> ArmSolution:
+        try:
+            return inverse_kinematics(g, a, _planar(pz, ground_z), surface_z=sz, arm=arm)
+        except ArmFault as err:
+            if err.reason is not ArmFaultReason.APPROACH_IMPOSSIBLE:
+                raise
+            raise _no_approach(g, estimate, arm) from None  # the joint limit is the solver's: say it as the planner
+
+    paper = solve(pose)
     sol = paper
     for _ in range(6):
-        sol = inverse_kinematics(g, a, _planar(pose, ground_z), surface_z=sz, arm=arm)
+        sol = solve(pose)
         if abs(sol.alpha) < 1e-7 and abs(sol.drive) < 1e-7:
             break
         q = _planar(pose, ground_z).to_site(np.array(arm.shoulder))
@@ -237,7 +245,7 @@ def plan_reach(goal: np.ndarray, approach: np.ndarray, estimate: Pose, *, ground
         motions.append(m)
         pose = vehicle.apply(pose, m)
     else:
-        raise ArmFault(ArmFaultReason.APPROACH_IMPOSSIBLE, "positioning for the arm did not converge")
+        raise _no_approach(g, estimate, arm)
     plan = ReachPlan(goal=g, approach=a, paper=paper, motions=tuple(motions), end_pose=pose, final=sol)
     moved = math.hypot(pose.x - estimate.x, pose.y - estimate.y)
     if moved > max_move:
@@ -245,6 +253,19 @@ def plan_reach(goal: np.ndarray, approach: np.ndarray, estimate: Pose, *, ground
                        f"the target is {moved:.2f} m of positioning away (the Manipulation state machine moves "
                        f"at most {max_move:.2f} m for the arm; goto it first)")
     return plan
+
+
+def _no_approach(goal: np.ndarray, estimate: Pose, arm: ArmGeometry) -> ArmFault:
+    """The fault for a goal that no turn and drive of section 4.5 (eqs. 1-9) brings the arm to from ``estimate``,
+    in the planner's terms - where the target is from the rover - not the solver's (issue 13: "positioning for the
+    arm did not converge" and joint angles were shown to the user)."""
+    q = _planar(estimate).to_site(np.array(arm.shoulder))
+    dx, dy = float(goal[0] - q[0]), float(goal[1] - q[1])
+    bearing = math.degrees(float(wrap_angle(math.atan2(dy, dx) - estimate.heading)))
+    side = "ahead" if abs(bearing) < 1.0 else f"{abs(bearing):.0f} deg to the {'left' if bearing > 0 else 'right'}"
+    return ArmFault(ArmFaultReason.APPROACH_IMPOSSIBLE,
+                    f"no turn and drive from here brings the arm to it along its approach (the target is "
+                    f"{math.hypot(dx, dy):.2f} m from the shoulder, {side} of the heading)")
 
 
 @dataclass(frozen=True)
