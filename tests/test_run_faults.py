@@ -203,3 +203,28 @@ def test_fault_spec_parsing():
     assert (f.stalled_wheel, f.after, f.blind_camera, f.lander_fix_lost) == (4, 12.5, "rear", True)
     with pytest.raises(ValueError):
         FaultInjection.parse("stalled_wheel=9")
+
+
+def test_a_gyro_bias_that_wanders_below_the_jump_limit_is_tracked_at_each_look(tmp_path, monkeypatch):
+    # a bias step of 0.2 deg/s at 25 s (under the 0.25 deg/s jump limit: drift, not a fault).  The rover reads the
+    # gyro standing still at every look and takes its mean as the bias, so the step can act unobserved only until
+    # the next look: at most one Fig. 6 step of motion (a 25 cm translation or a turn, a few seconds: 0.2 deg/s x
+    # 2.5 s = 0.5 deg).  With the bias of the start's calibration only, it acts on every motion after 25 s: the
+    # 3.4 m drive's remainder and four turns of 90-180 deg, tens of seconds, several degrees.
+    m = write_mission(tmp_path, "goto (4.4 m, 2 m) within 25 cm\nturn to 90 deg\nturn to -90 deg\nturn to 0 deg\n"
+                      "turn to 180 deg\ngoto (1.5 m, 2 m) within 25 cm", start=START)
+    fault = FaultInjection(gyro_bias_jump=math.radians(0.2), after=25.0)
+
+    def heading_error(d) -> float:  # [deg] at the end of the run, estimate against truth
+        row = (d / "trajectory.csv").read_text(encoding="utf-8").strip().splitlines()
+        head = row[0].split(",")
+        last = dict(zip(head, row[-1].split(",")))
+        e = float(last["true_heading_rad"]) - float(last["est_heading_rad"])
+        return abs(math.degrees(math.atan2(math.sin(e), math.cos(e))))
+
+    s, _, d = run(tmp_path, m, "run_clear", faults=fault, out="tracked")
+    assert s.status == "success" and heading_error(d) < 0.5
+    from rocky7.rover.estimation import StateEstimator
+    monkeypatch.setattr(StateEstimator, "track_gyro_bias", lambda self, rates: None)
+    s, _, d = run(tmp_path, m, "run_clear", faults=fault, out="start_only")
+    assert heading_error(d) > 3.0

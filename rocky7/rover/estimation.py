@@ -2,7 +2,7 @@
 
 Dead reckoning between fixes: the distance from the wheel encoders, the
 heading change from the rate gyro (bias estimated while the rover stands
-still), the absolute heading from the sun sensor when it has one, the tilt
+still: at the start and at every stereo look), the absolute heading from the sun sensor when it has one, the tilt
 from the accelerometers.  Each lander fix (or radio beacon range and bearing
 with the heading) resets the position, as the paper's localization step does.
 
@@ -93,6 +93,16 @@ class StateEstimator:
         """Estimate the gyro bias from (n,) rates [rad/s] taken while the rover stands still."""
         if len(rates):
             self.gyro_bias = float(np.mean(rates))
+
+    def track_gyro_bias(self, rates: np.ndarray) -> None:
+        """Re-estimate the gyro bias from (n,) rates [rad/s] read standing still during the mission (each stereo
+        look reads the gyro for ``executive.GYRO_CHECK_TIME``; the caller has judged them free of a bias jump).
+        The bias wanders (a rate random walk: ``world.sensors.GyroModel``); the bias of the start's calibration
+        alone turned the heading estimate up to 10 deg off over a 700 s mission (issue 13, the product batch's
+        tuning runs), and each turn then placed the hazards seen before it off by as much.  The still period's
+        mean replaces the estimate: one second's mean has 0.001 deg/s of noise (0.01 deg/s per sample at 100 Hz),
+        less than the walk between two looks."""
+        self.calibrate_gyro(rates)
 
     def set_encoder_reference(self, counts: np.ndarray, metres_per_tick: float) -> None:
         self._last_counts = np.asarray(counts, np.int64).copy()

@@ -685,7 +685,8 @@ class Executive:
 
     def perceive(self, end: str = "front", depth: float | None = None) -> ObstacleClassification:
         """One look of the ``end`` pair: the vision machine idle -> capturing -> processing -> idle; the gyro
-        is read while standing still (a bias jump is a fault); ``BLIND_FRAMES`` unusable views in a row from
+        is read while standing still (a bias jump is a fault, else the still rates' mean is the bias from now on:
+        ``StateEstimator.track_gyro_bias``); ``BLIND_FRAMES`` unusable views in a row from
         one pair are a fault (the machine goes to ``blind``).  ``depth`` [m]: the regions are judged only
         this far beyond the vehicle's end (None: Fig. 6's 50 cm; the hazard map is the whole look's)."""
         self.fault = None
@@ -701,6 +702,7 @@ class Executive:
             v.go("idle", "aborted: gyro fault")
             self.emit("navigation", "fault", self.fault)
             return ObstacleClassification.all_unknown(self.fault)
+        self.estimator.track_gyro_bias(rates)  # standing still, no jump: the bias as it is now (estimation.py)
         if self.perception == "oracle":
             v.go("processing", "ORACLE ground-truth hazards")
             c = self.world.oracle_classification(end, depth)
