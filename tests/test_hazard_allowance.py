@@ -1,7 +1,7 @@
 """The stereo pipeline's height allowance (rocky7/rover/vision/hazards.py, issue 13 "One definition of an
 obstacle"): the thresholds lowered by an allowance for the stereo height error; the truth's analysis, ORACLE and
-the contact model keep the exact rule.  The default is no allowance (measured to cost VL2 corridors,
-bench/RESULTS-nav.md); 2 cm is the 5th percentile of the measured height error (bench/RESULTS-stereo.md).
+the contact model keep the exact rule.  The default is 2 cm, the 5th percentile of the measured height error
+(bench/RESULTS-stereo.md; chosen on the product batch's tuning runs, bench/RESULTS-nav.md "Session 13").
 
 Hand-worked: OBSTACLE_HEIGHT = 16 cm (Table 1 clearance, section 2 step climb); with a 2 cm allowance the
 threshold is 14 cm.
@@ -31,8 +31,8 @@ def _block(h: float) -> ElevationMap:
     return ElevationMap(g, z, np.ones(g.shape, np.int32))
 
 
-def test_by_default_the_pipeline_applies_the_rule_itself():
-    assert STEREO_HEIGHT_ALLOWANCE == 0.0 and PipelineConfig().height_allowance == 0.0
+def test_by_default_the_pipeline_applies_the_rule_less_the_allowance():
+    assert STEREO_HEIGHT_ALLOWANCE == ALLOWANCE and PipelineConfig().height_allowance == ALLOWANCE
 
 
 def test_a_block_within_the_stereo_error_below_the_rule_is_a_stereo_hazard_only():
@@ -63,7 +63,7 @@ def test_vl2_seed_211_rock_93_just_over_the_rule_is_seen():
     r = t.rocks[93]
     assert r.height == pytest.approx(0.164, abs=5e-4) and is_obstacle(r.height)
     rover = StereoPipeline("front", config=PipelineConfig(height_allowance=ALLOWANCE))
-    exact = StereoPipeline("front")
+    exact = StereoPipeline("front", config=PipelineConfig(height_allowance=0.0))
     seen = seen_exact = 0
     for travel in (0.0, math.pi / 2, math.pi, -math.pi / 2, 0.7):
         for gap in (0.05, 0.15, 0.25):

@@ -16,16 +16,20 @@ cross, which is also what ORACLE perception reports and what the contact model s
   wheel diameter (0.425 m): project choice, the wheels' centre lines inside the 49 cm
   envelope, taking a wheel's width as about half its diameter.
 
-The one rule is the truth's, and by default the rover's pipeline applies it as it is.  ``hazard_map`` takes
+The one rule is the truth's; the rover's pipeline applies it less the stereo height error.  ``hazard_map`` takes
 lowered thresholds, and ``PipelineConfig.height_allowance`` (``STEREO_HEIGHT_ALLOWANCE``) lowers both by an
 allowance for the stereo height error (issue 13, "One definition of an obstacle": ORACLE and the contact model
 keep the exact rule, stereo may add only its measured error).  Measured (bench/RESULTS-stereo.md, tuning seeds):
 the stereo relief is unbiased against the truth through the same grid, its 5th percentile 0.8 cm low at
 0.3-0.55 m and 2.4 cm low beyond 1 m; an allowance of 2 cm makes a rock 16.4 cm high a hazard in most views
-(0 of 15 without).  But on VL2's rock fields 2 cm and 1 cm both block corridors with rocks of 14-16 cm that the
-vehicle crosses (bench/RESULTS-nav.md: no better success on the tuning seeds, more nav.no_path), so the default
-is no allowance; the rover copes with a rock it missed by remembering where a motion stopped against it
-(``rocky7/rover/motion_check.py``, contact points).  Positions need no allowance: a true hazard cell of a rock
+(0 of 15 without).  Until session 13 the default was no allowance: on VL2's rock fields 2 cm and 1 cm both
+blocked corridors with rocks of 14-16 cm that the vehicle crosses (bench/RESULTS-nav.md, session 6: no better
+success on the tuning seeds, more nav.no_path).  Since session 12's pipeline (the median height per cell, the
+support test, uniqueness 1.2) halved the false hazard cells, the default is **2 cm**: on the product batch's
+tuning runs (seeds 10-29, stereo) 53 % of the rocks the vehicle met stood 16-18 cm, within the stereo error of
+the rule, and with 2 cm the runs that succeeded rose 228 -> 235 of 277 feasible, the touches fell 437 -> 325
+(1 cm: 234, 388; bench/RESULTS-nav.md "Session 13").  The rover still copes with a rock it missed by
+remembering where a motion stopped against it (``rocky7/rover/motion_check.py``, contact points).  Positions need no allowance: a true hazard cell of a rock
 the pipeline sees lies within one 4 cm cell of a stereo hazard cell in 90 % of cases (median 0), inside the
 motion check's 8 cm margin (``motion_check.MARGIN``); growing every hazard by a further cell cost vl2 runs in
 refused motions.
@@ -47,8 +51,8 @@ from rocky7.rover.vision.elevation import ElevationMap
 
 
 WHEEL_TRACK = C.VEHICLE_WIDTH - C.WHEEL_DIAMETER / 2  # [m] project choice, see module docstring
-STEREO_HEIGHT_ALLOWANCE = 0.0  # [m] project choice from measurement (module docstring): the stereo thresholds
-# are the rule itself; 2 cm (the 5th percentile of the height error) and 1 cm were measured to cost VL2 corridors
+STEREO_HEIGHT_ALLOWANCE = 0.02  # [m] project choice from measurement (module docstring): the 5th percentile of the
+# stereo height error; the stereo thresholds are the rule less this (14 cm)
 
 
 
