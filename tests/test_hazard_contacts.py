@@ -214,7 +214,8 @@ def test_vl2_seed_303_stereo_a_hazard_seen_where_the_vehicle_stood(tmp_path, mon
 
 def _stereo_before_session_12(monkeypatch) -> None:
     """The onboard stereo pipeline as it was before session 12: the mean height of a cell's points, no support
-    test (``drop_unsupported``), uniqueness ratio 1.1."""
+    test (``drop_unsupported``), uniqueness ratio 1.1 (and no height allowance, nor session 13's tracking of the
+    gyro's bias, which move the run)."""
     import functools
 
     from rocky7.rover.vision import pipeline
@@ -234,8 +235,11 @@ def _stereo_before_session_12(monkeypatch) -> None:
         return ElevationMap(grid, h.reshape(ny, nx).astype(np.float32), cnt.reshape(ny, nx).astype(np.int32))
 
     monkeypatch.setattr(pipeline, "PipelineConfig", functools.partial(pipeline.PipelineConfig, uniqueness=1.1,
-                                                                     support_needed=0))
+                                                                     support_needed=0, height_allowance=0.0))
     monkeypatch.setattr(pipeline, "elevation_map", mean_map)
+    from rocky7.rover.estimation import StateEstimator
+
+    monkeypatch.setattr(StateEstimator, "track_gyro_bias", lambda self, rates: None)  # session 13's, not then
 
 
 def _one_cell(i: int, j: int) -> LocalHazards:
