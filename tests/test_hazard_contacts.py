@@ -16,6 +16,7 @@ import pytest
 from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn
 from rocky7.rover.motion_check import HazardMemory
 from rocky7.world.readings import LocalHazards
+from run_util import rover_of_session_12
 
 
 def test_a_stopped_straight_remembers_the_front_face_and_no_look_erases_it():
@@ -234,12 +235,10 @@ def _stereo_before_session_12(monkeypatch) -> None:
             h = np.where(cnt >= min_points, tot / np.maximum(cnt, 1), np.nan)
         return ElevationMap(grid, h.reshape(ny, nx).astype(np.float32), cnt.reshape(ny, nx).astype(np.int32))
 
+    rover_of_session_12(monkeypatch)
     monkeypatch.setattr(pipeline, "PipelineConfig", functools.partial(pipeline.PipelineConfig, uniqueness=1.1,
-                                                                     support_needed=0, height_allowance=0.0))
+                                                                     support_needed=0))
     monkeypatch.setattr(pipeline, "elevation_map", mean_map)
-    from rocky7.rover.estimation import StateEstimator
-
-    monkeypatch.setattr(StateEstimator, "track_gyro_bias", lambda self, rates: None)  # session 13's, not then
 
 
 def _one_cell(i: int, j: int) -> LocalHazards:
@@ -390,7 +389,7 @@ def test_a_backward_drive_stopped_by_a_front_wheel_leaves_its_points_at_that_whe
 
 
 @pytest.mark.slow
-def test_sample_return_vl1_seed14_backs_away_from_a_rock_beside_its_front():
+def test_sample_return_vl1_seed14_backs_away_from_a_rock_beside_its_front(monkeypatch):
     """missions/sample_return.r7 on vl1 seed 14 with stereo: at (5.7, 7.6) a turn, then a backward straight were
     stopped against rock 44 (21 cm high, beside the front right), the backward one by a front wheel, and its
     points on the rear face - 0.65 m from any rock - refused every way back: "12 motions refused without
@@ -398,6 +397,7 @@ def test_sample_return_vl1_seed14_backs_away_from_a_rock_beside_its_front():
     from rocky7.harness.run import run_mission
     from rocky7.harness.summary import RunSpec
 
+    rover_of_session_12(monkeypatch)  # as when found
     spec = RunSpec("missions/sample_return.r7", terrain="vl1", seed=14, perception="stereo")
     with pytest.MonkeyPatch.context() as m:
         m.setattr(HazardMemory, "_trailing", lambda self, motion, stalled: [])

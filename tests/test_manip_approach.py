@@ -24,7 +24,7 @@ import pytest
 
 from rocky7.harness.run import RunArtifacts, run_mission
 from rocky7.harness.summary import RunSpec
-from run_util import level_site_toml
+from run_util import level_site_toml, rover_of_session_12
 
 ROOT = Path(__file__).resolve().parents[1]
 P = (2.0, 2.0)
@@ -112,11 +112,12 @@ def _product_run(tmp_path: Path, name: str, last: str, terrain: str, seed: int):
 
 
 @pytest.mark.slow
-def test_dig_whose_guarded_move_finds_the_bottom_out_of_reach_tries_another_stance(tmp_path: Path):
+def test_dig_whose_guarded_move_finds_the_bottom_out_of_reach_tries_another_stance(tmp_path: Path, monkeypatch):
     """dig.r7 on mars_nominal seed 1: the vehicle stood nose up (a rock under a front wheel), so the plane of its
     wheels lay above the true ground at the hole and the planned bottom was 34.8 cm from the shoulder (session 5:
     arm.out_of_reach).  The scoop's guarded move finds that before any soil is moved; the rover stands elsewhere
     and digs the 8 cm hole."""
+    rover_of_session_12(monkeypatch)  # as when found (tests/run_util.py)
     s, art, ev = _product_run(tmp_path, "dig.r7", "dig patch", "mars_nominal", 1)
     assert s.status == "success", s.failure_reason
     assert any(e.event == "not-in-reach" for e in ev)
@@ -137,9 +138,10 @@ def test_burial_blocked_ahead_approaches_from_another_side(tmp_path: Path):
 
 
 @pytest.mark.slow
-def test_closeup_whose_turn_is_refused_finds_another_way_into_view(tmp_path: Path):
+def test_closeup_whose_turn_is_refused_finds_another_way_into_view(tmp_path: Path, monkeypatch):
     """sample_return.r7 on vl1 seed 3: the turn to face far_patch was refused (a hazard on the left, session 5:
     arm.blocked); a turn the other way round or the rear cameras bring it into view."""
+    rover_of_session_12(monkeypatch)  # as when found (tests/run_util.py)
     s, art, ev = _product_run(tmp_path, "sample_return.r7", "sample_soil(far_patch", "vl1", 3)
     assert s.status == "success", s.failure_reason
     imgs = [e for e in ev if e.event == "image" and e.op == "image"]
@@ -147,11 +149,12 @@ def test_closeup_whose_turn_is_refused_finds_another_way_into_view(tmp_path: Pat
 
 
 @pytest.mark.slow
-def test_no_approach_names_the_hazard_in_the_way(tmp_path: Path):
+def test_no_approach_names_the_hazard_in_the_way(tmp_path: Path, monkeypatch):
     """dig.r7 on vl1 seed 0: the dig point is 14 cm from the hazard cells of a rock 40 cm across and 24 cm high
     (rock 21; its edge 2 cm from the point), so every stance with the shoulder within reach puts the vehicle
     (with its 8 cm hazard margin) on it.  The fault is arm.blocked and says where the hazard is, in the
     planner's terms (no solver state)."""
+    rover_of_session_12(monkeypatch)  # as when found (tests/run_util.py)
     s, art, ev = _product_run(tmp_path, "dig.r7", "dig patch", "vl1", 0)
     assert s.status == "failed" and s.failure_category == "arm.blocked"
     assert "hazard seen" in s.failure_reason and "stances" in s.failure_reason

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from nav_util import VEH, scripted
+from run_util import rover_of_session_12
 from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn, scaled
 from rocky7.rover.motion_check import TRACK_LENGTH, HazardMemory, _reduced
 from rocky7.rover.navigation import Arrived, Failed, Move, NavigationParameters, NavState, Rocky3Navigator, retrace_plan
@@ -141,7 +142,7 @@ def test_a_retrace_whose_first_motion_is_refused_gives_up_as_before():
 
 
 @pytest.mark.slow
-def test_marsyard_tour_vl2_seed13_backs_out_of_the_pocket_it_was_boxed_in(tmp_path):
+def test_marsyard_tour_vl2_seed13_backs_out_of_the_pocket_it_was_boxed_in(tmp_path, monkeypatch):
     """missions/marsyard_tour.r7 on vl2 seed 13 with ORACLE perception (ground-truth hazards, so what fails is the
     navigation): on the way to way-point 4 (line 33) every turn, the back-off and the straight were refused from
     one stance until "12 motions refused without progress" (nav.no_path); the mission stopped there, 5 commands
@@ -152,6 +153,7 @@ def test_marsyard_tour_vl2_seed13_backs_out_of_the_pocket_it_was_boxed_in(tmp_pa
     from rocky7.harness.run import run_mission
     from rocky7.harness.summary import RunSpec
 
+    rover_of_session_12(monkeypatch)  # as when found (tests/run_util.py)
     spec = RunSpec("missions/marsyard_tour.r7", terrain="vl2", seed=13, perception="oracle")
     lit = run_mission(spec, None, nav_params=NavigationParameters(retrace_when_boxed=False))
     assert lit.status == "failed" and lit.failure_category == "nav.no_path"
