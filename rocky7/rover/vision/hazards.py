@@ -29,10 +29,10 @@ support test, uniqueness 1.2) halved the false hazard cells, the default is **2 
 tuning runs (seeds 10-29, stereo) 53 % of the rocks the vehicle met stood 16-18 cm, within the stereo error of
 the rule, and with 2 cm the runs that succeeded rose 228 -> 235 of 277 feasible, the touches fell 437 -> 325
 (1 cm: 234, 388; bench/RESULTS-nav.md "Session 13").  The rover still copes with a rock it missed by
-remembering where a motion stopped against it (``rocky7/rover/motion_check.py``, contact points).  Positions need no allowance: a true hazard cell of a rock
-the pipeline sees lies within one 4 cm cell of a stereo hazard cell in 90 % of cases (median 0), inside the
-motion check's 8 cm margin (``motion_check.MARGIN``); growing every hazard by a further cell cost vl2 runs in
-refused motions.
+remembering where a motion stopped against it (``rocky7/rover/motion_check.py``, contact points).  Positions
+need no allowance: a true hazard cell of a rock the pipeline sees lies within one 4 cm cell of a stereo hazard
+cell in 90 % of cases (median 0), inside the motion check's 8 cm margin (``motion_check.MARGIN``); growing every
+hazard by a further cell cost vl2 runs in refused motions.
 
 Unknown cells are neither hazard nor clear; they are counted separately by the
 classification.  Isolated single hazard cells (one bad match) are removed by a
