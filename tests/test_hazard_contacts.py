@@ -405,3 +405,11 @@ def test_sample_return_vl1_seed14_backs_away_from_a_rock_beside_its_front(monkey
     assert lit.status == "failed" and "12 motions refused without progress" in lit.failure_reason
     fixed = run_mission(spec, None)
     assert fixed.status == "success", fixed.failure_reason
+
+
+def test_envelope_depth_is_the_distance_inside_the_grown_box():
+    # the outline's half sizes 0.305 x 0.245 m (Table 1's 61 x 49 cm), grown by 8 cm: 0.385 x 0.325 m
+    from rocky7.rover.motion_check import envelope_depth
+
+    d = envelope_depth(np.array([0.375, 0.0, 0.2, 0.39]), np.array([0.0, 0.33, 0.1, 0.0]), 0.08)
+    assert d == pytest.approx([0.01, -0.005, 0.185, -0.005])  # 1 cm in ahead; 0.5 cm out beside; 18.5 cm; out

@@ -47,9 +47,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rocky7.constants import VEHICLE_LENGTH, VEHICLE_WIDTH
 from rocky7.hardware.vehicle import Motion, Pose, Straight, Turn, Vehicle, wrap_angle
-from rocky7.rover.motion_check import HazardMemory
+from rocky7.rover.motion_check import HazardMemory, envelope_depth
 from rocky7.rover.navigation import ApproachPlan
 
 HEADINGS = 36  # candidate headings round the circle (project choice: every 10 deg; a 61 cm vehicle turned 10 deg
@@ -103,17 +102,16 @@ def _clear(ex: np.ndarray, ey: np.ndarray, eh: np.ndarray, points: np.ndarray, s
     """Bool array like ``ex``: the stances (centre ex, ey, heading eh) whose envelope (the vehicle grown by
     ``margin``) holds none of ``points`` [(k, 2) site, m] - leaving out points already inside the grown envelope at
     ``start`` (the motion check lets the vehicle move away from those, motion_check.DEEPER)."""
-    hl, hw = VEHICLE_LENGTH / 2.0 + margin, VEHICLE_WIDTH / 2.0 + margin
     if len(points):
         c0, s0 = math.cos(start.heading), math.sin(start.heading)
         dx, dy = points[:, 0] - start.x, points[:, 1] - start.y
-        points = points[~((np.abs(c0 * dx + s0 * dy) <= hl) & (np.abs(-s0 * dx + c0 * dy) <= hw))]
+        points = points[envelope_depth(c0 * dx + s0 * dy, -s0 * dx + c0 * dy, margin) < 0.0]
     if not len(points) or not ex.size:
         return np.ones(ex.shape, bool)
     x, y, h = ex.ravel()[:, None], ey.ravel()[:, None], eh.ravel()[:, None]
     dx, dy = points[None, :, 0] - x, points[None, :, 1] - y
     c, s = np.cos(h), np.sin(h)
-    hit = (np.abs(c * dx + s * dy) <= hl) & (np.abs(-s * dx + c * dy) <= hw)
+    hit = envelope_depth(c * dx + s * dy, -s * dx + c * dy, margin) >= 0.0
     return ~hit.any(axis=1).reshape(ex.shape)
 
 

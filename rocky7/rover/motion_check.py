@@ -369,8 +369,7 @@ class HazardMemory:
         grow = self.margin if margin is None else margin
         c, s = math.cos(pose.heading), math.sin(pose.heading)
         dx, dy = p[:, 0] - pose.x, p[:, 1] - pose.y
-        u, v = c * dx + s * dy, -s * dx + c * dy
-        return not bool(((np.abs(u) <= VEHICLE_LENGTH / 2.0 + grow) & (np.abs(v) <= VEHICLE_WIDTH / 2.0 + grow)).any())
+        return not bool((envelope_depth(c * dx + s * dy, -s * dx + c * dy, grow) >= 0.0).any())
 
     def check(self, pose: Pose, motion: Motion, margin: float | None = None) -> Refusal | None:
         """None when the motion's swept envelope from ``pose`` (grown by ``margin``, None: the memory's ``margin``)
@@ -393,7 +392,7 @@ class HazardMemory:
         dy = p[None, :, 1] - poses[:, None, 1]
         c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
         u, v = c * dx + s * dy, -s * dx + c * dy
-        depth = np.minimum(hl - np.abs(u), hw - np.abs(v))  # (n poses, k points) [m] inside the envelope when >= 0
+        depth = envelope_depth(u, v, grow)  # (n poses, k points) [m] inside the envelope when >= 0
         # a point the envelope reaches, deeper than where the motion starts (a point already inside the grown
         # envelope - the margin covers the estimate's drift - may be moved away from, not into)
         deeper = (depth >= 0.0) & (depth >= depth[:1] + DEEPER - 1e-9)
@@ -407,6 +406,13 @@ class HazardMemory:
         u0, v0 = float(u[0, hit][k]), float(v[0, hit][k])
         side = ("ahead" if u0 > 0 else "behind") if abs(u0) - hl >= abs(v0) - hw else ("left" if v0 > 0 else "right")
         return Refusal(float(q[0]), float(q[1]), float(first[k]) / (n - 1), side, int(hit.sum()))
+
+
+def envelope_depth(u: np.ndarray, v: np.ndarray, grow: float) -> np.ndarray:
+    """[m] how deep points (u, v) [m] of the vehicle's frame lie inside its envelope (61 x 49 cm, Table 1) grown by
+    ``grow`` on every side: >= 0 inside, < 0 outside (the one test of the motion check, ``clear_at`` and the final
+    approach's stances)."""
+    return np.minimum(VEHICLE_LENGTH / 2.0 + grow - np.abs(u), VEHICLE_WIDTH / 2.0 + grow - np.abs(v))
 
 
 def _reduced(track: list[Motion], made: Motion) -> list[Motion]:

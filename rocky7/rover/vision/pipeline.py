@@ -22,8 +22,8 @@ from rocky7.world.readings import ObstacleClassification
 from rocky7.rover.vision.bandpass import bandpass
 from rocky7.rover.vision.classify import Regions, classify_within, field_of_view, region_masks
 from rocky7.rover.vision.confidence import confident
-from rocky7.rover.vision.elevation import (SUPPORT_NEEDED, SUPPORT_REACH, SUPPORT_TOLERANCE, ElevationMap, Grid, drop_unsupported,
-                                          elevation_map)
+from rocky7.rover.vision.elevation import (SUPPORT_NEEDED, SUPPORT_REACH, SUPPORT_TOLERANCE, ElevationMap, Grid,
+                                          drop_unsupported, elevation_map)
 from rocky7 import constants as C
 from rocky7.rover.vision.hazards import STEREO_HEIGHT_ALLOWANCE, HazardMap, hazard_map
 from rocky7.rover.vision.match import match
