@@ -53,6 +53,7 @@ MEASURABLE_MIN_HEIGHT = 0.03  # [m] project choice: above the 2 cm the rover's s
 # (manipulation.REACQUIRE_MIN_HEIGHT) with a margin for the soil relief
 
 # What the scoop does with a rock in a hole
+HOLE_RADIUS = 0.035  # [m] project choice: the clamshell (two 4 x 3 cm cups) sweeps a 7 cm hole; fits the 5 cm seismometer
 SCOOP_MOUTH = 0.04  # [m] project choice: the open clamshell's mouth, the 4 cm width of its two 4 x 3 cm cups
 # (scoops.SCOOP_CAPACITY): a rock no wider than this is lifted with the soil of its pass
 ARM_PUSH_FORCE = 2.0  # [N] project choice (the paper gives no arm force): a sideways push of the scoop that the

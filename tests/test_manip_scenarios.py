@@ -94,14 +94,18 @@ def test_pebbles_in_the_dig_are_pushed_aside_or_lifted_and_recorded(tmp_path: Pa
 
 
 def test_a_rock_too_big_for_the_scoop_stops_the_dig_saying_how_big(tmp_path: Path):
-    """A 20 cm rock 8 cm high under the dig point: about 2.8 g/cm^3 x (> 0.6 L) > 1.5 kg, beyond the 0.9 kg the
-    arm pushes; the dig faults with dig.rock and the rock's size."""
-    rocks = [dict(x=2.5, y=2.0, diameter=0.20, height=0.08, material="basalt")]
+    """A 40 cm rock 10 cm high under the dig point: about 2.8 g/cm^3 x (> 4 L) > 10 kg, beyond the 0.9 kg the
+    arm pushes; the dig faults with dig.rock and the rock's size.  (The look at the hole sees the rock, but the
+    nearest clear soil, 20 cm + the hole's 3.5 cm + 6 cm of clearance from its centre, is beyond the 15 cm a hole
+    moves at most, SITE_MAX_MOVE: the plan put the hole on the rock, and the rover does not dig elsewhere.  A rock
+    half as wide can leave soil within that: tests/test_dig_site.py.)"""
+    rocks = [dict(x=2.5, y=2.0, diameter=0.40, height=0.10, material="basalt")]
     s, art = _run(tmp_path, rocks, "goto (2.0 m, 2.0 m) within 30 cm\ndig (2.5 m, 2.0 m) depth 5 cm or skip\n")
     assert s.status == "success" and s.extra["commands_skipped"] == 1
     f = [e for e in _events(art, "fault") if e.op == "dig"]
     assert len(f) == 1 and f[0].data["category"] == "dig.rock"
-    assert "20.0 cm across" in f[0].detail and "8.0 cm high" in f[0].detail
+    assert "40.0 cm across" in f[0].detail and "10.0 cm high" in f[0].detail
+    assert [e for e in _events(art, "dig-site") if "no clear soil" in e.detail]
 
 
 def test_rock_near_chooses_a_rock_the_spectrometer_can_measure(tmp_path: Path):

@@ -66,6 +66,16 @@ language's side approach (30 deg below the horizontal, ``arm.named_approach``, s
 :func:`spectrometer_aim`) at the rock's axis at 3/4 of its height, so the line of sight meets the rock's near
 flank or top first.  Where it really lands is the world's business (the laser spot records it).  A dig puts
 the scoop hub straight down at the commanded depth below the ground the rover stands on.
+
+The dig site (``dig``, ``bury seismometer``).  A soil point is planned in the site frame and reached by dead
+reckoning since the last fix (its error 10-30 cm at 8-10 m from the lander), so the hole can land on a rock that
+the plan's point is clear of.  At the dig's stance, before the arm is set, the rover looks at the point with its
+own cameras (:func:`dig_site`): a blob of the elevation map standing ``SITE_MIN_HEIGHT`` above the local ground is
+a rock, its width the blob's equivalent diameter and its volume the blob's height integral; the scoop's own rule
+(``rocky7.obstacles.scoop_action``: lifted, pushed aside, or too big) says whether it is in the way.  When one is
+within the hole's disc and ``SITE_CLEARANCE``, the hole moves to the nearest seen soil clear of it, within the
+position uncertainty's radius (:func:`reacquire_radius`: where the planned point may lie, as the rover knows
+its own position) and ``SITE_MAX_MOVE``.
 """
 
 from __future__ import annotations
@@ -471,6 +481,84 @@ def find_rock(elevation, near_xy: tuple[float, float], expected_height: float,
         if best is None or key < best[0]:
             best = (key, Reacquired(cx, cy, top, ground, cells))
     return best[1] if best else None
+
+
+@dataclass(frozen=True)
+class DigSite:
+    """What the rover's stereo look saw at a planned hole (:func:`dig_site`), frame of the elevation map."""
+
+    x: float  # [m] where to dig: the planned point, or the nearest clear soil when a rock is in the way
+    y: float
+    moved: float  # [m] from the planned point (0: dig as planned)
+    rock: tuple[float, float, float] | None  # the rock in the way: diameter [m], height [m], mass [kg]; None clear
+    clear: bool  # False: a rock in the way and no clear soil within the radius (dig as planned)
+
+
+SITE_MIN_HEIGHT = 0.02  # [m] project choice: a cell this far above the local ground is rock (REACQUIRE_MIN_HEIGHT:
+# above the stereo elevation noise and the soil relief)
+SITE_CLEARANCE = 0.06  # [m] project choice: a rock cell's centre this far beyond the hole's rim is out of the way
+# (a 4 cm cell's half width and a rock's flank under SITE_MIN_HEIGHT, 2 cm, plus 2 cm of drift over the move)
+SITE_MAX_MOVE = 0.15  # [m] project choice: the farthest a hole moves off a rock (a sample from beside the planned
+# point, not another site; the tuning runs' holes met rocks 9-12 cm from clear soil, the lander fix's error 8-10 m
+# out); within that, the position uncertainty's radius (reacquire_radius) bounds it
+SITE_MIN_KNOWN = 0.6  # project choice: the hole's disc and clearance must be this much seen to be dug in (a rock
+# hides the ground behind it from the cameras)
+
+
+def dig_site(elevation, near_xy: tuple[float, float], search_radius: float) -> DigSite | None:
+    """Check a planned hole at ``near_xy`` (the elevation map's frame) in a stereo elevation map (module
+    docstring, "The dig site").  None when the look did not see the hole's disc (less than ``SITE_MIN_KNOWN`` of
+    it known): the dig goes ahead as planned.
+
+    The local ground is the median of the known cells within ``search_radius`` + 15 cm.  Cells
+    ``SITE_MIN_HEIGHT`` above it form 8-connected blobs; a blob the scoop cannot take (``scoop_action`` of its
+    equivalent diameter and its height integral's volume is None) whose cells come within ``HOLE_RADIUS`` +
+    ``SITE_CLEARANCE`` of the point is in the way; the hole then moves to the nearest cell centre within
+    ``search_radius`` whose disc is that far from every such blob's cells and ``SITE_MIN_KNOWN`` seen."""
+    import cv2
+
+    from rocky7.obstacles import HOLE_RADIUS, ROCK_DENSITY, scoop_action
+
+    if elevation is None:
+        return None
+    cell = float(elevation.grid.cell)
+    gx, gy = elevation.grid.centres()
+    h = np.asarray(elevation.height, dtype=float)
+    known = np.isfinite(h)
+    d0 = np.hypot(gx - near_xy[0], gy - near_xy[1])
+    keep = HOLE_RADIUS + SITE_CLEARANCE
+    win = 2 * int(math.ceil(keep / cell)) + 1  # the disc and its clearance as a square window of cells
+    seen = cv2.blur(known.astype(np.float32), (win, win), borderType=cv2.BORDER_CONSTANT)
+    if not (d0 <= keep).any() or float(seen.flat[int(np.argmin(d0))]) < SITE_MIN_KNOWN:
+        return None
+    local = known & (d0 <= search_radius + 0.15)
+    ground = float(np.median(h[local]))
+    rel = np.where(known, h - ground, 0.0)
+    high = (rel > SITE_MIN_HEIGHT).astype(np.uint8)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(high, connectivity=8)
+    vol = np.bincount(lab.ravel(), weights=np.clip(rel, 0.0, None).ravel() * cell * cell, minlength=n)
+    top = np.zeros(n)
+    np.maximum.at(top, lab.ravel(), rel.ravel())
+    # a rock the scoop cannot take (10 cm and more across) covers a block of 2 x 2 cells; a streak one cell wide is
+    # the matcher's (thin diagonal lines of cells 20-30 cm up on level ground, bench/RESULTS-stereo.md)
+    solid = np.zeros(n, bool)
+    solid[np.unique(lab[cv2.morphologyEx(high, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8)) > 0])] = True
+    big = np.zeros(n, bool)
+    for k in np.flatnonzero(solid[1:]) + 1:
+        diameter = 2.0 * math.sqrt(stats[k, cv2.CC_STAT_AREA] * cell * cell / math.pi)
+        big[k] = scoop_action(diameter, float(vol[k])) is None
+    rock = big[lab]
+    if not (rock & (d0 <= keep)).any():
+        return DigSite(float(near_xy[0]), float(near_xy[1]), 0.0, None, True)
+    k = int(np.bincount(lab[rock & (d0 <= keep)]).argmax())  # the rock in the way (most cells near the point)
+    what = (2.0 * math.sqrt(stats[k, cv2.CC_STAT_AREA] * cell * cell / math.pi), float(top[k]),
+            float(vol[k]) * ROCK_DENSITY)
+    far = cv2.distanceTransform((~rock).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * cell
+    ok = known & (far >= keep) & (seen >= SITE_MIN_KNOWN) & (d0 <= search_radius)
+    if not ok.any():
+        return DigSite(float(near_xy[0]), float(near_xy[1]), 0.0, what, False)
+    j = int(np.argmin(np.where(ok, d0, np.inf)))
+    return DigSite(float(gx.flat[j]), float(gy.flat[j]), float(d0.flat[j]), what, True)
 
 
 def tilt_compensated(goal: np.ndarray, approach: np.ndarray, estimate: Pose, pitch: float, roll: float,

@@ -86,7 +86,7 @@ from rocky7.hardware.arm import ArmJoints, PlanarPose
 from rocky7.rover.executive import CommandBehaviour, Status, register_handler
 from rocky7.rover.manipulation import (
     MAX_ROUNDS, aim_candidates, find_laser_spot, laser_on_rock, laser_range, dig_goal, dig_plan_margin,
-    APPROACH_DIRECTIONS, dig_reach_ahead, dump_goal, ground_plane_z, moves_to_pose, PositioningTooFar, plan_reach, reacquire_radius, settle,
+    APPROACH_DIRECTIONS, SITE_MAX_MOVE, dig_reach_ahead, dig_site, dump_goal, ground_plane_z, moves_to_pose, PositioningTooFar, plan_reach, reacquire_radius, settle,
     spectrometer_aim, stance_poses, tilt_compensated, view_plans,
 )
 from rocky7.hardware.scoops import Holding, ScoopFault
@@ -119,6 +119,8 @@ STANCE_LEAD = 0.80  # [m] project choice: a navigation episode to a stance ends 
 # (a turn in place beside the target sweeps the front corners 0.53 m about the nominal axis)
 STANCE_TOLERANCE = 0.15  # [m] project choice: how near the stance the navigation episode must bring the vehicle
 # centre (eqs. 1-9's rotation and drive then place the arm from wherever it stands)
+MAX_SITE_LOOKS = 2  # project choice: looks at a dig's hole before the arm is set (the second one at the moved
+# hole's stance: a rock seen only in part the first time moves it once more)
 GRASP_TIME = 10.0  # [s] close or open the tongs on the seismometer (project choice)
 CALIBRATION_POSE = ArmJoints(phi=0.0, theta=math.radians(45.0), sigma=math.radians(45.0))  # scoop axis straight
 # down in front of the vehicle: the white target faces the sky (project choice)
@@ -143,6 +145,14 @@ class _NotHere(Exception):
     def __init__(self, reason: str, final: str) -> None:
         super().__init__(reason)
         self.final = final
+
+
+class _SiteMoved(Exception):
+    """The dig site's look saw a rock in the hole's way: the hole moves to ``goal`` (site frame)."""
+
+    def __init__(self, goal: np.ndarray) -> None:
+        super().__init__("the hole moved")
+        self.goal = goal
 
 
 class _Blocked(Exception):
@@ -266,6 +276,12 @@ class _ScienceOp(CommandBehaviour):
         ``STANCE_CLEARANCE``), and the arm's positioning there is checked with that margin too (the hazards about
         the target are those the stance was chosen clear of; issue 13: missions/seismometer.r7 on vl2 seed 19 with
         ORACLE perception, hazards between the rover and every other side of the quiet spot).
+
+        A dig's stance, once the vehicle is placed and before the arm is set, looks at the hole first
+        (:meth:`_dig_site`, up to ``MAX_SITE_LOOKS``): a rock the scoop cannot take in its way moves the hole to
+        the nearest clear soil the look saw (``manipulation.dig_site``), and the same approach is made to it from
+        where the rover stands (issue 13: the scoop met a 22 cm rock on missions/marsyard_tour.r7 vl1 seed 28,
+        stereo, the hole 29 cm from the planned point by the lander fix's error 8 m out, the planned point clear).
         """
         last: _Blocked | ArmFault | _NotHere | None = None
         retreat_fail: tuple[str, str] | None = None  # (why the approach from here failed, why backing away did)
@@ -275,8 +291,12 @@ class _ScienceOp(CommandBehaviour):
         made = drives = 0
         attempt = 0
         drove = False  # the last stance was reached by navigation: its positioning keeps STANCE_CLEARANCE
+        again = False  # the dig site's look moved the hole: the same approach to it, from where the rover stands
+        self.site_looks = 0
         while True:
-            if attempt:
+            if again:
+                again = False
+            elif attempt:
                 why = ("positioning blocked" if isinstance(last, _Blocked) else "out of reach"
                        if isinstance(last, _NotHere) else "no approach")
                 drive_to = None
@@ -350,6 +370,10 @@ class _ScienceOp(CommandBehaviour):
             try:
                 j = yield from self._reach_once(goal, approach, what, tilt_z, dig_depth,
                                                 STANCE_CLEARANCE if drove else None)
+            except _SiteMoved as sm:
+                goal, again = sm.goal, True
+                attempt -= 1
+                continue
             except _Blocked as b:
                 last = b
                 tried.append(b.reason)
@@ -386,6 +410,58 @@ class _ScienceOp(CommandBehaviour):
                         "where the rover can stand; try `approach down`", ARM_OUT_OF_REACH)
         raise Fault(f"{what}: no position of the vehicle brings the arm to the target along its approach",
                     ARM_OUT_OF_REACH)
+
+    def _elevation(self, end: str, doing: str, stage: str):
+        """One stereo look of the ``end`` pair for an arm operation (not the hazard map's): the elevation map
+        (``rocky7.rover.vision.elevation.ElevationMap``, the ``end`` pair's travel frame), or None when the
+        cameras saw nothing.  Leaves the vision machine processing; the caller sets it idle."""
+        from rocky7.hardware.vehicle import body_to_site
+
+        ctx, ob = self.ctx, self.onboard
+        ctx.vision.go("capturing", f"{doing} with the {end} cameras")
+        cap = ctx.world.stereo_capture(end)
+        ctx.world.idle(STEREO_LOOK_TIME, f"stereo {stage}")
+        ctx.vision.go("processing", f"stereo pipeline ({stage})")
+        if cap is None:
+            return None
+        if end not in ob.pipelines:
+            from rocky7.rover.vision.pipeline import StereoPipeline
+
+            ob.pipelines[end] = StereoPipeline(end)  # type: ignore[arg-type]
+        ctx.metrics.stereo_frames += 1
+        level = body_to_site(0.0, ctx.estimate.pitch, ctx.estimate.roll)
+        return ob.pipelines[end].process(cap.left, cap.right, level_from_rover=level).elevation
+
+    def _dig_site(self, goal: np.ndarray, what: str) -> Generator[None, None, np.ndarray | None]:
+        """At a dig's stance, before the arm is set: one look at the hole (``manipulation.dig_site``); the moved
+        hole's goal when a rock the scoop cannot take is in its way and clear soil is near, else None."""
+        ctx = self.ctx
+        est = ctx.estimate.pose
+        c, s_ = math.cos(est.heading), math.sin(est.heading)
+        dx, dy = float(goal[0]) - est.x, float(goal[1]) - est.y
+        xr, yr = c * dx + s_ * dy, -s_ * dx + c * dy  # rover frame (estimated): the stance has the hole ahead
+        if xr <= 0.0:
+            return None
+        radius = min(reacquire_radius(float(ctx.estimate.sigma_xy)), SITE_MAX_MOVE)
+        site = dig_site(self._elevation("front", f"look at the hole of {what}", "dig site"), (xr, yr), radius)
+        ctx.vision.go("idle", "dig site seen")
+        yield
+        if site is None or site.rock is None:
+            ctx.emit("manipulation", "dig-site", f"{what}: " + ("the hole's ground not seen" if site is None
+                     else "no rock the scoop cannot take seen in the hole's way"))
+            return None
+        d, hgt, mass = site.rock
+        rock = f"a rock about {d * 100:.0f} cm across and {hgt * 100:.0f} cm high (about {mass:.1f} kg)"
+        if not site.clear:
+            ctx.emit("manipulation", "dig-site", f"{what}: {rock} seen in the hole's way and no clear soil within "
+                     f"{radius * 100:.0f} cm: digging as planned", diameter=d, height=hgt, mass=mass)
+            return None
+        nx, ny = est.x + c * site.x - s_ * site.y, est.y + s_ * site.x + c * site.y
+        ctx.emit("manipulation", "dig-site", f"{what}: {rock} seen in the hole's way: the hole moves "
+                 f"{site.moved * 100:.0f} cm to ({nx:.2f}, {ny:.2f}) m, the nearest clear soil within the "
+                 f"{radius * 100:.0f} cm a hole moves", x=nx, y=ny, moved=site.moved,
+                 diameter=d, height=hgt, mass=mass)
+        return np.array([nx, ny, float(goal[2])])
 
     def _look_at(self, target: np.ndarray) -> None:
         """One stereo look with the camera pair facing ``target`` (its hazards go into the hazard map)."""
@@ -479,6 +555,11 @@ class _ScienceOp(CommandBehaviour):
                 m.go("moving", f"positioning the vehicle for the arm ({what})")
             yield from self._position(plan.motions, margin)
         assert st is not None and st.joints is not None
+        if dig_depth is not None and self.site_looks < MAX_SITE_LOOKS:
+            self.site_looks += 1
+            moved = yield from self._dig_site(goal, what)
+            if moved is not None:
+                raise _SiteMoved(moved)
         self.planned_pose = PlanarPose(est.x, est.y, 0.0, est.heading)
         self.goal, self.approach_vec = goal, approach
         ctx.world.idle(ARM_MOVE_TIME, "arm", motors_on=True)
@@ -703,30 +784,19 @@ class _Pointing(_ScienceOp):
     def reacquire(self, des: Designation) -> Generator[None, None, Designation]:
         """One stereo look at the designated rock; aim at what the rover's own cameras see there."""
         from rocky7.rover.manipulation import find_rock
-        from rocky7.hardware.vehicle import body_to_site
 
-        ctx, ob = self.ctx, self.onboard
+        ctx = self.ctx
         est = ctx.estimate.pose
         c, s_ = math.cos(est.heading), math.sin(est.heading)
         dx, dy = des.x - est.x, des.y - est.y
         xr, yr = c * dx + s_ * dy, -s_ * dx + c * dy  # rover frame (estimated)
         end = "front" if xr >= 0 else "rear"
         sign = 1.0 if end == "front" else -1.0  # the rear pair's travel frame is a half turn
-        ctx.vision.go("capturing", f"re-acquire {des.name} with the {end} cameras")
-        cap = ctx.world.stereo_capture(end)
-        ctx.world.idle(STEREO_LOOK_TIME, "stereo re-acquisition")
-        ctx.vision.go("processing", "stereo pipeline (science re-acquisition)")
+        elevation = self._elevation(end, f"re-acquire {des.name}", "science re-acquisition")
         found = None
-        if cap is not None:
-            if end not in ob.pipelines:
-                from rocky7.rover.vision.pipeline import StereoPipeline
-
-                ob.pipelines[end] = StereoPipeline(end)  # type: ignore[arg-type]
-            ctx.metrics.stereo_frames += 1
-            level = body_to_site(0.0, ctx.estimate.pitch, ctx.estimate.roll)
-            res = ob.pipelines[end].process(cap.left, cap.right, level_from_rover=level)
+        if elevation is not None:
             radius = reacquire_radius(float(ctx.estimate.sigma_xy))
-            found = find_rock(res.elevation, (sign * xr, sign * yr), des.height, search_radius=radius,
+            found = find_rock(elevation, (sign * xr, sign * yr), des.height, search_radius=radius,
                               expected_diameter=des.diameter)
         ctx.vision.go("idle", "re-acquisition done")
         if found is None:
@@ -901,7 +971,7 @@ class BurySeismometer(_ScienceOp):
             ctx.metrics.digs_failed += int(err.dig_failed)
             raise Fault(f"bury seismometer: {err}", _science_category(err)) from None
         rec = self.acted
-        ob.seismometer_aboard, ob.seismometer_at = False, (float(p.x), float(p.y))
+        ob.seismometer_aboard, ob.seismometer_at = False, (float(self.goal[0]), float(self.goal[1]))  # the hole dug
         ctx.world.idle(DIG_PASS_TIME * rec.passes, "dig hole", motors_on=True)
         yield
         ctx.manipulation.go("grasping", "tongs on the 5 cm seismometer")

@@ -74,6 +74,7 @@ import numpy as np
 
 from rocky7.constants import MAX_DIG_DEPTH, SEISMOMETER_DIAMETER
 from rocky7.obstacles import (  # noqa: F401  (the one home of the size rules; re-exported for the science code)
+    HOLE_RADIUS,
     MEASURABLE_MIN_DIAMETER,
     MEASURABLE_MIN_HEIGHT,
     PUSH_MAX_MASS,
@@ -98,7 +99,6 @@ from rocky7.hardware.sun import SunModel
 from rocky7.world.readings import BurialResult, DigResult, DumpResult, ScienceFault, ScienceFaultReason
 from rocky7.world.terrain import NoSoilHere, RockInTheWay, Terrain, hull_volume
 
-HOLE_RADIUS = 0.035  # [m] project choice: the clamshell (two 4 x 3 cm cups) sweeps a 7 cm hole; fits the 5 cm seismometer
 DIG_REACH_MARGIN = 0.015  # [m] project choice: the scoop cups' lips reach this far beyond the hub (the arm's 33 cm)
 SPOIL_OFFSET = 0.12  # [m] project choice: spoil pile centre beside the hole, clear of it (0.035 + 0.05 < 0.12)
 SPOIL_RADIUS = 0.05  # [m] project choice
