@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from dsl.compiler import compile_file
@@ -57,6 +58,36 @@ def test_a_dig_point_on_a_rock(tmp_path):
     # the same for a burial point
     bury = _issues(tmp_path, "goto (2.5 m, 2 m) within 60 cm\nbury seismometer at (3 m, 2 m)", [rock])
     assert len(bury) == 1 and "bury_seismometer: (3, 2) m is on rock 0" in bury[0]
+
+
+@pytest.mark.parametrize("shift_cm, depth_cm, feasible", [(-1, 10, False), (4, 10, True), (-1, 8, True)])
+def test_a_burial_point_where_the_vehicle_cannot_stand(tmp_path, shift_cm, depth_cm, feasible):
+    """A rock 20 cm high (the vehicle cannot cross it) beside the hole, on a 1 cm grid.  A 10 cm hole lies right
+    under the shoulder (23 cm up, 25.5 cm ahead of the centre and 8.5 cm to its left: the 33 cm arm then points
+    straight down), so the outline reaches 5 cm beyond the hole ahead, 16 cm to the left, 33 cm to the right and
+    55.5 cm behind: every point within 5 cm of the hole lies under the vehicle, whatever its heading.  The rock's
+    nearest cell 3.5-5 cm from the hole (outside the hole's disc): no stance.  Farther than 6 cm: facing it, the
+    front stops short.  An 8 cm hole the hub reaches sqrt(0.33^2 - 0.31^2) = 11.3 cm about the shoulder's foot:
+    the vehicle stands back (its front 6 cm short of the hole)."""
+    from rocky7.harness.feasibility import ReachGrid
+
+    rock = {"x": 3.0 + 0.15 + shift_cm / 100, "y": 2.0, "diameter": 0.3, "height": 0.2, "material": "basalt"}
+    p = tmp_path / "yard.toml"
+    p.write_text(level_site_toml("yard", "1 cm", [rock]).replace("resolution = 0.02", "resolution = 0.01"),
+                 encoding="utf-8")
+    m = write_mission(tmp_path, f"goto (2.5 m, 2 m) within 60 cm\nbury seismometer at (3 m, 2 m) depth {depth_cm} cm",
+                      start="(1 m, 2 m) heading 0 deg")
+    q = compile_file(str(m)).queue
+    t = load_terrain(str(p), 0, lander=q.settings.lander, start=q.settings.start)
+    g = ReachGrid(t, (1.0, 2.0))  # the precondition, on the terrain's own raster: the rock's nearest cell
+    jj, ii = np.nonzero(g.blocked)
+    near = float(np.min(np.hypot((ii + 0.5) * g.res - 3.0, (jj + 0.5) * g.res - 2.0)))
+    assert (0.035 < near < 0.05) if shift_cm < 0 else near > 0.06
+    got = [i.text() for i in check_plan(q, t).issues]
+    if feasible:
+        assert got == []
+    else:
+        assert len(got) == 1 and "no place the vehicle can reach and stand at" in got[0] and "10 cm deep" in got[0]
 
 
 def test_a_goal_inside_a_rock(tmp_path):

@@ -20,7 +20,10 @@ What is infeasible (the rules of :mod:`rocky7.obstacles`):
   ``ROCK_STANDOFF``);
 * a ``dig`` or ``bury seismometer`` point on a rock: a rock that the scoop cannot take
   (:func:`~rocky7.obstacles.scoop_takes`) inside the hole's disc (``HOLE_RADIUS``), or a point
-  that no reachable place brings within the arm's reach (Table 1, 33 cm, from the vehicle's end);
+  where the vehicle cannot stand to dig it (:meth:`ReachGrid.can_dig`): no heading and no place
+  of the shoulder within the arm's reach of the hole's bottom (33 cm from the shoulder, Table 1:
+  a 10 cm hole lies right under it) puts the vehicle's 61 x 49 cm outline clear of the rocks it
+  cannot cross, with its centre where it can get from the start;
 * a ``rock near P within R`` with no measurable rock (:func:`~rocky7.obstacles.measurable_rock`)
   whose edge is within R of P (said once, at the first command that uses the target);
 * a ``localize`` planned beyond the fix range: the planned position (the last goal, or the start)
@@ -52,6 +55,8 @@ from rocky7.constants import ARM_REACH, POSITION_ERROR_MEDIUM, POSITION_ERROR_SM
 from rocky7.obstacles import MEASURABLE_MIN_DIAMETER, MEASURABLE_MIN_HEIGHT, crossable_height, measurable_rock, scoop_takes
 
 CLEARANCE = VEHICLE_WIDTH / 2.0  # [m] nearest approach of the vehicle's centre to an uncrossable rock
+STANCE_STEP = 10.0  # [deg] headings tried for a dig's stance (ReachGrid.can_dig; project choice: the 61 cm
+# vehicle's corner moves 3.4 cm between two)
 
 
 @dataclass(frozen=True)
@@ -117,6 +122,50 @@ class ReachGrid:
         if not inside.any():
             return None
         return jj[inside], ii[inside]
+
+    def can_dig(self, p: tuple[float, float], depth: float) -> bool:
+        """True when some stance digs (or buries at) ``p`` to ``depth`` [m] (module docstring): the vehicle's
+        outline (61 x 49 cm, Table 1) clear of every blocked cell and its centre reachable, with the scoop hub
+        at the hole's bottom within the arm's 33 cm of the shoulder (``ArmGeometry``: the shoulder 23 cm up, so
+        the hub reaches sqrt(0.33^2 - (0.23 + depth)^2) about the shoulder's foot, none at 10 cm).  Headings
+        every ``STANCE_STEP``; the shoulder's foot at the hole, or on two rings about it (the reach, and half
+        of it) in eight directions.  Exact on the grid, no margin: a plan it rejects no rover can carry out."""
+        from rocky7.hardware.arm import ArmGeometry
+
+        if self.start_labels.size == 0:
+            return True  # the start itself is boxed in on the grid: the grid cannot judge (no false alarm)
+        arm = ArmGeometry()
+        r = math.sqrt(max(arm.length ** 2 - (arm.shoulder[2] + max(depth, 0.0)) ** 2, 0.0))
+        ring = np.arange(8) * (math.pi / 4.0)
+        off = [(0.0, 0.0)] + [(f * r * math.cos(a), f * r * math.sin(a)) for f in (0.5, 1.0) for a in ring] \
+            if r > 0.0 else [(0.0, 0.0)]
+        head = np.radians(np.arange(0.0, 360.0, STANCE_STEP))
+        c, s_ = np.cos(head)[:, None], np.sin(head)[:, None]
+        # (headings, offsets): the centre, with the shoulder's foot plus the offset (vehicle frame) at p
+        su = arm.shoulder[0] + np.array([o[0] for o in off])[None, :]
+        sv = arm.shoulder[1] + np.array([o[1] for o in off])[None, :]
+        cx, cy = (p[0] - (c * su - s_ * sv)).ravel(), (p[1] - (s_ * su + c * sv)).ravel()
+        hd = np.repeat(head, len(off))
+        ny, nx = self.labels.shape
+        res = self.res
+        ic = np.clip(np.floor(cx / res).astype(int), 0, nx - 1)
+        jc = np.clip(np.floor(cy / res).astype(int), 0, ny - 1)
+        inside = (cx >= 0) & (cy >= 0) & (cx < nx * res) & (cy < ny * res)
+        ok = inside & np.isin(self.labels[jc, ic], self.start_labels)
+        if not ok.any():
+            return False
+        cx, cy, hd = cx[ok], cy[ok], hd[ok]
+        hl, hw = VEHICLE_LENGTH / 2.0, VEHICLE_WIDTH / 2.0
+        u, v = np.meshgrid(np.arange(-hl, hl + 1e-9, res / 2.0), np.arange(-hw, hw + 1e-9, res / 2.0))
+        u, v = u.ravel()[None, :], v.ravel()[None, :]
+        ch, sh = np.cos(hd)[:, None], np.sin(hd)[:, None]
+        x, y = cx[:, None] + ch * u - sh * v, cy[:, None] + sh * u + ch * v
+        i = np.floor(x / res).astype(int)
+        j = np.floor(y / res).astype(int)
+        on = (i >= 0) & (j >= 0) & (i < nx) & (j < ny)
+        hit = np.zeros(x.shape, bool)
+        hit[on] = self.blocked[j[on], i[on]]
+        return bool((~hit.any(axis=1)).any())
 
     def reachable(self, p: tuple[float, float], radius: float) -> bool:
         """True when a cell the vehicle's centre can reach from the start lies within ``radius`` of ``p``."""
@@ -233,9 +282,10 @@ def check_plan(queue: CommandQueue, terrain: Any, *, localization: str = "lander
             why = _dig_issue(terrain, *where)
             if why is not None:
                 issue(why)
-            elif not reach().reachable(where, VEHICLE_LENGTH / 2.0 + ARM_REACH):
-                issue(f"no place the vehicle can reach brings ({where[0]:g}, {where[1]:g}) m within the arm's "
-                      f"{ARM_REACH * 100:g} cm reach")
+            elif not reach().can_dig(where, float(p.depth)):
+                issue(f"no place the vehicle can reach and stand at, clear of the rocks taller than "
+                      f"{crossable_height() * 100:g} cm, brings the arm over ({where[0]:g}, {where[1]:g}) m "
+                      f"({float(p.depth) * 100:g} cm deep: the arm's {ARM_REACH * 100:g} cm from the shoulder)")
             pos, slack = where, VEHICLE_LENGTH / 2.0 + ARM_REACH
         elif c.op in ("spectrometer", "laser", "image") and targets:
             t = targets[0]
