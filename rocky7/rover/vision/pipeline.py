@@ -55,6 +55,14 @@ class PipelineConfig:
     support_needed: int = SUPPORT_NEEDED  # confirming neighbours a cell needs (0: the test is off)
     support_reach: int = SUPPORT_REACH  # [cells] the neighbourhood: (2 reach + 1)^2 cells about the cell
     height_allowance: float = STEREO_HEIGHT_ALLOWANCE  # [m] lowers the obstacle rule's thresholds (vision/hazards.py)
+    horizon_cut: float = -4.0  # [deg] project choice: pixels whose ray (levelled by the accelerometers) rises above
+    # this are not triangulated (None: all are).  Such a ray meets level ground only beyond 0.30 m / tan 4 deg =
+    # 4.3 m, twice the map's 2 m, and passes 21 cm above the ground at the hazard memory's 1.3 m: it sees the far
+    # terrain, the horizon or the sky, whose long horizontal edges (no texture along the epipolar line) the matcher
+    # mismatches into points near the vehicle at the cameras' 30 cm height (streaks of cells 20-30 cm up on level
+    # ground, issue 13).  A rock it would see nearer stands taller than that and its lower face is seen by the
+    # rays below.  bench/bench_stereo_false.py, tuning seeds 10-11: far false cells 93 -> 80, 104 -> 103, 98 -> 84,
+    # obstacles found the same; -6 deg: 56, 81, 76, but one obstacle lost on two terrains
 
 
 @dataclass(frozen=True)
@@ -98,6 +106,11 @@ class StereoPipeline:
             self.travel_from_rover = np.diag([-1.0, -1.0, 1.0, 1.0])
         self.travel_from_rect = self.travel_from_rover @ self.geometry.rover_from_rect
         rect_from_travel = np.linalg.inv(self.travel_from_rect)
+        g = self.geometry
+        u, v = np.meshgrid(np.arange(g.width, dtype=float), np.arange(g.height, dtype=float))
+        rays = np.stack([(u - g.cx) / g.f, (v - g.cy) / g.f, np.ones_like(u)], axis=-1)
+        rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
+        self.rays = (rays @ self.travel_from_rect[:3, :3].T).astype(np.float32)  # (h, w, 3) pixels' unit rays, travel
         fov = field_of_view(self.config.grid, self.geometry, rect_from_travel, self.valid_left)
         self.regions = region_masks(self.config.grid, fov)
 
@@ -162,10 +175,13 @@ class StereoPipeline:
         t["subpixel"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         T = self.travel_from_rect
+        L = np.eye(4)
         if level_from_rover is not None:
-            L = np.eye(4)
             L[:3, :3] = self.travel_from_rover[:3, :3] @ np.asarray(level_from_rover) @ self.travel_from_rover[:3, :3].T
             T = L @ T
+        if cfg.horizon_cut is not None:  # the rays above the cut see beyond the map (PipelineConfig.horizon_cut)
+            up = self.rays @ L[2, :3].astype(np.float32)
+            disp[up > np.float32(np.sin(np.radians(cfg.horizon_cut)))] = np.nan
         pts = triangulate(disp, self.geometry, T)
         t["triangulate"] = time.perf_counter() - t0
         t0 = time.perf_counter()
