@@ -79,14 +79,20 @@ def moves(events: list[dict]) -> list[str]:
 
 def rover_of_session_12(monkeypatch) -> None:
     """The rover as it was when the scenario tests that call this were found and fixed (sessions 5-12): the gyro's
-    bias from the start's calibration only and no stereo height allowance.  Session 13's tracking of the bias at
-    every look and the 2 cm allowance move every run a little, so that the place a scenario is about is no longer
-    reached the same way (a different stance, another goal's way); the behaviour each test is about does not
-    depend on either (their own tests: tests/test_run_faults.py, tests/test_hazard_allowance.py)."""
+    bias from the start's calibration only, no stereo height allowance, every pixel triangulated (no horizon cut)
+    and no look at a dig's hole.  Session 13's tracking of the bias at every look and the 2 cm allowance, and
+    session 14's horizon cut and dig-site look (one more stereo capture: the world's random stream moves on) move
+    every run a little, so that the place a scenario is about is no longer reached the same way (a different
+    stance, another goal's way); the behaviour each test is about depends on none of them (their own tests:
+    tests/test_run_faults.py, tests/test_hazard_allowance.py, tests/test_stereo_horizon.py,
+    tests/test_dig_site.py)."""
     import functools
 
+    from rocky7.rover import science_ops
     from rocky7.rover.estimation import StateEstimator
     from rocky7.rover.vision import pipeline
 
     monkeypatch.setattr(StateEstimator, "track_gyro_bias", lambda self, rates: None)
-    monkeypatch.setattr(pipeline, "PipelineConfig", functools.partial(pipeline.PipelineConfig, height_allowance=0.0))
+    monkeypatch.setattr(pipeline, "PipelineConfig", functools.partial(pipeline.PipelineConfig, height_allowance=0.0,
+                                                                      horizon_cut=None))
+    monkeypatch.setattr(science_ops, "MAX_SITE_LOOKS", 0)
