@@ -121,6 +121,9 @@ STANCE_TOLERANCE = 0.15  # [m] project choice: how near the stance the navigatio
 # centre (eqs. 1-9's rotation and drive then place the arm from wherever it stands)
 MAX_SITE_LOOKS = 2  # project choice: looks at a dig's hole before the arm is set (the second one at the moved
 # hole's stance: a rock seen only in part the first time moves it once more)
+SITE_VIEW = (0.33, 1.3)  # [m] project choice: a hole this far ahead of the vehicle centre (and within 45 deg of
+# its heading) is in the front cameras' view (the map's nearest known cells lie 34 cm ahead, just past the 30.5 cm
+# front: a 10 cm hole, right under the shoulder 25.5 cm ahead, is seen only from before the positioning)
 GRASP_TIME = 10.0  # [s] close or open the tongs on the seismometer (project choice)
 CALIBRATION_POSE = ArmJoints(phi=0.0, theta=math.radians(45.0), sigma=math.radians(45.0))  # scoop axis straight
 # down in front of the vehicle: the white target faces the sky (project choice)
@@ -277,8 +280,8 @@ class _ScienceOp(CommandBehaviour):
         the target are those the stance was chosen clear of; issue 13: missions/seismometer.r7 on vl2 seed 19 with
         ORACLE perception, hazards between the rover and every other side of the quiet spot).
 
-        A dig's stance, once the vehicle is placed and before the arm is set, looks at the hole first
-        (:meth:`_dig_site`, up to ``MAX_SITE_LOOKS``): a rock the scoop cannot take in its way moves the hole to
+        A dig looks at the hole before positioning when it is in the cameras' view from there, and at its stance,
+        once the vehicle is placed and before the arm is set (:meth:`_dig_site`, up to ``MAX_SITE_LOOKS``): a rock the scoop cannot take in its way moves the hole to
         the nearest clear soil the look saw (``manipulation.dig_site``), and the same approach is made to it from
         where the rover stands (issue 13: the scoop met a 22 cm rock on missions/marsyard_tour.r7 vl1 seed 28,
         stereo, the hole 29 cm from the planned point by the lander fix's error 8 m out, the planned point clear).
@@ -433,15 +436,17 @@ class _ScienceOp(CommandBehaviour):
         return ob.pipelines[end].process(cap.left, cap.right, level_from_rover=level).elevation
 
     def _dig_site(self, goal: np.ndarray, what: str) -> Generator[None, None, np.ndarray | None]:
-        """At a dig's stance, before the arm is set: one look at the hole (``manipulation.dig_site``); the moved
-        hole's goal when a rock the scoop cannot take is in its way and clear soil is near, else None."""
+        """One look at a dig's hole (``manipulation.dig_site``) when the front cameras see it from here
+        (``SITE_VIEW``) and fewer than ``MAX_SITE_LOOKS`` were taken: the moved hole's goal when a rock the scoop
+        cannot take is in its way and clear soil is near, else None (no look: None at once)."""
         ctx = self.ctx
         est = ctx.estimate.pose
         c, s_ = math.cos(est.heading), math.sin(est.heading)
         dx, dy = float(goal[0]) - est.x, float(goal[1]) - est.y
-        xr, yr = c * dx + s_ * dy, -s_ * dx + c * dy  # rover frame (estimated): the stance has the hole ahead
-        if xr <= 0.0:
+        xr, yr = c * dx + s_ * dy, -s_ * dx + c * dy  # rover frame (estimated)
+        if self.site_looks >= MAX_SITE_LOOKS or not (SITE_VIEW[0] <= xr <= SITE_VIEW[1] and abs(yr) <= xr):
             return None
+        self.site_looks += 1
         radius = min(reacquire_radius(float(ctx.estimate.sigma_xy)), SITE_MAX_MOVE)
         site = dig_site(self._elevation("front", f"look at the hole of {what}", "dig site"), (xr, yr), radius)
         ctx.vision.go("idle", "dig site seen")
@@ -519,6 +524,10 @@ class _ScienceOp(CommandBehaviour):
         ctx = self.ctx
         m = ctx.manipulation
         st = None
+        if dig_depth is not None and self.site_looks == 0:
+            moved = yield from self._dig_site(goal, what)  # before positioning, when the hole is in view from here
+            if moved is not None:
+                raise _SiteMoved(moved)
         for rnd in range(MAX_ROUNDS + 1):
             est = ctx.estimate.pose
             pitch, roll = ctx.estimate.pitch, ctx.estimate.roll
@@ -555,9 +564,8 @@ class _ScienceOp(CommandBehaviour):
                 m.go("moving", f"positioning the vehicle for the arm ({what})")
             yield from self._position(plan.motions, margin)
         assert st is not None and st.joints is not None
-        if dig_depth is not None and self.site_looks < MAX_SITE_LOOKS:
-            self.site_looks += 1
-            moved = yield from self._dig_site(goal, what)
+        if dig_depth is not None:
+            moved = yield from self._dig_site(goal, what)  # from the stance (a 10 cm hole is under the front: not seen)
             if moved is not None:
                 raise _SiteMoved(moved)
         self.planned_pose = PlanarPose(est.x, est.y, 0.0, est.heading)
