@@ -38,7 +38,9 @@ def test_seismometer_vl2_seed19_reaches_a_stance_round_the_rocks(tmp_path, monke
     from rocky7.harness.run import run_mission
     from rocky7.harness.summary import RunSpec
     from rocky7.rover import science_ops
+    from run_util import rover_of_session_12
 
+    rover_of_session_12(monkeypatch)  # found on session 12's rover (with the look at the hole it gets there otherwise)
     spec = RunSpec("missions/seismometer.r7", terrain="vl2", seed=19, perception="oracle")
     with monkeypatch.context() as m:
         m.setattr(science_ops, "MAX_STANCE_DRIVES", 0)
