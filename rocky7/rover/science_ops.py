@@ -119,8 +119,8 @@ STANCE_LEAD = 0.80  # [m] project choice: a navigation episode to a stance ends 
 # (a turn in place beside the target sweeps the front corners 0.53 m about the nominal axis)
 STANCE_TOLERANCE = 0.15  # [m] project choice: how near the stance the navigation episode must bring the vehicle
 # centre (eqs. 1-9's rotation and drive then place the arm from wherever it stands)
-MAX_SITE_LOOKS = 2  # project choice: looks at a dig's hole before the arm is set (the second one at the moved
-# hole's stance: a rock seen only in part the first time moves it once more)
+MAX_SITE_LOOKS = 2  # project choice: looks at a dig's hole before the arm is set (before positioning when it is in
+# view, and at the stance: a rock seen only in part the first time, from farther, moves it once more)
 SITE_VIEW = (0.33, 1.3)  # [m] project choice: a hole this far ahead of the vehicle centre (and within 45 deg of
 # its heading) is in the front cameras' view (the map's nearest known cells lie 34 cm ahead, just past the 30.5 cm
 # front: a 10 cm hole, right under the shoulder 25.5 cm ahead, is seen only from before the positioning)
@@ -281,9 +281,9 @@ class _ScienceOp(CommandBehaviour):
         ORACLE perception, hazards between the rover and every other side of the quiet spot).
 
         A dig looks at the hole before positioning when it is in the cameras' view from there, and at its stance,
-        once the vehicle is placed and before the arm is set (:meth:`_dig_site`, up to ``MAX_SITE_LOOKS``): a rock the scoop cannot take in its way moves the hole to
-        the nearest clear soil the look saw (``manipulation.dig_site``), and the same approach is made to it from
-        where the rover stands (issue 13: the scoop met a 22 cm rock on missions/marsyard_tour.r7 vl1 seed 28,
+        once the vehicle is placed and before the arm is set (:meth:`_dig_site`, up to ``MAX_SITE_LOOKS``): a rock
+        the scoop cannot take in its way moves the hole to the nearest clear soil the look saw
+        (``manipulation.dig_site``), and the same approach is made to it from where the rover stands (issue 13: the scoop met a 22 cm rock on missions/marsyard_tour.r7 vl1 seed 28,
         stereo, the hole 29 cm from the planned point by the lander fix's error 8 m out, the planned point clear).
         """
         last: _Blocked | ArmFault | _NotHere | None = None
