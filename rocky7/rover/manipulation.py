@@ -543,16 +543,15 @@ def dig_site(elevation, near_xy: tuple[float, float], search_radius: float) -> D
     # the matcher's (thin diagonal lines of cells 20-30 cm up on level ground, bench/RESULTS-stereo.md)
     solid = np.zeros(n, bool)
     solid[np.unique(lab[cv2.morphologyEx(high, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8)) > 0])] = True
+    diameter = 2.0 * np.sqrt(stats[:, cv2.CC_STAT_AREA] * cell * cell / math.pi)  # each blob's equivalent disc
     big = np.zeros(n, bool)
     for k in np.flatnonzero(solid[1:]) + 1:
-        diameter = 2.0 * math.sqrt(stats[k, cv2.CC_STAT_AREA] * cell * cell / math.pi)
-        big[k] = scoop_action(diameter, float(vol[k])) is None
+        big[k] = scoop_action(float(diameter[k]), float(vol[k])) is None
     rock = big[lab]
     if not (rock & (d0 <= keep)).any():
         return DigSite(float(near_xy[0]), float(near_xy[1]), 0.0, None, True)
     k = int(np.bincount(lab[rock & (d0 <= keep)]).argmax())  # the rock in the way (most cells near the point)
-    what = (2.0 * math.sqrt(stats[k, cv2.CC_STAT_AREA] * cell * cell / math.pi), float(top[k]),
-            float(vol[k]) * ROCK_DENSITY)
+    what = (float(diameter[k]), float(top[k]), float(vol[k]) * ROCK_DENSITY)
     far = cv2.distanceTransform((~rock).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * cell
     ok = known & (far >= keep) & (seen >= SITE_MIN_KNOWN) & (d0 <= search_radius)
     if not ok.any():

@@ -435,17 +435,17 @@ class _ScienceOp(CommandBehaviour):
         level = body_to_site(0.0, ctx.estimate.pitch, ctx.estimate.roll)
         return ob.pipelines[end].process(cap.left, cap.right, level_from_rover=level).elevation
 
-    def _dig_site(self, goal: np.ndarray, what: str) -> Generator[None, None, np.ndarray | None]:
+    def _dig_site(self, goal: np.ndarray, what: str) -> Generator[None, None, None]:
         """One look at a dig's hole (``manipulation.dig_site``) when the front cameras see it from here
-        (``SITE_VIEW``) and fewer than ``MAX_SITE_LOOKS`` were taken: the moved hole's goal when a rock the scoop
-        cannot take is in its way and clear soil is near, else None (no look: None at once)."""
+        (``SITE_VIEW``) and fewer than ``MAX_SITE_LOOKS`` were taken; raises :class:`_SiteMoved` with the moved
+        hole's goal when a rock the scoop cannot take is in its way and clear soil is near."""
         ctx = self.ctx
         est = ctx.estimate.pose
         c, s_ = math.cos(est.heading), math.sin(est.heading)
         dx, dy = float(goal[0]) - est.x, float(goal[1]) - est.y
         xr, yr = c * dx + s_ * dy, -s_ * dx + c * dy  # rover frame (estimated)
         if self.site_looks >= MAX_SITE_LOOKS or not (SITE_VIEW[0] <= xr <= SITE_VIEW[1] and abs(yr) <= xr):
-            return None
+            return
         self.site_looks += 1
         radius = min(reacquire_radius(float(ctx.estimate.sigma_xy)), SITE_MAX_MOVE)
         site = dig_site(self._elevation("front", f"look at the hole of {what}", "dig site"), (xr, yr), radius)
@@ -454,19 +454,19 @@ class _ScienceOp(CommandBehaviour):
         if site is None or site.rock is None:
             ctx.emit("manipulation", "dig-site", f"{what}: " + ("the hole's ground not seen" if site is None
                      else "no rock the scoop cannot take seen in the hole's way"))
-            return None
+            return
         d, hgt, mass = site.rock
         rock = f"a rock about {d * 100:.0f} cm across and {hgt * 100:.0f} cm high (about {mass:.1f} kg)"
         if not site.clear:
             ctx.emit("manipulation", "dig-site", f"{what}: {rock} seen in the hole's way and no clear soil within "
                      f"{radius * 100:.0f} cm: digging as planned", diameter=d, height=hgt, mass=mass)
-            return None
+            return
         nx, ny = est.x + c * site.x - s_ * site.y, est.y + s_ * site.x + c * site.y
         ctx.emit("manipulation", "dig-site", f"{what}: {rock} seen in the hole's way: the hole moves "
                  f"{site.moved * 100:.0f} cm to ({nx:.2f}, {ny:.2f}) m, the nearest clear soil within the "
                  f"{radius * 100:.0f} cm a hole moves", x=nx, y=ny, moved=site.moved,
                  diameter=d, height=hgt, mass=mass)
-        return np.array([nx, ny, float(goal[2])])
+        raise _SiteMoved(np.array([nx, ny, float(goal[2])]))
 
     def _look_at(self, target: np.ndarray) -> None:
         """One stereo look with the camera pair facing ``target`` (its hazards go into the hazard map)."""
@@ -525,9 +525,7 @@ class _ScienceOp(CommandBehaviour):
         m = ctx.manipulation
         st = None
         if dig_depth is not None and self.site_looks == 0:
-            moved = yield from self._dig_site(goal, what)  # before positioning, when the hole is in view from here
-            if moved is not None:
-                raise _SiteMoved(moved)
+            yield from self._dig_site(goal, what)  # before positioning, when the hole is in view from here
         for rnd in range(MAX_ROUNDS + 1):
             est = ctx.estimate.pose
             pitch, roll = ctx.estimate.pitch, ctx.estimate.roll
@@ -565,9 +563,7 @@ class _ScienceOp(CommandBehaviour):
             yield from self._position(plan.motions, margin)
         assert st is not None and st.joints is not None
         if dig_depth is not None:
-            moved = yield from self._dig_site(goal, what)  # from the stance (a 10 cm hole is under the front: not seen)
-            if moved is not None:
-                raise _SiteMoved(moved)
+            yield from self._dig_site(goal, what)  # from the stance (a 10 cm hole is under the front: not seen)
         self.planned_pose = PlanarPose(est.x, est.y, 0.0, est.heading)
         self.goal, self.approach_vec = goal, approach
         ctx.world.idle(ARM_MOVE_TIME, "arm", motors_on=True)

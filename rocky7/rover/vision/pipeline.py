@@ -55,7 +55,7 @@ class PipelineConfig:
     support_needed: int = SUPPORT_NEEDED  # confirming neighbours a cell needs (0: the test is off)
     support_reach: int = SUPPORT_REACH  # [cells] the neighbourhood: (2 reach + 1)^2 cells about the cell
     height_allowance: float = STEREO_HEIGHT_ALLOWANCE  # [m] lowers the obstacle rule's thresholds (vision/hazards.py)
-    horizon_cut: float = -4.0  # [deg] project choice: pixels whose ray (levelled by the accelerometers) rises above
+    horizon_cut: float | None = -4.0  # [deg] project choice: pixels whose ray (levelled by the accelerometers) rises above
     # this are not triangulated (None: all are).  Such a ray meets level ground only beyond 0.30 m / tan 4 deg =
     # 4.3 m, twice the map's 2 m, and passes 21 cm above the ground at the hazard memory's 1.3 m: it sees the far
     # terrain, the horizon or the sky, whose long horizontal edges (no texture along the epipolar line) the matcher
