@@ -153,8 +153,12 @@ def test_no_approach_names_the_hazard_in_the_way(tmp_path: Path, monkeypatch):
     """dig.r7 on vl1 seed 0: the dig point is 14 cm from the hazard cells of a rock 40 cm across and 24 cm high
     (rock 21; its edge 2 cm from the point), so every stance with the shoulder within reach puts the vehicle
     (with its 8 cm hazard margin) on it.  The fault is arm.blocked and says where the hazard is, in the
-    planner's terms (no solver state)."""
+    planner's terms (no solver state).  Since session 15 the hole moves off such a rock when a point near it has
+    a stance (tests/test_dig_room.py), and this dig succeeds: the fault's wording is checked with that move off."""
+    import rocky7.rover.science_ops as so
+
     rover_of_session_12(monkeypatch)  # as when found (tests/run_util.py)
+    monkeypatch.setattr(so, "room_to_dig", lambda *a, **k: None)
     s, art, ev = _product_run(tmp_path, "dig.r7", "dig patch", "vl1", 0)
     assert s.status == "failed" and s.failure_category == "arm.blocked"
     assert "hazard seen" in s.failure_reason and "stances" in s.failure_reason

@@ -75,7 +75,10 @@ a rock, its width the blob's equivalent diameter and its volume the blob's heigh
 (``rocky7.obstacles.scoop_action``: lifted, pushed aside, or too big) says whether it is in the way.  When one is
 within the hole's disc and ``SITE_CLEARANCE``, the hole moves to the nearest seen soil clear of it, within the
 position uncertainty's radius (:func:`reacquire_radius`: where the planned point may lie, as the rover knows
-its own position) and ``SITE_MAX_MOVE``.
+its own position) and ``SITE_MAX_MOVE``.  Likewise when the vehicle cannot stand to dig the planned point - every
+stance about it (``stance_poses``) holds a hazard or contact point of the rover's own map within the stance
+clearance, a rock the vehicle cannot cross beside the hole - the hole moves to the nearest point within the same
+radius that has such a stance (:func:`room_to_dig`): the soil beside the rock rather than no sample.
 """
 
 from __future__ import annotations
@@ -558,6 +561,45 @@ def dig_site(elevation, near_xy: tuple[float, float], search_radius: float) -> D
         return DigSite(float(near_xy[0]), float(near_xy[1]), 0.0, what, False)
     j = int(np.argmin(np.where(ok, d0, np.inf)))
     return DigSite(float(gx.flat[j]), float(gy.flat[j]), float(d0.flat[j]), what, True)
+
+
+ROOM_STEP = 0.03  # [m] project choice: the rings of candidate holes about the planned point (under the arm's 4 cm
+# placement error in the hole's width: no two candidates dig different soil)
+ROOM_DIRECTIONS = 16  # project choice: candidate holes on each ring (every 22.5 deg: 6 cm apart on the 15 cm ring)
+
+
+def room_to_dig(goal_xy: tuple[float, float], estimate: Pose, memory, *, dig_ahead: float, clearance: float,
+                max_move: float, arm: ArmGeometry = ArmGeometry()) -> tuple[float, float, float] | None:
+    """Where a dig's hole goes when the vehicle cannot stand to dig the planned one (module docstring, "The dig
+    site"): ``(x, y, moved)`` of the nearest candidate within ``max_move`` [m] of ``goal_xy`` - on rings every
+    ``ROOM_STEP``, ``ROOM_DIRECTIONS`` on each - that has a stance (``stance_poses``, the shoulder ``dig_ahead``
+    behind it) whose envelope grown by ``clearance`` holds no hazard or contact point of ``memory`` (a
+    :class:`~rocky7.rover.motion_check.HazardMemory`: what the rover's own looks and wheels found), with no such
+    point within ``HOLE_RADIUS`` + ``clearance`` of the hole itself.  None when the planned hole has such a stance
+    (what stands in the way is then not the rock beside the hole) or no candidate has one."""
+    from rocky7.obstacles import HOLE_RADIUS
+
+    def has_stance(x: float, y: float) -> bool:
+        return any(memory.clear_at(p, clearance) for p in stance_poses((x, y), estimate, dig=True,
+                                                                       dig_ahead=dig_ahead, arm=arm))
+
+    gx, gy = float(goal_xy[0]), float(goal_xy[1])
+    if has_stance(gx, gy):
+        return None
+    pts = memory.points if not len(memory.contacts) else np.vstack([memory.points, memory.contacts])
+    a = np.arange(ROOM_DIRECTIONS) * (2.0 * math.pi / ROOM_DIRECTIONS)
+    for r in np.arange(1, int(round(max_move / ROOM_STEP)) + 1) * ROOM_STEP:
+        cx, cy = gx + r * np.cos(a), gy + r * np.sin(a)
+        if len(pts):
+            d = np.hypot(cx[:, None] - pts[None, :, 0], cy[:, None] - pts[None, :, 1]).min(axis=1)
+            order = np.argsort(-d, kind="stable")  # the candidates farthest from what was seen first
+            order = order[d[order] > HOLE_RADIUS + clearance]
+        else:
+            order = np.arange(ROOM_DIRECTIONS)
+        for k in order.tolist():
+            if has_stance(float(cx[k]), float(cy[k])):
+                return float(cx[k]), float(cy[k]), float(r)
+    return None
 
 
 def tilt_compensated(goal: np.ndarray, approach: np.ndarray, estimate: Pose, pitch: float, roll: float,

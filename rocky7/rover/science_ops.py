@@ -86,7 +86,7 @@ from rocky7.hardware.arm import ArmJoints, PlanarPose
 from rocky7.rover.executive import CommandBehaviour, Status, register_handler
 from rocky7.rover.manipulation import (
     MAX_ROUNDS, aim_candidates, find_laser_spot, laser_on_rock, laser_range, dig_goal, dig_plan_margin,
-    APPROACH_DIRECTIONS, SITE_MAX_MOVE, dig_reach_ahead, dig_site, dump_goal, ground_plane_z, moves_to_pose, PositioningTooFar, plan_reach, reacquire_radius, settle,
+    APPROACH_DIRECTIONS, SITE_MAX_MOVE, dig_reach_ahead, dig_site, dump_goal, room_to_dig, ground_plane_z, moves_to_pose, PositioningTooFar, plan_reach, reacquire_radius, settle,
     spectrometer_aim, stance_poses, tilt_compensated, view_plans,
 )
 from rocky7.hardware.scoops import Holding, ScoopFault
@@ -293,6 +293,7 @@ class _ScienceOp(CommandBehaviour):
         refused_stances: list = []  # stances whose straight way the hazard map refused: reached by navigation
         made = drives = 0
         attempt = 0
+        roomed = False  # the hole was moved to where the vehicle can stand to dig it (:meth:`_room`)
         drove = False  # the last stance was reached by navigation: its positioning keeps STANCE_CLEARANCE
         again = False  # the dig site's look moved the hole: the same approach to it, from where the rover stands
         self.site_looks = 0
@@ -334,7 +335,13 @@ class _ScienceOp(CommandBehaviour):
                         if drive_to is not None:
                             refused_stances.remove(drive_to)
                     if moves is None and drive_to is None:
-                        break
+                        room = None if dig_depth is None or roomed else self._room(goal, dig_depth, what)
+                        if room is None:
+                            break
+                        # no stance about the hole: the same approach to the nearest one that has one
+                        goal, roomed, again = room, True, True
+                        stances, refused_stances, made, drives = None, [], 0, 0
+                        continue
                     made += 1
                     if drive_to is not None:
                         drives += 1
@@ -467,6 +474,23 @@ class _ScienceOp(CommandBehaviour):
                  f"{radius * 100:.0f} cm a hole moves", x=nx, y=ny, moved=site.moved,
                  diameter=d, height=hgt, mass=mass)
         raise _SiteMoved(np.array([nx, ny, float(goal[2])]))
+
+    def _room(self, goal: np.ndarray, dig_depth: float, what: str) -> np.ndarray | None:
+        """The moved hole's goal when no stance about ``goal`` is clear on the hazard map and one about a point
+        near it is (``manipulation.room_to_dig``, within the dig site's radius), else None."""
+        ctx = self.ctx
+        est = ctx.estimate.pose
+        radius = min(reacquire_radius(float(ctx.estimate.sigma_xy)), SITE_MAX_MOVE)
+        room = room_to_dig((float(goal[0]), float(goal[1])), est, ctx.hazard_memory,
+                           dig_ahead=dig_reach_ahead(dig_depth + dig_plan_margin(dig_depth)),
+                           clearance=STANCE_CLEARANCE, max_move=radius)
+        if room is None:
+            return None
+        x, y, moved = room
+        ctx.emit("manipulation", "dig-site", f"{what}: no stance about the hole that the hazard map allows: the hole "
+                 f"moves {moved * 100:.0f} cm to ({x:.2f}, {y:.2f}) m, the nearest point within the {radius * 100:.0f} "
+                 "cm a hole moves where the vehicle can stand to dig", x=x, y=y, moved=moved)
+        return np.array([x, y, float(goal[2])])
 
     def _look_at(self, target: np.ndarray) -> None:
         """One stereo look with the camera pair facing ``target`` (its hazards go into the hazard map)."""
