@@ -4,7 +4,9 @@
 
 The hand-worked case: the vehicle's envelope (61 x 49 cm, Table 1) grown by the check's 8 cm margin reaches a
 point behind it after the point's distance beyond the grown rear face.  The run is a product batch tuning case
-(missions/spectro_survey.r7 on vl2 seed 18, stereo), "12 motions refused" before."""
+(missions/spectro_survey.r7 on vl2 seed 18, stereo): "12 motions refused" before, the back-off before a turn back
+toward a refused turn refused again and again by a hazard 19 cm behind the rear face (11 cm beyond the check's 8 cm
+margin), near the site's south edge."""
 
 from __future__ import annotations
 

@@ -1073,14 +1073,15 @@ class Rocky3Navigator:
         """The refused backward straight made as far as the hazard check allows, then what was to follow it, or
         None (not a backward straight of the search, or less than ``min_back_off`` allowed).
 
-        CORRECTION Fig. 6 (the back-off, a project addition): between a rock behind and a hazard ahead, a turn
-        in place refused both ways is followed by backing off the nominal translation; where that too was
-        refused, because a hazard behind lay within it, the rover looked again from the same pose and repeated
-        the same refused requests until the refusals' bound (issue 13: "12 motions refused" on the product
-        batch's tuning seeds, sample_return.r7 vl1 seed 13 with stereo: a rock 25 cm behind, a 15.7 cm rock
-        stereo sees as a hazard 15 cm ahead; 10 cm back, the turn clears it).  The back-off is made as far as
+        CORRECTION Fig. 6 (the back-off, a project addition): a back-off (after a stop, where a turn is refused
+        both ways, before a turn back toward a refused turn) whose 25 cm reach a hazard behind is refused
+        whole, and the rover looked again from the same pose and repeated the same refused requests until the
+        refusals' bound (issue 13: "12 motions refused" on the product batch's tuning seeds, 9 of 33 feasible
+        failures; spectro_survey.r7 vl2 seed 18 with stereo, a hazard 19 cm behind the rear face - 11 cm beyond
+        the 8 cm margin - near the site's south edge: the back-off before the turn back was refused every time).  The back-off is made as far as
         the check allows (the part before the swept envelope would reach the hazard), and what was to follow it
-        follows it."""
+        follows it: from 10 cm back the search's views and turns differ, and that run gets out and succeeds.
+        Where the room behind is a few cm (sample_return.r7 vl1 seed 13: 9 cm, then 3 cm) the turns stay refused."""
         m = self._last_motion
         if (not self.params.shorten_refused_back_off or after is None or not isinstance(m, Straight)
                 or m.distance >= 0.0 or self.state == NavState.FINAL_APPROACH
