@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn
-from rocky7.rover.navigation import NavigationParameters
 from rocky7.rover.motion_check import HazardMemory
 from rocky7.world.readings import LocalHazards
 from run_util import rover_of_session_12
@@ -402,8 +401,7 @@ def test_sample_return_vl1_seed14_backs_away_from_a_rock_beside_its_front(monkey
     spec = RunSpec("missions/sample_return.r7", terrain="vl1", seed=14, perception="stereo")
     with pytest.MonkeyPatch.context() as m:
         m.setattr(HazardMemory, "_trailing", lambda self, motion, stalled: [])
-        # session 15's shorter back-off gets it away from those points too: the control is without it
-        lit = run_mission(spec, None, nav_params=NavigationParameters(shorten_refused_back_off=False))
+        lit = run_mission(spec, None)
     assert lit.status == "failed" and "12 motions refused without progress" in lit.failure_reason
     fixed = run_mission(spec, None)
     assert fixed.status == "success", fixed.failure_reason

@@ -478,8 +478,7 @@ def test_boxed_in_behind_the_search_turns_on_the_other_way_vl2_seed500(tmp_path)
     side obstacle, and the rover gets out and arrives, touching nothing."""
     case, m = _bench_case(tmp_path, "vl2", 500)
     assert case.goal == (2.12, 8.93)
-    lit, ev = _run(tmp_path, m, "literal", turn_on_when_boxed=False, max_turn_without_progress=BOUND_6PI,
-                   shorten_refused_back_off=False)  # session 15's shorter back-off also gets it out
+    lit, ev = _run(tmp_path, m, "literal", turn_on_when_boxed=False, max_turn_without_progress=BOUND_6PI)
     assert lit.status == "failed" and lit.failure_category == "nav.no_path"
     assert "rad without progress" in lit.failure_reason
     nav = [e for e in ev if e["machine"] == "navigation"]
@@ -487,11 +486,9 @@ def test_boxed_in_behind_the_search_turns_on_the_other_way_vl2_seed500(tmp_path)
     assert len(cycles) >= 3
     # each back-off it asked for was refused (a hazard behind), and the rover looked again from the same pose
     assert all(nav[i + 1]["event"] == "refused" and "straight -0.250 m" in nav[i + 1]["detail"] for i in cycles)
-    fixed, ev = _run(tmp_path, m, "fixed", shorten_refused_back_off=False)  # this correction alone
+    fixed, ev = _run(tmp_path, m, "fixed")
     assert fixed.status == "success" and fixed.collisions == 0
     assert any("boxed in, the search turns on the other way" in e["detail"] for e in ev if e["machine"] == "navigation")
-    now, _ = _run(tmp_path, m, "now")  # with session 15's shorter back-off, which acts first here
-    assert now.status == "success" and now.collisions == 0
     end = (tmp_path / "fixed" / "trajectory.csv").read_text(encoding="utf-8").splitlines()[-1].split(",")
     assert math.hypot(float(end[6]) - case.goal[0], float(end[7]) - case.goal[1]) <= 0.25  # the estimate: arrived
     # the true vehicle: within the tolerance plus the dead reckoning's drift (2 % of the distance driven)

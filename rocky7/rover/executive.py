@@ -302,7 +302,6 @@ class MoveOutcome:
     reason: str | None = None  # why the world stopped it (collision, step, high-centring), or why it was refused
     fault: str | None = None  # an onboard fault found while moving (a stalled wheel)
     refused: bool = False  # not made at all: it would sweep the vehicle into a known hazard (motion_check.py)
-    allowed: float = 0.0  # [m] of a refused straight, how far the check allows it (``Refusal.allowed``)
 
 
 # --- behaviours -------------------------------------------------------------------------------------------
@@ -665,7 +664,7 @@ class Executive:
         if refusal is not None:
             why = refusal.text(describe(motion))
             self.emit("navigation", "refused", why, x=refusal.x, y=refusal.y)
-            return MoveOutcome(self.estimator.pose, False, why, None, refused=True, allowed=refusal.allowed(motion))
+            return MoveOutcome(self.estimator.pose, False, why, None, refused=True)
         start = self.estimator.pose
         r = self.world.drive(motion)
         # the motor controllers know when they stopped: the wheels were commanded only that part of the motion

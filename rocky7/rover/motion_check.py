@@ -129,13 +129,6 @@ class Refusal:
     side: str  # where the hazard is relative to the vehicle at the start: "ahead", "behind", "left", "right"
     points: int  # hazard points the motion would reach
 
-    def allowed(self, motion: Motion) -> float:
-        """[m] how far a refused straight may go: up to the swept pose before the one that first reaches the hazard
-        (``SAMPLE_SPACING`` apart); 0 for a turn or an arc."""
-        if not isinstance(motion, Straight):
-            return 0.0
-        return max(0.0, self.fraction * abs(motion.distance) - SAMPLE_SPACING)
-
     def text(self, what: str) -> str:
         return (f"refused: the {what} would sweep the vehicle into a hazard seen {self.side} "
                 f"at ({self.x:.2f}, {self.y:.2f}) after {self.fraction:.0%} of it")

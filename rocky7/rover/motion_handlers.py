@@ -78,7 +78,7 @@ class Episode:
             out = ctx.move(req.motion, req.cameras.value, req.margin)
             if out.fault is not None:
                 return nav.Failed(out.fault, SENSOR_FAULT)
-            self.req = self.nav.feed(nav.Moved(out.pose, out.completed, out.reason, out.refused, out.allowed))
+            self.req = self.nav.feed(nav.Moved(out.pose, out.completed, out.reason, out.refused))
         self._forward()
         return self.req if isinstance(self.req, (nav.Arrived, nav.Failed)) else None
 

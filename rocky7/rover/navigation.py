@@ -116,9 +116,6 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
   motions as made, undone newest first, up to ``retrace_distance``, each checked), remembers the stance it left
   as a dead end and searches on from there, at most ``max_retraces`` times without progress
   (``retrace_when_boxed``); likewise after ``max_interrupted_moves`` motions stopped by rocks without progress.
-- A backward straight of the search (a back-off, a retreat) that the hazard check refuses is made as far as the
-  check allows, when that is at least ``min_back_off``, and the search goes on from there as after the whole one
-  (``shorten_refused_back_off``).
 
 Give-up bounds (a fault, never an endless loop), all settings:
 ``max_turn_without_progress`` (default 10 pi: five full searches around; started again after a retrace) of
@@ -230,9 +227,6 @@ class NavigationParameters:
     retrace_distance: float = 4 * NOMINAL_TRANSLATION  # [m] how far a retrace goes back (project choice)
     max_retraces: int = 2  # retraces without progress before the refusals' or the stops' bound gives up (project choice)
     final_approach_reach: float = VEHICLE_LENGTH  # [m] beyond the tolerance, where the final approach is tried
-    shorten_refused_back_off: bool = True  # CORRECTION Fig. 6: a refused back-off is made as far as the check allows
-    min_back_off: float = 0.05  # [m] the shortest back-off made so (project choice: a 10 deg turn moves a front
-    # corner 9 cm, so a few cm back often frees a turn the hazard map refused)
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -328,7 +322,6 @@ class Moved:
     completed: bool = True
     reason: str | None = None  # why the world stopped it (collision, step, high-centring), or why it was refused
     refused: bool = False  # not made: the hazard map says it would sweep the vehicle into a hazard
-    allowed: float = 0.0  # [m] of a refused straight, how far the hazard map allows it (0: not known, or none)
 
 
 Response = Union[Localized, Classified, Moved]
@@ -453,10 +446,7 @@ class Rocky3Navigator:
                 if self.refused >= self.params.max_refused_moves:
                     why = f"no way to the goal found: {self.refused} motions refused without progress ({response.reason})"
                     return self._start_retrace(why) or self._fail(why)
-                after, self._after_move = self._after_move, None
-                shorter = self._shorter_back_off(response, after)
-                if shorter is not None:
-                    return shorter
+                self._after_move = None
                 boxed, self._boxed_turn = self._boxed_turn, 0.0
                 return self._final_approach() or self._do_refused(response.reason or "refused", boxed)
             if not isinstance(self._last_motion, Turn):
@@ -1068,28 +1058,6 @@ class Rocky3Navigator:
         t = self.params.nominal_translation
         self.dead_ends.append(_DeadEnd(self.pose.x - t * math.cos(self.pose.heading),
                                        self.pose.y - t * math.sin(self.pose.heading), self.pose.heading, trap=True))
-
-    def _shorter_back_off(self, response: Moved, after: Callable[[], Request] | None) -> Request | None:
-        """The refused backward straight made as far as the hazard check allows, then what was to follow it, or
-        None (not a backward straight of the search, or less than ``min_back_off`` allowed).
-
-        CORRECTION Fig. 6 (the back-off, a project addition): a back-off (after a stop, where a turn is refused
-        both ways, before a turn back toward a refused turn) whose 25 cm reach a hazard behind is refused
-        whole, and the rover looked again from the same pose and repeated the same refused requests until the
-        refusals' bound (issue 13: "12 motions refused" on the product batch's tuning seeds, 9 of 33 feasible
-        failures; spectro_survey.r7 vl2 seed 18 with stereo, a hazard 19 cm behind the rear face - 11 cm beyond
-        the 8 cm margin - near the site's south edge: the back-off before the turn back was refused every time).  The back-off is made as far as
-        the check allows (the part before the swept envelope would reach the hazard), and what was to follow it
-        follows it: from 10 cm back the search's views and turns differ, and that run gets out and succeeds.
-        Where the room behind is a few cm (sample_return.r7 vl1 seed 13: 9 cm, then 3 cm) the turns stay refused."""
-        m = self._last_motion
-        if (not self.params.shorten_refused_back_off or after is None or not isinstance(m, Straight)
-                or m.distance >= 0.0 or self.state == NavState.FINAL_APPROACH
-                or response.allowed < self.params.min_back_off or response.allowed >= -m.distance):
-            return None
-        d = math.floor(response.allowed * 100.0) / 100.0  # whole centimetres
-        return self._go(self.state, f"{response.reason}: backing off {d:.2f} m instead, as far as the hazard map "
-                        "allows", lambda: self._move(Straight(-d), after, cameras=CameraEnd.REAR))
 
     def _back_off_straight(self, turn: float | None = None) -> Request:
         """Back off the nominal translation; then look (``turn`` None) or turn ``turn`` [rad] first and look."""
