@@ -191,7 +191,7 @@ def find_stance(memory: HazardMemory, pose: Pose, goal: tuple[float, float], tol
     (None: the memory's); None if there is none among the first ``MAX_CHECKED`` clear stances."""
     grow = memory.margin if margin is None else margin
     aim = max(tolerance - AIM_SLACK, tolerance / 2.0)
-    pts = memory.points if not len(memory.contacts) else np.vstack([memory.points, memory.contacts])
+    pts = memory.every_point()
     if len(pts):
         pts = pts[np.hypot(pts[:, 0] - goal[0], pts[:, 1] - goal[1]) <= POINTS_RADIUS]
     refused: set[tuple[Motion, ...]] = set()  # motion prefixes the check refused (a first turn is shared by many)

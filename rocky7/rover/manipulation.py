@@ -586,17 +586,13 @@ def room_to_dig(goal_xy: tuple[float, float], estimate: Pose, memory, *, dig_ahe
     gx, gy = float(goal_xy[0]), float(goal_xy[1])
     if has_stance(gx, gy):
         return None
-    pts = memory.points if not len(memory.contacts) else np.vstack([memory.points, memory.contacts])
+    pts = memory.every_point()  # not empty: the planned hole has no clear stance
     a = np.arange(ROOM_DIRECTIONS) * (2.0 * math.pi / ROOM_DIRECTIONS)
     for r in np.arange(1, int(round(max_move / ROOM_STEP)) + 1) * ROOM_STEP:
         cx, cy = gx + r * np.cos(a), gy + r * np.sin(a)
-        if len(pts):
-            d = np.hypot(cx[:, None] - pts[None, :, 0], cy[:, None] - pts[None, :, 1]).min(axis=1)
-            order = np.argsort(-d, kind="stable")  # the candidates farthest from what was seen first
-            order = order[d[order] > HOLE_RADIUS + clearance]
-        else:
-            order = np.arange(ROOM_DIRECTIONS)
-        for k in order.tolist():
+        d = np.hypot(cx[:, None] - pts[None, :, 0], cy[:, None] - pts[None, :, 1]).min(axis=1)
+        order = np.argsort(-d, kind="stable")  # the candidates farthest from what was seen first
+        for k in order[d[order] > HOLE_RADIUS + clearance].tolist():
             if has_stance(float(cx[k]), float(cy[k])):
                 return float(cx[k]), float(cy[k]), float(r)
     return None

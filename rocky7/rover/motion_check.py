@@ -360,10 +360,15 @@ class HazardMemory:
             return None
         return end if self.unseen_area(pose, motion) > UNSEEN_LIMIT else None
 
+    def every_point(self) -> np.ndarray:
+        """(k, 2) [m] the remembered hazard points and the contact points of every motion: what a stance must
+        keep clear of (``clear_at``, the final approach's and a dig's stances)."""
+        return self.points if not len(self.contacts) else np.vstack([self.points, self.contacts])
+
     def clear_at(self, pose: Pose, margin: float | None = None) -> bool:
         """True when no remembered hazard point or contact point (of any motion) lies inside the vehicle's
         envelope at ``pose``, grown by ``margin`` (None: the memory's ``margin``): somewhere it could stand."""
-        p = self.points if not len(self.contacts) else np.vstack([self.points, self.contacts])
+        p = self.every_point()
         if not len(p):
             return True
         grow = self.margin if margin is None else margin

@@ -442,6 +442,10 @@ class _ScienceOp(CommandBehaviour):
         level = body_to_site(0.0, ctx.estimate.pitch, ctx.estimate.roll)
         return ob.pipelines[end].process(cap.left, cap.right, level_from_rover=level).elevation
 
+    def _site_radius(self) -> float:
+        """[m] how far a dig's hole may move: the position uncertainty's radius, at most ``SITE_MAX_MOVE``."""
+        return min(reacquire_radius(float(self.ctx.estimate.sigma_xy)), SITE_MAX_MOVE)
+
     def _dig_site(self, goal: np.ndarray, what: str) -> Generator[None, None, None]:
         """One look at a dig's hole (``manipulation.dig_site``) when the front cameras see it from here
         (``SITE_VIEW``) and fewer than ``MAX_SITE_LOOKS`` were taken; raises :class:`_SiteMoved` with the moved
@@ -454,7 +458,7 @@ class _ScienceOp(CommandBehaviour):
         if self.site_looks >= MAX_SITE_LOOKS or not (SITE_VIEW[0] <= xr <= SITE_VIEW[1] and abs(yr) <= xr):
             return
         self.site_looks += 1
-        radius = min(reacquire_radius(float(ctx.estimate.sigma_xy)), SITE_MAX_MOVE)
+        radius = self._site_radius()
         site = dig_site(self._elevation("front", f"look at the hole of {what}", "dig site"), (xr, yr), radius)
         ctx.vision.go("idle", "dig site seen")
         yield
@@ -480,7 +484,7 @@ class _ScienceOp(CommandBehaviour):
         near it is (``manipulation.room_to_dig``, within the dig site's radius), else None."""
         ctx = self.ctx
         est = ctx.estimate.pose
-        radius = min(reacquire_radius(float(ctx.estimate.sigma_xy)), SITE_MAX_MOVE)
+        radius = self._site_radius()
         room = room_to_dig((float(goal[0]), float(goal[1])), est, ctx.hazard_memory,
                            dig_ahead=dig_reach_ahead(dig_depth + dig_plan_margin(dig_depth)),
                            clearance=STANCE_CLEARANCE, max_move=radius)
