@@ -70,8 +70,9 @@ the scoop hub straight down at the commanded depth below the ground the rover st
 The dig site (``dig``, ``bury seismometer``).  A soil point is planned in the site frame and reached by dead
 reckoning since the last fix (its error 10-30 cm at 8-10 m from the lander), so the hole can land on a rock that
 the plan's point is clear of.  At the dig's stance, before the arm is set, the rover looks at the point with its
-own cameras (:func:`dig_site`): a blob of the elevation map standing ``SITE_MIN_HEIGHT`` above the local ground is
-a rock, its width the blob's equivalent diameter and its volume the blob's height integral; the scoop's own rule
+own cameras (:func:`dig_site`): a blob of the elevation map standing ``SITE_MIN_HEIGHT`` above the local ground
+(with its flank down to ``SITE_FLANK_HEIGHT``) is a rock, its width the blob's equivalent diameter and its volume
+the blob's height integral times ``SITE_MASS_FACTOR`` (the buried part and the cells' averaging); the scoop's own rule
 (``rocky7.obstacles.scoop_action``: lifted, pushed aside, or too big) says whether it is in the way.  When one is
 within the hole's disc and ``SITE_CLEARANCE``, the hole moves to the nearest seen soil clear of it, within the
 position uncertainty's radius (:func:`reacquire_radius`: where the planned point may lie, as the rover knows
@@ -504,20 +505,49 @@ SITE_CLEARANCE = 0.06  # [m] project choice: a rock cell's centre this far beyon
 SITE_MAX_MOVE = 0.15  # [m] project choice: the farthest a hole moves off a rock (a sample from beside the planned
 # point, not another site; the tuning runs' holes met rocks 9-12 cm from clear soil, the lander fix's error 8-10 m
 # out); within that, the position uncertainty's radius (reacquire_radius) bounds it
+SITE_FLANK_HEIGHT = 0.015  # [m] project choice: a rock's blob is its cells this far above the local ground that
+# join cells SITE_MIN_HEIGHT up (4 cm cells average a small rock's top and flank down: with the 2 cm threshold
+# alone a rock 11-17 cm across and 4-9 cm high showed as 1-5 cells, no 2 x 2 block; bench/bench_dig_site.py)
+SITE_MASS_FACTOR = 2.0  # project choice: the look's mass of a rock is its blob's volume times this - the look sees
+# the exposed part through those cells, the scoop meets the whole rock, buried part included (true / seen mass of
+# the rocks the scoop cannot take: median 1.2-1.4, 90th percentile 1.9-2.2 in bench_dig_site.py's views); chosen
+# on its seeds 100-119 (rocks too big caught 61-68 % -> 88-90 %, with 1.5 and 2.5 as near; a rock the scoop takes
+# then judged in the way 6-10 %: its hole moves up to SITE_MAX_MOVE), reported on seeds 200-219
 SITE_MIN_KNOWN = 0.6  # project choice: the hole's disc and clearance must be this much seen to be dug in (a rock
 # hides the ground behind it from the cameras)
 
 
-def dig_site(elevation, near_xy: tuple[float, float], search_radius: float) -> DigSite | None:
+def _ground_plane(gx: np.ndarray, gy: np.ndarray, h: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """[m] the local ground under every cell: the plane fitted to the heights of ``cells`` (least squares), fitted
+    again without the cells more than ``SITE_FLANK_HEIGHT`` above the first (rocks and their flanks); their median
+    where fewer than 10 cells are left.  A slope across the map (the soil's own, or what the levelling by the
+    estimated tilt leaves: 4-5 cm across the 60 cm a look at a hole takes in, seen from a vehicle tilted 6 deg)
+    would otherwise stand above a flat median as rock."""
+    keep = cells.copy()
+    for _ in range(2):
+        if int(keep.sum()) < 10:
+            return np.full(h.shape, float(np.median(h[cells])))
+        a = np.column_stack([np.ones(int(keep.sum())), gx[keep], gy[keep]])
+        coef = np.linalg.lstsq(a, h[keep].astype(float), rcond=None)[0]
+        plane = coef[0] + coef[1] * gx + coef[2] * gy
+        keep = cells & (h - plane <= SITE_FLANK_HEIGHT)
+    return plane
+
+
+def dig_site(elevation, near_xy: tuple[float, float], search_radius: float,
+             mass_factor: float = SITE_MASS_FACTOR) -> DigSite | None:
     """Check a planned hole at ``near_xy`` (the elevation map's frame) in a stereo elevation map (module
     docstring, "The dig site").  None when the look did not see the hole's disc (less than ``SITE_MIN_KNOWN`` of
     it known): the dig goes ahead as planned.
 
-    The local ground is the median of the known cells within ``search_radius`` + 15 cm.  Cells
-    ``SITE_MIN_HEIGHT`` above it form 8-connected blobs; a blob the scoop cannot take (``scoop_action`` of its
-    equivalent diameter and its height integral's volume is None) whose cells come within ``HOLE_RADIUS`` +
-    ``SITE_CLEARANCE`` of the point is in the way; the hole then moves to the nearest cell centre within
-    ``search_radius`` whose disc is that far from every such blob's cells and ``SITE_MIN_KNOWN`` seen."""
+    The local ground is the plane fitted to the known cells within ``search_radius`` + 15 cm
+    (:func:`_ground_plane`).  Cells
+    ``SITE_FLANK_HEIGHT`` above it form 8-connected blobs; a blob with a cell ``SITE_MIN_HEIGHT`` up that the
+    scoop cannot take (``scoop_action`` of its equivalent diameter and its height integral's volume times
+    ``mass_factor`` is None) whose cells come within ``HOLE_RADIUS`` + ``SITE_CLEARANCE`` of the point is in the
+    way; the hole then moves to the nearest cell centre within ``search_radius`` whose disc is that far from
+    every such blob's cells and ``SITE_MIN_KNOWN`` seen.  A hole less than ``SITE_MIN_KNOWN`` seen is judged only
+    when such a rock is seen in it (a rock standing in the hole hides the ground behind it)."""
     import cv2
 
     from rocky7.obstacles import HOLE_RADIUS, ROCK_DENSITY, scoop_action
@@ -532,12 +562,16 @@ def dig_site(elevation, near_xy: tuple[float, float], search_radius: float) -> D
     keep = HOLE_RADIUS + SITE_CLEARANCE
     win = 2 * int(math.ceil(keep / cell)) + 1  # the disc and its clearance as a square window of cells
     seen = cv2.blur(known.astype(np.float32), (win, win), borderType=cv2.BORDER_CONSTANT)
-    if not (d0 <= keep).any() or float(seen.flat[int(np.argmin(d0))]) < SITE_MIN_KNOWN:
-        return None
     local = known & (d0 <= search_radius + 0.15)
-    ground = float(np.median(h[local]))
-    rel = np.where(known, h - ground, 0.0)
-    high = (rel > SITE_MIN_HEIGHT).astype(np.uint8)
+    if not (d0 <= keep).any() or not local.any():
+        return None
+    hole_seen = float(seen.flat[int(np.argmin(d0))]) >= SITE_MIN_KNOWN
+    rel = np.where(known, h - _ground_plane(gx, gy, h, local), 0.0)
+    n, lab = cv2.connectedComponents((rel > SITE_FLANK_HEIGHT).astype(np.uint8), connectivity=8)
+    peak = np.zeros(n, bool)  # a blob is the flank about cells SITE_MIN_HEIGHT up
+    peak[np.unique(lab[rel > SITE_MIN_HEIGHT])] = True
+    peak[0] = False
+    high = peak[lab].astype(np.uint8)
     n, lab, stats, _ = cv2.connectedComponentsWithStats(high, connectivity=8)
     vol = np.bincount(lab.ravel(), weights=np.clip(rel, 0.0, None).ravel() * cell * cell, minlength=n)
     top = np.zeros(n)
@@ -549,12 +583,15 @@ def dig_site(elevation, near_xy: tuple[float, float], search_radius: float) -> D
     diameter = 2.0 * np.sqrt(stats[:, cv2.CC_STAT_AREA] * cell * cell / math.pi)  # each blob's equivalent disc
     big = np.zeros(n, bool)
     for k in np.flatnonzero(solid[1:]) + 1:
-        big[k] = scoop_action(float(diameter[k]), float(vol[k])) is None
-    rock = big[lab]
+        big[k] = scoop_action(float(diameter[k]), float(vol[k]) * mass_factor) is None
+    rock = big[lab] & (rel > SITE_MIN_HEIGHT)  # where it stands: its cells SITE_MIN_HEIGHT up (SITE_CLEARANCE
+    # holds its flank below that); the flank weighs in its mass
     if not (rock & (d0 <= keep)).any():
+        if not hole_seen:  # a rock standing in the hole hides part of it; without one, an unseen hole is not judged
+            return None
         return DigSite(float(near_xy[0]), float(near_xy[1]), 0.0, None, True)
     k = int(np.bincount(lab[rock & (d0 <= keep)]).argmax())  # the rock in the way (most cells near the point)
-    what = (float(diameter[k]), float(top[k]), float(vol[k]) * ROCK_DENSITY)
+    what = (float(diameter[k]), float(top[k]), float(vol[k]) * mass_factor * ROCK_DENSITY)
     far = cv2.distanceTransform((~rock).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * cell
     ok = known & (far >= keep) & (seen >= SITE_MIN_KNOWN) & (d0 <= search_radius)
     if not ok.any():
