@@ -44,12 +44,12 @@ def _seeds(text: str) -> list[int]:
 
 
 def measure(terrains, seeds, rocks_per_seed: int, soil_per_seed: int, factors=FACTORS) -> dict:
-    from rocky7.obstacles import SCOOP_MOUTH
+    from rocky7.obstacles import ROCK_DENSITY, SCOOP_MOUTH
     from rocky7.rover.manipulation import dig_site
     from rocky7.rover.vision.pipeline import StereoPipeline
     from rocky7.world import camera as cam
     from rocky7.world.science import scoop_can_take
-    from rocky7.world.terrain import load_terrain
+    from rocky7.world.terrain import hull_volume, load_terrain
 
     pipe = StereoPipeline("front")
     out: dict = {}
@@ -87,9 +87,6 @@ def measure(terrains, seeds, rocks_per_seed: int, soil_per_seed: int, factors=FA
                         k["caught" if big else "false"] += 1
                 seen = dig_site(elev, near, 0.15, mass_factor=1e9)  # any solid blob wider than the mouth
                 if big and seen is not None and seen.rock is not None:
-                    from rocky7.obstacles import ROCK_DENSITY
-                    from rocky7.world.science import hull_volume
-
                     true_mass = ROCK_DENSITY * float(hull_volume(r.vertices, r.faces))
                     ratios.append(true_mass / (seen.rock[2] / 1e9))
             # soil: points whose hole and clearance hold no rock wider than the scoop's mouth
