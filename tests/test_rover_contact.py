@@ -127,3 +127,49 @@ def test_a_contact_names_the_part_of_the_vehicle_that_met_the_rock():
     # backing into a block behind the right rear wheel (0.24 m behind the centre, y = -0.205)
     r = run(ContactWorld([Obstacle(square(-1.0, -0.21, 0.05), 0.3, 3)]), [0, 0, 0], Straight(-1.0))
     assert r.events[0].touching == ("right_end",)
+
+
+def test_a_slope_creeping_the_vehicle_against_a_rock_beside_it_is_no_collision():
+    """The push that makes a collision is the wheels' (commanded) motion: the slope's side creep into a rock the
+    vehicle stands beside is held back by the rock, as on mars yard ground.  (issue 13: marsyard_tour.r7 vl2 seed 1
+    gave "6 motions stopped" with every straight, forward and back, stopped by the rock at the vehicle's side.)"""
+    # a long rock's face at y = 0.245, the wheels' outer edge: the vehicle stands against it with its left side
+    wall = np.array([[-1.0, 0.245], [1.0, 0.245], [1.0, 0.6], [-1.0, 0.6]])
+    w = ContactWorld([Obstacle(wall, 0.3, 5)])
+    creep = np.array([0.0, 0.02])  # [m/s] site-frame creep toward +y: into the rock (2 cm in a 1 s straight)
+    for s in (0.25, -0.25):  # forward along the rock and back along it
+        r = run(w, [0, 0, 0], Straight(s), creep=creep)
+        assert r.events == []
+        # it went the whole way and the rock held it at its face: no creep into the rock's side
+        assert r.poses[-1][0] == pytest.approx(s, abs=2e-3)
+        assert r.poses[-1][1] < 1e-3
+    # away from the rock the creep is free: the same straight with the creep the other way moves it 2 cm over
+    r = run(w, [0, 0, 0], Straight(0.25), creep=-creep)
+    assert r.events == [] and r.poses[-1][1] == pytest.approx(-0.02 * VEH.duration(Straight(0.25)), abs=2e-3)
+    # the wheels' own push into it is still a collision: a turn that swings the left front corner into the rock
+    r = run(w, [0, 0, 0], Turn(0.3), creep=creep)
+    assert r.events and "rock 5" in r.events[0].detail
+
+
+def test_the_product_batch_wedge_backs_away_along_the_rock():
+    """marsyard_tour.r7 on vl2 seed 1 (the product batch, issue 13): the vehicle stood with its left front wheel
+    against rock 81 (36 cm across, 24 cm high) on ground rolled 4 deg toward it, and every motion, back along the
+    rock too, was stopped at once until "6 motions stopped".  From the run's own true pose, with the terrain's own
+    slip and creep: backing away along the rock is made in full, the turn away from it too; the turn into it is
+    still a collision at once, and a straight on ahead meets the rock's curve further on."""
+    from rocky7.world.terrain import load_terrain
+
+    t = load_terrain("vl2", 1)
+    rock = next(r for r in t.rocks if r.id == 81)
+    assert rock.height > 0.16  # an obstacle of the one rule
+    ch = Chassis(t.height_at, VEH, SlipModel())
+    w = ContactWorld(obstacles_from_rocks(t.rocks), VEH)
+    pose = np.array([6.688773, 3.426302, 1.867258])  # trajectory.csv at the first stop
+    back = ch.drive(pose, Straight(-0.25), np.random.default_rng(0), contact=w)
+    assert back.completed and back.events == []
+    assert math.hypot(*(back.final[:2] - pose[:2])) == pytest.approx(0.25, abs=0.02)
+    assert ch.drive(pose, Turn(-0.3), np.random.default_rng(0), contact=w).completed
+    into = ch.drive(pose, Turn(0.3), np.random.default_rng(0), contact=w)
+    assert not into.completed and "rock 81" in into.events[0].detail
+    ahead = ch.drive(pose, Straight(0.25), np.random.default_rng(0), contact=w)
+    assert not ahead.completed and 0.1 < math.hypot(*(ahead.final[:2] - pose[:2])) < 0.25

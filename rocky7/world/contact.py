@@ -17,7 +17,9 @@ is set from the commanded body-frame twist.  The first contact with a rock
 is recorded as a collision event (pymunk 7 ``Space.on_collision``; its
 ``pre_solve`` callback sees every touching pair at every step, and a contact
 counts when the commanded motion pushes into the rock, so resting against a
-rock and backing away from it is not a collision) and stops the motors.  The
+rock and backing away from it is not a collision, nor is the slope's side
+creep (``rocky7/world/chassis.py``) against a rock beside the vehicle: the rock
+holds the vehicle back and the wheels drive on along it) and stops the motors.  The
 event names the vehicle's parts that pushed into the rock (``touching``: the
 wheels of ``WHEEL_NAMES``, "chassis"): each wheel has its own motor controller
 (an LM629 per wheel, Table 3), and the one whose wheel is held stalls first -
@@ -126,9 +128,9 @@ class ContactWorld:
         for k in range(steps):
             dt = self.step if k < steps - 1 else dt_last
             c, s = math.cos(b.angle), math.sin(b.angle)
-            vel = (c * vx - s * vy + cv[0], s * vx + c * vy + cv[1])
+            cmd = (c * vx - s * vy, s * vx + c * vy)  # the wheels' own motion: what the motors push with
+            vel = total = (cmd[0] + cv[0], cmd[1] + cv[1])  # with the slope's creep (and slip's yaw below)
             w = om + yaw_rate
-            cmd = vel
             for nrm in pushing:  # deflect: slide along the rock's face (drop the push into it)
                 into = vel[0] * nrm.x + vel[1] * nrm.y
                 if into > 0:
@@ -141,15 +143,18 @@ class ContactWorld:
             poses.append(np.array([b.position.x, b.position.y, b.angle]))
             times.append(t)
             # a collision: a touching rock the commanded motion pushes into (the normal points from the
-            # rover to the rock); resting against a rock while moving away from it is not one
+            # rover to the rock); resting against a rock while moving away from it is not one, and neither is
+            # the slope's creep (or the slip's yaw) into a rock beside the vehicle: the rock holds the vehicle
+            # back from it (the velocity's part into its face is dropped at the next step) while the wheels
+            # drive on along it
             hit = None
             pushing = []
-            parts: list[str] = []  # the vehicle's parts pushing into a rock in this step
+            parts: list[str] = []  # the vehicle's parts the wheels' own motion pushes into a rock in this step
             for p, nrm, r, part in self._hits:
                 rx, ry = p.x - b.position.x, p.y - b.position.y
-                vpx, vpy = cmd[0] - w * ry, cmd[1] + w * rx
-                if vpx * nrm.x + vpy * nrm.y > 1e-4:
+                if (total[0] - w * ry) * nrm.x + (total[1] + w * rx) * nrm.y > 1e-4:
                     pushing.append(nrm)
+                if (cmd[0] - om * ry) * nrm.x + (cmd[1] + om * rx) * nrm.y > 1e-4:
                     if part not in parts:
                         parts.append(part)
                     if hit is None:
