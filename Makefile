@@ -12,6 +12,7 @@ STAMP  := $(VENV)/.rocky7-installed
 .PHONY: run test test-fast fuzz bench clean
 
 FUZZ_CASES ?= 1000
+TEST_WORKERS ?= 2
 
 run: $(STAMP)
 	$(BIN)/rocky7 check missions/*.r7
@@ -21,8 +22,10 @@ run: $(STAMP)
 	  $(BIN)/rocky7 compile $$m -o out/queues/$$(basename $$m .r7).json || exit 1; \
 	done
 
+# The suite on TEST_WORKERS processes (pytest-xdist), a test file's tests in one process (their module
+# fixtures are made once). TEST_WORKERS=0 runs it in this process alone.
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow"

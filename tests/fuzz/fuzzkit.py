@@ -5,8 +5,11 @@ Every fuzz test in tests/fuzz/ asserts the same four things of each case (issue 
 * the exit code is 0, 1 or 2 (never a crash code, never a signal);
 * no Python traceback in stdout or stderr;
 * no hang: the case ends within a timeout (the child is killed past it);
-* peak memory under a stated bound (:data:`PEAK_RSS_MB`, from the child's ``ru_maxrss``; the child
-  also runs under ``RLIMIT_AS`` = :data:`ADDRESS_SPACE_MB` so runaway growth stops early).
+* peak memory under a stated bound (:data:`PEAK_RSS_MB`, the child's own peak: ``VmHWM`` of its
+  ``/proc/self/status``; the child also runs under ``RLIMIT_AS`` = :data:`ADDRESS_SPACE_MB` so runaway
+  growth stops early).  Not the ``ru_maxrss`` that ``wait4`` reports: Linux counts in it the memory the
+  child shared with its parent at the fork, so a child of a pytest process grown to 1.2 GB by earlier
+  tests (as under pytest-xdist) "peaked" at 1.2 GB whatever it did itself.
 
 Two ways to run the CLI:
 
@@ -239,15 +242,52 @@ def run_cli(args: Sequence[str | os.PathLike], *, cwd: Path | str | None = None,
             env: dict[str, str] | None = None) -> CliResult:
     """``rocky7 ARGS`` in a child process of its own (cwd: the repository unless given)."""
     argv = [os.fspath(a) for a in args]
-    cmd = [sys.executable, "-c", "import sys; from rocky7.cli import main; sys.exit(main(sys.argv[1:]))", *argv]
-    code, out, err, seconds, peak, timed_out = _run_child(
-        cmd, cwd=cwd or ROOT, timeout=timeout, address_space_mb=address_space_mb, stdin_bytes=stdin_bytes, env=env)
+    cmd = [sys.executable, "-c", _ONE_CHILD, *argv]
+    with tempfile.TemporaryDirectory(prefix="rocky7-fuzz-") as tmp:
+        peak_path = Path(tmp) / "peak"
+        code, out, err, seconds, peak, timed_out = _run_child(
+            cmd, cwd=cwd or ROOT, timeout=timeout, address_space_mb=address_space_mb, stdin_bytes=stdin_bytes,
+            env={**(env or {}), PEAK_FILE_ENV: str(peak_path)})
+        try:  # the child's own peak; wait4's figure (an upper bound) when it was killed before writing it
+            peak = float(peak_path.read_text(encoding="ascii"))
+        except (OSError, ValueError):
+            pass
     return CliResult(argv, code, out.decode("utf-8", "replace"), err.decode("utf-8", "replace"), seconds, peak,
                      timed_out)
 
 
-_MANY_CHILD = r'''
-import io, json, resource, signal, sys, time, traceback
+# The children's own peak memory.  ``wait4``'s ``ru_maxrss`` would do but for one thing: Linux carries into a
+# child's figure the parent's resident memory at the fork (measured: a 1.5 GB parent's `python -c pass`
+# child "peaked" at 1.5 GB, its VmHWM 11 MB).  ``VmHWM`` is the high-water mark of the child's own address
+# space since its exec.  Without /proc, ``ru_maxrss`` (an upper bound) is what there is.
+_OWN_PEAK = r'''
+def _own_peak_mb():
+    try:
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0
+    except (OSError, ValueError):
+        pass
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+'''
+
+PEAK_FILE_ENV = "ROCKY7_FUZZ_PEAK_FILE"  # where run_cli's child writes its own peak [MB] as it ends
+
+_ONE_CHILD = _OWN_PEAK + r'''
+import os, sys
+from rocky7.cli import main
+try:
+    code = main(sys.argv[1:])
+finally:
+    with open(os.environ["ROCKY7_FUZZ_PEAK_FILE"], "w", encoding="ascii") as peak_file:
+        peak_file.write(repr(_own_peak_mb()))
+sys.exit(code)
+'''
+
+_MANY_CHILD = _OWN_PEAK + r'''
+import io, json, signal, sys, time, traceback
 from rocky7.cli import main
 cases = json.loads(sys.stdin.read())
 per_case = float(sys.argv[1])
@@ -289,7 +329,7 @@ with open(out_path, "w", encoding="utf-8") as results:
             signal.setitimer(signal.ITIMER_REAL, 0)
         sys.stdout, sys.stderr = real_out, real_err
         seconds = time.perf_counter() - t0
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        peak = _own_peak_mb()
         results.write(json.dumps({"code": code, "out": o.buffer.getvalue().decode("utf-8", "replace"),
                                   "err": e.buffer.getvalue().decode("utf-8", "replace"), "seconds": seconds,
                                   "peak": peak, "hung": hung, "crashed": crashed}) + "\n")
