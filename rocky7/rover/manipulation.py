@@ -567,12 +567,12 @@ def dig_site(elevation, near_xy: tuple[float, float], search_radius: float,
         return None
     hole_seen = float(seen.flat[int(np.argmin(d0))]) >= SITE_MIN_KNOWN
     rel = np.where(known, h - _ground_plane(gx, gy, h, local), 0.0)
-    n, lab = cv2.connectedComponents((rel > SITE_FLANK_HEIGHT).astype(np.uint8), connectivity=8)
-    peak = np.zeros(n, bool)  # a blob is the flank about cells SITE_MIN_HEIGHT up
+    n, lab, stats, _ = cv2.connectedComponentsWithStats((rel > SITE_FLANK_HEIGHT).astype(np.uint8), connectivity=8)
+    peak = np.zeros(n, bool)  # a blob is the flank about cells SITE_MIN_HEIGHT up; a flank without one is soil
     peak[np.unique(lab[rel > SITE_MIN_HEIGHT])] = True
     peak[0] = False
-    high = peak[lab].astype(np.uint8)
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(high, connectivity=8)
+    lab = np.where(peak[lab], lab, 0)
+    high = (lab > 0).astype(np.uint8)
     vol = np.bincount(lab.ravel(), weights=np.clip(rel, 0.0, None).ravel() * cell * cell, minlength=n)
     top = np.zeros(n)
     np.maximum.at(top, lab.ravel(), rel.ravel())
