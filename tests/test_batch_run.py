@@ -211,6 +211,20 @@ def test_resume_runs_only_what_is_missing(tmp_path):
     assert second.table["seed"].tolist() == [0, 1, 2, 3]
 
 
+def test_the_runs_of_one_terrain_and_seed_run_one_after_another(tmp_path):
+    """The batch hands its runs out terrain and seed first (batch.run_order), so every mission on a terrain and
+    seed follows the first, which generated the terrain, and reads it from the terrain cache; the table keeps
+    mission order.  On one worker the log's order is the order the runs ran in."""
+    plan = BatchPlan(missions=("b.r7", "a.r7"), terrains=("vl2", "vl1"), seeds=(1, 0), perception="oracle")
+    o = run_batch(plan, tmp_path, jobs=1, run_fn=synthetic_run, progress=False, report=False)
+    ran = [(r["terrain"], r["seed"], r["mission"]) for r in map(json.loads, _rows(tmp_path / R.JSONL_NAME))]
+    assert ran == [("vl1", 0, "a.r7"), ("vl1", 0, "b.r7"), ("vl1", 1, "a.r7"), ("vl1", 1, "b.r7"),
+                   ("vl2", 0, "a.r7"), ("vl2", 0, "b.r7"), ("vl2", 1, "a.r7"), ("vl2", 1, "b.r7")]
+    assert list(zip(o.table["mission"], o.table["terrain"], o.table["seed"])) == [
+        ("a.r7", "vl1", 0), ("a.r7", "vl1", 1), ("a.r7", "vl2", 0), ("a.r7", "vl2", 1),
+        ("b.r7", "vl1", 0), ("b.r7", "vl1", 1), ("b.r7", "vl2", 0), ("b.r7", "vl2", 1)]
+
+
 # ------------------------------------------------------------------------------- limits and dead workers
 
 

@@ -182,3 +182,45 @@ def test_a_cached_terrain_is_loaded_without_its_budget_check(cache: Path, tmp_pa
     for fn in (lambda: check_terrain(bad, 0), lambda: load_terrain(bad, 0)):
         with pytest.raises(UserError, match="'rocks.d_min'"):
             fn()
+
+
+def _load_and_note(barrier, log: str, seed: int) -> None:  # noqa: ANN001 - a forked child's body
+    """In a forked child: count this process's generations in ``log`` (one line each), wait for the other child,
+    then load the terrain."""
+    import os
+
+    from rocky7.world import terrain as T
+
+    real = T._generate
+
+    def counted(*args, **kw):  # noqa: ANN002, ANN003
+        with open(log, "a", encoding="ascii") as fh:
+            fh.write(f"{os.getpid()}\n")
+        return real(*args, **kw)
+
+    T._generate = counted
+    barrier.wait()
+    T.load_terrain("vl2", seed=seed, site=SITE)
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
+def test_two_processes_missing_one_entry_generate_it_once(cache: Path, tmp_path: Path) -> None:
+    """A batch's two workers starting runs of the same terrain and seed at once: one generates it, the other
+    waits on the entry's lock and reads it back (terrain_cache.generating).  Without the lock both generate."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    log = tmp_path / "generated.txt"
+    barrier = ctx.Barrier(2)
+    procs = [ctx.Process(target=_load_and_note, args=(barrier, str(log), 11)) for _ in range(2)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(120)
+    assert [p.exitcode for p in procs] == [0, 0]
+    assert len(log.read_text(encoding="ascii").split()) == 1  # one generation for two loads
+    assert len(_entries(cache)) == 1 and not list(cache.glob("*.lock"))  # the lock went with the entry stored
+    fresh = load_terrain("vl2", seed=11, site=SITE)  # read back: the entry is the generated terrain
+    with pytest.MonkeyPatch.context() as mp_:
+        mp_.setenv("ROCKY7_TERRAIN_CACHE", "off")
+        _same(fresh, load_terrain("vl2", seed=11, site=SITE))

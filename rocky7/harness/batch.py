@@ -2,7 +2,8 @@
 
     plan      missions, terrains, seeds -> sorted RunSpecs      BatchPlan.specs()
     check     every mission compiles, every terrain is known   check_missions, check_terrains
-    run       the missing runs, in parallel                    run_batch
+    run       the missing runs, in parallel, those of one      run_batch, run_order
+              terrain and seed one after another
               (local ProcessPoolExecutor, forkserver context; or dask.distributed.Client(address))
     record    each row appended + fsync'ed to results.jsonl as its run ends (rocky7.harness.results)
     table     results.csv sorted by mission, terrain, seed, perception
@@ -354,7 +355,11 @@ def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None =
             if len(kept) != len(rlog.rows):
                 _rewrite_log(rlog, kept)
         done = {R.run_key(r) for r in rlog.rows}
-        todo = [sp for sp in specs if spec_key(sp) not in done]
+        # run the runs of one terrain and seed one after another, every mission on it: the first generates the
+        # terrain and the rest read it back from the terrain cache, however many terrains and seeds the batch
+        # has (in the table's order, mission by mission, a batch of more terrains and seeds than the cache
+        # holds, 62 MarsYards at its default 1000 MB, generated every run's terrain again)
+        todo = sorted((sp for sp in specs if spec_key(sp) not in done), key=run_order)
         skipped = len(specs) - len(todo)
         _write_manifest(out, plan)
         workers = 0 if scheduler else min(jobs or default_jobs(), max(1, len(todo)))
@@ -404,6 +409,13 @@ def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None =
                              jobs=workers if workers else default_jobs())
     return BatchOutcome(out_dir=out, table=table, results_csv=csv, report_index=index, ran=len(todo),
                         skipped=skipped, counts=counts)
+
+
+def run_order(spec: RunSpec) -> tuple:
+    """The order in which a batch hands its runs out: terrain and seed first, so that the runs sharing a
+    terrain are neighbours (``run_batch``); the table keeps ``BatchPlan.specs``' order."""
+    return (spec.terrain is None, spec.terrain or "", spec.seed is None, spec.seed or 0, spec.perception,
+            spec.mission)
 
 
 def _rewrite_log(rlog: R.ResultsLog, rows: list[dict[str, Any]]) -> None:

@@ -503,12 +503,16 @@ def load_terrain(name_or_path: str | os.PathLike, seed: int = 0, *, resolution: 
     cached = terrain_cache.load(p.key, p.settings)
     if cached is not None:  # generated before, so within the budget: not checked again (scipy.special's import)
         return cached
-    _check_budgets(p)
-    settings, width, length, res, lander, start = p.settings, p.width, p.length, p.res, p.lander, p.start
-    nx = max(int(round(width / res)), 2)
-    ny = max(int(round(length / res)), 2)
-    terrain = _generate(settings, int(seed), width, length, res, nx, ny, lander, start)
-    terrain_cache.store(p.key, terrain)
+    with terrain_cache.generating(p.key):  # another process may be generating it: wait, then read it back
+        cached = terrain_cache.load(p.key, p.settings)
+        if cached is not None:
+            return cached
+        _check_budgets(p)
+        settings, width, length, res, lander, start = p.settings, p.width, p.length, p.res, p.lander, p.start
+        nx = max(int(round(width / res)), 2)
+        ny = max(int(round(length / res)), 2)
+        terrain = _generate(settings, int(seed), width, length, res, nx, ny, lander, start)
+        terrain_cache.store(p.key, terrain)
     return terrain
 
 

@@ -22,13 +22,18 @@ uncompressed ``.npz`` (about 16 MB for the MarsYard at 2 cm); the least recently
 removed beyond ``ROCKY7_TERRAIN_CACHE_MB`` (default 1000 MB).  Entries are written to a temporary
 file and renamed, so parallel batch workers never read half a file; an entry that cannot be read is
 removed and the terrain generated again; a cache folder that cannot be written only means no cache.
+Two processes that miss the same entry at once (a batch's workers starting runs of one terrain and seed)
+do not both generate it: :func:`generating` holds a lock file per key (``fcntl.flock``) while one of them
+does, and the other reads the entry back when the lock comes free.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
+from collections.abc import Iterator
 from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -104,6 +109,38 @@ def load(key: str, settings: TerrainSettings) -> Terrain | None:
     except OSError:
         pass
     return t
+
+
+@contextlib.contextmanager
+def generating(key: str) -> Iterator[None]:
+    """Hold the cache's lock of ``key`` while the caller generates and stores it: a second process asking for
+    the same key waits here, then finds the entry (``load``).  The lock file goes once the entry is stored
+    (under the lock: a process that waited on it finds the entry; one that comes later, a new lock and the
+    entry).  Without a cache, a folder that cannot be written or ``fcntl`` (not POSIX), there is no lock: at
+    worst two processes generate the same terrain, each the same bytes."""
+    d = cache_dir()
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        fcntl = None
+    fh = None
+    if d is not None and fcntl is not None:
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+            fh = open(d / f"{key}.lock", "a+b")  # noqa: SIM115 - closed below, after the unlock
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        except OSError:
+            if fh is not None:
+                fh.close()
+            fh = None
+    try:
+        yield
+    finally:
+        if fh is not None:
+            with contextlib.suppress(OSError):
+                if (d / f"{key}.npz").is_file():
+                    (d / f"{key}.lock").unlink(missing_ok=True)
+            fh.close()  # closing the file releases the lock
 
 
 def store(key: str, terrain: Terrain) -> None:
