@@ -45,6 +45,7 @@ def lens_kernel(rays, R, az0, daz, el):  # pragma: no cover
     # float32 as the NumPy formulation: the rays rotated in float64 and rounded, atan2f / asinf, the
     # azimuth's remainder (a - (az0 - pi)) mod 2 pi - pi in float32
     two_pi = np.float32(2.0 * math.pi)
+    four_pi = np.float32(2.0) * two_pi  # exact
     pi = np.float32(math.pi)
     shift = np.float32(az0 - math.pi)
     for i in range(rays.shape[0]):
@@ -52,7 +53,13 @@ def lens_kernel(rays, R, az0, daz, el):  # pragma: no cover
         wx = np.float32(R[0, 0] * x + R[0, 1] * y + R[0, 2] * z)
         wy = np.float32(R[1, 0] * x + R[1, 1] * y + R[1, 2] * z)
         wz = np.float32(R[2, 0] * x + R[2, 1] * y + R[2, 2] * z)
-        a = np.fmod(math.atan2(wy, wx) - shift, two_pi)
+        a = math.atan2(wy, wx) - shift  # in [-pi, 3 pi]: atan2 in [-pi, pi], the shift in [-2 pi, 0]
+        # fmod(a, 2 pi) without its library call (a fifth of the kernel's time): a itself below 2 pi, and
+        # from 2 pi to 4 pi a - 2 pi, which is exact (Sterbenz: the two within a factor of 2), as fmod is
+        if a >= two_pi:
+            a = a - two_pi if a < four_pi else np.fmod(a, two_pi)
+        elif a <= -two_pi:
+            a = np.fmod(a, two_pi)
         if a < np.float32(0.0):
             a += two_pi
         daz[i] = a - pi
@@ -69,18 +76,28 @@ def rows_kernel(map_x, map_y, lo, hi):  # pragma: no cover
     floor(.) and floor(.) + 1, widened by one on each side for cv2.remap's rounding of coordinates
     to 1/32 cell.  lo, hi (n_az) come in as n_el and -1."""
     n_az = lo.shape[0]
+    # a pixel's footprint starts at column c0 = floor(x), -2 .. n_az, and covers columns c0 - 1 .. c0 + 2: first
+    # the rows of the pixels per c0 (index c0 + 2), then each column's from the four c0 whose footprint covers it
+    # (one update a pixel, not four)
+    first = np.full(n_az + 3, 1 << 62, np.int64)
+    last = np.full(n_az + 3, -(1 << 62), np.int64)
     for i in range(map_x.shape[0]):
         x = map_x[i]
         y = map_y[i]
         if not (x > -2.0 and x < n_az + 1.0 and y > -2.0 and y < 1.0e9):
             continue
-        c0 = int(math.floor(x))
-        r0 = int(math.floor(y))
-        for c in range(max(c0 - 1, 0), min(c0 + 3, n_az)):
-            if r0 - 1 < lo[c]:
-                lo[c] = r0 - 1
-            if r0 + 2 > hi[c]:
-                hi[c] = r0 + 2
+        k = int(x + 2.0)  # floor(x) + 2: x + 2 > 0 is exact in float64, and truncation is its floor
+        r0 = int(y + 2.0) - 2
+        if r0 < first[k]:
+            first[k] = r0
+        if r0 > last[k]:
+            last[k] = r0
+    for c in range(n_az):
+        for k in range(c, c + 4):  # c0 = c - 2 .. c + 1
+            if first[k] - 1 < lo[c]:
+                lo[c] = first[k] - 1
+            if last[k] + 2 > hi[c]:
+                hi[c] = last[k] + 2
 
 
 @njit(inline="always", error_model="numpy")
