@@ -25,8 +25,8 @@ from rocky7.cli import main
 from rocky7.harness import results as R
 from rocky7.harness.batch import BatchPlan, run_batch
 from rocky7.harness.stats import format_summary, success_table
-from test_batch_runners import CRASH_SEED, CRASH_TERRAIN, crash_one, die_seed0, hang_seed0, slow_synthetic, \
-    synthetic_run
+from test_batch_runners import CRASH_SEED, CRASH_TERRAIN, crash_one, die_seed0, hang_seed0, order_noting, \
+    slow_synthetic, synthetic_run
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ("tests/data/missions/batch_short.r7", "tests/data/missions/batch_turn.r7")
@@ -214,12 +214,12 @@ def test_resume_runs_only_what_is_missing(tmp_path):
 def test_the_runs_of_one_terrain_and_seed_run_one_after_another(tmp_path):
     """The batch hands its runs out terrain and seed first (batch.run_order), so every mission on a terrain and
     seed follows the first, which generated the terrain, and reads it from the terrain cache; the table keeps
-    mission order.  On one worker the log's order is the order the runs ran in."""
+    mission order.  On one worker the runs start in the order they are handed out."""
     plan = BatchPlan(missions=("b.r7", "a.r7"), terrains=("vl2", "vl1"), seeds=(1, 0), perception="oracle")
-    o = run_batch(plan, tmp_path, jobs=1, run_fn=synthetic_run, progress=False, report=False)
-    ran = [(r["terrain"], r["seed"], r["mission"]) for r in map(json.loads, _rows(tmp_path / R.JSONL_NAME))]
-    assert ran == [("vl1", 0, "a.r7"), ("vl1", 0, "b.r7"), ("vl1", 1, "a.r7"), ("vl1", 1, "b.r7"),
-                   ("vl2", 0, "a.r7"), ("vl2", 0, "b.r7"), ("vl2", 1, "a.r7"), ("vl2", 1, "b.r7")]
+    o = run_batch(plan, tmp_path, jobs=1, run_fn=order_noting, progress=False, report=False)
+    started = [tuple(ln.split()) for ln in (tmp_path / "started.txt").read_text(encoding="utf-8").splitlines()]
+    assert started == [("vl1", "0", "a.r7"), ("vl1", "0", "b.r7"), ("vl1", "1", "a.r7"), ("vl1", "1", "b.r7"),
+                       ("vl2", "0", "a.r7"), ("vl2", "0", "b.r7"), ("vl2", "1", "a.r7"), ("vl2", "1", "b.r7")]
     assert list(zip(o.table["mission"], o.table["terrain"], o.table["seed"])) == [
         ("a.r7", "vl1", 0), ("a.r7", "vl1", 1), ("a.r7", "vl2", 0), ("a.r7", "vl2", 1),
         ("b.r7", "vl1", 0), ("b.r7", "vl1", 1), ("b.r7", "vl2", 0), ("b.r7", "vl2", 1)]

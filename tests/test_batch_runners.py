@@ -82,3 +82,13 @@ def trivial(spec: RunSpec, out_dir: Path | None) -> RunSummary:
     """Does nothing: measures the harness's own cost."""
     return RunSummary(mission=spec.mission, terrain=str(spec.terrain), seed=int(spec.seed or 0),
                       perception=spec.perception, status="success")
+
+
+def order_noting(spec: RunSpec, out_dir: Path | None) -> RunSummary:
+    """``synthetic_run`` that first appends ``terrain seed mission`` to ``started.txt`` in the batch folder (the
+    run folder's grandparent): the order the runs started in, which the log's order need not be (two runs that
+    end together are recorded in either order)."""
+    if out_dir is not None:
+        with open(Path(out_dir).parent.parent / "started.txt", "a", encoding="utf-8") as fh:
+            fh.write(f"{spec.terrain} {spec.seed} {spec.mission}\n")
+    return synthetic_run(spec, out_dir)
