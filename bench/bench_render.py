@@ -8,7 +8,8 @@ formulation it replaced, the images' agreement, and the stereo ground truth with
 * images: the two renderers' images and depths over the same poses, per-pixel statistics;
 * ground truth: tests/test_stereo_groundtruth.py's evaluation with either renderer.
 
-Run:  .venv/bin/python bench/bench_render.py [--quick]     (writes bench/RESULTS-render.md)
+Run:  .venv/bin/python bench/bench_render.py [--quick]     (writes bench/RESULTS-render.md; the hand-written
+sections below its generated part are kept)
 """
 
 from __future__ import annotations
@@ -190,8 +191,24 @@ def main() -> None:
             " unchanged to the table's precision (disparity, elevation, hazards found / missed / false).",
             f"Load average when the run ended: {os.getloadavg()[0]:.1f}."]
     text = "\n".join(out) + "\n"
-    Path(a.o).write_text(text)
+    notes = _kept_notes(Path(a.o))
+    Path(a.o).write_text(text + ("\n" + notes if notes else ""))
     print(text)
+
+
+END_OF_GENERATED = "Load average when the run ended:"
+
+
+def _kept_notes(page: Path) -> str:
+    """The hand-written sections of the page as it is (everything after the generated part's last line), which a
+    re-run keeps below the new tables."""
+    try:
+        old = page.read_text()
+    except OSError:
+        return ""
+    i = old.find(END_OF_GENERATED)
+    j = old.find("\n", i) if i >= 0 else -1
+    return old[j + 1:].lstrip("\n") if j >= 0 else ""
 
 
 if __name__ == "__main__":
