@@ -180,7 +180,7 @@ class HazardMemory:
         """Per point: True when it lies on ground the vehicle has driven over."""
         if not len(self.driven) or not len(pts):
             return np.zeros(len(pts), bool)
-        return np.isin(_point_keys(pts[:, 0], pts[:, 1]), self.driven)
+        return _member(_point_keys(pts[:, 0], pts[:, 1]), self.driven)
 
     def add_stop(self, pose: Pose, motion: Motion, stalled: tuple[str, ...] = ()) -> None:
         """Remember contact points for ``motion``, which the world stopped with the vehicle at estimated
@@ -346,8 +346,8 @@ class HazardMemory:
         keys = _keys(poses[:, 0:1] + c * gu - s * gv, poses[:, 1:2] + s * gu + c * gv)  # sorted, unique
         start = _keys(pose.x + math.cos(pose.heading) * gu - math.sin(pose.heading) * gv,
                       pose.y + math.sin(pose.heading) * gu + math.cos(pose.heading) * gv)
-        new = np.setdiff1d(keys, start, assume_unique=True)
-        unseen = new[~np.isin(new, self.seen, assume_unique=True)] if len(self.seen) else new
+        new = keys[~_member(keys, start)]
+        unseen = new[~_member(new, self.seen)]
         return float(len(unseen)) * SEEN_CELL * SEEN_CELL
 
     def look_first(self, pose: Pose, motion: Motion) -> str | None:
@@ -484,7 +484,7 @@ def _keys(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """int64 keys of the SEEN_CELLs holding site points (x, y): the cells' indices packed in one integer."""
     i = np.floor(np.asarray(x) / SEEN_CELL).astype(np.int64).ravel()
     j = np.floor(np.asarray(y) / SEEN_CELL).astype(np.int64).ravel()
-    return np.unique((i << 32) + (j + _J0))
+    return _sorted_unique((i << 32) + (j + _J0))
 
 
 def _point_keys(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -499,7 +499,22 @@ def _merged(old: np.ndarray, keys: np.ndarray, pose: Pose, radius: float) -> np.
     if len(old):
         cx, cy = _centres(old)
         old = old[np.hypot(cx - pose.x, cy - pose.y) <= radius]
-    return np.union1d(old, keys)
+    return _sorted_unique(np.concatenate((old, keys)))
+
+
+def _sorted_unique(a: np.ndarray) -> np.ndarray:
+    """``np.unique(a)`` of a 1-D array (sorted, each value once) by a sort and one comparison: NumPy 2.4's
+    ``np.unique`` and ``np.union1d`` take ten times as long on the thousand-odd cell keys of a drive."""
+    s = np.sort(a)
+    return s[np.concatenate(([True], s[1:] != s[:-1]))] if s.size > 1 else s
+
+
+def _member(keys: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """``np.isin(keys, cells)`` for ``cells`` sorted (``_keys``, ``_merged``), by binary search: 30 times quicker
+    than ``np.isin`` on a look's points against a drive's cells."""
+    if not len(cells):
+        return np.zeros(len(keys), bool)
+    return cells[np.minimum(np.searchsorted(cells, keys), len(cells) - 1)] == keys
 
 
 def _centres(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
