@@ -178,8 +178,6 @@ class HazardMemory:
 
     def _on_driven(self, pts: np.ndarray) -> np.ndarray:
         """Per point: True when it lies on ground the vehicle has driven over."""
-        if not len(self.driven) or not len(pts):
-            return np.zeros(len(pts), bool)
         return _member(_point_keys(pts[:, 0], pts[:, 1]), self.driven)
 
     def add_stop(self, pose: Pose, motion: Motion, stalled: tuple[str, ...] = ()) -> None:

@@ -275,13 +275,13 @@ def _own_peak_mb():
 
 PEAK_FILE_ENV = "ROCKY7_FUZZ_PEAK_FILE"  # where run_cli's child writes its own peak [MB] as it ends
 
-_ONE_CHILD = _OWN_PEAK + r'''
+_ONE_CHILD = _OWN_PEAK + f'''
 import os, sys
 from rocky7.cli import main
 try:
     code = main(sys.argv[1:])
 finally:
-    with open(os.environ["ROCKY7_FUZZ_PEAK_FILE"], "w", encoding="ascii") as peak_file:
+    with open(os.environ["{PEAK_FILE_ENV}"], "w", encoding="ascii") as peak_file:
         peak_file.write(repr(_own_peak_mb()))
 sys.exit(code)
 '''
