@@ -59,6 +59,7 @@ print(json.dumps({"digest": h.hexdigest(), "true_disparity_share": float(np.mean
                   "numba_cache_dir": os.environ.get("NUMBA_CACHE_DIR")}))
 """
 _TITLES = ["the renderer's lens kernel", "the renderer's ray caster", "the renderer's row ranges",
+           "the renderer's sunlit shading",
            "the rock placement's kernel", "the rock rasteriser's kernel", "the stereo matcher's kernel"]
 _CELLS = sorted(j * 10 + i for j in range(5) for i in range(5))
 

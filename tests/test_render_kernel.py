@@ -145,3 +145,35 @@ def test_a_camera_looking_near_and_at_the_nadir_sees_the_ground():
     shot = cam.render(t, PAIR.left, cam.transform(cam.rot_x(0.9 * math.pi), np.array([3.0, 4.0, 0.5])), rng=None)
     centre = shot.depth[int(round(PAIR.left.cy)), int(round(PAIR.left.cx))]
     assert centre == pytest.approx(0.5 / math.cos(math.radians(18.0)), rel=3e-3)
+
+
+def _shading_by_the_formula(t, sun):
+    """camera._radiance_grid's docstring formula, from the terrain's current heights and albedo."""
+    import cv2
+
+    h = np.asarray(t.heights, dtype=np.float32)
+    gy, gx = np.gradient(h, float(t.resolution))
+    cos_i = (-gx * sun[0] - gy * sun[1] + sun[2]) / np.sqrt(gx * gx + gy * gy + 1.0)
+    light = cam.AMBIENT + (1.0 - cam.AMBIENT) * np.clip(cos_i, 0.0, None) / max(sun[2], 0.2) * 0.9
+    if sun[2] <= 0:  # night: the sky's glow
+        light = np.full_like(h, cam.AMBIENT * 0.2)
+    albedo = np.asarray(t.albedo, dtype=np.float32)
+    smooth = cv2.GaussianBlur(albedo, (0, 0), 1.5)
+    detail = np.clip(albedo / np.maximum(smooth, 1e-3) - 1.0, -0.8, 0.8).astype(np.float32)
+    return (smooth * light).astype(np.float32), detail
+
+
+def test_shading_keeps_its_sunless_half_only_while_the_ground_is_unchanged():
+    """The gradient, normal and albedo texture are kept between suns (the sun moves every minute), and made
+    again when the ground changes (digging): the grids are the formula's, bit for bit, every time."""
+    t = load_terrain("mars_nominal", seed=4)
+    cam.invalidate_render_cache()
+    rng = np.random.default_rng(5)
+    suns = [np.array([0.3, 0.2, 0.93]), np.array([-0.5, 0.1, 0.86]), np.array([0.6, -0.6, 0.53]),
+            np.array([0.9, 0.3, 0.1]), np.array([0.2, 0.9, -0.3])] + [rng.normal(size=3) for _ in range(4)]
+    for k, sun in enumerate(suns):
+        if k == 3:
+            t.deposit_soil(7.5, 6.0, 0.3, 0.01)  # the heights change, and with them the gradient
+        base, detail = cam._radiance_grid(t, sun / np.linalg.norm(sun))
+        want_base, want_detail = _shading_by_the_formula(t, sun / np.linalg.norm(sun))
+        assert np.array_equal(base, want_base) and np.array_equal(detail, want_detail)

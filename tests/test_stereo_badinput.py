@@ -4,9 +4,11 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rocky7.harness.stereo_bench import perception_step
-from rocky7.rover.vision.pipeline import StereoPipeline
+from rocky7.rover.vision.pipeline import StereoPipeline, _percentile_below
 from rocky7.world import camera as cam
 from rocky7.world.terrain import load_terrain
 
@@ -91,3 +93,28 @@ def test_same_seed_same_result(pipe, terrain):
     b = perception_step(terrain, wfr, pipe, rng=np.random.default_rng(9))[1]
     assert a.classification == b.classification
     assert np.array_equal(a.disparity, b.disparity, equal_nan=True)
+
+
+# The dark check reads the 99th percentile from the image's histogram (pipeline._percentile_below): its
+# decision must be np.percentile's on every image, above all on images whose percentile is near the limit.
+@given(st.integers(0, 255), st.integers(0, 40), st.floats(0.0, 1.0), st.integers(0, 2**32 - 1),
+       st.floats(1.0, 30.0))
+@settings(max_examples=300, deadline=None)
+def test_dark_check_is_numpys_percentile(low, spread, bright_share, seed, limit):
+    rng = np.random.default_rng(seed)
+    n = 240 * 320
+    img = np.clip(low + rng.integers(-spread, spread + 1, n), 0, 255).astype(np.uint8)
+    k = int(bright_share * 0.03 * n)  # up to 3 % of the pixels bright: the 99th percentile on either side
+    img[rng.choice(n, k, replace=False)] = rng.integers(0, 256, k).astype(np.uint8)
+    img = img.reshape(240, 320)
+    hist = np.bincount(img.ravel(), minlength=256).astype(np.float32)
+    assert _percentile_below(img, hist, 99.0, limit) == (float(np.percentile(img, 99)) < limit)
+
+
+def test_dark_check_by_hand():
+    img = np.full((240, 320), 11, np.uint8)
+    hist = np.bincount(img.ravel(), minlength=256).astype(np.float32)
+    assert _percentile_below(img, hist, 99.0, 12.0)  # every pixel 11 < 12
+    img.ravel()[: 240 * 320 // 50] = 200  # 2 % bright: the 99th percentile is 200
+    hist = np.bincount(img.ravel(), minlength=256).astype(np.float32)
+    assert not _percentile_below(img, hist, 99.0, 12.0)

@@ -311,6 +311,7 @@ def invalidate_render_cache() -> None:
     """Forget shaded terrains.  Not needed after digging: the cache key follows the terrain's
     ``version`` attribute if it has one, else the sum of its heights."""
     _RADIANCE_CACHE.clear()
+    _SUNLESS_CACHE.clear()
 
 
 def _radiance_grid(terrain: Any, sun: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -336,21 +337,44 @@ def _radiance_grid(terrain: Any, sun: np.ndarray) -> tuple[np.ndarray, np.ndarra
     hit = _RADIANCE_CACHE.get(key)
     if hit is not None and hit[0] is terrain:
         return hit[1]
-    h = np.asarray(terrain.heights, dtype=np.float32)
-    gy, gx = np.gradient(h, float(terrain.resolution))
-    norm = np.sqrt(gx * gx + gy * gy + 1.0)
-    cos_i = (-gx * sun[0] - gy * sun[1] + sun[2]) / norm
-    light = AMBIENT + (1.0 - AMBIENT) * np.clip(cos_i, 0.0, None) / max(sun[2], 0.2) * 0.9
+    gx, gy, norm, smooth, detail = _sunless_grids(terrain, version)
     if sun[2] <= 0:
-        light = np.full_like(h, AMBIENT * 0.2)
-    albedo = np.asarray(terrain.albedo, dtype=np.float32)
-    smooth = cv2.GaussianBlur(albedo, (0, 0), 1.5)
-    detail = np.clip(albedo / np.maximum(smooth, 1e-3) - 1.0, -0.8, 0.8).astype(np.float32)
-    rad = ((smooth * light).astype(np.float32), detail)
+        base = (smooth * np.full_like(gx, AMBIENT * 0.2)).astype(np.float32)
+    else:  # the formula above, compiled: NumPy's operations one for one (render_kernel.shade_kernel)
+        base = np.empty_like(smooth)
+        _render_kernels()[3](gx, gy, norm, smooth, float(sun[0]), float(sun[1]), float(sun[2]), AMBIENT,
+                             max(float(sun[2]), 0.2), base)
+    rad = (base, detail)
     if len(_RADIANCE_CACHE) >= 4:
         _RADIANCE_CACHE.pop(next(iter(_RADIANCE_CACHE)))
     _RADIANCE_CACHE[key] = (terrain, rad)
     return rad
+
+
+_SUNLESS_CACHE: dict[tuple, tuple[Any, tuple[np.ndarray, ...]]] = {}
+
+
+def _sunless_grids(terrain: Any, version: Any) -> tuple[np.ndarray, ...]:
+    """The parts of :func:`_radiance_grid` that do not depend on the sun, cached per terrain and ``version``
+    (the sun moves every minute, the ground only when dug): the height field's gradient ``gx``, ``gy`` and
+    ``norm`` = |(-gx, -gy, 1)|, the smoothed albedo and the texture ``detail``, all (ny, nx) float32."""
+    key = (id(terrain), version)
+    hit = _SUNLESS_CACHE.get(key)
+    if hit is not None and hit[0] is terrain:
+        return hit[1]
+    h = np.asarray(terrain.heights, dtype=np.float32)
+    gy, gx = np.gradient(h, float(terrain.resolution))
+    norm = np.sqrt(gx * gx + gy * gy + 1.0)
+    albedo = np.asarray(terrain.albedo, dtype=np.float32)
+    smooth = cv2.GaussianBlur(albedo, (0, 0), 1.5)
+    detail = np.clip(albedo / np.maximum(smooth, 1e-3) - 1.0, -0.8, 0.8).astype(np.float32)
+    grids = (gx, gy, norm, smooth, detail)
+    for g in grids:
+        g.setflags(write=False)
+    if len(_SUNLESS_CACHE) >= 2:
+        _SUNLESS_CACHE.pop(next(iter(_SUNLESS_CACHE)))
+    _SUNLESS_CACHE[key] = (terrain, grids)
+    return grids
 
 
 @lru_cache(maxsize=8)
@@ -406,13 +430,13 @@ _RENDER_KERNELS = None
 
 
 def _render_kernels():
-    """(lens_kernel, cast_kernel, rows_kernel) of rocky7/world/render_kernel.py, imported with numba on the first
+    """(lens_kernel, cast_kernel, rows_kernel, shade_kernel) of rocky7/world/render_kernel.py, imported with numba on the first
     render of a process (numba's cache holds their machine code; the first process compiles them)."""
     global _RENDER_KERNELS
     if _RENDER_KERNELS is None:
-        from rocky7.world.render_kernel import cast_kernel, lens_kernel, rows_kernel
+        from rocky7.world.render_kernel import cast_kernel, lens_kernel, rows_kernel, shade_kernel
 
-        _RENDER_KERNELS = (lens_kernel, cast_kernel, rows_kernel)
+        _RENDER_KERNELS = (lens_kernel, cast_kernel, rows_kernel, shade_kernel)
     return _RENDER_KERNELS
 
 

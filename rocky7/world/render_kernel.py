@@ -211,3 +211,20 @@ def cast_kernel(heights, ca, sa, rs, row_el, tan_el, cx, cy, cz, res, ax0, ax1, 
             if shade:
                 pano[c, q] = sky_dn if row_el[q] > -0.02 else 0.0
             pdep[c, q] = np.inf
+
+
+SHADE_SIGNATURE = types.void(_F2R, _F2R, _F2R, _F2R, _D, _D, _D, _D, _D, _F2)
+
+
+@kernel("the renderer's sunlit shading", SHADE_SIGNATURE, boundscheck=False, nogil=True, error_model="numpy")
+def shade_kernel(gx, gy, norm, smooth, s0, s1, s2, ambient, sun_div, base):  # pragma: no cover
+    """base (ny, nx) float32 = smooth * (ambient + (1 - ambient) * max(0, n . s) / sun_div * 0.9), the height field's
+    normal n = (-gx, -gy, 1) / norm and the sun s = (s0, s1, s2): camera._radiance_grid's formula with NumPy's float
+    operations one for one (float32 grids widened to float64, the same order, no contraction), so the same bits."""
+    ny, nx = base.shape
+    w = 1.0 - ambient
+    for j in range(ny):
+        for i in range(nx):
+            cos_i = ((-gx[j, i]) * s0 - gy[j, i] * s1 + s2) / norm[j, i]
+            light = ambient + w * max(cos_i, 0.0) / sun_div * 0.9
+            base[j, i] = np.float32(smooth[j, i] * light)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
+import cv2
 import numpy as np
 
 from rocky7.world.readings import ObstacleClassification
@@ -32,6 +33,23 @@ from rocky7.rover.vision.rectify import RectifiedGeometry, Rectifier
 from rocky7.rover.vision.subpixel import subpixel
 from rocky7.rover.vision.triangulate import triangulate
 
+
+
+def _percentile_below(img: np.ndarray, hist: np.ndarray, q: float, limit: float) -> bool:
+    """``np.percentile(img, q) < limit`` for a uint8 image, from its histogram ``hist`` (256 counts).
+
+    The percentile lies between the sorted values next to its index q / 100 (n - 1); the histogram gives
+    those values without sorting.  Only when the two bracketing values (one more on each side, for the
+    index's rounding) straddle the limit is np.percentile itself asked: the same answer, bit for bit."""
+    n = img.size
+    j = int(q / 100.0 * (n - 1))
+    cum = np.cumsum(hist)
+    lo_v, hi_v = np.searchsorted(cum, [max(j - 1, 0), min(j + 2, n - 1)], side="right")
+    if hi_v < limit:
+        return True
+    if lo_v >= limit:
+        return False
+    return float(np.percentile(img, q)) < limit
 
 @dataclass(frozen=True)
 class PipelineConfig:
@@ -123,10 +141,12 @@ class StereoPipeline:
         if not isinstance(img, np.ndarray) or img.dtype != np.uint8 or img.shape != (h, w):
             shape = getattr(img, "shape", None)
             return f"{name} image is not a {h} x {w} uint8 array (got {getattr(img, 'dtype', type(img))} {shape})"
-        if float(np.percentile(img, 99)) < self.config.dark_dn:
+        hist = cv2.calcHist([img], [0], None, [256], [0, 256]).ravel()  # exact counts: n < 2^24
+        if _percentile_below(img, hist, 99.0, self.config.dark_dn):
             return f"{name} image is black (too dark to match)"
-        if float(np.mean(img == 255)) > self.config.saturated_fraction:
-            return f"{name} image is saturated ({np.mean(img == 255):.0%} of pixels at 255)"
+        at_255 = float(hist[255]) / img.size  # np.mean(img == 255): an exact count over n
+        if at_255 > self.config.saturated_fraction:
+            return f"{name} image is saturated ({at_255:.0%} of pixels at 255)"
         return None
 
     def process(self, left: np.ndarray, right: np.ndarray, level_from_rover: np.ndarray | None = None,
