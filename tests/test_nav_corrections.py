@@ -616,3 +616,47 @@ def test_the_longer_give_up_bound_gets_out_of_a_rock_row_vl2_seed515(tmp_path):
     full, _ = _run(tmp_path, m, "ten_pi")
     assert full.status == "success" and full.collisions == 0
     assert full.distance_m > 2 * case.grid_path  # the way round: a long search, not a corridor the rover missed
+
+
+def test_boxed_in_beside_and_behind_with_the_centre_clear_moves_ahead_scripted():
+    """A rock on the right (the centre clear), the search's turn away from it and the turn the other way both
+    refused (hazards beside the front corners), the back-off refused (a hazard behind): read as before, the rover
+    looked again, saw the same view and made the same three requests until the give-up bound.  With the correction
+    it drives the nominal translation ahead, where the view is clear, and arrives at a goal 3 m ahead."""
+
+    def at_spot(p: Pose) -> bool:
+        return math.hypot(p.x, p.y) < 0.10
+
+    def view(p: Pose):
+        return RIGHT if at_spot(p) else CLEAR
+
+    def refuse(p: Pose, motion) -> bool:
+        return at_spot(p) and (isinstance(motion, Turn) or motion.distance < 0)
+
+    goal, start = (3.0, 0.0), Pose(0.0, 0.0, 0.0)
+    lit = NavigationParameters(advance_when_boxed=False)
+    req, _, _, refusals = _scripted(Rocky3Navigator(goal=goal, params=lit), start, view, 600, refuse)
+    assert isinstance(req, Failed) and "motions refused without progress" in req.reason
+    assert refusals >= 12
+    req, _, pose, refusals = _scripted(Rocky3Navigator(goal=goal), start, view, 600, refuse)
+    assert isinstance(req, Arrived) and math.hypot(pose.x - goal[0], pose.y - goal[1]) <= 0.25
+    assert refusals == 3  # the two turns and the back-off, then ahead
+
+
+@pytest.mark.slow
+def test_boxed_in_beside_and_behind_moves_ahead_corner_mars_nominal_seed42(tmp_path):
+    """bench/unseen_missions/corner.r7 on mars_nominal seed 42, stereo (a mission written without looking at the
+    terrain, session 19): going west from (13, 8) m the vehicle meets a rock beside it; from there the stereo view
+    shows the right blocked and the centre clear, the hazard check refuses both turns and the back-off, and "look
+    again" repeats them until "12 motions refused without progress".  With the correction the rover moves ahead
+    out of the box and finishes the mission."""
+    m = ROOT / "bench" / "unseen_missions" / "corner.r7"
+    spec = dict(terrain="mars_nominal", seed=42, perception="stereo")
+    lit = run_mission(RunSpec(str(m), **spec), tmp_path / "literal", figures="record",
+                      nav_params=NavigationParameters(advance_when_boxed=False))
+    assert lit.status == "failed" and lit.failure_category == "nav.no_path"
+    assert "12 motions refused without progress" in lit.failure_reason
+    fixed = run_mission(RunSpec(str(m), **spec), tmp_path / "fixed", figures="record")
+    assert fixed.status == "success"
+    ev = [json.loads(line) for line in (tmp_path / "fixed" / "events.jsonl").read_text(encoding="utf-8").splitlines()]
+    assert any(e["detail"] == "moved ahead, out of the box" for e in ev if e["machine"] == "navigation")

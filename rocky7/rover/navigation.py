@@ -106,6 +106,9 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
 - When the back-off before a turn back toward a refused turn is refused too (a hazard behind), the rover is
   boxed in on that side: the search turns on the other way, past the side obstacle, instead of looking again
   from the same pose and repeating the same requests (``turn_on_when_boxed``).
+- When both of the search's turns and the back-off were refused (hazards beside and behind) and the view from
+  that stance and heading shows the centre clear, the rover drives the nominal translation ahead (checked like
+  every motion) instead of looking again and repeating the three refused requests (``advance_when_boxed``).
 - A side obstacle (centre clear) whose turn away would bring the vehicle back to a heading its search has already
   seen blocked since the rover last translated, with a one-sided obstacle on the other side seen from there too,
   is threaded along (step 6), as Fig. 7a's "obstacles on both sides in turn": a search in a sector closed by
@@ -224,6 +227,7 @@ class NavigationParameters:
     thread_before_search_repeats: bool = True  # CORRECTION Fig. 6: a turn away back over a heading searched from here: thread
     final_approach: bool = True  # CORRECTION Fig. 6: near the goal, blocked or refused: drive to a stance the map allows
     retrace_when_boxed: bool = True  # CORRECTION Fig. 6: refused all round: back along the way the vehicle came
+    advance_when_boxed: bool = True  # CORRECTION Fig. 6: both turns and the back-off refused, centre clear: go ahead
     retrace_distance: float = 4 * NOMINAL_TRANSLATION  # [m] how far a retrace goes back (project choice)
     max_retraces: int = 2  # retraces without progress before the refusals' or the stops' bound gives up (project choice)
     final_approach_reach: float = VEHICLE_LENGTH  # [m] beyond the tolerance, where the final approach is tried
@@ -956,6 +960,18 @@ class Rocky3Navigator:
                 on = f"turned nominal rotation {'right' if way > 0 else 'left'}, away from the refused side"
                 return self._go(NavState.TURN_IN_PLACE, f"{reason}: boxed in, the search turns on the other way",
                                 lambda: self._turn_then_detect(-way * nom, on))
+            looks = self._stance_looks
+            if self.params.advance_when_boxed and looks and looks[-1][1] in ("left", "right", "clear") \
+                    and abs(float(wrap_angle(looks[-1][0] - self.pose.heading))) < 1e-9:
+                # CORRECTION Fig. 6: both of the search's turns and the back-off were refused (hazards beside and
+                # behind), while the view from here, at this heading, shows the centre clear.  "Look again" gave the
+                # same view and the same three refusals until the give-up bound, though the way ahead was open
+                # (bench/unseen_missions/corner.r7, mars_nominal seed 42, stereo: a rock met beside the vehicle,
+                # another behind it).  The rover drives on the nominal translation ahead, checked as every motion is.
+                ahead = self._forward(self.params.nominal_translation)
+                return self._go(NavState.TURN_IN_PLACE, f"{reason}: boxed in beside and behind, the centre clear",
+                                lambda: self._move(ahead, lambda: self._go(
+                                    NavState.OBSTACLE_DETECT, "moved ahead, out of the box", self._do_detect)))
             return self._go(NavState.OBSTACLE_DETECT, f"{reason}: look again", self._do_detect)
         # a forward motion into a remembered hazard: as a centre obstacle (step 5), in the search's direction
         self.alley_length = 0.0
