@@ -478,7 +478,9 @@ def test_boxed_in_behind_the_search_turns_on_the_other_way_vl2_seed500(tmp_path)
     side obstacle, and the rover gets out and arrives, touching nothing."""
     case, m = _bench_case(tmp_path, "vl2", 500)
     assert case.goal == (2.12, 8.93)
-    lit, ev = _run(tmp_path, m, "literal", turn_on_when_boxed=False, max_turn_without_progress=BOUND_6PI)
+    # (advance_when_boxed off too: it gets out of this box another way, ahead - session 19's correction)
+    lit, ev = _run(tmp_path, m, "literal", turn_on_when_boxed=False, advance_when_boxed=False,
+                   max_turn_without_progress=BOUND_6PI)
     assert lit.status == "failed" and lit.failure_category == "nav.no_path"
     assert "rad without progress" in lit.failure_reason
     nav = [e for e in ev if e["machine"] == "navigation"]
@@ -529,7 +531,7 @@ def test_boxed_in_behind_the_search_turns_on_the_other_way_scripted():
 
     goal = (6.0 * math.cos(1.0), 6.0 * math.sin(1.0))
     start = Pose(spot[0], spot[1], 1.0)
-    lit = NavigationParameters(turn_on_when_boxed=False)
+    lit = NavigationParameters(turn_on_when_boxed=False, advance_when_boxed=False)  # (the latter gets out ahead)
     req, turns, _, refusals = _scripted(Rocky3Navigator(goal=goal, params=lit), start, view, 600, refuse)
     assert isinstance(req, Failed) and "without progress" in req.reason
     assert refusals >= 6 and len(turns) >= 12  # the same sector swept again and again

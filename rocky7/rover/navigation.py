@@ -387,6 +387,7 @@ class Rocky3Navigator:
         # the step-5 looks since the rover last translated: (heading [rad], "left" / "right" a one-sided obstacle
         # with the centre clear, "blocked" the centre or both sides, "clear")
         self._stance_looks: list[tuple[float, str]] = []
+        self._boxed_advance: Motion | None = None  # the move ahead out of a box (``advance_when_boxed``)
         self._awaiting: str | None = None  # what the last request expects
         self._after_move: Callable[[], Request] | None = None
         self._cameras = CameraEnd.FRONT
@@ -942,6 +943,10 @@ class Rocky3Navigator:
         # each the straight refused and the turn on the outer side refused, made the other way back (stereo,
         # bench/bench_nav.py vl2 seed 326: beside a rock it had touched, until 12 refusals); remembered, the second
         # refused turn is "the other way too" and the rover backs off.  A made translation still forgets it.
+        if m is not None and m is self._boxed_advance:
+            # the move ahead out of the box refused too (a hazard ahead as well): as before it, look again
+            self._boxed_advance = None
+            return self._go(NavState.OBSTACLE_DETECT, f"{reason}: look again", self._do_detect)
         if isinstance(m, Straight) and m.distance < 0:
             if boxed != 0.0 and self.params.turn_on_when_boxed:
                 # CORRECTION Fig. 6 (with ``no_turn_back_to_refusal``): the view asked for a turn back toward a
@@ -967,8 +972,10 @@ class Rocky3Navigator:
                 # behind), while the view from here, at this heading, shows the centre clear.  "Look again" gave the
                 # same view and the same three refusals until the give-up bound, though the way ahead was open
                 # (bench/unseen_missions/corner.r7, mars_nominal seed 42, stereo: a rock met beside the vehicle,
-                # another behind it).  The rover drives on the nominal translation ahead, checked as every motion is.
-                ahead = self._forward(self.params.nominal_translation)
+                # another behind it).  The rover drives on the nominal translation ahead, checked as every motion is;
+                # refused too, it looks again as before (bench_nav vl2 seed 500, oracle: a step 5 turn there instead
+                # swung the search until the turning bound).
+                ahead = self._boxed_advance = self._forward(self.params.nominal_translation)
                 return self._go(NavState.TURN_IN_PLACE, f"{reason}: boxed in beside and behind, the centre clear",
                                 lambda: self._move(ahead, lambda: self._go(
                                     NavState.OBSTACLE_DETECT, "moved ahead, out of the box", self._do_detect)))

@@ -34,7 +34,6 @@ from rocky7.rover.vision.subpixel import subpixel
 from rocky7.rover.vision.triangulate import triangulate
 
 
-
 def _percentile_below(img: np.ndarray, hist: np.ndarray, q: float, limit: float) -> bool:
     """``np.percentile(img, q) < limit`` for a uint8 image, from its histogram ``hist`` (256 counts).
 
@@ -50,6 +49,7 @@ def _percentile_below(img: np.ndarray, hist: np.ndarray, q: float, limit: float)
     if lo_v >= limit:
         return False
     return float(np.percentile(img, q)) < limit
+
 
 @dataclass(frozen=True)
 class PipelineConfig:
