@@ -304,7 +304,21 @@ class StereoCapture:
     world_from_rover: np.ndarray  # (4, 4)
 
 
-_RADIANCE_CACHE: dict[tuple, tuple[Any, np.ndarray]] = {}
+_RADIANCE_CACHE: dict[tuple, tuple[Any, Any]] = {}  # (terrain, version, sun) -> (terrain, (base, detail))
+_SUNLESS_CACHE: dict[tuple, tuple[Any, Any]] = {}  # (terrain, version) -> (terrain, _sunless_grids' grids)
+
+
+def _kept(cache: dict[tuple, tuple[Any, Any]], key: tuple, terrain: Any, size: int, make: Any) -> Any:
+    """``cache[key]``'s value, made by ``make()`` and kept (the oldest of ``size`` entries dropped) when missing;
+    an entry counts only for the very ``terrain`` object it was made from (``id`` may be reused)."""
+    hit = cache.get(key)
+    if hit is not None and hit[0] is terrain:
+        return hit[1]
+    value = make()
+    if len(cache) >= size:
+        cache.pop(next(iter(cache)))
+    cache[key] = (terrain, value)
+    return value
 
 
 def invalidate_render_cache() -> None:
@@ -333,35 +347,24 @@ def _radiance_grid(terrain: Any, sun: np.ndarray) -> tuple[np.ndarray, np.ndarra
     if version is None:  # no change counter: notice digging and dumping by the heights' sum (0.4 ms)
         h0 = np.asarray(terrain.heights)
         version = (h0.ctypes.data, float(h0.sum(dtype=np.float64)))
-    key = (id(terrain), version, tuple(np.round(sun, 9)))
-    hit = _RADIANCE_CACHE.get(key)
-    if hit is not None and hit[0] is terrain:
-        return hit[1]
-    gx, gy, norm, smooth, detail = _sunless_grids(terrain, version)
-    if sun[2] <= 0:
-        base = (smooth * np.full_like(gx, AMBIENT * 0.2)).astype(np.float32)
-    else:  # the formula above, compiled: NumPy's operations one for one (render_kernel.shade_kernel)
-        base = np.empty_like(smooth)
+
+    def shade() -> tuple[np.ndarray, np.ndarray]:
+        gx, gy, norm, smooth, detail = _kept(_SUNLESS_CACHE, (id(terrain), version), terrain, 2,
+                                             lambda: _sunless_grids(terrain))
+        if sun[2] <= 0:  # night: the sky's glow, AMBIENT * 0.2 everywhere
+            return (smooth * np.float32(AMBIENT * 0.2)).astype(np.float32), detail
+        base = np.empty_like(smooth)  # the formula above, compiled: NumPy's operations one for one
         _render_kernels()[3](gx, gy, norm, smooth, float(sun[0]), float(sun[1]), float(sun[2]), AMBIENT,
                              max(float(sun[2]), 0.2), base)
-    rad = (base, detail)
-    if len(_RADIANCE_CACHE) >= 4:
-        _RADIANCE_CACHE.pop(next(iter(_RADIANCE_CACHE)))
-    _RADIANCE_CACHE[key] = (terrain, rad)
-    return rad
+        return base, detail
+
+    return _kept(_RADIANCE_CACHE, (id(terrain), version, tuple(np.round(sun, 9))), terrain, 4, shade)
 
 
-_SUNLESS_CACHE: dict[tuple, tuple[Any, tuple[np.ndarray, ...]]] = {}
-
-
-def _sunless_grids(terrain: Any, version: Any) -> tuple[np.ndarray, ...]:
-    """The parts of :func:`_radiance_grid` that do not depend on the sun, cached per terrain and ``version``
-    (the sun moves every minute, the ground only when dug): the height field's gradient ``gx``, ``gy`` and
-    ``norm`` = |(-gx, -gy, 1)|, the smoothed albedo and the texture ``detail``, all (ny, nx) float32."""
-    key = (id(terrain), version)
-    hit = _SUNLESS_CACHE.get(key)
-    if hit is not None and hit[0] is terrain:
-        return hit[1]
+def _sunless_grids(terrain: Any) -> tuple[np.ndarray, ...]:
+    """The parts of :func:`_radiance_grid` that do not depend on the sun, kept per terrain and version (the sun
+    moves every minute, the ground only when dug): the height field's gradient ``gx``, ``gy`` and
+    ``norm`` = |(-gx, -gy, 1)|, the smoothed albedo and the texture ``detail``, all (ny, nx) float32, read-only."""
     h = np.asarray(terrain.heights, dtype=np.float32)
     gy, gx = np.gradient(h, float(terrain.resolution))
     norm = np.sqrt(gx * gx + gy * gy + 1.0)
@@ -371,9 +374,6 @@ def _sunless_grids(terrain: Any, version: Any) -> tuple[np.ndarray, ...]:
     grids = (gx, gy, norm, smooth, detail)
     for g in grids:
         g.setflags(write=False)
-    if len(_SUNLESS_CACHE) >= 2:
-        _SUNLESS_CACHE.pop(next(iter(_SUNLESS_CACHE)))
-    _SUNLESS_CACHE[key] = (terrain, grids)
     return grids
 
 
