@@ -85,12 +85,16 @@ def rover_of_session_12(monkeypatch) -> None:
     every run a little, so that the place a scenario is about is no longer reached the same way (a different
     stance, another goal's way); the behaviour each test is about depends on none of them (their own tests:
     tests/test_run_faults.py, tests/test_hazard_allowance.py, tests/test_stereo_horizon.py,
-    tests/test_dig_site.py)."""
+    tests/test_dig_site.py).  Session 20's hazard memory that moves with a global fix is off too (its own tests:
+    tests/test_hazard_reframe.py)."""
     import functools
 
     from rocky7.rover import science_ops
     from rocky7.rover.estimation import StateEstimator
+    from rocky7.rover.motion_check import HazardMemory
     from rocky7.rover.vision import pipeline
+
+    monkeypatch.setattr(HazardMemory, "reframe", lambda self, old, new: None)
 
     monkeypatch.setattr(StateEstimator, "track_gyro_bias", lambda self, rates: None)
     monkeypatch.setattr(pipeline, "PipelineConfig", functools.partial(pipeline.PipelineConfig, height_allowance=0.0,

@@ -19,7 +19,7 @@ from rocky7.rover.navigation import (
     Arrived, Classified, DetectObstacles, Failed, Localized, Moved, NavigationParameters, Rocky3Navigator,
 )
 from rocky7.world.readings import ObstacleClassification, RegionReport
-from rocky7.hardware.vehicle import Pose, Turn, wrap_angle
+from rocky7.hardware.vehicle import Arc, Pose, Straight, Turn, wrap_angle
 
 FREE, ROCK = RegionReport(0.0, 0.0), RegionReport(1.0, 0.0)
 CLEAR = ObstacleClassification(FREE, FREE, FREE)
@@ -646,12 +646,17 @@ def test_boxed_in_beside_and_behind_with_the_centre_clear_moves_ahead_scripted()
 
 
 @pytest.mark.slow
-def test_boxed_in_beside_and_behind_moves_ahead_corner_mars_nominal_seed42(tmp_path):
+def test_boxed_in_beside_and_behind_moves_ahead_corner_mars_nominal_seed42(tmp_path, monkeypatch):
     """bench/unseen_missions/corner.r7 on mars_nominal seed 42, stereo (a mission written without looking at the
     terrain, session 19): going west from (13, 8) m the vehicle meets a rock beside it; from there the stereo view
     shows the right blocked and the centre clear, the hazard check refuses both turns and the back-off, and "look
     again" repeats them until "12 motions refused without progress".  With the correction the rover moves ahead
-    out of the box and finishes the mission."""
+    out of the box and finishes the mission.  (The box was also of the rover's making: its hazard memory stayed
+    behind when a lander fix moved the estimate.  Since session 20 the memory moves with the fix
+    (``HazardMemory.reframe``) and the rover is not boxed in there; the case is run on the memory as it was.)"""
+    from rocky7.rover.motion_check import HazardMemory
+
+    monkeypatch.setattr(HazardMemory, "reframe", lambda self, old, new: None)
     m = ROOT / "bench" / "unseen_missions" / "corner.r7"
     spec = dict(terrain="mars_nominal", seed=42, perception="stereo")
     lit = run_mission(RunSpec(str(m), **spec), tmp_path / "literal", figures="record",
@@ -662,3 +667,105 @@ def test_boxed_in_beside_and_behind_moves_ahead_corner_mars_nominal_seed42(tmp_p
     assert fixed.status == "success"
     ev = [json.loads(line) for line in (tmp_path / "fixed" / "events.jsonl").read_text(encoding="utf-8").splitlines()]
     assert any(e["detail"] == "moved ahead, out of the box" for e in ev if e["machine"] == "navigation")
+
+
+def _stopped_arc_run(params: NavigationParameters, refuse_first_back: bool = False):
+    """Scripted: facing east, the goal 4 m ahead; the first look shows the right blocked, so the search turns left
+    0.5 rad and advances 25 cm, and the loop arcs back toward the goal (radius 3 m).  The second arc is stopped
+    where it starts (a rock beside the vehicle).  Returns the motions asked for, in order (the made ones and the
+    stopped or refused ones), and the final request."""
+    from nav_util import scripted
+    from rocky7.rover.motion_check import _reduced
+
+    trail: list = []
+    nav = Rocky3Navigator(goal=(4.0, 0.0), params=params, trail=lambda: trail)
+    asked: list = []
+    looks, arcs = [0], [0]
+
+    def view(_p: Pose, _req):
+        looks[0] += 1
+        return RIGHT if looks[0] == 1 else CLEAR
+
+    def made(_p: Pose, move) -> None:
+        trail[:] = _reduced(trail, move.motion)
+
+    def stop(_p: Pose, move) -> str | None:
+        asked.append(move)
+        if isinstance(move.motion, Arc) and move.motion.distance > 0:
+            arcs[0] += 1
+            if arcs[0] == 2:
+                return "collision: chassis hit rock 1"
+        return None
+
+    def refuse(_p: Pose, move) -> str | None:
+        if refuse_first_back and arcs[0] == 2 and isinstance(move.motion, Arc) and move.motion.distance < 0:
+            asked.append(move)
+            return "refused: hazard"
+        return None
+
+    req, *_ = scripted(nav, Pose(0.0, 0.0, 0.0), view, 300, refuse=refuse, made=made, stop=stop)
+    return asked, req
+
+
+def test_a_stopped_arc_backs_off_along_the_way_it_came():
+    """The back-off after a stopped arc: by default the nominal translation straight back along the heading the arcs
+    had turned to; with ``back_off_along_track`` the arc made before it driven back (the track), checked with the
+    track's 4 cm margin, then the turn away from the stop as before.  Refused, the straight back-off."""
+    along = NavigationParameters(back_off_along_track=True)
+    lit, req = _stopped_arc_run(NavigationParameters())
+    assert isinstance(req, Arrived)
+    kinds = [m.motion for m in lit[:6]]
+    assert kinds[:4] == [Turn(0.5), Straight(0.25), Arc(-3.0, 0.25), Arc(-3.0, 0.25)]  # the second arc stopped
+    assert kinds[4] == Straight(-0.25) and lit[4].margin is None and kinds[5] == Turn(0.5)
+    fixed, req = _stopped_arc_run(along)
+    assert isinstance(req, Arrived)
+    assert [m.motion for m in fixed[:4]] == kinds[:4]
+    assert fixed[4].motion == Arc(-3.0, -0.25) and fixed[4].margin == pytest.approx(0.04)  # the first arc undone
+    assert fixed[5].motion == Turn(0.5)  # then away from the stop (the arcs turned right)
+    refused, req = _stopped_arc_run(along, refuse_first_back=True)
+    assert isinstance(req, Arrived)
+    assert refused[4].motion == Arc(-3.0, -0.25) and refused[5].motion == Straight(-0.25)  # refused: straight back
+
+
+def test_a_turn_stopped_part_way_is_turned_back_then_backs_off_along_the_way_in():
+    """With ``back_off_along_track``, a turn about the nominal axis stopped after half of it (a front corner met a
+    rock): the part made turned back, then the 25 cm straight the vehicle came by driven back (the track), then the
+    turn away from the stop."""
+    from nav_util import VEH
+    from rocky7.rover.navigation import Move
+
+    start = Pose(0.0, 0.0, 0.0)
+    trail: list = [Straight(0.5)]  # the way in, made by an earlier command
+    nav = Rocky3Navigator(goal=(-2.0, 3.0), params=NavigationParameters(back_off_along_track=True), trail=lambda: trail)
+    req = nav.start()
+    req = nav.feed(Localized(start))
+    assert isinstance(req, Move) and isinstance(req.motion, Turn) and req.motion.angle > 1.0  # to face the goal
+    half = Turn(req.motion.angle / 2)
+    pose = VEH.apply(start, half)
+    trail.append(half)
+    req = nav.feed(Moved(pose, False, "collision: chassis hit rock 3"))
+    assert isinstance(req, DetectObstacles)  # the rear cameras
+    req = nav.feed(Classified(CLEAR))
+    assert isinstance(req, Move) and req.motion == Turn(-half.angle) and req.margin == pytest.approx(0.04)
+    pose = VEH.apply(pose, req.motion)
+    req = nav.feed(Moved(pose))
+    assert isinstance(req, Move) and req.motion == Straight(-0.25) and req.margin == pytest.approx(0.04)
+    pose = VEH.apply(pose, req.motion)
+    req = nav.feed(Moved(pose))
+    assert isinstance(req, Move) and isinstance(req.motion, Turn) and req.motion.angle < 0  # away from the stop
+
+
+@pytest.mark.slow
+def test_back_off_along_the_way_in_bench_nav_vl2_seed_1806_oracle(tmp_path):
+    """bench/bench_nav.py vl2 seed 1806, ORACLE perception (the fresh set 1800-1829, session 19): arcing round a
+    rock it had seen (rock 44, 29 cm high), the rover's left side met it (the estimate had drifted 12 cm since the
+    look); the back-off straight back along the new heading met it again.  Along the way in
+    (``back_off_along_track``), it does not."""
+    _, m = _bench_case(tmp_path, "vl2", 1806)
+    lit = run_mission(RunSpec(str(m), perception="oracle"), tmp_path / "literal", figures="record")
+    ev = [json.loads(line) for line in (tmp_path / "literal" / "events.jsonl").read_text(encoding="utf-8").splitlines()]
+    hits = [e for e in ev if e["event"] == "collision"]
+    assert lit.collisions == 2 and all("rock 44" in e["detail"] for e in hits)
+    fixed = run_mission(RunSpec(str(m), perception="oracle"), tmp_path / "fixed", figures="record",
+                        nav_params=NavigationParameters(back_off_along_track=True))
+    assert fixed.status == "success" and fixed.collisions == 1

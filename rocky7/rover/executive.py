@@ -742,7 +742,9 @@ class Executive:
         return c
 
     def localize(self) -> str | None:
-        """Lander fix (or beacon range and bearing with the sun heading); None on success, else why not."""
+        """Lander fix (or beacon range and bearing with the sun heading); None on success, else why not.  The
+        hazard memory moves with the estimate's jump (``HazardMemory.reframe``)."""
+        before = self.estimator.pose
         self._level_attitude()
         self._sun_heading()
         if self.localization == "lander":
@@ -764,6 +766,7 @@ class Executive:
             rs, bs = self.world.beacon_device.sigma(r.range)
             f = self.estimator.update_beacon(r, self.world.beacon_device.position, rs, bs, self.world.time)
             self.emit("navigation", "fix", "beacon fix", x=f.x, y=f.y, sigma=f.sigma)
+        self.hazards.reframe(before, self.estimator.pose)
         self._record()
         return None
 

@@ -68,6 +68,16 @@ stereo hazard map is not trusted over the wheels); they are forgotten beyond ``M
 So after backing off, the navigator's next move towards the same place is refused and it turns its search
 way (Fig. 6 step 5 for a refused move) instead of stopping against the same rock again.
 
+The memory is a map of the ground about the vehicle, in the frame of its pose estimate: what it holds was placed
+with the estimate of its time, which dead reckoning carries along with the vehicle.  A global fix (a lander or
+beacon fix, ``Executive.localize``) makes the estimate jump by the drift since the last one - a median 6 cm,
+a 90th percentile 21 cm, a 99th 38 cm on the product batch's tuning runs (seeds 10-29, 2,692 fixes) - while
+the ground it had seen stayed where it was relative to the vehicle.  So ``reframe`` moves every remembered point,
+cell and pose with the estimate's jump: a hazard seen just before the fix keeps its place beside the vehicle,
+instead of moving by the jump against ``MARGIN``'s 5 cm for the drift.  (A point seen long before the fix, when
+the estimate had drifted less, is moved too far: the memory keeps points within ``MEMORY_RADIUS`` of the
+vehicle, most of them seen in the last few metres.)
+
 The memory also keeps the vehicle's *track*: the motions made, as made (``add_drive``), reduced - turns in a row
 merged into one, a straight or an arc continued or reversed by the next merged into it - up to ``TRACK_LENGTH`` of
 translation.  It is the way the vehicle came, which the navigator retraces when every motion from a stance is
@@ -175,6 +185,30 @@ class HazardMemory:
         if len(self.faint):
             self.faint = self.faint[~self._on_driven(self.faint)]
         self.track = _reduced(self.track, motion)
+
+    def reframe(self, old: Pose, new: Pose) -> None:
+        """Carry the memory along with a jump of the estimate from ``old`` to ``new`` (a global fix, module
+        docstring): every remembered point, cell and pose keeps its place relative to the vehicle."""
+        dh = float(wrap_angle(new.heading - old.heading))
+        if old.x == new.x and old.y == new.y and dh == 0.0:
+            return
+        c, s = math.cos(dh), math.sin(dh)
+
+        def moved(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            dx, dy = x - old.x, y - old.y
+            return new.x + c * dx - s * dy, new.y + s * dx + c * dy
+
+        for name in ("points", "faint", "contacts"):
+            p = getattr(self, name)
+            if len(p):
+                setattr(self, name, np.column_stack(moved(p[:, 0], p[:, 1])))
+        for name in ("seen", "driven"):
+            k = getattr(self, name)
+            if len(k):
+                setattr(self, name, _keys(*moved(*_centres(k))))
+        for end, was in self.looked_from.items():
+            x, y = moved(np.array([was.x]), np.array([was.y]))
+            self.looked_from[end] = Pose(float(x[0]), float(y[0]), float(wrap_angle(was.heading + dh)))
 
     def _on_driven(self, pts: np.ndarray) -> np.ndarray:
         """Per point: True when it lies on ground the vehicle has driven over."""

@@ -120,6 +120,10 @@ literal rule failed); Fig. 6's seven steps and Table 5's values are unchanged:
   as a dead end and searches on from there, at most ``max_retraces`` times without progress
   (``retrace_when_boxed``); likewise after ``max_interrupted_moves`` motions stopped by rocks without progress.
 
+An option, measured and not the default (``back_off_along_track``, ``Rocky3Navigator._way_in``): the RECOVER
+state's back-off after a stopped arc or turn follows the way the vehicle came instead of the nominal translation
+straight back along the new heading, which often meets the rock beside the vehicle again.
+
 Give-up bounds (a fault, never an endless loop), all settings:
 ``max_turn_without_progress`` (default 10 pi: five full searches around; started again after a retrace) of
 turning made - turn-in-place and arc heading change alike; a turn the hazard check refused is not
@@ -228,6 +232,8 @@ class NavigationParameters:
     final_approach: bool = True  # CORRECTION Fig. 6: near the goal, blocked or refused: drive to a stance the map allows
     retrace_when_boxed: bool = True  # CORRECTION Fig. 6: refused all round: back along the way the vehicle came
     advance_when_boxed: bool = True  # CORRECTION Fig. 6: both turns and the back-off refused, centre clear: go ahead
+    back_off_along_track: bool = False  # a stopped arc or turn backs off along the way it came (measured, not the
+    # default: ``Rocky3Navigator._way_in``)
     retrace_distance: float = 4 * NOMINAL_TRANSLATION  # [m] how far a retrace goes back (project choice)
     max_retraces: int = 2  # retraces without progress before the refusals' or the stops' bound gives up (project choice)
     final_approach_reach: float = VEHICLE_LENGTH  # [m] beyond the tolerance, where the final approach is tried
@@ -399,6 +405,10 @@ class Rocky3Navigator:
         self._boxed_why = ""  # and the fault it stands in for
         self._retrace_made = 0  # motions of the retrace under way made
         self._boxed_category = NAV_NO_PATH  # the category of that fault
+        self._way_back: list[Motion] = []  # the back-off along the way in still to make (``back_off_along_track``)
+        self._way_back_then: Callable[[], Request] | None = None  # what follows it (None: no such back-off under way)
+        self._way_back_made = 0  # its motions made
+        self._moved_from: Pose | None = None  # the estimate where the last motion started
 
     # -- public ---------------------------------------------------------------------------------
     @property
@@ -452,6 +462,8 @@ class Rocky3Navigator:
                     why = f"no way to the goal found: {self.refused} motions refused without progress ({response.reason})"
                     return self._start_retrace(why) or self._fail(why)
                 self._after_move = None
+                if self._way_back_then is not None:
+                    return self._way_back_refused()
                 boxed, self._boxed_turn = self._boxed_turn, 0.0
                 return self._final_approach() or self._do_refused(response.reason or "refused", boxed)
             if not isinstance(self._last_motion, Turn):
@@ -461,6 +473,8 @@ class Rocky3Navigator:
                 self._dead_end_turn = 0.0
                 self._stance_looks = []
             if not response.completed:
+                backing = self._way_back_then is not None  # the back-off along the way in stopped: as a back-off
+                self._way_back, self._way_back_then = [], None
                 self.interrupted += 1
                 if self.interrupted >= self.params.max_interrupted_moves:
                     r = response.reason or ""
@@ -471,7 +485,7 @@ class Rocky3Navigator:
                 self._after_move = None
                 self.alley_length = 0.0
                 self.previous_obstacle = None
-                return self._go(NavState.RECOVER, f"motion stopped: {response.reason}", self._do_recover)
+                return self._go(NavState.RECOVER, f"motion stopped: {response.reason}", lambda: self._do_recover(backing))
             if self.motions >= self.params.max_motions:
                 return self._fail(f"no way to the goal found within {self.params.max_motions} motions")
             if self.turned_without_progress > self.params.max_turn_without_progress:
@@ -507,6 +521,7 @@ class Rocky3Navigator:
 
     def _move(self, motion: Motion, then: Callable[[], Request], cameras: CameraEnd = CameraEnd.FRONT,
               margin: float | None = None) -> Move:
+        self._moved_from = self.pose
         self.motions += 1
         self._last_motion = motion
         self._cameras = cameras
@@ -885,9 +900,10 @@ class Rocky3Navigator:
             turn = m.distance / m.radius
         return -math.copysign(1.0, turn) if turn != 0.0 else self.search_direction
 
-    def _do_recover(self) -> Request:
+    def _do_recover(self, backing: bool = False) -> Request:
+        """After a stopped motion; ``backing``: it was one of the back-off along the way in (``_way_in``)."""
         m = self._last_motion
-        if isinstance(m, Straight) and m.distance < 0:
+        if backing or (isinstance(m, Straight) and m.distance < 0):
             return self._go(NavState.OBSTACLE_DETECT, "a backward motion stopped: look again", self._do_detect)
         if self.params.check_rear_before_retreat:
             self._awaiting = "recover"
@@ -908,7 +924,73 @@ class Rocky3Navigator:
         def then() -> Request:
             return self._turn_then_detect(away * self.params.nominal_rotation, "backed off and turned away from the stop")
 
+        plan = self._way_in() if isinstance(self._last_motion, (Arc, Turn)) else []
+        if plan:
+            self._way_back, self._way_back_then, self._way_back_made = plan, then, 0
+            return self._way_back_step()
         return self._move(Straight(-self.params.nominal_translation), then, cameras=CameraEnd.REAR)
+
+    def _way_in(self) -> list[Motion]:
+        """The back-off after a stopped arc or turn (``back_off_along_track``): the way the vehicle came.
+
+        The RECOVER state's back-off (a project addition) is the nominal translation straight back.  After an arc
+        or a turn, straight back is not the way the vehicle came: an arc that met a rock beside the vehicle (the
+        cameras see only ahead) leaves the rock alongside, and straight back along the new heading swings the rear
+        wheels into it; the contact model stops the back-off against the same rock (bench/unseen_missions, seeds
+        40-43, stereo: 7 of the 22 arcs and turns stopped in those 60 runs; bench_nav vl2 seed 1806, oracle).
+        With this option the way back is the stopped motion's made part undone, then the translations before it
+        undone newest first (``HazardMemory.track``, a retrace that stops at the turn before them) up to the
+        nominal translation, each checked with ``TRACK_MARGIN`` (the vehicle's outline swept that ground); short of
+        the nominal translation, it goes on straight back.  Refused at its first motion, the rover backs off straight.
+
+        Measured (bench/RESULTS-nav.md "Session 20"), on top of the hazard memory that moves with a fix: collisions
+        337 -> 304 on the product batch's tuning runs (seeds 10-29) and 118 -> 115 on its report runs (seeds 0-9),
+        21 -> 17 on bench_nav's fresh set 1900-1929; but successes 250 -> 248 of 275 and 124 -> 122 of 136 feasible
+        plans (+1 on bench_nav).  Fewer touches for no gain in missions finished, within the noise of one batch:
+        so not the default."""
+        if not self.params.back_off_along_track or self.trail is None:
+            return []
+        trail = list(self.trail())
+        stopped: list[Motion] = []
+        if isinstance(self._last_motion, Turn):
+            assert self.pose is not None and self._moved_from is not None
+            made = float(wrap_angle(self.pose.heading - self._moved_from.heading))
+            stopped = [Turn(-made)] if abs(made) > 1e-6 else []  # the stopped turn's made part, turned back
+            if not (trail and isinstance(trail[-1], Turn) and abs(trail[-1].angle - made) < SAME_TURN):
+                trail = []  # the track's turn holds turns made before it too: no way in beyond them
+            trail = trail[:-1]
+        k = len(trail)
+        while k and not isinstance(trail[k - 1], Turn):
+            k -= 1  # the translations since the last turn
+        plan = stopped + retrace_plan(trail[k:], self.params.nominal_translation)
+        left = self.params.nominal_translation - sum(abs(m.distance) for m in plan if not isinstance(m, Turn))
+        if left > 1e-6:
+            plan.append(Straight(-left))
+        return [] if len(plan) == 1 and isinstance(plan[0], Straight) else plan
+
+    def _way_back_step(self) -> Request:
+        m = self._way_back.pop(0)
+        back = not isinstance(m, Turn) and m.distance < 0
+
+        def made() -> Request:
+            self._way_back_made += 1
+            if self._way_back:
+                return self._way_back_step()
+            then, self._way_back_then = self._way_back_then, None
+            assert then is not None
+            return then()
+
+        return self._move(m, made, cameras=CameraEnd.REAR if back else CameraEnd.FRONT, margin=TRACK_MARGIN)
+
+    def _way_back_refused(self) -> Request:
+        """A motion of the back-off along the way in refused: refused at its first, the straight back-off as before;
+        later, what follows the back-off."""
+        then, made = self._way_back_then, self._way_back_made
+        self._way_back, self._way_back_then = [], None
+        assert then is not None
+        if not made:
+            return self._move(Straight(-self.params.nominal_translation), then, cameras=CameraEnd.REAR)
+        return then()
 
     # -- a motion the hazard check refused (motion_check.py) ----------------------------------------------
     def _do_refused(self, reason: str, boxed: float = 0.0) -> Request:
@@ -1106,6 +1188,10 @@ class Rocky3Navigator:
                             f"large orientation error {e:.2f} rad within medium distance {d:.2f} m: face the goal",
                             self._do_turn_to_goal)
         return self._move(Arc(math.copysign(p.arc_radius_small, e), p.nominal_translation), back)
+
+
+SAME_TURN = 0.05  # [rad] the track's last turn is the stopped turn's made part when within this of the estimate's
+# heading change over it (the commanded part against the gyro's; a merged search turn differs by 0.5 rad or more)
 
 
 def retrace_plan(trail: Sequence[Motion], distance: float) -> list[Motion]:
