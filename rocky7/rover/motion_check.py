@@ -93,7 +93,9 @@ import cv2
 import numpy as np
 
 from rocky7.constants import VEHICLE_LENGTH, VEHICLE_WIDTH, WHEEL_DIAMETER
-from rocky7.hardware.vehicle import WHEEL_NAMES, WHEEL_WIDTH, Arc, Motion, Pose, Straight, Turn, Vehicle, wrap_angle
+from rocky7.hardware.vehicle import (
+    WHEEL_NAMES, WHEEL_WIDTH, Arc, Motion, Pose, Straight, Turn, Vehicle, to_rover, to_site, wrap_angle,
+)
 from rocky7.world.readings import LocalHazards
 
 MAX_RANGE = 1.3  # [m] ahead of the vehicle centre: hazards taken from a look (the 0.8 m the regions cover, plus
@@ -189,26 +191,23 @@ class HazardMemory:
     def reframe(self, old: Pose, new: Pose) -> None:
         """Carry the memory along with a jump of the estimate from ``old`` to ``new`` (a global fix, module
         docstring): every remembered point, cell and pose keeps its place relative to the vehicle."""
-        dh = float(wrap_angle(new.heading - old.heading))
-        if old.x == new.x and old.y == new.y and dh == 0.0:
+        if old == new:
             return
-        c, s = math.cos(dh), math.sin(dh)
 
-        def moved(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            dx, dy = x - old.x, y - old.y
-            return new.x + c * dx - s * dy, new.y + s * dx + c * dy
+        def moved(p: np.ndarray) -> np.ndarray:  # (k, 2) site points, the same in the vehicle's frame
+            return to_site(new, to_rover(old, p))
 
         for name in ("points", "faint", "contacts"):
-            p = getattr(self, name)
-            if len(p):
-                setattr(self, name, np.column_stack(moved(p[:, 0], p[:, 1])))
+            if len(getattr(self, name)):
+                setattr(self, name, moved(getattr(self, name)))
         for name in ("seen", "driven"):
-            k = getattr(self, name)
-            if len(k):
-                setattr(self, name, _keys(*moved(*_centres(k))))
+            if len(getattr(self, name)):
+                q = moved(np.column_stack(_centres(getattr(self, name))))
+                setattr(self, name, _keys(q[:, 0], q[:, 1]))
+        dh = float(wrap_angle(new.heading - old.heading))
         for end, was in self.looked_from.items():
-            x, y = moved(np.array([was.x]), np.array([was.y]))
-            self.looked_from[end] = Pose(float(x[0]), float(y[0]), float(wrap_angle(was.heading + dh)))
+            q = moved(np.array([[was.x, was.y]]))[0]
+            self.looked_from[end] = Pose(float(q[0]), float(q[1]), float(wrap_angle(was.heading + dh)))
 
     def _on_driven(self, pts: np.ndarray) -> np.ndarray:
         """Per point: True when it lies on ground the vehicle has driven over."""

@@ -969,9 +969,6 @@ class Rocky3Navigator:
         return [] if len(plan) == 1 and isinstance(plan[0], Straight) else plan
 
     def _way_back_step(self) -> Request:
-        m = self._way_back.pop(0)
-        back = not isinstance(m, Turn) and m.distance < 0
-
         def made() -> Request:
             self._way_back_made += 1
             if self._way_back:
@@ -980,7 +977,7 @@ class Rocky3Navigator:
             assert then is not None
             return then()
 
-        return self._move(m, made, cameras=CameraEnd.REAR if back else CameraEnd.FRONT, margin=TRACK_MARGIN)
+        return self._track_move(self._way_back.pop(0), made)
 
     def _way_back_refused(self) -> Request:
         """A motion of the back-off along the way in refused: refused at its first, the straight back-off as before;
@@ -1109,10 +1106,13 @@ class Rocky3Navigator:
         return self._go(NavState.RETRACE, f"{why}: boxed in, back along the way in ({back:.2f} m)", self._retrace_step)
 
     def _retrace_step(self) -> Request:
-        m = self._retrace.pop(0)
+        return self._track_move(self._retrace.pop(0), self._retrace_step)
+
+    def _track_move(self, m: Motion, then: Callable[[], Request]) -> Move:
+        """A motion back along the track: with the cameras that face it, checked with ``TRACK_MARGIN`` (the
+        vehicle's outline swept that ground)."""
         back = not isinstance(m, Turn) and m.distance < 0
-        return self._move(m, self._retrace_step, cameras=CameraEnd.REAR if back else CameraEnd.FRONT,
-                          margin=TRACK_MARGIN)
+        return self._move(m, then, cameras=CameraEnd.REAR if back else CameraEnd.FRONT, margin=TRACK_MARGIN)
 
     def _retrace_moved(self, response: Moved) -> Request | None:
         """A retrace's motion answered: its next motion, the retrace's end (done, or refused after some of it was
