@@ -61,6 +61,9 @@ def _seeds(text: str) -> list[int]:
             from None
 
 
+MAX_TIME_LIMIT_S = 1e9  # [s] about 31 years: the run's alarm (setitimer, a timer thread) takes no more than ~9.2e9 s
+
+
 def _positive(text: str) -> float:
     try:
         v = float(text)
@@ -68,6 +71,9 @@ def _positive(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
     if not v > 0:
         raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+    if not v <= MAX_TIME_LIMIT_S:  # inf, 1e300: the run's alarm cannot be set, so every run would end as error
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_TIME_LIMIT_S:.0e} seconds, got {text!r}; "
+                                         "leave --time-limit out for no limit")
     return v
 
 

@@ -29,6 +29,8 @@ import importlib
 import io
 import json
 import math
+import zipfile
+import zlib
 from collections.abc import Callable, Iterator
 from pathlib import Path, PurePath, PurePosixPath
 from typing import Any
@@ -259,7 +261,9 @@ def _entries(folder: Path, dest: Path) -> Iterator[tuple[Callable[..., Any], tup
         try:
             with np.load(io.BytesIO(_read_capped(npz)), allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}
-        except (ValueError, OSError, EOFError) as err:
+        except (ValueError, OSError, EOFError, zipfile.BadZipFile, zlib.error, NotImplementedError, KeyError) as err:
+            # a cut-short or damaged archive: zipfile's own errors (BadZipFile; NotImplementedError for a
+            # compression method a flipped byte names) are none of ValueError and OSError
             raise UserError(f"{npz}: cannot be read ({err})", hint="draw the run again") from None
     dec = _Decoder(src, dest, arrays)
     for n, e in enumerate(doc["figures"]):

@@ -45,6 +45,7 @@ SCHEMA = "rocky7.camera_model/1"
 BOARD_INNER = (9, 6)  # inner corners (columns, rows) of the target: project choice
 BOARD_SQUARE = 0.025  # [m] square size of the target: project choice (~10 px at 0.4 m)
 DEFAULT_MODEL_PATH = Path(__file__).resolve().parent.parent / "data" / "camera_model.json"
+MAX_MODEL_FILE_BYTES = 1 << 20  # [bytes] a camera model is a few KiB; a larger file is refused (project choice)
 
 
 @dataclass(frozen=True)
@@ -301,24 +302,61 @@ def save_model(pairs: dict[str, PairCalibration], path: Path, note: str = "") ->
 
 def load_model(path: Path | str | None = None) -> dict[str, PairCalibration]:
     """Read a camera model file (default: the calibrated ``rocky7/data/camera_model.json``)."""
+    from rocky7.safe_io import UnsafeFile, read_bytes_capped
+
     path = Path(path) if path is not None else DEFAULT_MODEL_PATH
+    if not path.exists() and not path.is_symlink():
+        raise UserError(f"{path}: camera model file not found", hint="run `rocky7 calibrate` to create it")
+    try:  # a regular file under its cap: never a FIFO nobody writes (a hang) or /dev/zero (all memory)
+        raw = read_bytes_capped(path, MAX_MODEL_FILE_BYTES, "camera model")
+    except UnsafeFile as err:
+        raise UserError(f"{path}: {err.message}", hint=err.hint) from None
     try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise UserError(f"{path}: camera model file not found", hint="run `rocky7 calibrate` to create it") from None
-    except (OSError, ValueError) as err:
-        raise UserError(f"{path}: cannot read camera model: {err}") from None
+        doc = json.loads(raw.decode("utf-8"))
+    except (ValueError, RecursionError) as err:  # RecursionError: absurdly deep nesting
+        raise UserError(f"{path}: cannot read camera model: {str(err)[:200] or 'nested too deeply'}",
+                        hint="give a model file written by `rocky7 calibrate`") from None
     if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
         raise UserError(f"{path}: not a rocky7 camera model (schema must be {SCHEMA!r})")
     out = {}
+    pairs = doc.get("pairs")
+    if not isinstance(pairs, dict) or not pairs:
+        raise UserError(f"{path}: malformed camera model: 'pairs' must be an object of stereo pairs",
+                        hint="give a model file written by `rocky7 calibrate`")
     try:
-        for end, p in doc["pairs"].items():
+        for end, p in pairs.items():
             cams = [CameraCalibration(np.array(p[s]["K"], float), np.array(p[s]["D"], float).reshape(4),
                                       float(p[s]["rms_px"]), int(p[s]["views"])) for s in ("left", "right")]
             out[end] = PairCalibration(cams[0], cams[1], np.array(p["R"], float).reshape(3, 3),
                                        np.array(p["T_m"], float).reshape(3), float(p["stereo_rms_px"]),
                                        np.array(p["rover_from_left"], float).reshape(4, 4),
                                        (int(p["image_size"][0]), int(p["image_size"][1])))
-    except (KeyError, TypeError, ValueError) as err:
-        raise UserError(f"{path}: malformed camera model: missing or bad {err}") from None
+    except (KeyError, TypeError, ValueError, IndexError, OverflowError) as err:
+        raise UserError(f"{path}: malformed camera model: missing or bad {err}",
+                        hint="give a model file written by `rocky7 calibrate`") from None
+    for end, pair in out.items():
+        why = _pair_problem(pair)
+        if why:
+            raise UserError(f"{path}: pair {str(end)[:40]!r}: {why}",
+                            hint="give a model file written by `rocky7 calibrate`")
     return out
+
+
+MAX_IMAGE_SIDE = 4096  # [px] a camera model's image side, at most (the cameras are 320 x 240 and 256 x 248)
+
+
+def _pair_problem(pair: PairCalibration) -> str | None:
+    """What makes a parsed pair unusable (non-finite numbers, a focal length that is not positive, an image
+    size the rectifier cannot allocate), or None."""
+    arrays = {"left K": pair.left.K, "left D": pair.left.D, "right K": pair.right.K, "right D": pair.right.D,
+              "R": pair.R, "T_m": pair.T, "rover_from_left": pair.rover_from_left}
+    for name, a in arrays.items():
+        if not np.isfinite(a).all():
+            return f"{name} holds a number that is not finite"
+    for side, cam in (("left", pair.left), ("right", pair.right)):
+        if not (cam.K[0, 0] > 0 and cam.K[1, 1] > 0):
+            return f"{side} K: the focal lengths (K[0][0], K[1][1]) must be positive"
+    w, h = pair.image_size
+    if not (1 <= w <= MAX_IMAGE_SIDE and 1 <= h <= MAX_IMAGE_SIDE):
+        return f"image_size {str(w)[:12]} x {str(h)[:12]}: each side must be from 1 to {MAX_IMAGE_SIDE} px"
+    return None

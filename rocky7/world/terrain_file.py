@@ -292,6 +292,13 @@ ROCK_KEYS = ("x", "y", "diameter", "height", "material", "burial")
 MODELS = ("golombek_rapp", "none")
 
 
+MAX_KEY_PARTS = 32  # dotted parts of one TOML key, at most (a terrain file's keys have three: project choice)
+_KEY_PART = r"""(?:[A-Za-z0-9_-]+|"[^"\n]*"|'[^'\n]*')"""
+# a key's first part (not preceded by a key character or a dot), then MAX_KEY_PARTS more after dots: a match
+# starts only at a key's first part, so the search is linear in the file
+_LONG_DOTTED_KEY = re.compile(rf"(?<![A-Za-z0-9_.\-\"']){_KEY_PART}(?:[ \t]*\.[ \t]*{_KEY_PART}){{{MAX_KEY_PARTS}}}")
+
+
 def read_terrain_file(path: Path, *, budget: bool = True) -> TerrainSettings:
     """Parse and validate one terrain file; raises UserError naming the file and key on any problem.
 
@@ -305,11 +312,22 @@ def read_terrain_file(path: Path, *, budget: bool = True) -> TerrainSettings:
     except UnsafeFile as err:
         raise UserError(f"{path}: {err.message}", hint=err.hint) from None
     try:
-        doc = tomllib.loads(raw.decode("utf-8"))
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
         raise UserError(f"{path}: not UTF-8 text (byte {err.start})") from None
+    long_key = _LONG_DOTTED_KEY.search(text)
+    if long_key is not None:  # tomllib's time grows with the square of a key's parts: 20,000 parts take 9 s
+        line = text.count("\n", 0, long_key.start()) + 1
+        raise UserError(f"{path}:{line}: a dotted key of more than {MAX_KEY_PARTS} parts",
+                        hint="terrain keys have at most three parts (rocks.materials.basalt); "
+                        "see terrains/README.md for the format")
+    try:
+        doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise UserError(f"{path}: not valid TOML: {err}", hint="see terrains/README.md for the format") from None
+    except RecursionError:  # tomllib parses nested arrays and inline tables recursively
+        raise UserError(f"{path}: not valid TOML: arrays or inline tables nested too deeply",
+                        hint="see terrains/README.md for the format") from None
     r = _Reader(path)
     r.check_keys(doc, TOP_KEYS, "")
     d = TerrainSettings(name=safe_name(path.stem))

@@ -112,6 +112,12 @@ class StereoPipeline:
         pairs = model if isinstance(model, dict) else load_model(model)
         self.end = end
         self.config = config or PipelineConfig()
+        if end not in pairs:
+            from rocky7.errors import UserError
+
+            raise UserError(f"{model if model is not None and not isinstance(model, dict) else 'the camera model'}: "
+                            f"holds no {end} stereo pair (it has: {', '.join(map(str, pairs)) or 'none'})",
+                            hint="give a model file written by `rocky7 calibrate`")
         self.pair = pairs[end]
         self.rectifier = Rectifier(self.pair)
         lv = self.config.level

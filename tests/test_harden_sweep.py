@@ -1,0 +1,223 @@
+"""A hostile-user sweep over every sub-command: each input here once gave a traceback, a hang, an unclear
+message or a lost result; now each is one clear ``rocky7: error: FILE...`` message and a non-zero exit."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+import pytest
+
+from rocky7.cli import main
+from rocky7.rover.calibration import DEFAULT_MODEL_PATH
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def clean(err: str) -> None:
+    assert "Traceback" not in err and "Error:" not in err.replace("rocky7: error:", "")
+
+
+# ------------------------------------------------------------------------------- batch --time-limit
+
+
+@pytest.mark.parametrize("value", ["inf", "1e10", "1e300"])
+def test_a_time_limit_beyond_the_alarm_is_a_usage_error_not_every_run_an_error(value, tmp_path, capsys):
+    """``--time-limit inf`` was accepted, and every run of the batch then ended with status error
+    (OverflowError from setitimer in each run's error.log)."""
+    out = tmp_path / "b"
+    with pytest.raises(SystemExit) as ex:
+        main(["batch", "tests/data/missions/batch_short.r7", "--terrains", "flat", "--seeds", "0", "--jobs", "1",
+              "--perception", "oracle", "--time-limit", value, "--out", str(out), "-q"])
+    assert ex.value.code == 2
+    err = capsys.readouterr().err
+    assert "argument --time-limit: must be at most 1e+09 seconds" in err and "leave --time-limit out" in err
+    clean(err)
+    assert not out.exists()  # nothing ran
+
+
+def test_a_time_limit_of_a_billion_seconds_is_still_accepted():
+    from rocky7.batch_cli import _positive
+
+    assert _positive("1e9") == 1e9 and _positive("30") == 30.0
+
+
+# ------------------------------------------------------------------------- figures: a damaged figures.npz
+
+
+def _recorded_run(tmp_path: Path) -> Path:
+    """A run folder with a recording of one figure (figures.json naming an array in figures.npz)."""
+    import numpy as np
+
+    from rocky7.draw.recorded import FIGURES_JSON, FIGURES_NPZ, SCHEMA
+
+    run = tmp_path / "runs" / "r1"
+    run.mkdir(parents=True)
+    doc = {"schema": SCHEMA, "figures": [{"fn": "rocky7.draw.science_figs:draw_nothing", "args": [{"__array__": "a0"}],
+                                          "kwargs": {}}]}
+    (run / FIGURES_JSON).write_text(json.dumps(doc), encoding="utf-8")
+    buf = run / FIGURES_NPZ
+    np.savez(buf, a0=np.arange(100.0))
+    return run
+
+
+@pytest.mark.parametrize("damage", ["cut", "flipped"])
+def test_a_damaged_figures_npz_is_one_message_naming_it(damage, tmp_path, capsys):
+    """A cut-short figures.npz raised zipfile.BadZipFile (neither ValueError nor OSError): a traceback."""
+    run = _recorded_run(tmp_path)
+    npz = run / "figures.npz"
+    data = npz.read_bytes()
+    if damage == "cut":
+        npz.write_bytes(data[:300])
+    else:  # the central directory's compression method of the only member
+        b = bytearray(data)
+        cd = b.rfind(b"PK\x01\x02")
+        b[cd + 10] = 0x63
+        npz.write_bytes(bytes(b))
+    assert main(["figures", str(run)]) == 1
+    err = capsys.readouterr().err
+    assert f"rocky7: error: {npz}: cannot be read (" in err and "hint: draw the run again" in err
+    clean(err)
+
+
+# ------------------------------------------------------------------------------------ stereo --model
+
+
+def _model(tmp_path: Path, edit=None, text: str | None = None, name: str = "model.json") -> Path:
+    p = tmp_path / name
+    if text is not None:
+        p.write_text(text, encoding="utf-8")
+        return p
+    doc = json.loads(DEFAULT_MODEL_PATH.read_text(encoding="utf-8"))
+    if edit is not None:
+        edit(doc)
+    p.write_text(json.dumps(doc), encoding="utf-8")
+    return p
+
+
+def _stereo(model: Path | str, tmp_path: Path) -> list[str]:
+    return ["stereo", "flat", "--pose", "7.5", "3", "1.57", "--model", str(model), "-o", str(tmp_path / "so")]
+
+
+def _size(d, v):
+    d["pairs"]["front"]["image_size"] = v
+
+
+def _k(d, v):
+    d["pairs"]["front"]["left"]["K"][0][0] = v
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda d: _size(d, [100000, 100000]), "pair 'front': image_size 100000 x 100000: each side must be from 1 to 4096 px"),
+    (lambda d: _size(d, [0, -5]), "pair 'front': image_size 0 x -5"),
+    (lambda d: _size(d, [5]), "malformed camera model: missing or bad list index out of range"),
+    (lambda d: _k(d, float("nan")), "pair 'front': left K holds a number that is not finite"),
+    (lambda d: _k(d, 0.0), "pair 'front': left K: the focal lengths (K[0][0], K[1][1]) must be positive"),
+    (lambda d: d.update(pairs=[]), "malformed camera model: 'pairs' must be an object of stereo pairs"),
+    (lambda d: d["pairs"].pop("front"), "holds no front stereo pair (it has: rear)"),
+])
+def test_a_camera_model_with_bad_values_is_one_message(edit, words, tmp_path, capsys):
+    """An image size of 100000 px asked OpenCV for 40 GB (cv2.error traceback), 0 px failed an OpenCV
+    assertion, a NaN or zero focal length ran on and classified garbage, a model without the pair asked for
+    raised KeyError."""
+    m = _model(tmp_path, edit)
+    assert main(_stereo(m, tmp_path)) == 1
+    err = capsys.readouterr().err
+    assert f"rocky7: error: {m}: {words}" in err and "hint: give a model file written by `rocky7 calibrate`" in err
+    clean(err)
+    assert not (tmp_path / "so").exists()
+
+
+def test_a_deeply_nested_camera_model_is_one_message(tmp_path, capsys):
+    """``[[[[...`` 100,000 deep raised RecursionError out of json.loads."""
+    m = _model(tmp_path, text="[" * 100_000)
+    assert main(_stereo(m, tmp_path)) == 1
+    err = capsys.readouterr().err
+    assert f"rocky7: error: {m}: cannot read camera model: maximum recursion depth" in err
+    clean(err)
+
+
+def test_a_camera_model_that_is_a_fifo_is_refused_at_once(tmp_path, capsys):
+    """A FIFO nobody writes hung ``rocky7 stereo --model`` forever (Path.read_text blocks on it)."""
+    fifo = tmp_path / "model.json"
+    os.mkfifo(fifo)
+    t0 = time.monotonic()
+    assert main(_stereo(fifo, tmp_path)) == 1
+    assert time.monotonic() - t0 < 30
+    err = capsys.readouterr().err
+    assert f"rocky7: error: {fifo}: is a named pipe (FIFO), not a camera model file" in err
+    clean(err)
+
+
+def test_a_camera_model_that_is_a_device_is_refused(tmp_path, capsys):
+    assert main(_stereo("/dev/zero", tmp_path)) == 1
+    err = capsys.readouterr().err
+    assert "rocky7: error: /dev/zero: is a character device, not a camera model file" in err
+    clean(err)
+
+
+def test_the_shipped_camera_models_still_load():
+    from rocky7.rover.calibration import load_model
+    from rocky7.world.lander_camera import LANDER_MODEL_PATH
+
+    assert set(load_model()) == {"front", "rear"}
+    assert set(load_model(LANDER_MODEL_PATH)) == {"lander"}
+
+
+# --------------------------------------------------------------------------------------- terrain TOML
+
+
+@pytest.mark.parametrize("text", [
+    "x = " + "[" * 200_000 + "]" * 200_000 + "\n",
+    "x = " + "{a=" * 50_000 + "1" + "}" * 50_000 + "\n",
+])
+def test_a_deeply_nested_terrain_file_is_one_message(text, tmp_path, capsys):
+    """tomllib parses nested arrays and inline tables recursively: RecursionError, a traceback from
+    ``rocky7 terrain``; ``rocky7 check`` of a mission naming the file blamed the mission ("the mission is
+    nested too deeply") at its line 1."""
+    t = tmp_path / "deep.toml"
+    t.write_text(text, encoding="utf-8")
+    assert main(["terrain", str(t), "-o", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err
+    assert f"rocky7: error: {t}: not valid TOML: arrays or inline tables nested too deeply" in err
+    clean(err)
+    mission = tmp_path / "m.r7"
+    mission.write_text('mission "m"\nterrain "deep.toml"\n', encoding="utf-8")
+    assert main(["check", str(mission)]) == 1
+    err = capsys.readouterr().err
+    assert f"{mission}:2:9: error: terrain file `deep.toml`: not valid TOML: arrays or inline tables nested" in err
+    assert "the mission is nested too deeply" not in err
+    clean(err)
+
+
+@pytest.mark.parametrize("text, line", [
+    ("a." * 500_000 + "b = 1\n", 1),  # tomllib: hours (its time grows with the square of the key's parts)
+    ("[" + "a." * 100_000 + "b]\n", 1),  # 30 s
+    ('[terrain]\nname = "x"\n' + "a . " * 40 + "b = 1\n", 3),
+])
+def test_a_terrain_file_with_a_very_long_dotted_key_is_refused_at_once(text, line, tmp_path, capsys):
+    t = tmp_path / "dots.toml"
+    t.write_text(text, encoding="utf-8")
+    t0 = time.monotonic()
+    assert main(["terrain", str(t), "-o", str(tmp_path / "out")]) == 1
+    assert time.monotonic() - t0 < 20
+    err = capsys.readouterr().err
+    assert f"rocky7: error: {t}:{line}: a dotted key of more than 32 parts" in err
+    assert "hint: terrain keys have at most three parts" in err
+    clean(err)
+
+
+def test_dotted_keys_of_a_few_parts_and_dotted_strings_still_read(tmp_path):
+    from rocky7.world.terrain_file import read_terrain_file
+
+    text = (REPO / "terrains" / "mars_nominal.toml").read_text(encoding="utf-8")
+    text = text.replace('name = "mars_nominal"', 'name = "ok"').replace('description = "', 'description = "a.b.c.d.e.f ')
+    text = text.replace("[site]\nwidth = 15.0", "[site]\n'width' = 15.0")  # a quoted key
+    t = tmp_path / "ok.toml"
+    t.write_text(text.replace('[terrain]\nname = "ok"\n', '[terrain]\n"name" = "ok"\n'), encoding="utf-8")
+    s = read_terrain_file(t)
+    assert s.name == "ok" and s.width == 15.0
+    assert s.description.startswith("a.b.c.d.e.f ")
