@@ -91,12 +91,9 @@ def run(args: argparse.Namespace) -> int:
         return 1
     seed = None
     if args.seed is not None:
-        try:
-            seed = int(args.seed)
-        except ValueError:
-            raise UserError(f"--seed: expected a non-negative integer, got '{args.seed}'") from None
-        if seed < 0:
-            raise UserError(f"--seed: expected a non-negative integer, got {seed}")
+        from rocky7.cli_args import parse_seed
+
+        seed = parse_seed(args.seed, "--seed")
     terrain = args.terrain or res.queue.settings.terrain
     from rocky7.world.terrain import check_terrain
     from rocky7.world.terrain_file import resolve_terrain
@@ -124,6 +121,8 @@ def run(args: argparse.Namespace) -> int:
                    localization=args.localization)
     s = res.queue.settings
     out = Path(args.out) if args.out else default_run_dir(spec, terrain, seed if seed is not None else s.seed)
+    if out.exists() and not out.is_dir():  # else a bare "File exists" once the mission has been compiled and loaded
+        raise UserError(f"{out}: exists and is not a folder", hint="give another --out")
     bar = None
     progress = None
     if not args.no_progress and sys.stderr.isatty():

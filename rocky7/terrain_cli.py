@@ -49,16 +49,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _int(text: str, flag: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise UserError(f"{flag}: expected a non-negative integer, got '{text}'") from None
-    if v < 0:
-        raise UserError(f"{flag}: expected a non-negative integer, got {v}")
-    return v
-
-
 def _float(text: str, flag: str) -> float:
     try:
         v = float(text)
@@ -119,7 +109,9 @@ def write_rock_csv(terrain, path: Path) -> None:  # noqa: ANN001
 
 
 def run(args: argparse.Namespace) -> int:
-    seed = _int(args.seed, "--seed")
+    from rocky7.cli_args import parse_seed
+
+    seed = parse_seed(args.seed, "--seed")
     resolution = _float(args.resolution, "--resolution") if args.resolution is not None else None
     if resolution is not None and not 0.001 <= resolution <= 1.0:
         raise UserError(f"--resolution: expected a cell size between 0.001 and 1 m, got {resolution:g}")

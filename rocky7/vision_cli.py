@@ -9,6 +9,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from rocky7.cli_args import seed_type
+
+DAY_S = 86400.0  # [s] a day of local solar time (the stereo command's --time)
+
 STEREO_EPILOG = """\
 examples:
   rocky7 stereo vl2 --seed 0 --pose 7.5 3 1.5708          front pair, rover at (7.5, 3) m heading north
@@ -37,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Render one stereo view of a terrain and run the rover's stereo pipeline on it.",
                        epilog=STEREO_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     s.add_argument("terrain", metavar="TERRAIN", help="terrain name (flat, mars_nominal, vl1, vl2) or a terrain file")
-    s.add_argument("--seed", type=int, default=0, help="terrain and sensor-noise seed (default 0)")
+    s.add_argument("--seed", type=seed_type, default=0, help="terrain and sensor-noise seed (default 0)")
     s.add_argument("--pose", type=float, nargs=3, required=True, metavar=("X", "Y", "HEADING"),
                    help="rover position [m] in the site frame and heading [rad] from east, counter-clockwise")
     s.add_argument("--end", choices=("front", "rear"), default="front", help="which stereo pair (default front)")
@@ -53,7 +57,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        epilog=CALIBRATE_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     c.add_argument("-o", "--output", metavar="PATH", help="model file (default rocky7/data/camera_model.json)")
     c.add_argument("--views", type=int, default=40, help="target poses per pair (default 40)")
-    c.add_argument("--seed", type=int, default=0, help="seed of the target poses and image noise (default 0)")
+    c.add_argument("--seed", type=seed_type, default=0, help="seed of the target poses and image noise (default 0)")
     c.add_argument("--lander", action="store_true",
                    help="calibrate the lander's stereo camera instead "
                         "(default -o rocky7/data/lander_camera_model.json)")
@@ -112,6 +116,11 @@ def run_stereo(args: argparse.Namespace) -> int:
         from rocky7.errors import UserError
 
         raise UserError(f"--pose {x} {y} {heading}: values must be finite numbers")
+    if not 0.0 <= args.time <= DAY_S:  # NaN too: the renderer's sun then lit nothing and the run went on
+        from rocky7.errors import UserError
+
+        raise UserError(f"--time {args.time:g}: the local solar time is from 0 to {DAY_S:g} s after midnight",
+                        hint="e.g. --time 36000 for 10:00, --time 54000 for 15:00")
     terrain = load_terrain(args.terrain, seed=args.seed)
     pipe = StereoPipeline(args.end, model=args.model)
     if not cam.in_site(terrain, x, y):

@@ -221,3 +221,133 @@ def test_dotted_keys_of_a_few_parts_and_dotted_strings_still_read(tmp_path):
     s = read_terrain_file(t)
     assert s.name == "ok" and s.width == 15.0
     assert s.description.startswith("a.b.c.d.e.f ")
+
+
+# --------------------------------------------------------------------------- batch: one folder per run
+
+
+def _summaries(out: Path) -> dict[str, dict]:
+    rows = [json.loads(line) for line in (out / "results.jsonl").read_text(encoding="utf-8").splitlines()]
+    return {r["run_dir"]: json.loads((out / r["run_dir"] / "summary.json").read_text(encoding="utf-8")) for r in rows}
+
+
+def test_two_terrains_of_one_stem_get_two_run_folders(tmp_path):
+    """``--terrains flat,other/flat.toml``: both runs went to runs/dig-flat-seed0-stereo, the second's files
+    over the first's, and both rows named that one folder."""
+    from test_batch_runners import synthetic_run
+
+    from rocky7.harness.batch import BatchPlan, run_batch
+
+    plan = BatchPlan(missions=("m/dig.r7",), terrains=("flat", "other/flat.toml"), seeds=(0,))
+    run_batch(plan, tmp_path, jobs=1, run_fn=synthetic_run, progress=False, report=False)
+    s = _summaries(tmp_path)
+    assert len(s) == 2
+    assert sorted(v["terrain"] for v in s.values()) == ["flat", "other/flat.toml"]
+    assert all(d.startswith("runs/dig-flat-seed0-stereo-") for d in s)
+
+
+def test_a_second_batch_command_into_the_folder_keeps_the_first_ones_run_folders(tmp_path):
+    """``rocky7 batch a/dig.r7 --out X`` then ``rocky7 batch b/dig.r7 --out X``: each plan alone has one
+    mission of stem dig, so b's run took a's folder and overwrote it (a's row then named b's files)."""
+    from test_batch_runners import synthetic_run
+
+    from rocky7.harness.batch import BatchPlan, run_batch
+
+    for m in ("a/dig.r7", "b/dig.r7"):
+        run_batch(BatchPlan(missions=(m,), terrains=("flat",), seeds=(0, 1)), tmp_path, jobs=1,
+                  run_fn=synthetic_run, progress=False, report=False)
+    s = _summaries(tmp_path)
+    assert len(s) == 4
+    for d, summ in s.items():  # each row's folder holds that row's run
+        assert summ["run_dir"].endswith(d)
+    by_mission = {(v["mission"], v["seed"]): d for d, v in s.items()}
+    assert by_mission[("a/dig.r7", 0)] == "runs/dig-flat-seed0-stereo"  # the first command's names unchanged
+    assert by_mission[("b/dig.r7", 0)].startswith("runs/dig-flat-seed0-stereo-")
+    assert len(set(by_mission.values())) == 4
+    # run again: nothing runs, every row keeps its folder
+    again = run_batch(BatchPlan(missions=("b/dig.r7",), terrains=("flat",), seeds=(0, 1)), tmp_path, jobs=1,
+                      run_fn=synthetic_run, progress=False, report=False)
+    assert again.ran == 0 and _summaries(tmp_path) == s
+
+
+def test_run_folder_names_without_a_clash_are_unchanged():
+    from rocky7.harness.batch import BatchPlan
+
+    names = BatchPlan(missions=("missions/dig.r7", "x/dig.r7", "missions/seismometer.r7"), terrains=("vl1", "vl2"),
+                      seeds=(0, 3), perception="oracle").folder_names()
+    assert "seismometer-vl2-seed3-oracle" in names.values()
+    assert sum(n.startswith("dig-") and n.endswith("-vl1-seed0-oracle") for n in names.values()) == 2
+    assert len(set(names.values())) == len(names)
+
+
+# ------------------------------------------------------------------------------------------------ seeds
+
+BIG = "99999999999999999999999"
+SEED_RANGE = "a seed is a whole number from 0 to 9,223,372,036,854,775,807 (2^63 - 1)"
+
+
+def test_a_batch_seed_beyond_int64_is_a_usage_error_before_anything_runs(tmp_path, capsys):
+    """``--seeds 99999999999999999999999`` ran the run (20 s), then writing the table raised OverflowError
+    (a traceback), and the row it left in results.jsonl made every later report refuse the folder."""
+    out = tmp_path / "b"
+    with pytest.raises(SystemExit) as ex:
+        main(["batch", "tests/data/missions/batch_short.r7", "--terrains", "flat", "--seeds", BIG, "--out", str(out),
+              "-q"])
+    assert ex.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument --seeds: '{BIG}': {SEED_RANGE}" in err
+    clean(err)
+    assert not out.exists()
+
+
+def test_the_largest_seed_is_still_a_seed():
+    from rocky7.harness.batch import parse_seeds
+
+    assert parse_seeds("9223372036854775806-9223372036854775807") == [2**63 - 2, 2**63 - 1]
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", "tests/data/missions/batch_short.r7", "--perception", "oracle", "--no-progress", "--seed", BIG],
+    ["terrain", "flat", "--seed", BIG],
+])
+def test_a_seed_beyond_int64_is_refused_by_run_and_terrain(argv, tmp_path, capsys):
+    assert main(argv + ["--out" if argv[0] == "run" else "-o", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err
+    assert f"rocky7: error: --seed: {SEED_RANGE}, got {BIG}" in err
+    clean(err)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["calibrate", "--seed", "-1"], "argument --seed: expected a non-negative integer, got -1"),  # was a traceback
+    (["stereo", "flat", "--pose", "7.5", "3", "1.57", "--seed", BIG], f"argument --seed: {SEED_RANGE}"),
+])
+def test_a_bad_seed_of_calibrate_or_stereo_is_a_usage_error(argv, words, tmp_path, capsys):
+    with pytest.raises(SystemExit) as ex:
+        main(argv + ["-o", str(tmp_path / "out")])
+    assert ex.value.code == 2
+    err = capsys.readouterr().err
+    assert words in err
+    clean(err)
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "1e300", "-3600", "86401"])
+def test_a_stereo_time_outside_the_day_is_refused(value, tmp_path, capsys):
+    """``--time nan`` rendered with no sun and went on (exit 0, a RuntimeWarning, every region unknown)."""
+    assert main(["stereo", "flat", "--pose", "7.5", "3", "1.57", f"--time={value}", "-o", str(tmp_path / "so")]) == 1
+    err = capsys.readouterr().err
+    assert "the local solar time is from 0 to 86400 s after midnight" in err and "hint: e.g. --time 36000" in err
+    clean(err)
+    assert not (tmp_path / "so").exists()
+
+
+def test_run_out_that_is_a_file_is_one_message(tmp_path, capsys):
+    """Was ``rocky7: error: FILE: File exists`` with the hint "check the path and its permissions"."""
+    f = tmp_path / "afile"
+    f.write_text("keep me\n", encoding="utf-8")
+    assert main(["run", "tests/data/missions/batch_short.r7", "--perception", "oracle", "--no-progress",
+                 "--no-worker", "--out", str(f)]) == 1
+    err = capsys.readouterr().err
+    assert f"rocky7: error: {f}: exists and is not a folder\n  hint: give another --out" in err
+    clean(err)
+    assert f.read_text(encoding="utf-8") == "keep me\n"

@@ -37,11 +37,12 @@ import threading
 import time
 import traceback
 from collections import Counter, deque
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import TYPE_CHECKING, Any
 
+from rocky7.cli_args import MAX_SEED
 from rocky7.errors import UserError
 from rocky7.harness import results as R
 from rocky7.harness.summary import PERCEPTION_MODES, STATUS_ERROR, STATUS_FAILED, RunSpec, RunSummary
@@ -79,6 +80,8 @@ def parse_seeds(text: str) -> list[int]:
             raise ValueError(f"{part!r}: seeds are non-negative integers")
         if hi < lo:
             raise ValueError(f"range {part!r} runs backwards (write {hi}-{lo})")
+        if hi > MAX_SEED:  # the table's seed column is int64: a larger seed ran, then the table could not be written
+            raise ValueError(f"{part!r}: a seed is a whole number from 0 to {MAX_SEED:,} (2^63 - 1)")
         if hi - lo + 1 + len(seeds) > MAX_SEEDS:
             raise ValueError(f"more than {MAX_SEEDS} seeds")
         seeds.update(range(lo, hi + 1))
@@ -150,8 +153,14 @@ class BatchPlan:
                  for m in self.missions for t in self.terrains for s in self.seeds]
         return sorted(specs, key=lambda sp: (sp.mission, sp.terrain, sp.seed, sp.perception))
 
-    def folder_names(self) -> dict[RunSpec, str]:
-        """A run folder name per spec: ``STEM-TERRAIN-seedN-PERCEPTION`` (a path hash where two missions share a stem)."""
+    def folder_names(self, taken: Mapping[str, tuple] | None = None) -> dict[RunSpec, str]:
+        """A run folder name per spec: ``STEM-TERRAIN-seedN-PERCEPTION`` (a path hash where two missions share a stem).
+
+        No two runs share a folder (one would overwrite the other's files): a name that two specs of the plan
+        come to (two terrain files of one stem, ``flat`` and ``other/flat.toml``), or that ``taken`` (the
+        folder names the batch folder's recorded rows hold, each with its run's key) gives to another run
+        (an earlier batch command of ``a/dig.r7`` into the folder, now ``b/dig.r7``), gets a hash of the
+        run's key."""
         stems = Counter(_stem(m) for m in self.missions)
         names = {}
         for sp in self.specs():
@@ -159,6 +168,12 @@ class BatchPlan:
             if stems[stem] > 1:
                 stem += "-" + hashlib.sha256(sp.mission.encode()).hexdigest()[:6]
             names[sp] = f"{stem}-{_stem(str(sp.terrain))}-seed{sp.seed}-{sp.perception}"
+        counts = Counter(names.values())
+        taken = taken or {}
+        for sp, name in names.items():
+            key = spec_key(sp)
+            if counts[name] > 1 or taken.get(name, key) != key:
+                names[sp] = f"{name}-{hashlib.sha256(repr(key).encode()).hexdigest()[:8]}"
         return names
 
 
@@ -348,13 +363,13 @@ def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None =
     out = Path(out_dir)
     fn = run_fn if run_fn is not None else _default_run_fn(figures)
     specs = plan.specs()
-    names = plan.folder_names()
     with R.ResultsLog(out / R.JSONL_NAME) as rlog:
         if retry_errors:
             kept = [r for r in rlog.rows if r.get("status") != STATUS_ERROR]
             if len(kept) != len(rlog.rows):
                 _rewrite_log(rlog, kept)
         done = {R.run_key(r) for r in rlog.rows}
+        names = plan.folder_names(_taken_folders(rlog.rows))
         # run the runs of one terrain and seed one after another, every mission on it: the first generates the
         # terrain and the rest read it back from the terrain cache, however many terrains and seeds the batch
         # has (in the table's order, mission by mission, a batch of more terrains and seeds than the cache
@@ -409,6 +424,19 @@ def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None =
                              jobs=workers if workers else default_jobs())
     return BatchOutcome(out_dir=out, table=table, results_csv=csv, report_index=index, ran=len(todo),
                         skipped=skipped, counts=counts)
+
+
+def _taken_folders(rows: Iterable[Mapping[str, Any]]) -> dict[str, tuple]:
+    """The run folder names the recorded rows hold (``runs/NAME`` -> NAME), each with its run's key."""
+    taken: dict[str, tuple] = {}
+    for r in rows:
+        rel = r.get("run_dir")
+        if isinstance(rel, str) and rel:
+            try:
+                taken.setdefault(PurePosixPath(rel).name, R.run_key(r))
+            except (KeyError, TypeError, ValueError):  # a row without its key: it claims no folder
+                continue
+    return taken
 
 
 def run_order(spec: RunSpec) -> tuple:

@@ -1,0 +1,43 @@
+"""Command-line values several sub-commands share, checked one way: a seed.
+
+A seed is a whole number from 0 to 2^63 - 1, as in the mission language (dsl/check.py, ``MAX_SEED``) and
+the results table (its ``seed`` column is int64: rocky7/harness/results.py); a larger one ran and then could
+not be written to the batch table, or read back by ``rocky7 report``.  Pure standard library.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from rocky7.errors import UserError
+
+MAX_SEED = 2**63 - 1
+
+
+def seed_problem(text: str) -> str | None:
+    """Why ``text`` is not a seed (None when it is one)."""
+    try:
+        v = int(text)
+    except ValueError:
+        return f"expected a non-negative integer, got '{text[:40]}'"
+    if v < 0:
+        return f"expected a non-negative integer, got {v}"
+    if v > MAX_SEED:
+        return f"a seed is a whole number from 0 to {MAX_SEED:,} (2^63 - 1), got {str(v)[:40]}"
+    return None
+
+
+def parse_seed(text: str, flag: str = "--seed") -> int:
+    """``text`` as a seed; a :class:`UserError` naming ``flag`` otherwise (exit status 1)."""
+    why = seed_problem(text)
+    if why:
+        raise UserError(f"{flag}: {why}")
+    return int(text)
+
+
+def seed_type(text: str) -> int:
+    """An ``argparse`` ``type=``: a seed, else a usage error (exit status 2)."""
+    why = seed_problem(text)
+    if why:
+        raise argparse.ArgumentTypeError(why)
+    return int(text)
