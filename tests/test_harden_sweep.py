@@ -351,3 +351,27 @@ def test_run_out_that_is_a_file_is_one_message(tmp_path, capsys):
     assert f"rocky7: error: {f}: exists and is not a folder\n  hint: give another --out" in err
     clean(err)
     assert f.read_text(encoding="utf-8") == "keep me\n"
+
+
+# ------------------------------------------------------------------- a mission off a smaller --terrain
+
+
+def test_a_goal_off_the_site_of_a_smaller_terrain_says_so(tmp_path, capsys):
+    """A mission checked on the default 15 x 25 m site, run with ``--terrain`` of a 9 x 5 m site: the plan
+    check said "rocks taller than 16 cm close it off" of a goal on a terrain without a rock."""
+    text = (REPO / "terrains" / "flat.toml").read_text(encoding="utf-8")
+    text = text.replace('name = "flat"', 'name = "small"')
+    import re
+
+    text = re.sub(r"(?m)^width = [0-9.]+", "width = 9.0", text)
+    text = re.sub(r"(?m)^length = [0-9.]+", "length = 5.0", text)
+    small = tmp_path / "small.toml"
+    small.write_text(text, encoding="utf-8")
+    mission = tmp_path / "far.r7"
+    mission.write_text('mission "far"\ngoto (7.5 m, 20 m)\ndig (14 m, 24 m) depth 5 cm\n', encoding="utf-8")
+    assert main(["run", str(mission), "--terrain", str(small), "--perception", "oracle", "--no-progress",
+                 "--no-worker", "--out", str(tmp_path / "run")]) == 1
+    out = capsys.readouterr().out
+    assert f"{mission}:2:1: goto: the goal (7.5, 20) m lies outside the terrain's 9 x 5 m site" in out
+    assert f"{mission}:3:1: dig: (14, 24) m lies outside the terrain's 9 x 5 m site" in out
+    assert "close it off" not in out

@@ -217,6 +217,16 @@ def _dig_issue(terrain: Any, x: float, y: float) -> str | None:
     return None
 
 
+def _off_site(terrain: Any, p: tuple[float, float]) -> bool:
+    """Whether ``p`` lies outside the terrain's site (a mission checked against a larger site than the terrain's:
+    ``--terrain`` names a smaller one)."""
+    return not (0.0 <= p[0] <= float(terrain.width) and 0.0 <= p[1] <= float(terrain.length))
+
+
+def _site(terrain: Any) -> str:
+    return f"{float(terrain.width):g} x {float(terrain.length):g} m"
+
+
 def check_plan(queue: CommandQueue, terrain: Any, *, localization: str = "lander") -> Feasibility:
     """The issues of ``queue`` on ``terrain`` (ground truth; module docstring)."""
     from rocky7.rover.motion_handlers import ROCK_STANDOFF
@@ -268,7 +278,9 @@ def check_plan(queue: CommandQueue, terrain: Any, *, localization: str = "lander
                 radius = rock.diameter / 2.0 + VEHICLE_LENGTH / 2.0 + ROCK_STANDOFF + tol
             if not reach().reachable(goal, radius):
                 inside = terrain.rock_at(*goal) if isinstance(t, PointTarget) else None
-                if inside is not None and inside.height > crossable_height():
+                if _off_site(terrain, goal):
+                    issue(f"the goal ({goal[0]:g}, {goal[1]:g}) m lies outside the terrain's {_site(terrain)} site")
+                elif inside is not None and inside.height > crossable_height():
                     issue(f"the goal ({goal[0]:g}, {goal[1]:g}) m is inside rock {inside.id} "
                           f"({inside.diameter * 100:.0f} cm across, {inside.height * 100:.0f} cm high) with no "
                           f"place within {tol * 100:g} cm of it that the vehicle can reach")
@@ -280,7 +292,9 @@ def check_plan(queue: CommandQueue, terrain: Any, *, localization: str = "lander
             t = p.target if c.op == "dig" else p.at
             where = (float(t.x), float(t.y))
             why = _dig_issue(terrain, *where)
-            if why is not None:
+            if _off_site(terrain, where):
+                issue(f"({where[0]:g}, {where[1]:g}) m lies outside the terrain's {_site(terrain)} site")
+            elif why is not None:
                 issue(why)
             elif not reach().can_dig(where, float(p.depth)):
                 issue(f"no place the vehicle can reach and stand at, clear of the rocks taller than "
