@@ -375,3 +375,30 @@ def test_a_goal_off_the_site_of_a_smaller_terrain_says_so(tmp_path, capsys):
     assert f"{mission}:2:1: goto: the goal (7.5, 20) m lies outside the terrain's 9 x 5 m site" in out
     assert f"{mission}:3:1: dig: (14, 24) m lies outside the terrain's 9 x 5 m site" in out
     assert "close it off" not in out
+
+
+# ---------------------------------------------------------------------------------------- run --fault
+
+
+@pytest.mark.parametrize("spec, words", [
+    ("stalled_wheel=1.5", "stalled_wheel must be 0..5, got '1.5'"),  # was "invalid literal for int() with base 10"
+    ("after=soon", "after must be a number (s), got 'soon'"),  # was "could not convert string to float"
+    ("stalled_wheel=1,stalled_wheel=2", "stalled_wheel is given twice"),  # the last one quietly won
+    ("lander_fix_lost=on", "lander_fix_lost takes no value, or one of 1, true, yes, 0, false, no; got 'on'"),  # no fault
+])
+def test_a_bad_fault_spec_is_one_message_before_the_run(spec, words, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "tests/data/missions/batch_short.r7", "--perception", "oracle", "--no-progress", "--no-worker",
+                 "--fault", spec, "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert f"rocky7: error: --fault: {words}\n  hint: e.g. --fault stalled_wheel=1,after=20" in err
+    clean(err)
+    assert not out.exists()
+
+
+def test_good_fault_specs_read_as_before():
+    from rocky7.world.sim import FaultInjection
+
+    f = FaultInjection.parse("stalled_wheel=1, after=20, lander_fix_lost, beacon_lost=no, blind_camera")
+    assert (f.stalled_wheel, f.after, f.lander_fix_lost, f.beacon_lost, f.blind_camera) == (1, 20.0, True, False, "front")
+    assert FaultInjection.parse("gyro_bias_jump=0.01,lander_fix_lost=YES").lander_fix_lost is True

@@ -101,15 +101,28 @@ class FaultInjection:
             k = k.strip()
             if k not in names:
                 raise ValueError(f"unknown fault {k!r} (known: {', '.join(sorted(names))})")
+            if k in kw:
+                raise ValueError(f"{k} is given twice")
             v = v.strip()
             if k == "stalled_wheel":
-                kw[k] = int(v)
+                try:
+                    kw[k] = int(v)
+                except ValueError:
+                    raise ValueError(f"stalled_wheel must be 0..5, got {v[:40]!r}") from None
             elif k in ("gyro_bias_jump", "after"):
-                kw[k] = float(v)
+                try:
+                    kw[k] = float(v)
+                except ValueError:
+                    raise ValueError(f"{k} must be a number ({'rad/s' if k == 'gyro_bias_jump' else 's'}), "
+                                     f"got {v[:40]!r}") from None
             elif k == "blind_camera":
                 kw[k] = v or "front"
-            else:
-                kw[k] = v.lower() in ("", "1", "true", "yes")
+            elif v.lower() in ("", "1", "true", "yes"):
+                kw[k] = True
+            elif v.lower() in ("0", "false", "no"):
+                kw[k] = False
+            else:  # was quietly False: lander_fix_lost=on injected nothing
+                raise ValueError(f"{k} takes no value, or one of 1, true, yes, 0, false, no; got {v[:40]!r}")
         return cls(**kw)
 
 
