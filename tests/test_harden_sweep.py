@@ -18,7 +18,10 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def clean(err: str) -> None:
-    assert "Traceback" not in err and "Error:" not in err.replace("rocky7: error:", "")
+    """No traceback: no "Traceback" and no line that is a bare Python exception (``KeyError: 'x'``)."""
+    import re
+
+    assert "Traceback" not in err and not re.search(r"(?m)^\w+(Error|Exception): ", err)
 
 
 # ------------------------------------------------------------------------------- batch --time-limit
@@ -402,3 +405,124 @@ def test_good_fault_specs_read_as_before():
     f = FaultInjection.parse("stalled_wheel=1, after=20, lander_fix_lost, beacon_lost=no, blind_camera")
     assert (f.stalled_wheel, f.after, f.lander_fix_lost, f.beacon_lost, f.blind_camera) == (1, 20.0, True, False, "front")
     assert FaultInjection.parse("gyro_bias_jump=0.01,lander_fix_lost=YES").lander_fix_lost is True
+
+
+# ------------------------------------------------------------------ batch: resuming over results.jsonl
+
+
+def _synthetic_batch(out: Path, seeds: tuple[int, ...] = (0, 1)):
+    from test_batch_runners import synthetic_run
+
+    from rocky7.harness.batch import BatchPlan, run_batch
+
+    return run_batch(BatchPlan(missions=("m/dig.r7",), terrains=("flat",), seeds=seeds), out, jobs=1,
+                     run_fn=synthetic_run, progress=False, report=False)
+
+
+@pytest.mark.parametrize("row, words", [
+    ({"mission": "m/dig.r7", "terrain": "flat", "seed": "abc", "perception": "stereo", "status": "success"},
+     "row 3: seed 'abc' is of the wrong type"),  # was ValueError from int() in the run keys
+    ({"status": "success"}, "row 3: mission is missing"),  # was KeyError: 'mission'
+    ({"mission": "m/dig.r7", "terrain": "flat", "seed": 7, "perception": "stereo", "status": "success",
+      "distance_m": "far"}, "row 3: distance_m 'far' is of the wrong type"),  # was pandas' ValueError
+])
+def test_resuming_a_batch_over_a_bad_row_is_one_message_naming_it(row, words, tmp_path):
+    from rocky7.errors import UserError
+
+    _synthetic_batch(tmp_path)
+    log = tmp_path / "results.jsonl"
+    before = log.read_bytes() + (json.dumps(row) + "\n").encode()
+    log.write_bytes(before)
+    with pytest.raises(UserError) as err:
+        _synthetic_batch(tmp_path, (0, 1, 2))
+    assert str(err.value).startswith(f"{log}: {words}")
+    assert "fix or remove those rows" in str(err.value)
+    assert log.read_bytes() == before  # nothing written, nothing dropped
+
+
+def test_resuming_a_bad_row_through_the_command_is_no_traceback(tmp_path, capsys):
+    _synthetic_batch(tmp_path)
+    with (tmp_path / "results.jsonl").open("a", encoding="utf-8") as fh:
+        fh.write('{"status": "success"}\n')
+    assert main(["batch", "tests/data/missions/batch_short.r7", "--terrains", "flat", "--seeds", "0", "--jobs", "1",
+                 "--perception", "oracle", "--out", str(tmp_path), "-q", "--no-report"]) == 1
+    err = capsys.readouterr().err
+    assert f"rocky7: error: {tmp_path / 'results.jsonl'}: row 3: mission is missing" in err
+    clean(err)
+
+
+def test_a_whole_last_row_without_its_newline_is_kept_not_run_again(tmp_path):
+    """An editor that drops the file's last newline: the batch took that row for one cut short by a kill,
+    dropped it and ran its run again."""
+    _synthetic_batch(tmp_path)
+    log = tmp_path / "results.jsonl"
+    log.write_bytes(log.read_bytes().rstrip(b"\n"))
+    again = _synthetic_batch(tmp_path, (0, 1, 2))
+    assert (again.ran, again.skipped) == (1, 2)
+    lines = log.read_text(encoding="utf-8").splitlines()
+    assert len(lines) == 3 and sorted(json.loads(x)["seed"] for x in lines) == [0, 1, 2]
+
+
+def test_a_last_row_cut_short_is_still_dropped_and_run_again(tmp_path):
+    _synthetic_batch(tmp_path)
+    log = tmp_path / "results.jsonl"
+    data = log.read_bytes()
+    log.write_bytes(data[: len(data) - 40])
+    again = _synthetic_batch(tmp_path)
+    assert (again.ran, again.skipped) == (1, 1)
+    assert len(log.read_text(encoding="utf-8").splitlines()) == 2
+
+
+# -------------------------------------------------------------- figures: a recording with bad values
+
+
+def _trajectory_recording(tmp_path: Path) -> Path:
+    """A run folder holding the recording of one trajectory picture, as a batch run writes it."""
+    import numpy as np
+
+    from rocky7.draw.recorded import RecordedPictures
+    from rocky7.draw.run_figs import draw_trajectory
+    from rocky7.draw.terrain_maps import RockMapView
+    from rocky7.harness.judge import TrajectoryRecord
+
+    run = tmp_path / "run"
+    run.mkdir()
+    view = RockMapView(name="flat", seed=0, width=15.0, length=25.0, rock_x=np.array([3.0]), rock_y=np.array([4.0]),
+                       rock_diameter=np.array([0.3]), explicit=(), lander=(7.5, 1.5), lander_radius=0.75,
+                       start=(7.5, 2.5))
+    rows = [TrajectoryRecord(time=float(t), command=1, true_x=7.5, true_y=2.5 + 0.1 * t, true_heading=1.57,
+                             true_tilt=0.0, est_x=7.5, est_y=2.5 + 0.1 * t, est_heading=1.57, est_tilt=0.0)
+            for t in range(3)]
+    pics = RecordedPictures(run)
+    pics.draw(draw_trajectory, view, rows, run / "trajectory.png")
+    pics.close()
+    return run
+
+
+@pytest.mark.parametrize("old, new, words", [
+    ('"width":15.0', '"width":"wide"', "RockMapView.width: 'wide' is not a number"),  # matplotlib ConversionError
+    ('"width":15.0', '"width":1e+308', "RockMapView.width: 1e+308 is outside (0, 1000]"),  # numpy: size exceeded
+    ('"width":15.0', '"width":NaN', "RockMapView.width: nan is outside (0, 1000]"),  # axis limits NaN
+    ('"true_x":7.5', '"true_x":"x"', "TrajectoryRecord.true_x: 'x' is not a number"),  # float('x')
+    ('"lander":{"__tuple__":[7.5,1.5]}', '"lander":{"__tuple__":[]}',
+     "draw_trajectory cannot draw the recorded values (ValueError: not enough values to unpack"),
+])
+def test_a_recording_with_values_of_the_wrong_kind_is_one_message(old, new, words, tmp_path, capsys):
+    """Each of these raised out of the drawing function (matplotlib, numpy): a traceback from
+    ``rocky7 figures``; a width of 1e9 m asked numpy for gigabytes of tick positions."""
+    run = _trajectory_recording(tmp_path)
+    fj = run / "figures.json"
+    text = fj.read_text(encoding="utf-8")
+    assert old in text
+    fj.write_text(text.replace(old, new, 1), encoding="utf-8")
+    assert main(["figures", str(run)]) == 1
+    err = capsys.readouterr().err
+    assert f"rocky7: error: {fj}: " in err and words in err and "hint: draw the run again" in err
+    clean(err)
+    assert not (run / "trajectory.png").exists()
+
+
+def test_an_intact_recording_still_draws(tmp_path, capsys):
+    run = _trajectory_recording(tmp_path)
+    assert main(["figures", str(run)]) == 0
+    assert (run / "trajectory.png").stat().st_size > 1000

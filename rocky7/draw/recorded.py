@@ -230,8 +230,14 @@ class _Decoder:
             if set(given) != fields:
                 raise self.bad(f"the fields of {name} are not those of the code: {sorted(set(given) ^ fields)}")
             obj = object.__new__(cls)  # the recorded state as it was (no __init__ / __post_init__ run again)
+            kinds = {f.name: f.type for f in dataclasses.fields(cls)}
+            limits = getattr(cls, "RECORDED_LIMITS", {})
             for k, x in given.items():
-                object.__setattr__(obj, k, self(x, depth + 1))
+                value = self(x, depth + 1)
+                why = _kind_problem(value, kinds[k], limits.get(k))
+                if why:  # else the drawing function meets it, deep in matplotlib (or a 1e9 m site: all memory)
+                    raise self.bad(f"{name}.{k}: {why}")
+                object.__setattr__(obj, k, value)
             return obj
         raise self.bad(f"an unknown value {str(v)[:80]!r}")
 
@@ -245,6 +251,25 @@ class _Decoder:
         if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
             raise self.bad(f"{name} is not a dataclass")
         return cls
+
+
+_NUMBERS = ("float", "int")
+
+
+def _kind_problem(value: Any, annotation: Any, limits: tuple[float, float] | None) -> str | None:
+    """Why a recorded field's value does not fit its numeric annotation (``float``, ``int``, ``X | None``): a
+    number (NaN too: a quantity not measured), within the class's ``RECORDED_LIMITS`` where it has them; None
+    when it fits or the field is of another kind."""
+    text = str(annotation).replace(" ", "")
+    optional = text.endswith("|None")
+    base = text[: -len("|None")] if optional else text
+    if base not in _NUMBERS or (value is None and optional):
+        return None
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return f"{str(value)[:40]!r} is not a number"
+    if limits is not None and not limits[0] < value <= limits[1]:  # NaN is outside too
+        return f"{value:g} is outside ({limits[0]:g}, {limits[1]:g}]"
+    return None
 
 
 def _entries(folder: Path, dest: Path) -> Iterator[tuple[Callable[..., Any], tuple, dict]]:
@@ -306,7 +331,13 @@ def draw_recorded(folder: str | Path, dest: str | Path | None = None, *,
         before = _paths_in(args, kwargs)
         for p in before:
             p.parent.mkdir(parents=True, exist_ok=True)
-        fn(*args, **kwargs)
+        try:
+            fn(*args, **kwargs)
+        except (ValueError, TypeError, IndexError, KeyError, AttributeError, ArithmeticError) as err:
+            # values of the right kinds that still do not fit together (arrays of different lengths, a tuple
+            # too short): the recording is damaged, and is named, as every other fault of it is
+            raise UserError(f"{folder / FIGURES_JSON}: {fn.__name__} cannot draw the recorded values "
+                            f"({type(err).__name__}: {str(err)[:200]})", hint="draw the run again") from None
         written.extend(p for p in before if p.suffix.lower() == ".png" and p.is_file())
     return written
 

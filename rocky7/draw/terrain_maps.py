@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -54,6 +54,9 @@ class RockMapView:
     lander: tuple[float, float]
     lander_radius: float  # [m]
     start: tuple[float, float]
+
+    # a recording's values (rocky7/draw/recorded.py) within what a terrain file may describe (1000 m)
+    RECORDED_LIMITS: ClassVar[dict[str, tuple[float, float]]] = {"width": (0.0, 1000.0), "length": (0.0, 1000.0)}
 
 
 def map_view(terrain: "Terrain | RockMapView") -> RockMapView:

@@ -88,9 +88,22 @@ class ResultsLog:
             self._fh.close()
             raise UserError(f"{path}: another batch is writing to this folder",
                             hint="wait for it to finish, or use another --out folder") from None
-        self.rows, cut = _parse_jsonl(path, self._read_all())
+        try:
+            data = self._read_all()
+            self.rows, cut = _parse_jsonl(path, data)
+            # a row edited by hand or written by another version: one message naming it, before any run (the
+            # resume's run keys and the table read every row)
+            check_rows(self.rows, path)
+        except BaseException:
+            self._fh.close()
+            raise
         if cut is not None:  # a line cut short by a kill: drop it, its run is run again
             self._fh.truncate(cut)
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+        elif data and not data.endswith(b"\n"):  # a whole last row without its newline: the newline, so the
+            self._fh.seek(0, os.SEEK_END)         # next row starts a line of its own
+            self._fh.write(b"\n")
             self._fh.flush()
             os.fsync(self._fh.fileno())
 
@@ -128,7 +141,10 @@ def _parse_jsonl(path: Path, data: bytes) -> tuple[list[dict[str, Any]], int | N
     body = data
     if data and not data.endswith(b"\n"):
         cut = data.rfind(b"\n") + 1
-        body = data[:cut]
+        if _whole_row(data[cut:]):  # a complete row without its newline (an editor dropped it): kept
+            body, cut = data + b"\n", None
+        else:
+            body = data[:cut]
     for i, raw in enumerate(body.split(b"\n")):
         if not raw.strip():
             continue
@@ -141,6 +157,15 @@ def _parse_jsonl(path: Path, data: bytes) -> tuple[list[dict[str, Any]], int | N
                             hint="the file is damaged; remove that line to run that run again") from None
         rows.append(obj)
     return rows, cut
+
+
+def _whole_row(piece: bytes) -> bool:
+    """Whether the last piece of a results.jsonl, without a newline, is a whole row (a JSON object): a write cut
+    short by a kill never is one, since an object closes only at its end."""
+    try:
+        return isinstance(json.loads(piece.decode("utf-8")), dict)
+    except (ValueError, UnicodeDecodeError, RecursionError):
+        return False
 
 
 def read_jsonl(path: Path) -> list[dict[str, Any]]:
