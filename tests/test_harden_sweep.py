@@ -526,3 +526,16 @@ def test_an_intact_recording_still_draws(tmp_path, capsys):
     run = _trajectory_recording(tmp_path)
     assert main(["figures", str(run)]) == 0
     assert (run / "trajectory.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("summary", ['{"extra": {"spectra": 5}}', '{"extra": [1, 2]}', '[1]',
+                                     '{"extra": {"spectra": [{"true": {"a": 1}, "predicted": [1]}]}}'])
+def test_a_run_whose_summary_json_is_damaged_does_not_stop_the_report(summary, tmp_path, capsys):
+    """``"spectra": 5`` in a run's summary.json: TypeError ('int' object is not iterable) out of the report's
+    spectrometer table, a traceback instead of the report."""
+    _synthetic_batch(tmp_path)
+    run = next((tmp_path / "runs").iterdir())
+    (run / "summary.json").write_text(summary, encoding="utf-8")
+    assert main(["report", str(tmp_path), "--jobs", "1"]) == 0
+    clean(capsys.readouterr().err)
+    assert (tmp_path / "report" / "index.html").is_file()

@@ -234,11 +234,13 @@ def load_readings(table: "pd.DataFrame", batch_dir: Path | None) -> "pd.DataFram
                 recs = []
         elif summary is not None:
             try:
-                extra = json.loads(summary.read_text(encoding="utf-8")).get("extra") or {}
+                doc = json.loads(summary.read_text(encoding="utf-8"))
+                extra = doc.get("extra") if isinstance(doc, dict) else None
+                readings = extra.get("spectra") if isinstance(extra, dict) else None  # a damaged summary: none
                 recs = [{"true_material": r.get("true_material", r.get("true")),
                          "predicted_material": r.get("predicted_material", r.get("predicted"))}
-                        for r in extra.get("spectra", []) if isinstance(r, dict)]
-            except (ValueError, OSError, AttributeError, RecursionError):
+                        for r in (readings if isinstance(readings, list) else []) if isinstance(r, dict)]
+            except (ValueError, OSError, RecursionError):
                 recs = []
         for r in recs:
             if _na(r["true_material"]) or _na(r["predicted_material"]):
