@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import glob
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -92,6 +93,13 @@ def run_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
 def run_compile(args: argparse.Namespace) -> int:
     from dsl.compiler import compile_file
 
@@ -119,6 +127,14 @@ def run_compile(args: argparse.Namespace) -> int:
         return 1
     text = result.queue.to_json()
     if args.output:
+        out = Path(args.output)
+        if out.exists() and (out.suffix == ".r7" or _same_file(out, Path(args.file))):
+            from rocky7.errors import UserError
+
+            # -o dig.r7 (a slip for -o dig.json) wrote the queue's JSON over the mission's source
+            raise UserError(f"{args.output}: is a mission file; the queue would overwrite it",
+                            hint="write the queue to a .json file, e.g. -o "
+                                 f"{Path(args.file).with_suffix('.json').name}")
         try:
             Path(args.output).write_text(text, encoding="utf-8")
         except OSError as err:

@@ -64,6 +64,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.set_defaults(func=run_calibrate)
 
 
+def _check_model_output(out: Path) -> None:
+    """An existing ``-o`` must be a camera model (it is replaced): ``-o missions/dig.r7`` wrote the model over
+    the mission, after minutes of calibration."""
+    from rocky7.errors import UserError
+    from rocky7.rover import calibration as cal
+
+    if out.is_dir():
+        raise UserError(f"{out}: is a folder, not a camera model file", hint="give a file path with -o, e.g. -o model.json")
+    if out.exists() or out.is_symlink():
+        try:
+            cal.load_model(out)
+        except UserError:
+            raise UserError(f"{out}: exists and is not a camera model; calibrate would overwrite it",
+                            hint="give a new file or an existing camera model with -o") from None
+
+
 def run_calibrate(args: argparse.Namespace) -> int:
     from rocky7.errors import UserError
     from rocky7.rover import calibration as cal
@@ -75,13 +91,16 @@ def run_calibrate(args: argparse.Namespace) -> int:
         from rocky7.world.lander_camera import LANDER_MODEL_PATH
 
         out = Path(args.output) if args.output else LANDER_MODEL_PATH
+        _check_model_output(out)
         pairs = {"lander": calibrate_lander(views=args.views, seed=args.seed, log=print)}
     else:
         out = Path(args.output) if args.output else cal.DEFAULT_MODEL_PATH
+        _check_model_output(out)
         from rocky7.harness.stereo_bench import calibrate_rover_pairs
 
         pairs = calibrate_rover_pairs(views=args.views, seed=args.seed, log=print)
     lander = " --lander" if getattr(args, "lander", False) else ""
+    _check_model_output(out)  # again: the sessions take minutes, in which the path may have changed
     cal.save_model(pairs, out, note=f"rocky7 calibrate{lander} --views {args.views} --seed {args.seed}")
     print(f"camera model written to {out}")
     return 0

@@ -539,3 +539,39 @@ def test_a_run_whose_summary_json_is_damaged_does_not_stop_the_report(summary, t
     assert main(["report", str(tmp_path), "--jobs", "1"]) == 0
     clean(capsys.readouterr().err)
     assert (tmp_path / "report" / "index.html").is_file()
+
+
+# ------------------------------------------------------------------- outputs that would overwrite input
+
+
+def test_compile_output_onto_the_mission_is_refused_and_the_mission_kept(tmp_path, capsys):
+    """``rocky7 compile dig.r7 -o dig.r7`` (meant: dig.json) wrote the queue's JSON over the mission."""
+    m = tmp_path / "dig.r7"
+    text = (REPO / "missions" / "dig.r7").read_text(encoding="utf-8")
+    m.write_text(text, encoding="utf-8")
+    link = tmp_path / "queue.json"
+    link.symlink_to(m)
+    for out in (m, link):
+        assert main(["compile", str(m), "-o", str(out)]) == 1
+        err = capsys.readouterr().err
+        assert f"rocky7: error: {out}: is a mission file; the queue would overwrite it" in err
+        assert "hint: write the queue to a .json file, e.g. -o dig.json" in err
+        clean(err)
+    assert m.read_text(encoding="utf-8") == text
+    assert main(["compile", str(m), "-o", str(tmp_path / "dig.json")]) == 0  # and a new or old .json is written
+    assert main(["compile", str(m), "-o", str(tmp_path / "dig.json")]) == 0
+
+
+def test_calibrate_output_onto_a_file_that_is_no_camera_model_is_refused_at_once(tmp_path, capsys):
+    """``rocky7 calibrate -o missions/dig.r7`` calibrated for minutes, then wrote the model over the mission."""
+    m = tmp_path / "dig.r7"
+    m.write_text('mission "x"\n', encoding="utf-8")
+    t0 = time.monotonic()
+    assert main(["calibrate", "-o", str(m)]) == 1
+    assert time.monotonic() - t0 < 20  # before any calibration session
+    err = capsys.readouterr().err
+    assert f"rocky7: error: {m}: exists and is not a camera model; calibrate would overwrite it" in err
+    clean(err)
+    assert m.read_text(encoding="utf-8") == 'mission "x"\n'
+    assert main(["calibrate", "-o", str(tmp_path)]) == 1
+    assert f"rocky7: error: {tmp_path}: is a folder, not a camera model file" in capsys.readouterr().err
