@@ -79,6 +79,24 @@ def _kernel_notes() -> None:
             print(compile_note(k), file=sys.stderr)
 
 
+def _check_not_batch(out: Path) -> None:
+    """A run folder of a batch (or the batch folder) is the batch's: a run into it replaced that run's files and
+    deleted its recorded pictures, and its results row then described another run."""
+    from rocky7.harness import results as R
+
+    if any((out / name).is_file() for name in (R.JSONL_NAME, R.CSV_NAME)):
+        raise UserError(f"{out}: is a batch folder (it holds its results)",
+                        hint="give another --out; rocky7 run writes a run folder of its own")
+    if not out.is_dir():
+        return
+    where = out.resolve()
+    batch = where.parent.parent
+    if where.parent.name == R.RUNS_DIR and (batch / R.JSONL_NAME).is_file():
+        raise UserError(f"{out}: is a run folder of the batch {batch}; a run into it would replace that run's files",
+                        hint="give another --out, or run the batch again with `rocky7 batch ... --out "
+                             f"{batch}` (it runs only what is missing)")
+
+
 def run(args: argparse.Namespace) -> int:
     from dsl.compiler import compile_file
 
@@ -123,6 +141,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else default_run_dir(spec, terrain, seed if seed is not None else s.seed)
     if out.exists() and not out.is_dir():  # else a bare "File exists" once the mission has been compiled and loaded
         raise UserError(f"{out}: exists and is not a folder", hint="give another --out")
+    _check_not_batch(out)
     bar = None
     progress = None
     if not args.no_progress and sys.stderr.isatty():

@@ -575,3 +575,22 @@ def test_calibrate_output_onto_a_file_that_is_no_camera_model_is_refused_at_once
     assert m.read_text(encoding="utf-8") == 'mission "x"\n'
     assert main(["calibrate", "-o", str(tmp_path)]) == 1
     assert f"rocky7: error: {tmp_path}: is a folder, not a camera model file" in capsys.readouterr().err
+
+
+def test_run_out_into_a_batch_or_one_of_its_run_folders_is_refused(tmp_path, capsys):
+    """``rocky7 run ... --out BATCH/runs/NAME`` replaced the batch run's files and deleted its recorded pictures
+    (figures.json, figures.npz): the batch's row then described another run."""
+    _synthetic_batch(tmp_path)
+    run = next((tmp_path / "runs").iterdir())
+    before = {p.name: p.read_bytes() for p in run.iterdir()}
+    argv = ["run", "tests/data/missions/batch_short.r7", "--perception", "oracle", "--no-progress", "--no-worker"]
+    assert main(argv + ["--out", str(run)]) == 1
+    err = capsys.readouterr().err
+    assert f"rocky7: error: {run}: is a run folder of the batch {tmp_path.resolve()}; a run into it would replace" in err
+    assert "it runs only what is missing" in err
+    clean(err)
+    assert {p.name: p.read_bytes() for p in run.iterdir()} == before
+    assert main(argv + ["--out", str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert f"rocky7: error: {tmp_path}: is a batch folder (it holds its results)" in err
+    clean(err)
