@@ -21,6 +21,32 @@ ERROR = "error"
 WARNING = "warning"
 
 
+SHOWN_LINE = 200  # [characters] of a source line shown under a diagnostic, at most (a window round the caret)
+SHOWN_QUOTE = 60  # [characters] of a `quoted` piece of source in a message, at most
+
+
+def _window(src: str, start: int, width: int) -> tuple[str, int, int]:
+    """A long source line cut to a window of SHOWN_LINE characters round the caret (``…`` where it is cut):
+    a 3 MB line once came back as a 6 MB diagnostic.  Short lines unchanged."""
+    if len(src) <= SHOWN_LINE:
+        return src, start, width
+    lo = max(0, min(start - SHOWN_LINE // 4, len(src) - SHOWN_LINE))
+    hi = lo + SHOWN_LINE
+    text = ("…" if lo else "") + src[lo:hi] + ("…" if hi < len(src) else "")
+    col = start - lo + (1 if lo else 0)
+    return text, col, max(1, min(width, hi - start))
+
+
+def _clip_quoted(message: str) -> str:
+    """A `quoted` piece of the source longer than SHOWN_QUOTE characters shortened, saying how long it was."""
+    if len(message) <= 2 * SHOWN_QUOTE:
+        return message
+    import re
+
+    return re.sub(r"`([^`]{%d,})`" % (SHOWN_QUOTE + 1),
+                  lambda m: f"`{m.group(1)[:SHOWN_QUOTE - 20]}…` ({len(m.group(1)):,} characters)", message)
+
+
 @dataclass(frozen=True)
 class Diagnostic:
     file: str
@@ -38,7 +64,7 @@ class Diagnostic:
         return self.severity == ERROR
 
     def format(self) -> str:
-        head = f"{self.file}:{self.line}:{self.column}: {self.severity}: {self.message}"
+        head = f"{self.file}:{self.line}:{self.column}: {self.severity}: {_clip_quoted(self.message)}"
         lines = [head]
         if self.source_line:
             src = self.source_line.rstrip("\r\n").expandtabs(1)
@@ -48,6 +74,7 @@ class Diagnostic:
             else:
                 width = max(len(src) - start, 1)
             width = max(1, min(width, max(len(src) - start, 1)))
+            src, start, width = _window(src, start, width)
             lines.append("    " + src)
             lines.append("    " + " " * start + "^" * width)
         if self.hint:

@@ -594,3 +594,37 @@ def test_run_out_into_a_batch_or_one_of_its_run_folders_is_refused(tmp_path, cap
     err = capsys.readouterr().err
     assert f"rocky7: error: {tmp_path}: is a batch folder (it holds its results)" in err
     clean(err)
+
+
+# ------------------------------------------------------------------- diagnostics of very long lines
+
+
+@pytest.mark.parametrize("line, words", [
+    ("goto " + "z" * 2_000_000, "unknown name `" + "z" * 40 + "…` (2,000,000 characters)"),
+    ("let " + "a" * 3_000_000 + " = 1 m", "name `" + "a" * 40 + "…` (3,000,000 characters) is never used"),
+    # the quoted quantity is the number and its unit
+    ("wait " + "9" * 1_000_000 + " s", "`" + "9" * 40 + "…` (1,000,002 characters) is out of range for a duration"),
+])
+def test_a_diagnostic_of_a_megabyte_line_is_a_few_hundred_characters(line, words, tmp_path, capsys):
+    """The whole line came back, twice (the line and its caret line), and the name or number once more in the
+    message: a 2 MB name was a 6 MB diagnostic."""
+    m = tmp_path / "long.r7"
+    m.write_text(f'mission "x"\n{line}\n', encoding="utf-8")
+    main(["check", str(m)])
+    err = capsys.readouterr().err
+    assert words in err
+    assert max(len(x) for x in err.splitlines()) < 300
+    shown, caret = err.splitlines()[1:3]
+    assert shown.endswith("…") and caret.strip().startswith("^")
+    clean(err)
+
+
+def test_a_caret_far_along_a_long_line_points_at_its_text():
+    from dsl.diagnostics import Diagnostic
+
+    src = "x" * 1000 + " BAD " + "y" * 1000
+    out = Diagnostic("f.r7", 1, 1002, 1, 1005, "error", "bad", None, src).format().splitlines()
+    i = out[2].index("^")
+    assert out[1][i:i + 3] == "BAD" and out[2][i:] == "^^^" and out[1].startswith("    …")
+    short = Diagnostic("f.r7", 1, 1, 1, 3, "error", "short `ab`", None, "ab cd").format()
+    assert short == "f.r7:1:1: error: short `ab`\n    ab cd\n    ^^"  # short lines as before
