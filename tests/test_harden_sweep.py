@@ -628,3 +628,29 @@ def test_a_caret_far_along_a_long_line_points_at_its_text():
     assert out[1][i:i + 3] == "BAD" and out[2][i:] == "^^^" and out[1].startswith("    …")
     short = Diagnostic("f.r7", 1, 1, 1, 3, "error", "short `ab`", None, "ab cd").format()
     assert short == "f.r7:1:1: error: short `ab`\n    ab cd\n    ^^"  # short lines as before
+
+
+def test_a_batch_into_a_folder_whose_table_holds_runs_its_log_lacks_keeps_the_table(tmp_path):
+    """results.jsonl deleted (or only results.csv copied into the folder), then more seeds: the table was
+    written again from the log alone, the earlier runs' rows lost without a word."""
+    from rocky7.errors import UserError
+
+    _synthetic_batch(tmp_path, (0, 1, 2))
+    csv = tmp_path / "results.csv"
+    table = csv.read_bytes()
+    (tmp_path / "results.jsonl").unlink()
+    with pytest.raises(UserError) as err:
+        _synthetic_batch(tmp_path, (3,))
+    assert str(err.value).startswith(f"{csv}: holds 3 runs that {tmp_path / 'results.jsonl'}, the batch's log, does "
+                                     "not; writing the table again from the log would lose them")
+    assert "hint: restore results.jsonl" in str(err.value)
+    assert csv.read_bytes() == table
+
+
+def test_a_batch_that_grows_or_meets_a_damaged_table_goes_on(tmp_path):
+    _synthetic_batch(tmp_path, (0, 1))
+    assert _synthetic_batch(tmp_path, (0, 1, 2)).ran == 1  # the log holds every row of the table
+    csv = tmp_path / "results.csv"
+    csv.write_text(csv.read_text(encoding="utf-8")[:100], encoding="utf-8")  # cut short: written again from the log
+    again = _synthetic_batch(tmp_path, (0, 1, 2))
+    assert again.ran == 0 and len(csv.read_text(encoding="utf-8").splitlines()) == 4

@@ -364,6 +364,7 @@ def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None =
     fn = run_fn if run_fn is not None else _default_run_fn(figures)
     specs = plan.specs()
     with R.ResultsLog(out / R.JSONL_NAME) as rlog:
+        _check_table_kept(out / R.CSV_NAME, rlog)
         if retry_errors:
             kept = [r for r in rlog.rows if r.get("status") != STATUS_ERROR]
             if len(kept) != len(rlog.rows):
@@ -424,6 +425,25 @@ def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None =
                              jobs=workers if workers else default_jobs())
     return BatchOutcome(out_dir=out, table=table, results_csv=csv, report_index=index, ran=len(todo),
                         skipped=skipped, counts=counts)
+
+
+def _check_table_kept(csv: Path, rlog: R.ResultsLog) -> None:
+    """The batch writes results.csv again from results.jsonl: a table holding runs the log does not (the log
+    deleted, or only the table copied into the folder) would lose them, so that is refused.  A table that
+    cannot be read is written again (the log is the record)."""
+    if not csv.is_file():
+        return
+    try:
+        table = R.read_results(csv)
+    except UserError:
+        return
+    logged = {R.run_key(r) for r in rlog.rows}
+    lost = [r for r in table.to_dict("records") if R.run_key({k: "" if R._missing(v) else v for k, v in r.items()})
+            not in logged]
+    if lost:
+        raise UserError(f"{csv}: holds {len(lost)} run{'s' * (len(lost) != 1)} that {rlog.path}, the batch's log, does "
+                        "not; writing the table again from the log would lose them",
+                        hint="restore results.jsonl, move results.csv out of the folder, or give another --out")
 
 
 def _taken_folders(rows: Iterable[Mapping[str, Any]]) -> dict[str, tuple]:
