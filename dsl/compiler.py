@@ -183,6 +183,9 @@ def compile_file(path: str | Path, *, known_terrains: list[str] | None | bool = 
     """Compile a mission file.  Never raises on bad input."""
     p = Path(path)
     shown = display_path(p) if p.is_absolute() else str(path)
+    if not str(path):  # Path("") is ".", the current folder: "<nothing>:1:1: error: is a folder"
+        return CompileResult(repr(str(path)), None, [source_diagnostic(repr(str(path)), SourceError(
+            "the mission's path is empty", "name a mission file, e.g. missions/dig.r7"))])
     try:
         text = read_source(p)
     except SourceError as err:

@@ -101,11 +101,11 @@ def run(args: argparse.Namespace) -> int:
     from dsl.compiler import compile_file
 
     mission = Path(args.mission)
-    res = compile_file(mission)
+    res = compile_file(args.mission)  # the text as given: Path("") is "."
     for d in res.diagnostics:
         print(d.format(), file=sys.stderr)
     if not res.ok or res.queue is None:
-        print(f"rocky7: {mission}: {len(res.errors)} error(s); not run", file=sys.stderr)
+        print(f"rocky7: {mission if args.mission else res.file}: {len(res.errors)} error(s); not run", file=sys.stderr)
         return 1
     seed = None
     if args.seed is not None:

@@ -654,3 +654,25 @@ def test_a_batch_that_grows_or_meets_a_damaged_table_goes_on(tmp_path):
     csv.write_text(csv.read_text(encoding="utf-8")[:100], encoding="utf-8")  # cut short: written again from the log
     again = _synthetic_batch(tmp_path, (0, 1, 2))
     assert again.ran == 0 and len(csv.read_text(encoding="utf-8").splitlines()) == 4
+
+
+# ---------------------------------------------------------------------------------------- empty paths
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["check", ""], "'':1:1: error: the mission's path is empty\n  hint: name a mission file"),
+    (["compile", ""], "'':1:1: error: the mission's path is empty"),
+    (["run", "", "--perception", "oracle", "--no-progress"], "'':1:1: error: the mission's path is empty"),
+    (["batch", "", "--seeds", "0", "-q"], "rocky7: error: '': the mission does not compile"),
+    (["terrain", ""], "rocky7: error: '': the terrain's name or path is empty\n  hint: name a terrain (flat, "),
+    (["stereo", "", "--pose", "1", "1", "1"], "rocky7: error: '': the terrain's name or path is empty"),
+])
+def test_an_empty_path_is_named_as_such(argv, words, tmp_path, capsys, monkeypatch):
+    """``rocky7 check ""`` said ``:1:1: error: is a folder, not a mission file`` (Path("") is the current folder):
+    no file named, and the wrong fault."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("ROCKY7_TERRAINS", str(REPO / "terrains"))
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert words in err and "is a folder" not in err
+    clean(err)

@@ -115,13 +115,13 @@ def check_missions(paths: Iterable[str]) -> list[str]:
 
     out: list[str] = []
     for p in paths:
-        p = os.path.normpath(p)
+        p = os.path.normpath(p) if p else p  # normpath("") is ".", a folder
         if p in out:
             continue
         res = compile_file(p)
         if not res.ok:
             diags = "\n".join(d.format() for d in res.errors)
-            raise UserError(f"{p}: the mission does not compile, so the batch did not start:\n{diags}",
+            raise UserError(f"{p or res.file}: the mission does not compile, so the batch did not start:\n{diags}",
                             hint="fix it and check it with `rocky7 check`")
         out.append(p)
     if not out:

@@ -81,6 +81,9 @@ def known_terrains() -> list[str]:
 def resolve_terrain(name_or_path: str | os.PathLike) -> Path:
     """A path to an existing file is used as is; otherwise NAME is ``terrains_dir()/NAME.toml``."""
     text = os.fspath(name_or_path)
+    if not text:  # Path("") is ".", the current folder
+        raise UserError(f"{text!r}: the terrain's name or path is empty",
+                        hint=f"name a terrain ({', '.join(known_terrains()) or 'none found'}) or a terrain file")
     p = Path(text)
     if p.is_file():
         return p
