@@ -676,3 +676,15 @@ def test_an_empty_path_is_named_as_such(argv, words, tmp_path, capsys, monkeypat
     err = capsys.readouterr().err
     assert words in err and "is a folder" not in err
     clean(err)
+
+
+def test_a_results_table_cut_inside_its_header_says_what_to_do(tmp_path, capsys):
+    _synthetic_batch(tmp_path)
+    csv = tmp_path / "results.csv"
+    csv.write_bytes(csv.read_bytes()[:300])  # only the start of the header line
+    (tmp_path / "results.jsonl").unlink()
+    assert main(["report", str(tmp_path), "--jobs", "1"]) == 1
+    err = capsys.readouterr().err
+    assert f"rocky7: error: {csv}: the results table has no rows\n  hint: a batch writes one row per run" in err
+    assert "run the same `rocky7 batch` command again" in err
+    clean(err)

@@ -274,7 +274,7 @@ def read_results(path: str | os.PathLike) -> "pd.DataFrame":
     if p.suffix == ".jsonl":
         rows = _parse_jsonl(p, data)[0]
         if not rows:
-            raise UserError(f"{p}: no results rows in this file")
+            raise UserError(f"{p}: no results rows in this file", hint=NO_ROWS_HINT)
         raw = pd.DataFrame(rows)
     else:
         try:
@@ -291,6 +291,8 @@ def read_results(path: str | os.PathLike) -> "pd.DataFrame":
     return check_table(raw, p)
 
 
+NO_ROWS_HINT = ("a batch writes one row per run as it ends (the file may be cut short); run the same `rocky7 batch` "
+                "command again: it runs only the runs that are missing")
 MAX_RESULTS_BYTES = 256 * 2**20  # a results file larger than this is refused (100,000 runs take ~60 MB)
 
 
@@ -338,7 +340,7 @@ def check_table(raw: "pd.DataFrame", source: Path) -> "pd.DataFrame":
         raise UserError(f"{source}: not a rocky7 results table: missing column(s) {', '.join(missing)}",
                         hint=f"a results table has the columns {', '.join(ROW_COLUMNS)}")
     if raw.empty:
-        raise UserError(f"{source}: the results table has no rows")
+        raise UserError(f"{source}: the results table has no rows", hint=NO_ROWS_HINT)
     check_rows(raw.to_dict("records"), source)
     try:
         df = rows_to_frame(raw.to_dict("records"))
