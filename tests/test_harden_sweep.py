@@ -465,6 +465,7 @@ def test_a_whole_last_row_without_its_newline_is_kept_not_run_again(tmp_path):
 
 def test_a_last_row_cut_short_is_still_dropped_and_run_again(tmp_path):
     _synthetic_batch(tmp_path)
+    (tmp_path / "results.csv").unlink()  # a batch killed while writing a row never wrote its table
     log = tmp_path / "results.jsonl"
     data = log.read_bytes()
     log.write_bytes(data[: len(data) - 40])
@@ -688,3 +689,16 @@ def test_a_results_table_cut_inside_its_header_says_what_to_do(tmp_path, capsys)
     assert f"rocky7: error: {csv}: the results table has no rows\n  hint: a batch writes one row per run" in err
     assert "run the same `rocky7 batch` command again" in err
     clean(err)
+
+
+def test_error_rows_only_in_the_table_do_not_stop_the_batch(tmp_path):
+    """``--retry-errors`` takes the error rows out of the log before it runs them again; interrupted, it leaves
+    them in results.csv only, and the next batch command must go on."""
+    _synthetic_batch(tmp_path, (0, 1))
+    log = tmp_path / "results.jsonl"
+    rows = [json.loads(x) for x in log.read_text(encoding="utf-8").splitlines()]
+    rows[0]["status"] = "error"
+    log.write_text("".join(json.dumps(r) + "\n" for r in rows), encoding="utf-8")
+    _synthetic_batch(tmp_path, (0, 1))  # the table now holds the error row
+    log.write_text(json.dumps(rows[1]) + "\n", encoding="utf-8")  # as --retry-errors leaves it
+    assert _synthetic_batch(tmp_path, (0, 1)).ran == 1

@@ -430,7 +430,8 @@ def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None =
 def _check_table_kept(csv: Path, rlog: R.ResultsLog) -> None:
     """The batch writes results.csv again from results.jsonl: a table holding runs the log does not (the log
     deleted, or only the table copied into the folder) would lose them, so that is refused.  A table that
-    cannot be read is written again (the log is the record)."""
+    cannot be read is written again (the log is the record), and so are its ``error`` rows (``--retry-errors``
+    takes them out of the log before it runs them again: one interrupted leaves them in the table only)."""
     if not csv.is_file():
         return
     try:
@@ -438,8 +439,8 @@ def _check_table_kept(csv: Path, rlog: R.ResultsLog) -> None:
     except UserError:
         return
     logged = {R.run_key(r) for r in rlog.rows}
-    lost = [r for r in table.to_dict("records") if R.run_key({k: "" if R._missing(v) else v for k, v in r.items()})
-            not in logged]
+    lost = [r for r in table.to_dict("records") if r.get("status") != STATUS_ERROR
+            and R.run_key({k: "" if R._missing(v) else v for k, v in r.items()}) not in logged]
     if lost:
         raise UserError(f"{csv}: holds {len(lost)} run{'s' * (len(lost) != 1)} that {rlog.path}, the batch's log, does "
                         "not; writing the table again from the log would lose them",
