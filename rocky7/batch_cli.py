@@ -158,8 +158,9 @@ def run_batch_cmd(args: argparse.Namespace) -> int:
         out = Path("reports") / f"batch-{Path(missions[0]).stem}"
     else:
         out = Path("reports") / "batch"
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: exists and is not a folder", hint="give another --out")
+    from rocky7.cli_args import check_output_folder
+
+    check_output_folder(out, "--out")
     plan = BatchPlan(missions=tuple(missions), terrains=tuple(terrains), seeds=tuple(seeds),
                      perception=args.perception, time_limit=args.time_limit)
 

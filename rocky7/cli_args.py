@@ -1,4 +1,4 @@
-"""Command-line values several sub-commands share, checked one way: a seed.
+"""Command-line values several sub-commands share, checked one way: a seed, an output folder.
 
 A seed is a whole number from 0 to 2^63 - 1, as in the mission language (dsl/check.py, ``MAX_SEED``) and
 the results table (its ``seed`` column is int64: rocky7/harness/results.py); a larger one ran and then could
@@ -8,6 +8,8 @@ not be written to the batch table, or read back by ``rocky7 report``.  Pure stan
 from __future__ import annotations
 
 import argparse
+import os
+from pathlib import Path
 
 from rocky7.errors import UserError
 
@@ -41,3 +43,13 @@ def seed_type(text: str) -> int:
     if why:
         raise argparse.ArgumentTypeError(why)
     return int(text)
+
+
+def check_output_folder(out: Path, flag: str) -> None:
+    """An output folder the user named (``--out``, ``-o``): a :class:`UserError` when it is a file, or a symbolic
+    link to nothing (``mkdir`` said only "File exists")."""
+    if out.is_symlink() and not out.exists():
+        raise UserError(f"{out}: is a symbolic link to {os.readlink(out)}, which does not exist",
+                        hint=f"create the folder it points to, or give another {flag}")
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: exists and is not a folder", hint=f"give another {flag}")

@@ -139,8 +139,9 @@ def run(args: argparse.Namespace) -> int:
                    localization=args.localization)
     s = res.queue.settings
     out = Path(args.out) if args.out else default_run_dir(spec, terrain, seed if seed is not None else s.seed)
-    if out.exists() and not out.is_dir():  # else a bare "File exists" once the mission has been compiled and loaded
-        raise UserError(f"{out}: exists and is not a folder", hint="give another --out")
+    from rocky7.cli_args import check_output_folder
+
+    check_output_folder(out, "--out")  # else a bare "File exists" once the mission has been compiled and loaded
     _check_not_batch(out)
     bar = None
     progress = None

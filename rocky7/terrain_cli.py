@@ -137,6 +137,9 @@ def run(args: argparse.Namespace) -> int:
                             f"{st.width:g} x {st.length:g} m site", hint=f"give {flag} X Y inside the site")
     terrain = load_terrain(args.terrain, seed, resolution=resolution, **kw)
     out = Path(args.out) if args.out else Path("reports") / "terrain" / f"{safe_name(terrain.name)}-seed{seed}"
+    from rocky7.cli_args import check_output_folder
+
+    check_output_folder(out, "-o")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:

@@ -702,3 +702,20 @@ def test_error_rows_only_in_the_table_do_not_stop_the_batch(tmp_path):
     _synthetic_batch(tmp_path, (0, 1))  # the table now holds the error row
     log.write_text(json.dumps(rows[1]) + "\n", encoding="utf-8")  # as --retry-errors leaves it
     assert _synthetic_batch(tmp_path, (0, 1)).ran == 1
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["run", "tests/data/missions/batch_short.r7", "--perception", "oracle", "--no-progress", "--no-worker", "--out"],
+     "--out"),
+    (["batch", "tests/data/missions/batch_short.r7", "--terrains", "flat", "--seeds", "0", "-q", "--out"], "--out"),
+    (["terrain", "flat", "-o"], "-o"),
+])
+def test_an_output_folder_that_is_a_dangling_link_is_named_as_such(argv, flag, tmp_path, capsys):
+    """Was ``rocky7: error: LINK: File exists`` and "check the path and its permissions"."""
+    link = tmp_path / "out"
+    link.symlink_to(tmp_path / "missing" / "x")
+    assert main(argv + [str(link)]) == 1
+    err = capsys.readouterr().err
+    assert f"rocky7: error: {link}: is a symbolic link to {tmp_path / 'missing' / 'x'}, which does not exist" in err
+    assert f"hint: create the folder it points to, or give another {flag}" in err
+    clean(err)

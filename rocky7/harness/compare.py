@@ -148,8 +148,9 @@ def write_compare(a_path: str | os.PathLike, b_path: str | os.PathLike, out_dir:
     mets = compare_metrics(a, b)
     fails = compare_failures(a, b)
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: exists and is not a folder", hint="give another -o")
+    from rocky7.cli_args import check_output_folder
+
+    check_output_folder(out, "-o")
     page = _env().get_template("compare.html.j2").render(
         label_a=la, label_b=lb, source_a=str(pa), source_b=str(pb), rule=RULE,
         bars_svg=P.compare_bars(succ, f"A: {la}", f"B: {lb}") if len(succ) else "",

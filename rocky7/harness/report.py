@@ -255,8 +255,9 @@ def _report_folder(out: Path, batch_dir: Path | None) -> None:
     (the report replaces runs/ as a whole)."""
     import stat
 
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: exists and is not a folder", hint="give another -o")
+    from rocky7.cli_args import check_output_folder
+
+    check_output_folder(out, "-o")
     if batch_dir is not None:
         o, b = out.resolve(), Path(batch_dir).resolve()
         if o == b or o in b.parents:
