@@ -79,24 +79,39 @@ def _kernel_notes() -> None:
             print(compile_note(k), file=sys.stderr)
 
 
+def _check_not_batch(out: Path) -> None:
+    """A run folder of a batch (or the batch folder) is the batch's: a run into it replaced that run's files and
+    deleted its recorded pictures, and its results row then described another run."""
+    from rocky7.harness import results as R
+
+    if any((out / name).is_file() for name in (R.JSONL_NAME, R.CSV_NAME)):
+        raise UserError(f"{out}: is a batch folder (it holds its results)",
+                        hint="give another --out; rocky7 run writes a run folder of its own")
+    if not out.is_dir():
+        return
+    where = out.resolve()
+    batch = where.parent.parent
+    if where.parent.name == R.RUNS_DIR and (batch / R.JSONL_NAME).is_file():
+        raise UserError(f"{out}: is a run folder of the batch {batch}; a run into it would replace that run's files",
+                        hint="give another --out, or run the batch again with `rocky7 batch ... --out "
+                             f"{batch}` (it runs only what is missing)")
+
+
 def run(args: argparse.Namespace) -> int:
     from dsl.compiler import compile_file
 
     mission = Path(args.mission)
-    res = compile_file(mission)
+    res = compile_file(args.mission)  # the text as given: Path("") is "."
     for d in res.diagnostics:
         print(d.format(), file=sys.stderr)
     if not res.ok or res.queue is None:
-        print(f"rocky7: {mission}: {len(res.errors)} error(s); not run", file=sys.stderr)
+        print(f"rocky7: {mission if args.mission else res.file}: {len(res.errors)} error(s); not run", file=sys.stderr)
         return 1
     seed = None
     if args.seed is not None:
-        try:
-            seed = int(args.seed)
-        except ValueError:
-            raise UserError(f"--seed: expected a non-negative integer, got '{args.seed}'") from None
-        if seed < 0:
-            raise UserError(f"--seed: expected a non-negative integer, got {seed}")
+        from rocky7.cli_args import parse_seed
+
+        seed = parse_seed(args.seed, "--seed")
     terrain = args.terrain or res.queue.settings.terrain
     from rocky7.world.terrain import check_terrain
     from rocky7.world.terrain_file import resolve_terrain
@@ -124,6 +139,10 @@ def run(args: argparse.Namespace) -> int:
                    localization=args.localization)
     s = res.queue.settings
     out = Path(args.out) if args.out else default_run_dir(spec, terrain, seed if seed is not None else s.seed)
+    from rocky7.cli_args import check_output_folder
+
+    check_output_folder(out, "--out")  # else a bare "File exists" once the mission has been compiled and loaded
+    _check_not_batch(out)
     bar = None
     progress = None
     if not args.no_progress and sys.stderr.isatty():

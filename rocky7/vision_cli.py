@@ -9,6 +9,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from rocky7.cli_args import seed_type
+
+DAY_S = 86400.0  # [s] a day of local solar time (the stereo command's --time)
+
 STEREO_EPILOG = """\
 examples:
   rocky7 stereo vl2 --seed 0 --pose 7.5 3 1.5708          front pair, rover at (7.5, 3) m heading north
@@ -37,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Render one stereo view of a terrain and run the rover's stereo pipeline on it.",
                        epilog=STEREO_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     s.add_argument("terrain", metavar="TERRAIN", help="terrain name (flat, mars_nominal, vl1, vl2) or a terrain file")
-    s.add_argument("--seed", type=int, default=0, help="terrain and sensor-noise seed (default 0)")
+    s.add_argument("--seed", type=seed_type, default=0, help="terrain and sensor-noise seed (default 0)")
     s.add_argument("--pose", type=float, nargs=3, required=True, metavar=("X", "Y", "HEADING"),
                    help="rover position [m] in the site frame and heading [rad] from east, counter-clockwise")
     s.add_argument("--end", choices=("front", "rear"), default="front", help="which stereo pair (default front)")
@@ -53,11 +57,27 @@ def register(sub: argparse._SubParsersAction) -> None:
                        epilog=CALIBRATE_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     c.add_argument("-o", "--output", metavar="PATH", help="model file (default rocky7/data/camera_model.json)")
     c.add_argument("--views", type=int, default=40, help="target poses per pair (default 40)")
-    c.add_argument("--seed", type=int, default=0, help="seed of the target poses and image noise (default 0)")
+    c.add_argument("--seed", type=seed_type, default=0, help="seed of the target poses and image noise (default 0)")
     c.add_argument("--lander", action="store_true",
                    help="calibrate the lander's stereo camera instead "
                         "(default -o rocky7/data/lander_camera_model.json)")
     c.set_defaults(func=run_calibrate)
+
+
+def _check_model_output(out: Path) -> None:
+    """An existing ``-o`` must be a camera model (it is replaced): ``-o missions/dig.r7`` wrote the model over
+    the mission, after minutes of calibration."""
+    from rocky7.errors import UserError
+    from rocky7.rover import calibration as cal
+
+    if out.is_dir():
+        raise UserError(f"{out}: is a folder, not a camera model file", hint="give a file path with -o, e.g. -o model.json")
+    if out.exists() or out.is_symlink():
+        try:
+            cal.load_model(out)
+        except UserError:
+            raise UserError(f"{out}: exists and is not a camera model; calibrate would overwrite it",
+                            hint="give a new file or an existing camera model with -o") from None
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
@@ -71,13 +91,16 @@ def run_calibrate(args: argparse.Namespace) -> int:
         from rocky7.world.lander_camera import LANDER_MODEL_PATH
 
         out = Path(args.output) if args.output else LANDER_MODEL_PATH
+        _check_model_output(out)
         pairs = {"lander": calibrate_lander(views=args.views, seed=args.seed, log=print)}
     else:
         out = Path(args.output) if args.output else cal.DEFAULT_MODEL_PATH
+        _check_model_output(out)
         from rocky7.harness.stereo_bench import calibrate_rover_pairs
 
         pairs = calibrate_rover_pairs(views=args.views, seed=args.seed, log=print)
     lander = " --lander" if getattr(args, "lander", False) else ""
+    _check_model_output(out)  # again: the sessions take minutes, in which the path may have changed
     cal.save_model(pairs, out, note=f"rocky7 calibrate{lander} --views {args.views} --seed {args.seed}")
     print(f"camera model written to {out}")
     return 0
@@ -112,6 +135,11 @@ def run_stereo(args: argparse.Namespace) -> int:
         from rocky7.errors import UserError
 
         raise UserError(f"--pose {x} {y} {heading}: values must be finite numbers")
+    if not 0.0 <= args.time <= DAY_S:  # NaN too: the renderer's sun then lit nothing and the run went on
+        from rocky7.errors import UserError
+
+        raise UserError(f"--time {args.time:g}: the local solar time is from 0 to {DAY_S:g} s after midnight",
+                        hint="e.g. --time 36000 for 10:00, --time 54000 for 15:00")
     terrain = load_terrain(args.terrain, seed=args.seed)
     pipe = StereoPipeline(args.end, model=args.model)
     if not cam.in_site(terrain, x, y):

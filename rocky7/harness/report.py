@@ -234,11 +234,13 @@ def load_readings(table: "pd.DataFrame", batch_dir: Path | None) -> "pd.DataFram
                 recs = []
         elif summary is not None:
             try:
-                extra = json.loads(summary.read_text(encoding="utf-8")).get("extra") or {}
+                doc = json.loads(summary.read_text(encoding="utf-8"))
+                extra = doc.get("extra") if isinstance(doc, dict) else None
+                readings = extra.get("spectra") if isinstance(extra, dict) else None  # a damaged summary: none
                 recs = [{"true_material": r.get("true_material", r.get("true")),
                          "predicted_material": r.get("predicted_material", r.get("predicted"))}
-                        for r in extra.get("spectra", []) if isinstance(r, dict)]
-            except (ValueError, OSError, AttributeError, RecursionError):
+                        for r in (readings if isinstance(readings, list) else []) if isinstance(r, dict)]
+            except (ValueError, OSError, RecursionError):
                 recs = []
         for r in recs:
             if _na(r["true_material"]) or _na(r["predicted_material"]):
@@ -253,8 +255,9 @@ def _report_folder(out: Path, batch_dir: Path | None) -> None:
     (the report replaces runs/ as a whole)."""
     import stat
 
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: exists and is not a folder", hint="give another -o")
+    from rocky7.cli_args import check_output_folder
+
+    check_output_folder(out, "-o")
     if batch_dir is not None:
         o, b = out.resolve(), Path(batch_dir).resolve()
         if o == b or o in b.parents:
