@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -196,6 +197,40 @@ def test_navigator_reaches_a_goal_beside_a_rock_with_the_final_approach(gap):
     # without a planner (the navigator's unit tests) nothing changes: the same failure
     req, _, _, _ = _drive(NavigationParameters(), goal, start, with_planner=False)
     assert isinstance(req, Failed)
+
+
+def test_no_stance_answer_carries_the_nearest_hazard_hand_worked():
+    """The unit rock (hazard points every 2 cm over x in [1.0, 1.2] m, y in [-0.1, 0.1] m), the goal (1.1, 0.13) m:
+    3 cm beyond the rock's edge.  The grown envelope holds the disc of its half width about its centre (0.245 +
+    0.04 m with the near margin, more with the standard one), and the point (1.1, 0.1) m lies within 0.25 + 0.03
+    = 0.28 m < 0.285 m of every centre within the 25 cm tolerance: no stance at either margin.  The answer says
+    how near the goal the nearest hazard lies: that point, 3 cm."""
+    planner = fa.FinalApproach(_memory(ROCK))
+    plan = planner(Pose(0.0, 0.5, 0.0), (1.1, 0.13), 0.25)
+    assert plan is not None and plan.motions == ()
+    assert plan.nearest == pytest.approx(0.03, abs=1e-9)
+    far = fa.FinalApproach(_memory(ROCK + np.array([5.0, 0.0])))  # the rock 5 m away: nothing near the goal
+    plan = far(Pose(0.0, 0.5, 0.0), (1.1, 0.13), 0.25)
+    assert plan is not None and plan.motions and plan.nearest is None
+
+
+def test_a_goal_against_a_rock_fails_saying_the_final_approach_found_no_room():
+    """The goal 2 cm in front of BOX's face (x = 0.98 m), tolerance 25 cm: the face point (1.0, 0) lies within
+    0.02 + 0.25 = 0.27 m < 0.285 m (the near margin's half width) of every centre within the tolerance, so no
+    stance fits, and the rover gives up (nav.no_path).  The reason names what a planner can act on - the final
+    approach found no stance within the tolerance, and the nearest hazard it saw, BOX's face cells (2 cm oracle
+    cells: centres 1-3 cm inside the face, 3-5 cm from the goal) - beside the give-up bound that ended the
+    search; without any search near the goal (no planner) the reason is the bound's alone."""
+    goal, start = (0.98, 0.0), Pose(-1.52, 0.0, 0.0)
+    req, _, touched, nav = _drive(NavigationParameters(), goal, start, with_planner=True)
+    assert isinstance(req, Failed) and req.category == "nav.no_path" and not touched
+    assert "without progress" in req.reason
+    m = re.search(r"near the goal the final approach found no stance within the 25 cm tolerance that the hazard map "
+                  r"allows \((\d+) search(?:es)?; the nearest hazard it saw lies (\d+) cm from the goal\)$", req.reason)
+    assert m is not None, req.reason
+    assert 1 <= int(m.group(1)) <= fa.MAX_ATTEMPTS and 2 <= int(m.group(2)) <= 5
+    req, _, _, _ = _drive(NavigationParameters(), goal, start, with_planner=False)
+    assert isinstance(req, Failed) and "final approach" not in req.reason
 
 
 @pytest.mark.slow

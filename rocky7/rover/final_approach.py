@@ -267,4 +267,9 @@ class FinalApproach:
         if st is not None:
             return ApproachPlan(st.motions)
         st = find_stance(self.memory, pose, goal, tolerance, NEAR_MARGIN)
-        return ApproachPlan(()) if st is None else ApproachPlan(st.motions, NEAR_MARGIN)
+        if st is not None:
+            return ApproachPlan(st.motions, NEAR_MARGIN)
+        p = self.memory.every_point()
+        d = np.hypot(p[:, 0] - goal[0], p[:, 1] - goal[1]) if len(p) else np.zeros(0)
+        d = d[d <= POINTS_RADIUS]
+        return ApproachPlan((), nearest=float(d.min()) if len(d) else None)

@@ -300,6 +300,8 @@ class ApproachPlan:
 
     motions: tuple[Motion, ...]
     margin: float | None = None
+    nearest: float | None = None  # [m] no stance: the nearest remembered hazard or contact point to the goal (None:
+    # none near it)
 
 
 @dataclass(frozen=True)
@@ -399,6 +401,8 @@ class Rocky3Navigator:
         self._cameras = CameraEnd.FRONT
         self._approach_plan: list[Motion] = []  # the final approach's motions still to make
         self._approach_margin: float | None = None  # and the check's margin they were planned with
+        self._no_stance: tuple[int, float | None] = (0, None)  # the final approach's searches that found no stance,
+        # and the nearest hazard to the goal the last one saw (said in a nav.no_path fault: ``_fail``)
         self._retrace: list[Motion] = []  # the retrace's motions still to make
         self._retraced = 0  # retraces since the last progress
         self._boxed_at: Pose | None = None  # where the retrace under way started
@@ -507,6 +511,14 @@ class Rocky3Navigator:
         return action()  # type: ignore[return-value]
 
     def _fail(self, reason: str, category: str = NAV_NO_PATH) -> Failed:
+        n, nearest = self._no_stance
+        if n and category == NAV_NO_PATH:
+            # what a planner can act on: the way-point itself has no room, as the rover saw it (a goal a few
+            # centimetres from a rock: the give-up bound is then only how long the search went on)
+            near = "" if nearest is None else f"; the nearest hazard it saw lies {nearest * 100:.0f} cm from the goal"
+            reason += (f"; near the goal the final approach found no stance within the "
+                       f"{self.params.position_error_small * 100:.0f} cm tolerance that the hazard map allows "
+                       f"({n} search{'es' if n > 1 else ''}{near})")
         self._go(NavState.FAULT, reason, lambda: None)
         return Failed(reason, category)
 
@@ -603,6 +615,7 @@ class Rocky3Navigator:
         plan = self.approach(self.pose, self.goal, p.position_error_small)
         if plan is None or not plan.motions:
             if plan is not None:  # searched: say so in the log (None: not searched again from here)
+                self._no_stance = (self._no_stance[0] + 1, plan.nearest)
                 self.events.append(NavEvent(len(self.events), self.state, self.state,
                                             "final approach: no stance within the tolerance that the hazard map allows"))
             return None
