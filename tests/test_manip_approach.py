@@ -91,6 +91,58 @@ def test_closeup_on_level_ground_from_any_start_heading(tmp_path: Path, bearing:
     assert bool(moved) == (bearing in (90.0, 270.0))
 
 
+def test_dig_plan_margin_takes_the_ground_found_low_hand_worked():
+    """The positioning aims 2 cm below the hole's bottom (DIG_PLAN_MARGIN), plus the ground a guarded move found
+    below the wheels' plane, within the arm's 10 cm digging depth below that plane (section 2)."""
+    from rocky7.rover.manipulation import dig_plan_margin
+
+    assert dig_plan_margin(0.03) == pytest.approx(0.02)
+    assert dig_plan_margin(0.03, low=0.03) == pytest.approx(0.05)
+    assert dig_plan_margin(0.04, low=0.08) == pytest.approx(0.06)  # 4 + 6 = 10 cm: the most there is
+    assert dig_plan_margin(0.10, low=0.05) == 0.0
+    assert dig_plan_margin(0.05, low=-0.01) == pytest.approx(0.02)  # ground found higher: the margin as before
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("learn", [True, False])
+def test_second_dig_in_the_same_hole_plans_for_the_ground_it_found(tmp_path: Path, monkeypatch, learn: bool):
+    """Level ground, `dig p depth 4 cm`, `dump sample`, `dig p depth 4 cm` again.  The second dig's hole is the
+    first's: its surface 4 cm below the wheels' plane, so the bottom asked for lies 23 + 4 + 4 = 31 cm below the
+    shoulder (in reach, 33 cm + the 1.5 cm lip, only within sqrt(0.345^2 - 0.31^2) = 15.1 cm of it horizontally),
+    while the positioning aimed at 23 + 4 + 2 = 29 cm below it, the hole sqrt(0.33^2 - 0.29^2) = 15.7 cm ahead: the
+    bottom sqrt(0.31^2 + 0.157^2) = 34.8 cm from the shoulder, out of reach.  The
+    guarded move finds that before any soil is moved; it touched the surface 27 cm below the shoulder, 4 cm lower
+    than planned, and the next approach is planned that much deeper: the second dig is made at the next attempt,
+    in the first hole.  With that reading ignored (the positioning of before) every stance is planned on the
+    wheels' plane again, each misses the same way, and the dig fails (arm.out_of_reach)."""
+    import rocky7.rover.science_ops as so
+
+    if not learn:
+        orig = so.dig_plan_margin
+        monkeypatch.setattr(so, "dig_plan_margin", lambda depth, arm=None, low=0.0: orig(depth))
+    site = tmp_path / "site.toml"
+    site.write_text(level_site_toml("level", "level soil", []), encoding="utf-8")
+    m = tmp_path / "m.r7"
+    m.write_text(f'mission "two scoops"\nsite 4 m x 4 m\nlander at (0.5 m, 0.5 m)\nstart at (1.5 m, 2 m) heading 0 deg\n'
+                 f"time 10:00\ntarget p = ({P[0]} m, {P[1]} m)\ngoto p within 60 cm\n"
+                 "dig p depth 4 cm\ndump sample\ndig p depth 4 cm\n", encoding="utf-8")
+    art = RunArtifacts()
+    s = run_mission(RunSpec(str(m), terrain=str(site), seed=3, perception="oracle"), None, artifacts=art)
+    misses = [e for e in art.executive.events if e.event == "not-in-reach"]
+    assert misses and all(e.command == 4 for e in misses)  # the second dig's only
+    first = art.world.science.record.digs[0]
+    assert first.ok and first.depth == pytest.approx(0.04)
+    if learn:
+        assert s.status == "success", s.failure_reason
+        second = art.world.science.record.digs[-1]
+        assert second.ok and second.depth == pytest.approx(0.04) and len(misses) == 1
+        # in the first hole: its bottom is the second's surface
+        assert second.surface_z == pytest.approx(first.surface_z - 0.04, abs=1e-3)
+    else:
+        assert s.status == "failed" and s.failure_category == "arm.out_of_reach", s.failure_reason
+        assert len(misses) >= 2
+
+
 # ---- the product batch's arm failures, from their terrain and seed (stereo) -------------------------------------
 
 def _cut_mission(tmp_path: Path, name: str, last: str) -> Path:

@@ -674,10 +674,11 @@ def ground_plane_z(estimate: Pose, pitch: float, roll: float, x: float, y: float
     return float(-(n[0] * (x - estimate.x) + n[1] * (y - estimate.y)) / n[2])
 
 
-def dig_plan_margin(depth: float, arm: ArmGeometry = ArmGeometry()) -> float:
-    """[m] how much deeper than the hole's bottom the dig is positioned for: ``DIG_PLAN_MARGIN``, less where
+def dig_plan_margin(depth: float, arm: ArmGeometry = ArmGeometry(), low: float = 0.0) -> float:
+    """[m] how much deeper than the hole's bottom the dig is positioned for: ``DIG_PLAN_MARGIN``, plus ``low``
+    [m] where a guarded move found the ground at the hole that much below the plane under the wheels, less where
     the arm's 10 cm digging depth leaves less (section 2)."""
-    return max(0.0, min(DIG_PLAN_MARGIN, arm.max_dig_depth - depth))
+    return max(0.0, min(DIG_PLAN_MARGIN + max(low, 0.0), arm.max_dig_depth - depth))
 
 
 def dump_goal(estimate: Pose, lander: tuple[float, float] | None, ground_z: float = 0.0

@@ -82,7 +82,7 @@ from rocky7.failures import (
     SENSOR_FAULT,
 )
 from rocky7.rover.arm import ArmFault, ArmFaultReason
-from rocky7.hardware.arm import ArmJoints, PlanarPose
+from rocky7.hardware.arm import ArmGeometry, ArmJoints, PlanarPose
 from rocky7.rover.executive import CommandBehaviour, Status, register_handler
 from rocky7.rover.manipulation import (
     MAX_ROUNDS, aim_candidates, find_laser_spot, laser_on_rock, laser_range, dig_goal, dig_plan_margin,
@@ -145,9 +145,10 @@ class _NotHere(Exception):
     """The operation found its target out of the arm's reach from this stance (``final``: the fault to tell
     when no other stance helps)."""
 
-    def __init__(self, reason: str, final: str) -> None:
+    def __init__(self, reason: str, final: str, drop: float | None = None) -> None:
         super().__init__(reason)
         self.final = final
+        self.drop = drop  # [m] a dig's guarded move: the surface it touched, below the shoulder (None: not known)
 
 
 class _SiteMoved(Exception):
@@ -199,6 +200,8 @@ class _ScienceOp(CommandBehaviour):
     """start -> the steps generator; update -> one step; finish -> stow the arm and record the end."""
 
     uses_arm = True
+    dig_low = 0.0  # [m] a dig's ground found below the plane under the wheels by a guarded move (``reach``)
+    _planned_drop: float | None = None  # [m] the surface below the shoulder the last dig positioning planned for
 
     def start(self) -> Status | None:
         self.hw = self.ctx.world.instruments  # the science actuators (commands in, observations out)
@@ -297,6 +300,7 @@ class _ScienceOp(CommandBehaviour):
         drove = False  # the last stance was reached by navigation: its positioning keeps STANCE_CLEARANCE
         again = False  # the dig site's look moved the hole: the same approach to it, from where the rover stands
         self.site_looks = 0
+        self.dig_low, self._planned_drop = 0.0, None
         while True:
             if again:
                 again = False
@@ -310,7 +314,8 @@ class _ScienceOp(CommandBehaviour):
                 else:
                     if stances is None:
                         est = self.ctx.estimate.pose
-                        ahead = 0.0 if dig_depth is None else dig_reach_ahead(dig_depth + dig_plan_margin(dig_depth))
+                        ahead = 0.0 if dig_depth is None else dig_reach_ahead(
+                            dig_depth + dig_plan_margin(dig_depth, low=self.dig_low))
                         stances = stance_poses((float(goal[0]), float(goal[1])), est, dig=dig_depth is not None,
                                                dig_ahead=ahead)
                     moves = None
@@ -401,6 +406,13 @@ class _ScienceOp(CommandBehaviour):
             except _NotHere as nh:
                 last = nh
                 self.ctx.emit("manipulation", "not-in-reach", f"{what}: {nh}")
+                if nh.drop is not None and self._planned_drop is not None:
+                    # CORRECTION (the dig's positioning, a project addition): the guarded move touched the ground
+                    # lower than the plane under the wheels that the plan aimed at (a dip, or the hole of an
+                    # earlier dig there), and every other stance planned on that plane met the same ground: each
+                    # approach after it is planned that much deeper (bench/unseen_missions/two_digs.r7 on vl2 seed
+                    # 53, stereo: three stances 2-6 cm out of reach, "arm.out_of_reach")
+                    self.dig_low = max(self.dig_low, nh.drop - self._planned_drop)
                 continue
         if isinstance(last, _NotHere):
             raise Fault(f"{last.final}; no other stance of the {made + 1} tried brings it into reach",
@@ -486,7 +498,7 @@ class _ScienceOp(CommandBehaviour):
         est = ctx.estimate.pose
         radius = self._site_radius()
         room = room_to_dig((float(goal[0]), float(goal[1])), est, ctx.hazard_memory,
-                           dig_ahead=dig_reach_ahead(dig_depth + dig_plan_margin(dig_depth)),
+                           dig_ahead=dig_reach_ahead(dig_depth + dig_plan_margin(dig_depth, low=self.dig_low)),
                            clearance=STANCE_CLEARANCE, max_move=radius)
         if room is None:
             return None
@@ -560,11 +572,12 @@ class _ScienceOp(CommandBehaviour):
             if dig_depth is not None:
                 # the hole's bottom on the plane under the wheels, planned a little deeper (dig_plan_margin)
                 zg = ground_plane_z(est, pitch, roll, float(goal[0]), float(goal[1]))
-                extra = dig_plan_margin(dig_depth)
+                extra = dig_plan_margin(dig_depth, low=self.dig_low)
                 g_site = np.array([goal[0], goal[1], zg - dig_depth - extra])
                 g_l = tilt_compensated(g_site, approach, est, pitch, roll)[0]
                 a_l = np.asarray(approach, float)  # the scoop goes down; its exact angle does not matter
                 surf = tilt_compensated(np.array([goal[0], goal[1], zg]), approach, est, pitch, roll)[0][2] - extra
+                self._planned_drop = ArmGeometry().shoulder[2] - (surf + extra)  # the surface below the shoulder
             elif tilt_z:
                 # the level arm model, asked for the goal as the tilted vehicle (accelerometers) must reach it
                 g_l, a_l = tilt_compensated(goal, approach, est, pitch, roll)
@@ -650,7 +663,7 @@ def _guarded(ctx: Any, dig: Callable[[], Any], what: str) -> Any:
             raise
         ctx.world.idle(ARM_MOVE_TIME, "guarded move of the scoop", motors_on=True)
         raise _NotHere(f"the scoop's guarded move found the ground lower than planned ({err.detail})",
-                       f"{what}: {err}") from None
+                       f"{what}: {err}", err.drop) from None
 
 
 def _science_category(err: Any) -> str:

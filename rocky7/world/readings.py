@@ -138,6 +138,8 @@ class ScienceFault(Exception):
         self.reason = reason
         self.detail = detail
         self.passes = 1  # clamshell passes made before a dig stopped (the time it took)
+        self.drop: float | None = None  # [m] DIG_OUT_OF_REACH: how far below the shoulder the scoop's guarded move
+        # touched the surface (the arm's encoders at the touch: what the rover learns of the ground at the hole)
         self.dig_failed = False  # a burial whose hole's dig stopped
 
 

@@ -397,9 +397,11 @@ class ScienceWorld:
         # the guarded move found the surface; can the arm reach the bottom from the true shoulder?
         reach = float(np.linalg.norm(tool.shoulder - np.array([x, y, bottom])))
         if reach > self.arm.length + DIG_REACH_MARGIN:
-            raise ScienceFault(ScienceFaultReason.DIG_OUT_OF_REACH,
+            err = ScienceFault(ScienceFaultReason.DIG_OUT_OF_REACH,
                                f"the hole's bottom at ({x:.2f}, {y:.2f}) m, {depth * 100:.1f} cm deep, is "
                                f"{reach * 100:.1f} cm from the shoulder (arm {self.arm.length * 100:.0f} cm)")
+            err.drop = float(tool.shoulder[2] - surface)
+            raise err
         win = self._window(x, y, PATCH_RADIUS)
         patch_before = np.array(self.terrain.heights[win], dtype=np.float32)
         area = math.pi * HOLE_RADIUS ** 2
