@@ -56,7 +56,8 @@ the rover stands, the science handlers back away once and approach again, then t
 target (:func:`stance_poses`, reached by :func:`moves_to_pose`: the vehicle rotation of section 4.5 from another
 direction), each checked against the hazard map before it is made (``science_ops``); a dig is aimed at
 the plane under the wheels and positioned ``DIG_PLAN_MARGIN`` deeper (:func:`ground_plane_z`,
-:func:`dig_plan_margin`); a close-up target out of both camera pairs' view is brought into view by a turn and a
+:func:`dig_plan_margin`), and deeper still by what the scoop's guarded move found the ground at the hole to lie below
+that plane, once it has touched it; a close-up target out of both camera pairs' view is brought into view by a turn and a
 drive (:func:`into_view`), or where that is blocked by the smallest turn either way that brings it into the front
 or the rear pair's view (:func:`view_plans`).
 

@@ -267,7 +267,9 @@ class _ScienceOp(CommandBehaviour):
         clamshell opens in the air, only where matters).  ``act(joints)``, when given, is the operation itself,
         done once the arm is set; it raises :class:`_NotHere` when the arm finds the target out of its reach
         from this stance after all (the scoop's guarded move found the ground lower than the wheels' plane),
-        and its result is kept in ``self.acted``.
+        and its result is kept in ``self.acted``.  A dig's guarded move that found the ground lower says how much
+        lower (the arm's touch, ``ScienceFault.drop``): every approach after it is planned that much deeper
+        (``dig_low``), within the arm's 10 cm digging depth below the wheels' plane.
 
         Every positioning move goes through ``ctx.move``.  When one is refused or stopped (a hazard in the
         way), no plan exists from here, or ``act`` finds the target out of reach, the rover tries another
