@@ -11,7 +11,7 @@ Pure Python: importable from the rover, the world and the harness alike.
 from __future__ import annotations
 
 PLAN_INFEASIBLE = "plan.infeasible"  # the plan asked for the impossible on this terrain and seed (harness judged)
-NAV_NO_PATH = "nav.no_path"  # the navigator found no way to the goal
+NAV_NO_PATH = "nav.no_path"  # the navigator found no way to the goal (a turn: to its heading)
 NAV_COLLISION = "nav.collision"  # motions stopped by a rock the vehicle could not cross
 NAV_HIGH_CENTRE = "nav.high_centre"  # the chassis high-centred or met a step it cannot climb
 LOC_NO_FIX = "loc.no_fix"  # no position fix (lander out of view or range, beacon out of range)

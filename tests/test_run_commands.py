@@ -97,6 +97,21 @@ def test_beacon_localization(tmp_path):
     assert lost.status == "failed" and lost.failure_reason == "no position fix: radio beacon lost"
 
 
+def test_a_face_whose_every_way_the_map_refuses_is_no_path_not_a_collision(tmp_path):
+    """bench/unseen_missions/about_face.r7 on vl1 seed 54, ORACLE perception: at `face (7.5 m, 1.5 m)` the turn is
+    refused (a hazard on the left) and so is every way round it (``turn_plan``); the rover touched nothing.  The
+    fault is nav.no_path (no way to the heading), not nav.collision, which says a rock stopped the vehicle."""
+    from rocky7.harness.run import run_mission
+    from rocky7.harness.summary import RunSpec
+
+    root = Path(__file__).resolve().parents[1]
+    s = run_mission(RunSpec(str(root / "bench" / "unseen_missions" / "about_face.r7"), terrain="vl1", seed=54,
+                            perception="oracle"), None)
+    assert s.status == "failed" and s.failed_op == "turn", s.failure_reason
+    assert s.failure_reason.startswith("turn not made: refused") and s.collisions == 0
+    assert s.failure_category == "nav.no_path"
+
+
 @pytest.mark.slow
 def test_face_beside_a_rock_backs_off_when_the_turn_is_refused(tmp_path):
     """missions/seismometer.r7 on vl1 seed 15 (a tuning seed of the product's batch; stereo, as there): after

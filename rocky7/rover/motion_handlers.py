@@ -150,6 +150,7 @@ class TurnCommand(CommandBehaviour):
         self.steps = 0
         self.detour: list[Motion] = []  # the motions of a way round a refused turn still to make
         self.last_refusal: str | None = None
+        self.collided = False  # a motion of this command was stopped by a rock (else its refusals only)
         if self.params.face is not None:
             p = self.ctx.resolve(self.params.face)
             if p is None:
@@ -179,7 +180,7 @@ class TurnCommand(CommandBehaviour):
             return Status.SUCCESS
         if self.steps >= TURN_MAX_STEPS:
             if self.last_refusal is not None:
-                return self.fail(f"turn not made: {self.last_refusal}", NAV_COLLISION)
+                return self.fail(f"turn not made: {self.last_refusal}", self._category())
             return self.fail(f"heading still {math.degrees(e):.1f} deg off after {self.steps} turns", NAV_NO_PATH)
         self.steps += 1
         m: Motion = self.detour.pop(0) if self.detour else Turn(e)
@@ -196,11 +197,17 @@ class TurnCommand(CommandBehaviour):
             # quiet_spot` after the goto beside a rock).  Project choice: the quickest such way round that the
             # hazard map (with what the refusal or the stop added) allows, each motion checked again when made.
             self.last_refusal = r
+            self.collided |= not out.refused
             self.detour = turn_plan(self.ctx.hazard_memory, self.ctx.estimate.pose, self._target) or []
             if not self.detour:
                 return self.fail(f"turn not made: {out.reason}" if out.refused else f"turn stopped: {out.reason}",
-                                 NAV_COLLISION)
+                                 self._category())
         return Status.RUNNING
+
+    def _category(self) -> str:
+        """A turn not made: nav.collision when a rock stopped one of its motions, else nav.no_path (the hazard
+        map refused every way to the heading; nothing was touched)."""
+        return NAV_COLLISION if self.collided else NAV_NO_PATH
 
     def finish(self, status: Status) -> None:
         if self.ctx.navigation.state == "turning":
