@@ -56,7 +56,8 @@ the rover stands, the science handlers back away once and approach again, then t
 target (:func:`stance_poses`, reached by :func:`moves_to_pose`: the vehicle rotation of section 4.5 from another
 direction), each checked against the hazard map before it is made (``science_ops``); a dig is aimed at
 the plane under the wheels and positioned ``DIG_PLAN_MARGIN`` deeper (:func:`ground_plane_z`,
-:func:`dig_plan_margin`); a close-up target out of both camera pairs' view is brought into view by a turn and a
+:func:`dig_plan_margin`), and deeper still by what the scoop's guarded move found the ground at the hole to lie below
+that plane, once it has touched it; a close-up target out of both camera pairs' view is brought into view by a turn and a
 drive (:func:`into_view`), or where that is blocked by the smallest turn either way that brings it into the front
 or the rear pair's view (:func:`view_plans`).
 
@@ -674,10 +675,11 @@ def ground_plane_z(estimate: Pose, pitch: float, roll: float, x: float, y: float
     return float(-(n[0] * (x - estimate.x) + n[1] * (y - estimate.y)) / n[2])
 
 
-def dig_plan_margin(depth: float, arm: ArmGeometry = ArmGeometry()) -> float:
-    """[m] how much deeper than the hole's bottom the dig is positioned for: ``DIG_PLAN_MARGIN``, less where
+def dig_plan_margin(depth: float, arm: ArmGeometry = ArmGeometry(), low: float = 0.0) -> float:
+    """[m] how much deeper than the hole's bottom the dig is positioned for: ``DIG_PLAN_MARGIN``, plus ``low``
+    [m] where a guarded move found the ground at the hole that much below the plane under the wheels, less where
     the arm's 10 cm digging depth leaves less (section 2)."""
-    return max(0.0, min(DIG_PLAN_MARGIN, arm.max_dig_depth - depth))
+    return max(0.0, min(DIG_PLAN_MARGIN + max(low, 0.0), arm.max_dig_depth - depth))
 
 
 def dump_goal(estimate: Pose, lander: tuple[float, float] | None, ground_z: float = 0.0
