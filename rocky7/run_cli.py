@@ -23,7 +23,7 @@ examples:
   rocky7 run missions/dig.r7 --localization beacon    radio beacon + sun sensor instead of the lander's fix
   rocky7 run missions/dig.r7 --fault stalled_wheel=1,after=20   inject a fault (see below)
 
-writes reports/runs/MISSION-TERRAIN-SEED/ (or --out DIR): queue.json, events.jsonl,
+writes reports/runs/MISSION-TERRAIN-SEED[-oracle][-beacon][-faults]/ (or --out DIR): queue.json, events.jsonl,
 trajectory.csv, energy.csv, summary.json, trajectory.png (and error.log if the simulation crashed).
 faults: stalled_wheel=0..5, gyro_bias_jump=RAD_PER_S, lander_fix_lost, beacon_lost,
 blind_camera=front|rear, after=SECONDS (when they start).
@@ -45,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="terrain name or file (default: the mission's `terrain` setting)")
     p.add_argument("--seed", default=None, metavar="N", help="seed (default: the mission's `seed` setting)")
     p.add_argument("--out", "-o", default=None, metavar="DIR",
-                   help="run folder (default reports/runs/MISSION-TERRAIN-SEED)")
+                   help="run folder (default reports/runs/MISSION-TERRAIN-SEED, with -oracle, -beacon, -faults for those options)")
     p.add_argument("--perception", default="stereo", choices=("stereo", "oracle"),
                    help="hazard detection: the stereo pipeline (default) or ORACLE ground truth")
     p.add_argument("--localization", default="lander", choices=("lander", "beacon"),
@@ -138,7 +138,8 @@ def run(args: argparse.Namespace) -> int:
     spec = RunSpec(mission=str(args.mission), terrain=args.terrain, seed=seed, perception=args.perception,
                    localization=args.localization)
     s = res.queue.settings
-    out = Path(args.out) if args.out else default_run_dir(spec, terrain, seed if seed is not None else s.seed)
+    out = Path(args.out) if args.out else default_run_dir(spec, terrain, seed if seed is not None else s.seed,
+                                                         faults=faults is not None)
     from rocky7.cli_args import check_output_folder
 
     check_output_folder(out, "--out")  # else a bare "File exists" once the mission has been compiled and loaded

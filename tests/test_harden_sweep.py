@@ -356,6 +356,33 @@ def test_run_out_that_is_a_file_is_one_message(tmp_path, capsys):
     assert f.read_text(encoding="utf-8") == "keep me\n"
 
 
+def test_run_default_folders_of_other_options_do_not_replace_each_other(tmp_path, monkeypatch):
+    """`rocky7 run` without --out writes reports/runs/MISSION-TERRAIN-SEED: a stereo run of a mission, terrain
+    and seed replaced the folder of its oracle run (and a faulted run the clean one's).  The options that are
+    not the defaults now name the folder; the default run's folder is the one it always was."""
+    from rocky7.harness.run import default_run_dir
+    from rocky7.harness.summary import RunSpec
+
+    root = Path("reports/runs")
+    stereo = RunSpec("missions/dig.r7", terrain="vl2", seed=4)
+    assert default_run_dir(stereo, "vl2", 4) == root / "dig-vl2-4"
+    assert default_run_dir(RunSpec("missions/dig.r7", terrain="vl2", seed=4, perception="oracle"), "vl2", 4) \
+        == root / "dig-vl2-4-oracle"
+    both = RunSpec("missions/dig.r7", terrain="vl2", seed=4, perception="oracle", localization="beacon")
+    assert default_run_dir(both, "terrains/vl2.toml", 4, faults=True) == root / "dig-vl2-4-oracle-beacon-faults"
+    # through the CLI: an oracle run, then the same run with the default perception, in a folder of their own
+    monkeypatch.chdir(tmp_path)
+    mission = REPO / "tests" / "data" / "missions" / "batch_short.r7"
+    assert main(["run", str(mission), "--perception", "oracle", "--no-progress", "--no-worker"]) in (0, 1)
+    made = sorted(p.name for p in (tmp_path / "reports" / "runs").iterdir())
+    assert len(made) == 1 and made[0].endswith("-oracle")
+    first = (tmp_path / "reports" / "runs" / made[0] / "summary.json").read_bytes()
+    assert main(["run", str(mission), "--no-progress", "--no-worker"]) in (0, 1)
+    after = sorted(p.name for p in (tmp_path / "reports" / "runs").iterdir())
+    assert len(after) == 2 and made[0] in after and made[0][: -len("-oracle")] in after
+    assert (tmp_path / "reports" / "runs" / made[0] / "summary.json").read_bytes() == first  # not replaced
+
+
 # ------------------------------------------------------------------- a mission off a smaller --terrain
 
 

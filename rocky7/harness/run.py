@@ -109,10 +109,16 @@ class RunArtifacts:
     judge: Any = None  # rocky7.harness.judge.RunJudge: the truth beside the run (trajectory, science)
 
 
-def default_run_dir(spec: RunSpec, terrain: str, seed: int, root: Path = Path("reports/runs")) -> Path:
+def default_run_dir(spec: RunSpec, terrain: str, seed: int, root: Path = Path("reports/runs"),
+                    faults: bool = False) -> Path:
+    """``rocky7 run``'s folder: ``MISSION-TERRAIN-SEED``, with ``-oracle``, ``-beacon`` and ``-faults`` for the
+    options that are not the defaults, so that a run with them does not replace the run without them (a stereo
+    run of a mission, terrain and seed overwrote its oracle run's folder)."""
     name = Path(spec.mission).stem
     tname = Path(terrain).stem if ("/" in terrain or terrain.endswith(".toml")) else terrain
-    return root / f"{name}-{tname}-{seed}"
+    tags = [t for t, on in (("oracle", spec.perception == "oracle"), ("beacon", spec.localization == "beacon"),
+                            ("faults", faults)) if on]
+    return root / "-".join([f"{name}-{tname}-{seed}", *tags])
 
 
 def _f(v: float) -> str:
