@@ -27,6 +27,27 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 
+TERRAIN_CACHE_LIMIT_VARIABLE = "ROCKY7_TERRAIN_CACHE_MB"
+TERRAIN_CACHE_DEFAULT_MB = 1000.0  # [MB] the terrain cache's size when the variable is unset
+
+
+def terrain_cache_limit_problem() -> str | None:
+    """Why ``ROCKY7_TERRAIN_CACHE_MB`` is not a cache size (a finite number of megabytes, 0 or more), or None
+    (unset, or a size).  The CLI says so before any work (``rocky7.cli.main``); the cache itself then uses its
+    default, since a cache write never fails a run (rocky7/world/terrain_cache.py)."""
+    text = os.environ.get(TERRAIN_CACHE_LIMIT_VARIABLE)
+    if text is None:
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (v == v and v != float("inf") and v >= 0.0):  # NaN, inf and negative sizes are no sizes
+        return (f"{TERRAIN_CACHE_LIMIT_VARIABLE}={text[:40]!r}: the terrain cache's size is a number of megabytes, "
+                f"0 or more (default {TERRAIN_CACHE_DEFAULT_MB:g})")
+    return None
+
+
 def cache_root() -> Path | None:
     """The folder of rocky7's caches: ``$ROCKY7_CACHE_DIR``, else ``$XDG_CACHE_HOME/rocky7``, else
     ``~/.cache/rocky7``; None when no home folder is to be found."""

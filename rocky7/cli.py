@@ -59,6 +59,15 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _check_environment() -> None:
+    """The environment variables rocky7 reads, checked once before any work (a bad value was quietly ignored)."""
+    from rocky7.cache_files import terrain_cache_limit_problem
+
+    why = terrain_cache_limit_problem()
+    if why is not None:
+        raise UserError(why, hint="unset it, or give e.g. 1000")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(list(argv) if argv is not None else None)
@@ -66,6 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
+        _check_environment()
         return int(args.func(args) or 0)
     except UserError as err:
         print(f"rocky7: error: {err}", file=sys.stderr)

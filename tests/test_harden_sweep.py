@@ -383,6 +383,22 @@ def test_run_default_folders_of_other_options_do_not_replace_each_other(tmp_path
     assert (tmp_path / "reports" / "runs" / made[0] / "summary.json").read_bytes() == first  # not replaced
 
 
+@pytest.mark.parametrize("value", ["abc", "nan", "inf", "-5", ""])
+def test_a_bad_terrain_cache_size_in_the_environment_is_one_message(value, monkeypatch, capsys):
+    """ROCKY7_TERRAIN_CACHE_MB that is not a number of megabytes (0 or more) was quietly ignored ("abc": the
+    default) or worse ("nan": the cache never trimmed, every comparison with NaN false).  Every command now says
+    so before any work, naming the variable; a size, 0 included, is taken."""
+    monkeypatch.setenv("ROCKY7_TERRAIN_CACHE_MB", value)
+    assert main(["check", str(REPO / "missions" / "dig.r7")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"rocky7: error: ROCKY7_TERRAIN_CACHE_MB={value!r}: the terrain cache's size is a number "
+                          "of megabytes, 0 or more") and "hint: unset it" in err
+    clean(err)
+    for ok in ("0", "250", "1e3"):
+        monkeypatch.setenv("ROCKY7_TERRAIN_CACHE_MB", ok)
+        assert main(["check", str(REPO / "missions" / "dig.r7")]) == 0
+
+
 # ------------------------------------------------------------------- a mission off a smaller --terrain
 
 
