@@ -16,6 +16,7 @@ run, never a failed one.
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import tempfile
@@ -41,8 +42,8 @@ def terrain_cache_limit_problem() -> str | None:
     try:
         v = float(text)
     except ValueError:
-        v = float("nan")
-    if not (v == v and v != float("inf") and v >= 0.0):  # NaN, inf and negative sizes are no sizes
+        v = math.nan
+    if not (math.isfinite(v) and v >= 0.0):  # NaN, inf and negative sizes are no sizes
         return (f"{TERRAIN_CACHE_LIMIT_VARIABLE}={text[:40]!r}: the terrain cache's size is a number of megabytes, "
                 f"0 or more (default {TERRAIN_CACHE_DEFAULT_MB:g})")
     return None

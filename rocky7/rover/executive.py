@@ -489,12 +489,7 @@ class HandlerContext:
 
     def nearest_hazard(self, x: float, y: float) -> tuple[float, float, float] | None:
         """The hazard map's point nearest (x, y): its (x, y) and distance [m]; None when the map is empty."""
-        p = self._x.hazards.points
-        if not len(p):
-            return None
-        d = np.hypot(p[:, 0] - x, p[:, 1] - y)
-        k = int(np.argmin(d))
-        return float(p[k, 0]), float(p[k, 1]), float(d[k])
+        return self._x.hazards.nearest(x, y)
 
     def resolve(self, target: Target) -> tuple[float, float] | None:
         return self._x.resolve(target)

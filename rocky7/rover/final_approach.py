@@ -269,7 +269,5 @@ class FinalApproach:
         st = find_stance(self.memory, pose, goal, tolerance, NEAR_MARGIN)
         if st is not None:
             return ApproachPlan(st.motions, NEAR_MARGIN)
-        p = self.memory.every_point()
-        d = np.hypot(p[:, 0] - goal[0], p[:, 1] - goal[1]) if len(p) else np.zeros(0)
-        d = d[d <= POINTS_RADIUS]
-        return ApproachPlan((), nearest=float(d.min()) if len(d) else None)
+        near = self.memory.nearest(goal[0], goal[1], contacts=True)
+        return ApproachPlan((), nearest=near[2] if near is not None and near[2] <= POINTS_RADIUS else None)

@@ -396,6 +396,16 @@ class HazardMemory:
         keep clear of (``clear_at``, the final approach's and a dig's stances)."""
         return self.points if not len(self.contacts) else np.vstack([self.points, self.contacts])
 
+    def nearest(self, x: float, y: float, contacts: bool = False) -> tuple[float, float, float] | None:
+        """The remembered hazard point (with ``contacts``: or contact point) nearest (x, y): its (x, y) and distance
+        [m]; None when there is none."""
+        p = self.every_point() if contacts else self.points
+        if not len(p):
+            return None
+        d = np.hypot(p[:, 0] - x, p[:, 1] - y)
+        k = int(np.argmin(d))
+        return float(p[k, 0]), float(p[k, 1]), float(d[k])
+
     def clear_at(self, pose: Pose, margin: float | None = None) -> bool:
         """True when no remembered hazard point or contact point (of any motion) lies inside the vehicle's
         envelope at ``pose``, grown by ``margin`` (None: the memory's ``margin``): somewhere it could stand."""
