@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from rocky7.cli_args import jobs_type
 from rocky7.errors import UserError
 
 BATCH_EXAMPLES = """\
@@ -77,16 +78,6 @@ def _positive(text: str) -> float:
     return v
 
 
-def _jobs(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of worker processes, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {v}")
-    return v
-
-
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("batch", help="run missions x terrain types x seeds in parallel, write a table and a report",
                        description="Run every combination of missions, terrain types and seeds, in local worker "
@@ -97,7 +88,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="terrain names (from terrains/) or terrain files, comma separated (default mars_nominal,vl1,vl2)")
     p.add_argument("--seeds", type=_seeds, default="0-9", metavar="SEEDS",
                    help="seeds: N, A-B, or a comma list (default 0-9)")
-    p.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N",
+    p.add_argument("--jobs", "-j", type=jobs_type, default=None, metavar="N",
                    help="local worker processes (default: all cores)")
     p.add_argument("--out", "-o", default=None, metavar="DIR",
                    help="batch folder (default reports/batch-MISSION for one mission, reports/batch otherwise)")
@@ -121,7 +112,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        epilog=REPORT_EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     r.add_argument("results", metavar="RESULTS", help="batch folder, results.csv or results.jsonl")
     r.add_argument("-o", "--out", default=None, metavar="DIR", help="report folder (default: BATCH/report)")
-    r.add_argument("--jobs", "-j", type=_jobs, default=None, metavar="N",
+    r.add_argument("--jobs", "-j", type=jobs_type, default=None, metavar="N",
                    help="processes drawing the runs' recorded pictures (default: all cores)")
     r.set_defaults(func=run_report_cmd)
 

@@ -14,6 +14,38 @@ from pathlib import Path
 from rocky7.errors import UserError
 
 MAX_SEED = 2**63 - 1
+JOBS_PER_CPU = 4  # local worker processes a processor, at most: more only share the processors, ~350 MB each
+
+
+def usable_cpus() -> int:
+    """The processors this process may run on (its affinity set; the CPU count where there is none)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def max_jobs() -> int:
+    """The most local worker processes ``--jobs`` may ask for on this machine."""
+    return JOBS_PER_CPU * usable_cpus()
+
+
+def jobs_type(text: str) -> int:
+    """An ``argparse`` ``type=`` for ``--jobs``: from 1 to :func:`max_jobs` (``--jobs 1000`` started a
+    thousand processes of about 350 MB each)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of worker processes, got {text[:40]!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {v}")
+    cap = max_jobs()
+    if v > cap:
+        raise argparse.ArgumentTypeError(
+            f"{str(v)[:40]} local worker processes: at most {cap} here ({JOBS_PER_CPU} for each of the "
+            f"{usable_cpus()} processors rocky7 may use; more only share them, and each takes about 350 MB); "
+            "for more workers run a Dask cluster and give --scheduler tcp://HOST:PORT")
+    return v
 
 
 def seed_problem(text: str) -> str | None:

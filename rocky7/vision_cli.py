@@ -80,12 +80,19 @@ def _check_model_output(out: Path) -> None:
                             hint="give a new file or an existing camera model with -o") from None
 
 
+MAX_VIEWS = 1000  # target poses per pair, at most (project choice: about four minutes of rendering a pair)
+
+
 def run_calibrate(args: argparse.Namespace) -> int:
     from rocky7.errors import UserError
     from rocky7.rover import calibration as cal
 
     if args.views < 6:
         raise UserError(f"--views {args.views}: need at least 6 target poses per pair")
+    if args.views > MAX_VIEWS:  # a million views ran for days (about 0.25 s each) before writing anything
+        raise UserError(f"--views {str(args.views)[:40]}: at most {MAX_VIEWS} target poses per pair "
+                        f"(each costs about a quarter of a second to render and find)",
+                        hint="the default 40 calibrates to well under a pixel; give e.g. --views 100")
     if getattr(args, "lander", False):
         from rocky7.harness.stereo_bench import calibrate_lander
         from rocky7.world.lander_camera import LANDER_MODEL_PATH
@@ -140,8 +147,16 @@ def run_stereo(args: argparse.Namespace) -> int:
 
         raise UserError(f"--time {args.time:g}: the local solar time is from 0 to {DAY_S:g} s after midnight",
                         hint="e.g. --time 36000 for 10:00, --time 54000 for 15:00")
-    terrain = load_terrain(args.terrain, seed=args.seed)
     pipe = StereoPipeline(args.end, model=args.model)
+    size = (cam.IMAGE_WIDTH, cam.IMAGE_HEIGHT)
+    if tuple(pipe.pair.image_size) != size:  # it ran, and every look was UNKNOWN: the images did not fit the model
+        from rocky7.errors import UserError
+
+        w, h = pipe.pair.image_size
+        raise UserError(f"{args.model or 'the camera model'}: its {args.end} pair is calibrated for {w} x {h} images;"
+                        f" the rover's {args.end} cameras give {size[0]} x {size[1]}",
+                        hint="calibrate the cameras with `rocky7 calibrate -o FILE` and give that FILE")
+    terrain = load_terrain(args.terrain, seed=args.seed)
     if not cam.in_site(terrain, x, y):
         print(f"rocky7: warning: pose ({x}, {y}) is outside the site ({terrain.width} x {terrain.length} m);"
               " the cameras see no terrain", file=sys.stderr)

@@ -762,3 +762,81 @@ def test_an_output_folder_that_is_a_dangling_link_is_named_as_such(argv, flag, t
     assert f"rocky7: error: {link}: is a symbolic link to {tmp_path / 'missing' / 'x'}, which does not exist" in err
     assert f"hint: create the folder it points to, or give another {flag}" in err
     clean(err)
+
+
+# ------------------------------------------------- session 22: the sweep's "found, not fixed", now fixed
+
+
+@pytest.mark.parametrize("cmd", [["batch", "tests/data/missions/batch_short.r7", "-q"], ["report", "nothing"]])
+def test_jobs_beyond_four_a_processor_is_a_usage_error_before_any_work(cmd, tmp_path, capsys, monkeypatch):
+    """``--jobs 1000`` started a thousand worker processes of about 350 MB each (a batch of 1000 runs)."""
+    import rocky7.cli_args as A
+
+    monkeypatch.setattr(A, "usable_cpus", lambda: 2)
+    monkeypatch.chdir(REPO)
+    with pytest.raises(SystemExit) as ex:
+        main([*cmd, "--jobs", "9", "--out", str(tmp_path / "b")])
+    assert ex.value.code == 2
+    err = capsys.readouterr().err
+    assert "argument --jobs/-j: 9 local worker processes: at most 8 here (4 for each of the 2 processors" in err
+    assert "--scheduler tcp://HOST:PORT" in err
+    clean(err)
+    assert not (tmp_path / "b").exists()
+    assert A.jobs_type("8") == 8 and A.jobs_type("1") == 1  # four a processor is still allowed
+
+
+def test_a_thousand_jobs_is_refused_on_this_machine_too(capsys):
+    with pytest.raises(SystemExit):
+        main(["batch", "tests/data/missions/batch_short.r7", "--jobs", "1000", "-q"])
+    assert "at most" in capsys.readouterr().err
+
+
+def test_calibrate_views_beyond_its_cap_is_one_message_before_any_rendering(tmp_path, capsys):
+    """``calibrate --views 1000000`` rendered for days (about 0.25 s a view) before writing anything."""
+    t0 = time.perf_counter()
+    assert main(["calibrate", "-o", str(tmp_path / "m.json"), "--views", "1000000"]) == 1
+    err = capsys.readouterr().err
+    assert "rocky7: error: --views 1000000: at most 1000 target poses per pair" in err and "hint: " in err
+    clean(err)
+    assert time.perf_counter() - t0 < 30 and not (tmp_path / "m.json").exists()
+
+
+@pytest.mark.parametrize("kind, words", [("file", "is not a folder"), ("none", "does not exist")])
+def test_a_terrains_folder_in_the_environment_that_is_no_folder_is_one_message(kind, words, tmp_path, monkeypatch,
+                                                                               capsys):
+    """``ROCKY7_TERRAINS`` naming a file said only ``mars_nominal: unknown terrain; known terrains: (none found
+    in README.md)``, and ``rocky7 check`` said nothing of it."""
+    target = tmp_path / "terrains.toml"
+    if kind == "file":
+        target.write_text("[terrain]\n", encoding="utf-8")
+    monkeypatch.setenv("ROCKY7_TERRAINS", str(target))
+    monkeypatch.chdir(REPO)
+    assert main(["check", "missions/dig.r7"]) == 1
+    err = capsys.readouterr().err
+    assert f"rocky7: error: ROCKY7_TERRAINS={target}: {words}; it names the folder of terrain files" in err
+    assert "hint: unset it" in err
+    clean(err)
+
+
+def test_a_terrains_folder_in_the_environment_is_still_used(tmp_path, monkeypatch, capsys):
+    shutil.copytree(REPO / "terrains", tmp_path / "t")
+    monkeypatch.setenv("ROCKY7_TERRAINS", str(tmp_path / "t"))
+    monkeypatch.chdir(REPO)
+    assert main(["check", "missions/dig.r7"]) == 0
+
+
+@pytest.mark.parametrize("size", [(640, 480), (160, 120)])
+def test_a_camera_model_of_another_image_size_is_refused_by_stereo(size, tmp_path, capsys):
+    """A model calibrated for other images ran, and every look read UNKNOWN ("left image is not a 480 x 640
+    uint8 array"), with exit status 0."""
+    doc = json.loads(DEFAULT_MODEL_PATH.read_text(encoding="utf-8"))
+    for pair in doc["pairs"].values():
+        pair["image_size"] = list(size)
+    model = tmp_path / "model.json"
+    model.write_text(json.dumps(doc), encoding="utf-8")
+    assert main(["stereo", "flat", "--pose", "2", "2", "0", "--model", str(model), "-o", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err
+    assert (f"rocky7: error: {model}: its front pair is calibrated for {size[0]} x {size[1]} images; the rover's "
+            "front cameras give 320 x 240") in err
+    clean(err)
+    assert not (tmp_path / "o").exists()

@@ -339,10 +339,10 @@ class BatchOutcome:
 
 
 def default_jobs() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
+    """One worker a processor this process may use."""
+    from rocky7.cli_args import usable_cpus
+
+    return usable_cpus()
 
 
 def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None = None, scheduler: str | None = None,
