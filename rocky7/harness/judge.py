@@ -155,8 +155,9 @@ class RunJudge:
     def _dug(self, command: Any, detail: str, data: dict[str, Any]) -> tuple[str, dict[str, Any]]:
         rec = self._science.record.digs[-1]
         self._draw_hole(command, dig=True)
-        return detail, {"x": rec.x, "y": rec.y, "depth": data["depth"], "removed": rec.removed, "sample": data["sample"],
-                        "passes": data["passes"]}
+        more, cover = self._burial_again()
+        return detail + more, {"x": rec.x, "y": rec.y, "depth": data["depth"], "removed": rec.removed,
+                               "sample": data["sample"], "passes": data["passes"], **cover}
 
     def _dumped(self, command: Any, detail: str, data: dict[str, Any]) -> tuple[str, dict[str, Any]]:
         rec = self._science.record.dumps[-1]
@@ -166,8 +167,22 @@ class RunJudge:
                                          + (rec.lander_soil_gain if rec.at_lander else 0.0))
         detail = (f"{detail} at ({rec.x:.2f}, {rec.y:.2f}) m, {rec.distance_to_lander:.2f} m from the lander"
                   + (" - sample returned" if rec.at_lander else ""))
-        return detail, {"x": rec.x, "y": rec.y, **data, "at_lander": rec.at_lander,
-                        "lander_soil_gain": rec.lander_soil_gain}
+        more, cover = self._burial_again()
+        return detail + more, {"x": rec.x, "y": rec.y, **data, "at_lander": rec.at_lander,
+                               "lander_soil_gain": rec.lander_soil_gain, **cover}
+
+    def _burial_again(self) -> tuple[str, dict[str, Any]]:
+        """A dig or dump after the burial that changed the soil over the seismometer (the world judges the
+        burial again, ``ScienceWorld._rejudge_burial``): the metrics follow, and the event says so."""
+        rec = self._science.record.burial
+        m = self.ex.metrics
+        if rec is None or m.seismometer_cover_m is None or float(rec.cover) == m.seismometer_cover_m:
+            return "", {}
+        m.burial_ok = bool(rec.ok)
+        m.seismometer_cover_m = float(rec.cover)
+        return (f"; the seismometer now has {rec.cover * 100:.1f} cm of soil above it"
+                + ("" if rec.ok else f" - NOT OK: {rec.note}"),
+                {"seismometer_cover": rec.cover, "burial_ok": rec.ok})
 
     def _buried(self, command: Any, detail: str, data: dict[str, Any]) -> tuple[str, dict[str, Any]]:
         rec = self._science.record.burial

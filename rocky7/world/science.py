@@ -40,6 +40,8 @@ then scoop the spoil pile back (cell by cell, exactly what was piled) and back-f
 displaces.  The end state (:class:`BurialRecord`) is the seismometer's position, its bottom and top
 heights, and the soil above its top; it is checked (``ok``) when the instrument lies inside the hole
 with at least ``MIN_COVER`` of soil above it.  The rover carries one seismometer: a second burial faults.
+The record is the state at the run's end: a later dig or dump over the instrument changes the soil above
+it, and the record (its ``surface_z``, ``cover``, ``ok``) is judged again after each.
 
 Spectrometer target (``spectrometer_view``).  The line of sight from the aperture (the tool point,
 along the approach vector) is marched through the height field to the first surface it meets: that
@@ -66,7 +68,7 @@ as a Gaussian of ``LASER_SPOT_PX`` pixels whose brightness saturates the B/W CCD
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from collections.abc import Callable
 from typing import Any
 
@@ -358,6 +360,27 @@ class ScienceWorld:
         from rocky7.world.camera import invalidate_render_cache
 
         invalidate_render_cache()  # the shaded terrain the cameras use is cached per terrain
+        self._rejudge_burial()
+
+    def _rejudge_burial(self) -> None:
+        """The buried seismometer judged again on today's soil: a dig over it took its cover away (the summary
+        kept the cover at burial), a dump over it added to it."""
+        b = self.record.burial
+        if b is None:
+            return
+        surface = self.surface_z(b.x, b.y)
+        if surface == b.surface_z:
+            return
+        cover = surface - b.top_z
+        ok = cover >= MIN_COVER - 1e-9
+        note = ""
+        if cover < 0.0:
+            note = (f"a later dig uncovered the seismometer: its top is {-cover * 100:.1f} cm above the soil "
+                    f"(need {MIN_COVER * 100:.0f} cm of soil over it)")
+        elif not ok:
+            note = (f"a later dig left only {cover * 100:.1f} cm of soil above the seismometer "
+                    f"(need {MIN_COVER * 100:.0f} cm)")
+        self.record.burial = replace(b, surface_z=surface, cover=cover, ok=ok, note=note)
 
     def _window(self, x: float, y: float, r: float) -> tuple[slice, slice]:
         res = self.terrain.resolution
