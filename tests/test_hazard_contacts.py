@@ -109,7 +109,9 @@ def test_the_executive_remembers_a_stop_and_refuses_the_same_motion(tmp_path):
     assert 3.1 < stop.x + 0.305 < 3.3  # the front stopped at the rock (its outline above the soil starts there)
     assert len(c) == 28 and c[:, 0].max() == pytest.approx(stop.x + 0.335, abs=0.01)  # 3 cm beyond the front
     again = ex.ctx.move(Straight(0.5))
-    assert again.refused and "hazard seen ahead" in again.reason and world.collisions == 1
+    assert again.refused and "stopped by a rock from this very place" in again.reason and world.collisions == 1
+    ex.hazards.stops.clear()  # the contact points alone refuse it too
+    assert "hazard seen ahead" in ex.hazards.check(ex.estimator.pose, Straight(0.5)).text("straight")
     back = ex.ctx.move(Straight(-0.25))
     assert back.completed and world.collisions == 1
 
@@ -347,6 +349,7 @@ def test_a_turn_stopped_by_a_rear_wheel_remembers_that_wheel_not_the_front():
     stop = Pose(0.0, 0.0, 0.0)
     m = HazardMemory()
     m.add_stop(stop, Turn(0.5), ("right_end",))
+    m.stops.clear()  # the contact points alone (the same turn from the stop itself is refused anyway: stopped_from)
     c = m.contacts
     assert len(c) >= 4
     assert c[:, 0].min() > -0.345 and c[:, 0].max() < -0.135 and np.all(np.abs(c[:, 1] + 0.25) < 0.01)
@@ -372,6 +375,7 @@ def test_a_backward_drive_stopped_by_a_front_wheel_leaves_its_points_at_that_whe
     rock, not the backward one."""
     m = HazardMemory()
     m.add_stop(Pose(0.0, 0.0, 0.0), Straight(-0.25), ("left_steer",))
+    m.stops.clear()  # the contact points alone (the same drive from the stop itself is refused anyway: stopped_from)
     c = m.contacts
     assert len(c) > 5 and (m.contact_kind == 1).all()
     side = np.isclose(c[:, 1], 0.275)
@@ -413,3 +417,35 @@ def test_envelope_depth_is_the_distance_inside_the_grown_box():
 
     d = envelope_depth(np.array([0.375, 0.0, 0.2, 0.39]), np.array([0.0, 0.33, 0.1, 0.0]), 0.08)
     assert d == pytest.approx([0.01, -0.005, 0.185, -0.005])  # 1 cm in ahead; 0.5 cm out beside; 18.5 cm; out
+
+
+def test_the_same_motion_from_where_it_was_stopped_is_refused_and_only_that():
+    """A stopped motion asked again from where it stopped (within 1 cm and 0.01 rad) meets the same rock: refused,
+    whatever the contact points say.  Another kind or sense of motion, or the same one from 2 cm away, is left to
+    the contact points; a global fix carries the stop's place along with the vehicle."""
+    from rocky7.rover.motion_check import same_way
+
+    m = HazardMemory()
+    stop = Pose(1.0, 2.0, 0.5)
+    m.add_stop(stop, Straight(-0.25), ("left_steer",))  # the trailing-wheel case: its points refuse forward drives
+    r = m.check(stop, Straight(-0.10))
+    assert r is not None and r.stopped_here and r.side == "behind" and (r.x, r.y) == (1.0, 2.0)
+    assert "stopped by a rock from this very place" in r.text("straight -0.100 m")
+    near = Pose(1.0 + 0.007, 2.0, 0.5 + 0.009)
+    assert m.check(near, Straight(-0.5)).stopped_here
+    assert m.check(Pose(1.0, 2.02, 0.5), Straight(-0.10)) is None  # 2 cm away: the contact points only
+    assert m.check(Pose(1.0, 2.0, 0.52), Straight(-0.10)) is None  # 0.02 rad round
+    assert m.check(stop, Turn(0.3)) is None and m.check(stop, Arc(-1.0, -0.25)) is None  # other motions
+    # an arc stopped: the same arc (and an arc to the same side) refused, the other side's not
+    a = HazardMemory()
+    a.add_stop(stop, Arc(1.0, 0.25))
+    a.contacts = a.contacts[:0]
+    a.contact_kind = a.contact_kind[:0]
+    assert a.check(stop, Arc(2.0, 0.1)).stopped_here and a.check(stop, Arc(-1.0, 0.25)) is None
+    # a fix moves the estimate 30 cm east and turns it 0.1 rad: the stop keeps its place beside the vehicle
+    new = Pose(1.3, 2.0, 0.6)
+    m.reframe(stop, new)
+    assert m.check(new, Straight(-0.1)).stopped_here and m.check(stop, Straight(-0.1)) is None
+    assert same_way(Turn(0.2), Turn(0.5)) and not same_way(Turn(0.2), Turn(-0.2))
+    assert not same_way(Straight(0.1), Arc(1.0, 0.1)) and not same_way(Straight(0.0), Straight(0.0))
+

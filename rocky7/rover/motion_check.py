@@ -114,6 +114,8 @@ SEEN_CELL = 0.05  # [m] cells of the seen-ground memory (project choice: about t
 UNSEEN_LIMIT = 0.02  # [m^2] unseen ground a motion may sweep without a look first (eight 5 cm cells; project
 # choice: a rock the vehicle cannot cross covers more than that at 16 cm across)
 SAME_PLACE = 0.01  # [m] and SAME_PLACE rad: a look from within this of the pose counts as "from here"
+MAX_STOPS = 8  # stopped motions remembered where they stopped (``HazardMemory.stops``; project choice: only one
+# made from the same place matters, and the vehicle leaves it with any motion made)
 STOP_REACH = 0.03  # [m] project choice: a stopped motion's contact lies this far beyond the outline where it stopped
 # (the contact model stops a motion at the touch; 3 cm, under MARGIN, so that backing away is never refused)
 STOP_SPACING = 0.02  # [m] contact points along the outline (half a stereo cell: no gap a rock slips through)
@@ -140,8 +142,12 @@ class Refusal:
     fraction: float  # of the motion done when the envelope would reach it
     side: str  # where the hazard is relative to the vehicle at the start: "ahead", "behind", "left", "right"
     points: int  # hazard points the motion would reach
+    stopped_here: bool = False  # the same motion was stopped from this place (``HazardMemory.stops``); x, y: the stop
 
     def text(self, what: str) -> str:
+        if self.stopped_here:
+            return (f"refused: the {what} was stopped by a rock from this very place (at ({self.x:.2f}, "
+                    f"{self.y:.2f})); the same motion would meet it again")
         return (f"refused: the {what} would sweep the vehicle into a hazard seen {self.side} "
                 f"at ({self.x:.2f}, {self.y:.2f}) after {self.fraction:.0%} of it")
 
@@ -163,6 +169,8 @@ class HazardMemory:
     # MAX_RANGE, of any size (refusing no motion: evidence of where a stop's contact was, ``add_stop``)
     track: list[Motion] = field(default_factory=list)  # the motions made, as made, reduced (``add_drive``): the
     # way the vehicle came, oldest first, up to TRACK_LENGTH of translation
+    stops: list[tuple[Pose, Motion]] = field(default_factory=list)  # the latest MAX_STOPS stopped motions: the
+    # estimated pose each stopped at, and the motion (``add_stop``; ``check`` refuses it again from there)
 
     def add_drive(self, pose: Pose, motion: Motion) -> None:
         """Remember the ground the vehicle's outline (inset by ``DRIVEN_INSET``) covered along ``motion``, made
@@ -205,9 +213,14 @@ class HazardMemory:
                 q = moved(np.column_stack(_centres(getattr(self, name))))
                 setattr(self, name, _keys(q[:, 0], q[:, 1]))
         dh = float(wrap_angle(new.heading - old.heading))
-        for end, was in self.looked_from.items():
+
+        def pose_moved(was: Pose) -> Pose:
             q = moved(np.array([[was.x, was.y]]))[0]
-            self.looked_from[end] = Pose(float(q[0]), float(q[1]), float(wrap_angle(was.heading + dh)))
+            return Pose(float(q[0]), float(q[1]), float(wrap_angle(was.heading + dh)))
+
+        for end, was in self.looked_from.items():
+            self.looked_from[end] = pose_moved(was)
+        self.stops = [(pose_moved(at), m) for at, m in self.stops]
 
     def _on_driven(self, pts: np.ndarray) -> np.ndarray:
         """Per point: True when it lies on ground the vehicle has driven over."""
@@ -262,6 +275,25 @@ class HazardMemory:
             out = self._touched(x, y, pose, out, np.abs(u) > hl + 1e-3)
         self.contacts = np.vstack([self.contacts, np.column_stack([x[out], y[out]])])
         self.contact_kind = np.concatenate([self.contact_kind, np.full(int(out.sum()), kind, np.int8)])
+        self.stops = [*self.stops[-(MAX_STOPS - 1):], (pose, motion)]
+
+    def stopped_from(self, pose: Pose, motion: Motion) -> Pose | None:
+        """Where the same motion (``same_way``) was stopped, when that was at ``pose`` (within ``SAME_PLACE``),
+        else None.
+
+        CORRECTION Fig. 6 (the stopped-motion memory, a project addition): a motion stopped by a rock and asked
+        again from where it stopped meets the same rock at once - the contact points do not always refuse it: a
+        rock beside the vehicle, met by an arc's side, lies alongside, and a straight along the side takes the
+        points no deeper into the envelope (``DEEPER``), while the round rock's bulge meets the side again
+        (bench/unseen_missions survey_three.r7 vl2 seed 59, stereo: a 56 cm rock 31 cm high alongside, the
+        back-off stopped three times in a row within 0.3 cm; over that batch, seeds 56-59, 12 of 108 collisions
+        were such a repeat).  So the same motion from the same place is refused, and the navigator turns its
+        search as after any refusal."""
+        for at, stopped in reversed(self.stops):
+            if same_way(motion, stopped) and math.hypot(at.x - pose.x, at.y - pose.y) <= SAME_PLACE \
+                    and abs(float(wrap_angle(at.heading - pose.heading))) <= SAME_PLACE:
+                return at
+        return None
 
     def _trailing(self, motion: Motion, stalled: tuple[str, ...]) -> list[str]:
         """The stalled wheels of a stopped straight or arc when every one of them is on the half of the vehicle
@@ -419,7 +451,12 @@ class HazardMemory:
 
     def check(self, pose: Pose, motion: Motion, margin: float | None = None) -> Refusal | None:
         """None when the motion's swept envelope from ``pose`` (grown by ``margin``, None: the memory's ``margin``)
-        meets no remembered hazard, else why not."""
+        meets no remembered hazard, and the same motion was not stopped from here (``stopped_from``), else why not."""
+        at = self.stopped_from(pose, motion) if self.stops else None
+        if at is not None:
+            side = ("left" if motion.angle > 0 else "right") if isinstance(motion, Turn) else \
+                ("ahead" if motion.distance > 0 else "behind")
+            return Refusal(at.x, at.y, 0.0, side, 0, stopped_here=True)
         p = self._all_points(motion)
         if not len(p):
             return None
@@ -511,6 +548,18 @@ def _kind(motion: Motion) -> int:
     if isinstance(motion, Turn):
         return 2 if motion.angle > 0 else -2
     return 1 if motion.distance > 0 else -1
+
+
+def same_way(a: Motion, b: Motion) -> bool:
+    """True when motions ``a`` and ``b`` move the vehicle the same way: the same kind (straight, arc, turn), the
+    same sense (forward or back, left or right) and, for arcs, the same side of the turn's centre."""
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, Turn):
+        return (a.angle > 0) == (b.angle > 0) and a.angle != 0.0 and b.angle != 0.0
+    if (a.distance > 0) != (b.distance > 0) or a.distance == 0.0 or b.distance == 0.0:
+        return False
+    return not isinstance(a, Arc) or (a.radius > 0) == (b.radius > 0)
 
 
 def look_end(motion: Motion) -> str:
