@@ -66,7 +66,9 @@ the rock may touch only part of it: refusing turns on that would box the vehicle
 and translations - but no later look erases them (the looks missed that obstacle once: the
 stereo hazard map is not trusted over the wheels); they are forgotten beyond ``MEMORY_RADIUS`` like the rest.
 So after backing off, the navigator's next move towards the same place is refused and it turns its search
-way (Fig. 6 step 5 for a refused move) instead of stopping against the same rock again.
+way (Fig. 6 step 5 for a refused move) instead of stopping against the same rock again.  And a stopped motion is
+not made again from the place it stopped at (``stops``, ``stopped_from``: within ``SAME_PLACE``, the same kind and
+sense of motion), whatever the contact points say: it would meet the same rock at once.
 
 The memory is a map of the ground about the vehicle, in the frame of its pose estimate: what it holds was placed
 with the estimate of its time, which dead reckoning carries along with the vehicle.  A global fix (a lander or
