@@ -89,7 +89,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=_seeds, default="0-9", metavar="SEEDS",
                    help="seeds: N, A-B, or a comma list (default 0-9)")
     p.add_argument("--jobs", "-j", type=jobs_type, default=None, metavar="N",
-                   help="local worker processes (default: all cores)")
+                   help="local worker processes (default: all cores; at most 4 a core)")
     p.add_argument("--out", "-o", default=None, metavar="DIR",
                    help="batch folder (default reports/batch-MISSION for one mission, reports/batch otherwise)")
     p.add_argument("--perception", choices=("stereo", "oracle"), default="stereo",
@@ -113,7 +113,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("results", metavar="RESULTS", help="batch folder, results.csv or results.jsonl")
     r.add_argument("-o", "--out", default=None, metavar="DIR", help="report folder (default: BATCH/report)")
     r.add_argument("--jobs", "-j", type=jobs_type, default=None, metavar="N",
-                   help="processes drawing the runs' recorded pictures (default: all cores)")
+                   help="processes drawing the runs' recorded pictures (default: all cores; at most 4 a core)")
     r.set_defaults(func=run_report_cmd)
 
     c = sub.add_parser("compare", help="two batches side by side, differences beyond their 95 %% intervals marked",
