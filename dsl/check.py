@@ -224,6 +224,8 @@ class ResolvedSettings:
 
 # flow state of the one sample and the one seismometer
 NO, YES, MAYBE = 0, 1, 2
+DIG_NEAR_SEISMOMETER = 0.10  # [m] a dig this near the burial point warns (project choice: the 3.5 cm hole's rim
+# over the 5 cm seismometer's, 6 cm between centres, plus the few centimetres a hole is placed off its point)
 
 
 def _after(state: int, becomes: int, may_fail: bool) -> int:
@@ -250,6 +252,7 @@ class Checker:
         # the planned position (x, y, slack [m]) along the mission's own sequence; None: not known here
         self._pos: tuple[float, float, float] | None = None
         self._active: set[str] = set()  # procedures whose bodies are being walked (the call chain)
+        self._buried_at: tuple[float, float, int] | None = None  # the burial's point and line, when known
 
     # ---- entry point ----------------------------------------------------------------------
     def check(self, mission: ast.MissionFile, libraries: dict[int, list[ast.Decl]]) -> Checked:
@@ -764,7 +767,8 @@ class Checker:
         elif isinstance(st, ast.Laser):
             self._point(st.target, scope, "the laser's target", allow_rock=True)
         elif isinstance(st, ast.Dig):
-            self._point(st.target, scope, "where to dig", allow_rock=False)
+            where = self._point(st.target, scope, "where to dig", allow_rock=False)
+            self._dig_over_seismometer(flow, buried, where, st.span)
             d = self._quantity(st.depth, "length", scope, "the dig depth")
             if isinstance(d, QVal):
                 if d.si <= 0:
@@ -785,7 +789,9 @@ class Checker:
                         "the `dig` before it has `or skip`, so it may not have happened"))
             sample = _after(sample, NO, may_fail)
         elif isinstance(st, ast.BurySeismometer):
-            self._point(st.at, scope, "where to bury the seismometer", allow_rock=False)
+            at = self._point(st.at, scope, "where to bury the seismometer", allow_rock=False)
+            if flow and isinstance(at, PVal) and buried != YES:
+                self._buried_at = (at.x, at.y, st.span.line)
             if st.depth is not None:
                 d = self._quantity(st.depth, "length", scope, "the burial depth")
                 if isinstance(d, QVal):
@@ -833,6 +839,18 @@ class Checker:
         elif isinstance(st, ast.Call):
             sample, buried = self._call(st, scope, (sample, buried), flow=flow, via=via, stack=stack, may_fail=may_fail)
         return (sample, buried)
+
+    def _dig_over_seismometer(self, flow: bool, buried: int, where: Value, span: ast.Span) -> None:
+        """A warning for a `dig` whose hole would lie over the buried seismometer: the scoop takes the soil that
+        covers it (the judge then finds the burial not covered, rocky7/world/science.py)."""
+        if not flow or buried == NO or self._buried_at is None or not isinstance(where, PVal):
+            return
+        bx, by, line = self._buried_at
+        d = math.hypot(where.x - bx, where.y - by)
+        if d <= DIG_NEAR_SEISMOMETER + 1e-9:
+            self.r.warning_at(span, f"`dig` {d * 100:.0f} cm from where the seismometer is buried (line {line}): "
+                              "the scoop would take away the soil that covers it",
+                              f"dig at least {DIG_NEAR_SEISMOMETER * 100:.0f} cm from the burial point, or before the burial")
 
     def _flow(self, flow: bool, state: int, wrong: int, span: ast.Span, error: tuple[str, str],
               warning: tuple[str, str]) -> None:

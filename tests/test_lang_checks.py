@@ -163,3 +163,33 @@ def test_formatted_diagnostic_has_source_line_caret_and_hint():
 def test_warnings_do_not_stop_compilation():
     r = compile_src("let unused = 1 m\nlocalize")
     assert r.ok and r.queue is not None and len(r.warnings) == 1
+
+
+@pytest.mark.parametrize("body, expected", [
+    # 5 cm from the burial point (hand-worked: hypot(0.05, 0) = 0.05 m)
+    ("bury seismometer at (5 m, 5 m)\ndig (5.05 m, 5 m) depth 5 cm\n",
+     [(3, 1, "warning", "`dig` 5 cm from where the seismometer is buried (line 2): the scoop would take away the soil "
+       "that covers it")]),
+    # through a name, an offset and a procedure: 6 cm, 8 cm
+    ("target spot = (5 m, 5 m)\ndefine scoop(p) {\n  dig p depth 5 cm\n}\nbury seismometer at spot\n"
+     "scoop(spot + (6 cm, 0 cm))\ndump sample\ndig spot + (0 cm, -8 cm) depth 3 cm\n",
+     [(4, 3, "warning", "`dig` 6 cm from where the seismometer is buried (line 6): the scoop would take away the soil "
+       "that covers it"),
+      (9, 1, "warning", "`dig` 8 cm from where the seismometer is buried (line 6): the scoop would take away the soil "
+       "that covers it")]),
+    # a burial that may not have happened still warns
+    ("bury seismometer at (5 m, 5 m) or skip\ndig (5 m, 5.1 m) depth 5 cm\n",
+     [(3, 1, "warning", "`dig` 10 cm from where the seismometer is buried (line 2): the scoop would take away the soil "
+       "that covers it")]),
+])
+def test_a_dig_over_the_buried_seismometer_warns(body, expected):
+    assert diags(body) == expected
+
+
+@pytest.mark.parametrize("body", [
+    "bury seismometer at (5 m, 5 m)\ndig (5.11 m, 5 m) depth 5 cm\n",  # 11 cm away
+    "dig (5 m, 5 m) depth 5 cm\ndump sample\nbury seismometer at (5 m, 5 m)\n",  # the dig before the burial
+    "target r = rock near (5 m, 5 m)\nbury seismometer at (5 m, 5 m)\nimage closeup at r\n",
+])
+def test_a_dig_away_from_or_before_the_burial_does_not_warn(body):
+    assert diags(body) == []
