@@ -32,21 +32,27 @@ TERRAIN_CACHE_LIMIT_VARIABLE = "ROCKY7_TERRAIN_CACHE_MB"
 TERRAIN_CACHE_DEFAULT_MB = 1000.0  # [MB] the terrain cache's size when the variable is unset
 
 
-def terrain_cache_limit_problem() -> str | None:
-    """Why ``ROCKY7_TERRAIN_CACHE_MB`` is not a cache size (a finite number of megabytes, 0 or more), or None
-    (unset, or a size).  The CLI says so before any work (``rocky7.cli.main``); the cache itself then uses its
-    default, since a cache write never fails a run (rocky7/world/terrain_cache.py)."""
+def terrain_cache_limit_mb() -> tuple[float, str | None]:
+    """The terrain cache's size [MB] from ``ROCKY7_TERRAIN_CACHE_MB`` (the default when it is unset or is no
+    size: a finite number of megabytes, 0 or more), and why it is no size (None when unset or a size)."""
     text = os.environ.get(TERRAIN_CACHE_LIMIT_VARIABLE)
     if text is None:
-        return None
+        return TERRAIN_CACHE_DEFAULT_MB, None
     try:
         v = float(text)
     except ValueError:
         v = math.nan
     if not (math.isfinite(v) and v >= 0.0):  # NaN, inf and negative sizes are no sizes
-        return (f"{TERRAIN_CACHE_LIMIT_VARIABLE}={text[:40]!r}: the terrain cache's size is a number of megabytes, "
-                f"0 or more (default {TERRAIN_CACHE_DEFAULT_MB:g})")
-    return None
+        return TERRAIN_CACHE_DEFAULT_MB, (f"{TERRAIN_CACHE_LIMIT_VARIABLE}={text[:40]!r}: the terrain cache's size is "
+                                          f"a number of megabytes, 0 or more (default {TERRAIN_CACHE_DEFAULT_MB:g})")
+    return v, None
+
+
+def terrain_cache_limit_problem() -> str | None:
+    """Why ``ROCKY7_TERRAIN_CACHE_MB`` is not a cache size, or None (unset, or a size).  The CLI says so before
+    any work (``rocky7.cli.main``); the cache itself then uses its default, since a cache write never fails a
+    run (rocky7/world/terrain_cache.py)."""
+    return terrain_cache_limit_mb()[1]
 
 
 def cache_root() -> Path | None:

@@ -66,11 +66,11 @@ def _check_environment() -> None:
     why = terrain_cache_limit_problem()
     if why is not None:
         raise UserError(why, hint="unset it, or give e.g. 1000")
-    folder = os.environ.get("ROCKY7_TERRAINS")  # rocky7/world/terrain_file.py ENV_TERRAINS; dsl/terrains.py
-    if folder and not os.path.isdir(folder):  # a file, or nothing: every terrain name was then "unknown"
-        what = "is not a folder" if os.path.exists(folder) else "does not exist"
-        raise UserError(f"ROCKY7_TERRAINS={folder[:200]}: {what}; it names the folder of terrain files (*.toml)",
-                        hint="unset it to use the repository's terrains/, or name a folder of terrain files")
+    from dsl.terrains import terrain_dir_problem
+
+    why = terrain_dir_problem()
+    if why is not None:
+        raise UserError(why, hint="unset it to use the repository's terrains/, or name a folder of terrain files")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,4 +1,4 @@
-"""Command-line values several sub-commands share, checked one way: a seed, an output folder.
+"""Command-line values several sub-commands share, checked one way: a seed, an output folder, ``--jobs``.
 
 A seed is a whole number from 0 to 2^63 - 1, as in the mission language (dsl/check.py, ``MAX_SEED``) and
 the results table (its ``seed`` column is int64: rocky7/harness/results.py); a larger one ran and then could

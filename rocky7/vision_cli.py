@@ -132,6 +132,7 @@ def run_stereo(args: argparse.Namespace) -> int:
     import numpy as np
 
     from rocky7.draw.stereo_figs import write_fig8
+    from rocky7.errors import UserError
     from rocky7.harness.stereo_bench import perception_step
     from rocky7.rover.vision.pipeline import StereoPipeline
     from rocky7.world import camera as cam
@@ -139,19 +140,13 @@ def run_stereo(args: argparse.Namespace) -> int:
 
     x, y, heading = args.pose
     if not all(math.isfinite(v) for v in args.pose):
-        from rocky7.errors import UserError
-
         raise UserError(f"--pose {x} {y} {heading}: values must be finite numbers")
     if not 0.0 <= args.time <= DAY_S:  # NaN too: the renderer's sun then lit nothing and the run went on
-        from rocky7.errors import UserError
-
         raise UserError(f"--time {args.time:g}: the local solar time is from 0 to {DAY_S:g} s after midnight",
                         hint="e.g. --time 36000 for 10:00, --time 54000 for 15:00")
     pipe = StereoPipeline(args.end, model=args.model)
     size = (cam.IMAGE_WIDTH, cam.IMAGE_HEIGHT)
     if tuple(pipe.pair.image_size) != size:  # it ran, and every look was UNKNOWN: the images did not fit the model
-        from rocky7.errors import UserError
-
         w, h = pipe.pair.image_size
         raise UserError(f"{args.model or 'the camera model'}: its {args.end} pair is calibrated for {w} x {h} images;"
                         f" the rover's {args.end} cameras give {size[0]} x {size[1]}",

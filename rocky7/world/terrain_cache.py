@@ -40,17 +40,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from rocky7.cache_files import (
-    TERRAIN_CACHE_DEFAULT_MB, TERRAIN_CACHE_LIMIT_VARIABLE, cache_root, package_versions,
-    terrain_cache_limit_problem, write_atomic,
-)
+from rocky7.cache_files import cache_root, package_versions, terrain_cache_limit_mb, write_atomic
 
 if TYPE_CHECKING:  # pragma: no cover
     from rocky7.world.terrain import Terrain
     from rocky7.world.terrain_file import TerrainSettings
 
 FORMAT = 1  # bump when the entry layout changes
-DEFAULT_LIMIT_MB = TERRAIN_CACHE_DEFAULT_MB
 
 
 def cache_dir() -> Path | None:
@@ -160,9 +156,7 @@ def store(key: str, terrain: Terrain) -> None:
 
 
 def _limit_bytes() -> float:
-    if terrain_cache_limit_problem() is not None:  # said by the CLI before any work; a cache write never fails a run
-        return DEFAULT_LIMIT_MB * 1e6
-    return float(os.environ.get(TERRAIN_CACHE_LIMIT_VARIABLE, DEFAULT_LIMIT_MB)) * 1e6
+    return terrain_cache_limit_mb()[0] * 1e6  # a bad value: the default (the CLI said so before any work)
 
 
 def _evict(d: Path) -> None:

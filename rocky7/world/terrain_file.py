@@ -59,15 +59,12 @@ MAX_NAME = 64
 _NAME_OK = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]*")
 SOIL_MATERIALS: tuple[str, ...] = (SOIL_MATERIAL, *ROCK_MATERIALS)  # soil spectra of the spectral library
 
-ENV_TERRAINS = "ROCKY7_TERRAINS"  # environment variable: folder of terrain files (overrides the repository's terrains/)
-
-
 def terrains_dir() -> Path:
-    """The folder where terrain names are looked up: $ROCKY7_TERRAINS or the repository's ``terrains/``."""
-    env = os.environ.get(ENV_TERRAINS)
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[2] / "terrains"
+    """The folder where terrain names are looked up: $ROCKY7_TERRAINS or the repository's ``terrains/`` (one rule
+    with the compiler's: ``dsl.terrains.terrain_dir``)."""
+    from dsl.terrains import terrain_dir
+
+    return terrain_dir()
 
 
 def known_terrains() -> list[str]:
