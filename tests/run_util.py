@@ -86,7 +86,8 @@ def rover_of_session_12(monkeypatch) -> None:
     stance, another goal's way); the behaviour each test is about depends on none of them (their own tests:
     tests/test_run_faults.py, tests/test_hazard_allowance.py, tests/test_stereo_horizon.py,
     tests/test_dig_site.py).  Session 20's hazard memory that moves with a global fix is off too (its own tests:
-    tests/test_hazard_reframe.py)."""
+    tests/test_hazard_reframe.py).  So is session 23's growth of a hazard over its rock's rim (its own tests:
+    tests/test_stereo_stages.py)."""
     import functools
 
     from rocky7.rover import science_ops
@@ -98,5 +99,5 @@ def rover_of_session_12(monkeypatch) -> None:
 
     monkeypatch.setattr(StateEstimator, "track_gyro_bias", lambda self, rates: None)
     monkeypatch.setattr(pipeline, "PipelineConfig", functools.partial(pipeline.PipelineConfig, height_allowance=0.0,
-                                                                      horizon_cut=None))
+                                                                      horizon_cut=None, rim_reach=0))
     monkeypatch.setattr(science_ops, "MAX_SITE_LOOKS", 0)

@@ -184,6 +184,44 @@ def test_step_and_high_centre_hazards():
     assert not hazard_map(make_elev(np.full(x.shape, np.nan))).hazard.any()
 
 
+def test_hazard_grows_over_its_rocks_rim():
+    """A hazard is the whole rock the vehicle cannot cross, not only its part above the rule (vision/hazards.py,
+    "Rim"): hand-worked on the 17 cm dome, 30 cm across, centred between four 4 cm cells."""
+    g = Grid(x_min=0.0, x_max=2.0, y_half=1.0, cell=0.04)
+    x, y = g.centres()
+    u, v = x - 1.0, y
+    r2 = (u**2 + v**2) / 0.15**2
+    dome = 0.17 * np.clip(1 - r2, 0, None)
+    # without the rim: the four cells 2.8 cm from the top (17 x (1 - 0.035) = 16.4 cm, over the belly clearance)
+    core = (np.abs(u) < 0.03) & (np.abs(v) < 0.03)
+    bare = hazard_map(make_elev(dome), rim_reach=0)
+    assert bare.rim is None and (bare.hazard == core).all()
+    # with it: two cells further over cells whose step stands above 5 cm - the 6 x 6 block of centres within
+    # 10 cm, less its four corners (14.1 cm out: 17 x (1 - 0.889) = 1.9 cm high, soil to the wheels)
+    hz = hazard_map(make_elev(dome), rim_height=0.05, rim_reach=2)
+    block = (np.abs(u) < 0.11) & (np.abs(v) < 0.11)
+    corners = block & (np.abs(u) > 0.09) & (np.abs(v) > 0.09)
+    assert (hz.hazard == (block & ~corners)).all(), np.argwhere(hz.hazard != (block & ~corners))
+    assert (hz.rim == (block & ~corners & ~core)).all() and not hz.hazard[r2 > 1].any()  # never past the outline
+    # one cell of reach: the 4 x 4 block, whose corners (8.5 cm out) stand 11 cm high
+    one = hazard_map(make_elev(dome), rim_height=0.05, rim_reach=1)
+    assert (one.hazard == ((np.abs(u) < 0.07) & (np.abs(v) < 0.07))).all()
+    # a crossable 10 cm rock 40 cm away is raised ground, but no hazard's: it does not grow into a hazard
+    small = dome + 0.10 * np.clip(1 - ((x - 1.0) ** 2 + (y - 0.4) ** 2) / 0.1**2, 0, None)
+    hs = hazard_map(make_elev(small), rim_height=0.05, rim_reach=2)
+    assert (hs.hazard == hz.hazard).all()
+    # a hazard of two cells (a stray mismatch's size, under the 0.005 m^2 the rover remembers) on raised ground
+    # does not grow: a spike 30 cm high on an 8 cm plinth 30 cm across
+    plinth = np.where((np.abs(u) < 0.15) & (np.abs(v) < 0.15), 0.08, 0.0)
+    spike = (np.abs(u) < 0.03) & (np.abs(v - 0.02) < 0.02)  # two cells, side by side
+    hp = hazard_map(make_elev(np.where(spike, 0.30, plinth)), rim_height=0.05, rim_reach=2)
+    assert (hp.hazard == spike).all() and not hp.rim.any()
+    from rocky7.rover.motion_check import MIN_BLOB
+    from rocky7.rover.vision.hazards import RIM_SEED_AREA
+
+    assert RIM_SEED_AREA == MIN_BLOB  # the smallest hazard the rover remembers is the smallest that grows
+
+
 def test_regions_geometry():
     g = Grid()
     reg = region_masks(g, np.ones(g.shape, bool))

@@ -79,13 +79,15 @@ def write_fig8(out_dir: Path, capture, result, title: str = "") -> list[Path]:
     files.append(_save(fig, out_dir / "fig8c_elevation.png"))
 
     hz = result.hazards
-    code = np.zeros(h.shape, np.int8)  # 0 unknown, 1 clear, 2 high-centering, 3 step
+    code = np.zeros(h.shape, np.int8)  # 0 unknown, 1 clear, 2 the rock's rim, 3 high-centering, 4 step
     code[hz.known] = 1
-    code[hz.high_centre] = 2
-    code[hz.step] = 3
-    cmap = ListedColormap(["#3a3a3a", "#d9d9c8", "#f5a623", "#d0021b"])
+    if hz.rim is not None:
+        code[hz.rim] = 2
+    code[hz.high_centre] = 3
+    code[hz.step] = 4
+    cmap = ListedColormap(["#3a3a3a", "#d9d9c8", "#f8c9c9", "#f5a623", "#d0021b"])
     fig, a = plt.subplots(figsize=(6, 4.6))
-    a.imshow(code.T, origin="lower", extent=ext, cmap=cmap, vmin=-0.5, vmax=3.5, aspect="equal",
+    a.imshow(code.T, origin="lower", extent=ext, cmap=cmap, vmin=-0.5, vmax=4.5, aspect="equal",
              interpolation="nearest")
     reg = result.regions
     x, y = g.centres()
@@ -102,8 +104,8 @@ def write_fig8(out_dir: Path, capture, result, title: str = "") -> list[Path]:
                    bbox=dict(facecolor="white", alpha=0.85, edgecolor=colour, boxstyle="round,pad=0.2"))
     map_axes(a)
     a.set_ylim(g.x_min, g.x_max)
-    a.legend(handles=[Patch(color=c, label=l) for c, l in zip(cmap.colors, ("unknown", "clear", "high-centering",
-                                                                             "step"))],
+    a.legend(handles=[Patch(color=c, label=l) for c, l in zip(cmap.colors, ("unknown", "clear", "rock's rim",
+                                                                             "high-centering", "step"))],
              loc="upper right", fontsize=7)
     a.set_title(f"(d) obstacle map and fuzzy left / centre / right, {travel}", fontsize=10)
     files.append(_save(fig, out_dir / "fig8d_obstacles.png"))

@@ -32,7 +32,23 @@ the rule, and with 2 cm the runs that succeeded rose 228 -> 235 of 277 feasible,
 remembering where a motion stopped against it (``rocky7/rover/motion_check.py``, contact points).  Positions
 need no allowance: a true hazard cell of a rock the pipeline sees lies within one 4 cm cell of a stereo hazard
 cell in 90 % of cases (median 0), inside the motion check's 8 cm margin (``motion_check.MARGIN``); growing every
-hazard by a further cell cost vl2 runs in refused motions.
+hazard by a further cell, over soil too, cost vl2 runs in refused motions (the rim below grows only over
+raised cells).
+
+* Rim: a rock the vehicle cannot cross stops it at the outline of its whole part above the soil (the contact
+  model, ``rocky7/obstacles.py``), but the two thresholds mark only the cells where the rock stands higher than
+  the rule: its upper part.  On views aimed at rocks of 16-30 cm the rim that faces the vehicle lay a median
+  8 cm from the nearest hazard cell, half of it beyond 7 cm (bench/bench_stereo_rim.py), against the 3 cm the
+  motion check allows for a rim (``motion_check.MARGIN``): a turn's corner or a side met rocks the looks had
+  seen (bench/unseen_missions north_run.r7 vl2 seed 63: a 35 cm rock 16 cm high, its hazard cells 14 cm inside
+  its rim).  So a hazard of at least ``RIM_SEED_AREA`` grows, ``RIM_REACH`` cells at most, over the neighbouring
+  known cells that stand ``RIM_HEIGHT`` above the lowest ground within a wheel diameter (the step relief): the
+  rest of the same rock.  Measured on held-out seeds: the rim's median distance 8 -> 4 cm (one cell), the rim
+  beyond 7 cm 50-64 % -> 13-18 %; false hazard area 26-36 -> 54-61 cm^2 a view.  Soil, and rocks the vehicle
+  crosses, away from a hazard, do not grow; a stray mismatch of a cell or two does not grow.  The growth is part
+  of the hazard map, so the regions' classification (Fig. 6) and the hazard memory both see the whole rock, as
+  ORACLE perception does; on the tuning runs the memory alone gained nothing (bench/RESULTS-stereo.md, "The
+  rock's rim").
 
 Unknown cells are neither hazard nor clear; they are counted separately by the
 classification.  Isolated single hazard cells (one bad match) are removed by a
@@ -51,6 +67,13 @@ from rocky7.rover.vision.elevation import ElevationMap
 
 
 WHEEL_TRACK = C.VEHICLE_WIDTH - C.WHEEL_DIAMETER / 2  # [m] project choice, see module docstring
+RIM_HEIGHT = 0.05  # [m] project choice (module docstring, "Rim"): above the soil's relief and the stereo height
+# error (1-2 cm), below a crossable rock's 16 cm
+RIM_SEED_AREA = 0.005  # [m^2] a hazard grows over its rim only when it is this large (motion_check.MIN_BLOB, the
+# smallest hazard the rover remembers): a stray mismatch of a cell or two does not grow into a remembered hazard
+RIM_REACH = 2  # [cells] project choice: a hazard grows at most this far over its rock's rim (8 cm of 4 cm cells;
+# bench/RESULTS-stereo.md, "The rock's rim": 1 cell left a quarter of the rim beyond 7 cm, 4 cells covered
+# little more and added half again the false area)
 STEREO_HEIGHT_ALLOWANCE = 0.02  # [m] project choice from measurement (module docstring): the 5th percentile of the
 # stereo height error; the stereo thresholds are the rule less this (14 cm)
 
@@ -61,10 +84,12 @@ class HazardMap:
     step: np.ndarray  # (ny, nx) bool
     high_centre: np.ndarray  # (ny, nx) bool
     known: np.ndarray  # (ny, nx) bool: the cell has a height
+    rim: np.ndarray | None = None  # (ny, nx) bool: the rest of a hazard's rock, beside it (module docstring)
 
     @property
     def hazard(self) -> np.ndarray:
-        return self.step | self.high_centre
+        h = self.step | self.high_centre
+        return h if self.rim is None else h | self.rim
 
 
 def _odd_cells(length: float, cell: float) -> int:
@@ -101,16 +126,38 @@ def relief(elev: ElevationMap) -> tuple[np.ndarray, np.ndarray]:
 
 
 def hazard_map(elev: ElevationMap, *, step_climb: float = C.OBSTACLE_HEIGHT,
-               clearance: float = C.OBSTACLE_HEIGHT) -> HazardMap:
+               clearance: float = C.OBSTACLE_HEIGHT, rim_height: float = RIM_HEIGHT,
+               rim_reach: int = RIM_REACH) -> HazardMap:
     """Threshold :func:`relief`: a step above ``step_climb`` or a height above ``clearance`` [m] (both the one
     obstacle rule by default; the pipeline lowers them by ``PipelineConfig.height_allowance``), isolated cells
-    dropped."""
+    dropped; then the hazard grown ``rim_reach`` cells over its rock's rim, the cells with a step above
+    ``rim_height`` [m] (module docstring; ``rim_reach`` 0: no rim)."""
     step_q, belly_q = relief(elev)
+    known = np.isfinite(elev.height)
     with np.errstate(invalid="ignore"):
         step = step_q > step_climb
         high = belly_q > clearance
+        raised = step_q > rim_height
     step, high = _drop_isolated(step), _drop_isolated(high)
-    return HazardMap(step, high, np.isfinite(elev.height))
+    seeds = step | high
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(seeds.astype(np.uint8), connectivity=8)
+    big = stats[:, cv2.CC_STAT_AREA] * elev.grid.cell ** 2 >= RIM_SEED_AREA
+    big[0] = False
+    return HazardMap(step, high, known, rim_of(big[lab], raised, rim_reach, seeds))
+
+
+def rim_of(seed: np.ndarray, raised: np.ndarray, reach: int, hazard: np.ndarray) -> np.ndarray | None:
+    """The cells of ``raised`` reached from ``seed`` within ``reach`` steps of 8-connected neighbours through
+    ``raised`` cells (a geodesic dilation), less ``hazard``; None when ``reach`` is 0."""
+    if reach <= 0:
+        return None
+    h = seed.astype(np.uint8)
+    r = raised.astype(np.uint8)
+    g = h.copy()
+    k = np.ones((3, 3), np.uint8)
+    for _ in range(reach):  # a few whole-array passes, no loop over cells
+        g = cv2.dilate(g, k, borderType=cv2.BORDER_CONSTANT, borderValue=0) & (r | h)
+    return (g > 0) & ~hazard
 
 
 def _drop_isolated(m: np.ndarray) -> np.ndarray:

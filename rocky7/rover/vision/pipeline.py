@@ -26,7 +26,7 @@ from rocky7.rover.vision.confidence import confident
 from rocky7.rover.vision.elevation import (SUPPORT_NEEDED, SUPPORT_REACH, SUPPORT_TOLERANCE, ElevationMap, Grid,
                                           drop_unsupported, elevation_map)
 from rocky7 import constants as C
-from rocky7.rover.vision.hazards import STEREO_HEIGHT_ALLOWANCE, HazardMap, hazard_map
+from rocky7.rover.vision.hazards import RIM_HEIGHT, RIM_REACH, STEREO_HEIGHT_ALLOWANCE, HazardMap, hazard_map
 from rocky7.rover.vision.match import match
 from rocky7.rover.vision.pyramid import pyramid, reduce_mask
 from rocky7.rover.vision.rectify import RectifiedGeometry, Rectifier
@@ -73,6 +73,8 @@ class PipelineConfig:
     support_needed: int = SUPPORT_NEEDED  # confirming neighbours a cell needs (0: the test is off)
     support_reach: int = SUPPORT_REACH  # [cells] the neighbourhood: (2 reach + 1)^2 cells about the cell
     height_allowance: float = STEREO_HEIGHT_ALLOWANCE  # [m] lowers the obstacle rule's thresholds (vision/hazards.py)
+    rim_height: float = RIM_HEIGHT  # [m] and rim_reach [cells]: a hazard grown over its rock's rim (vision/hazards.py)
+    rim_reach: int = RIM_REACH
     horizon_cut: float | None = -4.0  # [deg] project choice: pixels whose ray (levelled by the accelerometers) rises above
     # this are not triangulated (None: all are).  Such a ray meets level ground only beyond 0.30 m / tan 4 deg =
     # 4.3 m, twice the map's 2 m, and passes 21 cm above the ground at the hazard memory's 1.3 m: it sees the far
@@ -217,7 +219,7 @@ class StereoPipeline:
         t["elevation"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         rule = C.OBSTACLE_HEIGHT - cfg.height_allowance  # the one rule (less an allowance: vision/hazards.py)
-        hz = hazard_map(elev, step_climb=rule, clearance=rule)
+        hz = hazard_map(elev, step_climb=rule, clearance=rule, rim_height=cfg.rim_height, rim_reach=cfg.rim_reach)
         n_valid = max(int(self.valid_left.sum()), 1)
         frac = float(conf.sum()) / n_valid
         if frac < cfg.min_confident:
