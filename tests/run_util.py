@@ -99,5 +99,18 @@ def rover_of_session_12(monkeypatch) -> None:
 
     monkeypatch.setattr(StateEstimator, "track_gyro_bias", lambda self, rates: None)
     monkeypatch.setattr(pipeline, "PipelineConfig", functools.partial(pipeline.PipelineConfig, height_allowance=0.0,
-                                                                      horizon_cut=None, rim_reach=0))
+                                                                      horizon_cut=None))
+    stereo_without_rims(monkeypatch)
     monkeypatch.setattr(science_ops, "MAX_SITE_LOOKS", 0)
+
+
+def stereo_without_rims(monkeypatch) -> None:
+    """The stereo hazard map as it was before session 23: no hazard grown over its rock's rim
+    (``rocky7/rover/vision/hazards.py``, "Rim"; its own tests: tests/test_stereo_stages.py).  The rims move the
+    runs a little, so that a scenario found before them no longer reaches its place (another stance, no refusal
+    there); the behaviour those tests are about does not depend on them."""
+    import functools
+
+    from rocky7.rover.vision import pipeline
+
+    monkeypatch.setattr(pipeline, "PipelineConfig", functools.partial(pipeline.PipelineConfig, rim_reach=0))

@@ -72,10 +72,14 @@ def test_a_candidate_on_a_hazard_is_not_taken():
 
 # --- the run: missions/dig.r7 on mars_nominal seed 13 (a tuning seed of the product batch), stereo ---------------
 
-def _run(tmp_path: Path):
+def _run(tmp_path: Path, monkeypatch):
+    """dig.r7 on mars_nominal seed 13, stereo, on the stereo hazard map before session 23's rock rims (which move
+    the run: the dig then has a stance without the move)."""
     from rocky7.harness.run import RunArtifacts, run_mission
     from rocky7.harness.summary import RunSpec
-    from run_util import ROOT
+    from run_util import ROOT, stereo_without_rims
+
+    stereo_without_rims(monkeypatch)
 
     art = RunArtifacts()
     s = run_mission(RunSpec(str(ROOT / "missions" / "dig.r7"), terrain="mars_nominal", seed=13, perception="stereo"),
@@ -84,8 +88,8 @@ def _run(tmp_path: Path):
 
 
 @pytest.mark.slow
-def test_the_dig_beside_a_rock_moves_its_hole_and_digs(tmp_path: Path):
-    s, art = _run(tmp_path)
+def test_the_dig_beside_a_rock_moves_its_hole_and_digs(tmp_path: Path, monkeypatch):
+    s, art = _run(tmp_path, monkeypatch)
     assert s.status == "success", s.failure_reason
     moved = [e for e in art.executive.events if e.event == "dig-site" and "no stance about the hole" in e.detail]
     assert len(moved) == 1 and 0.0 < moved[0].data["moved"] <= 0.15 + 1e-9
@@ -101,5 +105,5 @@ def test_without_the_move_the_same_dig_finds_no_stance(tmp_path: Path, monkeypat
     import rocky7.rover.science_ops as so
 
     monkeypatch.setattr(so, "room_to_dig", lambda *a, **k: None)
-    s, _ = _run(tmp_path)
+    s, _ = _run(tmp_path, monkeypatch)
     assert s.status == "failed" and s.failure_category == "arm.blocked", s.failure_reason

@@ -653,10 +653,13 @@ def test_boxed_in_beside_and_behind_moves_ahead_corner_mars_nominal_seed42(tmp_p
     again" repeats them until "12 motions refused without progress".  With the correction the rover moves ahead
     out of the box and finishes the mission.  (The box was also of the rover's making: its hazard memory stayed
     behind when a lander fix moved the estimate.  Since session 20 the memory moves with the fix
-    (``HazardMemory.reframe``) and the rover is not boxed in there; the case is run on the memory as it was.)"""
+    (``HazardMemory.reframe``) and the rover is not boxed in there; the case is run on the memory as it was, and
+    on the stereo hazard map before session 23's rock rims, which move the run.)"""
     from rocky7.rover.motion_check import HazardMemory
+    from run_util import stereo_without_rims
 
     monkeypatch.setattr(HazardMemory, "reframe", lambda self, old, new: None)
+    stereo_without_rims(monkeypatch)
     m = ROOT / "bench" / "unseen_missions" / "corner.r7"
     spec = dict(terrain="mars_nominal", seed=42, perception="stereo")
     lit = run_mission(RunSpec(str(m), **spec), tmp_path / "literal", figures="record",

@@ -113,15 +113,19 @@ def test_a_face_whose_every_way_the_map_refuses_is_no_path_not_a_collision(tmp_p
 
 
 @pytest.mark.slow
-def test_face_beside_a_rock_backs_off_when_the_turn_is_refused(tmp_path):
+def test_face_beside_a_rock_backs_off_when_the_turn_is_refused(tmp_path, monkeypatch):
     """missions/seismometer.r7 on vl1 seed 15 (a tuning seed of the product's batch; stereo, as there): after
     `goto quiet_spot + (0 m, -40 cm) within 30 cm` the rover stands beside a rock and the turn of `face quiet_spot`
     (+15.9 deg) is refused: its front-left corner would sweep into the rock.  That refusal was the command's fault
     ("turn not made", nav.collision).  Now the turn goes the other way round if the hazard map allows, else the
     rover backs off the nominal translation (checked too) and turns from there: the command succeeds and the
-    vehicle faces the spot, as the sun sensor sees it, within the command's 3 deg."""
+    vehicle faces the spot, as the sun sensor sees it, within the command's 3 deg.  (On the stereo hazard map
+    before session 23's rock rims, which move the run: the goto then ends elsewhere.)"""
     from rocky7.harness.run import run_mission
     from rocky7.harness.summary import RunSpec
+    from run_util import stereo_without_rims
+
+    stereo_without_rims(monkeypatch)
 
     root = Path(__file__).resolve().parents[1]
     out = tmp_path / "run"

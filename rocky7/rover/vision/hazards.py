@@ -38,7 +38,7 @@ raised cells).
 * Rim: a rock the vehicle cannot cross stops it at the outline of its whole part above the soil (the contact
   model, ``rocky7/obstacles.py``), but the two thresholds mark only the cells where the rock stands higher than
   the rule: its upper part.  On views aimed at rocks of 16-30 cm the rim that faces the vehicle lay a median
-  8 cm from the nearest hazard cell, half of it beyond 7 cm (bench/bench_stereo_rim.py), against the 3 cm the
+  8 cm from the nearest hazard cell, half of it or more beyond 7 cm (bench/bench_stereo_rim.py), against the 3 cm the
   motion check allows for a rim (``motion_check.MARGIN``): a turn's corner or a side met rocks the looks had
   seen (bench/unseen_missions north_run.r7 vl2 seed 63: a 35 cm rock 16 cm high, its hazard cells 14 cm inside
   its rim).  So a hazard of at least ``RIM_SEED_AREA`` grows, ``RIM_REACH`` cells at most, over the neighbouring
