@@ -91,13 +91,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from rocky7.constants import VEHICLE_LENGTH, VEHICLE_WIDTH, WHEEL_DIAMETER
 from rocky7.hardware.vehicle import (
     WHEEL_NAMES, WHEEL_WIDTH, Arc, Motion, Pose, Straight, Turn, Vehicle, to_rover, to_site, wrap_angle,
 )
+from rocky7.rover.vision.hazards import large_blobs
 from rocky7.world.readings import LocalHazards
 
 MAX_RANGE = 1.3  # [m] ahead of the vehicle centre: hazards taken from a look (the 0.8 m the regions cover, plus
@@ -391,10 +391,7 @@ class HazardMemory:
         if len(self.contacts):
             near = np.hypot(self.contacts[:, 0] - pose.x, self.contacts[:, 1] - pose.y) <= self.radius
             self.contacts, self.contact_kind = self.contacts[near], self.contact_kind[near]
-        n, lab, stats, _ = cv2.connectedComponentsWithStats(ok, connectivity=8)
-        big = stats[:, cv2.CC_STAT_AREA] * hz.cell * hz.cell >= MIN_BLOB
-        big[0] = False  # the background
-        jj, ii = np.nonzero(big[lab])
+        jj, ii = np.nonzero(large_blobs(ok, hz.cell, MIN_BLOB))
         if len(ii):
             new = site(jj, ii)
             self.points = np.vstack([self.points, new[~self._on_driven(new)]])

@@ -139,19 +139,25 @@ def hazard_map(elev: ElevationMap, *, step_climb: float = C.OBSTACLE_HEIGHT,
         high = belly_q > clearance
         raised = step_q > rim_height
     step, high = _drop_isolated(step), _drop_isolated(high)
-    seeds = step | high
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(seeds.astype(np.uint8), connectivity=8)
-    big = stats[:, cv2.CC_STAT_AREA] * elev.grid.cell ** 2 >= RIM_SEED_AREA
-    big[0] = False
-    return HazardMap(step, high, known, rim_of(big[lab], raised, rim_reach, seeds))
+    return HazardMap(step, high, known, rim_of(step | high, raised, rim_reach, elev.grid.cell))
 
 
-def rim_of(seed: np.ndarray, raised: np.ndarray, reach: int, hazard: np.ndarray) -> np.ndarray | None:
-    """The cells of ``raised`` reached from ``seed`` within ``reach`` steps of 8-connected neighbours through
-    ``raised`` cells (a geodesic dilation), less ``hazard``; None when ``reach`` is 0."""
+def large_blobs(mask: np.ndarray, cell: float, min_area: float) -> np.ndarray:
+    """The cells of ``mask`` in 8-connected blobs of at least ``min_area`` [m^2] (square cells ``cell`` [m] a
+    side): the hazards the rover remembers (``motion_check.MIN_BLOB``) and the ones that grow a rim."""
+    _, lab, stats, _ = cv2.connectedComponentsWithStats(np.asarray(mask, np.uint8), connectivity=8)
+    big = stats[:, cv2.CC_STAT_AREA] * cell * cell >= min_area
+    big[0] = False  # the background
+    return big[lab]
+
+
+def rim_of(hazard: np.ndarray, raised: np.ndarray, reach: int, cell: float) -> np.ndarray | None:
+    """The cells of ``raised`` reached from the hazards of at least ``RIM_SEED_AREA`` within ``reach`` steps of
+    8-connected neighbours through ``raised`` cells (a geodesic dilation), less ``hazard`` itself (cells ``cell``
+    [m] a side); None when ``reach`` is 0."""
     if reach <= 0:
         return None
-    h = seed.astype(np.uint8)
+    h = large_blobs(hazard, cell, RIM_SEED_AREA).astype(np.uint8)
     r = raised.astype(np.uint8)
     g = h.copy()
     k = np.ones((3, 3), np.uint8)
