@@ -277,3 +277,63 @@ def test_turn_plan_backs_off_until_the_corner_clears_a_rock_hand_worked():
     assert isinstance(plan[1], Turn) and plan[1].angle == pytest.approx(math.pi / 2)
     # nothing in the way: the turn alone
     assert turn_plan(_memory(np.zeros((0, 2))), Pose(0.0, 0.0, 0.0), lambda p: math.pi / 2) == [Turn(math.pi / 2)]
+
+
+def _turn_beside_rocks() -> np.ndarray:
+    """(106, 2) the hazard map of tests/data/turn_beside_rocks.csv, vehicle frame = site frame (pose at the origin,
+    heading 0)."""
+    from pathlib import Path
+
+    path = Path(__file__).parent / "data" / "turn_beside_rocks.csv"
+    return np.loadtxt(path, delimiter=",", comments="#", skiprows=4)
+
+
+def test_turn_plan_beside_rocks_turns_part_way_to_give_a_straight_room():
+    """bench/unseen_missions/corner.r7 on mars_nominal seed 68 (stereo): after `goto (13 m, 3 m) within 30 cm` the
+    rover stands with a 40 cm rock beside its left rear (hazard points from 0.34 m left of the centre line, 9 mm
+    outside the grown envelope) and a 51 cm rock ahead on the left, and `face (13 m, 8 m)` (at (-0.503, 5.239) m in
+    the vehicle's frame, faced from the nominal axis as the command does) needs +93.7 deg.  The turn
+    either way round sweeps a grown corner over the points (left: the front-left corner, on 0.639 m about the axis;
+    right: the rear-left one, on hypot(0.22, 0.325) = 0.39 m, over the points 0.34-0.4 m left of the axis), and so
+    does every straight back or on up to 50 cm followed by the turn: that was the command's fault ("turn not made").
+    The longer way round (part turn, straight, the rest) is found; every motion of it clears every point by the
+    test's own geometry, sampled every few millimetres, and it ends at the heading."""
+    pts = _turn_beside_rocks()
+    mem = _memory(pts)
+    start = Pose(0.0, 0.0, 0.0)
+
+    def goal(p: Pose) -> float:  # the bearing of the face point from the nominal axis point
+        ax = VEH.axis_x
+        return math.atan2(5.239 - (p.y + ax * math.sin(p.heading)), -0.503 - (p.x + ax * math.cos(p.heading)))
+
+    assert math.degrees(goal(start)) == pytest.approx(93.7, abs=0.05)
+    assert not _inside_grown(np.array([[0.0, 0.0, 0.0]]), pts)  # nothing inside the envelope where it stands
+
+    def clear(p: Pose, m) -> bool:
+        return not _inside_grown(VEH.sample(p, m, 400), pts)
+
+    for b in fa.TURN_STRAIGHTS:  # the premise: no straight and turn either way clears the points
+        p1 = VEH.apply(start, Straight(b)) if b else start
+        if b and not clear(start, Straight(b)):
+            continue
+        e = float(goal(p1) - p1.heading)
+        assert not clear(p1, Turn(e)) and not clear(p1, Turn(e - 2.0 * math.pi)), b
+    plan = fa.turn_plan(mem, start, goal)
+    assert plan is not None and 3 <= len(plan) <= 4, plan
+    p = start
+    for m in plan:
+        assert clear(p, m), (m, plan)
+        p = VEH.apply(p, m)
+    assert abs(math.remainder(p.heading - goal(p), 2.0 * math.pi)) < 1e-9
+    assert math.hypot(p.x, p.y) <= 1.0  # two straights of at most 50 cm and the axis' swing
+    assert all(abs(m.distance) <= 0.5 for m in plan if isinstance(m, Straight))
+
+
+def test_turn_plan_boxed_in_answers_none():
+    """A ring of hazard points 10 mm outside the grown envelope all round (a vehicle boxed in): no turn, and no
+    straight back or on, is allowed, so there is no way to any heading - within the search's bound on checks."""
+    u = np.arange(-HL - 0.01, HL + 0.011, 0.02)
+    v = np.arange(-HW - 0.01, HW + 0.011, 0.02)
+    ring = np.vstack([np.column_stack([u, np.full(u.size, side)]) for side in (HW + 0.01, -HW - 0.01)]
+                     + [np.column_stack([np.full(v.size, end), v]) for end in (HL + 0.01, -HL - 0.01)])
+    assert fa.turn_plan(_memory(ring), Pose(0.0, 0.0, 0.0), lambda p: math.pi / 2) is None

@@ -97,16 +97,26 @@ def test_beacon_localization(tmp_path):
     assert lost.status == "failed" and lost.failure_reason == "no position fix: radio beacon lost"
 
 
-def test_a_face_whose_every_way_the_map_refuses_is_no_path_not_a_collision(tmp_path):
+def test_a_face_whose_every_way_the_map_refuses_is_no_path_not_a_collision(tmp_path, monkeypatch):
     """bench/unseen_missions/about_face.r7 on vl1 seed 54, ORACLE perception: at `face (7.5 m, 1.5 m)` the turn is
-    refused (a hazard on the left) and so is every way round it (``turn_plan``); the rover touched nothing.  The
-    fault is nav.no_path (no way to the heading), not nav.collision, which says a rock stopped the vehicle."""
+    refused (a hazard on the left) and so is every straight back or on followed by the turn either way.  Without the
+    longer ways round (part turn, straight, the rest: ``final_approach.longer_way_round``) the map refuses every way and
+    the rover touched nothing: the fault is nav.no_path (no way to the heading), not nav.collision, which says a rock
+    stopped the vehicle.  With them (session 24) the face is made, without a collision."""
     from rocky7.harness.run import run_mission
     from rocky7.harness.summary import RunSpec
+    from rocky7.rover import final_approach
 
     root = Path(__file__).resolve().parents[1]
-    s = run_mission(RunSpec(str(root / "bench" / "unseen_missions" / "about_face.r7"), terrain="vl1", seed=54,
-                            perception="oracle"), None)
+    spec = RunSpec(str(root / "bench" / "unseen_missions" / "about_face.r7"), terrain="vl1", seed=54,
+                   perception="oracle")
+    out = tmp_path / "on"
+    s = run_mission(spec, out)
+    assert s.status == "success" and s.collisions == 0, s.failure_reason
+    face = [e for e in read_events(out) if e.get("op") == "turn"]
+    assert any(e["event"] == "refused" for e in face)
+    monkeypatch.setattr(final_approach, "longer_way_round", lambda *a: None)
+    s = run_mission(spec, None)
     assert s.status == "failed" and s.failed_op == "turn", s.failure_reason
     assert s.failure_reason.startswith("turn not made: refused") and s.collisions == 0
     assert s.failure_category == "nav.no_path"

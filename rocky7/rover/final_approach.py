@@ -213,17 +213,28 @@ def find_stance(memory: HazardMemory, pose: Pose, goal: tuple[float, float], tol
     return None
 
 
+def facing_heading(vehicle: Vehicle, pose: Pose, point: tuple[float, float]) -> float:
+    """[rad] the heading at which the vehicle, turned in place from ``pose``, faces ``point``: its bearing from the
+    nominal rotation axis point, which a turn in place leaves where it is (the centre, the axis point and the
+    point then lie on one line).  Aimed from the centre, every turn would move the bearing again (missions/
+    seismometer.r7 on mars_nominal seed 2: 0.47 m from the point four turns converged to 3.8 deg only)."""
+    ax = vehicle.axis_x
+    return math.atan2(point[1] - (pose.y + ax * math.sin(pose.heading)),
+                      point[0] - (pose.x + ax * math.cos(pose.heading)))
+
+
 TURN_STRAIGHTS = tuple(sorted((round(0.05 * k, 2) for k in range(-10, 11)), key=lambda b: (abs(b), b)))
 # [m] the straights tried before a turn that the hazard check refused: none, then back or on by 5 cm steps, up to
 # two nominal translations (Table 5); project choice
 
 
 def turn_plan(memory: HazardMemory, pose: Pose, heading_at: Callable[[Pose], float]) -> list[Motion] | None:
-    """A straight (``TURN_STRAIGHTS``, shortest first) and a turn in place to the heading ``heading_at`` gives for
-    the pose after the straight, the turn either way round, that the motion check allows from ``pose``; the
-    quickest such pair, or None.  For a ``turn`` or ``face`` command whose turn beside a rock was refused or
-    stopped: the front corners swing on 0.53 m about the nominal axis, and a few centimetres back or on, or the
-    turn the other way round, often clears the rock."""
+    """A way to the heading ``heading_at`` gives (for the pose where the last motion ends) that the motion check
+    allows from ``pose``, the quickest found; None when there is none, or nothing to make (at the heading already).
+    For a ``turn`` or ``face`` command whose turn beside a rock was refused or stopped: the front corners swing on
+    0.53 m about the nominal axis, and a few centimetres back or on, or the turn the other way round, often clears
+    the rock.  First a straight (``TURN_STRAIGHTS``, shortest first) and the turn either way round; when none of
+    those is allowed, a longer way round (:func:`longer_way_round`: a part turn, a straight and the rest)."""
     v = memory.vehicle
     best: tuple[float, list[Motion]] | None = None
     k_turn = v.duration(Turn(1.0))
@@ -241,7 +252,86 @@ def turn_plan(memory: HazardMemory, pose: Pose, heading_at: Callable[[Pose], flo
                 continue
             if abs(a) < MIN_MOTION or memory.check(p1, Turn(a)) is None:
                 best = (cost, first + ([Turn(a)] if abs(a) >= MIN_MOTION else []))
-    return None if best is None or not best[1] else best[1]
+    if best is not None:
+        return best[1] or None  # [] (at the heading already, nothing to make) is None
+    return longer_way_round(memory, pose, heading_at)
+
+
+TURN_PART_STEP = math.radians(15.0)  # [rad] the part turns of a longer way round (project choice: every 15 deg
+# round the circle either way; a 61 cm vehicle turned 15 deg moves its end 4 cm sideways, under the 8 cm margin)
+TURN_WAY_STRAIGHTS = tuple(sorted((round(0.1 * k, 1) for k in range(-5, 6)), key=lambda b: (abs(b), b)))
+# [m] the straights of a longer way round: none, or back or on by 10 cm steps up to two nominal translations
+TURN_MAX_CHECKED = 400  # the most motions a longer way round checks (project choice: about 0.2-0.4 s, only when
+# no straight and turn is allowed)
+
+
+def longer_way_round(memory: HazardMemory, pose: Pose, heading_at: Callable[[Pose], float]) -> list[Motion] | None:
+    """The quickest way [straight b1, turn a1, straight b2, turn a2] to the heading ``heading_at`` gives at its end
+    that the motion check allows from ``pose``: b1 and b2 from ``TURN_WAY_STRAIGHTS``, a1 every ``TURN_PART_STEP``
+    up to half a turn either way (or, with no b2, the whole turn either way round), a2 the rest either way round;
+    the cost is the motions' time plus ``MOTION_COST`` each (a stop, perhaps a look); candidates are checked
+    quickest first, each motion prefix once, at most ``TURN_MAX_CHECKED`` checks.  Beside a rock that every turn
+    in place and every straight along the present heading followed by the turn meet (corner and west_edge of
+    bench/unseen_missions: a goto that ended among rocks), turning part way gives a straight room, and the rest
+    of the turn is made where it is clear."""
+    v = memory.vehicle
+    k_turn = v.duration(Turn(1.0))
+    parts = [k * TURN_PART_STEP * sg for k in range(1, int(round(math.pi / TURN_PART_STEP)) + 1) for sg in (1, -1)]
+
+    def rest(p: Pose) -> tuple[float, float]:
+        e = float(wrap_angle(heading_at(p) - p.heading))
+        return e, e - math.copysign(2.0 * math.pi, e)
+
+    def cost(b1: float, a1: float, b2: float = 0.0, a2: float = 0.0) -> float:
+        moving = sum(abs(m) >= MIN_MOTION for m in (b1, a1, b2, a2))
+        return (abs(a1) + abs(a2)) * k_turn + (abs(b1) + abs(b2)) / v.max_speed + MOTION_COST * moving
+
+    ax = v.axis_x
+
+    def straight(p: Pose, b: float) -> Pose:  # Vehicle.apply's pose in closed form (called thousands of times)
+        return Pose(p.x + b * math.cos(p.heading), p.y + b * math.sin(p.heading), p.heading)
+
+    def turn(p: Pose, a: float) -> Pose:  # about the nominal axis, which stays put
+        h = p.heading + a
+        return Pose(p.x + ax * (math.cos(p.heading) - math.cos(h)), p.y + ax * (math.sin(p.heading) - math.sin(h)),
+                    h)
+
+    cands: list[tuple[float, tuple[float, float, float, float]]] = []
+    for b1 in TURN_WAY_STRAIGHTS:
+        p0 = straight(pose, b1)
+        for a1 in rest(p0):  # the whole turn, no second straight
+            cands.append((cost(b1, a1), (b1, a1, 0.0, 0.0)))
+        for a1 in parts:
+            p1 = turn(p0, a1)
+            for b2 in TURN_WAY_STRAIGHTS:
+                if not b2:
+                    continue
+                p2 = straight(p1, b2)
+                for a2 in rest(p2):
+                    cands.append((cost(b1, a1, b2, a2), (b1, a1, b2, a2)))
+    cands.sort(key=lambda c: c[0])
+    verdict: dict[tuple[float, ...], bool] = {}  # motion prefixes checked: allowed or not
+    checks = 0
+    for _, ms in cands:
+        at, ok, seq = pose, True, []
+        for n, size in enumerate(ms):
+            if abs(size) < MIN_MOTION:
+                continue
+            m: Motion = Turn(size) if n % 2 else Straight(size)
+            key = ms[:n + 1]
+            if key not in verdict:
+                if checks >= TURN_MAX_CHECKED:
+                    return None
+                checks += 1
+                verdict[key] = memory.check(at, m) is None
+            if not verdict[key]:
+                ok = False
+                break
+            seq.append(m)
+            at = v.apply(at, m)
+        if ok and seq:
+            return seq
+    return None
 
 
 @dataclass

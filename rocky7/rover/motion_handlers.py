@@ -17,14 +17,15 @@ from rocky7.commands import RockTarget
 from rocky7.constants import VEHICLE_LENGTH
 from rocky7.failures import NAV_COLLISION, NAV_HIGH_CENTRE, NAV_NO_PATH, SCIENCE_NO_TARGET, SENSOR_FAULT
 from rocky7.rover import navigation as nav
-from rocky7.rover.final_approach import FinalApproach, turn_plan
+from rocky7.rover.final_approach import FinalApproach, facing_heading, turn_plan
 from rocky7.rover.executive import CommandBehaviour, Status, register_handler
 from rocky7.hardware.vehicle import Motion, Pose, Straight, Turn, wrap_angle
 
 # --- timing and tolerances (project choices; the paper gives none of them) ------------------------------
 PANEL_MOVE_TIME = 5.0  # [s] pointing the one-axis solar panel (motors on)
 TURN_TOLERANCE = math.radians(3.0)  # [rad] `turn` re-turns until the sun-corrected heading is this close
-TURN_MAX_STEPS = 6  # motions a `turn` command may use (the turn, corrections, and a way round a hazard)
+TURN_MAX_STEPS = 8  # motions a `turn` command may use (the turn, corrections, and a way round a hazard of up to four
+# motions: final_approach.turn_plan)
 WAIT_CHUNK = 60.0  # [s] a `wait` advances the clock this much per decision (budgets are checked between)
 ROCK_STANDOFF = 0.05  # [m] gap left between the vehicle's end and a rock that a `goto` targets
 
@@ -144,7 +145,8 @@ class TurnCommand(CommandBehaviour):
     the vehicle centre faces it once the turn about the axis is made: the bearing from the axis point); the
     heading is checked with the sun sensor after each motion and corrected until within ``TURN_TOLERANCE``.  A turn
     the hazard check refuses (or a rock stops) is made the other way round, or after a short straight back or on,
-    whichever the hazard map allows (``final_approach.turn_plan``)."""
+    or a longer way round (a part turn, a straight, the rest), whichever the hazard map allows
+    (``final_approach.turn_plan``)."""
 
     def start(self) -> Status | None:
         self.steps = 0
@@ -163,16 +165,10 @@ class TurnCommand(CommandBehaviour):
         """The heading to turn to, from the estimated pose (or ``pose``)."""
         if self.params.heading is not None:
             return float(self.params.heading)
-        # The bearing of the face point from the nominal rotation axis, not from the vehicle centre: a turn in
-        # place rotates about that axis (0.165 m behind the centre), which stays put, while the centre swings.
-        # Facing the point from the axis point is facing it from wherever the centre ends (the centre, the
-        # axis point and the point then lie on one line).  Aimed from the centre, every turn moved the bearing
-        # again: 0.47 m from the point the four turns converged to 3.8 deg only and the command failed
-        # (missions/seismometer.r7 on mars_nominal seed 2, `face quiet_spot` after a `goto ... within 30 cm`).
-        p = self.ctx.estimate.pose if pose is None else pose
-        ax = self.ctx.vehicle.axis_x
-        x, y = p.x + ax * math.cos(p.heading), p.y + ax * math.sin(p.heading)
-        return math.atan2(self.face[1] - y, self.face[0] - x)
+        # The bearing of the face point from the nominal rotation axis, not from the vehicle centre (a turn in
+        # place rotates about that axis, 0.165 m behind the centre): ``final_approach.facing_heading``.  Aimed from
+        # the centre, the command failed on missions/seismometer.r7, mars_nominal seed 2, `face quiet_spot`.
+        return facing_heading(self.ctx.vehicle, self.ctx.estimate.pose if pose is None else pose, self.face)
 
     def update(self) -> Status:
         e = float(wrap_angle(self._target() - self.ctx.estimate.pose.heading))
