@@ -117,14 +117,15 @@ class WorkerProcess:
     def __init__(self) -> None:
         job_r, job_w = os.pipe()  # jobs: this process writes, the worker reads
         ans_r, ans_w = os.pipe()  # answers: the worker writes, this process reads
-        # the worker imports this very rocky7 (the folder this module's package is in goes first on its path)
+        # the worker imports this very rocky7 (the folder this module's package is in goes first on its path;
+        # -P: no working directory before it, where another checkout's rocky7 would shadow this one)
         here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         env = dict(os.environ)
         env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         env[WORKER_ENV] = "1"  # how code running in the worker can tell (tests)
         try:
             self._proc = subprocess.Popen(
-                [sys.executable, "-m", "rocky7.worker", str(job_r), str(ans_w), json.dumps(sys.path)],
+                [sys.executable, "-P", "-m", "rocky7.worker", str(job_r), str(ans_w), json.dumps(sys.path)],
                 pass_fds=(job_r, ans_w),
                 stdin=subprocess.DEVNULL, close_fds=True, env=env)
         except BaseException:

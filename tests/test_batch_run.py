@@ -369,3 +369,29 @@ def test_report_renders_in_chromium(batches, tmp_path):
         assert _png_size(shot) == (1280, 1600)
         assert len(zlib.compress(shot.read_bytes())) > 20_000  # a page with plots, not a blank image
         shutil.copy(shot, shots / f"batch-report-{name}.png")
+
+
+def test_a_rocky7_folder_in_the_working_directory_does_not_shadow_the_workers_code(tmp_path):
+    """`rocky7 batch` started where another checkout's `rocky7` package lies: Python 3.11's fork server puts the
+    working directory first on its path (CPython gh-117378), so what it preloaded came from there and every worker
+    ran that code; here the other checkout's harness cannot be imported, so no worker could read its run function
+    (every run an error).  The pool now preloads nothing when the working directory holds such a package, the
+    workers import after they have the parent's path, and the runs are those of the same batch run elsewhere.  (In
+    a process of its own: a process's fork server is started once, by its first pool.)"""
+    other = tmp_path / "other_checkout"
+    (other / "rocky7" / "harness").mkdir(parents=True)
+    (other / "rocky7" / "__init__.py").write_text("", encoding="utf-8")
+    (other / "rocky7" / "harness" / "__init__.py").write_text("", encoding="utf-8")
+    (other / "rocky7" / "harness" / "summary.py").write_text('raise ImportError("the other checkout")\n',
+                                                             encoding="utf-8")
+    exe = Path(sys.executable).parent / "rocky7"  # the console script: its own folder first on its path
+    tables = {}
+    for name, cwd in (("clean", tmp_path), ("shadowed", other)):
+        out = tmp_path / name
+        subprocess.run([str(exe), "batch", str(ROOT / MISSIONS[0]), "--terrains", "mars_nominal", "--seeds", "0-1",
+                        "--perception", "oracle", "--jobs", "2", "--no-report", "--quiet", "--out", str(out)],
+                       cwd=cwd, check=True, capture_output=True, timeout=600)
+        tables[name] = pd.read_csv(out / "results.csv")
+    cols = ["mission", "terrain", "seed", "status", "failure_reason", "sim_time_s"]
+    assert (tables["shadowed"]["status"] == "success").all(), tables["shadowed"]["failure_reason"].tolist()
+    pd.testing.assert_frame_equal(tables["shadowed"][cols], tables["clean"][cols])

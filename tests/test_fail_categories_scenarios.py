@@ -144,13 +144,20 @@ def test_a_laser_spot_the_cameras_never_see_is_science_pointing(tmp_path, monkey
     assert ok.status == "success" and ok.spectrometer_readings == 1
 
 
-def test_a_turn_against_a_rock_the_rover_starts_touching_is_nav_collision(tmp_path):
+def test_a_turn_against_a_rock_the_rover_starts_touching_is_nav_collision(tmp_path, monkeypatch):
     # the plan puts the rover's start against a 25 cm high rock (keep_clear.start_radius 0): its rim, 24 cm
     # left of the centre line, is inside the vehicle's 49 cm wide envelope (Table 1), where the motion check
     # cannot refuse (a hazard the rover touches is ignored, or it could never move away from it); turning
-    # left in place swings the left side into it, and the contact model stops the turn
+    # left in place swings the left side into it, and the contact model stops the turn.  Since session 24 a
+    # longer way round (a part turn, a straight, the rest: final_approach.longer_way_round) clears the rock and
+    # the turn is made; without it the short ways round are stopped or refused too, and the fault is a collision
+    from rocky7.rover import final_approach
+
     site = level_site_toml("touch", "a rock against the start", [_rock(1.05, 2.36, 0.24, 0.25)]) \
         .replace("[rocks]", "[keep_clear]\nstart_radius = 0.0\n\n[rocks]")
+    ok, _, col = _run(tmp_path, site, "turn to 90 deg\n")
+    assert ok.status == "success" and col, ok.failure_reason  # touched the rock, then went round
+    monkeypatch.setattr(final_approach, "longer_way_round", lambda *a: None)
     s, f, col = _run(tmp_path, site, "turn to 90 deg\n")
     assert s.status == "failed" and s.failure_category == F.NAV_COLLISION, s.failure_reason
     # stopped, or (its ways round stopped too, their contact points then refusing the rest) not made

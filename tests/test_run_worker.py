@@ -212,3 +212,22 @@ def test_rocky7_run_reaps_its_figure_worker_before_it_exits(tmp_path: Path) -> N
         time.sleep(0.05)
         left = _group_members(p.pid)
     assert left == []
+
+
+def test_the_worker_imports_this_rocky7_not_the_working_directorys(tmp_path: Path, monkeypatch) -> None:
+    """`python -m rocky7.worker` would look in the working directory first: from a folder holding another
+    checkout's `rocky7` package it ran that checkout's worker (here one that exits at once).  It is started with
+    -P (Python 3.11+: no working directory on the path)."""
+    from rocky7.worker import WorkerProcess
+
+    (tmp_path / "rocky7").mkdir()
+    (tmp_path / "rocky7" / "__init__.py").write_text("", encoding="utf-8")
+    (tmp_path / "rocky7" / "worker.py").write_text("raise SystemExit(3)  # another checkout's worker\n",
+                                                   encoding="utf-8")
+    monkeypatch.chdir(tmp_path)
+    w = WorkerProcess()
+    try:
+        job = w.submit(str.upper, "ok")
+        assert job is not None and job.result() == (True, "OK")
+    finally:
+        w.close()

@@ -496,13 +496,23 @@ def _progress_bar(total: int, enabled: bool) -> Any:
 Job = tuple[RunSpec, str, str]  # spec, absolute run folder, folder relative to the batch folder
 
 
+def _shadowed_here() -> bool:
+    """True when the working directory holds a ``rocky7`` or ``dsl`` package other than the one running (another
+    checkout, say).  Python 3.11's fork server starts with the working directory first on its path and does not
+    take the parent's (CPython gh-117378, fixed in later 3.12 and 3.13 releases): what it preloads would come from there, and every
+    worker would run that code.  The pool then preloads nothing: a worker imports after it has the parent's path."""
+    here = Path(__file__).resolve().parents[2]  # the folder this rocky7 package and its dsl are in
+    cwd = Path.cwd().resolve()
+    return cwd != here and any((cwd / name / "__init__.py").is_file() for name in ("rocky7", "dsl"))
+
+
 def _pool(workers: int, fn: RunFn | None = None) -> Any:
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
     method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
     ctx = mp.get_context(method)
-    if method == "forkserver":
+    if method == "forkserver" and not _shadowed_here():
         # The fork server imports the harness and the run function's module once; every worker forked
         # from it starts with them loaded (a module that fails to import there is simply skipped).
         mods = ["rocky7.harness.batch"]
