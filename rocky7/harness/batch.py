@@ -499,8 +499,9 @@ Job = tuple[RunSpec, str, str]  # spec, absolute run folder, folder relative to 
 def _shadowed_here() -> bool:
     """True when the working directory holds a ``rocky7`` or ``dsl`` package other than the one running (another
     checkout, say).  Python 3.11's fork server starts with the working directory first on its path and does not
-    take the parent's (CPython gh-117378, fixed in later 3.12 and 3.13 releases): what it preloads would come from there, and every
-    worker would run that code.  The pool then preloads nothing: a worker imports after it has the parent's path."""
+    take the parent's (CPython gh-117378, fixed in later 3.12 and 3.13 releases): what it preloads would come from
+    there, and every worker would run that code.  The pool then preloads nothing: a worker imports after it has
+    the parent's path."""
     here = Path(__file__).resolve().parents[2]  # the folder this rocky7 package and its dsl are in
     cwd = Path.cwd().resolve()
     return cwd != here and any((cwd / name / "__init__.py").is_file() for name in ("rocky7", "dsl"))
