@@ -25,7 +25,9 @@ Runs every mission x terrain x seed and writes into the --out folder:
   results.csv     the final table, sorted by mission, terrain, seed
   runs/NAME/      each run's folder (summary.json, events.jsonl, trajectory.png, error.log, ...)
   report/index.html   the HTML report (also: rocky7 report OUT)
-Interrupted (Ctrl-C, a kill, a crash)? Run the same command again: only the missing runs run.
+  batch.json      the plan, the command and the code that ran it (version; git commit when a checkout's)
+Interrupted (Ctrl-C, a kill, a crash)? Run the same command again: only the missing runs run
+(if other code made the runs already there, the command says so: the table then holds both).
 A run that crashes or exceeds --time-limit is recorded with status "error" (traceback in its
 error.log) and the batch goes on.  With --scheduler the runs go to a Dask cluster: its workers
 need rocky7 installed and must see the mission files (relative paths are taken from the worker's

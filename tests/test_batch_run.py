@@ -395,3 +395,33 @@ def test_a_rocky7_folder_in_the_working_directory_does_not_shadow_the_workers_co
     cols = ["mission", "terrain", "seed", "status", "failure_reason", "sim_time_s"]
     assert (tables["shadowed"]["status"] == "success").all(), tables["shadowed"]["failure_reason"].tolist()
     pd.testing.assert_frame_equal(tables["shadowed"][cols], tables["clean"][cols])
+
+
+def test_the_batch_records_its_code_and_says_when_a_resumed_folder_was_made_by_other_code(tmp_path):
+    """batch.json records the code that ran (the package's version; from a git checkout its commit, as git itself
+    reports it, and whether rocky7/ or dsl/ differ from it).  A batch resumed in a folder whose runs other code made
+    says so (the table then mixes the two) and still runs; the same code resumed says nothing of it."""
+    from importlib import metadata
+
+    from test_batch_runners import synthetic_run
+
+    said: list[str] = []
+    plan = BatchPlan(missions=("m.r7",), terrains=("vl1",), seeds=(0, 1), perception="oracle")
+    run_batch(plan, tmp_path, jobs=1, run_fn=synthetic_run, progress=False, report=False, log=said.append)
+    doc = json.loads((tmp_path / "batch.json").read_text(encoding="utf-8"))
+    code = doc["code"]
+    assert code["version"] == metadata.version("rocky7")
+    git = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True)
+    if git.returncode == 0 and (ROOT / "rocky7").resolve() == Path(__import__("rocky7").__file__).resolve().parent:
+        assert code["commit"] == git.stdout.strip() and isinstance(code["modified"], bool)
+    more = BatchPlan(missions=("m.r7",), terrains=("vl1",), seeds=(0, 1, 2), perception="oracle")
+    run_batch(more, tmp_path, jobs=1, run_fn=synthetic_run, progress=False, report=False, log=said.append)
+    assert not any("were made by" in m for m in said)  # the same code
+    doc["code"] = {"version": "0.0.1", "commit": "0" * 40, "modified": False}
+    (tmp_path / "batch.json").write_text(json.dumps(doc), encoding="utf-8")
+    again = BatchPlan(missions=("m.r7",), terrains=("vl1",), seeds=(0, 1, 2, 3), perception="oracle")
+    o = run_batch(again, tmp_path, jobs=1, run_fn=synthetic_run, progress=False, report=False, log=said.append)
+    warned = [m for m in said if "were made by" in m]
+    assert len(warned) == 1 and "the 3 runs of it" in warned[0] and "rocky7 0.0.1 (commit 00000000)" in warned[0]
+    assert "use a new --out" in warned[0] and o.ran == 1
+    assert json.loads((tmp_path / "batch.json").read_text(encoding="utf-8"))["code"] == code  # now this code's

@@ -377,7 +377,12 @@ def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None =
         # holds, 62 MarsYards at its default 1000 MB, generated every run's terrain again)
         todo = sorted((sp for sp in specs if spec_key(sp) not in done), key=run_order)
         skipped = len(specs) - len(todo)
-        _write_manifest(out, plan)
+        code = code_version()
+        before = _manifest_code(out)
+        if skipped and before is not None and before != code:
+            say(f"batch: the {skipped} runs of it already in {out} were made by {_describe_code(before)}; this is "
+                f"{_describe_code(code)}: the table will hold runs of both (use a new --out to keep them apart)")
+        _write_manifest(out, plan, code)
         workers = 0 if scheduler else min(jobs or default_jobs(), max(1, len(todo)))
         where = f"Dask scheduler {scheduler}" if scheduler else f"{workers} worker process{'es' * (workers != 1)}"
         say(f"batch: {len(specs)} runs ({skipped} already done, {len(todo)} to run) on {where} -> {out}")
@@ -477,12 +482,60 @@ def _rewrite_log(rlog: R.ResultsLog, rows: list[dict[str, Any]]) -> None:
         rlog.append(r)
 
 
-def _write_manifest(out: Path, plan: BatchPlan) -> None:
+def code_version() -> dict[str, Any]:
+    """The code a batch runs: the installed package's version and, when this rocky7 is a git checkout's, its commit
+    and whether the checkout's rocky7/ or dsl/ differ from it (None where that cannot be told)."""
+    import subprocess
+    from importlib import metadata
+
+    try:
+        version: str | None = metadata.version("rocky7")
+    except metadata.PackageNotFoundError:
+        version = None
+    here = Path(__file__).resolve().parents[2]  # the folder this rocky7 package and its dsl are in
+    commit: str | None = None
+    modified: bool | None = None
+    try:
+        top = subprocess.run(["git", "-C", str(here), "rev-parse", "--show-toplevel", "HEAD"], capture_output=True,
+                             text=True, timeout=20)
+        words = top.stdout.split()
+        if top.returncode == 0 and len(words) == 2 and Path(words[0]).resolve() == here:
+            commit = words[1]
+            st = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no", "--",
+                                 "rocky7", "dsl"], capture_output=True, text=True, timeout=20)
+            modified = bool(st.stdout.strip()) if st.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {"version": version, "commit": commit, "modified": modified}
+
+
+def _describe_code(code: dict[str, Any]) -> str:
+    """``code_version``'s answer in words: "rocky7 0.1.0 (commit 1a2b3c4d, with changes)"."""
+    out = f"rocky7 {code.get('version') or '(version unknown)'}"
+    if code.get("commit"):
+        out += f" (commit {str(code['commit'])[:8]}{', with changes' if code.get('modified') else ''})"
+    return out
+
+
+def _manifest_code(out: Path) -> dict[str, Any] | None:
+    """The ``code`` an earlier batch in ``out`` recorded in its batch.json; None when there is none (no earlier
+    batch, one from before the record, or a file that is not a batch's: it is written anew)."""
+    import json
+
+    try:
+        doc = json.loads((out / "batch.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    code = doc.get("code") if isinstance(doc, dict) else None
+    return code if isinstance(code, dict) else None
+
+
+def _write_manifest(out: Path, plan: BatchPlan, code: dict[str, Any]) -> None:
     import json
 
     doc = {"schema": "rocky7.batch/1", "missions": list(plan.missions), "terrains": list(plan.terrains),
            "seeds": list(plan.seeds), "perception": plan.perception, "time_limit_s": plan.time_limit,
-           "command": sys.argv[:]}
+           "command": sys.argv[:], "code": code}
     (out / "batch.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
 
 
