@@ -400,7 +400,8 @@ def test_a_rocky7_folder_in_the_working_directory_does_not_shadow_the_workers_co
 def test_the_batch_records_its_code_and_says_when_a_resumed_folder_was_made_by_other_code(tmp_path):
     """batch.json records the code that ran (the package's version; from a git checkout its commit, as git itself
     reports it, and whether rocky7/ or dsl/ differ from it).  A batch resumed in a folder whose runs other code made
-    says so (the table then mixes the two) and still runs; the same code resumed says nothing of it."""
+    says so (the table then mixes the two), still runs, and records the other code as earlier; the same code resumed
+    says nothing of it.  The report's header names both."""
     from importlib import metadata
 
     from test_batch_runners import synthetic_run
@@ -424,4 +425,12 @@ def test_the_batch_records_its_code_and_says_when_a_resumed_folder_was_made_by_o
     warned = [m for m in said if "were made by" in m]
     assert len(warned) == 1 and "the 3 runs of it" in warned[0] and "rocky7 0.0.1 (commit 00000000)" in warned[0]
     assert "use a new --out" in warned[0] and o.ran == 1
-    assert json.loads((tmp_path / "batch.json").read_text(encoding="utf-8"))["code"] == code  # now this code's
+    doc = json.loads((tmp_path / "batch.json").read_text(encoding="utf-8"))
+    assert doc["code"] == code and doc["earlier_code"] == [{"version": "0.0.1", "commit": "0" * 40, "modified": False}]
+    # the report says which code ran the batch, and that it holds runs of the other too
+    from rocky7.harness.report import write_report
+
+    index = write_report(tmp_path, tmp_path / "report").read_text(encoding="utf-8")
+    made = index.split('<span id="made-by">')[1].split("</span>")[0]
+    assert made.startswith(f"run by rocky7 {code['version']}")
+    assert made.endswith("; earlier runs by rocky7 0.0.1 (commit 00000000)")

@@ -378,11 +378,12 @@ def run_batch(plan: BatchPlan, out_dir: str | os.PathLike, *, jobs: int | None =
         todo = sorted((sp for sp in specs if spec_key(sp) not in done), key=run_order)
         skipped = len(specs) - len(todo)
         code = code_version()
-        before = _manifest_code(out)
+        before, earlier = manifest_code(out)
         if skipped and before is not None and before != code:
-            say(f"batch: the {skipped} runs of it already in {out} were made by {_describe_code(before)}; this is "
-                f"{_describe_code(code)}: the table will hold runs of both (use a new --out to keep them apart)")
-        _write_manifest(out, plan, code)
+            say(f"batch: the {skipped} runs of it already in {out} were made by {describe_code(before)}; this is "
+                f"{describe_code(code)}: the table will hold runs of both (use a new --out to keep them apart)")
+            earlier = [c for c in earlier if c != code] + ([before] if before not in earlier else [])
+        _write_manifest(out, plan, code, earlier)
         workers = 0 if scheduler else min(jobs or default_jobs(), max(1, len(todo)))
         where = f"Dask scheduler {scheduler}" if scheduler else f"{workers} worker process{'es' * (workers != 1)}"
         say(f"batch: {len(specs)} runs ({skipped} already done, {len(todo)} to run) on {where} -> {out}")
@@ -509,7 +510,7 @@ def code_version() -> dict[str, Any]:
     return {"version": version, "commit": commit, "modified": modified}
 
 
-def _describe_code(code: dict[str, Any]) -> str:
+def describe_code(code: dict[str, Any]) -> str:
     """``code_version``'s answer in words: "rocky7 0.1.0 (commit 1a2b3c4d, with changes)"."""
     out = f"rocky7 {code.get('version') or '(version unknown)'}"
     if code.get("commit"):
@@ -517,25 +518,29 @@ def _describe_code(code: dict[str, Any]) -> str:
     return out
 
 
-def _manifest_code(out: Path) -> dict[str, Any] | None:
-    """The ``code`` an earlier batch in ``out`` recorded in its batch.json; None when there is none (no earlier
-    batch, one from before the record, or a file that is not a batch's: it is written anew)."""
+def manifest_code(out: Path) -> tuple[dict[str, Any] | None, list[dict[str, Any]]]:
+    """The ``code`` the last batch in ``out`` recorded in its batch.json (None when there is none: no earlier batch,
+    one from before the record, or a file that is not a batch's, which is written anew), and the other code whose
+    runs the folder holds (``earlier_code``: a batch resumed with other code)."""
     import json
 
     try:
         doc = json.loads((out / "batch.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        return None
-    code = doc.get("code") if isinstance(doc, dict) else None
-    return code if isinstance(code, dict) else None
+        return None, []
+    if not isinstance(doc, dict):
+        return None, []
+    code, earlier = doc.get("code"), doc.get("earlier_code")
+    earlier = [c for c in earlier if isinstance(c, dict)] if isinstance(earlier, list) else []
+    return (code if isinstance(code, dict) else None), earlier
 
 
-def _write_manifest(out: Path, plan: BatchPlan, code: dict[str, Any]) -> None:
+def _write_manifest(out: Path, plan: BatchPlan, code: dict[str, Any], earlier: list[dict[str, Any]]) -> None:
     import json
 
     doc = {"schema": "rocky7.batch/1", "missions": list(plan.missions), "terrains": list(plan.terrains),
            "seeds": list(plan.seeds), "perception": plan.perception, "time_limit_s": plan.time_limit,
-           "command": sys.argv[:], "code": code}
+           "command": sys.argv[:], "code": code, "earlier_code": earlier}
     (out / "batch.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
 
 

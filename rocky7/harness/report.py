@@ -350,6 +350,12 @@ def _overview(table: "pd.DataFrame", src: Path | None, bdir: Path | None, out: P
 
     env = _env()
     version = _version()
+    from rocky7.harness.batch import describe_code, manifest_code
+
+    code, earlier = manifest_code(bdir) if bdir is not None else (None, [])  # the code the batch ran (batch.json)
+    made_by = describe_code(code) if code is not None else ""
+    if made_by and earlier:
+        made_by += "; earlier runs by " + ", ".join(describe_code(c) for c in earlier)
 
     # ---- overview
     terr = S.terrain_success(table)
@@ -398,7 +404,7 @@ def _overview(table: "pd.DataFrame", src: Path | None, bdir: Path | None, out: P
         terrain_svg=P.success_bars(terr) if len(terr) else "",
         success_html=_table(succ_show), failures_html=_table(fails), metrics_html=_table(dist),
         metric_svgs=metric_svgs, constant_metrics=constant, confusion_html=_table(conf, index=True) if not conf.empty else "",
-        n_readings=len(readings), runs_html=runs_html, version=version)
+        n_readings=len(readings), runs_html=runs_html, version=version, made_by=made_by)
     return index_html, pages
 
 
