@@ -483,6 +483,11 @@ def _rewrite_log(rlog: R.ResultsLog, rows: list[dict[str, Any]]) -> None:
         rlog.append(r)
 
 
+def _source_root() -> Path:
+    """The folder this rocky7 package and its dsl are in (a checkout's root, or site-packages)."""
+    return Path(__file__).resolve().parents[2]
+
+
 def code_version() -> dict[str, Any]:
     """The code a batch runs: the installed package's version and, when this rocky7 is a git checkout's, its commit
     and whether the checkout's rocky7/ or dsl/ differ from it (None where that cannot be told)."""
@@ -493,7 +498,7 @@ def code_version() -> dict[str, Any]:
         version: str | None = metadata.version("rocky7")
     except metadata.PackageNotFoundError:
         version = None
-    here = Path(__file__).resolve().parents[2]  # the folder this rocky7 package and its dsl are in
+    here = _source_root()
     commit: str | None = None
     modified: bool | None = None
     try:
@@ -560,7 +565,7 @@ def _shadowed_here() -> bool:
     take the parent's (CPython gh-117378, fixed in later 3.12 and 3.13 releases): what it preloads would come from
     there, and every worker would run that code.  The pool then preloads nothing: a worker imports after it has
     the parent's path."""
-    here = Path(__file__).resolve().parents[2]  # the folder this rocky7 package and its dsl are in
+    here = _source_root()
     cwd = Path.cwd().resolve()
     return cwd != here and any((cwd / name / "__init__.py").is_file() for name in ("rocky7", "dsl"))
 

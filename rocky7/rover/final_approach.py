@@ -267,8 +267,8 @@ TURN_MAX_CHECKED = 400  # the most motions a longer way round checks (project ch
 
 def longer_way_round(memory: HazardMemory, pose: Pose, heading_at: Callable[[Pose], float]) -> list[Motion] | None:
     """The quickest way [straight b1, turn a1, straight b2, turn a2] to the heading ``heading_at`` gives at its end
-    that the motion check allows from ``pose``: b1 and b2 from ``TURN_WAY_STRAIGHTS``, a1 every ``TURN_PART_STEP``
-    up to half a turn either way (or, with no b2, the whole turn either way round), a2 the rest either way round;
+    that the motion check allows from ``pose``: b1 from ``TURN_WAY_STRAIGHTS`` and b2 from its nonzero ones, a1 every
+    ``TURN_PART_STEP`` up to half a turn either way, a2 the rest either way round;
     the cost is the motions' time plus ``MOTION_COST`` each (a stop, perhaps a look); candidates are checked
     quickest first, each motion prefix once, at most ``TURN_MAX_CHECKED`` checks.  Beside a rock that every turn
     in place and every straight along the present heading followed by the turn meet (corner and west_edge of
@@ -297,10 +297,8 @@ def longer_way_round(memory: HazardMemory, pose: Pose, heading_at: Callable[[Pos
                     h)
 
     cands: list[tuple[float, tuple[float, float, float, float]]] = []
-    for b1 in TURN_WAY_STRAIGHTS:
+    for b1 in TURN_WAY_STRAIGHTS:  # (a straight and the whole turn: turn_plan's own, all refused before this)
         p0 = straight(pose, b1)
-        for a1 in rest(p0):  # the whole turn, no second straight
-            cands.append((cost(b1, a1), (b1, a1, 0.0, 0.0)))
         for a1 in parts:
             p1 = turn(p0, a1)
             for b2 in TURN_WAY_STRAIGHTS:
